@@ -1,0 +1,72 @@
+"""The local frame: WGS84 lon/lat <-> metres on a conformal transverse-Mercator projection.
+
+SPEC.md "The local frame": PROJ ``+proj=tmerc +lat_0=LAT +lon_0=LON +k=1 +x_0=0 +y_0=0
++ellps=WGS84`` centred at the scenario origin; x east, y north, metres. Transverse Mercator is
+conformal, so headings and turn angles measured on the map are the true ones (up to the tiny
+grid convergence away from the central meridian, which does not change angles between legs).
+
+Every function takes its origin explicitly; there is no module state but a memo of the
+(immutable) pyproj transformers.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+from pyproj import Transformer
+
+LonLat = tuple[float, float]
+
+
+def tmerc_proj_string(origin_lonlat: LonLat) -> str:
+    """The PROJ string of the local frame centred at ``origin_lonlat`` = (lon_deg, lat_deg)."""
+    lon0, lat0 = origin_lonlat
+    return f"+proj=tmerc +lat_0={lat0!r} +lon_0={lon0!r} +k=1 +x_0=0 +y_0=0 +ellps=WGS84"
+
+
+@lru_cache(maxsize=32)
+def _transformer(origin_lonlat: LonLat) -> Transformer:
+    return Transformer.from_crs("EPSG:4326", tmerc_proj_string(origin_lonlat), always_xy=True)
+
+
+def lonlat_to_local(
+    lon_deg: ArrayLike, lat_deg: ArrayLike, origin_lonlat: LonLat
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """WGS84 (lon_deg, lat_deg) -> local (x_m east, y_m north) about ``origin_lonlat``."""
+    x, y = _transformer(origin_lonlat).transform(
+        np.asarray(lon_deg, dtype=float), np.asarray(lat_deg, dtype=float)
+    )
+    return np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+
+
+def local_to_lonlat(
+    x_m: ArrayLike, y_m: ArrayLike, origin_lonlat: LonLat
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Local (x_m east, y_m north) about ``origin_lonlat`` -> WGS84 (lon_deg, lat_deg)."""
+    lon, lat = _transformer(origin_lonlat).transform(
+        np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float), direction="INVERSE"
+    )
+    return np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
+
+
+def geometry_lonlat_to_local(geom: shapely.Geometry, origin_lonlat: LonLat) -> shapely.Geometry:
+    """A shapely geometry in lon/lat -> the same geometry in the local frame (vertex-wise)."""
+
+    def project(coords: NDArray[np.float64]) -> NDArray[np.float64]:
+        x, y = lonlat_to_local(coords[:, 0], coords[:, 1], origin_lonlat)
+        return np.column_stack([x, y])
+
+    return shapely.transform(geom, project)
+
+
+def geometry_local_to_lonlat(geom: shapely.Geometry, origin_lonlat: LonLat) -> shapely.Geometry:
+    """A shapely geometry in the local frame -> the same geometry in lon/lat (vertex-wise)."""
+
+    def unproject(coords: NDArray[np.float64]) -> NDArray[np.float64]:
+        lon, lat = local_to_lonlat(coords[:, 0], coords[:, 1], origin_lonlat)
+        return np.column_stack([lon, lat])
+
+    return shapely.transform(geom, unproject)
