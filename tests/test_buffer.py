@@ -1,0 +1,100 @@
+"""The on-board video buffer (SPEC.md storage): fill, drain, overflow."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from scenarios.buffer import VideoBuffer
+
+CAPACITY_MB = 300.0
+VIDEO_MBPS = 8.0
+
+
+def test_fill_then_drain_returns_to_zero() -> None:
+    buf = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    buf.step(0.0, 100.0)  # no link: 100 s of 8 Mbit/s = 100 MB
+    assert buf.buffer_mb == pytest.approx(100.0)
+    buf.step(24.0, 50.0)  # 16 Mbit/s spare for 50 s drains exactly 100 MB
+    assert buf.buffer_mb == pytest.approx(0.0, abs=1e-9)
+    buf.step(24.0, 50.0)  # draining an empty buffer keeps it empty
+    assert buf.buffer_mb == 0.0
+    assert buf.dropped_mb == 0.0
+    assert buf.peak_mb == pytest.approx(100.0)
+
+
+def test_overflow_drops_exactly_the_excess() -> None:
+    buf = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    buf.step(2.0, 500.0)  # fills at 6 Mbit/s: 375 MB offered, 300 fit
+    assert buf.buffer_mb == pytest.approx(CAPACITY_MB)
+    assert buf.dropped_mb == pytest.approx(75.0)
+    assert buf.overflowing
+    buf.step(VIDEO_MBPS, 10.0)  # link keeps pace: full but losing nothing more
+    assert buf.dropped_mb == pytest.approx(75.0)
+    assert not buf.overflowing
+    buf.step(0.0, 1.0)
+    assert buf.dropped_mb == pytest.approx(76.0)
+
+
+def test_two_short_holes_with_a_short_gap_overflow() -> None:
+    # The seed's storage bound only caps each hole at d_zero; two holes of 0.8 d_zero each,
+    # with a covered gap too short to drain, still lose video.
+    airspeed_mps = 40.0
+    d_zero_m = CAPACITY_MB * 8.0 / VIDEO_MBPS * airspeed_mps
+    hole_m, gap_m, gap_rate_mbps = 0.8 * d_zero_m, 1000.0, 20.0
+    assert hole_m <= d_zero_m  # each hole passes the per-hole check
+    buf = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    buf.step(0.0, hole_m / airspeed_mps)
+    assert buf.dropped_mb == 0.0
+    buf.step(gap_rate_mbps, gap_m / airspeed_mps)
+    buf.step(0.0, hole_m / airspeed_mps)
+    drained_mb = (gap_rate_mbps - VIDEO_MBPS) / 8.0 * gap_m / airspeed_mps
+    expected_mb = 2 * 0.8 * CAPACITY_MB - drained_mb - CAPACITY_MB
+    assert buf.dropped_mb == pytest.approx(expected_mb)
+    assert buf.dropped_mb > 0
+
+
+rates = st.floats(min_value=0.0, max_value=40.0)
+durations = st.floats(min_value=0.0, max_value=200.0)
+
+
+@given(st.lists(st.tuples(rates, durations), max_size=30))
+def test_mass_balance(steps: list[tuple[float, float]]) -> None:
+    """Offered video = sent + still on board + dropped; the level stays within its bounds."""
+    buf = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    sent_mb = 0.0
+    for rate, dt in steps:
+        before_mb, dropped_before_mb = buf.buffer_mb, buf.dropped_mb
+        buf.step(rate, dt)
+        assert 0.0 <= buf.buffer_mb <= CAPACITY_MB
+        # what left over the link: the offered video minus the change on board and the loss
+        step_sent_mb = VIDEO_MBPS / 8.0 * dt - (buf.buffer_mb - before_mb)
+        step_sent_mb -= buf.dropped_mb - dropped_before_mb
+        assert step_sent_mb <= rate / 8.0 * dt + 1e-6  # never more than the link carries
+        assert buf.dropped_mb >= dropped_before_mb
+        sent_mb += step_sent_mb
+    offered_mb = VIDEO_MBPS / 8.0 * sum(d for _, d in steps)
+    assert math.isclose(
+        offered_mb, sent_mb + buf.buffer_mb + buf.dropped_mb, rel_tol=1e-9, abs_tol=1e-6
+    )
+
+
+@given(rates, st.floats(min_value=0.0, max_value=400.0), st.integers(min_value=1, max_value=50))
+def test_splitting_a_constant_rate_step_changes_nothing(rate: float, dt: float, n: int) -> None:
+    whole, split = VideoBuffer(CAPACITY_MB, VIDEO_MBPS), VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    whole.step(0.0, 20.0)
+    split.step(0.0, 20.0)
+    whole.step(rate, dt)
+    for _ in range(n):
+        split.step(rate, dt / n)
+    assert split.buffer_mb == pytest.approx(whole.buffer_mb, abs=1e-6)
+    assert split.dropped_mb == pytest.approx(whole.dropped_mb, abs=1e-6)
+
+
+@pytest.mark.parametrize(("rate", "dt"), [(-1.0, 1.0), (1.0, -1.0), (math.nan, 1.0)])
+def test_rejects_bad_steps(rate: float, dt: float) -> None:
+    with pytest.raises(ValueError):
+        VideoBuffer(CAPACITY_MB, VIDEO_MBPS).step(rate, dt)
