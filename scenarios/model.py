@@ -163,7 +163,7 @@ class BaseStation:
         _finite(self.gain_dbi, "gain_dbi")
         _require(
             (self.azimuth_deg is None) == (self.beamwidth_deg is None),
-            "azimuth_deg" if self.beamwidth_deg is None else "beamwidth_deg",
+            "beamwidth_deg" if self.beamwidth_deg is None else "azimuth_deg",  # the missing one
             "a sector antenna needs both azimuth_deg and beamwidth_deg (omit both for omni)",
         )
         if self.azimuth_deg is not None:

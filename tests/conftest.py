@@ -1,0 +1,39 @@
+"""Shared fixtures: small scenario files written on the fly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+# A 3.6 km east-west line in Germany; start and goal ~167 m south of it, inside [50, 300] m.
+BASE_TOML = """\
+name = "unit"
+crs = "EPSG:4326"
+
+[infrastructure]
+line = [[10.0, 50.0], [10.05, 50.0]]
+row_m = 50
+dof_m = 300
+
+[mission]
+start = [10.002, 49.9985]
+goal = [10.048, 49.9985]
+
+[aircraft]
+model = "c172x"
+"""
+
+
+@pytest.fixture
+def write_scenario(tmp_path: Path):
+    """write_scenario(text, name="s.toml", **files) -> path; extra kwargs become side files."""
+
+    def write(text: str = BASE_TOML, name: str = "s.toml", **files: str) -> Path:
+        for file_name, content in files.items():
+            (tmp_path / file_name.replace("__", ".")).write_text(content, encoding="utf-8")
+        path = tmp_path / name
+        path.write_text(text, encoding="utf-8")
+        return path
+
+    return write
