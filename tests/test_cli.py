@@ -1,0 +1,91 @@
+"""The `fitl` command line: listing, validating, and bad input as exit 2 with one clean line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flightsim.cli import default_run_dir, main, parse_wind
+from scenarios import bundled_scenarios
+
+from .conftest import BASE_TOML
+
+
+def fitl(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """Run the real command in a subprocess (console entry point's module)."""
+    return subprocess.run(
+        [sys.executable, "-m", "flightsim.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=600,
+    )
+
+
+def test_scenarios_lists_every_bundled_scenario_with_a_description(capsys) -> None:
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    names = [line.split()[0] for line in lines]
+    assert names == list(bundled_scenarios())
+    assert len(names) >= 4
+    assert all(len(line.split(None, 1)) == 2 for line in lines)  # a description after the name
+
+
+@pytest.mark.parametrize("name", list(bundled_scenarios()))
+def test_validate_accepts_every_bundled_scenario_by_name(capsys, name: str) -> None:
+    assert main(["validate", name]) == 0
+    out = capsys.readouterr().out
+    assert "valid" in out and "d_zero" in out and "no-fly" in out
+
+
+def test_validate_prints_coverage_and_holes_for_the_default(capsys) -> None:
+    assert main(["validate", "powerline"]) == 0
+    out = capsys.readouterr().out.lower()
+    assert "hole" in out and "covered" in out
+
+
+def test_bad_scenario_is_exit_2_one_line_no_traceback(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(BASE_TOML.replace("row_m = 50", "row_m = 400"), encoding="utf-8")
+    result = fitl("validate", str(bad))
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert str(bad) in lines[0] and "infrastructure.row_m" in lines[0]
+    assert result.stdout == ""
+
+
+def test_unknown_scenario_name_is_bad_input(capsys) -> None:
+    assert main(["validate", "no-such-scenario"]) == 2
+    err = capsys.readouterr().err
+    assert "no-such-scenario" in err and "powerline" in err
+
+
+def test_bad_wind_is_exit_2_one_line(tmp_path: Path) -> None:
+    result = fitl("fly", "powerline", "--route", "r.geojson", "--wind", "fast", cwd=tmp_path)
+    assert result.returncode == 2
+    assert "--wind" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in result.stderr
+
+
+def test_unknown_subcommand_is_exit_2() -> None:
+    result = fitl("levitate")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+
+
+def test_wind_parsing() -> None:
+    wind = parse_wind("10@270")
+    assert (wind.speed_mps, wind.from_deg) == (10.0, 270.0)
+    for text in ("10", "@270", "x@1", "-3@10", "nan@0"):
+        with pytest.raises(Exception, match="--wind"):
+            parse_wind(text)
+
+
+def test_default_run_dir_is_under_runs() -> None:
+    path = default_run_dir("powerline")
+    assert path.parts[0] == "runs" and path.name.startswith("powerline-")
+    assert not path.is_absolute()
