@@ -9,11 +9,15 @@ polygonal approximation of circles.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
-from shapely.geometry import Point, Polygon
+from shapely.geometry import LineString, Point, Polygon
+from shapely.ops import linemerge, substring
 
+from .buffer import VideoBuffer
 from .link import coverage_radius_m, link_at
 from .model import BaseStation, Scenario
 
@@ -69,3 +73,172 @@ def hole_polygons(scenario: Scenario) -> Polygon | shapely.MultiPolygon:
     if not polys:
         return Polygon()
     return polys[0] if len(polys) == 1 else shapely.MultiPolygon(polys)
+
+
+# -- the corridor's coverage (fitl validate) -----------------------------------------------------
+
+# Along the centre path the mask is sampled at least this densely, so every hole's entry and
+# exit are within half a step of the truth.
+_CENTRE_STEP_M = 1.0
+_MAX_CENTRE_SAMPLES = 2_000_000
+
+
+@dataclass(frozen=True)
+class HoleCrossing:
+    """One contiguous stretch of the centre path inside a coverage hole.
+
+    ``entry_m``/``exit_m``: distance along the centre path from the start's end, metres.
+    """
+
+    entry_m: float
+    exit_m: float
+    d_zero_m: float
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.entry_m <= self.exit_m:
+            raise ValueError(f"HoleCrossing: need 0 <= entry <= exit, got {self}")
+
+    @property
+    def length_m(self) -> float:
+        return self.exit_m - self.entry_m
+
+    @property
+    def within_d_zero(self) -> bool:
+        """The seed's per-hole storage check: at most d_zero metres inside this hole."""
+        return self.length_m <= self.d_zero_m
+
+
+@dataclass(frozen=True)
+class CorridorCoverage:
+    """How well the stations cover the corridor at the mission altitude.
+
+    ``covered_fraction``: share of the corridor's area (both sides of the line) outside every
+    hole. ``centre_length_m``: the straight centre path, from the start's to the goal's
+    projection onto the mission side's centre line (the line offset by (row_m + dof_m) / 2).
+    ``holes``: the stretches of that path inside holes, in flight order.
+    ``peak_buffer_mb``/``dropped_mb``: the video buffer flying that path at the mission
+    airspeed, the physics the per-hole d_zero check only approximates.
+    """
+
+    covered_fraction: float
+    centre_length_m: float
+    holes: tuple[HoleCrossing, ...]
+    d_zero_m: float
+    altitude_m: float
+    airspeed_mps: float
+    capacity_mb: float
+    peak_buffer_mb: float
+    dropped_mb: float
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.covered_fraction <= 1.0 + 1e-9:
+            raise ValueError(f"covered_fraction must be in [0, 1], got {self.covered_fraction}")
+
+    @property
+    def centre_covered_fraction(self) -> float:
+        """Share of the centre path's length outside every hole."""
+        if self.centre_length_m <= 0:
+            return 1.0
+        return 1.0 - sum(h.length_m for h in self.holes) / self.centre_length_m
+
+    def summary_lines(self) -> list[str]:
+        """Human-readable lines for ``fitl validate`` (same layout as its other lines)."""
+        lines = [
+            f"{'coverage':<16}{100 * self.covered_fraction:.1f}% of the corridor at"
+            f" {self.altitude_m:g} m MSL; centre path {self.centre_length_m / 1000:.2f} km,"
+            f" {100 * self.centre_covered_fraction:.1f}% covered",
+        ]
+        if not self.holes:
+            lines.append(f"{'holes':<16}none on the centre path")
+        for i, h in enumerate(self.holes, start=1):
+            verdict = "<=" if h.within_d_zero else ">"
+            note = "crossable" if h.within_d_zero else "too long: video is lost"
+            lines.append(
+                f"{f'hole {i}':<16}km {h.entry_m / 1000:.2f}-{h.exit_m / 1000:.2f} of the centre"
+                f" path: {h.length_m / 1000:.2f} km {verdict} d_zero"
+                f" {self.d_zero_m / 1000:.2f} km ({note})"
+            )
+        lost = f"{self.dropped_mb:.0f} MB of video lost" if self.dropped_mb > 0 else "no video lost"
+        lines.append(
+            f"{'buffer':<16}flying the centre path at {self.airspeed_mps:g} m/s: peak"
+            f" {self.peak_buffer_mb:.0f} of {self.capacity_mb:g} MB, {lost}"
+        )
+        return lines
+
+
+def centre_path(scenario: Scenario) -> LineString:
+    """The straight corridor centre path, oriented start to goal.
+
+    The infrastructure line offset to the start's side by (row_m + dof_m) / 2, cut between the
+    projections of the start and the goal onto it.
+    """
+    infra = scenario.infrastructure
+    offset = (infra.row_m + infra.dof_m) / 2.0
+    start, goal = Point(scenario.mission.start), Point(scenario.mission.goal)
+    # offset_curve: positive distances go to the left of the line's direction
+    sides = [_as_line(infra.line.offset_curve(sign * offset, quad_segs=16)) for sign in (1, -1)]
+    centre = min(sides, key=lambda c: c.distance(start))
+    return substring(centre, centre.project(start), centre.project(goal))
+
+
+def _as_line(geom: shapely.Geometry) -> LineString:
+    if isinstance(geom, LineString):
+        return geom
+    merged = linemerge(geom)
+    if isinstance(merged, LineString):
+        return merged
+    # parts come in the line's order; bridge the small gaps an offset leaves at sharp bends
+    return LineString(np.vstack([np.asarray(g.coords) for g in merged.geoms]))
+
+
+def corridor_coverage(scenario: Scenario) -> CorridorCoverage:
+    """The corridor's coverage at the mission altitude, and the holes its centre path crosses."""
+    corridor = scenario.infrastructure.corridor
+    holes_area = hole_polygons(scenario).area
+    covered = 1.0 - holes_area / corridor.area if corridor.area > 0 else 1.0
+    path = centre_path(scenario)
+    length = float(path.length)
+    n = max(2, min(_MAX_CENTRE_SAMPLES, int(np.ceil(length / _CENTRE_STEP_M)) + 1))
+    s = np.linspace(0.0, length, n)
+    pts = shapely.line_interpolate_point(path, s)
+    x, y = shapely.get_x(pts), shapely.get_y(pts)
+    rate = link_at(scenario, x, y, scenario.mission.altitude_m).rate_mbps
+    in_hole = rate < scenario.storage.video_mbps
+    d_zero = scenario.d_zero_m
+    crossings = tuple(
+        HoleCrossing(entry_m=a, exit_m=b, d_zero_m=d_zero) for a, b in _runs(s, in_hole)
+    )
+    buf = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
+    # each sample's rate holds over the step after it (piecewise constant, exact for the buffer)
+    dt = np.diff(s) / scenario.mission.airspeed_mps
+    for r, t in zip(rate[:-1].tolist(), dt.tolist(), strict=True):
+        buf.step(r, t)
+    return CorridorCoverage(
+        covered_fraction=min(max(covered, 0.0), 1.0),
+        centre_length_m=length,
+        holes=crossings,
+        d_zero_m=d_zero,
+        altitude_m=scenario.mission.altitude_m,
+        airspeed_mps=scenario.mission.airspeed_mps,
+        capacity_mb=scenario.storage.capacity_mb,
+        peak_buffer_mb=buf.peak_mb,
+        dropped_mb=buf.dropped_mb,
+    )
+
+
+def _runs(s: NDArray[np.float64], mask: NDArray[np.bool_]) -> list[tuple[float, float]]:
+    """(entry, exit) of each run of True in ``mask`` sampled at ``s``; edges at midpoints."""
+    edges = np.flatnonzero(np.diff(mask.astype(np.int8)))
+    starts = list(edges[mask[edges + 1]] + 1)
+    ends = list(edges[mask[edges]])
+    if mask[0]:
+        starts.insert(0, 0)
+    if mask[-1]:
+        ends.append(len(mask) - 1)
+    mid = (s[:-1] + s[1:]) / 2.0
+    out = []
+    for i, j in zip(starts, ends, strict=True):
+        entry = s[0] if i == 0 else mid[i - 1]
+        exit_ = s[-1] if j == len(mask) - 1 else mid[j]
+        out.append((float(entry), float(exit_)))
+    return out
