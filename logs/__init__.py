@@ -1,1 +1,23 @@
-"""logs"""
+"""The flight log: MCAP writer and reader, violation checks, the HTML report.
+
+SPEC.md "Flight log" and "Check report" are the contract; docs/interfaces.md the seams.
+"""
+
+from .checks import CheckReport, Violation, ViolationKind, check_log
+from .errors import LogError
+from .reader import FlightLog, read_log
+from .schemas import EventLevel
+from .writer import Compression, FlightLogWriter
+
+__all__ = [
+    "CheckReport",
+    "Compression",
+    "EventLevel",
+    "FlightLog",
+    "FlightLogWriter",
+    "LogError",
+    "Violation",
+    "ViolationKind",
+    "check_log",
+    "read_log",
+]

@@ -1,0 +1,445 @@
+"""Violation checks over a read flight log (SPEC.md "Check report").
+
+Each check is a pure function of the log's frames and the scenario parsed from the log's own
+``/scenario`` (never a file on disk), vectorized with numpy and shapely 2's array functions.
+A check returns one :class:`Violation` per contiguous run of logged samples in violation:
+``t_start_s``/``t_end_s`` are its first and last sample, ``worst`` the most extreme value in it
+and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
+
+- ``row``: the smallest separation (m) from the line; limit ``row_m``.
+- ``dof``: the largest separation (m); limit ``dof_m``.
+- ``no_fly``: the deepest penetration (m): the largest distance inside the zone's boundary;
+  limit 0. A sample on the boundary is inside (a route must not touch a zone either).
+  One run per zone; ``detail`` names it.
+- ``storage_overflow``: megabytes of video dropped during the run, from the logged cumulative
+  ``/link.dropped_mb`` (the checker trusts the logged link state and does not re-simulate the
+  buffer); a sample is in violation when ``dropped_mb`` grew since the previous sample.
+  Limit ``capacity_mb``; the place is where the loss began.
+- ``loss_of_control``: samples whose state is non-finite (the simulation diverged), at or below
+  the ground (``alt_m <= GROUND_ALT_M``; no terrain yet, the ground is mean sea level), stalled
+  (``airspeed_mps`` below ``STALL_FRACTION`` of the mission airspeed) or upset (``|roll|`` over
+  ``UPSET_ROLL_DEG`` or ``|pitch|`` over ``UPSET_PITCH_DEG``), plus the first sample at or
+  after an ``/events`` message that reports a loss of control (FATAL level, or "loss of
+  control" in its text). ``detail`` says which; ``worst``/``limit`` are those of the gravest
+  cause present (ground: lowest altitude / 0; stall: lowest airspeed / stall airspeed; upset:
+  largest angle / its limit; divergence and events: null / null).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import shapely
+from numpy.typing import NDArray
+
+from scenarios import Scenario
+from scenarios.frame import local_to_lonlat
+
+from . import schemas
+from .reader import FlightLog
+from .schemas import EventLevel
+
+GROUND_ALT_M = 0.0
+STALL_FRACTION = 0.5
+UPSET_ROLL_DEG = 60.0
+UPSET_PITCH_DEG = 30.0
+DROP_EPS_MB = 1e-9  # float noise in a cumulative counter is not lost video
+LOSS_OF_CONTROL_TEXT = re.compile(r"loss of control|lost control", re.IGNORECASE)
+
+Bools = NDArray[np.bool_]
+Floats = NDArray[np.float64]
+
+
+class ViolationKind(Enum):
+    ROW = "row"
+    DOF = "dof"
+    NO_FLY = "no_fly"
+    STORAGE_OVERFLOW = "storage_overflow"
+    LOSS_OF_CONTROL = "loss_of_control"
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One contiguous run of samples in violation (SPEC.md "Check report")."""
+
+    kind: ViolationKind
+    t_start_s: float
+    t_end_s: float
+    worst: float | None
+    limit: float | None
+    lon: float
+    lat: float
+    detail: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.t_start_s <= self.t_end_s:
+            raise ValueError(f"violation ends before it starts: {self.t_start_s} > {self.t_end_s}")
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {
+            "kind": self.kind.value,
+            "t_start_s": self.t_start_s,
+            "t_end_s": self.t_end_s,
+            "worst": _json_number(self.worst),
+            "limit": _json_number(self.limit),
+            "lon": _json_number(self.lon),
+            "lat": _json_number(self.lat),
+        }
+        if self.detail:
+            out["detail"] = self.detail
+        return out
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """The verdict on one log: ``ok`` iff no violations. ``truncated`` is carried from the log:
+    a cut log is checked as far as it goes, and says so."""
+
+    violations: tuple[Violation, ...]
+    metrics: dict[str, float | None]
+    truncated: bool = False
+    ok: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ok", not self.violations)
+
+    def to_dict(self) -> dict[str, Any]:
+        """SPEC.md's check report (``fitl check --json``), plus ``truncated``."""
+        return {
+            "ok": self.ok,
+            "violations": [v.to_dict() for v in self.violations],
+            "metrics": {k: _json_number(v) for k, v in self.metrics.items()},
+            "truncated": self.truncated,
+        }
+
+    def summary_lines(self) -> list[str]:
+        """Human summary for ``fitl check`` without ``--json``."""
+        n = len(self.violations)
+        lines = ["OK: no violations" if self.ok else f"FAIL: {n} violation{'s' * (n != 1)}"]
+        if self.truncated:
+            lines.append("warning: the log is truncated; checked up to its last readable sample")
+        for v in self.violations:
+            worst = "-" if v.worst is None else f"{v.worst:.1f}"
+            limit = "-" if v.limit is None else f"{v.limit:g}"
+            detail = f" ({v.detail})" if v.detail else ""
+            lines.append(
+                f"  {v.kind.value:<16} t={v.t_start_s:.1f}-{v.t_end_s:.1f} s  worst {worst}"
+                f" (limit {limit}) at {v.lon:.6f}, {v.lat:.6f}{detail}"
+            )
+        m = self.metrics
+        lines.append("  ".join(f"{k}={_fmt(m[k])}" for k in METRIC_KEYS if k in m))
+        return lines
+
+
+METRIC_KEYS = (
+    "duration_s",
+    "distance_m",
+    "min_separation_m",
+    "max_separation_m",
+    "max_buffer_mb",
+    "dropped_mb",
+    "max_crosstrack_m",
+)
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.1f}"
+
+
+def _json_number(value: float | None) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+# -- runs of samples -----------------------------------------------------------------------------
+
+
+def runs(mask: Bools) -> list[tuple[int, int]]:
+    """Contiguous runs of True in ``mask`` as inclusive (first, last) index pairs."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+@dataclass(frozen=True)
+class Track:
+    """The flown samples as arrays: sim time (s), local position (m), from ``/aircraft/state``.
+
+    Where a log has no ``/aircraft/state`` the track comes from ``/aircraft/fix``, projected
+    into the local frame, so a minimal foreign log still checks for the geometric kinds.
+    """
+
+    t_s: Floats
+    x_m: Floats
+    y_m: Floats
+    alt_m: Floats
+    state: pd.DataFrame
+
+    @staticmethod
+    def from_log(log: FlightLog) -> Track:
+        state = log.state
+        if state.empty and not log.frame(schemas.FIX.name).empty:
+            from scenarios.frame import lonlat_to_local
+
+            fix = log.frame(schemas.FIX.name)
+            x, y = lonlat_to_local(fix["longitude"], fix["latitude"], log.scenario_model.origin)
+            state = pd.DataFrame(index=fix.index)
+            for col in schemas.STATE_FIELDS:
+                state[col] = np.nan
+            state["t_s"], state["x_m"], state["y_m"] = fix.index.to_numpy(), x, y
+            state["alt_m"] = fix["altitude"].to_numpy()
+        return Track(
+            t_s=state["t_s"].to_numpy(dtype=float),
+            x_m=state["x_m"].to_numpy(dtype=float),
+            y_m=state["y_m"].to_numpy(dtype=float),
+            alt_m=state["alt_m"].to_numpy(dtype=float),
+            state=state,
+        )
+
+    def lonlat(self, i: int, origin: tuple[float, float]) -> tuple[float, float]:
+        if not (math.isfinite(self.x_m[i]) and math.isfinite(self.y_m[i])):
+            return math.nan, math.nan
+        lon, lat = local_to_lonlat(self.x_m[i], self.y_m[i], origin)
+        return float(lon), float(lat)
+
+
+def separation_m(scenario: Scenario, x_m: Floats, y_m: Floats) -> Floats:
+    """Horizontal distance (m) from each point to the nearest point of the infrastructure line
+    (SPEC.md "Check report"); NaN where the position is not finite."""
+    points = shapely.points(x_m, y_m)
+    sep = shapely.distance(scenario.infrastructure.line, points)
+    return np.where(np.isfinite(x_m) & np.isfinite(y_m), sep, np.nan)
+
+
+def _violations(
+    kind: ViolationKind,
+    track: Track,
+    scenario: Scenario,
+    mask: Bools,
+    value: Floats,
+    pick: Callable[[Floats], int],
+    limit: float | None,
+    detail: str = "",
+) -> list[Violation]:
+    out = []
+    for a, b in runs(mask):
+        i = a + pick(value[a : b + 1])
+        lon, lat = track.lonlat(i, scenario.origin)
+        out.append(
+            Violation(
+                kind,
+                float(track.t_s[a]),
+                float(track.t_s[b]),
+                float(value[i]),
+                limit,
+                lon,
+                lat,
+                detail,
+            )
+        )
+    return out
+
+
+# -- the checks ----------------------------------------------------------------------------------
+
+
+def check_row(track: Track, scenario: Scenario) -> list[Violation]:
+    """Separation below ``row_m`` (the right of way); worst = the smallest separation, m."""
+    sep = separation_m(scenario, track.x_m, track.y_m)
+    row = scenario.infrastructure.row_m
+    with np.errstate(invalid="ignore"):
+        mask = sep < row
+    return _violations(ViolationKind.ROW, track, scenario, mask, sep, np.argmin, row)
+
+
+def check_dof(track: Track, scenario: Scenario) -> list[Violation]:
+    """Separation above ``dof_m`` (the camera's depth of field); worst = the largest, m."""
+    sep = separation_m(scenario, track.x_m, track.y_m)
+    dof = scenario.infrastructure.dof_m
+    with np.errstate(invalid="ignore"):
+        mask = sep > dof
+    return _violations(ViolationKind.DOF, track, scenario, mask, sep, np.argmax, dof)
+
+
+def check_no_fly(track: Track, scenario: Scenario) -> list[Violation]:
+    """Samples inside (or on the edge of) a no-fly zone; worst = deepest penetration, m."""
+    points = shapely.points(track.x_m, track.y_m)
+    out = []
+    for zone in scenario.no_fly:
+        inside = shapely.intersects(zone.polygon, points) & np.isfinite(track.x_m)
+        if not inside.any():
+            continue
+        depth = np.where(inside, shapely.distance(zone.polygon.boundary, points), np.nan)
+        out += _violations(ViolationKind.NO_FLY, track, scenario, inside, depth,
+                           np.nanargmax, 0.0, zone.name)  # fmt: skip
+    return out
+
+
+def check_storage_overflow(link: pd.DataFrame, track: Track, scenario: Scenario) -> list[Violation]:
+    """Video lost to a full buffer, from the logged cumulative ``dropped_mb``; worst = the
+    megabytes dropped during the run. Placed at the aircraft sample nearest the run's start."""
+    if link.empty:
+        return []
+    t = link["t_s"].to_numpy(dtype=float)
+    dropped = np.nan_to_num(link["dropped_mb"].to_numpy(dtype=float), nan=0.0)
+    # a counter is cumulative: the running max ignores a writer's glitch downwards
+    dropped = np.maximum.accumulate(dropped)
+    before = np.concatenate([[0.0], dropped[:-1]])
+    mask = dropped - before > DROP_EPS_MB
+    out = []
+    for a, b in runs(mask):
+        lost = float(dropped[b] - before[a])
+        lon, lat = _where_at(track, scenario, t[a])
+        out.append(
+            Violation(
+                ViolationKind.STORAGE_OVERFLOW,
+                float(t[a]),
+                float(t[b]),
+                lost,
+                scenario.storage.capacity_mb,
+                lon,
+                lat,
+            )
+        )
+    return out
+
+
+def _where_at(track: Track, scenario: Scenario, t_s: float) -> tuple[float, float]:
+    if len(track.t_s) == 0:
+        return math.nan, math.nan
+    i = int(np.clip(np.searchsorted(track.t_s, t_s), 0, len(track.t_s) - 1))
+    return track.lonlat(i, scenario.origin)
+
+
+def loss_of_control_event_times(events: pd.DataFrame) -> Floats:
+    """Times (s) of ``/events`` messages that report a loss of control."""
+    if events.empty:
+        return np.empty(0)
+    hit = (events["level"].to_numpy() >= int(EventLevel.FATAL)) | events["message"].str.contains(
+        LOSS_OF_CONTROL_TEXT
+    ).to_numpy(dtype=bool)
+    return events["t_s"].to_numpy(dtype=float)[hit]
+
+
+def check_loss_of_control(
+    track: Track, events: pd.DataFrame, scenario: Scenario
+) -> list[Violation]:
+    """Diverged, hit the ground, stalled or upset (see the module docstring)."""
+    st = track.state
+    n = len(track.t_s)
+    if n == 0:
+        return []
+    core = st[["x_m", "y_m", "alt_m"]].to_numpy(dtype=float)
+    diverged = ~np.isfinite(core).all(axis=1)
+    alt = track.alt_m
+    airspeed = st["airspeed_mps"].to_numpy(dtype=float)
+    roll = np.abs(st["roll_deg"].to_numpy(dtype=float))
+    pitch = np.abs(st["pitch_deg"].to_numpy(dtype=float))
+    stall_mps = STALL_FRACTION * scenario.mission.airspeed_mps
+    with np.errstate(invalid="ignore"):
+        ground = alt <= GROUND_ALT_M
+        stall = airspeed < stall_mps  # NaN (not logged) compares False: no evidence
+        rolled = roll > UPSET_ROLL_DEG
+        pitched = pitch > UPSET_PITCH_DEG
+    reported = np.zeros(n, dtype=bool)
+    times = loss_of_control_event_times(events)
+    if len(times):
+        idx = np.searchsorted(track.t_s, times)
+        reported[np.clip(idx, 0, n - 1)] = True
+
+    mask = diverged | ground | stall | rolled | pitched | reported
+    out = []
+    for a, b in runs(mask):
+        s = slice(a, b + 1)
+        causes = [name for name, m in (("diverged", diverged), ("hit the ground", ground),
+                                       ("reported", reported), ("stalled", stall),
+                                       ("upset", rolled | pitched)) if m[s].any()]  # fmt: skip
+        worst, limit, i = None, None, a
+        if ground[s].any():
+            i = a + int(np.nanargmin(np.where(ground[s], alt[s], np.inf)))
+            worst, limit = float(alt[i]), GROUND_ALT_M
+        elif not diverged[s].any() and stall[s].any():
+            i = a + int(np.nanargmin(np.where(stall[s], airspeed[s], np.inf)))
+            worst, limit = float(airspeed[i]), stall_mps
+        elif not diverged[s].any() and rolled[s].any():
+            i = a + int(np.nanargmax(np.where(rolled[s], roll[s], -np.inf)))
+            worst, limit = float(roll[i]), UPSET_ROLL_DEG
+        elif not diverged[s].any() and pitched[s].any():
+            i = a + int(np.nanargmax(np.where(pitched[s], pitch[s], -np.inf)))
+            worst, limit = float(pitch[i]), UPSET_PITCH_DEG
+        lon, lat = track.lonlat(i, scenario.origin)
+        if math.isnan(lon):  # diverged here: report the last finite place before it
+            finite = np.flatnonzero(
+                np.isfinite(track.x_m[: b + 1]) & np.isfinite(track.y_m[: b + 1])
+            )
+            if len(finite):
+                lon, lat = track.lonlat(int(finite[-1]), scenario.origin)
+        out.append(
+            Violation(
+                ViolationKind.LOSS_OF_CONTROL,
+                float(track.t_s[a]),
+                float(track.t_s[b]),
+                worst,
+                limit,
+                lon,
+                lat,
+                ", ".join(causes),
+            )
+        )
+    return out
+
+
+# -- metrics and the report ----------------------------------------------------------------------
+
+
+def _nan_stat(fn: Callable[[Floats], Any], values: Floats) -> float | None:
+    finite = values[np.isfinite(values)]
+    return float(fn(finite)) if len(finite) else None
+
+
+def metrics(track: Track, link: pd.DataFrame, scenario: Scenario) -> dict[str, float | None]:
+    """SPEC.md's metrics (null where the log has nothing to measure them from)."""
+    sep = separation_m(scenario, track.x_m, track.y_m)
+    finite = np.isfinite(track.x_m) & np.isfinite(track.y_m)
+    x, y = track.x_m[finite], track.y_m[finite]
+    t = track.t_s[np.isfinite(track.t_s)]
+    buffer = link["buffer_mb"].to_numpy(dtype=float) if not link.empty else np.empty(0)
+    dropped = link["dropped_mb"].to_numpy(dtype=float) if not link.empty else np.empty(0)
+    crosstrack = (
+        track.state["crosstrack_m"].to_numpy(dtype=float) if len(track.t_s) else np.empty(0)
+    )
+    return {
+        "duration_s": float(t.max() - t.min()) if len(t) else 0.0,
+        "distance_m": float(np.hypot(np.diff(x), np.diff(y)).sum()),  # horizontal path
+        "min_separation_m": _nan_stat(np.min, sep),
+        "max_separation_m": _nan_stat(np.max, sep),
+        "max_buffer_mb": _nan_stat(np.max, buffer),
+        "dropped_mb": _nan_stat(np.max, dropped) or 0.0,
+        "max_crosstrack_m": _nan_stat(np.max, np.abs(crosstrack)),
+        "samples": float(len(track.t_s)),
+    }
+
+
+def check_log(log: FlightLog) -> CheckReport:
+    """Run every check on ``log`` (geometry from its own ``/scenario``); sorted by start time."""
+    scenario = log.scenario_model
+    track = Track.from_log(log)
+    link = log.link
+    found = [
+        *check_row(track, scenario),
+        *check_dof(track, scenario),
+        *check_no_fly(track, scenario),
+        *check_storage_overflow(link, track, scenario),
+        *check_loss_of_control(track, log.events, scenario),
+    ]
+    found.sort(key=lambda v: (v.t_start_s, v.kind.value))
+    return CheckReport(tuple(found), metrics(track, link, scenario), truncated=log.truncated)

@@ -1,0 +1,10 @@
+"""The root exception of the `logs` package."""
+
+
+class LogError(Exception):
+    """A flight log cannot be read or checked (not MCAP, no scenario, bad scenario, ...).
+
+    The message is one line a user can act on: ``FILE: what is wrong``. The command line
+    turns it into exit code 2 and prints only the message. A log that reads but breaks the
+    rules is not an error: that is a :class:`logs.checks.CheckReport` with violations.
+    """

@@ -1,0 +1,246 @@
+"""Read a flight log (any MCAP written to SPEC.md "Flight log") into pandas frames.
+
+Liberal in what it reads, because the checker must work on logs fitl did not write: zstd,
+lz4 or uncompressed chunks (or none), ints where floats are expected, extra fields, extra
+topics, missing optional topics, messages out of time order. It reads the file as a stream
+of records, not through the summary section, so a file cut short by a crash yields every
+record before the cut, with ``truncated`` set. What is not an MCAP flight log at all (no MCAP
+magic, no ``/scenario``, a scenario that does not validate) is a :class:`LogError`.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from mcap.exceptions import McapError
+from mcap.records import Channel, Footer, Message, Schema
+from mcap.stream_reader import StreamReader
+
+from scenarios import Scenario, ScenarioError, parse_scenario
+
+from . import schemas
+from .errors import LogError
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
+
+_NUMERIC_STATE = tuple(f for f in schemas.STATE_FIELDS if f != "waypoint")
+_NUMERIC_LINK = tuple(f for f in schemas.LINK_FIELDS if f != "station")
+
+
+@dataclass(frozen=True)
+class FlightLog:
+    """One flight log, read.
+
+    ``scenario``: the logged ``/scenario`` dict, as written. ``scenario_model``: the same,
+    parsed and validated. ``frames``: topic -> DataFrame indexed by log time in seconds
+    (``log_time_s``), columns as SPEC.md names the fields. ``route``: the ``/route`` GeoJSON
+    FeatureCollection, or None. ``truncated``: the file ended before its footer (a crash),
+    or a record was unreadable; everything before that point is here.
+    """
+
+    path: Path
+    scenario: dict[str, Any]
+    scenario_model: Scenario
+    frames: dict[str, pd.DataFrame]
+    route: dict[str, Any] | None = None
+    truncated: bool = False
+    skipped_topics: tuple[str, ...] = field(default=())
+
+    @property
+    def events(self) -> pd.DataFrame:
+        """``/events`` (empty, with the foxglove.Log columns, when the log has none)."""
+        return self.frame(schemas.EVENTS.name)
+
+    @property
+    def state(self) -> pd.DataFrame:
+        return self.frame(schemas.STATE.name)
+
+    @property
+    def link(self) -> pd.DataFrame:
+        return self.frame(schemas.LINK.name)
+
+    def frame(self, topic: str) -> pd.DataFrame:
+        """The frame of ``topic``; an empty frame with the SPEC.md columns if it is absent."""
+        if topic in self.frames:
+            return self.frames[topic]
+        return _typed_frame(topic, [], [])
+
+
+def read_log(path: str | Path) -> FlightLog:
+    """Read the MCAP flight log at ``path``; raises :class:`LogError` if it is not one."""
+    path = Path(path)
+    label = str(path)
+    try:
+        stream = open(path, "rb")  # noqa: SIM115 (closed below; the reader streams from it)
+    except FileNotFoundError:
+        raise LogError(f"{label}: file not found") from None
+    except IsADirectoryError:
+        raise LogError(f"{label}: is a directory, not a flight log") from None
+    except OSError as e:
+        raise LogError(f"{label}: cannot read: {e.strerror}") from None
+    with stream:
+        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise LogError(f"{label}: not an MCAP file (bad magic bytes)")
+        stream.seek(0, 2)
+        size = stream.tell()
+        stream.seek(0)
+        raw, skipped, truncated = _read_messages(stream, size)
+
+    scenario_msgs = raw.pop(schemas.SCENARIO.name, [])
+    if not scenario_msgs:
+        hint = " (the file is truncated)" if truncated else ""
+        raise LogError(f"{label}: no /scenario message{hint}: the log cannot be checked")
+    scenario = scenario_msgs[-1][1]
+    if not isinstance(scenario, dict):
+        raise LogError(f"{label}: /scenario: expected a JSON object")
+    try:
+        model = parse_scenario(scenario, f"{label}: /scenario")
+    except ScenarioError as e:
+        raise LogError(str(e)) from None
+
+    route = None
+    route_msgs = raw.pop(schemas.ROUTE.name, [])
+    if route_msgs:
+        route = _geojson(route_msgs[-1][1], label)
+
+    frames = {}
+    for topic, msgs in raw.items():
+        msgs.sort(key=lambda m: m[0])  # stable: equal times keep file order
+        times = [m[0] for m in msgs]
+        bodies = [m[1] if isinstance(m[1], dict) else {"value": m[1]} for m in msgs]
+        frames[topic] = _typed_frame(topic, times, bodies)
+    return FlightLog(
+        path=path,
+        scenario=scenario,
+        scenario_model=model,
+        frames=frames,
+        route=route,
+        truncated=truncated,
+        skipped_topics=tuple(sorted(skipped)),
+    )
+
+
+def _read_messages(
+    stream: Any, size: int
+) -> tuple[dict[str, list[tuple[int, Any]]], set[str], bool]:
+    """topic -> [(log_time_ns, decoded JSON)], topics skipped (not JSON), truncated flag."""
+    channels: dict[int, Channel] = {}
+    schema_by_id: dict[int, Schema] = {}
+    raw: dict[str, list[tuple[int, bytes]]] = {}
+    skipped: set[str] = set()
+    complete = False
+    # a length field past the end of the file is a cut (or garbage); don't try to allocate it
+    reader = StreamReader(stream, validate_crcs=True, record_size_limit=max(size, 1))
+    try:
+        for record in reader.records:
+            if isinstance(record, Message):
+                channel = channels.get(record.channel_id)
+                if channel is None:
+                    continue  # a message before its channel breaks the format; skip it
+                if channel.message_encoding.lower() != schemas.MESSAGE_ENCODING:
+                    skipped.add(channel.topic)
+                    continue
+                raw.setdefault(channel.topic, []).append((record.log_time, record.data))
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Schema):
+                schema_by_id[record.id] = record
+            elif isinstance(record, Footer):
+                complete = True
+    # what a cut or corrupted file raises from inside mcap and its decompressors
+    except (McapError, struct.error, ValueError, EOFError, OSError, RuntimeError, MemoryError):
+        complete = False
+    except Exception as e:  # zstandard.ZstdError / lz4 errors have no common base to name
+        if type(e).__module__.split(".")[0] not in {"zstandard", "lz4", "_zstd"}:
+            raise
+        complete = False
+    out = {}
+    for topic, msgs in raw.items():
+        decoded = _decode_json([data for _, data in msgs])
+        out[topic] = [
+            (t, body) for (t, _), body in zip(msgs, decoded, strict=True) if body is not _BAD
+        ]
+        if len(out[topic]) < len(msgs):
+            skipped.add(topic)
+    return out, skipped, not complete
+
+
+_BAD = object()
+
+
+def _decode_json(payloads: list[bytes]) -> list[Any]:
+    """JSON messages -> values; one parse of the whole topic as an array is several times
+    faster than a parse per message, and a bad message (rare) falls back to one by one."""
+    try:
+        values = json.loads(b"[" + b",".join(payloads) + b"]")
+        if len(values) == len(payloads):  # else a payload held a comma-separated list
+            return values
+    except (ValueError, UnicodeDecodeError):
+        pass
+    values = []
+    for data in payloads:
+        try:
+            values.append(json.loads(data))
+        except (ValueError, UnicodeDecodeError):
+            values.append(_BAD)
+    return values
+
+
+def _geojson(message: Any, label: str) -> dict[str, Any] | None:
+    text = message.get("geojson") if isinstance(message, dict) else None
+    if not isinstance(text, str):
+        return None
+    try:
+        data = json.loads(text)
+    except ValueError:
+        raise LogError(f"{label}: /route: geojson is not valid JSON") from None
+    return data if isinstance(data, dict) else None
+
+
+def _typed_frame(topic: str, times_ns: list[int], bodies: list[dict[str, Any]]) -> pd.DataFrame:
+    """A frame of ``bodies`` indexed by log time (s), with SPEC.md columns typed and present."""
+    index = pd.Index(np.asarray(times_ns, dtype=np.int64) / 1e9, name=TIME_INDEX)
+    frame = pd.DataFrame.from_records(bodies, index=index) if bodies else pd.DataFrame(index=index)
+    if topic == schemas.STATE.name:
+        _numeric(frame, _NUMERIC_STATE)
+        frame["waypoint"] = pd.to_numeric(
+            frame.get("waypoint", pd.Series(index=index, dtype=float)), errors="coerce"
+        ).astype("Int64")
+        _fill_time(frame)
+    elif topic == schemas.LINK.name:
+        _numeric(frame, _NUMERIC_LINK)
+        station = frame.get("station", pd.Series(index=index, dtype=object))
+        frame["station"] = station.astype(object).where(station.notna(), None)
+        _fill_time(frame)
+    elif topic == schemas.FIX.name:
+        _numeric(frame, schemas.FIX_FIELDS)
+    elif topic == schemas.EVENTS.name:
+        level = pd.to_numeric(frame.get("level", pd.Series(index=index)), errors="coerce")
+        frame["level"] = level.fillna(0).astype(int)
+        for name in ("message", "name"):
+            frame[name] = frame.get(name, pd.Series("", index=index)).fillna("").astype(str)
+        frame["t_s"] = index.to_numpy()
+    return frame
+
+
+def _numeric(frame: pd.DataFrame, columns: tuple[str, ...]) -> None:
+    for col in columns:
+        if col in frame:
+            frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
+        else:
+            frame[col] = np.nan
+
+
+def _fill_time(frame: pd.DataFrame) -> None:
+    # t_s is the field SPEC.md defines; the log time stands in where a writer left it out
+    t = frame["t_s"].to_numpy()
+    missing = ~np.isfinite(t)
+    if missing.any():
+        frame.loc[missing, "t_s"] = frame.index.to_numpy()[missing]
