@@ -208,6 +208,17 @@ def link_at(scenario: Scenario, x_m: ArrayLike, y_m: ArrayLike, alt_m: ArrayLike
         np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float), np.asarray(alt_m, dtype=float)
     )
     shape = x.shape
+    if x.size == 1:
+        # the flight loop asks one point per step: scalar math is ~20x cheaper than numpy there
+        i, d, pl, s, r = _best_link_scalar(scenario, float(x.flat[0]), float(y.flat[0]),
+                                           float(alt.flat[0]))  # fmt: skip
+        return LinkBudget(
+            station_index=np.full(shape, i, dtype=np.int64),
+            distance_m=np.full(shape, d),
+            pathloss_db=np.full(shape, pl),
+            snr_db=np.full(shape, s),
+            rate_mbps=np.full(shape, r),
+        )
     xf, yf, af = (a.reshape(-1) for a in (x, y, alt))
     n = xf.size
     index = np.full(n, NO_STATION, dtype=np.int64)
@@ -257,6 +268,42 @@ def _best_link(
         loss[better] = pl[better]
         snr[better] = s[better]
         rate[better] = r[better]
+
+
+def _best_link_scalar(
+    scenario: Scenario, x: float, y: float, alt: float
+) -> tuple[int, float, float, float, float]:
+    """:func:`_best_link` for one point with :mod:`math`: (index, distance, loss, snr, rate)."""
+    radio = scenario.radio
+    eirp_dbm = radio.tx_power_dbm + radio.tx_gain_dbi
+    noise = radio_noise_dbm(radio)
+    f_db = 20.0 * math.log10(radio.frequency_mhz) + FSPL_CONSTANT_DB
+    if radio.model is RadioModel.FREE_SPACE:
+        slope = 20.0
+    elif radio.model is RadioModel.LOG_DISTANCE:
+        slope = 10.0 * radio.pathloss_exponent
+    else:
+        slope = max(23.9 - 1.8 * math.log10(max(alt, MIN_RMA_HEIGHT_M)), 20.0)
+        f_db = 20.0 * math.log10(40.0 * math.pi * (radio.frequency_mhz / 1000.0) / 3.0)
+    best: tuple[int, float, float, float, float] = (NO_STATION, math.nan, math.nan, math.nan, 0.0)
+    for i, st in enumerate(scenario.base_stations):
+        dx, dy = x - st.position[0], y - st.position[1]
+        if st.max_range_m is not None and math.hypot(dx, dy) > st.max_range_m:
+            continue
+        if st.azimuth_deg is not None and st.beamwidth_deg is not None and st.beamwidth_deg < 360:
+            bearing = math.degrees(math.atan2(dx, dy)) % 360.0
+            if abs((bearing - st.azimuth_deg + 180.0) % 360.0 - 180.0) > st.beamwidth_deg / 2.0:
+                continue
+        d = math.sqrt(dx * dx + dy * dy + (alt - st.height_m) ** 2)
+        pl = slope * math.log10(max(d, MIN_DISTANCE_M)) + f_db
+        s = eirp_dbm + st.gain_dbi - pl - noise
+        r = 0.0
+        if s >= radio.min_snr_db:
+            eff = radio.shannon_alpha * math.log2(1.0 + 10.0 ** (s / 10.0))
+            r = radio.bandwidth_mhz * min(eff, radio.max_spectral_eff)
+        if best[0] == NO_STATION or r > best[4] or (r == best[4] and s > best[3]):
+            best = (i, d, pl, s, r)
+    return best
 
 
 def station_name(scenario: Scenario, index: int) -> str | None:

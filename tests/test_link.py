@@ -253,7 +253,9 @@ def test_vectorized_scalar_and_reference_agree(
         one = link_at(s, x, y, alt)
         assert one.station_index.shape == ()
         assert int(one.station_index) == vec.station_index[k]
-        assert float(one.rate_mbps) == pytest.approx(vec.rate_mbps[k], rel=1e-12, abs=1e-12)
+        for name in ("distance_m", "pathloss_db", "snr_db", "rate_mbps"):
+            a, b = float(getattr(one, name)), float(getattr(vec, name)[k])
+            assert a == pytest.approx(b, rel=1e-9, abs=1e-9, nan_ok=True), name
         index, snr, rate = reference_link(s, x, y, alt)
         if index == NO_STATION:
             assert vec.station_index[k] == NO_STATION and np.isnan(vec.snr_db[k])
