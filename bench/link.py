@@ -53,8 +53,9 @@ def run(n_points: int, repeats: int) -> list[str]:
         f"  {platform.machine()}  {os.cpu_count()} cpus (shared; best of {repeats})",
         f"# scenario powerline ({n_st} stations, max_range_m set), {n_points} random points"
         " in the corridor's bounds",
-        f"{'model':<14}{'points/s':>14}{'points/s/station':>20}  target >= {TARGET_PER_S_PER_STATION:.0e}",
-    ]  # fmt: skip
+        f"{'model':<14}{'points/s':>14}{'points/s/station':>20}"
+        f"  target >= {TARGET_PER_S_PER_STATION:.0e}",
+    ]
     for model in RadioModel:
         sm = with_model(s, model)
         t = best_time_s(lambda sm=sm: link_at(sm, x, y, alt), repeats)
