@@ -5,7 +5,9 @@ SPEC.md "Flight log" and "Check report" are the contract; docs/interfaces.md the
 
 from .checks import CheckReport, Violation, ViolationKind, check_log
 from .errors import LogError
+from .layers import LayerKind, map_layers
 from .reader import FlightLog, read_log
+from .report import write_report_html
 from .schemas import EventLevel
 from .writer import Compression, FlightLogWriter
 
@@ -15,9 +17,12 @@ __all__ = [
     "EventLevel",
     "FlightLog",
     "FlightLogWriter",
+    "LayerKind",
     "LogError",
     "Violation",
     "ViolationKind",
     "check_log",
+    "map_layers",
     "read_log",
+    "write_report_html",
 ]

@@ -279,8 +279,9 @@ def check_no_fly(track: Track, scenario: Scenario) -> list[Violation]:
         if not inside.any():
             continue
         depth = np.where(inside, shapely.distance(zone.polygon.boundary, points), np.nan)
-        out += _violations(ViolationKind.NO_FLY, track, scenario, inside, depth,
-                           np.nanargmax, 0.0, zone.name)  # fmt: skip
+        out += _violations(
+            ViolationKind.NO_FLY, track, scenario, inside, depth, np.nanargmax, 0.0, zone.name
+        )
     return out
 
 
@@ -360,9 +361,17 @@ def check_loss_of_control(
     out = []
     for a, b in runs(mask):
         s = slice(a, b + 1)
-        causes = [name for name, m in (("diverged", diverged), ("hit the ground", ground),
-                                       ("reported", reported), ("stalled", stall),
-                                       ("upset", rolled | pitched)) if m[s].any()]  # fmt: skip
+        causes = [
+            name
+            for name, m in (
+                ("diverged", diverged),
+                ("hit the ground", ground),
+                ("reported", reported),
+                ("stalled", stall),
+                ("upset", rolled | pitched),
+            )
+            if m[s].any()
+        ]
         worst, limit, i = None, None, a
         if ground[s].any():
             i = a + int(np.nanargmin(np.where(ground[s], alt[s], np.inf)))

@@ -1,0 +1,150 @@
+"""A synthetic flight for tests, benchmarks and report previews: no JSBSim.
+
+The aircraft flies a parallel offset of the infrastructure line at the mission airspeed and
+altitude, on the side of the mission's start; the link and buffer come from the radio model
+(``scenarios.link``, ``scenarios.buffer``). Kinematics only: good enough to exercise the log,
+the checks and the report with the geometry and link of a real scenario.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.geometry import Point
+
+from scenarios import Scenario
+from scenarios.buffer import VideoBuffer
+from scenarios.frame import local_to_lonlat
+from scenarios.link import link_at, station_name
+
+from .layers import map_layers
+from .schemas import EventLevel
+from .writer import Compression, FlightLogWriter
+
+Floats = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SyntheticFlight:
+    """Per-sample arrays (length n) of a flight sampled at ``rate_hz``; local frame."""
+
+    t_s: Floats
+    x_m: Floats
+    y_m: Floats
+    alt_m: Floats
+    heading_deg: Floats
+    lon_deg: Floats
+    lat_deg: Floats
+    station: list[str | None]
+    distance_m: Floats
+    pathloss_db: Floats
+    snr_db: Floats
+    rate_mbps: Floats
+    buffer_mb: Floats
+    dropped_mb: Floats
+    route_m: Floats  # the "planned" waypoints (n x 2)
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+
+def synthetic_flight(
+    scenario: Scenario,
+    *,
+    rate_hz: float = 10.0,
+    duration_s: float | None = None,
+    offset_m: float | None = None,
+) -> SyntheticFlight:
+    """Fly ``offset_m`` (default: mid-corridor) beside the line; ``duration_s`` (default: to the
+    line's end) repeats the path back and forth if it is longer than one pass."""
+    infra = scenario.infrastructure
+    offset = (infra.row_m + infra.dof_m) / 2 if offset_m is None else offset_m
+    start = Point(scenario.mission.start)
+    left, right = infra.line.offset_curve(offset), infra.line.offset_curve(-offset)
+    path = left if left.distance(start) <= right.distance(start) else right
+    speed = scenario.mission.airspeed_mps
+    one_pass_s = path.length / speed
+    duration = one_pass_s if duration_s is None else duration_s
+    t = np.arange(0.0, duration + 1e-9, 1.0 / rate_hz)
+    s = (t * speed) % (2 * path.length)
+    s = np.where(s > path.length, 2 * path.length - s, s)  # there and back again
+    pts = shapely.line_interpolate_point(path, s)
+    xy = shapely.get_coordinates(pts)
+    x, y = xy[:, 0], xy[:, 1]
+    dx, dy = np.gradient(x), np.gradient(y)
+    heading = np.degrees(np.arctan2(dx, dy)) % 360.0  # compass: 0 north, clockwise
+    alt = np.full_like(t, scenario.mission.altitude_m)
+    lon, lat = local_to_lonlat(x, y, scenario.origin)
+
+    link = link_at(scenario, x, y, alt)
+    buf = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
+    buffer_mb, dropped_mb = np.empty_like(t), np.empty_like(t)
+    dt = 1.0 / rate_hz
+    for i, r in enumerate(link.rate_mbps.tolist()):
+        if i:
+            buf.step(r, dt)
+        buffer_mb[i], dropped_mb[i] = buf.buffer_mb, buf.dropped_mb
+    names = [station_name(scenario, int(k)) for k in range(len(scenario.base_stations))]
+    station = [names[k] if k >= 0 else None for k in link.station_index.tolist()]
+    return SyntheticFlight(
+        t_s=t,
+        x_m=x,
+        y_m=y,
+        alt_m=alt,
+        heading_deg=heading,
+        lon_deg=lon,
+        lat_deg=lat,
+        station=station,
+        distance_m=link.distance_m,
+        pathloss_db=link.pathloss_db,
+        snr_db=link.snr_db,
+        rate_mbps=link.rate_mbps,
+        buffer_mb=buffer_mb,
+        dropped_mb=dropped_mb,
+        route_m=np.asarray(path.coords),
+    )
+
+
+def _opt(v: float) -> float | None:
+    return None if not np.isfinite(v) else v
+
+
+def write_flight(
+    path: str | Path,
+    scenario: Scenario,
+    flight: SyntheticFlight,
+    *,
+    compression: Compression = Compression.ZSTD,
+) -> None:
+    """Log ``flight`` to ``path`` through :class:`FlightLogWriter`, as the flight loop would."""
+    speed = scenario.mission.airspeed_mps
+    with FlightLogWriter(path, compression=compression) as log:
+        log.write_scenario(scenario.to_dict())
+        log.write_route(map_layers(scenario, flight.route_m))
+        log.write_event(0.0, EventLevel.INFO, "start of flight")
+        cols = zip(
+            flight.t_s.tolist(),
+            flight.x_m.tolist(),
+            flight.y_m.tolist(),
+            flight.alt_m.tolist(),
+            flight.heading_deg.tolist(),
+            flight.lon_deg.tolist(),
+            flight.lat_deg.tolist(),
+            flight.station,
+            flight.distance_m.tolist(),
+            flight.pathloss_db.tolist(),
+            flight.snr_db.tolist(),
+            flight.rate_mbps.tolist(),
+            flight.buffer_mb.tolist(),
+            flight.dropped_mb.tolist(),
+            strict=True,
+        )
+        for t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop in cols:
+            log.write_fix(t, lat, lon, alt)
+            log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0)
+            log.write_link(t, st, _opt(d), _opt(pl), _opt(snr), rate, b, drop)
+        log.write_event(float(flight.t_s[-1]), EventLevel.INFO, "end of flight")
