@@ -1,0 +1,153 @@
+"""Numba kernels on a raster world: exact line of sight, hole run along a segment, headings.
+
+Grid units throughout: cell (iy, ix) is the closed square [ix, ix + 1] x [iy, iy + 1]; its
+centre is (ix + 0.5, iy + 0.5). ``free[iy, ix]`` is nonzero where the cell is navigable,
+``hole[iy, ix]`` nonzero where it is a coverage hole. Nothing here knows about scenarios.
+
+The line-of-sight rule is SPEC.md's exact one: a segment is blocked when it touches a blocked
+cell's closed square anywhere, even at a single corner. A Bresenham or Amanatides-Woo walk
+visits only the cells whose interiors the segment crosses, so it lets a leg clip a corner; the
+column sweep below enumerates every closed square the segment meets.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Touching within this many cells counts as touching: floating error then errs on "blocked".
+TOUCH_EPS = 1e-9
+# A heading change below this (radians) is "no turn" (collinear waypoints from cell centres are
+# exactly collinear in floating point; start and goal points are not on the lattice).
+STRAIGHT_RAD = 1e-9
+
+
+@njit(cache=True)
+def segment_clear(free: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """True if the segment a-b touches only free cells (closed squares; corners count)."""
+    ny, nx = free.shape
+    xmin = min(ax, bx)
+    xmax = max(ax, bx)
+    dx = bx - ax
+    dy = by - ay
+    i0 = int(math.ceil(xmin - TOUCH_EPS)) - 1
+    i1 = int(math.floor(xmax + TOUCH_EPS))
+    for i in range(i0, i1 + 1):
+        if i < 0 or i >= nx:
+            return False
+        lo = max(float(i), xmin)
+        hi = min(float(i + 1), xmax)
+        if hi < lo:  # the column only grazes the segment's end within TOUCH_EPS
+            hi = lo
+        if abs(dx) < 1e-15:
+            ylo = min(ay, by)
+            yhi = max(ay, by)
+        else:
+            ya = ay + (lo - ax) / dx * dy
+            yb = ay + (hi - ax) / dx * dy
+            ylo = min(ya, yb)
+            yhi = max(ya, yb)
+        j0 = int(math.ceil(ylo - TOUCH_EPS)) - 1
+        j1 = int(math.floor(yhi + TOUCH_EPS))
+        for j in range(j0, j1 + 1):
+            if j < 0 or j >= ny or free[j, i] == 0:
+                return False
+    return True
+
+
+@njit(cache=True)
+def hole_run(
+    hole: np.ndarray, ax: float, ay: float, bx: float, by: float, run0: float
+) -> tuple[float, float]:
+    """Walk a-b through the cells its interior crosses; return (max_run, end_run).
+
+    ``run0``: length of the contiguous hole stretch that ends at a (grid units). A stretch
+    grows by the length of the segment inside hole cells and resets to 0 in a covered cell.
+    Cell walk after Amanatides & Woo, "A fast voxel traversal algorithm" (Eurographics 1987).
+    """
+    ny, nx = hole.shape
+    dx = bx - ax
+    dy = by - ay
+    length = math.hypot(dx, dy)
+    run = run0
+    best = run0
+    if length == 0.0:
+        return best, run
+    ix = int(math.floor(ax))
+    iy = int(math.floor(ay))
+    inf = math.inf
+    if dx > 0:
+        step_x = 1
+        t_max_x = (ix + 1 - ax) / dx
+        t_dx = 1.0 / dx
+    elif dx < 0:
+        step_x = -1
+        t_max_x = (ax - ix) / -dx
+        t_dx = -1.0 / dx
+    else:
+        step_x = 0
+        t_max_x = inf
+        t_dx = inf
+    if dy > 0:
+        step_y = 1
+        t_max_y = (iy + 1 - ay) / dy
+        t_dy = 1.0 / dy
+    elif dy < 0:
+        step_y = -1
+        t_max_y = (ay - iy) / -dy
+        t_dy = -1.0 / dy
+    else:
+        step_y = 0
+        t_max_y = inf
+        t_dy = inf
+    t = 0.0
+    while True:
+        t_next = min(t_max_x, t_max_y, 1.0)
+        piece = (t_next - t) * length
+        if piece > 1e-12:  # a zero-length piece (a start on a cell edge) decides nothing
+            in_hole = True  # outside the raster there is no receiver either
+            if 0 <= ix < nx and 0 <= iy < ny:
+                in_hole = hole[iy, ix] != 0
+            if in_hole:
+                run += piece
+                best = max(best, run)
+            else:
+                run = 0.0
+        if t_next >= 1.0:
+            break
+        if t_max_x < t_max_y:
+            ix += step_x
+            t_max_x += t_dx
+        else:
+            iy += step_y
+            t_max_y += t_dy
+        t = t_next
+    return best, run
+
+
+@njit(cache=True)
+def turn_rad(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
+    """Heading change at b between a->b and b->c, radians in [0, pi]."""
+    ux = bx - ax
+    uy = by - ay
+    vx = cx - bx
+    vy = cy - by
+    return abs(math.atan2(ux * vy - uy * vx, ux * vx + uy * vy))
+
+
+@njit(cache=True)
+def heading_bin(ax: float, ay: float, bx: float, by: float, n_bins: int) -> int:
+    """Which of ``n_bins`` equal heading sectors the direction a->b falls in."""
+    if n_bins == 1:
+        return 0
+    ang = math.atan2(by - ay, bx - ax) + math.pi  # [0, 2 pi]
+    b = int(ang / (2.0 * math.pi) * n_bins)
+    return b % n_bins
+
+
+# The 8-neighbourhood, as (dx, dy) in cells.
+NEIGHBOURS = np.array(
+    [[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=np.int64
+)

@@ -1,0 +1,133 @@
+"""Pieces shared by the grid searches: compact cell ids, positions, reachability, path export.
+
+Cells are numbered flat (iy * nx + ix). The searches keep their per-cell arrays over the free
+cells only (a 40 km corridor is ~3 % of its bounding box), through ``compact_ids``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from ._kernels import NEIGHBOURS, segment_clear
+from .world import XY, RasterWorld
+
+# Rejection counters the searches keep, by the constraint that refused a move.
+REJ_BLOCKED = 0  # the move touches a blocked cell (corridor edge, no-fly zone, obstacle)
+REJ_TURN = 1
+REJ_LEG = 2
+REJ_STORAGE = 3
+N_REJ = 4
+
+# Search end states.
+END_FOUND = 0
+END_EXHAUSTED = 1  # open list empty
+END_CAPPED = 2  # expansion cap reached
+
+
+@njit(cache=True)
+def compact_ids(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cid, flat_of): flat cell -> compact id (-1 if blocked), compact id -> flat cell."""
+    flat = free.ravel()
+    n = 0
+    for k in range(flat.size):
+        if flat[k] != 0:
+            n += 1
+    cid = np.full(flat.size, -1, np.int64)
+    flat_of = np.empty(n, np.int64)
+    n = 0
+    for k in range(flat.size):
+        if flat[k] != 0:
+            cid[k] = n
+            flat_of[n] = k
+            n += 1
+    return cid, flat_of
+
+
+@njit(cache=True)
+def cell_pos(
+    flat: int, nx: int, s_cell: int, g_cell: int, sx: float, sy: float, gx: float, gy: float
+) -> tuple[float, float]:
+    """Where a cell's vertex is: the exact start/goal point in their cells, else the centre."""
+    if flat == s_cell:
+        return sx, sy
+    if flat == g_cell:
+        return gx, gy
+    return flat % nx + 0.5, flat // nx + 0.5
+
+
+@njit(cache=True)
+def grid_reachable(free: np.ndarray, s_cell: int, g_cell: int) -> bool:
+    """Is the goal cell 8-connected to the start cell through free cells (corner rule)?"""
+    ny, nx = free.shape
+    seen = np.zeros(nx * ny, np.uint8)
+    stack = np.empty(nx * ny, np.int64)
+    top = 0
+    stack[top] = s_cell
+    top += 1
+    seen[s_cell] = 1
+    while top > 0:
+        top -= 1
+        c = stack[top]
+        if c == g_cell:
+            return True
+        ix = c % nx
+        iy = c // nx
+        for k in range(8):
+            jx = ix + NEIGHBOURS[k, 0]
+            jy = iy + NEIGHBOURS[k, 1]
+            if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
+                continue
+            n = jy * nx + jx
+            if seen[n] or free[jy, jx] == 0:
+                continue
+            if not segment_clear(free, ix + 0.5, iy + 0.5, jx + 0.5, jy + 0.5):
+                continue
+            seen[n] = 1
+            stack[top] = n
+            top += 1
+    return False
+
+
+def path_to_metres(world: RasterWorld, pts_grid: NDArray[np.float64], start_m: XY, goal_m: XY):
+    """Grid-unit vertices -> metres, with the exact start and goal points at the ends."""
+    pts = world.to_metres(pts_grid[:, 0], pts_grid[:, 1])
+    pts[0] = start_m
+    pts[-1] = goal_m
+    return pts
+
+
+def budget_grid(world: RasterWorld, metres: float) -> float:
+    return math.inf if math.isinf(metres) else metres / world.cell_m
+
+
+def unreachable_reason(world: RasterWorld, s_cell: int, g_cell: int) -> str | None:
+    """A one-line reason when no grid path at all joins start and goal, else None."""
+    if not world.free_u8.ravel()[s_cell]:
+        return "the start's cell is blocked (outside the corridor band or in a no-fly zone)"
+    if not world.free_u8.ravel()[g_cell]:
+        return "the goal's cell is blocked (outside the corridor band or in a no-fly zone)"
+    if not grid_reachable(world.free_u8, s_cell, g_cell):
+        return (
+            "the goal is unreachable: no path through the corridor avoids the blocked cells "
+            "(corridor edges and no-fly zones separate start and goal)"
+        )
+    return None
+
+
+REJ_NAMES = ("corridor/no-fly", "turn", "min-leg", "storage")
+
+
+def closed_by(rejections: NDArray[np.int64]) -> str:
+    """Name the constraint that refused the most moves (the one that closed the search)."""
+    names = REJ_NAMES
+    order = np.argsort(-rejections[1:]) + 1  # blocked moves are the grid's edge, always many
+    worst = int(order[0])
+    detail = ", ".join(
+        f"{names[i]} {int(rejections[i])}" for i in range(len(names)) if rejections[i]
+    )
+    lead = names[worst] if rejections[worst] else names[0]
+    return f"the {lead} constraint closed the search (moves refused: {detail or 'none'})"

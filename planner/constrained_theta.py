@@ -1,0 +1,355 @@
+"""The seed's angle-constrained Theta* (seed report, "Angle-Constrained Theta*" and
+"Degenerate Cases during Constrained Expansion").
+
+Basic Theta* (Nash et al., "Theta*: Any-Angle Path Planning on Grids", JAIR 2010) with:
+
+- grandparent check: the shortcut parent(c) -> n is taken only if the heading change at
+  parent(c), between grandparent->parent and parent->n, is within ``max_turn``;
+- parent check: otherwise fall back to the A* step c -> n, if the turn at c is within limit;
+- min-leg check, on non-collinear steps only: a leg that now ends in a turn must be at least
+  ``min_leg`` long (the seed's Theorem: grandparent, parent, current are never collinear,
+  so only the newest leg needs checking);
+- unit-step backtracking: a node none of whose neighbours can be reached is a dead end; the
+  shortcut that led to it is rescinded (blocked for good) and the neighbour that took part in
+  the triangle inequality (the node whose expansion produced it) is reopened, so it can try
+  the detour through itself;
+- coverage holes: a path entering a hole switches the search to an inner open list seeded
+  with the entry node, which explores the hole exhaustively before any node outside it; the
+  exits it finds are merged into the main open list afterwards. Entry and exit nodes are
+  forced parents: no shortcut joins nodes on different sides of a hole boundary. The hole
+  stretch is carried along exactly (the length inside hole cells of every leg, reset in
+  covered cells) and a move that would make it longer than ``max_hole_run`` is refused.
+
+Where the seed is ambiguous, and what this module does:
+
+1. One parent per cell. The seed keeps Theta*'s single parent per cell; with a turn limit
+   that closes a cell reached at the wrong heading and makes the search fail in narrow
+   places, which the seed answers with backtracking described only for one greedy path. Here
+   the closed list is keyed by (cell, heading sector) with ``heading_bins`` sectors (16 by
+   default), so a cell may hold one parent per incoming heading sector.
+   ``heading_bins=1`` is the literal one-parent-per-cell variant (measured in the benchmark).
+2. "Backtrack to the neighbour that took part in the triangle inequality": read as the node
+   whose expansion generated the dead end (Theta*'s A* predecessor). A node is reopened at
+   most ``MAX_REOPEN`` times so the search terminates.
+3. The seed's distance-based rollback inside holes ("go back the distance to the nearest
+   boundary") is subsumed by 2 and by refusing a move as soon as the stretch would exceed
+   the bound; it is not implemented separately.
+4. "Exhaustive" inner exploration: every node inside the hole reachable from the entry within
+   the storage bound is expanded (closed list rules as usual), in f-order.
+5. The rescinded segments are (parent node, cell) pairs; a rescinded shortcut is never
+   retried, the A* step through the reopened node still is.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+from numba import njit
+
+from . import _search_common as sc
+from ._kernels import NEIGHBOURS, STRAIGHT_RAD, heading_bin, hole_run, segment_clear, turn_rad
+from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
+
+MAX_REOPEN = 3
+DEFAULT_HEADING_BINS = 32
+DEFAULT_SHORTCUT_DEPTH = 4
+DEFAULT_MAX_EXPANSIONS = 20_000_000
+
+
+@njit(cache=True)
+def _h(flat, nx, s_cell, g_cell, sx, sy, gx, gy):
+    x, y = sc.cell_pos(flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+    return math.hypot(gx - x, gy - y)
+
+
+@njit(cache=True)
+def _search(  # noqa: C901 - one loop, kept together so numba compiles it as one unit
+    free,
+    hole,
+    sx,
+    sy,
+    gx,
+    gy,
+    s_cell,
+    g_cell,
+    max_turn,
+    min_leg,
+    budget,
+    n_bins,
+    use_inner,
+    use_forced,
+    use_backtrack,
+    both_parents,
+    max_depth,
+    max_expansions,
+):
+    ny, nx = free.shape
+    hole_flat = hole.ravel()
+    cid, flat_of = sc.compact_ids(free)
+    n_cells = flat_of.size
+    n_states = n_cells * n_bins
+    g = np.full(n_states, np.inf)
+    parent = np.full(n_states, -1, np.int64)
+    local = np.full(n_states, -1, np.int64)
+    run = np.zeros(n_states)
+    leg = np.zeros(n_states)  # length of the straight leg ending at the state
+    closed = np.zeros(n_states, np.uint8)
+    reopened = np.zeros(n_states, np.uint8)
+    rej = np.zeros(sc.N_REJ, np.int64)
+    rescinded = {np.int64(-1)}
+
+    start = cid[s_cell] * n_bins
+    g[start] = 0.0
+    main = [(0.0, np.int64(0))]
+    main.pop()
+    inner = [(0.0, np.int64(0))]
+    inner.pop()
+    exits = [np.int64(0)]
+    exits.pop()
+    heapq.heappush(main, (_h(s_cell, nx, s_cell, g_cell, sx, sy, gx, gy), np.int64(start)))
+    in_inner = False
+    expansions = 0
+    backtracks = 0
+    found = -1
+    end = sc.END_EXHAUSTED
+
+    while True:
+        if in_inner:
+            if len(inner) == 0:
+                for e in exits:
+                    if closed[e] == 0:
+                        fe = g[e] + _h(flat_of[e // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
+                        heapq.heappush(main, (fe, e))
+                exits.clear()
+                in_inner = False
+                continue
+            f, s = heapq.heappop(inner)
+        else:
+            if len(main) == 0:
+                break
+            f, s = heapq.heappop(main)
+        if closed[s] != 0:
+            continue
+        c_flat = flat_of[s // n_bins]
+        hs = _h(c_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+        if f > g[s] + hs + 1e-9:
+            continue  # a stale entry: s was reached more cheaply since
+        p = parent[s]
+        if in_inner and hole_flat[c_flat] == 0:
+            exits.append(s)  # an exit of the hole: it waits for the main open list
+            continue
+        if c_flat == g_cell:
+            found = s
+            end = sc.END_FOUND
+            break
+        if (
+            use_inner
+            and not in_inner
+            and hole_flat[c_flat] != 0
+            and p >= 0
+            and hole_flat[flat_of[p // n_bins]] == 0
+        ):
+            in_inner = True  # s entered a hole: explore it from this entry alone
+            heapq.heappush(inner, (f, s))
+            continue
+        closed[s] = 1
+        expansions += 1
+        if expansions > max_expansions:
+            end = sc.END_CAPPED
+            break
+
+        cx, cy = sc.cell_pos(c_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+        ix = c_flat % nx
+        iy = c_flat // nx
+        has_p = p >= 0
+        has_gp = False
+        px = py = gpx = gpy = 0.0
+        p_flat = -1
+        if has_p:
+            p_flat = flat_of[p // n_bins]
+            px, py = sc.cell_pos(p_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+            gp = parent[p]
+            if gp >= 0:
+                has_gp = True
+                gpx, gpy = sc.cell_pos(flat_of[gp // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
+        heap = inner if in_inner else main
+        n_valid = 0
+        for k in range(8):
+            jx = ix + NEIGHBOURS[k, 0]
+            jy = iy + NEIGHBOURS[k, 1]
+            if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
+                rej[sc.REJ_BLOCKED] += 1
+                continue
+            n_flat = jy * nx + jx
+            cn = cid[n_flat]
+            if cn < 0:
+                rej[sc.REJ_BLOCKED] += 1
+                continue
+            qx, qy = sc.cell_pos(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+            any_ok = False
+            # path 1: the A* step c -> n, with the turn at c (tried first: when c lies on the
+            # parent's line the two are the same leg, and c as parent keeps more turns open)
+            why = -1
+            straight1 = True
+            if has_p:
+                tr = turn_rad(px, py, cx, cy, qx, qy)
+                straight1 = tr <= STRAIGHT_RAD
+                if tr > max_turn:
+                    why = sc.REJ_TURN
+                elif not straight1 and leg[s] < min_leg:
+                    why = sc.REJ_LEG
+            if why < 0 and not segment_clear(free, cx, cy, qx, qy):
+                why = sc.REJ_BLOCKED
+            if why < 0:
+                worst, run_end = hole_run(hole, cx, cy, qx, qy, run[s])
+                if worst > budget:
+                    why = sc.REJ_STORAGE
+                else:
+                    any_ok = True
+                    t = cn * n_bins + heading_bin(cx, cy, qx, qy, n_bins)
+                    if closed[t] == 0:
+                        d = math.hypot(qx - cx, qy - cy)
+                        gn = g[s] + d
+                        if gn < g[t] - 1e-12:
+                            g[t] = gn
+                            parent[t] = s
+                            local[t] = s
+                            run[t] = run_end
+                            leg[t] = leg[s] + d if straight1 else d
+                            hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+                            heapq.heappush(heap, (gn + hn, t))
+            # path 2: the shortcut from the parent, if the turn at the parent allows it; then
+            # from older ancestors too (ambiguity 1), each checked the same way
+            q = p
+            depth = 0
+            while q >= 0 and depth < max_depth:
+                depth += 1
+                qq = q
+                q = parent[q]
+                q_flat = flat_of[qq // n_bins]
+                if q_flat == n_flat:
+                    continue
+                if not both_parents and why < 0:
+                    break
+                if why < 0 and straight1 and depth == 1:
+                    continue  # the same leg as path 1
+                if use_forced and not (
+                    hole_flat[q_flat] == hole_flat[c_flat] and hole_flat[c_flat] == hole_flat[n_flat]
+                ):
+                    break  # entry and exit nodes of a hole are forced parents
+                if use_backtrack and (qq * n_cells + cn) in rescinded:
+                    continue
+                ax, ay = sc.cell_pos(q_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+                straight2 = True
+                if q >= 0:
+                    bx, by = sc.cell_pos(flat_of[q // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
+                    tr = turn_rad(bx, by, ax, ay, qx, qy)
+                    straight2 = tr <= STRAIGHT_RAD
+                    if tr > max_turn or (not straight2 and leg[qq] < min_leg):
+                        continue
+                if not segment_clear(free, ax, ay, qx, qy):
+                    continue
+                worst, run_end = hole_run(hole, ax, ay, qx, qy, run[qq])
+                if worst > budget:
+                    continue
+                any_ok = True
+                t = cn * n_bins + heading_bin(ax, ay, qx, qy, n_bins)
+                if closed[t] == 0:
+                    d = math.hypot(qx - ax, qy - ay)
+                    gn = g[qq] + d
+                    if gn < g[t] - 1e-12:
+                        g[t] = gn
+                        parent[t] = qq
+                        local[t] = s
+                        run[t] = run_end
+                        leg[t] = leg[qq] + d if straight2 else d
+                        hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+                        heapq.heappush(heap, (gn + hn, t))
+            if why >= 0 and not any_ok:
+                rej[why] += 1
+            if not any_ok:
+                continue
+            n_valid += 1
+        if n_valid == 0 and use_backtrack and has_p:
+            # a dead end: rescind the shortcut that led here, retry through the A* neighbour
+            backtracks += 1
+            rescinded.add(p * n_cells + s // n_bins)
+            lo = local[s]
+            if lo >= 0 and lo != p and reopened[lo] < MAX_REOPEN:
+                reopened[lo] += 1
+                closed[lo] = 0
+                flo = flat_of[lo // n_bins]
+                heapq.heappush(heap, (g[lo] + _h(flo, nx, s_cell, g_cell, sx, sy, gx, gy), lo))
+
+    # the route, goal first
+    n_pts = 0
+    st = found
+    while st >= 0:
+        n_pts += 1
+        st = parent[st]
+    pts = np.empty((n_pts, 2))
+    st = found
+    i = n_pts - 1
+    while st >= 0:
+        pts[i, 0], pts[i, 1] = sc.cell_pos(
+            flat_of[st // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy
+        )
+        i -= 1
+        st = parent[st]
+    return end, pts, expansions, backtracks, rej
+
+
+def search(
+    world: RasterWorld,
+    start_m: XY,
+    goal_m: XY,
+    constraints: Constraints,
+    *,
+    heading_bins: int = DEFAULT_HEADING_BINS,
+    inner_open_list: bool = True,
+    forced_parents: bool = True,
+    backtracking: bool = True,
+    both_parents: bool = True,
+    shortcut_depth: int = DEFAULT_SHORTCUT_DEPTH,
+    max_expansions: int = DEFAULT_MAX_EXPANSIONS,
+) -> SearchOutcome:
+    """Plan from ``start_m`` to ``goal_m`` (metres) on ``world`` under ``constraints``."""
+    (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
+    why = sc.unreachable_reason(world, s_cell, g_cell)
+    if why is not None:
+        return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
+    end, pts, expansions, backtracks, rej = _search(
+        world.free_u8,
+        world.hole_u8,
+        sx,
+        sy,
+        gx,
+        gy,
+        s_cell,
+        g_cell,
+        math.radians(constraints.max_turn_deg) + 1e-12,
+        constraints.min_leg_m / world.cell_m - 1e-9,
+        sc.budget_grid(world, constraints.max_hole_run_m),
+        heading_bins,
+        inner_open_list,
+        forced_parents,
+        backtracking,
+        both_parents,
+        shortcut_depth,
+        max_expansions,
+    )
+    if end == sc.END_FOUND:
+        if len(pts) == 1:  # start and goal share a cell
+            pts = np.array([[sx, sy], [gx, gy]])
+        pts_m = sc.path_to_metres(world, pts, start_m, goal_m)
+        return SearchOutcome(True, pts_m, expansions, backtracks=backtracks)
+    lead = "expansion cap reached; " if end == sc.END_CAPPED else ""
+    return SearchOutcome(
+        False,
+        np.empty((0, 2)),
+        expansions,
+        backtracks=backtracks,
+        reason=f"{lead}{sc.closed_by(rej)} after {expansions} expansions",
+    )

@@ -1,0 +1,163 @@
+"""The narrow world a search sees: a raster of free cells and coverage-hole cells.
+
+Like OMPL's StateValidityChecker, this is the only thing the search modules know about the
+world: is this cell free, is this segment clear, how long is the hole stretch along it. A
+scenario (:mod:`planner.scenario_world`) and a MovingAI grid map (:mod:`planner.movingai`)
+are two ways to build one; the searches never import either.
+
+Cell (iy, ix) covers x in [x0 + ix c, x0 + (ix + 1) c], y in [y0 + iy c, y0 + (iy + 1) c]
+(metres, c = ``cell_m``, (x0, y0) = ``origin_m``, the lower-left corner of cell (0, 0)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _kernels
+from .errors import PlannerError
+
+XY = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """What a route must satisfy beyond staying on free cells.
+
+    ``max_turn_deg``: largest heading change at an inner waypoint (180 = unlimited).
+    ``min_leg_m``: shortest leg that ends in a turn. ``max_hole_run_m``: longest contiguous
+    stretch inside coverage holes (math.inf = no storage constraint).
+    """
+
+    max_turn_deg: float = 180.0
+    min_leg_m: float = 0.0
+    max_hole_run_m: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not 0 < self.max_turn_deg <= 180:
+            raise PlannerError(f"max_turn_deg must be in (0, 180], got {self.max_turn_deg}")
+        if not self.min_leg_m >= 0:
+            raise PlannerError(f"min_leg_m must be >= 0, got {self.min_leg_m}")
+        if not self.max_hole_run_m >= 0:
+            raise PlannerError(f"max_hole_run_m must be >= 0, got {self.max_hole_run_m}")
+
+
+@dataclass(frozen=True)
+class RasterWorld:
+    """``free[iy, ix]``: navigable; ``hole[iy, ix]``: coverage hole (both bool, same shape)."""
+
+    free: NDArray[np.bool_]
+    hole: NDArray[np.bool_]
+    cell_m: float
+    origin_m: XY = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if self.free.ndim != 2 or self.free.shape != self.hole.shape:
+            raise PlannerError("free and hole must be 2-D arrays of the same shape")
+        if not (math.isfinite(self.cell_m) and self.cell_m > 0):
+            raise PlannerError(f"cell_m must be > 0, got {self.cell_m}")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.free.shape  # (ny, nx)
+
+    @cached_property
+    def free_u8(self) -> NDArray[np.uint8]:
+        return np.ascontiguousarray(self.free, dtype=np.uint8)
+
+    @cached_property
+    def hole_u8(self) -> NDArray[np.uint8]:
+        return np.ascontiguousarray(self.hole, dtype=np.uint8)
+
+    def to_grid(self, x_m: float, y_m: float) -> XY:
+        """Metres -> grid units (cell (iy, ix) spans [ix, ix + 1] x [iy, iy + 1])."""
+        return ((x_m - self.origin_m[0]) / self.cell_m, (y_m - self.origin_m[1]) / self.cell_m)
+
+    def to_metres(self, gx: NDArray[np.float64], gy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Grid units -> (n x 2) metres."""
+        return np.column_stack(
+            [self.origin_m[0] + gx * self.cell_m, self.origin_m[1] + gy * self.cell_m]
+        )
+
+    def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """(ix, iy) of the cell containing the point (may lie outside the raster)."""
+        gx, gy = self.to_grid(x_m, y_m)
+        return int(math.floor(gx)), int(math.floor(gy))
+
+    def is_free(self, ix: int, iy: int) -> bool:
+        ny, nx = self.shape
+        return 0 <= ix < nx and 0 <= iy < ny and bool(self.free[iy, ix])
+
+    def segment_clear(self, a_m: XY, b_m: XY) -> bool:
+        """True if the segment touches only free cells (closed squares: corners count)."""
+        ax, ay = self.to_grid(*a_m)
+        bx, by = self.to_grid(*b_m)
+        return bool(_kernels.segment_clear(self.free_u8, ax, ay, bx, by))
+
+    def hole_run_m(self, a_m: XY, b_m: XY, run0_m: float = 0.0) -> tuple[float, float]:
+        """(longest, final) contiguous hole stretch along a-b, given ``run0_m`` at a; metres."""
+        ax, ay = self.to_grid(*a_m)
+        bx, by = self.to_grid(*b_m)
+        best, end = _kernels.hole_run(self.hole_u8, ax, ay, bx, by, run0_m / self.cell_m)
+        return best * self.cell_m, end * self.cell_m
+
+    def with_free(self, free: NDArray[np.bool_]) -> RasterWorld:
+        """The same world with another free mask (the brute-force baseline blocks cells)."""
+        return RasterWorld(free=free, hole=self.hole, cell_m=self.cell_m, origin_m=self.origin_m)
+
+
+@dataclass(frozen=True)
+class SearchOutcome:
+    """What a search returns: a route in metres (start first, goal last) or why there is none."""
+
+    found: bool
+    waypoints_m: NDArray[np.float64]
+    expansions: int
+    iterations: int = 1
+    backtracks: int = 0
+    reason: str = ""
+
+    @property
+    def length_m(self) -> float:
+        if len(self.waypoints_m) < 2:
+            return 0.0
+        return float(np.sum(np.hypot(*np.diff(self.waypoints_m, axis=0).T)))
+
+
+def grid_endpoints(world: RasterWorld, start_m: XY, goal_m: XY) -> tuple[XY, XY, int, int]:
+    """Start and goal in grid units and their flat cell indices (iy * nx + ix).
+
+    Raises PlannerError when either lies outside the raster: a caller's error, not an
+    outcome of the search.
+    """
+    ny, nx = world.shape
+    out = []
+    for label, p in (("start", start_m), ("goal", goal_m)):
+        ix, iy = world.cell_of(*p)
+        if not (0 <= ix < nx and 0 <= iy < ny):
+            raise PlannerError(f"{label} {p} lies outside the planning grid")
+        out.append(iy * nx + ix)
+    return world.to_grid(*start_m), world.to_grid(*goal_m), out[0], out[1]
+
+
+def simplify_collinear(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Drop inner waypoints where the route goes straight on (heading change ~ 0).
+
+    Merging two collinear legs keeps every constraint: the merged leg is longer and ends in
+    the same turn as the second one did.
+    """
+    if len(points) <= 2:
+        return points
+    keep = [0]
+    for i in range(1, len(points) - 1):
+        a = points[keep[-1]]
+        b = points[i]
+        c = points[i + 1]
+        if _kernels.turn_rad(a[0], a[1], b[0], b[1], c[0], c[1]) > 1e-9:
+            keep.append(i)
+    keep.append(len(points) - 1)
+    return points[keep]
