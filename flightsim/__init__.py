@@ -1,1 +1,10 @@
-"""flightsim"""
+"""flightsim: fly a route in JSBSim with fitl's own autopilot and log the flight (SPEC.md).
+
+The only package that imports jsbsim. ``fly`` is the entry point; ``flightsim.cli`` is the
+``fitl`` command and is not imported here.
+"""
+
+from .errors import FlightError
+from .loop import FlightEnd, FlightOutcome, fly
+
+__all__ = ["FlightEnd", "FlightError", "FlightOutcome", "fly"]

@@ -1,0 +1,9 @@
+"""The root exception of the `flightsim` package."""
+
+
+class FlightError(Exception):
+    """A flight cannot be set up: bad input such as an aircraft JSBSim cannot load.
+
+    Expected outcomes of a flight (loss of control, a time limit) are not errors: they are
+    :class:`flightsim.loop.FlightOutcome` values. The command line turns this into exit code 2.
+    """

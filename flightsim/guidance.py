@@ -1,0 +1,185 @@
+"""Lateral guidance: L1 path following and fly-by waypoint switching.
+
+Frame: the scenario's local frame, x east, y north, metres. Cross-track error and lateral
+acceleration are positive to the RIGHT of the direction of travel (so a positive lateral
+acceleration demand is a right bank).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+G_MPS2 = 9.80665  # standard gravity
+
+
+@dataclass(frozen=True)
+class L1Params:
+    """``period_s`` and ``damping`` of the L1 loop (ArduPilot NAVL1_PERIOD/NAVL1_DAMPING,
+    defaults 17 s and 0.75); ``min_l1_m`` keeps the L1 distance sane at very low speed."""
+
+    period_s: float = 17.0
+    damping: float = 0.75
+    min_l1_m: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (self.period_s > 0 and 0 < self.damping <= 2 and self.min_l1_m > 0):
+            raise ValueError(f"invalid L1 parameters: {self}")
+
+
+def l1_distance_m(params: L1Params, groundspeed_mps: float) -> float:
+    """The L1 look-ahead distance, metres: ``L1 = damping * period * V / pi``.
+
+    Park, Deyst and How (2004), as parameterised by ArduPilot's AP_L1_Control.
+    """
+    return max(params.damping * params.period_s * groundspeed_mps / math.pi, params.min_l1_m)
+
+
+class L1Guidance:
+    """Follows the straight line from A to B (Park, Deyst and How, "A new nonlinear guidance
+    logic for trajectory tracking", AIAA GNC 2004; ArduPilot AP_L1_Control::update_waypoint).
+
+    ``a_lat = K * V^2 / L1 * sin(eta)``, ``K = 4 * damping^2``, ``eta = eta1 + eta2``:
+    ``eta1 = asin(e / L1)`` from the cross-track error ``e`` (clipped to 45 deg, ArduPilot's
+    capture limit) and ``eta2`` the angle of the ground velocity to the track.
+    """
+
+    def __init__(self, params: L1Params) -> None:
+        self.params = params
+        self._lat_accel_mps2 = 0.0
+        self._crosstrack_m = 0.0
+        self._along_m = 0.0
+
+    def update(
+        self,
+        x_m: float,
+        y_m: float,
+        vx_mps: float,
+        vy_mps: float,
+        a: tuple[float, float],
+        b: tuple[float, float],
+    ) -> None:
+        """One guidance step for the leg ``a -> b`` at position (x, y) with ground velocity
+        (vx, vy). Stateless apart from its outputs, so ``dt`` is not needed."""
+        tx, ty = b[0] - a[0], b[1] - a[1]
+        length = math.hypot(tx, ty)
+        tx, ty = tx / length, ty / length
+        rx, ry = x_m - a[0], y_m - a[1]
+        along = rx * tx + ry * ty
+        cross = rx * ty - ry * tx  # right of track is positive
+        v = math.hypot(vx_mps, vy_mps)
+        v_along = vx_mps * tx + vy_mps * ty
+        v_cross = vx_mps * ty - vy_mps * tx
+        l1 = l1_distance_m(self.params, v)
+        dist_a = math.hypot(rx, ry)
+        if dist_a > l1 and along < -0.7071 * dist_a:
+            # far behind A: head for A first (ArduPilot's capture case); eta is the angle of the
+            # velocity to the line of sight to A, right-positive like the track case
+            eta = math.atan2(rx * vy_mps - ry * vx_mps, -rx * vx_mps - ry * vy_mps)
+        else:
+            eta1 = math.asin(max(-0.7071, min(0.7071, cross / l1)))
+            eta2 = math.atan2(v_cross, v_along)
+            eta = eta1 + eta2
+        eta = max(-math.pi / 2, min(math.pi / 2, eta))
+        k = 4.0 * self.params.damping**2
+        # steer against the error: right of track or heading right of it -> accelerate left
+        self._lat_accel_mps2 = -k * v * v / l1 * math.sin(eta)
+        self._crosstrack_m = cross
+        self._along_m = along
+
+    @property
+    def lateral_accel_mps2(self) -> float:
+        """Demanded lateral acceleration, m/s^2, positive to the right."""
+        return self._lat_accel_mps2
+
+    @property
+    def crosstrack_m(self) -> float:
+        """Signed distance from the active leg's line, metres, positive right of track."""
+        return self._crosstrack_m
+
+    @property
+    def along_track_m(self) -> float:
+        """Distance along the active leg from its start, metres."""
+        return self._along_m
+
+
+def turn_angle_rad(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> float:
+    """Heading change at ``b`` between legs a->b and b->c, radians, in [0, pi]."""
+    a, b, c = (np.asarray(p, dtype=float) for p in (a, b, c))
+    h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+    h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+    return abs((h2 - h1 + math.pi) % (2 * math.pi) - math.pi)
+
+
+def fly_by_distance_m(turn_rad: float, groundspeed_mps: float, max_bank_rad: float) -> float:
+    """How far before a waypoint a fly-by turn starts, metres: the tangent length
+    ``R * tan(dpsi / 2)`` of the coordinated-turn circle ``R = V^2 / (g tan(phi_max))``
+    (the geometry of a fly-by waypoint, RTCA DO-236 / ARINC 424 fly-by transitions)."""
+    radius = groundspeed_mps**2 / (G_MPS2 * math.tan(max_bank_rad))
+    return radius * math.tan(min(turn_rad, math.radians(120.0)) / 2.0)
+
+
+class WaypointSequencer:
+    """Which leg is active: fly-by switching (turn anticipation) and the end of the route.
+
+    The leg ``i -> i + 1`` hands over to the next when the along-track distance left to its end
+    drops below the fly-by distance plus a roll-in lead (``lead_s`` seconds of flight for a
+    180-degree turn, in proportion to the turn), or when the aircraft has passed the end. The
+    route is done when the last leg's end is passed.
+    """
+
+    def __init__(self, waypoints_m: ArrayLike, max_bank_rad: float, lead_s: float) -> None:
+        wp = np.asarray(waypoints_m, dtype=float)
+        if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
+            raise ValueError("waypoints must be an (n >= 2) x 2 array")
+        if not np.all(np.isfinite(wp)):
+            raise ValueError("waypoints must be finite")
+        if np.any(np.hypot(*np.diff(wp, axis=0).T) <= 0):
+            raise ValueError("consecutive waypoints must differ")
+        self._wp = [(float(x), float(y)) for x, y in wp]
+        self._turn = [0.0] + [
+            turn_angle_rad(wp[i - 1], wp[i], wp[i + 1]) for i in range(1, len(wp) - 1)
+        ]
+        self._max_bank_rad = max_bank_rad
+        self._lead_s = lead_s
+        self._leg = 0
+        self._done = False
+
+    @property
+    def leg(self) -> int:
+        """Index of the active leg (from waypoint ``leg`` to ``leg + 1``)."""
+        return self._leg
+
+    @property
+    def target(self) -> int:
+        """Index of the waypoint being flown to."""
+        return self._leg + 1
+
+    @property
+    def done(self) -> bool:
+        return self._done
+
+    def segment(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return self._wp[self._leg], self._wp[self._leg + 1]
+
+    def update(self, along_m: float, groundspeed_mps: float) -> bool:
+        """Advance with the along-track distance on the active leg; True if a waypoint was
+        reached (the leg changed or the route ended) in this call."""
+        a, b = self.segment()
+        remaining = math.dist(a, b) - along_m
+        if self._leg + 1 == len(self._wp) - 1:
+            if remaining <= 0.0:
+                self._done = True
+                return True
+            return False
+        switch = (
+            fly_by_distance_m(self._turn[self._leg + 1], groundspeed_mps, self._max_bank_rad)
+            + self._lead_s * groundspeed_mps * self._turn[self._leg + 1] / math.pi
+        )
+        if remaining <= switch:
+            self._leg += 1
+            return True
+        return False
