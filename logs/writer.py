@@ -24,6 +24,9 @@ from types import FrameType, TracebackType
 from typing import IO, Any
 
 from mcap.writer import CompressionType, Writer
+from shapely.geometry import LineString, Point
+
+from scenarios import ScenarioError, parse_scenario
 
 from . import schemas
 from .errors import LogError
@@ -101,6 +104,7 @@ class FlightLogWriter:
         self._last_ns = 0
         self._next_flush_ns = _ns(FLUSH_EVERY_S)
         self._closed = False
+        self._line: LineString | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -180,6 +184,11 @@ class FlightLogWriter:
 
     def write_scenario(self, scenario_dict: dict[str, Any]) -> None:
         """``/scenario`` at t = 0: the resolved scenario, ``Scenario.to_dict()``."""
+        try:
+            scenario = parse_scenario(scenario_dict, "/scenario")
+        except ScenarioError as e:
+            raise LogError(f"{self.path}: {e}") from None
+        self._line = scenario.infrastructure.line
         self._write(schemas.SCENARIO.name, 0, scenario_dict)
 
     def write_route(self, geojson_feature_collection: dict[str, Any]) -> None:
@@ -219,7 +228,14 @@ class FlightLogWriter:
         waypoint: int,
         crosstrack_m: float,
     ) -> None:
-        """``/aircraft/state``; ``x_m, y_m`` in the scenario's local frame."""
+        """``/aircraft/state``; ``x_m, y_m`` in the scenario's local frame.
+
+        Adds ``separation_m`` (beyond SPEC.md) for Foxglove's Plot panel, which cannot compute
+        a distance to the line; the checker recomputes it and never reads this field.
+        """
+        separation = None
+        if self._line is not None and math.isfinite(x_m) and math.isfinite(y_m):
+            separation = self._line.distance(Point(x_m, y_m))
         self._write(
             schemas.STATE.name,
             _ns(t_s),
@@ -236,6 +252,7 @@ class FlightLogWriter:
                 "throttle": throttle,
                 "waypoint": waypoint,
                 "crosstrack_m": crosstrack_m,
+                "separation_m": separation,
             },
         )
 

@@ -1,0 +1,265 @@
+"""The flight-log writer and reader: round trip, interruption, truncation, garbage."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from logs import (
+    Compression,
+    EventLevel,
+    FlightLogWriter,
+    LayerKind,
+    LogError,
+    check_log,
+    map_layers,
+    read_log,
+)
+from logs.synthetic import synthetic_flight, write_flight
+from scenarios import load_scenario, parse_scenario, resolve_scenario
+from scenarios.frame import local_to_lonlat
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(resolve_scenario("powerline"))
+
+
+@pytest.fixture(scope="module")
+def flight(scenario):
+    return synthetic_flight(scenario, duration_s=60.0)
+
+
+@pytest.mark.parametrize("compression", list(Compression))
+def test_round_trip_reads_back_what_was_written(tmp_path, scenario, flight, compression):
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, flight, compression=compression)
+    log = read_log(path)
+
+    assert not log.truncated
+    assert log.scenario == json.loads(json.dumps(scenario.to_dict()))
+    assert log.route == json.loads(json.dumps(map_layers(scenario, flight.route_m)))
+    state, link, fix = log.state, log.link, log.frame("/aircraft/fix")
+    assert len(state) == len(link) == len(fix) == len(flight)
+    np.testing.assert_array_equal(state["t_s"], flight.t_s)
+    np.testing.assert_array_equal(state.index.to_numpy(), np.round(flight.t_s * 1e9) / 1e9)
+    np.testing.assert_array_equal(state["x_m"], flight.x_m)
+    np.testing.assert_array_equal(state["y_m"], flight.y_m)
+    np.testing.assert_array_equal(state["heading_deg"], flight.heading_deg)
+    np.testing.assert_array_equal(fix["latitude"], flight.lat_deg)
+    np.testing.assert_array_equal(fix["longitude"], flight.lon_deg)
+    assert list(link["station"]) == flight.station
+    np.testing.assert_array_equal(link["snr_db"], flight.snr_db)  # NaN (no station) as null
+    np.testing.assert_array_equal(link["buffer_mb"], flight.buffer_mb)
+    np.testing.assert_array_equal(link["dropped_mb"], flight.dropped_mb)
+    assert list(log.events["message"]) == ["start of flight", "end of flight"]
+    assert list(log.events["level"]) == [int(EventLevel.INFO)] * 2
+    assert not (tmp_path / "f.mcap.tmp").exists()
+
+
+def test_writer_logs_separation_for_plotting(tmp_path, scenario, flight):
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, flight)
+    state = read_log(path).state
+    expected = [
+        scenario.infrastructure.separation_m(x, y)
+        for x, y in zip(flight.x_m, flight.y_m, strict=True)
+    ]
+    np.testing.assert_allclose(
+        state["separation_m"], expected, atol=1e-6
+    )  # the writer re-parses the lon/lat scenario
+
+
+def test_non_finite_values_are_written_as_null(tmp_path, scenario):
+    path = tmp_path / "f.mcap"
+    with FlightLogWriter(path) as log:
+        log.write_scenario(scenario.to_dict())
+        log.write_state(0.0, *scenario.mission.start, math.nan, math.inf, 30, 0, 0, 0, 0.5, 1, 0)
+    raw = path.read_bytes()
+    assert b"NaN" not in raw and b"Infinity" not in raw
+    state = read_log(path).state
+    assert math.isnan(state["alt_m"].iloc[0]) and math.isnan(state["airspeed_mps"].iloc[0])
+
+
+def test_map_layers_has_every_kind_in_lonlat(scenario, flight):
+    data = scenario.to_dict()
+    # a zone 150 m beside the line's middle vertex, on the side away from the route
+    x, y = np.asarray(scenario.infrastructure.line.coords)[2]
+    lon, lat = local_to_lonlat(
+        [x - 50, x + 50, x + 50, x - 50], [y + 100, y + 100, y + 200, y + 200], scenario.origin
+    )
+    data["no_fly"] = [{"name": "substation", "polygon": np.column_stack([lon, lat]).tolist()}]
+    with_zone = parse_scenario(data)
+    fc = map_layers(with_zone, flight.route_m)
+    kinds = [f["properties"]["kind"] for f in fc["features"]]
+    assert set(kinds) == {k.value for k in LayerKind}
+    assert kinds.count(LayerKind.ROUTE.value) == 1 and kinds.count(LayerKind.NO_FLY.value) == 1
+    assert kinds.count(LayerKind.COVERAGE_HOLE.value) >= 1  # powerline has a 4 km hole
+    lon0, lat0 = scenario.origin
+    for feature in fc["features"]:
+        coords = np.asarray(_all_coords(feature["geometry"]))
+        assert np.all(np.abs(coords[:, 0] - lon0) < 1.0)
+        assert np.all(np.abs(coords[:, 1] - lat0) < 1.0)
+    route = next(f for f in fc["features"] if f["properties"]["kind"] == "route")
+    assert len(route["geometry"]["coordinates"]) == len(flight.route_m)
+    assert {c[2] for c in route["geometry"]["coordinates"]} == {scenario.mission.altitude_m}
+
+
+def test_map_layers_without_a_route_has_no_route_feature(scenario):
+    fc = map_layers(scenario, np.empty((0, 2)))
+    assert "route" not in {f["properties"]["kind"] for f in fc["features"]}
+
+
+def _all_coords(geom):
+    c = geom["coordinates"]
+    while isinstance(c[0][0], list | tuple):
+        c = [p for part in c for p in part]
+    return [p[:2] for p in c]
+
+
+def test_an_exception_leaves_a_complete_log_that_says_why(tmp_path, scenario):
+    path = tmp_path / "f.mcap"
+    with pytest.raises(RuntimeError, match="boom"), FlightLogWriter(path) as log:
+        log.write_scenario(scenario.to_dict())
+        for i in range(50):
+            log.write_state(i / 10, *scenario.mission.start, 150, 30, 30, 0, 0, 90, 0.5, 1, 0)
+        raise RuntimeError("boom")
+    flight = read_log(path)
+    assert not flight.truncated
+    assert len(flight.state) == 50
+    last = flight.events.iloc[-1]
+    assert last["level"] == EventLevel.ERROR and "RuntimeError: boom" in last["message"]
+    assert last["t_s"] == pytest.approx(4.9)
+    assert not (tmp_path / "f.mcap.tmp").exists()
+
+
+CHILD = textwrap.dedent(
+    """
+    import sys, time
+    from logs import FlightLogWriter
+    from scenarios import load_scenario, resolve_scenario
+
+    scenario = load_scenario(resolve_scenario("powerline"))
+    x, y = scenario.mission.start
+    with FlightLogWriter(sys.argv[1]) as log:
+        log.write_scenario(scenario.to_dict())
+        i = 0
+        while True:  # a flight loop that only a signal ends
+            t = i / 10
+            log.write_state(t, x + i, y, 150, 30, 30, 0, 0, 90, 0.5, 1, 0)
+            log.write_link(t, None, None, None, None, 0.0, 0.0, 0.0)
+            if i == 300:
+                print("ready", flush=True)
+            i += 1
+            if i > 300:
+                time.sleep(0.001)
+    """
+)
+
+
+def _spawn(path: Path) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    assert line.strip() == "ready", proc.stderr.read() if proc.stderr else ""
+    return proc
+
+
+def test_sigint_leaves_a_complete_log(tmp_path):
+    path = tmp_path / "f.mcap"
+    proc = _spawn(path)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert "KeyboardInterrupt" in err  # the interrupt still reaches the caller
+    flight = read_log(path)
+    assert not flight.truncated
+    assert len(flight.state) >= 301
+    np.testing.assert_array_equal(np.diff(flight.state["x_m"]), 1.0)  # nothing lost or reordered
+    assert "KeyboardInterrupt" in flight.events.iloc[-1]["message"]
+    assert not (tmp_path / "f.mcap.tmp").exists()
+
+
+def test_sigkill_leaves_a_readable_truncated_tmp(tmp_path):
+    path = tmp_path / "f.mcap"
+    proc = _spawn(path)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert not path.exists()
+    flight = read_log(tmp_path / "f.mcap.tmp")
+    assert flight.truncated
+    # chunks close every 5 s of sim time: at least 25 of the 30 s before the kill survive
+    assert len(flight.state) >= 250
+    assert check_log(flight).truncated
+
+
+def _cut(src: Path, dst: Path, n_bytes: int) -> Path:
+    dst.write_bytes(src.read_bytes()[:n_bytes])
+    return dst
+
+
+def test_a_cut_log_reads_up_to_the_cut(tmp_path, scenario, flight):
+    full = tmp_path / "f.mcap"
+    write_flight(full, scenario, flight)
+    size = full.stat().st_size
+    counts = []
+    for frac in (0.3, 0.6, 0.9, 0.999):
+        log = read_log(_cut(full, tmp_path / "cut.mcap", int(size * frac)))
+        assert log.truncated
+        counts.append(len(log.state))
+        np.testing.assert_array_equal(log.state["t_s"], flight.t_s[: len(log.state)])
+    assert counts == sorted(counts) and counts[-1] > 0
+
+
+def test_a_log_cut_before_its_scenario_is_an_error(tmp_path, scenario, flight):
+    full = tmp_path / "f.mcap"
+    write_flight(full, scenario, flight)
+    with pytest.raises(LogError, match="no /scenario"):
+        read_log(_cut(full, tmp_path / "cut.mcap", 40))
+
+
+@pytest.mark.parametrize(
+    "content",
+    [b"", b"hello, not a log\n", os.urandom(4096), b"\x89MCAP0\r\n" + os.urandom(4096)],
+    ids=["empty", "text", "random", "magic-then-garbage"],
+)
+def test_garbage_is_a_log_error(tmp_path, content):
+    path = tmp_path / "g.mcap"
+    path.write_bytes(content)
+    with pytest.raises(LogError, match=str(path)):
+        read_log(path)
+
+
+def test_missing_file_is_a_log_error(tmp_path):
+    with pytest.raises(LogError, match="not found"):
+        read_log(tmp_path / "none.mcap")
+
+
+def test_the_writer_refuses_a_bad_scenario(tmp_path, scenario):
+    data = scenario.to_dict()
+    data["infrastructure"]["row_m"] = 1e6  # beyond dof_m: the corridor is empty
+    with pytest.raises(LogError, match="row_m"), FlightLogWriter(tmp_path / "f.mcap") as log:
+        log.write_scenario(data)
+
+
+def test_negative_time_is_refused(tmp_path, scenario):
+    with pytest.raises(LogError, match=">= 0"), FlightLogWriter(tmp_path / "f.mcap") as log:
+        log.write_event(-1.0, EventLevel.INFO, "before the start")
