@@ -215,8 +215,8 @@ class Track:
 def separation_m(scenario: Scenario, x_m: Floats, y_m: Floats) -> Floats:
     """Horizontal distance (m) from each point to the nearest point of the infrastructure line
     (SPEC.md "Check report"); NaN where the position is not finite."""
-    points = shapely.points(x_m, y_m)
-    sep = shapely.distance(scenario.infrastructure.line, points)
+    with np.errstate(invalid="ignore"):  # a NaN position gives NaN, as it should
+        sep = shapely.distance(scenario.infrastructure.line, shapely.points(x_m, y_m))
     return np.where(np.isfinite(x_m) & np.isfinite(y_m), sep, np.nan)
 
 
