@@ -1,0 +1,120 @@
+"""The seed's brute-force baseline (seed report, "Algorithm for Brute Force Path Planning").
+
+Iterate: plan with basic Theta* (obstacles only), walk the route from start to goal checking
+the constraints in the seed's priority order, storage > turn > leg, and at the first waypoint
+that fails, block cells there and re-plan. The number of Theta* runs is ``iterations``.
+
+Where the seed is ambiguous, and what this module does:
+
+1. Storage failure: the seed blocks "the entire line segment up to the node of failure in the
+   coverage hole". Here: the cells of the in-hole stretch of the failing leg, from where the
+   stretch passes ``d_zero`` to the end of the leg inside the hole, are blocked (blocking all
+   of it would also cut off routes that skirt the hole through its first cells).
+2. Turn or leg failure at waypoint t2: the seed retries a local detour via "a last neighbour"
+   of t2 with a restored open list, and else blocks t1-t2. Here: t2's cell is blocked (the
+   obstacle corner the Theta* route hugs), so the next Theta* route rounds it one cell wider;
+   re-planning from scratch replaces the restored open list (same routes, simpler state).
+3. The start and goal cells are never blocked; when nothing is left to block, or after
+   ``max_iterations`` runs, the search gives up with the last failure as the reason.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import theta
+from .world import XY, Constraints, RasterWorld, SearchOutcome
+
+DEFAULT_MAX_ITERATIONS = 200
+
+
+def _cells_along(world: RasterWorld, a_m: XY, b_m: XY, n: int) -> list[tuple[int, int]]:
+    ts = np.linspace(0.0, 1.0, n)
+    pts = np.outer(1 - ts, a_m) + np.outer(ts, b_m)
+    return sorted({world.cell_of(x, y) for x, y in pts})
+
+
+def first_failure(
+    world: RasterWorld, pts: NDArray[np.float64], constraints: Constraints
+) -> tuple[str, int, list[tuple[int, int]]] | None:
+    """(constraint, waypoint index, cells to block) of the first failure by priority, or None."""
+    max_turn = math.radians(constraints.max_turn_deg) + 1e-9
+    # storage first: the leg whose hole stretch passes the bound
+    run = 0.0
+    for i in range(len(pts) - 1):
+        worst, end = world.hole_run_m(tuple(pts[i]), tuple(pts[i + 1]), run)
+        if worst > constraints.max_hole_run_m:
+            a = np.asarray(pts[i])
+            b = np.asarray(pts[i + 1])
+            length = float(np.hypot(*(b - a)))
+            # where along the leg the stretch reaches the bound
+            frac = max(0.0, min(1.0, (constraints.max_hole_run_m - run) / max(length, 1e-9)))
+            frac = max(0.0, frac - 1e-6)
+            cut = tuple(a + frac * (b - a))
+            n = max(2, int(length / world.cell_m * 2) + 2)
+            cells = [
+                c
+                for c in _cells_along(world, cut, tuple(b), n)
+                if world.is_free(*c) and world.hole[c[1], c[0]]
+            ]
+            return "storage", i + 1, cells
+        run = end
+    headings = np.arctan2(*np.diff(pts, axis=0)[:, ::-1].T)
+    for i in range(1, len(pts) - 1):
+        turn = abs((headings[i] - headings[i - 1] + math.pi) % (2 * math.pi) - math.pi)
+        if turn > max_turn:
+            return "turn", i, [world.cell_of(*pts[i])]
+    for i in range(1, len(pts) - 1):
+        turn = abs((headings[i] - headings[i - 1] + math.pi) % (2 * math.pi) - math.pi)
+        leg = float(np.hypot(*(pts[i] - pts[i - 1])))
+        if turn > 1e-9 and leg < constraints.min_leg_m - 1e-9:
+            return "min-leg", i, [world.cell_of(*pts[i])]
+    return None
+
+
+def search(
+    world: RasterWorld,
+    start_m: XY,
+    goal_m: XY,
+    constraints: Constraints,
+    *,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+) -> SearchOutcome:
+    """Theta*, check, block, re-plan, until a route meets ``constraints``."""
+    free = world.free.copy()
+    keep = {world.cell_of(*start_m), world.cell_of(*goal_m)}
+    expansions = 0
+    last = "no failure"
+    for iteration in range(1, max_iterations + 1):
+        w = world.with_free(free)
+        out = theta.search(w, start_m, goal_m)
+        expansions += out.expansions
+        if not out.found:
+            reason = out.reason if iteration == 1 else f"after blocking for {last}: {out.reason}"
+            return SearchOutcome(False, np.empty((0, 2)), expansions, iteration, reason=reason)
+        failure = first_failure(w, out.waypoints_m, constraints)
+        if failure is None:
+            return SearchOutcome(True, out.waypoints_m, expansions, iteration)
+        kind, index, cells = failure
+        last = f"the {kind} constraint at waypoint {index}"
+        cells = [c for c in cells if c not in keep and free[c[1], c[0]]]
+        if not cells:
+            return SearchOutcome(
+                False,
+                np.empty((0, 2)),
+                expansions,
+                iteration,
+                reason=f"{last} fails and nothing is left to block there",
+            )
+        for ix, iy in cells:
+            free[iy, ix] = False
+    return SearchOutcome(
+        False,
+        np.empty((0, 2)),
+        expansions,
+        max_iterations,
+        reason=f"gave up after {max_iterations} iterations; last failure: {last}",
+    )

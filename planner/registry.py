@@ -1,0 +1,87 @@
+"""One registry of route planners and the one call that runs them on a scenario."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scenarios.model import Algorithm, Scenario
+
+from . import astar, bruteforce, constrained_theta, theta
+from .scenario_world import scenario_constraints, scenario_world
+from .world import XY, Constraints, RasterWorld, SearchOutcome, simplify_collinear
+
+Search = Callable[[RasterWorld, XY, XY, Constraints], SearchOutcome]
+
+# Algorithm -> search(world, start_m, goal_m, constraints). astar and theta ignore the turn,
+# leg and storage constraints (they are the seed's unconstrained baselines).
+ALGORITHMS: dict[Algorithm, Search] = {
+    Algorithm.ASTAR: astar.search,
+    Algorithm.THETA: theta.search,
+    Algorithm.CONSTRAINED_THETA: constrained_theta.search,
+    Algorithm.BRUTEFORCE: bruteforce.search,
+}
+
+
+class PlanStatus(Enum):
+    FOUND = "found"
+    NO_ROUTE = "no_route"
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A planned route (local metres, start first, goal last) or why there is none."""
+
+    status: PlanStatus
+    waypoints_m: NDArray[np.float64]
+    length_m: float
+    expansions: int
+    iterations: int
+    plan_time_s: float
+    algorithm: Algorithm
+    reason: str = ""
+    backtracks: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def found(self) -> bool:
+        return self.status is PlanStatus.FOUND
+
+
+def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
+    """Plan ``scenario`` with ``algorithm`` (default: the scenario's ``planner.algorithm``)."""
+    algo = algorithm or scenario.planner.algorithm
+    t0 = time.perf_counter()
+    world = scenario_world(scenario)
+    out = ALGORITHMS[algo](
+        world, scenario.mission.start, scenario.mission.goal, scenario_constraints(scenario)
+    )
+    elapsed = time.perf_counter() - t0
+    if not out.found:
+        return PlanResult(
+            status=PlanStatus.NO_ROUTE,
+            waypoints_m=np.empty((0, 2)),
+            length_m=0.0,
+            expansions=out.expansions,
+            iterations=out.iterations,
+            plan_time_s=elapsed,
+            algorithm=algo,
+            reason=f"{algo.value}: no feasible route: {out.reason}",
+            backtracks=out.backtracks,
+        )
+    pts = simplify_collinear(out.waypoints_m)
+    return PlanResult(
+        status=PlanStatus.FOUND,
+        waypoints_m=pts,
+        length_m=float(np.sum(np.hypot(*np.diff(pts, axis=0).T))),
+        expansions=out.expansions,
+        iterations=out.iterations,
+        plan_time_s=elapsed,
+        algorithm=algo,
+        backtracks=out.backtracks,
+    )

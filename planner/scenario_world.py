@@ -1,0 +1,114 @@
+"""A scenario as a raster world: cells wholly inside the ROW/DOF band and clear of no-fly zones.
+
+A cell is free only if its whole closed square satisfies the corridor and no-fly rules (its
+centre is at least ``row_m + c/sqrt 2`` and at most ``dof_m - c/sqrt 2`` from the line, and the
+square does not touch a no-fly polygon), so any leg touching only free cells meets SPEC.md's
+corridor and no-fly constraints exactly. The cells holding the mission's start and goal are
+free by fiat (the start and goal lie in the corridor by validation, but their cells may poke
+out of it); the verifier still checks the legs from and to them exactly.
+
+A cell is a hole if the coverage-hole mask is True at its centre or any corner: the planner
+then over-estimates hole stretches, never under-estimates them (``HOLE_MARGIN_CELLS`` more
+keeps the route clear of the verifier's sampling of the true mask).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from numba import njit
+
+from scenarios.coverage import hole_mask
+from scenarios.model import Scenario
+
+from .world import Constraints, RasterWorld
+
+# The planner's hole-stretch budget is d_zero minus this many cells (raster vs true boundary).
+HOLE_MARGIN_CELLS = 2.0
+
+
+@njit(cache=True)
+def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
+    """Distance from every cell centre to the polyline (xs, ys); inf beyond ``reach``."""
+    d = np.full((ny, nx), np.inf)
+    for k in range(xs.size - 1):
+        ax, ay, bx, by = xs[k], ys[k], xs[k + 1], ys[k + 1]
+        ux = bx - ax
+        uy = by - ay
+        uu = ux * ux + uy * uy
+        i0 = max(0, int((min(ax, bx) - reach - x0) / cell))
+        i1 = min(nx - 1, int((max(ax, bx) + reach - x0) / cell) + 1)
+        j0 = max(0, int((min(ay, by) - reach - y0) / cell))
+        j1 = min(ny - 1, int((max(ay, by) + reach - y0) / cell) + 1)
+        for j in range(j0, j1 + 1):
+            py = y0 + (j + 0.5) * cell
+            for i in range(i0, i1 + 1):
+                px = x0 + (i + 0.5) * cell
+                t = ((px - ax) * ux + (py - ay) * uy) / uu
+                t = min(1.0, max(0.0, t))
+                dist = math.hypot(px - ax - t * ux, py - ay - t * uy)
+                if dist < d[j, i]:
+                    d[j, i] = dist
+    return d
+
+
+def scenario_world(scenario: Scenario) -> RasterWorld:
+    """The raster a search plans on, at ``scenario.planner.cell_m``."""
+    infra = scenario.infrastructure
+    cell = scenario.planner.cell_m
+    line = np.asarray(infra.line.coords)[:, :2]
+    pad = infra.dof_m + 2 * cell
+    x0 = float(line[:, 0].min() - pad)
+    y0 = float(line[:, 1].min() - pad)
+    nx = int(math.ceil((line[:, 0].max() + pad - x0) / cell))
+    ny = int(math.ceil((line[:, 1].max() + pad - y0) / cell))
+    dist = _polyline_distance(
+        np.ascontiguousarray(line[:, 0]),
+        np.ascontiguousarray(line[:, 1]),
+        x0,
+        y0,
+        cell,
+        nx,
+        ny,
+        infra.dof_m + 2 * cell,
+    )
+    half_diag = cell * math.sqrt(0.5)
+    free = (dist - half_diag >= infra.row_m) & (dist + half_diag <= infra.dof_m)
+    for zone in scenario.no_fly:
+        minx, miny, maxx, maxy = zone.polygon.bounds
+        i0 = max(0, int((minx - x0) / cell) - 1)
+        i1 = min(nx - 1, int((maxx - x0) / cell) + 1)
+        j0 = max(0, int((miny - y0) / cell) - 1)
+        j1 = min(ny - 1, int((maxy - y0) / cell) + 1)
+        jj, ii = np.mgrid[j0 : j1 + 1, i0 : i1 + 1]
+        boxes = shapely.box(x0 + ii * cell, y0 + jj * cell, x0 + (ii + 1) * cell, y0 + (jj + 1) * cell)
+        # intersects() includes boundary contact: a square touching the zone is blocked
+        hit = shapely.intersects(boxes, zone.polygon)
+        free[jj[hit], ii[hit]] = False
+    for x, y in (scenario.mission.start, scenario.mission.goal):
+        i, j = int(math.floor((x - x0) / cell)), int(math.floor((y - y0) / cell))
+        if 0 <= i < nx and 0 <= j < ny:
+            free[j, i] = True
+
+    hole = np.zeros_like(free)
+    jj, ii = np.nonzero(free)
+    if jj.size:
+        cx = x0 + (ii + 0.5) * cell
+        cy = y0 + (jj + 0.5) * cell
+        h = np.zeros(jj.size, dtype=bool)
+        for ox, oy in ((0.0, 0.0), (-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)):
+            h |= np.asarray(hole_mask(scenario, cx + ox * cell, cy + oy * cell), dtype=bool)
+        hole[jj, ii] = h
+    return RasterWorld(free=free, hole=hole, cell_m=cell, origin_m=(x0, y0))
+
+
+def scenario_constraints(scenario: Scenario) -> Constraints:
+    """The turn, leg and storage bounds of SPEC.md "What a route must satisfy"."""
+    budget = max(0.0, scenario.d_zero_m - HOLE_MARGIN_CELLS * scenario.planner.cell_m)
+    return Constraints(
+        max_turn_deg=scenario.aircraft.max_turn_deg,
+        min_leg_m=scenario.aircraft.min_leg_m,
+        max_hole_run_m=budget,
+    )
