@@ -35,9 +35,10 @@ _BLOCK_POINTS = 1 << 16
 
 
 def free_space_pathloss_db(distance_m: ArrayLike, frequency_mhz: float) -> FloatArray:
-    """Free-space basic transmission loss, dB (ITU-R P.525-4, eq. 6, d in m and f in MHz).
+    """Free-space basic transmission loss, dB (ITU-R P.525-4 §2.2).
 
-    ``L = 20 log10(d_m) + 20 log10(f_MHz) - 27.55``.
+    ``L = 20 log10(d_m) + 20 log10(f_MHz) - 27.55``: P.525's ``32.45 + 20 log10(f_MHz) +
+    20 log10(d_km)`` with the distance in metres.
     """
     d = np.asarray(distance_m, dtype=float)
     return 20.0 * np.log10(d) + (20.0 * math.log10(frequency_mhz) + FSPL_CONSTANT_DB)
@@ -49,7 +50,7 @@ def log_distance_pathloss_db(
     """Log-distance path loss, dB, with reference distance d0 = 1 m.
 
     ``L = FSPL(d0) + 10 n log10(d / d0) = 20 log10(f_MHz) - 27.55 + 10 n log10(d_m)``
-    (Rappaport, *Wireless Communications*, 2nd ed., eq. 4.68; FSPL(d0) from ITU-R P.525).
+    (Rappaport, *Wireless Communications*, 2nd ed., §4.9.1; FSPL(d0) from ITU-R P.525).
     """
     d = np.asarray(distance_m, dtype=float)
     return (10.0 * exponent) * np.log10(d) + (20.0 * math.log10(frequency_mhz) + FSPL_CONSTANT_DB)
@@ -58,7 +59,7 @@ def log_distance_pathloss_db(
 def rma_av_los_exponent(height_m: ArrayLike) -> FloatArray:
     """The distance factor of the RMa-AV LOS model: ``max(23.9 - 1.8 log10(h_m), 20)``.
 
-    3GPP TR 36.777 V15.0.0, Annex B, Table B-2 (RMa-AV, LOS, 10 m < h_UT <= 300 m).
+    3GPP TR 36.777 V15.0.0, Annex B (RMa-AV, LOS, 10 m < h_UT <= 300 m).
     """
     h = np.asarray(height_m, dtype=float)
     return np.maximum(23.9 - 1.8 * np.log10(h), 20.0)
@@ -67,7 +68,7 @@ def rma_av_los_exponent(height_m: ArrayLike) -> FloatArray:
 def rma_av_los_pathloss_db(
     distance_3d_m: ArrayLike, frequency_ghz: float, height_m: ArrayLike
 ) -> FloatArray:
-    """3GPP TR 36.777 Annex B RMa-AV LOS path loss, dB (Table B-2, 10 m < h_UT <= 300 m).
+    """3GPP TR 36.777 V15.0.0 Annex B RMa-AV LOS path loss, dB (10 m < h_UT <= 300 m).
 
     ``PL = max(23.9 - 1.8 log10(h_UT), 20) log10(d_3D) + 20 log10(40 pi f_c / 3)``, d_3D in
     metres, f_c in GHz, h_UT the aircraft height in metres. The caller checks the height range
@@ -316,19 +317,20 @@ def station_name(scenario: Scenario, index: int) -> str | None:
     return scenario.base_stations[i].name
 
 
-def coverage_radius_m(scenario: Scenario, station: BaseStation, rate_mbps: float) -> float:
+def coverage_radius_m(scenario: Scenario, station: BaseStation, min_rate_mbps: float) -> float:
     """Largest horizontal distance from ``station`` at which, at the mission altitude, it
-    still delivers at least ``rate_mbps`` (before its range and sector limits); 0 if nowhere.
+    still delivers at least ``min_rate_mbps`` (before its range and sector limits); 0 if
+    nowhere.
 
     Inverts the path-loss law: every model's loss grows with distance at a fixed height, so
     the covered set of one omni station is a disc. Used to draw holes exactly.
     """
     radio = scenario.radio
     peak_mbps = radio.bandwidth_mhz * radio.max_spectral_eff
-    if rate_mbps > peak_mbps:
+    if min_rate_mbps > peak_mbps:
         return 0.0
     # the SNR at which alpha * log2(1 + snr) reaches rate / B, and at least min_snr
-    eff = max(rate_mbps, 0.0) / (radio.bandwidth_mhz * radio.shannon_alpha)
+    eff = max(min_rate_mbps, 0.0) / (radio.bandwidth_mhz * radio.shannon_alpha)
     need_snr_db = radio.min_snr_db
     if eff > 0:
         need_snr_db = max(need_snr_db, 10.0 * math.log10(math.expm1(eff * math.log(2.0))))
@@ -344,9 +346,9 @@ def coverage_radius_m(scenario: Scenario, station: BaseStation, rate_mbps: float
     else:
         slope = float(rma_av_los_exponent(max(h, MIN_RMA_HEIGHT_M)))
         intercept = 20.0 * math.log10(40.0 * math.pi * (radio.frequency_mhz / 1000.0) / 3.0)
+    if max_loss_db < intercept:
+        return 0.0  # not even at d0 = 1 m, where link_at clamps the distance
     d3_max = 10.0 ** ((max_loss_db - intercept) / slope)
-    if d3_max < MIN_DISTANCE_M and max_loss_db < intercept:
-        return 0.0  # not even at the clamp distance
     dz = h - station.height_m
     if d3_max <= abs(dz):
         return 0.0
