@@ -178,10 +178,10 @@ class _Recorder:
         self._covered: bool | None = None
         self._overflowing = False
 
-    def sample(self, s: AircraftState, throttle: float, leg: int) -> None:
+    def sample(self, t_s: float, s: AircraftState, throttle: float, leg: int) -> None:
         self.samples.append(
             (
-                s.t_s,
+                t_s,
                 s.lat_rad,
                 s.lon_rad,
                 s.alt_m,
@@ -365,10 +365,11 @@ def fly(
         while True:
             if step == next_guidance:
                 s = sim.state()
+                t_s = step / rate  # exact; JSBSim's own clock is a running float sum
                 why, stall_since = _loss_of_control(s, gains, stall_since)
                 if why is not None:
                     end, reason = FlightEnd.LOSS_OF_CONTROL, why
-                    rec.event(s.t_s, EventLevel.ERROR, f"loss of control: {why}")
+                    rec.event(t_s, EventLevel.ERROR, f"loss of control: {why}")
                     break
                 x, y, vx, vy = frame.nav(s)
                 ap.update(
@@ -389,14 +390,14 @@ def fly(
                 )
                 if ap.waypoint_reached:
                     k = ap.route.leg if not ap.route.done else ap.route.leg + 1
-                    rec.event(s.t_s, EventLevel.INFO, f"waypoint {k} reached")
+                    rec.event(t_s, EventLevel.INFO, f"waypoint {k} reached")
                 if ap.route.done:
                     end, reason = (
                         FlightEnd.GOAL_REACHED,
                         f"passed the goal (waypoint {len(wp) - 1})",
                     )
                     break
-                if s.t_s >= time_limit_s:
+                if t_s >= time_limit_s:
                     end = FlightEnd.TIME_LIMIT
                     reason = f"time limit {time_limit_s:.0f} s (twice the route at airspeed)"
                     break
@@ -410,7 +411,7 @@ def fly(
                         progress(min(1.0, float(done_m) / route_m))
             if step == next_log:
                 s_log = s if step == next_guidance - steps_per_guidance else sim.state()
-                rec.sample(s_log, ap.throttle, ap.route.leg)
+                rec.sample(step / rate, s_log, ap.throttle, ap.route.leg)
                 log_k += 1
                 next_log = round(log_k * rate / sim_cfg.log_rate_hz)
                 if len(rec.samples) >= LOG_BATCH:
@@ -419,20 +420,21 @@ def fly(
             sim.run(n)
             step += n
         # the last sample is where the flight ended
-        rec.sample(s, ap.throttle, min(ap.route.leg, len(wp) - 2))
+        t_end_s = step / rate
+        rec.sample(t_end_s, s, ap.throttle, ap.route.leg)
         rec.flush()
         buf = rec.buffer
         summary = (
-            f"end of flight: {end.value}: {reason}; {s.t_s:.1f} s, "
+            f"end of flight: {end.value}: {reason}; {t_end_s:.1f} s, "
             f"{rec.distance_m / 1000:.2f} km, max buffer {buf.peak_mb:.1f} MB"
         )
-        log.write_event(s.t_s, EventLevel.INFO, summary)
+        log.write_event(t_end_s, EventLevel.INFO, summary)
     if progress is not None:
         progress(1.0)
     return FlightOutcome(
         end=end,
         reason=reason,
-        duration_s=float(s.t_s),
+        duration_s=float(t_end_s),
         distance_m=rec.distance_m,
         max_buffer_mb=buf.peak_mb,
         wall_time_s=time.perf_counter() - wall0,

@@ -1,0 +1,184 @@
+"""Real JSBSim flights through fly(): tracking, events, the log, determinism, loss of control."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from shapely.geometry import LineString, Point
+
+from flightsim import FlightEnd, FlightError, fly
+from logs import ViolationKind, check_log, read_log
+from scenarios import parse_scenario
+from scenarios.model import Scenario, Turbulence
+
+# A straight 6.5 km line along x in a local frame; one station covers the first ~2 km of the
+# route, then the buffer (tiny on purpose) fills and overflows.
+SCENARIO = {
+    "name": "flight-unit",
+    "crs": "local",
+    "origin": [10.0, 50.0],
+    "infrastructure": {"line": [[-500.0, 0.0], [6000.0, 0.0]], "row_m": 60, "dof_m": 300},
+    "mission": {"start": [0.0, -150.0], "goal": [3200.0, -150.0], "altitude_m": 150,
+                "airspeed_mps": 40},
+    "aircraft": {"model": "c172x", "max_turn_deg": 30, "min_leg_m": 200, "max_bank_deg": 30},
+    "base_station": [{"name": "west", "position": [500.0, -400.0], "height_m": 30,
+                      "gain_dbi": 15, "max_range_m": 1500}],
+    "storage": {"capacity_mb": 6, "video_mbps": 8},
+    "sim": {"rate_hz": 120, "log_rate_hz": 10},
+}  # fmt: skip
+ROUTE = np.array([[0.0, -150.0], [1200.0, -150.0], [1800.0, -250.0], [2400.0, -150.0],
+                  [3200.0, -150.0]])  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return parse_scenario(SCENARIO, "flight-unit", None)
+
+
+@pytest.fixture(scope="module")
+def flown(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory):
+    path = tmp_path_factory.mktemp("flight") / "flight.mcap"
+    return fly(scenario, ROUTE, path), read_log(path), path
+
+
+def messages(path: Path) -> list[tuple[str, int, bytes]]:
+    with open(path, "rb") as f:
+        return [
+            (channel.topic, message.log_time, message.data)
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=True)
+        ]
+
+
+def test_short_flight_reaches_the_goal_and_tracks_the_route(flown) -> None:
+    outcome, log, _ = flown
+    assert outcome.end is FlightEnd.GOAL_REACHED
+    route_m = float(np.hypot(*np.diff(ROUTE, axis=0).T).sum())
+    assert outcome.duration_s == pytest.approx(route_m / 40.0, rel=0.1)
+    assert outcome.distance_m == pytest.approx(route_m, rel=0.05)
+    state = log.frames["/aircraft/state"]
+    line = LineString(ROUTE)
+    dist = np.array([line.distance(Point(x, y)) for x, y in zip(state.x_m, state.y_m, strict=True)])
+    assert dist.max() < 25.0
+    assert np.abs(state.alt_m - 150.0).max() < 10.0
+    assert np.abs(state.airspeed_mps - 40.0).max() < 4.0
+    # the state's waypoint counts up through the route
+    assert list(dict.fromkeys(state.waypoint.astype(int))) == [1, 2, 3, 4]
+
+
+def test_log_has_every_topic_at_the_log_rate(flown) -> None:
+    outcome, log, _ = flown
+    for topic in ("/aircraft/fix", "/aircraft/state", "/link"):
+        frame = log.frames[topic]
+        assert len(frame) == pytest.approx(outcome.duration_s * 10, abs=2)
+        dt = np.diff(frame.index.to_numpy(dtype=float))
+        assert np.allclose(dt[:-1], 0.1, atol=1e-6)
+    state, fix = log.frames["/aircraft/state"], log.frames["/aircraft/fix"]
+    assert fix.latitude.min() > 49.99 and fix.longitude.max() < 10.06
+    assert state.t_s.iloc[0] == 0.0
+    assert log.scenario["name"] == "flight-unit"
+    assert not log.truncated
+
+
+def test_events_tell_the_story(flown) -> None:
+    outcome, log, _ = flown
+    text = list(log.events.message)
+    reached = [m for m in text if m.startswith("waypoint")]
+    assert reached == [f"waypoint {i} reached" for i in range(1, 5)]
+    lost = [m for m in text if m.startswith("coverage lost")]
+    overflow = [m for m in text if m.startswith("buffer overflow start")]
+    assert len(lost) == 1 and len(overflow) == 1
+    t = log.events.t_s.to_numpy()
+    assert t[text.index(lost[0])] < t[text.index(overflow[0])]
+    assert text[-1].startswith("end of flight: goal_reached")
+    assert outcome.dropped_mb > 0 and outcome.max_buffer_mb == pytest.approx(6.0)
+
+
+def test_logged_buffer_integrates_the_logged_rate(flown, scenario: Scenario) -> None:
+    _, log, _ = flown
+    link = log.frames["/link"]
+    rate = link.rate_mbps.to_numpy()
+    dt = np.diff(link.t_s.to_numpy())
+    level, dropped = 0.0, 0.0
+    for r, d, got, got_dropped in zip(rate[:-1], dt, link.buffer_mb[1:], link.dropped_mb[1:],
+                                      strict=True):  # fmt: skip
+        level += (scenario.storage.video_mbps - r) / 8.0 * d
+        if level > scenario.storage.capacity_mb:
+            dropped += level - scenario.storage.capacity_mb
+            level = scenario.storage.capacity_mb
+        level = max(level, 0.0)
+        assert got == pytest.approx(level, abs=1e-9)
+        assert got_dropped == pytest.approx(dropped, abs=1e-9)
+
+
+def test_checker_reads_the_log(flown) -> None:
+    _, log, _ = flown
+    report = check_log(log)
+    kinds = {v.kind for v in report.violations}
+    assert kinds == {ViolationKind.STORAGE_OVERFLOW}
+
+
+def test_same_inputs_give_identical_messages(scenario: Scenario, tmp_path: Path) -> None:
+    windy = dataclasses.replace(
+        scenario, sim=dataclasses.replace(scenario.sim, turbulence=Turbulence.LIGHT, seed=7)
+    )
+    route = ROUTE[:3]
+    a, b, c = (tmp_path / f"{n}.mcap" for n in "abc")
+    fly(windy, route, a, wind=(5.0, 200.0))
+    fly(windy, route, b, wind=(5.0, 200.0))
+    fly(windy, route, c, wind=(5.0, 200.0), seed=8)
+    assert messages(a) == messages(b)
+    assert messages(a) != messages(c)  # the seed reaches the turbulence
+
+
+def _loss_of_control(scenario: Scenario, tmp_path: Path, **mission: float):
+    bad = dataclasses.replace(scenario, mission=dataclasses.replace(scenario.mission, **mission))
+    path = tmp_path / "loc.mcap"
+    outcome = fly(bad, ROUTE, path)
+    log = read_log(path)
+    assert outcome.end is FlightEnd.LOSS_OF_CONTROL
+    assert any("loss of control" in m for m in log.events.message)
+    assert ViolationKind.LOSS_OF_CONTROL in {v.kind for v in check_log(log).violations}
+    assert not log.truncated
+    return outcome
+
+
+def test_airspeed_far_below_stall_is_loss_of_control(scenario: Scenario, tmp_path: Path) -> None:
+    outcome = _loss_of_control(scenario, tmp_path, airspeed_mps=12.0)
+    assert "stall" in outcome.reason
+
+
+def test_altitude_too_low_to_hold_is_loss_of_control(scenario: Scenario, tmp_path: Path) -> None:
+    outcome = _loss_of_control(scenario, tmp_path, altitude_m=0.5)
+    assert "ground" in outcome.reason
+
+
+def test_a_flight_that_cannot_reach_the_goal_hits_the_time_limit(
+    scenario: Scenario, tmp_path: Path
+) -> None:
+    # a 70 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit
+    outcome = fly(scenario, ROUTE[:2], tmp_path / "t.mcap", wind=(45.0, 90.0))
+    assert outcome.end is FlightEnd.TIME_LIMIT
+    assert outcome.duration_s == pytest.approx(2 * 1200 / 40, abs=0.2)
+
+
+def test_bad_input_is_a_flight_error(scenario: Scenario, tmp_path: Path) -> None:
+    with pytest.raises(FlightError, match="aircraft"):
+        fly(scenario, ROUTE, tmp_path / "x.mcap", aircraft_model="no-such-plane")
+    with pytest.raises(FlightError, match="route"):
+        fly(scenario, ROUTE[:1], tmp_path / "y.mcap")
+    with pytest.raises(FlightError, match="route"):
+        fly(scenario, [[0.0, 0.0], [0.0, 0.0]], tmp_path / "z.mcap")
+    assert not any(tmp_path.iterdir())
+
+
+def test_progress_is_reported_up_to_one(scenario: Scenario, tmp_path: Path) -> None:
+    seen: list[float] = []
+    fly(scenario, ROUTE[:2], tmp_path / "p.mcap", progress=seen.append)
+    assert seen and seen[-1] == 1.0
+    assert all(0.0 <= f <= 1.0 for f in seen) and seen == sorted(seen)
+    assert not math.isnan(sum(seen))
