@@ -1,0 +1,131 @@
+"""The checks as pure functions: properties against a sample-by-sample reading of SPEC.md."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from logs.checks import (
+    CheckReport,
+    Track,
+    Violation,
+    ViolationKind,
+    check_dof,
+    check_row,
+    check_storage_overflow,
+    runs,
+)
+from scenarios import parse_scenario
+
+SCENARIO = parse_scenario(
+    {
+        "name": "units",
+        "crs": "local",
+        "origin": [10.0, 50.0],
+        "infrastructure": {"line": [[-1e5, 0], [1e5, 0]], "row_m": 50, "dof_m": 300},
+        "mission": {"start": [0, 100], "goal": [1000, 100]},
+        "aircraft": {"model": "c172x"},
+        "storage": {"capacity_mb": 100, "video_mbps": 8},
+    }
+)
+
+
+def track_of(y: list[float]) -> Track:
+    n = len(y)
+    t = np.arange(n) / 10.0
+    x = np.linspace(0.0, 1000.0, n)
+    state = pd.DataFrame(
+        {
+            "t_s": t,
+            "x_m": x,
+            "y_m": y,
+            "alt_m": 150.0,
+            "airspeed_mps": 30.0,
+            "roll_deg": 0.0,
+            "pitch_deg": 0.0,
+            "crosstrack_m": 0.0,
+        }
+    )
+    return Track(t_s=t, x_m=x, y_m=np.asarray(y, dtype=float), alt_m=np.full(n, 150.0), state=state)
+
+
+def naive_runs(flags: list[bool]) -> list[tuple[int, int]]:
+    out, start = [], None
+    for i, f in enumerate([*flags, False]):
+        if f and start is None:
+            start = i
+        elif not f and start is not None:
+            out.append((start, i - 1))
+            start = None
+    return out
+
+
+@given(st.lists(st.booleans(), max_size=200))
+def test_runs_are_the_contiguous_stretches(flags):
+    assert runs(np.array(flags, dtype=bool)) == naive_runs(flags)
+
+
+separations = st.lists(st.floats(-400, 400, allow_nan=False), min_size=1, max_size=300)
+
+
+@given(separations)
+@settings(max_examples=60, deadline=None)
+def test_row_and_dof_match_a_sample_by_sample_reading(y):
+    track = track_of(y)
+    sep = [abs(v) for v in y]  # the line runs along the x axis, far past both ends
+    for check, bad, pick, limit in (
+        (check_row, lambda s: s < 50, min, 50.0),
+        (check_dof, lambda s: s > 300, max, 300.0),
+    ):
+        found = check(track, SCENARIO)
+        expected = naive_runs([bad(s) for s in sep])
+        assert [(v.t_start_s, v.t_end_s) for v in found] == [
+            (track.t_s[a], track.t_s[b]) for a, b in expected
+        ]
+        for v, (a, b) in zip(found, expected, strict=True):
+            assert v.worst == pytest.approx(pick(sep[a : b + 1]), abs=1e-9)
+            assert v.limit == limit
+            assert math.isfinite(v.lon) and math.isfinite(v.lat)
+
+
+@given(st.lists(st.just(0.0) | st.floats(0.01, 5), min_size=1, max_size=300))
+@settings(max_examples=60, deadline=None)
+def test_overflow_runs_add_up_to_all_video_lost(increments):
+    dropped = np.cumsum(increments)
+    n = len(dropped)
+    link = pd.DataFrame({"t_s": np.arange(n) / 10.0, "dropped_mb": dropped, "buffer_mb": 100.0})
+    found = check_storage_overflow(link, track_of([100.0] * n), SCENARIO)
+    assert sum(v.worst for v in found) == pytest.approx(dropped[-1], abs=1e-6)
+    assert len(found) == len(naive_runs([d > 1e-9 for d in increments]))
+    ends = [v.t_end_s for v in found]
+    starts = [v.t_start_s for v in found]
+    assert all(e < s for e, s in zip(ends, starts[1:], strict=False))  # separate runs
+
+
+def test_report_verdict_json_and_summary():
+    v = Violation(ViolationKind.ROW, 1.0, 2.5, 41.0, 50.0, 10.0, 50.0)
+    bad = CheckReport((v,), {"duration_s": 3.0, "min_separation_m": math.nan})
+    assert not bad.ok
+    d = bad.to_dict()
+    assert d["violations"] == [
+        {
+            "kind": "row",
+            "t_start_s": 1.0,
+            "t_end_s": 2.5,
+            "worst": 41.0,
+            "limit": 50.0,
+            "lon": 10.0,
+            "lat": 50.0,
+        }
+    ]
+    assert d["metrics"]["min_separation_m"] is None  # NaN is not JSON
+    lines = bad.summary_lines()
+    assert lines[0].startswith("FAIL: 1 violation") and "row" in lines[1] and "41.0" in lines[1]
+    assert CheckReport((), {}).ok and CheckReport((), {}).summary_lines()[0].startswith("OK")
+    with pytest.raises(ValueError):
+        Violation(ViolationKind.ROW, 2.0, 1.0, 0.0, 50.0, 0.0, 0.0)
