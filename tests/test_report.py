@@ -1,0 +1,60 @@
+"""The HTML report: self-contained (works offline), shows the verdict, violations and plots."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from flightsim.cli import main
+from logs import check_log, read_log, write_report_html
+from logs.synthetic import synthetic_flight, write_flight
+from scenarios import load_scenario, resolve_scenario
+
+
+@pytest.fixture(scope="module")
+def overflowing_log(tmp_path_factory):
+    # the bundled "holes" scenario: two short holes close together overflow the buffer
+    scenario = load_scenario(resolve_scenario("holes"))
+    path = tmp_path_factory.mktemp("report") / "flight.mcap"
+    write_flight(path, scenario, synthetic_flight(scenario))
+    return read_log(path)
+
+
+def test_the_page_is_self_contained_and_shows_the_violations(tmp_path, overflowing_log):
+    report = check_log(overflowing_log)
+    assert [v.kind.value for v in report.violations] == ["storage_overflow"]
+    out = tmp_path / "r.html"
+    write_report_html(overflowing_log, report, out)
+    page = out.read_text(encoding="utf-8")
+    # no network: no external script, stylesheet, image or font
+    assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)\s*=\s*[\"']?(https?:)?//", page)
+    assert not re.search(r"@import|url\(\s*[\"']?https?://", page)
+    assert page.count("<script") >= 3 and "Plotly.newPlot" in page  # plotly.js inlined once
+    assert len(page) > 1_000_000
+    assert "storage_overflow" in page and "1 violation(s)" in page
+    for title in ("Plan view", "Separation from the line", "Link", "On-board video buffer"):
+        assert title in page
+    for legend in (
+        "DOF corridor",  # plotly writes "/" as "\\/"
+        "coverage hole",
+        "infrastructure",
+        "planned route",
+        "flown track",
+        "buffer %",
+    ):
+        assert legend in page
+    assert not (tmp_path / "r.html.tmp").exists()
+
+
+def test_fitl_report_writes_beside_the_log_by_default(tmp_path, overflowing_log, capsys):
+    flight = tmp_path / "flight.mcap"
+    flight.write_bytes(overflowing_log.path.read_bytes())
+    assert main(["report", str(flight)]) == 0
+    assert "storage_overflow" in (tmp_path / "flight.html").read_text(encoding="utf-8")
+
+
+def test_an_unwritable_report_is_a_log_error(tmp_path, overflowing_log, capsys):
+    target = tmp_path / "missing-dir" / "r.html"
+    assert main(["report", str(overflowing_log.path), "-o", str(target)]) == 2
+    assert "cannot write" in capsys.readouterr().err
