@@ -20,7 +20,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
+from shapely.geometry import LineString
 
 from logs import EventLevel, FlightLogWriter, map_layers
 from scenarios.buffer import VideoBuffer
@@ -168,6 +170,7 @@ class _Recorder:
         self._a = wp[:-1]
         d = np.diff(wp, axis=0)
         self._t = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+        self._route = LineString(wp)
         self.buffer = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
         self.samples: list[tuple[float, ...]] = []
         self.events: list[tuple[float, EventLevel, str]] = []
@@ -212,7 +215,10 @@ class _Recorder:
             x[finite], y[finite] = lonlat_to_local(lon[finite], lat[finite], self.scenario.origin)
         leg = a[:, 10].astype(int)
         rel_x, rel_y = x - self._a[leg, 0], y - self._a[leg, 1]
-        cross = rel_x * self._t[leg, 1] - rel_y * self._t[leg, 0]  # right of track positive
+        side = np.sign(rel_x * self._t[leg, 1] - rel_y * self._t[leg, 0])  # right of track: +
+        # the distance to the route polyline, not to the active leg's line: that one jumps at
+        # every fly-by switch, while the route itself is what the aircraft should be on
+        cross = np.where(side < 0, -1.0, 1.0) * shapely.distance(shapely.points(x, y), self._route)
         link = link_at(self.scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
         video = self.scenario.storage.video_mbps
         log = self.log
