@@ -50,7 +50,7 @@ from numba import njit
 
 from . import _search_common as sc
 from ._kernels import NEIGHBOURS, STRAIGHT_RAD, heading_bin, hole_run, segment_clear, turn_rad
-from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
+from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints, simplify_collinear
 
 MAX_REOPEN = 3
 DEFAULT_HEADING_BINS = 32
@@ -236,7 +236,8 @@ def _search(  # noqa: C901 - one loop, kept together so numba compiles it as one
                 if why < 0 and straight1 and depth == 1:
                     continue  # the same leg as path 1
                 if use_forced and not (
-                    hole_flat[q_flat] == hole_flat[c_flat] and hole_flat[c_flat] == hole_flat[n_flat]
+                    hole_flat[q_flat] == hole_flat[c_flat]
+                    and hole_flat[c_flat] == hole_flat[n_flat]
                 ):
                     break  # entry and exit nodes of a hole are forced parents
                 if use_backtrack and (qq * n_cells + cn) in rescinded:
@@ -343,7 +344,8 @@ def search(
     if end == sc.END_FOUND:
         if len(pts) == 1:  # start and goal share a cell
             pts = np.array([[sx, sy], [gx, gy]])
-        pts_m = sc.path_to_metres(world, pts, start_m, goal_m)
+        # collinear vertices split one straight leg in two; the leg check saw it whole
+        pts_m = simplify_collinear(sc.path_to_metres(world, pts, start_m, goal_m))
         return SearchOutcome(True, pts_m, expansions, backtracks=backtracks)
     lead = "expansion cap reached; " if end == sc.END_CAPPED else ""
     return SearchOutcome(

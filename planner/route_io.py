@@ -58,7 +58,9 @@ def _line_coords(doc: Any) -> Any:
         return _line_coords(doc.get("geometry"))
     if kind == "LineString":
         return doc.get("coordinates")
-    raise ValueError(f"expected a FeatureCollection whose first Feature is a LineString, got {kind!r}")
+    raise ValueError(
+        f"expected a FeatureCollection whose first Feature is a LineString, got {kind!r}"
+    )
 
 
 def read_route(path: str | Path, scenario: Scenario) -> NDArray[np.float64]:

@@ -83,7 +83,9 @@ def scenario_world(scenario: Scenario) -> RasterWorld:
         j0 = max(0, int((miny - y0) / cell) - 1)
         j1 = min(ny - 1, int((maxy - y0) / cell) + 1)
         jj, ii = np.mgrid[j0 : j1 + 1, i0 : i1 + 1]
-        boxes = shapely.box(x0 + ii * cell, y0 + jj * cell, x0 + (ii + 1) * cell, y0 + (jj + 1) * cell)
+        boxes = shapely.box(
+            x0 + ii * cell, y0 + jj * cell, x0 + (ii + 1) * cell, y0 + (jj + 1) * cell
+        )
         # intersects() includes boundary contact: a square touching the zone is blocked
         hit = shapely.intersects(boxes, zone.polygon)
         free[jj[hit], ii[hit]] = False
