@@ -23,8 +23,10 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import IO, Any
 
+import numpy as np
+import shapely
 from mcap.writer import CompressionType, Writer
-from shapely.geometry import LineString, Point
+from shapely.geometry import LineString
 
 from scenarios import ScenarioError, parse_scenario
 
@@ -71,10 +73,14 @@ def _encode(message: dict[str, Any]) -> bytes:
     # JSON has no NaN/Infinity; Python would write them anyway and Foxglove would then reject
     # the message, so non-finite numbers become null. The scan of the text is cheaper than
     # testing every float of every message.
-    text = json.dumps(message, separators=(",", ":"))
+    text = _ENCODER.encode(message)
     if "NaN" in text or "Infinity" in text:
-        text = json.dumps(_finite_or_none(message), separators=(",", ":"))
+        text = _ENCODER.encode(_finite_or_none(message))
     return text.encode()
+
+
+# one encoder for every message: json.dumps with options builds a new one per call
+_ENCODER = json.JSONEncoder(separators=(",", ":"), check_circular=False)
 
 
 class FlightLogWriter:
@@ -105,6 +111,9 @@ class FlightLogWriter:
         self._next_flush_ns = _ns(FLUSH_EVERY_S)
         self._closed = False
         self._line: LineString | None = None
+        # states wait for their separation_m, computed for a batch at once (one vectorized
+        # shapely call instead of a Point and a distance per sample)
+        self._pending_states: list[tuple[int, dict[str, Any]]] = []
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -141,7 +150,10 @@ class FlightLogWriter:
         if self._closed or self._mcap is None or self._stream is None:
             return
         with _sigint_deferred():
-            self._closed = True
+            try:
+                self._write_pending_states()
+            finally:
+                self._closed = True
             try:
                 self._mcap.finish()
             finally:
@@ -173,14 +185,38 @@ class FlightLogWriter:
     def _write(self, topic: str, log_time_ns: int, message: dict[str, Any]) -> None:
         if self._mcap is None or self._closed:
             raise LogError(f"{self.path}: the log is not open (use FlightLogWriter as `with`)")
-        channel_id = self._channels[topic]
+        self._add(self._channels[topic], log_time_ns, message)
+        self._maybe_flush(log_time_ns)
+
+    def _maybe_flush(self, log_time_ns: int) -> None:
+        if log_time_ns >= self._next_flush_ns:
+            assert self._mcap is not None
+            self._write_pending_states()
+            self._mcap.flush()
+            self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
+
+    def _add(self, channel_id: int, log_time_ns: int, message: dict[str, Any]) -> None:
+        assert self._mcap is not None
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
         self._mcap.add_message(channel_id, log_time_ns, _encode(message), log_time_ns, seq)
-        self._last_ns = max(self._last_ns, log_time_ns)
-        if log_time_ns >= self._next_flush_ns:
-            self._mcap.flush()
-            self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
+        if log_time_ns > self._last_ns:
+            self._last_ns = log_time_ns
+
+    def _write_pending_states(self) -> None:
+        pending, self._pending_states = self._pending_states, []
+        if not pending:
+            return
+        if self._line is not None:
+            x = np.array([m["x_m"] for _, m in pending], dtype=float)
+            y = np.array([m["y_m"] for _, m in pending], dtype=float)
+            with np.errstate(invalid="ignore"):
+                sep = shapely.distance(self._line, shapely.points(x, y))
+            for (_, m), d in zip(pending, sep.tolist(), strict=True):
+                m["separation_m"] = d if math.isfinite(d) else None
+        channel_id = self._channels[schemas.STATE.name]
+        for ns, m in pending:
+            self._add(channel_id, ns, m)
 
     def write_scenario(self, scenario_dict: dict[str, Any]) -> None:
         """``/scenario`` at t = 0: the resolved scenario, ``Scenario.to_dict()``."""
@@ -233,28 +269,32 @@ class FlightLogWriter:
         Adds ``separation_m`` (beyond SPEC.md) for Foxglove's Plot panel, which cannot compute
         a distance to the line; the checker recomputes it and never reads this field.
         """
-        separation = None
-        if self._line is not None and math.isfinite(x_m) and math.isfinite(y_m):
-            separation = self._line.distance(Point(x_m, y_m))
-        self._write(
-            schemas.STATE.name,
-            _ns(t_s),
-            {
-                "t_s": t_s,
-                "x_m": x_m,
-                "y_m": y_m,
-                "alt_m": alt_m,
-                "airspeed_mps": airspeed_mps,
-                "groundspeed_mps": groundspeed_mps,
-                "roll_deg": roll_deg,
-                "pitch_deg": pitch_deg,
-                "heading_deg": heading_deg,
-                "throttle": throttle,
-                "waypoint": waypoint,
-                "crosstrack_m": crosstrack_m,
-                "separation_m": separation,
-            },
+        if self._mcap is None or self._closed:
+            raise LogError(f"{self.path}: the log is not open (use FlightLogWriter as `with`)")
+        ns = _ns(t_s)
+        self._pending_states.append(
+            (
+                ns,
+                {
+                    "t_s": t_s,
+                    "x_m": x_m,
+                    "y_m": y_m,
+                    "alt_m": alt_m,
+                    "airspeed_mps": airspeed_mps,
+                    "groundspeed_mps": groundspeed_mps,
+                    "roll_deg": roll_deg,
+                    "pitch_deg": pitch_deg,
+                    "heading_deg": heading_deg,
+                    "throttle": throttle,
+                    "waypoint": waypoint,
+                    "crosstrack_m": crosstrack_m,
+                    "separation_m": None,
+                },
+            )
         )
+        if ns > self._last_ns:
+            self._last_ns = ns
+        self._maybe_flush(ns)
 
     def write_link(
         self,

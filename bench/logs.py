@@ -1,0 +1,124 @@
+"""Flight-log cost: write, read, check and report a synthetic one-hour 10 Hz flight.
+
+Run: ``python bench/logs.py [-o bench/results/logs.txt]``. Targets (issue 5): checking takes
+<= 1 s; the writer's cost per logged sample (one /aircraft/fix, /aircraft/state and /link
+message) is small against the JSBSim steps it logs, measured here in the same run (c172x at
+the scenario's 120 Hz, so 12 steps per 10 Hz sample). The machine is shared and noisy: each
+figure is the best of several repeats, and the comparison is a ratio within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import jsbsim
+import numpy as np
+
+# run as a script, sys.path[0] is bench/, where this very file would shadow the `logs` package
+sys.path[0] = str(Path(__file__).resolve().parent.parent)
+
+from logs import check_log, read_log, write_report_html  # noqa: E402
+from logs.synthetic import synthetic_flight, write_flight  # noqa: E402
+from scenarios import bundled_scenarios, load_scenario  # noqa: E402
+
+CHECK_TARGET_S = 1.0
+
+
+def best_time_s(fn: Callable[[], object], repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def jsbsim_step_s(rate_hz: float, steps: int, repeats: int) -> float:
+    """Seconds per ``FGFDMExec.run()`` of c172x in cruise (what the flight loop calls)."""
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.set_debug_level(0)
+    fdm.load_model("c172x")
+    n = 0
+    while fdm.set_output_filename(n, os.devnull):
+        n += 1
+    fdm.disable_output()
+    fdm.set_dt(1.0 / rate_hz)
+    for prop, value in (
+        ("ic/h-sl-ft", 500.0),
+        ("ic/vc-kts", 80.0),
+        ("ic/psi-true-deg", 90.0),
+        ("ic/lat-geod-deg", 12.8),
+        ("ic/long-gc-deg", 77.45),
+    ):
+        fdm[prop] = value
+    fdm.run_ic()
+    fdm["fcs/throttle-cmd-norm"] = 0.7
+    fdm["propulsion/set-running"] = -1
+
+    def run() -> None:
+        for _ in range(steps):
+            fdm.run()
+
+    return best_time_s(run, repeats) / steps
+
+
+def run(duration_s: float, repeats: int) -> list[str]:
+    scenario = load_scenario(bundled_scenarios()["powerline"])
+    flight = synthetic_flight(scenario, rate_hz=10.0, duration_s=duration_s)
+    n = len(flight)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "flight.mcap"
+        write_s = best_time_s(lambda: write_flight(path, scenario, flight), repeats)
+        size_mb = path.stat().st_size / 1e6
+        read_s = best_time_s(lambda: read_log(path), repeats)
+        log = read_log(path)
+        check_s = best_time_s(lambda: check_log(log), repeats)
+        report = check_log(log)
+        html = Path(tmp) / "report.html"
+        report_s = best_time_s(lambda: write_report_html(log, report, html), max(1, repeats // 2))
+        html_mb = html.stat().st_size / 1e6
+
+    rate_hz = scenario.sim.rate_hz
+    steps_per_sample = rate_hz / scenario.sim.log_rate_hz
+    step_s = jsbsim_step_s(rate_hz, 2400, repeats)
+    per_sample_s = write_s / n
+    ok = "ok" if check_s <= CHECK_TARGET_S else "ABOVE TARGET"
+    return [
+        f"# bench/logs.py  python {platform.python_version()}  numpy {np.__version__}"
+        f"  {platform.machine()}  {os.cpu_count()} cpus (shared; best of {repeats})",
+        f"# synthetic flight on powerline: {duration_s:g} s at 10 Hz = {n} samples"
+        " (3 messages each: /aircraft/fix, /aircraft/state, /link), zstd chunks",
+        f"write      {write_s:7.3f} s  {per_sample_s * 1e6:6.1f} us/sample"
+        f"  {per_sample_s / 3 * 1e6:5.1f} us/message  file {size_mb:.1f} MB",
+        f"read       {read_s:7.3f} s  (read_log: MCAP -> frames)",
+        f"check      {check_s:7.3f} s  target <= {CHECK_TARGET_S:g} s  {ok}",
+        f"report     {report_s:7.3f} s  page {html_mb:.1f} MB (plotly.js inlined)",
+        f"jsbsim     {step_s * 1e6:6.1f} us/step (c172x, {rate_hz:g} Hz);"
+        f" {steps_per_sample:g} steps per logged sample = {step_s * steps_per_sample * 1e6:.0f} us",
+        f"write overhead per logged sample: {per_sample_s / step_s:.2f} JSBSim steps,"
+        f" {per_sample_s / (step_s * steps_per_sample) * 100:.0f}% of the simulation it logs",
+    ]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", type=Path, help="also write the results to this file")
+    ap.add_argument("-d", "--duration", type=float, default=3600.0, help="flight seconds")
+    ap.add_argument("-r", "--repeats", type=int, default=3)
+    args = ap.parse_args()
+    text = "\n".join(run(args.duration, args.repeats)) + "\n"
+    sys.stdout.write(text)
+    if args.output:
+        args.output.write_text(text, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
