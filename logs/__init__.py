@@ -8,7 +8,7 @@ from .errors import LogError
 from .layers import LayerKind, map_layers
 from .reader import FlightLog, read_log
 from .report import write_report_html
-from .schemas import EventLevel
+from .schemas import EventLevel, foxglove_layout_path
 from .writer import Compression, FlightLogWriter
 
 __all__ = [
@@ -22,6 +22,7 @@ __all__ = [
     "Violation",
     "ViolationKind",
     "check_log",
+    "foxglove_layout_path",
     "map_layers",
     "read_log",
     "write_report_html",

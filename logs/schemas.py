@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from functools import cache
 from importlib.resources import files
+from pathlib import Path
 
 SCHEMA_ENCODING = "jsonschema"
 MESSAGE_ENCODING = "json"
@@ -58,3 +59,12 @@ EVENT_FIELDS = ("level", "message", "name")
 def schema_bytes(schema_name: str) -> bytes:
     """The JSON schema document of ``schema_name`` (e.g. ``foxglove.LocationFix``), as stored."""
     return (files("logs") / "data" / f"{schema_name}.json").read_bytes()
+
+
+LAYOUT_FILE = "foxglove_layout.json"
+
+
+def foxglove_layout_path() -> Path:
+    """The Foxglove layout shipped with fitl (Map with track and route; plots of separation,
+    SNR and rate, buffer; the /events log): import it in Foxglove, Layouts -> Import."""
+    return Path(str(files("logs") / "data" / LAYOUT_FILE))
