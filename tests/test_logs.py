@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -21,8 +22,10 @@ from logs import (
     LayerKind,
     LogError,
     check_log,
+    foxglove_layout_path,
     map_layers,
     read_log,
+    schemas,
 )
 from logs.synthetic import synthetic_flight, write_flight
 from scenarios import load_scenario, parse_scenario, resolve_scenario
@@ -263,3 +266,67 @@ def test_the_writer_refuses_a_bad_scenario(tmp_path, scenario):
 def test_negative_time_is_refused(tmp_path, scenario):
     with pytest.raises(LogError, match=">= 0"), FlightLogWriter(tmp_path / "f.mcap") as log:
         log.write_event(-1.0, EventLevel.INFO, "before the start")
+
+
+FOXGLOVE_FIELDS = {
+    "foxglove.LocationFix": {
+        "timestamp",
+        "frame_id",
+        "latitude",
+        "longitude",
+        "altitude",
+        "position_covariance",
+        "position_covariance_type",
+    },
+    "foxglove.GeoJSON": {"geojson"},
+    "foxglove.Log": {"timestamp", "level", "message", "name", "file", "line"},
+}
+
+
+def test_channels_use_foxglove_schemas_and_json(tmp_path, scenario, flight):
+    from mcap.reader import make_reader
+
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, flight)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    by_topic = {c.topic: (c, summary.schemas[c.schema_id]) for c in summary.channels.values()}
+    assert set(by_topic) == {
+        "/scenario",
+        "/route",
+        "/aircraft/fix",
+        "/aircraft/state",
+        "/link",
+        "/events",
+    }
+    for topic, (channel, schema) in by_topic.items():
+        assert channel.message_encoding == "json" and schema.encoding == "jsonschema", topic
+        doc = json.loads(schema.data)
+        assert doc["title"] == schema.name
+        if schema.name in FOXGLOVE_FIELDS:
+            assert set(doc["properties"]) == FOXGLOVE_FIELDS[schema.name]
+    assert by_topic["/aircraft/fix"][1].name == "foxglove.LocationFix"
+    assert by_topic["/route"][1].name == "foxglove.GeoJSON"
+    assert by_topic["/events"][1].name == "foxglove.Log"
+    state_doc = json.loads(by_topic["/aircraft/state"][1].data)
+    assert set(state_doc["properties"]) >= set(schemas.STATE_FIELDS)
+    link_doc = json.loads(by_topic["/link"][1].data)
+    assert set(link_doc["properties"]) == set(schemas.LINK_FIELDS)
+
+
+def test_the_foxglove_layout_plots_fields_the_log_has(tmp_path, scenario, flight):
+    layout = json.loads(foxglove_layout_path().read_text(encoding="utf-8"))
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, flight)
+    log = read_log(path)
+    plotted = [p["value"] for cfg in layout["configById"].values() for p in cfg.get("paths", [])]
+    assert len(plotted) >= 5
+    for value in plotted:
+        topic, _, field = value.rpartition(".")
+        assert field in log.frame(topic).columns, value
+        assert log.frame(topic)[field].notna().all(), value  # separation_m is filled in
+    maps = [cfg for key, cfg in layout["configById"].items() if key.startswith("map!")]
+    assert maps and maps[0]["followTopic"] == "/aircraft/fix"
+    panels = set(re.findall(r'"([A-Za-z0-9]+![A-Za-z0-9]+)"', json.dumps(layout["layout"])))
+    assert panels == set(layout["configById"])  # every panel placed, none missing
