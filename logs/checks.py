@@ -17,8 +17,9 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
   Limit ``capacity_mb``; the place is where the loss began.
 - ``loss_of_control``: samples whose state is non-finite (the simulation diverged), at or below
   the ground (``alt_m <= GROUND_ALT_M``; no terrain yet, the ground is mean sea level), stalled
-  (``airspeed_mps`` below ``STALL_FRACTION`` of the mission airspeed) or upset (``|roll|`` over
-  ``UPSET_ROLL_DEG`` or ``|pitch|`` over ``UPSET_PITCH_DEG``), plus the first sample at or
+  (``airspeed_mps`` below ``STALL_FRACTION`` of the mission airspeed) or upset (``|roll|`` more
+  than ``UPSET_ROLL_MARGIN_DEG`` past ``aircraft.max_bank_deg``, or ``|pitch|`` over
+  ``UPSET_PITCH_DEG``), plus the first sample at or
   after an ``/events`` message that reports a loss of control (FATAL level, or "loss of
   control" in its text). ``detail`` says which; ``worst``/``limit`` are those of the gravest
   cause present (ground: lowest altitude / 0; stall: lowest airspeed / stall airspeed; upset:
@@ -48,7 +49,7 @@ from .schemas import EventLevel
 
 GROUND_ALT_M = 0.0
 STALL_FRACTION = 0.5
-UPSET_ROLL_DEG = 60.0
+UPSET_ROLL_MARGIN_DEG = 30.0  # past the autopilot bank limit: no autopilot flies that
 UPSET_PITCH_DEG = 30.0
 DROP_EPS_MB = 1e-9  # float noise in a cumulative counter is not lost video
 LOSS_OF_CONTROL_TEXT = re.compile(r"loss of control|lost control", re.IGNORECASE)
@@ -346,10 +347,11 @@ def check_loss_of_control(
     roll = np.abs(st["roll_deg"].to_numpy(dtype=float))
     pitch = np.abs(st["pitch_deg"].to_numpy(dtype=float))
     stall_mps = STALL_FRACTION * scenario.mission.airspeed_mps
+    roll_limit = scenario.aircraft.max_bank_deg + UPSET_ROLL_MARGIN_DEG
     with np.errstate(invalid="ignore"):
         ground = alt <= GROUND_ALT_M
         stall = airspeed < stall_mps  # NaN (not logged) compares False: no evidence
-        rolled = roll > UPSET_ROLL_DEG
+        rolled = roll > roll_limit
         pitched = pitch > UPSET_PITCH_DEG
     reported = np.zeros(n, dtype=bool)
     times = loss_of_control_event_times(events)
@@ -381,7 +383,7 @@ def check_loss_of_control(
             worst, limit = float(airspeed[i]), stall_mps
         elif not diverged[s].any() and rolled[s].any():
             i = a + int(np.nanargmax(np.where(rolled[s], roll[s], -np.inf)))
-            worst, limit = float(roll[i]), UPSET_ROLL_DEG
+            worst, limit = float(roll[i]), roll_limit
         elif not diverged[s].any() and pitched[s].any():
             i = a + int(np.nanargmax(np.where(pitched[s], pitch[s], -np.inf)))
             worst, limit = float(pitch[i]), UPSET_PITCH_DEG
