@@ -155,8 +155,8 @@ def _fmt(value: float | None) -> str:
 
 
 def _json_number(value: float | None) -> float | None:
-    if value is None:
-        return None
+    if value is None or isinstance(value, int):
+        return value
     value = float(value)
     return value if math.isfinite(value) else None
 
@@ -436,7 +436,7 @@ def metrics(track: Track, link: pd.DataFrame, scenario: Scenario) -> dict[str, f
         "max_buffer_mb": _nan_stat(np.max, buffer),
         "dropped_mb": _nan_stat(np.max, dropped) or 0.0,
         "max_crosstrack_m": _nan_stat(np.max, np.abs(crosstrack)),
-        "samples": float(len(track.t_s)),
+        "samples": len(track.t_s),
     }
 
 

@@ -269,6 +269,31 @@ def test_a_diverged_state_is_a_loss_of_control(tmp_path):
     assert (v.lon, v.lat) == pytest.approx((lon, lat), abs=1e-7)
 
 
+def test_a_log_with_only_fixes_still_checks_the_geometry(tmp_path):
+    tr = planted_track()
+    path = tmp_path / "fix-only.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start()
+        ids = {
+            t: w.register_channel(t, "json", w.register_schema(s, "jsonschema", b"{}"))
+            for t, s in (("/scenario", "fitl.Scenario"), ("/aircraft/fix", "foxglove.LocationFix"))
+        }
+        w.add_message(ids["/scenario"], 0, json.dumps(SCENARIO).encode(), 0)
+        lon, lat = TO_LONLAT.transform(tr["x"], tr["y"])
+        for i, t in enumerate(tr["t"]):
+            ns = round(t * 1e9)
+            msg = {"latitude": lat[i], "longitude": lon[i], "altitude": tr["alt"][i]}
+            w.add_message(ids["/aircraft/fix"], ns, json.dumps(msg).encode(), ns)
+        w.finish()
+    report = check_log(read_log(path))
+    got = [(v.kind.value, v.t_start_s, v.t_end_s) for v in report.violations]
+    expected = [e[:3] for e in EXPECTED if e[0] in ("row", "dof", "no_fly", "loss_of_control")]
+    assert [g[0] for g in got] == [e[0] for e in expected]
+    flat = [x for g in got for x in g[1:]]
+    assert flat == pytest.approx([x for e in expected for x in e[1:]], abs=1e-6)
+
+
 def test_a_log_without_scenario_is_bad_input(tmp_path, capsys):
     path = tmp_path / "f.mcap"
     with open(path, "wb") as f:
