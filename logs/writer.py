@@ -13,6 +13,7 @@ per-message schema validation.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -110,6 +111,7 @@ class FlightLogWriter:
         self._last_ns = 0
         self._next_flush_ns = _ns(FLUSH_EVERY_S)
         self._closed = False
+        self._guard = _InterruptGuard.inactive()
         self._line: LineString | None = None
         # states wait for their separation_m, computed for a batch at once (one vectorized
         # shapely call instead of a Point and a distance per sample)
@@ -127,6 +129,7 @@ class FlightLogWriter:
         self._mcap = Writer(
             self._stream, chunk_size=self._chunk_size, compression=self._compression.value
         )
+        self._guard = _InterruptGuard()
         self._mcap.start(profile="", library=WRITER_NAME)
         for topic in schemas.TOPICS:
             self._channels[topic.name] = self._register(topic)
@@ -149,7 +152,9 @@ class FlightLogWriter:
         """Finalize the MCAP (summary, footer) and rename ``PATH.tmp`` to ``PATH``."""
         if self._closed or self._mcap is None or self._stream is None:
             return
-        with _sigint_deferred():
+        guard = self._guard
+        guard.hold()
+        try:
             try:
                 self._write_pending_states()
             finally:
@@ -159,6 +164,9 @@ class FlightLogWriter:
             finally:
                 self._stream.close()
             os.replace(self.tmp_path, self.path)
+        finally:
+            guard.restore()  # the handler goes first: a held Ctrl-C then raises as usual
+            guard.done()
 
     def __enter__(self) -> FlightLogWriter:
         return self.open()
@@ -173,11 +181,14 @@ class FlightLogWriter:
             # an interrupted flight says so in its own log, where a reviewer will look
             name = exc_type.__name__
             detail = f": {exc}" if str(exc) else ""
-            self._write(
-                schemas.EVENTS.name,
-                self._last_ns,
-                self._event(self._last_ns, EventLevel.ERROR, f"log closed early by {name}{detail}"),
-            )
+            message = f"log closed early by {name}{detail}"
+            # if the writer itself failed (disk full), the original error is the one to see
+            with contextlib.suppress(Exception):
+                self._write(
+                    schemas.EVENTS.name,
+                    self._last_ns,
+                    self._event(self._last_ns, EventLevel.ERROR, message),
+                )
         self.close()
 
     # -- messages ----------------------------------------------------------------------------
@@ -192,14 +203,23 @@ class FlightLogWriter:
         if log_time_ns >= self._next_flush_ns:
             assert self._mcap is not None
             self._write_pending_states()
-            self._mcap.flush()
+            self._guard.hold()
+            try:
+                self._mcap.flush()
+            finally:
+                self._guard.done()
             self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
 
     def _add(self, channel_id: int, log_time_ns: int, message: dict[str, Any]) -> None:
         assert self._mcap is not None
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
-        self._mcap.add_message(channel_id, log_time_ns, _encode(message), log_time_ns, seq)
+        data = _encode(message)
+        self._guard.hold()
+        try:
+            self._mcap.add_message(channel_id, log_time_ns, data, log_time_ns, seq)
+        finally:
+            self._guard.done()
         if log_time_ns > self._last_ns:
             self._last_ns = log_time_ns
 
@@ -341,26 +361,52 @@ class FlightLogWriter:
         }
 
 
-class _sigint_deferred:
-    """Hold a Ctrl-C that arrives while the file is being finalized, then re-raise it.
+class _InterruptGuard:
+    """Hold Ctrl-C while a record is half-written, then raise it once the record is whole.
 
-    A second KeyboardInterrupt inside ``finish()`` would leave a file without its footer;
-    only the main thread may touch signal handlers, elsewhere this does nothing.
+    A KeyboardInterrupt lands between any two bytecodes, and mcap's writer is pure Python: one
+    landing inside ``add_message`` or ``finish`` would leave a torn record and cost every
+    message after it. Outside a write, Ctrl-C behaves exactly as before (the previous handler
+    runs at once). Only the main thread may set signal handlers; elsewhere this does nothing.
     """
 
-    def __enter__(self) -> None:
+    @classmethod
+    def inactive(cls) -> _InterruptGuard:
+        return cls(install=False)
+
+    def __init__(self, *, install: bool = True) -> None:
+        self.active = install and threading.current_thread() is threading.main_thread()
+        self._depth = 0  # writes in progress (close() nests message writes)
         self._pending: tuple[int, FrameType | None] | None = None
-        self._installed = threading.current_thread() is threading.main_thread()
-        self._previous: Any = None
-        if self._installed:
-            self._previous = signal.signal(signal.SIGINT, self._hold)
+        self._previous: Any = signal.getsignal(signal.SIGINT) if self.active else None
+        if self.active:
+            signal.signal(signal.SIGINT, self._handle)
 
-    def _hold(self, signum: int, frame: FrameType | None) -> None:
-        self._pending = (signum, frame)
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self._depth:
+            self._pending = (signum, frame)
+        else:
+            self._forward(signum, frame)
 
-    def __exit__(self, *exc_info: object) -> None:
-        if not self._installed:
-            return
-        signal.signal(signal.SIGINT, signal.SIG_DFL if self._previous is None else self._previous)
-        if self._pending is not None and callable(self._previous):
-            self._previous(*self._pending)
+    def _forward(self, signum: int, frame: FrameType | None) -> None:
+        if callable(self._previous):
+            self._previous(signum, frame)
+        elif self._previous != signal.SIG_IGN:
+            raise KeyboardInterrupt
+
+    def hold(self) -> None:
+        """Start of a write: a Ctrl-C now waits for :meth:`done`."""
+        self._depth += 1
+
+    def done(self) -> None:
+        """End of a write: raise a Ctrl-C that arrived during it."""
+        self._depth -= 1
+        if self._depth == 0 and self._pending is not None:
+            pending, self._pending = self._pending, None
+            self._forward(*pending)
+
+    def restore(self) -> None:
+        if self.active:
+            self.active = False
+            previous = self._previous if self._previous is not None else signal.SIG_DFL
+            signal.signal(signal.SIGINT, previous)

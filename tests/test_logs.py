@@ -330,3 +330,18 @@ def test_the_foxglove_layout_plots_fields_the_log_has(tmp_path, scenario, flight
     assert maps and maps[0]["followTopic"] == "/aircraft/fix"
     panels = set(re.findall(r'"([A-Za-z0-9]+![A-Za-z0-9]+)"', json.dumps(layout["layout"])))
     assert panels == set(layout["configById"])  # every panel placed, none missing
+
+
+def test_ctrl_c_inside_a_write_waits_for_the_record_to_be_whole(tmp_path, scenario):
+    writer = FlightLogWriter(tmp_path / "f.mcap").open()
+    writer.write_scenario(scenario.to_dict())
+    guard = writer._guard  # what _add does around mcap's add_message
+    guard.hold()
+    os.kill(os.getpid(), signal.SIGINT)
+    total = sum(range(1000))  # bytecodes run: the handler has had its chance to fire
+    with pytest.raises(KeyboardInterrupt):
+        guard.done()
+    assert total == 499500
+    writer.close()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert not read_log(tmp_path / "f.mcap").truncated
