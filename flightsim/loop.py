@@ -11,11 +11,16 @@ integrated exactly for that piecewise-constant rate).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import multiprocessing
+import os
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +45,8 @@ GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear conta
 STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
 LOG_BATCH = 200  # log samples per vectorized batch (20 s at 10 Hz)
 PROGRESS_EVERY_S = 0.25  # wall-clock spacing of progress callbacks
+# write the log in a forked process where there is fork and a second core (see _ChildLog)
+LOG_IN_CHILD = "fork" in multiprocessing.get_all_start_methods()
 _WGS84_A_M = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
 
@@ -161,6 +168,26 @@ def _loss_of_control(
     return None, None
 
 
+def _sample_row(t_s: float, s: AircraftState, throttle: float, leg: int) -> tuple[float, ...]:
+    """What a log sample keeps of the state (cheap: the loop builds one per log tick)."""
+    return (
+        t_s,
+        s.lat_rad,
+        s.lon_rad,
+        s.alt_m,
+        s.airspeed_mps,
+        math.hypot(s.v_north_mps, s.v_east_mps),
+        s.roll_rad,
+        s.pitch_rad,
+        s.yaw_rad,
+        throttle,
+        float(leg),
+    )
+
+
+Event = tuple[float, EventLevel, str]
+
+
 class _Recorder:
     """Log samples and events pending a batch write; owns the buffer and the track sums."""
 
@@ -173,33 +200,13 @@ class _Recorder:
         self._route = LineString(wp)
         self.buffer = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
         self.samples: list[tuple[float, ...]] = []
-        self.events: list[tuple[float, EventLevel, str]] = []
+        self.events: list[Event] = []
         self.distance_m = 0.0
         self._last_xy: tuple[float, float] | None = None
         self._last_t_s: float | None = None
         self._last_rate = 0.0
         self._covered: bool | None = None
         self._overflowing = False
-
-    def sample(self, t_s: float, s: AircraftState, throttle: float, leg: int) -> None:
-        self.samples.append(
-            (
-                t_s,
-                s.lat_rad,
-                s.lon_rad,
-                s.alt_m,
-                s.airspeed_mps,
-                math.hypot(s.v_north_mps, s.v_east_mps),
-                s.roll_rad,
-                s.pitch_rad,
-                s.yaw_rad,
-                throttle,
-                float(leg),
-            )
-        )
-
-    def event(self, t_s: float, level: EventLevel, message: str) -> None:
-        self.events.append((t_s, level, message))
 
     def flush(self) -> None:
         if not self.samples:
@@ -295,6 +302,147 @@ class _Recorder:
         self.events = keep
 
 
+class _LogSession:
+    """The writing side of a flight: the MCAP writer and the recorder, fed batches."""
+
+    def __init__(self, out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64]):
+        self._writer = FlightLogWriter(out_path)
+        self._scenario = scenario
+        self._wp = wp
+        self._rec: _Recorder | None = None
+
+    def open(self) -> None:
+        log = self._writer.open()
+        log.write_scenario(self._scenario.to_dict())
+        log.write_route(map_layers(self._scenario, self._wp))
+        self._rec = _Recorder(log, self._scenario, self._wp)
+
+    def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
+        assert self._rec is not None
+        self._rec.samples.extend(samples)
+        self._rec.events.extend(events)
+        self._rec.flush()
+
+    def finish(self, t_end_s: float, end: str, reason: str) -> tuple[float, float, float]:
+        """Write the closing event and close the log: (distance_m, max_buffer_mb, dropped_mb)."""
+        rec = self._rec
+        assert rec is not None
+        rec.flush()
+        buf = rec.buffer
+        rec.log.write_event(
+            t_end_s,
+            EventLevel.INFO,
+            f"end of flight: {end}: {reason}; {t_end_s:.1f} s, "
+            f"{rec.distance_m / 1000:.2f} km, max buffer {buf.peak_mb:.1f} MB",
+        )
+        self._writer.close()
+        return rec.distance_m, buf.peak_mb, buf.dropped_mb
+
+    def abort(self, exc: BaseException) -> None:
+        """Finalize the log after a failure (the writer records why)."""
+        self._writer.__exit__(type(exc), exc, None)
+
+
+def _serve(conn: Connection, session: _LogSession) -> None:
+    """The log-writer process: runs ``session`` on what the flight sends."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the flight handles Ctrl-C and says so
+    try:
+        session.open()
+    except BaseException as e:
+        conn.send(("error", e))
+        return
+    conn.send(("ok", None))
+    try:
+        while True:
+            msg = conn.recv()
+            if msg[0] == "write":
+                session.write(msg[1], msg[2])
+            elif msg[0] == "finish":
+                conn.send(("ok", session.finish(*msg[1:])))
+                return
+            else:
+                session.abort(msg[1])
+                return
+    except EOFError:
+        session.abort(RuntimeError("the flight process went away"))
+    except BaseException as e:
+        session.abort(e)
+        conn.send(("error", e))
+
+
+class _ChildLog:
+    """A :class:`_LogSession` in a forked process, so that encoding and compressing the log
+    (about as costly as the JSBSim steps it records) runs beside the flight on a second core.
+    The messages are the same as written in-process: the child only ever sees the batches."""
+
+    def __init__(self, session: _LogSession) -> None:
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, session), daemon=True)
+        self._proc.start()
+        child.close()
+        self._broken = False
+        status, value = self._recv()
+        if status == "error":
+            self._proc.join()
+            raise value
+
+    def _recv(self) -> tuple[str, Any]:
+        try:
+            return self._conn.recv()
+        except EOFError:
+            return "error", FlightError("the log writer process died")
+
+    def open(self) -> None:
+        pass  # opened by the child before the constructor returns
+
+    def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
+        if not self._broken:
+            try:
+                self._conn.send(("write", samples, events))
+            except OSError:
+                self._broken = True  # the child failed; finish() will say why
+
+    def finish(self, t_end_s: float, end: str, reason: str) -> tuple[float, float, float]:
+        if not self._broken:
+            with contextlib.suppress(OSError):
+                self._conn.send(("finish", t_end_s, end, reason))
+        status, value = self._recv()
+        self._proc.join()
+        if status == "error":
+            raise value
+        return value
+
+    def abort(self, exc: BaseException) -> None:
+        try:
+            self._conn.send(("abort", exc))
+        except Exception:  # unpicklable or a closed pipe: still finalize the log
+            with contextlib.suppress(OSError):
+                self._conn.send(("abort", RuntimeError(f"{type(exc).__name__}: {exc}")))
+        self._proc.join(timeout=60)
+
+
+def _idle_cores() -> float:
+    """Cores beyond this process's one that nothing else is running on (1-minute load
+    average; an estimate, only ever used to choose where to write the log, never what)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return 0.0
+    return cores - 1.0 - max(load - 1.0, 0.0)
+
+
+def _open_log(
+    out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64]
+) -> _LogSession | _ChildLog:
+    session = _LogSession(out_path, scenario, wp)
+    if LOG_IN_CHILD and _idle_cores() >= 1.0:
+        return _ChildLog(session)
+    session.open()
+    return session
+
+
 def fly(
     scenario: Scenario,
     waypoints_m: ArrayLike,
@@ -356,18 +504,18 @@ def fly(
 
     end: FlightEnd | None = None
     reason = ""
-    with FlightLogWriter(out_path) as log:
-        log.write_scenario(scenario.to_dict())
-        log.write_route(map_layers(scenario, wp))
-        rec = _Recorder(log, scenario, wp)
-        if not sim.trimmed:
-            rec.event(0.0, EventLevel.WARNING, f"{model}: JSBSim could not trim; flying untrimmed")
-        step = 0
-        next_guidance = 0
-        log_k = 0
-        next_log = 0
-        stall_since: float | None = None
-        next_progress_wall = wall0
+    log = _open_log(out_path, scenario, wp)
+    samples: list[tuple[float, ...]] = []
+    events: list[Event] = []
+    if not sim.trimmed:
+        events.append((0.0, EventLevel.WARNING, f"{model}: JSBSim could not trim; untrimmed"))
+    step = 0
+    next_guidance = 0
+    log_k = 0
+    next_log = 0
+    stall_since: float | None = None
+    next_progress_wall = wall0
+    try:
         while True:
             if step == next_guidance:
                 s = sim.state()
@@ -375,7 +523,7 @@ def fly(
                 why, stall_since = _loss_of_control(s, gains, stall_since)
                 if why is not None:
                     end, reason = FlightEnd.LOSS_OF_CONTROL, why
-                    rec.event(t_s, EventLevel.ERROR, f"loss of control: {why}")
+                    events.append((t_s, EventLevel.ERROR, f"loss of control: {why}"))
                     break
                 x, y, vx, vy = frame.nav(s)
                 ap.update(
@@ -396,12 +544,10 @@ def fly(
                 )
                 if ap.waypoint_reached:
                     k = ap.route.leg if not ap.route.done else ap.route.leg + 1
-                    rec.event(t_s, EventLevel.INFO, f"waypoint {k} reached")
+                    events.append((t_s, EventLevel.INFO, f"waypoint {k} reached"))
                 if ap.route.done:
-                    end, reason = (
-                        FlightEnd.GOAL_REACHED,
-                        f"passed the goal (waypoint {len(wp) - 1})",
-                    )
+                    end = FlightEnd.GOAL_REACHED
+                    reason = f"passed the goal (waypoint {len(wp) - 1})"
                     break
                 if t_s >= time_limit_s:
                     end = FlightEnd.TIME_LIMIT
@@ -417,32 +563,34 @@ def fly(
                         progress(min(1.0, float(done_m) / route_m))
             if step == next_log:
                 s_log = s if step == next_guidance - steps_per_guidance else sim.state()
-                rec.sample(step / rate, s_log, ap.throttle, ap.route.leg)
+                samples.append(_sample_row(step / rate, s_log, ap.throttle, ap.route.leg))
                 log_k += 1
                 next_log = round(log_k * rate / sim_cfg.log_rate_hz)
-                if len(rec.samples) >= LOG_BATCH:
-                    rec.flush()
+                if len(samples) >= LOG_BATCH:
+                    log.write(samples, events)
+                    samples, events = [], []
             n = min(next_guidance, next_log) - step
             sim.run(n)
             step += n
         # the last sample is where the flight ended
         t_end_s = step / rate
-        rec.sample(t_end_s, s, ap.throttle, ap.route.leg)
-        rec.flush()
-        buf = rec.buffer
-        summary = (
-            f"end of flight: {end.value}: {reason}; {t_end_s:.1f} s, "
-            f"{rec.distance_m / 1000:.2f} km, max buffer {buf.peak_mb:.1f} MB"
-        )
-        log.write_event(t_end_s, EventLevel.INFO, summary)
+        samples.append(_sample_row(t_end_s, s, ap.throttle, ap.route.leg))
+        log.write(samples, events)
+        distance_m, max_buffer_mb, dropped_mb = log.finish(t_end_s, end.value, reason)
+    except BaseException as e:
+        # keep what was flown: the pending samples go in before the log is closed early
+        with contextlib.suppress(Exception):
+            log.write(samples, events)
+        log.abort(e)
+        raise
     if progress is not None:
         progress(1.0)
     return FlightOutcome(
         end=end,
         reason=reason,
         duration_s=float(t_end_s),
-        distance_m=rec.distance_m,
-        max_buffer_mb=buf.peak_mb,
+        distance_m=distance_m,
+        max_buffer_mb=max_buffer_mb,
         wall_time_s=time.perf_counter() - wall0,
-        dropped_mb=buf.dropped_mb,
+        dropped_mb=dropped_mb,
     )

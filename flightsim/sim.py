@@ -274,6 +274,7 @@ class Simulator:
         self._fdm.set_dt(self.dt_s)
         pm = self._fdm.get_property_manager()
         self._state_nodes = [pm.get_node(str(p), True) for p in _STATE_PROPS]
+        self._getters = [n.get_double_value for n in self._state_nodes]
         self._cmd_nodes = [
             pm.get_node(str(p), True)
             for p in (Prop.AILERON, Prop.ELEVATOR, Prop.RUDDER, Prop.THROTTLE)
@@ -339,28 +340,28 @@ class Simulator:
 
     def state(self) -> AircraftState:
         """The current state (reads the prefetched property nodes only)."""
-        (t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta, wow) = (
-            n.get_double_value() for n in self._state_nodes
-        )
+        t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta, wow = [
+            get() for get in self._getters
+        ]
         return AircraftState(
-            t_s=t,
-            lat_rad=lat,
-            lon_rad=lon,
-            alt_m=alt * FT_M,
-            agl_m=agl * FT_M,
-            airspeed_mps=vt * FT_M,
-            v_north_mps=vn * FT_M,
-            v_east_mps=ve * FT_M,
-            v_down_mps=vd * FT_M,
-            roll_rad=phi,
-            pitch_rad=theta,
-            yaw_rad=psi,
-            p_radps=p,
-            q_radps=q,
-            r_radps=r,
-            alpha_rad=alpha,
-            beta_rad=beta,
-            on_ground=wow > 0.5,
+            t,
+            lat,
+            lon,
+            alt * FT_M,
+            agl * FT_M,
+            vt * FT_M,
+            vn * FT_M,
+            ve * FT_M,
+            vd * FT_M,
+            phi,
+            theta,
+            psi,
+            p,
+            q,
+            r,
+            alpha,
+            beta,
+            wow > 0.5,
         )
 
     def command(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:

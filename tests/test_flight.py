@@ -11,7 +11,7 @@ import pytest
 from mcap.reader import make_reader
 from shapely.geometry import LineString, Point
 
-from flightsim import FlightEnd, FlightError, fly
+from flightsim import FlightEnd, FlightError, fly, loop
 from logs import ViolationKind, check_log, read_log
 from scenarios import parse_scenario
 from scenarios.model import Scenario, Turbulence
@@ -182,3 +182,41 @@ def test_progress_is_reported_up_to_one(scenario: Scenario, tmp_path: Path) -> N
     assert seen and seen[-1] == 1.0
     assert all(0.0 <= f <= 1.0 for f in seen) and seen == sorted(seen)
     assert not math.isnan(sum(seen))
+
+
+@pytest.fixture(params=["inline", "child"])
+def log_mode(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Write the log in-process or in the forked writer process."""
+    child = request.param == "child"
+    if child and not loop.LOG_IN_CHILD:
+        pytest.skip("no fork on this platform")
+    monkeypatch.setattr(loop, "_idle_cores", lambda: 1.0 if child else 0.0)
+    return request.param
+
+
+def test_the_log_is_the_same_wherever_it_is_written(
+    scenario: Scenario, tmp_path: Path, log_mode: str, flown
+) -> None:
+    path = tmp_path / "m.mcap"
+    fly(scenario, ROUTE, path)
+    assert messages(path) == messages(flown[2])
+
+
+def test_an_interrupted_flight_leaves_a_finalized_log(
+    scenario: Scenario, tmp_path: Path, log_mode: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(loop, "PROGRESS_EVERY_S", 0.0)  # a call every guidance update
+    calls = []
+
+    def interrupt(fraction: float) -> None:
+        calls.append(fraction)
+        if len(calls) == 300:  # 30 s into the flight
+            raise KeyboardInterrupt
+
+    path = tmp_path / "i.mcap"
+    with pytest.raises(KeyboardInterrupt):
+        fly(scenario, ROUTE, path, progress=interrupt)
+    log = read_log(path)
+    assert "log closed early by KeyboardInterrupt" in log.events.message.iloc[-1]
+    assert log.frames["/aircraft/state"].t_s.max() == pytest.approx(30.0, abs=0.5)
+    assert not (tmp_path / "i.mcap.tmp").exists()
