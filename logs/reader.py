@@ -11,14 +11,12 @@ magic, no ``/scenario``, a scenario that does not validate) is a :class:`LogErro
 from __future__ import annotations
 
 import json
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from mcap.exceptions import McapError
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
 
@@ -154,12 +152,10 @@ def _read_messages(
                 schema_by_id[record.id] = record
             elif isinstance(record, Footer):
                 complete = True
-    # what a cut or corrupted file raises from inside mcap and its decompressors
-    except (McapError, struct.error, ValueError, EOFError, OSError, RuntimeError, MemoryError):
-        complete = False
-    except Exception as e:  # zstandard.ZstdError / lz4 errors have no common base to name
-        if type(e).__module__.split(".")[0] not in {"zstandard", "lz4", "_zstd"}:
-            raise
+    # A cut or corrupted file makes mcap (and its decompressors) raise nearly anything:
+    # McapError, struct.error, EOFError, OverflowError, zstd and lz4 errors with no common
+    # base. Whatever the parser stops on, everything before it is good and the rest is lost.
+    except Exception:
         complete = False
     out = {}
     for topic, msgs in raw.items():

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
 
 from logs import (
     Compression,
@@ -345,3 +347,47 @@ def test_ctrl_c_inside_a_write_waits_for_the_record_to_be_whole(tmp_path, scenar
     writer.close()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
     assert not read_log(tmp_path / "f.mcap").truncated
+
+
+@pytest.fixture(scope="module")
+def small_log_bytes(tmp_path_factory, scenario):
+    path = tmp_path_factory.mktemp("small") / "f.mcap"
+    flight = synthetic_flight(scenario, duration_s=12.0)
+    write_flight(path, scenario, flight)
+    return path.read_bytes(), flight.t_s
+
+
+@given(cut=st.integers(min_value=0, max_value=10**9))
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+def test_any_cut_reads_a_prefix_or_is_a_log_error(tmp_path, small_log_bytes, cut):
+    data, t_s = small_log_bytes
+    cut %= len(data) + 1
+    path = tmp_path / "cut.mcap"
+    path.write_bytes(data[:cut])
+    try:
+        log = read_log(path)
+    except LogError:
+        return
+    assert log.truncated == (cut < len(data))
+    np.testing.assert_array_equal(log.state["t_s"], t_s[: len(log.state)])
+
+
+@example(where=81, byte=128)  # once an OverflowError from inside mcap
+@given(where=st.integers(min_value=0, max_value=10**9), byte=st.integers(0, 255))
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+def test_a_corrupted_byte_never_raises_anything_but_a_log_error(
+    tmp_path, small_log_bytes, where, byte
+):
+    data, _ = small_log_bytes
+    where %= len(data)
+    path = tmp_path / "bad.mcap"
+    path.write_bytes(data[:where] + bytes([byte]) + data[where + 1 :])
+    try:
+        log = read_log(path)
+    except LogError:
+        return
+    check_log(log)  # whatever was readable checks
