@@ -102,6 +102,8 @@ def read_log(path: str | Path) -> FlightLog:
         model = parse_scenario(scenario, f"{label}: /scenario")
     except ScenarioError as e:
         raise LogError(str(e)) from None
+    except Exception as e:  # a value of a type the loader never meets in TOML
+        raise LogError(f"{label}: /scenario: cannot be read: {e!r}") from None
 
     route = None
     route_msgs = raw.pop(schemas.ROUTE.name, [])
