@@ -42,7 +42,10 @@ def _feature(
     geom: shapely.Geometry, origin: tuple[float, float], kind: LayerKind, **props: Any
 ) -> dict[str, Any]:
     lonlat = geometry_local_to_lonlat(geom, origin)
+    # Leaflet path options, which Foxglove's Map panel reads from a feature's "style"
     style = {"color": LAYER_COLOURS[kind], "weight": 2, "opacity": 0.8}
+    if lonlat.geom_type in ("Polygon", "MultiPolygon"):
+        style |= {"fillColor": LAYER_COLOURS[kind], "fillOpacity": 0.2}
     return {
         "type": "Feature",
         "properties": {"kind": kind.value, **props, "style": style},
