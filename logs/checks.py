@@ -41,7 +41,7 @@ import shapely
 from numpy.typing import NDArray
 
 from scenarios import Scenario
-from scenarios.frame import local_to_lonlat
+from scenarios.frame import local_to_lonlat, lonlat_to_local
 
 from . import schemas
 from .reader import FlightLog
@@ -189,8 +189,6 @@ class Track:
     def from_log(log: FlightLog) -> Track:
         state = log.state
         if state.empty and not log.frame(schemas.FIX.name).empty:
-            from scenarios.frame import lonlat_to_local
-
             fix = log.frame(schemas.FIX.name)
             x, y = lonlat_to_local(fix["longitude"], fix["latitude"], log.scenario_model.origin)
             state = pd.DataFrame(index=fix.index)
