@@ -372,6 +372,8 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def _num(value: float | None, fmt: str = ".1f") -> str:
+    if isinstance(value, int):
+        return str(value)
     return "-" if value is None or not np.isfinite(value) else format(value, fmt)
 
 
