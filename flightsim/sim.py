@@ -213,7 +213,9 @@ class _LoggingBridge(jsbsim.FGLogger):
 
     def set_level(self, level: Any) -> None:
         self._parts = []
-        self._level = logging.WARNING if int(level) >= int(jsbsim.LogLevel.WARN) else logging.DEBUG
+        # INFO at most: Python's last-resort handler would print WARNING to stderr, and a
+        # library stays quiet unless the application configures logging
+        self._level = logging.INFO if int(level) >= int(jsbsim.LogLevel.WARN) else logging.DEBUG
 
     def file_location(self, filename: str, line: int) -> None:
         self._parts.append(f"{filename}:{line}: ")
@@ -261,7 +263,7 @@ class Simulator:
             loaded = self._fdm.load_model_with_paths(
                 model, str(aircraft_path), str(root / "engine"), str(root / "systems"), True
             )
-        except jsbsim.BaseError as e:
+        except Exception as e:  # jsbsim.BaseError, and its XML/property errors (not subclasses)
             raise FlightError(f"aircraft {model!r}: JSBSim cannot load it: {e}") from None
         if not loaded:
             raise FlightError(f"aircraft {model!r}: JSBSim cannot load it from {aircraft_path}")
@@ -316,13 +318,18 @@ class Simulator:
         self[Prop.TURB_TYPE] = _TURB_MILSPEC if severity else 0
         self[Prop.TURB_W20_FPS] = w20_fps
         self[Prop.TURB_SEVERITY] = severity
-        self._run_ic()
         try:
-            self[Prop.DO_TRIM] = 1  # FGTrim::tFull: longitudinal and lateral steady state
-            self.trimmed = True
-        except jsbsim.TrimFailureError:
-            self.trimmed = False
-            self._run_ic()  # the failed trim leaves its last iterate behind
+            self._run_ic()
+            try:
+                self[Prop.DO_TRIM] = 1  # FGTrim::tFull: longitudinal and lateral steady state
+                self.trimmed = True
+            except jsbsim.TrimFailureError:
+                self.trimmed = False
+                self._run_ic()  # the failed trim leaves its last iterate behind
+        except FlightError:
+            raise
+        except Exception as e:  # e.g. an aircraft whose systems need FlightGear's properties
+            raise FlightError(f"aircraft {self.model!r}: JSBSim cannot start it: {e}") from None
 
     def _run_ic(self) -> None:
         if not self._fdm.run_ic():
