@@ -145,6 +145,7 @@ class WaypointSequencer:
         ]
         self._max_bank_rad = max_bank_rad
         self._lead_s = lead_s
+        self._length = [math.dist(a, b) for a, b in zip(self._wp, self._wp[1:], strict=False)]
         self._leg = 0
         self._done = False
 
@@ -168,8 +169,7 @@ class WaypointSequencer:
     def update(self, along_m: float, groundspeed_mps: float) -> bool:
         """Advance with the along-track distance on the active leg; True if a waypoint was
         reached (the leg changed or the route ended) in this call."""
-        a, b = self.segment()
-        remaining = math.dist(a, b) - along_m
+        remaining = self._length[self._leg] - along_m
         if self._leg + 1 == len(self._wp) - 1:
             if remaining <= 0.0:
                 self._done = True

@@ -92,6 +92,7 @@ class LocalLinearization:
         self._ref = (math.inf, math.inf)
         self._x0 = self._y0 = 0.0
         self._j = (1.0, 0.0, 0.0, 1.0)  # d(x, y) / d(lon, lat), metres per degree
+        self._deg_per_m = (0.0, 0.0)  # (east, north) degrees of lon/lat per metre
 
     def _refresh(self, lon_deg: float, lat_deg: float) -> None:
         h = 1e-3
@@ -100,6 +101,10 @@ class LocalLinearization:
         )
         self._ref = (lon_deg, lat_deg)
         self._x0, self._y0 = float(x[0]), float(y[0])
+        # radii of curvature at the reference: over refresh_deg they change by ~1e-6
+        lat = math.radians(lat_deg)
+        m, n = meridian_radii_m(lat, 0.0)
+        self._deg_per_m = (math.degrees(1.0 / (n * math.cos(lat))), math.degrees(1.0 / m))
         self._j = (
             (x[1] - x[0]) / h,
             (x[2] - x[0]) / h,
@@ -115,9 +120,8 @@ class LocalLinearization:
             self._refresh(lon, lat)
         j00, j01, j10, j11 = self._j
         dlon, dlat = lon - self._ref[0], lat - self._ref[1]
-        m, n = meridian_radii_m(s.lat_rad, s.alt_m)
-        lon_rate = math.degrees(s.v_east_mps / (n * math.cos(s.lat_rad)))
-        lat_rate = math.degrees(s.v_north_mps / m)
+        lon_rate = s.v_east_mps * self._deg_per_m[0]
+        lat_rate = s.v_north_mps * self._deg_per_m[1]
         return (
             self._x0 + j00 * dlon + j01 * dlat,
             self._y0 + j10 * dlon + j11 * dlat,

@@ -8,12 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from shapely.geometry import LineString, Point
 
 from flightsim import FlightEnd, FlightError, fly, loop
+from flightsim.sim import AircraftState
 from logs import ViolationKind, check_log, read_log
 from scenarios import parse_scenario
+from scenarios.frame import local_to_lonlat
 from scenarios.model import Scenario, Turbulence
 
 # A straight 6.5 km line along x in a local frame; one station covers the first ~2 km of the
@@ -220,3 +224,32 @@ def test_an_interrupted_flight_leaves_a_finalized_log(
     assert "log closed early by KeyboardInterrupt" in log.events.message.iloc[-1]
     assert log.frames["/aircraft/state"].t_s.max() == pytest.approx(30.0, abs=0.5)
     assert not (tmp_path / "i.mcap.tmp").exists()
+
+
+@given(
+    dx=st.floats(-1500, 1500),
+    dy=st.floats(-1500, 1500),
+    track=st.floats(0, 2 * math.pi),
+)
+@settings(max_examples=30, deadline=None)
+def test_the_guidance_frame_matches_the_exact_projection(dx: float, dy: float, track: float):
+    origin = (77.45, 12.8)
+    frame = loop.LocalLinearization(origin)
+    x0, y0 = 8000.0, 6000.0  # the reference is wherever the aircraft first is
+    lon0, lat0 = (float(v) for v in local_to_lonlat(x0, y0, origin))
+    lon1, lat1 = (float(v) for v in local_to_lonlat(x0 + dx, y0 + dy, origin))
+    v = 40.0
+    vn, ve = v * math.cos(track), v * math.sin(track)
+
+    def state(lon: float, lat: float) -> AircraftState:
+        zeros = [0.0] * 9
+        return AircraftState(0.0, math.radians(lat), math.radians(lon), 150.0, 150.0, v, vn, ve,
+                             *zeros, False)  # fmt: skip
+
+    frame.nav(state(lon0, lat0))
+    x, y, vx, vy = frame.nav(state(lon1, lat1))
+    assert x == pytest.approx(x0 + dx, abs=0.2) and y == pytest.approx(y0 + dy, abs=0.2)
+    # a ground velocity of 40 m/s on the map, pointing (almost: grid convergence) its way
+    assert math.hypot(vx, vy) == pytest.approx(v, rel=1e-4)
+    off = (math.atan2(vx, vy) - track + math.pi) % (2 * math.pi) - math.pi
+    assert abs(off) < 0.01
