@@ -26,8 +26,11 @@ Where the seed is ambiguous, and what this module does:
    that closes a cell reached at the wrong heading and makes the search fail in narrow
    places, which the seed answers with backtracking described only for one greedy path. Here
    the closed list is keyed by (cell, heading sector) with ``heading_bins`` sectors (16 by
-   default), so a cell may hold one parent per incoming heading sector.
-   ``heading_bins=1`` is the literal one-parent-per-cell variant (measured in the benchmark).
+   default), so a cell may hold one parent per incoming heading sector, and both the
+   shortcut (path 2) and the A* step (path 1) are kept when they land in different sectors
+   (the seed tries path 1 only when path 2 fails). ``shortcut_depth`` > 1 also tries older
+   ancestors as shortcut parents. A straight run of A* steps carries its total length
+   (``leg``), so the min-leg check sees the whole straight leg, not its last cell.
 2. "Backtrack to the neighbour that took part in the triangle inequality": read as the node
    whose expansion generated the dead end (Theta*'s A* predecessor). A node is reopened at
    most ``MAX_REOPEN`` times so the search terminates.
@@ -38,6 +41,13 @@ Where the seed is ambiguous, and what this module does:
    the storage bound is expanded (closed list rules as usual), in f-order.
 5. The rescinded segments are (parent node, cell) pairs; a rescinded shortcut is never
    retried, the A* step through the reopened node still is.
+6. Ring steps. Path 1 steps go to the 8 neighbours, 45 deg apart: with a turn limit under
+   22.5 deg a node whose incoming heading lies between grid directions has no legal path-1
+   step, and the search cannot turn there (measured: 5 of 12 Milan strips solved with 16
+   sectors and no ring). A node whose straight leg is already ``min_leg`` long also steps to
+   the cells on a ring one min-leg out (at least 4 cells) within the turn limit, i.e. it
+   turns by any angle the ring resolves. ``ring_steps=False`` plus ``heading_bins=1`` and
+   ``both_parents=False`` is the literal seed algorithm (benchmarked as "literal").
 """
 
 from __future__ import annotations
@@ -53,8 +63,8 @@ from ._kernels import NEIGHBOURS, STRAIGHT_RAD, heading_bin, hole_run, segment_c
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints, simplify_collinear
 
 MAX_REOPEN = 3
-DEFAULT_HEADING_BINS = 32
-DEFAULT_SHORTCUT_DEPTH = 4
+DEFAULT_HEADING_BINS = 16
+DEFAULT_SHORTCUT_DEPTH = 1
 DEFAULT_MAX_EXPANSIONS = 20_000_000
 
 
@@ -83,6 +93,7 @@ def _search(  # noqa: C901 - one loop, kept together so numba compiles it as one
     use_backtrack,
     both_parents,
     max_depth,
+    ring,
     max_expansions,
 ):
     ny, nx = free.shape
@@ -273,6 +284,44 @@ def _search(  # noqa: C901 - one loop, kept together so numba compiles it as one
             if not any_ok:
                 continue
             n_valid += 1
+        # ring steps (ambiguity 6): turn at c by any angle the ring resolves, not only toward
+        # the 8 grid directions
+        if has_p and c_flat != s_cell and (leg[s] >= min_leg or min_leg <= 0.0):
+            h_in = math.atan2(cy - py, cx - px)
+            for k in range(ring.shape[0]):
+                jx = ix + ring[k, 0]
+                jy = iy + ring[k, 1]
+                if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
+                    continue
+                n_flat = jy * nx + jx
+                cn = cid[n_flat]
+                if cn < 0:
+                    continue
+                qx, qy = sc.cell_pos(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+                dh = math.atan2(qy - cy, qx - cx) - h_in
+                dh = abs((dh + math.pi) % (2.0 * math.pi) - math.pi)
+                if dh > max_turn or dh <= STRAIGHT_RAD:
+                    continue
+                t = cn * n_bins + heading_bin(cx, cy, qx, qy, n_bins)
+                if closed[t] != 0:
+                    continue
+                d = math.hypot(qx - cx, qy - cy)
+                gn = g[s] + d
+                if gn >= g[t] - 1e-12:
+                    continue
+                if not segment_clear(free, cx, cy, qx, qy):
+                    continue
+                worst, run_end = hole_run(hole, cx, cy, qx, qy, run[s])
+                if worst > budget:
+                    continue
+                n_valid += 1
+                g[t] = gn
+                parent[t] = s
+                local[t] = s
+                run[t] = run_end
+                leg[t] = d
+                hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+                heapq.heappush(heap, (gn + hn, t))
         if n_valid == 0 and use_backtrack and has_p:
             # a dead end: rescind the shortcut that led here, retry through the A* neighbour
             backtracks += 1
@@ -302,6 +351,22 @@ def _search(  # noqa: C901 - one loop, kept together so numba compiles it as one
     return end, pts, expansions, backtracks, rej
 
 
+def ring_radius_cells(constraints: Constraints, world: RasterWorld) -> int:
+    """Ring steps reach one min-leg out (at least 4 cells, for an angular step <= 14 deg)."""
+    return int(min(32, max(4, math.ceil(constraints.min_leg_m / world.cell_m - 1e-9))))
+
+
+def ring_offsets(radius: int) -> np.ndarray:
+    """Cell offsets at distance in [radius, radius + 1) (empty for radius 0)."""
+    if radius <= 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    r = np.arange(-radius - 1, radius + 2)
+    dx, dy = np.meshgrid(r, r)
+    d = np.hypot(dx, dy)
+    keep = (d >= radius) & (d < radius + 1)
+    return np.ascontiguousarray(np.column_stack([dx[keep], dy[keep]]).astype(np.int64))
+
+
 def search(
     world: RasterWorld,
     start_m: XY,
@@ -314,6 +379,7 @@ def search(
     backtracking: bool = True,
     both_parents: bool = True,
     shortcut_depth: int = DEFAULT_SHORTCUT_DEPTH,
+    ring_steps: bool = True,
     max_expansions: int = DEFAULT_MAX_EXPANSIONS,
 ) -> SearchOutcome:
     """Plan from ``start_m`` to ``goal_m`` (metres) on ``world`` under ``constraints``."""
@@ -339,6 +405,7 @@ def search(
         backtracking,
         both_parents,
         shortcut_depth,
+        ring_offsets(ring_radius_cells(constraints, world) if ring_steps else 0),
         max_expansions,
     )
     if end == sc.END_FOUND:
