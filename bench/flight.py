@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import platform
 import sys
 import tempfile
@@ -25,7 +26,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString
 
-from flightsim import FlightEnd, fly
+from flightsim import FlightEnd, fly, loop
 from flightsim.sim import Environment, InitialState, Simulator
 from logs import read_log
 from scenarios import load_scenario, parse_scenario, resolve_scenario
@@ -161,23 +162,39 @@ def speed(out: list[str], tmp: Path) -> None:
         coords = np.array(scenario.infrastructure.line.offset_curve(-150.0).coords)
         route = np.vstack([scenario.mission.start, coords[1:-1], scenario.mission.goal])
         source = "hand-made offset route"
-    flights, bares = [], []
-    for _ in range(3):
-        outcome = fly(scenario, route, tmp / "default.mcap")
-        steps = round(outcome.duration_s * scenario.sim.rate_hz)
-        flights.append(outcome.wall_time_s)
-        bares.append(bare_jsbsim_s(scenario, route[0], steps))
-    fly_s, bare_s = min(flights), min(bares)
+    load0 = os.getloadavg()[0]
+    walls: dict[str, list[float]] = {"in-process log": [], "log in a child process": []}
+    bares = []
+    idle = loop._idle_cores
+    try:
+        for _ in range(3):
+            for mode, runs in walls.items():
+                child = mode != "in-process log"
+                loop._idle_cores = (lambda: 1.0) if child else (lambda: 0.0)  # type: ignore
+                outcome = fly(scenario, route, tmp / "default.mcap")
+                runs.append(outcome.wall_time_s)
+            steps = round(outcome.duration_s * scenario.sim.rate_hz)
+            bares.append(bare_jsbsim_s(scenario, route[0], steps))
+    finally:
+        loop._idle_cores = idle
+    bare_s = min(bares)
     km = outcome.distance_m / 1000
     out.append(f"default scenario ({scenario.name}, {scenario.aircraft.model}, "
                f"{scenario.sim.rate_hz:g} Hz, {source}): {outcome.end.value}, "
                f"{outcome.duration_s:.0f} s simulated, {km:.2f} km")  # fmt: skip
-    runs = ", ".join(f"{v:.2f}" for v in flights)
-    out.append(f"  flight wall time {fly_s:.2f} s (best of 3; runs {runs})")
+    out.append(f"  load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end "
+               f"({os.cpu_count()} cores); best of 3 interleaved runs each")  # fmt: skip
     out.append(f"  bare JSBSim, same steps: {bare_s:.2f} s ({steps / bare_s:,.0f} steps/s; runs "
                f"{', '.join(f'{v:.2f}' for v in bares)})")  # fmt: skip
-    out.append(f"  real-time factor {outcome.duration_s / fly_s:.0f}x; ratio to bare JSBSim "
-               f"{fly_s / bare_s:.2f} (target <= 1.25)")  # fmt: skip
+    for mode, runs in walls.items():
+        best = min(runs)
+        out.append(f"  flight, {mode}: {best:.2f} s (runs {', '.join(f'{v:.2f}' for v in runs)}): "
+                   f"real-time factor {outcome.duration_s / best:.0f}x, ratio to bare JSBSim "
+                   f"{best / bare_s:.2f} (target <= 1.25)")  # fmt: skip
+    out.append(
+        "  fly() writes the log in a child process when a core is idle (load average), "
+        "else in-process"
+    )
 
 
 def main() -> int:

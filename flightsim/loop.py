@@ -441,7 +441,7 @@ def _open_log(
     out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64]
 ) -> _LogSession | _ChildLog:
     session = _LogSession(out_path, scenario, wp)
-    if LOG_IN_CHILD and _idle_cores() >= 1.0:
+    if LOG_IN_CHILD and _idle_cores() >= 0.5:  # a half-idle core already pays (bench)
         return _ChildLog(session)
     session.open()
     return session
