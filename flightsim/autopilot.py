@@ -49,7 +49,7 @@ class AutopilotGains:
         """The gains for JSBSim aircraft ``model`` (its own file, else the default one)."""
         data = Path(__file__).parent / "data"  # package data, installed beside this module
         source = data / f"{model}.toml"
-        if not source.is_file():
+        if Path(model).name != model or not source.is_file():  # a plain name, nothing else
             source = data / "default.toml"
         try:
             raw = tomllib.loads(source.read_text(encoding="utf-8"))
