@@ -381,8 +381,23 @@ def search(
     shortcut_depth: int = DEFAULT_SHORTCUT_DEPTH,
     ring_steps: bool = True,
     max_expansions: int = DEFAULT_MAX_EXPANSIONS,
+    relax: bool = True,
 ) -> SearchOutcome:
-    """Plan from ``start_m`` to ``goal_m`` (metres) on ``world`` under ``constraints``."""
+    """Plan from ``start_m`` to ``goal_m`` (metres) on ``world`` under ``constraints``.
+
+    On failure, ``relax`` re-plans with one bound lifted at a time to name the constraint
+    that closed the search (at most two more searches).
+    """
+    options = dict(
+        heading_bins=heading_bins,
+        inner_open_list=inner_open_list,
+        forced_parents=forced_parents,
+        backtracking=backtracking,
+        both_parents=both_parents,
+        shortcut_depth=shortcut_depth,
+        ring_steps=ring_steps,
+        max_expansions=max_expansions,
+    )
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
@@ -415,10 +430,39 @@ def search(
         pts_m = simplify_collinear(sc.path_to_metres(world, pts, start_m, goal_m))
         return SearchOutcome(True, pts_m, expansions, backtracks=backtracks)
     lead = "expansion cap reached; " if end == sc.END_CAPPED else ""
+    if end == sc.END_EXHAUSTED and relax:
+        why = _binding_constraint(world, start_m, goal_m, constraints, options)
+    else:
+        why = sc.closed_by(rej)
     return SearchOutcome(
         False,
         np.empty((0, 2)),
         expansions,
         backtracks=backtracks,
-        reason=f"{lead}{sc.closed_by(rej)} after {expansions} expansions",
+        reason=f"{lead}{why} (search closed after {expansions} expansions)",
+    )
+
+
+def _binding_constraint(
+    world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints, options: dict
+) -> str:
+    """Which constraint closed the search: re-plan with one bound lifted at a time."""
+
+    def solvable(c: Constraints) -> bool:
+        return search(world, start_m, goal_m, c, relax=False, **options).found
+
+    turn, leg, budget = constraints.max_turn_deg, constraints.min_leg_m, constraints.max_hole_run_m
+    if not math.isinf(budget) and solvable(Constraints(turn, leg, math.inf)):
+        return (
+            f"the storage constraint closed the search: no route keeps every coverage-hole "
+            f"stretch <= {budget:.0f} m (d_zero less a raster margin); one exists without it"
+        )
+    if leg > 0 and solvable(Constraints(turn, 0.0, budget)):
+        return (
+            f"the min-leg constraint closed the search: no route keeps every leg that ends in "
+            f"a turn >= {leg:g} m (one exists without that bound)"
+        )
+    return (
+        f"the turn constraint closed the search: no route keeps every turn <= {turn:g} deg "
+        f"with legs >= {leg:g} m inside the free cells"
     )

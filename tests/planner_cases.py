@@ -33,7 +33,9 @@ cell_m = 10
 """
 
 # A U-shaped no-fly zone opening toward the start: the greedy search runs into the pocket.
-CONCAVE = HEAD.format(name="concave", sx=100, sy=175, gx=2900, gy=175) + """
+CONCAVE = (
+    HEAD.format(name="concave", sx=100, sy=175, gx=2900, gy=175)
+    + """
 [[no_fly]]
 name = "u-block"
 polygon = [[1400, 110], [1700, 110], [1700, 240], [1400, 240], [1400, 210], [1650, 210],
@@ -44,6 +46,7 @@ name = "all"
 position = [1500, 0]
 max_range_m = 5000
 """
+)
 
 
 def _stations(xs: range, y: float, r: float, tag: str) -> str:
@@ -65,8 +68,11 @@ def hole_case(hole_from_m: int, hole_to_m: int) -> str:
     return HEAD.format(name="hole", sx=100, sy=250, gx=2900, gy=250) + lane + upper
 
 
-UNREACHABLE = HEAD.format(name="walled", sx=100, sy=175, gx=2900, gy=175) + """
+UNREACHABLE = (
+    HEAD.format(name="walled", sx=100, sy=175, gx=2900, gy=175)
+    + """
 [[no_fly]]
 name = "wall"
 polygon = [[1400, -400], [1500, -400], [1500, 400], [1400, 400]]
 """
+)

@@ -119,7 +119,9 @@ def test_default_scenario_plans_a_valid_route(tmp_path) -> None:
     doc = route_to_geojson(s, r)
     line = doc["features"][0]
     assert line["geometry"]["type"] == "LineString"
-    assert all(len(c) == 3 and c[2] == s.mission.altitude_m for c in line["geometry"]["coordinates"])
+    assert all(
+        len(c) == 3 and c[2] == s.mission.altitude_m for c in line["geometry"]["coordinates"]
+    )
     for key in ("scenario", "algorithm", "length_m", "plan_time_s", "expansions", "iterations"):
         assert key in line["properties"]
     path = tmp_path / "route.geojson"

@@ -17,12 +17,15 @@ from scenarios.loader import parse_scenario
 
 from .planner_cases import CONCAVE, HEAD, hole_case
 
-PLAIN = HEAD.format(name="plain", sx=100, sy=175, gx=2900, gy=175) + """
+PLAIN = (
+    HEAD.format(name="plain", sx=100, sy=175, gx=2900, gy=175)
+    + """
 [[base_station]]
 name = "all"
 position = [1500, 0]
 max_range_m = 5000
 """
+)
 S = parse_scenario(tomllib.loads(PLAIN), "plain.toml")  # max_turn 30, min_leg 50
 U = parse_scenario(tomllib.loads(CONCAVE), "concave.toml")  # S with a U-shaped no-fly zone
 
@@ -87,7 +90,10 @@ coords = st.floats(0.0, 6.0, allow_nan=False).map(lambda v: round(v * 4) / 4)
 @settings(max_examples=300, deadline=None)
 @given(
     cells=st.lists(st.booleans(), min_size=36, max_size=36),
-    ax=coords, ay=coords, bx=coords, by=coords,
+    ax=coords,
+    ay=coords,
+    bx=coords,
+    by=coords,
 )
 def test_line_of_sight_kernel_agrees_with_exact_geometry(cells, ax, ay, bx, by) -> None:
     # quarter-cell coordinates put many segments exactly through corners and along edges
