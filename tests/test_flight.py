@@ -253,3 +253,14 @@ def test_the_guidance_frame_matches_the_exact_projection(dx: float, dy: float, t
     assert math.hypot(vx, vy) == pytest.approx(v, rel=1e-4)
     off = (math.atan2(vx, vy) - track + math.pi) % (2 * math.pi) - math.pi
     assert abs(off) < 0.01
+
+
+def test_the_j3cub_flies_the_same_route(scenario: Scenario, tmp_path: Path) -> None:
+    mission = dataclasses.replace(scenario.mission, airspeed_mps=25.0)
+    slow = dataclasses.replace(scenario, mission=mission)
+    path = tmp_path / "cub.mcap"
+    outcome = fly(slow, ROUTE, path, aircraft_model="J3Cub", wind=(5.0, 0.0))
+    assert outcome.end is FlightEnd.GOAL_REACHED
+    state = read_log(path).frames["/aircraft/state"]
+    assert np.abs(state.crosstrack_m).max() < 25.0
+    assert np.abs(state.airspeed_mps - 25.0).max() < 4.0
