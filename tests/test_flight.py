@@ -14,6 +14,7 @@ from mcap.reader import make_reader
 from shapely.geometry import LineString, Point
 
 from flightsim import FlightEnd, FlightError, fly, loop
+from flightsim.autopilot import AutopilotGains
 from flightsim.sim import AircraftState
 from logs import ViolationKind, check_log, read_log
 from scenarios import parse_scenario
@@ -264,3 +265,26 @@ def test_the_j3cub_flies_the_same_route(scenario: Scenario, tmp_path: Path) -> N
     state = read_log(path).frames["/aircraft/state"]
     assert np.abs(state.crosstrack_m).max() < 25.0
     assert np.abs(state.airspeed_mps - 25.0).max() < 4.0
+
+
+def test_loss_of_control_causes() -> None:
+    gains = AutopilotGains.for_aircraft("c172x")
+    ok = AircraftState(10.0, 0.1, 0.2, 150.0, 150.0, 40.0, 40.0, 0.0, *[0.0] * 9, False)
+    assert loop._loss_of_control(ok, gains, None) == (None, None)
+    cases = {
+        "diverged": ok._replace(alt_m=math.nan),
+        "ground": ok._replace(on_ground=True),
+        "upset": ok._replace(roll_rad=math.radians(-61)),
+        "stalled: airspeed": ok._replace(airspeed_mps=0.7 * gains.stall_speed_mps),
+    }
+    for word, state in cases.items():
+        why, _ = loop._loss_of_control(state, gains, None)
+        assert why is not None and word in why
+    # a high angle of attack is a stall only when it lasts (a gust is not)
+    high = ok._replace(alpha_rad=math.radians(gains.alpha_stall_deg + 2))
+    why, since = loop._loss_of_control(high, gains, None)
+    assert why is None and since == 10.0
+    assert loop._loss_of_control(high._replace(t_s=10.5), gains, since)[0] is None
+    why, _ = loop._loss_of_control(high._replace(t_s=11.0), gains, since)
+    assert why is not None and "angle of attack" in why
+    assert loop._loss_of_control(ok._replace(t_s=10.5), gains, since) == (None, None)
