@@ -31,12 +31,12 @@ import numpy as np
 # Run as a script, this file's folder heads sys.path and its name would shadow the package.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-from planner import bruteforce, constrained_theta, theta
-from planner._kernels import segment_clear
-from planner._search_common import grid_reachable
-from planner.movingai import read_map, strip_world
-from planner.verify import verify_grid_route
-from planner.world import Constraints, RasterWorld
+from planner import bruteforce, constrained_theta, theta  # noqa: E402
+from planner._kernels import segment_clear  # noqa: E402
+from planner._search_common import grid_reachable  # noqa: E402
+from planner.movingai import read_map, strip_world  # noqa: E402
+from planner.verify import verify_grid_route  # noqa: E402
+from planner.world import Constraints, RasterWorld  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 CELL_M = 3.0
@@ -164,6 +164,10 @@ def stretch_ok(world: RasterWorld, pts: list, limit_m: float) -> bool:
     return best * world.cell_m / 8 <= limit_m + world.cell_m / 8
 
 
+def outcome(rec: dict) -> str:
+    return "ok" if rec["valid"] else ("found" if rec["found"] else "fail")
+
+
 def summarize(recs: list[dict]) -> dict:
     ok = [r for r in recs if r["valid"]]
     found = [r for r in recs if r["found"]]
@@ -216,8 +220,9 @@ def table(title: str, groups: dict[str, list[dict]]) -> list[str]:
         s = summarize(recs)
         lines.append(
             f"| {algo} | {s['valid']}/{s['n']} ({100 * s['success']:.0f}%) | {s['found']} | "
-            f"{s['invalid_returned']} | {s['rel_length_valid']:.3f} | {s['rel_length_found']:.3f} | "
-            f"{s['median_time_s']:.3f} | {s['mean_iterations']:.1f} |"
+            f"{s['invalid_returned']} | {s['rel_length_valid']:.3f} | "
+            f"{s['rel_length_found']:.3f} | {s['median_time_s']:.3f} | "
+            f"{s['mean_iterations']:.1f} |"
         )
     return [*lines, ""]
 
@@ -281,9 +286,7 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"{name} strip {k}: "
                 + ", ".join(
-                    f"{a}={'ok' if groups[a][-1]['valid'] else ('found' if groups[a][-1]['found'] else 'fail')}"
-                    f" {groups[a][-1]['time_s']:.2f}s"
-                    for a in ALGOS
+                    f"{a}={outcome(groups[a][-1])} {groups[a][-1]['time_s']:.2f}s" for a in ALGOS
                 ),
                 file=sys.stderr,
             )

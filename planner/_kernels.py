@@ -32,8 +32,8 @@ def segment_clear(free: np.ndarray, ax: float, ay: float, bx: float, by: float) 
     xmax = max(ax, bx)
     dx = bx - ax
     dy = by - ay
-    i0 = int(math.ceil(xmin - TOUCH_EPS)) - 1
-    i1 = int(math.floor(xmax + TOUCH_EPS))
+    i0 = math.ceil(xmin - TOUCH_EPS) - 1
+    i1 = math.floor(xmax + TOUCH_EPS)
     for i in range(i0, i1 + 1):
         if i < 0 or i >= nx:
             return False
@@ -49,8 +49,8 @@ def segment_clear(free: np.ndarray, ax: float, ay: float, bx: float, by: float) 
             yb = ay + (hi - ax) / dx * dy
             ylo = min(ya, yb)
             yhi = max(ya, yb)
-        j0 = int(math.ceil(ylo - TOUCH_EPS)) - 1
-        j1 = int(math.floor(yhi + TOUCH_EPS))
+        j0 = math.ceil(ylo - TOUCH_EPS) - 1
+        j1 = math.floor(yhi + TOUCH_EPS)
         for j in range(j0, j1 + 1):
             if j < 0 or j >= ny or free[j, i] == 0:
                 return False
@@ -75,8 +75,8 @@ def hole_run(
     best = run0
     if length == 0.0:
         return best, run
-    ix = int(math.floor(ax))
-    iy = int(math.floor(ay))
+    ix = math.floor(ax)
+    iy = math.floor(ay)
     inf = math.inf
     if dx > 0:
         step_x = 1

@@ -75,7 +75,7 @@ def _h(flat, nx, s_cell, g_cell, sx, sy, gx, gy):
 
 
 @njit(cache=True)
-def _search(  # noqa: C901 - one loop, kept together so numba compiles it as one unit
+def _search(  # one loop, kept together so numba compiles it as one unit
     free,
     hole,
     sx,
@@ -175,16 +175,11 @@ def _search(  # noqa: C901 - one loop, kept together so numba compiles it as one
         ix = c_flat % nx
         iy = c_flat // nx
         has_p = p >= 0
-        has_gp = False
-        px = py = gpx = gpy = 0.0
+        px = py = 0.0
         p_flat = -1
         if has_p:
             p_flat = flat_of[p // n_bins]
             px, py = sc.cell_pos(p_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-            gp = parent[p]
-            if gp >= 0:
-                has_gp = True
-                gpx, gpy = sc.cell_pos(flat_of[gp // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
         heap = inner if in_inner else main
         n_valid = 0
         for k in range(8):

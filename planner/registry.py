@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
@@ -46,7 +46,6 @@ class PlanResult:
     algorithm: Algorithm
     reason: str = ""
     backtracks: int = 0
-    extra: dict = field(default_factory=dict)
 
     @property
     def found(self) -> bool:
@@ -71,7 +70,7 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
             iterations=out.iterations,
             plan_time_s=elapsed,
             algorithm=algo,
-            reason=f"{algo.value}: no feasible route: {out.reason}",
+            reason=out.reason,
             backtracks=out.backtracks,
         )
     pts = simplify_collinear(out.waypoints_m)

@@ -62,8 +62,8 @@ def scenario_world(scenario: Scenario) -> RasterWorld:
     pad = infra.dof_m + 2 * cell
     x0 = float(line[:, 0].min() - pad)
     y0 = float(line[:, 1].min() - pad)
-    nx = int(math.ceil((line[:, 0].max() + pad - x0) / cell))
-    ny = int(math.ceil((line[:, 1].max() + pad - y0) / cell))
+    nx = math.ceil((line[:, 0].max() + pad - x0) / cell)
+    ny = math.ceil((line[:, 1].max() + pad - y0) / cell)
     dist = _polyline_distance(
         np.ascontiguousarray(line[:, 0]),
         np.ascontiguousarray(line[:, 1]),
@@ -90,7 +90,7 @@ def scenario_world(scenario: Scenario) -> RasterWorld:
         hit = shapely.intersects(boxes, zone.polygon)
         free[jj[hit], ii[hit]] = False
     for x, y in (scenario.mission.start, scenario.mission.goal):
-        i, j = int(math.floor((x - x0) / cell)), int(math.floor((y - y0) / cell))
+        i, j = math.floor((x - x0) / cell), math.floor((y - y0) / cell)
         if 0 <= i < nx and 0 <= j < ny:
             free[j, i] = True
 

@@ -32,7 +32,7 @@ def _search(free, sx, sy, gx, gy, s_cell, g_cell):
     expansions = 0
     found = -1
     while len(heap) > 0:
-        f, c = heapq.heappop(heap)
+        _, c = heapq.heappop(heap)
         if closed[c]:
             continue
         c_flat = flat_of[c]

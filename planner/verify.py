@@ -140,7 +140,7 @@ def _storage_violations(
     """
     total = float(along[-1])
     step = min(scenario.planner.cell_m / 4.0, 5.0)
-    n = max(2, int(math.ceil(total / step)) + 1)
+    n = max(2, math.ceil(total / step) + 1)
     s = np.linspace(0.0, total, n)
     spacing = total / (n - 1)
     x = np.interp(s, along, pts[:, 0])

@@ -86,7 +86,7 @@ class RasterWorld:
     def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
         """(ix, iy) of the cell containing the point (may lie outside the raster)."""
         gx, gy = self.to_grid(x_m, y_m)
-        return int(math.floor(gx)), int(math.floor(gy))
+        return math.floor(gx), math.floor(gy)
 
     def is_free(self, ix: int, iy: int) -> bool:
         ny, nx = self.shape

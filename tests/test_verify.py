@@ -102,7 +102,7 @@ def test_line_of_sight_kernel_agrees_with_exact_geometry(cells, ax, ay, bx, by) 
     if seg is None:
         return
     blocked = [box(i, j, i + 1, j + 1) for j, i in zip(*np.nonzero(~free), strict=True)]
-    inside = 0 <= min(ax, bx) and max(ax, bx) <= 6 and max(ay, by) <= 6
+    inside = min(ax, bx) >= 0 and max(ax, bx) <= 6 and max(ay, by) <= 6
     touches = any(seg.intersects(b) for b in blocked)
     expected = inside and not touches
     got = segment_clear(free.astype(np.uint8), ax, ay, bx, by)
