@@ -165,18 +165,18 @@ def speed(out: list[str], tmp: Path) -> None:
     load0 = os.getloadavg()[0]
     walls: dict[str, list[float]] = {"in-process log": [], "log in a child process": []}
     bares = []
-    idle = loop._idle_cores
+    default_mode = loop.LOG_IN_CHILD
     try:
         for _ in range(3):
             for mode, runs in walls.items():
                 child = mode != "in-process log"
-                loop._idle_cores = (lambda: 1.0) if child else (lambda: 0.0)  # type: ignore
+                loop.LOG_IN_CHILD = child
                 outcome = fly(scenario, route, tmp / "default.mcap")
                 runs.append(outcome.wall_time_s)
             steps = round(outcome.duration_s * scenario.sim.rate_hz)
             bares.append(bare_jsbsim_s(scenario, route[0], steps))
     finally:
-        loop._idle_cores = idle
+        loop.LOG_IN_CHILD = default_mode
     bare_s = min(bares)
     km = outcome.distance_m / 1000
     out.append(f"default scenario ({scenario.name}, {scenario.aircraft.model}, "
@@ -192,7 +192,7 @@ def speed(out: list[str], tmp: Path) -> None:
                    f"real-time factor {outcome.duration_s / best:.0f}x, ratio to bare JSBSim "
                    f"{best / bare_s:.2f} (target <= 1.25)")  # fmt: skip
     out.append(
-        "  fly() writes the log in a child process when a core is idle (load average), "
+        "  fly() writes the log in a child process where fork and a second core exist, "
         "else in-process"
     )
 

@@ -45,8 +45,9 @@ GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear conta
 STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
 LOG_BATCH = 200  # log samples per vectorized batch (20 s at 10 Hz)
 PROGRESS_EVERY_S = 0.25  # wall-clock spacing of progress callbacks
-# write the log in a forked process where there is fork and a second core (see _ChildLog)
-LOG_IN_CHILD = "fork" in multiprocessing.get_all_start_methods()
+# write the log in a forked process where there is fork (see _ChildLog): encoding and chunking
+# cost about a third of the JSBSim time they record, and a second core takes that off the loop
+LOG_IN_CHILD = "fork" in multiprocessing.get_all_start_methods() and (os.cpu_count() or 1) > 1
 _WGS84_A_M = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
 
@@ -426,22 +427,11 @@ class _ChildLog:
         self._proc.join(timeout=60)
 
 
-def _idle_cores() -> float:
-    """Cores beyond this process's one that nothing else is running on (1-minute load
-    average; an estimate, only ever used to choose where to write the log, never what)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):
-        return 0.0
-    return cores - 1.0 - max(load - 1.0, 0.0)
-
-
 def _open_log(
     out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64]
 ) -> _LogSession | _ChildLog:
     session = _LogSession(out_path, scenario, wp)
-    if LOG_IN_CHILD and _idle_cores() >= 0.5:  # a half-idle core already pays (bench)
+    if LOG_IN_CHILD:
         return _ChildLog(session)
     session.open()
     return session

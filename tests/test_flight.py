@@ -195,7 +195,7 @@ def log_mode(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) ->
     child = request.param == "child"
     if child and not loop.LOG_IN_CHILD:
         pytest.skip("no fork on this platform")
-    monkeypatch.setattr(loop, "_idle_cores", lambda: 1.0 if child else 0.0)
+    monkeypatch.setattr(loop, "LOG_IN_CHILD", child)
     return request.param
 
 
