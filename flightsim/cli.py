@@ -9,7 +9,6 @@ wrong, never a traceback, and no partial output file is left behind.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import sys
@@ -373,14 +372,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _bad_input_errors() -> tuple[type[Exception], ...]:
     """The root exceptions of every stage: each means bad input (exit 2)."""
+    from logs import LogError
+    from planner import PlannerError
     from scenarios import ScenarioError
 
-    errors: list[type[Exception]] = [ScenarioError, UsageError]
-    for module, name in (("planner", "PlannerError"), ("logs", "LogError"),
-                         ("flightsim", "FlightError")):  # fmt: skip
-        with contextlib.suppress(ImportError, AttributeError):  # a stage not built yet
-            errors.append(getattr(__import__(module), name))
-    return tuple(errors)
+    from .errors import FlightError
+
+    return (ScenarioError, PlannerError, LogError, FlightError, UsageError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
