@@ -314,7 +314,24 @@ def main(argv: list[str] | None = None) -> int:
             )
         report.append("")
 
-    # bruteforce iterations with two coverage holes and no obstacles (the seed: ~50)
+    # where the turn limit bites: random512-20-0 under other limits
+    free = read_map(mdir / "random512-20-0.map")
+    cases = cut_cases(free, "random512-20-0", args.strips, 512, 105, 400.0, args.seed)
+    report += [
+        "### random512-20-0: success against the turn and leg limits",
+        "",
+        "| max turn deg | min leg m | constrained-theta | literal | bruteforce | "
+        "constrained-theta median s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for turn, leg in ((20.0, 0.0), (30.0, 15.0), (30.0, 0.0), (45.0, 15.0)):
+        cons = Constraints(max_turn_deg=turn, min_leg_m=leg)
+        got = {a: [run(a, c, cons) for c in cases] for a in ALGOS[1:]}
+        cells = [f"{sum(r['valid'] for r in got[a])}/{len(cases)}" for a in ALGOS[1:]]
+        med = statistics.median(r["time_s"] for r in got["constrained-theta"])
+        report.append(f"| {turn:g} | {leg:g} | {' | '.join(cells)} | {med:.3f} |")
+    report.append("")
+
     free = read_map(mdir / "Milan_1_1024.map")
     cases = cut_cases(free, "Milan_1_1024", args.strips, 650, 105, 500, args.seed + 1)
     rng = np.random.default_rng(args.seed)

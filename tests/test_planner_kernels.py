@@ -1,0 +1,46 @@
+"""The raster kernels against exact geometry: hole stretches along a segment."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import LineString, box
+
+from planner._kernels import hole_run, turn_rad
+
+coords = st.floats(0.0, 12.0, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x0=st.integers(0, 8),
+    y0=st.integers(0, 8),
+    w=st.integers(1, 4),
+    h=st.integers(1, 4),
+    ax=coords,
+    ay=coords,
+    bx=coords,
+    by=coords,
+    run0=st.floats(0.0, 5.0),
+)
+def test_hole_run_is_the_length_inside_one_hole_block(x0, y0, w, h, ax, ay, bx, by, run0) -> None:
+    hole = np.zeros((12, 12), dtype=np.uint8)
+    hole[y0 : y0 + h, x0 : x0 + w] = 1
+    seg = LineString([(ax, ay), (bx, by)])
+    block = box(x0, y0, x0 + w, y0 + h)
+    inside = seg.intersection(block).length
+    worst, end = hole_run(hole, ax, ay, bx, by, run0)
+    starts_inside = block.contains(seg.interpolate(1e-7)) if seg.length > 1e-6 else False
+    expected = inside + (run0 if starts_inside else 0.0)
+    # a convex block is crossed once: the longest stretch is all of it
+    assert abs(worst - max(expected, run0)) < 1e-6
+    ends_inside = block.contains(seg.interpolate(seg.length - 1e-7)) if seg.length > 1e-6 else False
+    if seg.length > 1e-6 and not ends_inside:
+        assert end == 0.0
+
+
+def test_turn_angle_is_the_heading_change() -> None:
+    assert abs(np.degrees(turn_rad(0, 0, 1, 0, 2, 1)) - 45.0) < 1e-9
+    assert abs(np.degrees(turn_rad(0, 0, 1, 0, 0, 0)) - 180.0) < 1e-9
+    assert turn_rad(0, 0, 1, 1, 3, 3) == 0.0
