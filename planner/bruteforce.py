@@ -14,7 +14,9 @@ Where the seed is ambiguous, and what this module does:
    of t2 with a restored open list, and else blocks t1-t2. Here: t2's cell is blocked (the
    obstacle corner the Theta* route hugs), so the next Theta* route rounds it one cell wider;
    re-planning from scratch replaces the restored open list (same routes, simpler state).
-3. The start and goal cells are never blocked; when nothing is left to block, or after
+3. The start and goal cells are never blocked, nor a cell whose blocking would cut the start
+   from the goal (the seed's blocking would then end the search); when nothing is left to
+   block, or after
    ``max_iterations`` runs, the search gives up with the last failure as the reason.
 """
 
@@ -26,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import theta
+from ._search_common import grid_reachable
 from .world import XY, Constraints, RasterWorld, SearchOutcome
 
 DEFAULT_MAX_ITERATIONS = 200
@@ -75,6 +78,28 @@ def first_failure(
     return None
 
 
+def _keeping_connected(
+    world: RasterWorld,
+    free: NDArray[np.bool_],
+    cells: list[tuple[int, int]],
+    start_m: XY,
+    goal_m: XY,
+) -> list[tuple[int, int]]:
+    """The cells of ``cells`` that can be blocked, in order, without cutting start from goal."""
+    nx = world.shape[1]
+    s_ix, s_iy = world.cell_of(*start_m)
+    g_ix, g_iy = world.cell_of(*goal_m)
+    trial = free.astype(np.uint8)
+    kept = []
+    for ix, iy in cells:
+        trial[iy, ix] = 0
+        if grid_reachable(trial, s_iy * nx + s_ix, g_iy * nx + g_ix):
+            kept.append((ix, iy))
+        else:
+            trial[iy, ix] = 1
+    return kept
+
+
 def search(
     world: RasterWorld,
     start_m: XY,
@@ -101,13 +126,14 @@ def search(
         kind, index, cells = failure
         last = f"the {kind} constraint at waypoint {index}"
         cells = [c for c in cells if c not in keep and free[c[1], c[0]]]
+        cells = _keeping_connected(world, free, cells, start_m, goal_m)
         if not cells:
             return SearchOutcome(
                 False,
                 np.empty((0, 2)),
                 expansions,
                 iteration,
-                reason=f"{last} fails and nothing is left to block there",
+                reason=f"{last} fails and blocking more cells there would cut start from goal",
             )
         for ix, iy in cells:
             free[iy, ix] = False
