@@ -1,4 +1,12 @@
-"""planner: routes in the ROW/DOF corridor (the seed's angle-constrained Theta*, baselines)."""
+"""planner: routes in the ROW/DOF corridor (the seed's angle-constrained Theta*, baselines).
+
+``plan(scenario, algorithm)`` rasterizes the scenario (:mod:`planner.scenario_world`) and runs
+one registered search (:data:`ALGORITHMS`) on the raster through the narrow world interface
+of :mod:`planner.world`; :func:`verify_route` checks the result on exact geometry and shares
+no code with the searches. Modules: ``astar``, ``theta``, ``constrained_theta`` (the seed's
+algorithm; its docstring lists where the seed is ambiguous and what was chosen),
+``bruteforce``; ``_kernels`` (line of sight, hole stretches), ``movingai`` (benchmark maps).
+"""
 
 from .errors import PlannerError, RouteError
 from .registry import ALGORITHMS, PlanResult, PlanStatus, plan
