@@ -10,10 +10,13 @@ Where the seed is ambiguous, and what this module does:
    coverage hole". Here: the cells of the in-hole stretch of the failing leg, from where the
    stretch passes ``d_zero`` to the end of the leg inside the hole, are blocked (blocking all
    of it would also cut off routes that skirt the hole through its first cells).
-2. Turn or leg failure at waypoint t2: the seed retries a local detour via "a last neighbour"
-   of t2 with a restored open list, and else blocks t1-t2. Here: t2's cell is blocked (the
-   obstacle corner the Theta* route hugs), so the next Theta* route rounds it one cell wider;
-   re-planning from scratch replaces the restored open list (same routes, simpler state).
+2. Turn or leg failure at waypoint t2 (t1 before it, t3 after): the seed first backtracks
+   from t2 toward t1 "one step at a time" looking for a point from which t3 can be reached
+   within the constraints, and splices it in (read here as: the first point b on t1-t2, one
+   cell apart, with t3 in sight and the turn at b within the limit replaces t2; checking
+   then resumes on the whole route, storage first). When no such b exists the seed blocks
+   the nodes between t2 and t1; here t2's cell and the last 2 min-legs of the leg into it
+   are blocked, and Theta* re-plans from scratch (in place of the restored open list).
 3. The start and goal cells are never blocked, nor a cell whose blocking would cut the start
    from the goal (the seed's blocking would then end the search); when nothing is left to
    block, or after
@@ -32,6 +35,7 @@ from ._search_common import grid_reachable
 from .world import XY, Constraints, RasterWorld, SearchOutcome
 
 DEFAULT_MAX_ITERATIONS = 200
+MAX_REPAIRS = 100  # local detours tried on one Theta* route before re-planning
 
 
 def _cells_along(world: RasterWorld, a_m: XY, b_m: XY, n: int) -> list[tuple[int, int]]:
@@ -78,6 +82,38 @@ def first_failure(
     return None
 
 
+def _local_repair(
+    world: RasterWorld, pts: NDArray[np.float64], i: int, constraints: Constraints
+) -> NDArray[np.float64] | None:
+    """The seed's local detour for a turn or leg failure at t2 = pts[i] (t1 before, t3 after).
+
+    Step back from t2 toward t1 one cell at a time; the first point b from which t3 is in
+    sight, with the turn at b within the limit and the leg t1-b long enough, replaces t2.
+    """
+    if i + 1 >= len(pts):
+        return None
+    t1, t2, t3 = pts[i - 1], pts[i], pts[i + 1]
+    leg = float(np.hypot(*(t2 - t1)))
+    max_turn = math.radians(constraints.max_turn_deg)
+    h_in = math.atan2(t2[1] - t1[1], t2[0] - t1[0])
+    before = pts[i - 2] if i >= 2 else None
+    k = 1
+    while k * world.cell_m < leg:
+        b = t2 + (t1 - t2) * (k * world.cell_m / leg)
+        k += 1
+        if float(np.hypot(*(b - t1))) < constraints.min_leg_m and before is not None:
+            break  # t1 turns, so the leg t1-b must keep min_leg
+        turn = abs(
+            (math.atan2(t3[1] - b[1], t3[0] - b[0]) - h_in + math.pi) % (2 * math.pi) - math.pi
+        )
+        if turn > max_turn + 1e-9:
+            continue
+        if not world.segment_clear(tuple(b), tuple(t3)):
+            continue
+        return np.vstack([pts[:i], b, pts[i + 1 :]])
+    return None
+
+
 def _keeping_connected(
     world: RasterWorld,
     free: NDArray[np.bool_],
@@ -120,11 +156,25 @@ def search(
         if not out.found:
             reason = out.reason if iteration == 1 else f"after blocking for {last}: {out.reason}"
             return SearchOutcome(False, np.empty((0, 2)), expansions, iteration, reason=reason)
-        failure = first_failure(w, out.waypoints_m, constraints)
-        if failure is None:
-            return SearchOutcome(True, out.waypoints_m, expansions, iteration)
-        kind, index, cells = failure
-        last = f"the {kind} constraint at waypoint {index}"
+        pts = out.waypoints_m
+        for _ in range(MAX_REPAIRS):
+            failure = first_failure(w, pts, constraints)
+            if failure is None:
+                return SearchOutcome(True, pts, expansions, iteration)
+            kind, index, cells = failure
+            last = f"the {kind} constraint at waypoint {index}"
+            repaired = None if kind == "storage" else _local_repair(w, pts, index, constraints)
+            if repaired is None:
+                break
+            pts = repaired
+        if kind != "storage":
+            # no local detour: block the failing vertex and the end of the leg into it
+            t1, t2 = pts[index - 1], pts[index]
+            back = min(float(np.hypot(*(t2 - t1))), 2 * constraints.min_leg_m + 2 * w.cell_m)
+            unit = (t1 - t2) / max(float(np.hypot(*(t1 - t2))), 1e-9)
+            tail = tuple(t2 + back * unit)
+            n = max(2, int(back / w.cell_m * 2) + 2)
+            cells = [world.cell_of(*pts[index]), *_cells_along(w, tuple(t2), tail, n)]
         cells = [c for c in cells if c not in keep and free[c[1], c[0]]]
         cells = _keeping_connected(world, free, cells, start_m, goal_m)
         if not cells:
