@@ -97,7 +97,9 @@ def test_every_returned_route_passes_the_verifier(case) -> None:
             assert out.reason
 
 
-@SETTINGS
+@settings(
+    SETTINGS, derandomize=True
+)  # a fixed sample: a completeness gap is a finding, not a flake
 @given(worlds())
 def test_constrained_theta_solves_what_bruteforce_solves(case) -> None:
     world, start, goal, cons = case
