@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from scenarios.model import Algorithm, Scenario
 
 from . import astar, bruteforce, constrained_theta, theta
-from .scenario_world import scenario_constraints, scenario_world
+from .scenario_world import flight_margin_m, scenario_constraints, scenario_world
 from .world import XY, Constraints, RasterWorld, SearchOutcome, simplify_collinear
 
 Search = Callable[[RasterWorld, XY, XY, Constraints], SearchOutcome]
@@ -56,10 +56,12 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
     """Plan ``scenario`` with ``algorithm`` (default: the scenario's ``planner.algorithm``)."""
     algo = algorithm or scenario.planner.algorithm
     t0 = time.perf_counter()
-    world = scenario_world(scenario)
-    out = ALGORITHMS[algo](
-        world, scenario.mission.start, scenario.mission.goal, scenario_constraints(scenario)
-    )
+    search = ALGORITHMS[algo]
+    args = (scenario.mission.start, scenario.mission.goal, scenario_constraints(scenario))
+    # first with a flight margin inside the corridor edges, then (if that fails) without
+    out = search(scenario_world(scenario, flight_margin_m(scenario)), *args)
+    if not out.found:
+        out = search(scenario_world(scenario), *args)
     elapsed = time.perf_counter() - t0
     if not out.found:
         return PlanResult(

@@ -27,6 +27,16 @@ from .world import Constraints, RasterWorld
 
 # The planner's hole-stretch budget is d_zero minus this many cells (raster vs true boundary).
 HOLE_MARGIN_CELLS = 2.0
+# A route first keeps this share of the corridor width (at most FLIGHT_MARGIN_MAX_M) clear of
+# each edge, so that the flown track's cross-track error does not breach ROW/DOF; when no such
+# route exists the planner falls back to the whole band.
+FLIGHT_MARGIN_FRACTION = 0.1
+FLIGHT_MARGIN_MAX_M = 50.0
+
+
+def flight_margin_m(scenario: Scenario) -> float:
+    infra = scenario.infrastructure
+    return min(FLIGHT_MARGIN_FRACTION * (infra.dof_m - infra.row_m), FLIGHT_MARGIN_MAX_M)
 
 
 @njit(cache=True)
@@ -54,8 +64,11 @@ def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
     return d
 
 
-def scenario_world(scenario: Scenario) -> RasterWorld:
-    """The raster a search plans on, at ``scenario.planner.cell_m``."""
+def scenario_world(scenario: Scenario, margin_m: float = 0.0) -> RasterWorld:
+    """The raster a search plans on, at ``scenario.planner.cell_m``.
+
+    ``margin_m``: keep cells this much further inside both corridor edges.
+    """
     infra = scenario.infrastructure
     cell = scenario.planner.cell_m
     line = np.asarray(infra.line.coords)[:, :2]
@@ -75,7 +88,9 @@ def scenario_world(scenario: Scenario) -> RasterWorld:
         infra.dof_m + 2 * cell,
     )
     half_diag = cell * math.sqrt(0.5)
-    free = (dist - half_diag >= infra.row_m) & (dist + half_diag <= infra.dof_m)
+    free = (dist - half_diag >= infra.row_m + margin_m) & (
+        dist + half_diag <= infra.dof_m - margin_m
+    )
     for zone in scenario.no_fly:
         minx, miny, maxx, maxy = zone.polygon.bounds
         i0 = max(0, int((minx - x0) / cell) - 1)
