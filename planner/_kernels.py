@@ -151,3 +151,72 @@ def heading_bin(ax: float, ay: float, bx: float, by: float, n_bins: int) -> int:
 NEIGHBOURS = np.array(
     [[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=np.int64
 )
+
+
+@njit(cache=True)
+def chebyshev_clearance(free: np.ndarray) -> np.ndarray:
+    """c[iy, ix]: Chebyshev distance (cells, capped at 255) to the nearest blocked cell or the
+    raster's outside; 0 on blocked cells. Every cell within c - 1 rings of a cell is free.
+
+    Two-pass chamfer transform with unit weights (exact for the chessboard metric;
+    Rosenfeld & Pfaltz, "Sequential operations in digital picture processing", JACM 1966).
+    """
+    ny, nx = free.shape
+    c = np.zeros((ny, nx), np.uint8)
+    for j in range(ny):
+        for i in range(nx):
+            if free[j, i] == 0:
+                continue
+            best = 255
+            for di, dj in ((-1, -1), (0, -1), (1, -1), (-1, 0)):
+                a, b = i + di, j + dj
+                v = 0 if (a < 0 or b < 0 or a >= nx or b >= ny) else c[b, a]
+                best = min(best, v)
+            c[j, i] = min(255, best + 1)
+    for j in range(ny - 1, -1, -1):
+        for i in range(nx - 1, -1, -1):
+            if free[j, i] == 0:
+                continue
+            best = int(c[j, i]) - 1
+            for di, dj in ((1, 1), (0, 1), (-1, 1), (1, 0)):
+                a, b = i + di, j + dj
+                v = 0 if (a < 0 or b < 0 or a >= nx or b >= ny) else c[b, a]
+                best = min(best, v)
+            c[j, i] = min(255, best + 1)
+    return c
+
+
+@njit(cache=True)
+def segment_clear_fast(
+    free: np.ndarray, clear: np.ndarray, ax: float, ay: float, bx: float, by: float
+) -> bool:
+    """:func:`segment_clear`, skipping ahead through open space (same answer, fewer cells).
+
+    From a point in cell (i, j) whose clearance is c, every point less than r = c - 1 cells
+    away in max-norm lies inside the free (2r + 1)^2 block around the cell, so the segment can
+    advance that far unchecked (sphere tracing on the chessboard metric). Within a cell of an
+    obstacle it falls back to the exact column sweep, two cells at a time.
+    """
+    dx = bx - ax
+    dy = by - ay
+    m = max(abs(dx), abs(dy))
+    if m < 8.0:
+        return segment_clear(free, ax, ay, bx, by)
+    ny, nx = free.shape
+    t = 0.0
+    while t < 1.0:
+        x = ax + t * dx
+        y = ay + t * dy
+        i = math.floor(x)
+        j = math.floor(y)
+        r = 0
+        if 0 <= i < nx and 0 <= j < ny:
+            r = int(clear[j, i]) - 1
+        if r >= 2:
+            t += (r - 0.01) / m
+        else:
+            t_next = min(1.0, t + 2.0 / m)
+            if not segment_clear(free, x, y, ax + t_next * dx, ay + t_next * dy):
+                return False
+            t = t_next
+    return True

@@ -36,7 +36,7 @@ def compact_ids(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for k in range(flat.size):
         if flat[k] != 0:
             n += 1
-    cid = np.full(flat.size, -1, np.int64)
+    cid = np.full(flat.size, -1, np.int32)  # 4 bytes a cell of the bounding box
     flat_of = np.empty(n, np.int64)
     n = 0
     for k in range(flat.size):
@@ -64,7 +64,12 @@ def grid_reachable(free: np.ndarray, s_cell: int, g_cell: int) -> bool:
     """Is the goal cell 8-connected to the start cell through free cells (corner rule)?"""
     ny, nx = free.shape
     seen = np.zeros(nx * ny, np.uint8)
-    stack = np.empty(nx * ny, np.int64)
+    n_free = 0
+    for j in range(ny):
+        for i in range(nx):
+            if free[j, i] != 0:
+                n_free += 1
+    stack = np.empty(n_free + 1, np.int64)  # each cell is pushed at most once
     top = 0
     stack[top] = s_cell
     top += 1

@@ -26,7 +26,7 @@ def _search(free, sx, sy, gx, gy, s_cell, g_cell):
     closed = np.zeros(n, np.uint8)
     heap = [(0.0, np.int64(0))]
     heap.pop()
-    s = cid[s_cell]
+    s = np.int64(cid[s_cell])
     g[s] = 0.0
     heapq.heappush(heap, (math.hypot(gx - sx, gy - sy), np.int64(s)))
     expansions = 0
@@ -50,7 +50,7 @@ def _search(free, sx, sy, gx, gy, s_cell, g_cell):
             if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
                 continue
             n_flat = jy * nx + jx
-            m = cid[n_flat]
+            m = np.int64(cid[n_flat])
             if m < 0 or closed[m]:
                 continue
             qx, qy = sc.cell_pos(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)

@@ -59,7 +59,15 @@ import numpy as np
 from numba import njit
 
 from . import _search_common as sc
-from ._kernels import NEIGHBOURS, STRAIGHT_RAD, heading_bin, hole_run, segment_clear, turn_rad
+from ._kernels import (
+    NEIGHBOURS,
+    STRAIGHT_RAD,
+    heading_bin,
+    hole_run,
+    segment_clear,
+    segment_clear_fast,
+    turn_rad,
+)
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints, simplify_collinear
 
 MAX_REOPEN = 3
@@ -78,6 +86,7 @@ def _h(flat, nx, s_cell, g_cell, sx, sy, gx, gy):
 def _search(  # one loop, kept together so numba compiles it as one unit
     free,
     hole,
+    clear,
     sx,
     sy,
     gx,
@@ -111,7 +120,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
     rej = np.zeros(sc.N_REJ, np.int64)
     rescinded = {np.int64(-1)}
 
-    start = cid[s_cell] * n_bins
+    start = np.int64(cid[s_cell]) * n_bins
     g[start] = 0.0
     main = [(0.0, np.int64(0))]
     main.pop()
@@ -256,7 +265,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
                     straight2 = tr <= STRAIGHT_RAD
                     if tr > max_turn or (not straight2 and leg[qq] < min_leg):
                         continue
-                if not segment_clear(free, ax, ay, qx, qy):
+                if not segment_clear_fast(free, clear, ax, ay, qx, qy):
                     continue
                 worst, run_end = hole_run(hole, ax, ay, qx, qy, run[qq])
                 if worst > budget:
@@ -304,7 +313,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
                 gn = g[s] + d
                 if gn >= g[t] - 1e-12:
                     continue
-                if not segment_clear(free, cx, cy, qx, qy):
+                if not segment_clear_fast(free, clear, cx, cy, qx, qy):
                     continue
                 worst, run_end = hole_run(hole, cx, cy, qx, qy, run[s])
                 if worst > budget:
@@ -400,6 +409,7 @@ def search(
     end, pts, expansions, backtracks, rej = _search(
         world.free_u8,
         world.hole_u8,
+        world.clearance,
         sx,
         sy,
         gx,

@@ -42,7 +42,7 @@ def flight_margin_m(scenario: Scenario) -> float:
 @njit(cache=True)
 def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
     """Distance from every cell centre to the polyline (xs, ys); inf beyond ``reach``."""
-    d = np.full((ny, nx), np.inf)
+    d = np.full((ny, nx), np.inf, dtype=np.float32)  # 4 bytes a cell of the bounding box
     for k in range(xs.size - 1):
         ax, ay, bx, by = xs[k], ys[k], xs[k + 1], ys[k + 1]
         ux = bx - ax

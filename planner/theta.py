@@ -12,12 +12,12 @@ import numpy as np
 from numba import njit
 
 from . import _search_common as sc
-from ._kernels import NEIGHBOURS, segment_clear
+from ._kernels import NEIGHBOURS, segment_clear, segment_clear_fast
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
 
 
 @njit(cache=True)
-def _search(free, sx, sy, gx, gy, s_cell, g_cell):
+def _search(free, clear, sx, sy, gx, gy, s_cell, g_cell):
     ny, nx = free.shape
     cid, flat_of = sc.compact_ids(free)
     n = flat_of.size
@@ -26,7 +26,7 @@ def _search(free, sx, sy, gx, gy, s_cell, g_cell):
     closed = np.zeros(n, np.uint8)
     heap = [(0.0, np.int64(0))]
     heap.pop()
-    s = cid[s_cell]
+    s = np.int64(cid[s_cell])
     g[s] = 0.0
     heapq.heappush(heap, (math.hypot(gx - sx, gy - sy), np.int64(s)))
     expansions = 0
@@ -54,11 +54,11 @@ def _search(free, sx, sy, gx, gy, s_cell, g_cell):
             if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
                 continue
             n_flat = jy * nx + jx
-            m = cid[n_flat]
+            m = np.int64(cid[n_flat])
             if m < 0 or closed[m]:
                 continue
             qx, qy = sc.cell_pos(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-            if p >= 0 and segment_clear(free, px, py, qx, qy):
+            if p >= 0 and segment_clear_fast(free, clear, px, py, qx, qy):
                 par = p
                 gn = g[p] + math.hypot(qx - px, qy - py)
             elif segment_clear(free, cx, cy, qx, qy):
@@ -93,7 +93,7 @@ def search(
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
-    found, pts, expansions = _search(world.free_u8, sx, sy, gx, gy, s_cell, g_cell)
+    found, pts, expansions = _search(world.free_u8, world.clearance, sx, sy, gx, gy, s_cell, g_cell)
     if not found:
         return SearchOutcome(False, np.empty((0, 2)), expansions, reason="no path")
     if len(pts) == 1:

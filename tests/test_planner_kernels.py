@@ -7,7 +7,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, box
 
-from planner._kernels import hole_run, turn_rad
+from planner._kernels import (
+    chebyshev_clearance,
+    hole_run,
+    segment_clear,
+    segment_clear_fast,
+    turn_rad,
+)
 
 coords = st.floats(0.0, 12.0, allow_nan=False)
 
@@ -44,3 +50,29 @@ def test_turn_angle_is_the_heading_change() -> None:
     assert abs(np.degrees(turn_rad(0, 0, 1, 0, 2, 1)) - 45.0) < 1e-9
     assert abs(np.degrees(turn_rad(0, 0, 1, 0, 0, 0)) - 180.0) < 1e-9
     assert turn_rad(0, 0, 1, 1, 3, 3) == 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    density=st.floats(0.0, 0.08),
+    ax=st.floats(0, 60),
+    ay=st.floats(0, 40),
+    bx=st.floats(0, 60),
+    by=st.floats(0, 40),
+)
+def test_fast_line_of_sight_agrees_with_the_exact_sweep(seed, density, ax, ay, bx, by) -> None:
+    rng = np.random.default_rng(seed)
+    free = (rng.random((40, 60)) >= density).astype(np.uint8)
+    clear = chebyshev_clearance(free)
+    assert segment_clear_fast(free, clear, ax, ay, bx, by) == segment_clear(free, ax, ay, bx, by)
+
+
+def test_clearance_is_the_chessboard_distance_to_the_nearest_blocked_cell() -> None:
+    free = np.ones((9, 9), dtype=np.uint8)
+    free[4, 4] = 0
+    c = chebyshev_clearance(free)
+    jj, ii = np.mgrid[0:9, 0:9]
+    to_block = np.maximum(abs(ii - 4), abs(jj - 4))
+    to_edge = np.minimum.reduce([ii + 1, jj + 1, 9 - ii, 9 - jj])
+    np.testing.assert_array_equal(c, np.minimum(to_block, to_edge))
