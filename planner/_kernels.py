@@ -220,3 +220,79 @@ def segment_clear_fast(
                 return False
             t = t_next
     return True
+
+
+@njit(cache=True)
+def uniform_radius(mask: np.ndarray) -> np.ndarray:
+    """u[iy, ix]: every cell within u - 1 rings has the same mask value (u capped at 255).
+
+    Cells next to a different value or to the raster's outside get 1; two-pass chamfer.
+    """
+    ny, nx = mask.shape
+    u = np.full((ny, nx), 255, np.uint8)
+    for j in range(ny):
+        for i in range(nx):
+            edge = i == 0 or j == 0 or i == nx - 1 or j == ny - 1
+            if not edge:
+                v = mask[j, i]
+                for dj in range(-1, 2):
+                    for di in range(-1, 2):
+                        if mask[j + dj, i + di] != v:
+                            edge = True
+            if edge:
+                u[j, i] = 1
+    for j in range(ny):
+        for i in range(nx):
+            for di, dj in ((-1, -1), (0, -1), (1, -1), (-1, 0)):
+                a, b = i + di, j + dj
+                if 0 <= a < nx and 0 <= b < ny:
+                    u[j, i] = min(int(u[j, i]), int(u[b, a]) + 1)
+    for j in range(ny - 1, -1, -1):
+        for i in range(nx - 1, -1, -1):
+            for di, dj in ((1, 1), (0, 1), (-1, 1), (1, 0)):
+                a, b = i + di, j + dj
+                if 0 <= a < nx and 0 <= b < ny:
+                    u[j, i] = min(int(u[j, i]), int(u[b, a]) + 1)
+    return u
+
+
+@njit(cache=True)
+def hole_run_fast(
+    hole: np.ndarray, uniform: np.ndarray, ax: float, ay: float, bx: float, by: float, run0: float
+) -> tuple[float, float]:
+    """:func:`hole_run`, skipping through stretches where the hole mask does not change.
+
+    ``uniform`` is :func:`uniform_radius` of ``hole``: from a point in a cell with value u,
+    the segment's next r = u - 1 cells (max-norm) are all hole or all covered.
+    """
+    dx = bx - ax
+    dy = by - ay
+    m = max(abs(dx), abs(dy))
+    if m < 8.0:
+        return hole_run(hole, ax, ay, bx, by, run0)
+    ny, nx = hole.shape
+    length = math.hypot(dx, dy)
+    run = run0
+    best = run0
+    t = 0.0
+    while t < 1.0:
+        x = ax + t * dx
+        y = ay + t * dy
+        i = math.floor(x)
+        j = math.floor(y)
+        r = 0
+        if 0 <= i < nx and 0 <= j < ny:
+            r = int(uniform[j, i]) - 1
+        if r >= 2:
+            t_next = min(1.0, t + (r - 0.01) / m)
+            if hole[j, i] != 0:
+                run += (t_next - t) * length
+                best = max(best, run)
+            else:
+                run = 0.0
+        else:
+            t_next = min(1.0, t + 2.0 / m)
+            b, run = hole_run(hole, x, y, ax + t_next * dx, ay + t_next * dy, run)
+            best = max(best, b)
+        t = t_next
+    return best, run

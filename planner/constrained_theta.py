@@ -64,6 +64,7 @@ from ._kernels import (
     STRAIGHT_RAD,
     heading_bin,
     hole_run,
+    hole_run_fast,
     segment_clear,
     segment_clear_fast,
     turn_rad,
@@ -87,6 +88,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
     free,
     hole,
     clear,
+    uniform,
     sx,
     sy,
     gx,
@@ -267,7 +269,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
                         continue
                 if not segment_clear_fast(free, clear, ax, ay, qx, qy):
                     continue
-                worst, run_end = hole_run(hole, ax, ay, qx, qy, run[qq])
+                worst, run_end = hole_run_fast(hole, uniform, ax, ay, qx, qy, run[qq])
                 if worst > budget:
                     continue
                 any_ok = True
@@ -315,7 +317,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
                     continue
                 if not segment_clear_fast(free, clear, cx, cy, qx, qy):
                     continue
-                worst, run_end = hole_run(hole, cx, cy, qx, qy, run[s])
+                worst, run_end = hole_run_fast(hole, uniform, cx, cy, qx, qy, run[s])
                 if worst > budget:
                     continue
                 n_valid += 1
@@ -410,6 +412,7 @@ def search(
         world.free_u8,
         world.hole_u8,
         world.clearance,
+        world.hole_uniform,
         sx,
         sy,
         gx,

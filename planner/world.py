@@ -78,6 +78,11 @@ class RasterWorld:
         """Chessboard distance to the nearest blocked cell (for skipping line-of-sight work)."""
         return _kernels.chebyshev_clearance(self.free_u8)
 
+    @cached_property
+    def hole_uniform(self) -> NDArray[np.uint8]:
+        """Rings around each cell with the same hole value (for skipping hole-run work)."""
+        return _kernels.uniform_radius(self.hole_u8)
+
     def to_grid(self, x_m: float, y_m: float) -> XY:
         """Metres -> grid units (cell (iy, ix) spans [ix, ix + 1] x [iy, iy + 1])."""
         return ((x_m - self.origin_m[0]) / self.cell_m, (y_m - self.origin_m[1]) / self.cell_m)

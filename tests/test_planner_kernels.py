@@ -10,9 +10,11 @@ from shapely.geometry import LineString, box
 from planner._kernels import (
     chebyshev_clearance,
     hole_run,
+    hole_run_fast,
     segment_clear,
     segment_clear_fast,
     turn_rad,
+    uniform_radius,
 )
 
 coords = st.floats(0.0, 12.0, allow_nan=False)
@@ -76,3 +78,29 @@ def test_clearance_is_the_chessboard_distance_to_the_nearest_blocked_cell() -> N
     to_block = np.maximum(abs(ii - 4), abs(jj - 4))
     to_edge = np.minimum.reduce([ii + 1, jj + 1, 9 - ii, 9 - jj])
     np.testing.assert_array_equal(c, np.minimum(to_block, to_edge))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    blobs=st.integers(0, 6),
+    run0=st.floats(0, 20),
+    ax=st.floats(0, 60),
+    ay=st.floats(0, 40),
+    bx=st.floats(0, 60),
+    by=st.floats(0, 40),
+)
+def test_fast_hole_run_agrees_with_the_exact_walk(seed, blobs, run0, ax, ay, bx, by) -> None:
+    rng = np.random.default_rng(seed)
+    hole = np.zeros((40, 60), dtype=np.uint8)
+    for _ in range(blobs):
+        x, y, w, h = (
+            rng.integers(0, 50),
+            rng.integers(0, 30),
+            rng.integers(1, 20),
+            rng.integers(1, 15),
+        )
+        hole[y : y + h, x : x + w] ^= 1
+    fast = hole_run_fast(hole, uniform_radius(hole), ax, ay, bx, by, run0)
+    exact = hole_run(hole, ax, ay, bx, by, run0)
+    np.testing.assert_allclose(fast, exact, atol=1e-7)
