@@ -50,6 +50,7 @@ TOP_LEVEL_KEYS = frozenset(
     {"name", "description", "crs", "origin", "infrastructure", "mission", "aircraft",
      "no_fly", "base_station", "radio", "storage", "planner", "sim"}
 )  # fmt: skip
+LONLAT_DECIMALS = 10  # how scenario_to_dict writes degrees
 RMA_AV_HEIGHT_RANGE_M = (10.0, 300.0)  # TR 36.777 Annex B RMa-AV: 10 m < h <= 300 m
 
 
@@ -546,6 +547,13 @@ def _check_cross_section(s: Scenario, src: _Source) -> None:
         for zone in s.no_fly:
             if zone.polygon.intersects(Point(x, y)):
                 raise src.error(f"mission.{key}", f"is inside no-fly zone {zone.name!r}")
+    band_m = infra.dof_m - infra.row_m
+    if s.planner.cell_m > band_m / 2:
+        raise src.error(
+            "planner.cell_m",
+            f"{s.planner.cell_m:g} m cells cannot resolve a corridor {band_m:g} m wide "
+            f"(dof_m - row_m); use at most {band_m / 2:g} m",
+        )
     if s.radio.model is RadioModel.RMA_AV:
         lo, hi = RMA_AV_HEIGHT_RANGE_M
         if not lo < s.mission.altitude_m <= hi:
@@ -610,10 +618,18 @@ def load_scenario(path: str | Path) -> Scenario:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{label}: invalid TOML: {e}") from None
+        raise ScenarioError(_toml_syntax_message(label, str(e))) from None
     scenario = parse_scenario(data, label, path.parent, text)
     check_aircraft_available(scenario, path.parent, label)
     return scenario
+
+
+def _toml_syntax_message(label: str, message: str) -> str:
+    """tomllib's "X (at line 16, column 9)" -> "FILE:16: invalid TOML: X (column 9)"."""
+    m = re.fullmatch(r"(.*) \(at line (\d+), column (\d+)\)", message)
+    if m is None:
+        return f"{label}: invalid TOML: {message}"
+    return f"{label}:{m.group(2)}: invalid TOML: {m.group(1)} (column {m.group(3)})"
 
 
 def check_aircraft_available(scenario: Scenario, base_dir: Path | None, label: str) -> None:
@@ -638,7 +654,12 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     round-trip precision of the local frame)."""
 
     def xy(geom: shapely.Geometry) -> shapely.Geometry:
-        return geom if s.crs is Crs.LOCAL else geometry_local_to_lonlat(geom, s.origin)
+        if s.crs is Crs.LOCAL:
+            return geom
+        # 1e-10 degrees is 0.01 mm: the round trip through the frame then gives back the
+        # numbers as written (12.8, not 12.800000000000004)
+        lonlat = geometry_local_to_lonlat(geom, s.origin)
+        return shapely.transform(lonlat, lambda c: np.round(c, LONLAT_DECIMALS))
 
     def pt(p: tuple[float, float]) -> list[float]:
         return [float(v) for v in shapely.get_coordinates(xy(Point(p)))[0]]

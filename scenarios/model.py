@@ -52,6 +52,14 @@ def _finite(value: float, field_name: str) -> None:
     _require(math.isfinite(value), field_name, f"must be a finite number, got {value}")
 
 
+def _compass(value: float, field_name: str) -> None:
+    _require(
+        math.isfinite(value) and 0 <= value <= 360,
+        field_name,
+        f"must be a compass direction in [0, 360] degrees, got {value}",
+    )
+
+
 class Crs(Enum):
     """How coordinates are written in the scenario file (and its GeoJSON files)."""
 
@@ -167,7 +175,7 @@ class BaseStation:
             "a sector antenna needs both azimuth_deg and beamwidth_deg (omit both for omni)",
         )
         if self.azimuth_deg is not None:
-            _finite(self.azimuth_deg, "azimuth_deg")
+            _compass(self.azimuth_deg, "azimuth_deg")
         if self.beamwidth_deg is not None:
             _require(
                 0 < self.beamwidth_deg <= 360,
@@ -192,7 +200,8 @@ class Mission:
     airspeed_mps: float = 30.0
 
     def __post_init__(self) -> None:
-        _finite(self.altitude_m, "altitude_m")
+        # the simulated ground is at mean sea level (no terrain yet): a flight must be above it
+        _positive(self.altitude_m, "altitude_m")
         _positive(self.airspeed_mps, "airspeed_mps")
         _require(math.dist(self.start, self.goal) > 0, "goal", "is the same point as the start")
 
@@ -297,7 +306,7 @@ class SimSettings:
             f"must not exceed rate_hz ({self.log_rate_hz} > {self.rate_hz})",
         )
         _non_negative(self.wind_mps, "wind_mps")
-        _finite(self.wind_from_deg, "wind_from_deg")
+        _compass(self.wind_from_deg, "wind_from_deg")
         _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
 
 

@@ -198,7 +198,13 @@ MALFORMED = [
     ("half-a-sector", _add('[[base_station]]\nname = "s"\nposition = [10.0, 49.99]\n'
      "azimuth_deg = 90"), {}, "base_station[0].beamwidth_deg", "both"),
     ("bad-turbulence", _add('[sim]\nturbulence = "extreme"'), {}, "sim.turbulence", "severe"),
-    ("toml-syntax", _sub("row_m = 50", "row_m = = 50"), {}, "invalid TOML", "line 6"),
+    ("toml-syntax", _sub("row_m = 50", "row_m = = 50"), {}, "s.toml:6: invalid TOML", "column"),
+    ("below-the-ground", _sub("[mission]", "[mission]\naltitude_m = -5"), {},
+     "mission.altitude_m", "> 0"),
+    ("wind-direction-not-a-compass", _add("[sim]\nwind_from_deg = 400"), {},
+     "sim.wind_from_deg", "[0, 360]"),
+    ("cells-wider-than-the-corridor", _add("[planner]\ncell_m = 5000"), {}, "planner.cell_m",
+     "cannot resolve"),
     ("line-too-short", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", "line = [[10.0, 50.0]]"),
      {}, "infrastructure.line", "at least 2"),
 ]  # fmt: skip
