@@ -9,6 +9,7 @@ wrong, never a traceback, and no partial output file is left behind.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import os
 import sys
@@ -82,10 +83,14 @@ def parse_wind(text: str) -> Wind:
         wind = Wind(float(speed), float(direction))
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--wind: expected SPEED@FROM_DEG in m/s and degrees, e.g. 10@270, got {text!r}"
+            f"expected SPEED@FROM_DEG in m/s and degrees, e.g. 10@270, got {text!r}"
         ) from None
-    if not (np.isfinite(wind.speed_mps) and wind.speed_mps >= 0 and np.isfinite(wind.from_deg)):
-        raise argparse.ArgumentTypeError(f"--wind: speed must be >= 0 and finite, got {text!r}")
+    if not (np.isfinite(wind.speed_mps) and wind.speed_mps >= 0):
+        raise argparse.ArgumentTypeError(f"speed must be >= 0 m/s, got {text!r}")
+    if not 0 <= wind.from_deg <= 360:
+        raise argparse.ArgumentTypeError(
+            f"direction must be a compass bearing in [0, 360] degrees, got {text!r}"
+        )
     return wind
 
 
@@ -93,11 +98,9 @@ def parse_seed(text: str) -> int:
     try:
         seed = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--seed: expected a non-negative integer, got {text!r}"
-        ) from None
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
     if seed < 0:
-        raise argparse.ArgumentTypeError(f"--seed: expected a non-negative integer, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
     return seed
 
 
@@ -190,9 +193,32 @@ def scenario_summary_lines(scenario, path: Path) -> list[str]:
     ]
 
 
+def output_file(arg: Path | None, default: Path, flag: str = "-o") -> Path:
+    """Where a command writes its one file; refused up front, before any work, if unusable."""
+    path = arg or default
+    if path.is_dir():
+        raise UsageError(f"{flag}: {path} is a directory; give a file name")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"{flag}: {parent} is a file, not a folder")
+            if not os.access(parent, os.W_OK):
+                raise UsageError(f"{flag}: cannot write in {parent}")
+            break
+    return path
+
+
+def output_dir(arg: Path | None, default: Path, flag: str = "-o") -> Path:
+    path = arg or default
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag}: {path} exists and is not a folder")
+    output_file(path / "probe", path / "probe", flag)  # the same checks on its parents
+    return path
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     scenario, _ = _load(args.scenario)
-    out = args.output or default_run_dir(scenario.name) / "route.geojson"
+    out = output_file(args.output, default_run_dir(scenario.name) / "route.geojson")
     ok, _ = plan_to_file(scenario, args.algorithm, out)
     return EXIT_OK if ok else EXIT_FINDING
 
@@ -210,10 +236,12 @@ def plan_to_file(scenario, algorithm_name: str | None, out: Path):
         return False, None
     problems = verify_route(scenario, result.waypoints_m)
     if problems:
-        for p in problems:
-            print(
-                f"{scenario.name}: {name} returned an invalid route: {p.message}", file=sys.stderr
-            )
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        print(
+            f"{scenario.name}: {name} returned a route that breaks the constraints, not written:"
+            f" {problems[0].message}{more}",
+            file=sys.stderr,
+        )
         return False, None
     write_json(out, route_to_geojson(scenario, result))
     _say(
@@ -228,9 +256,23 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
     scenario, path = _load(args.scenario)
     waypoints = read_route(Path(args.route), scenario)
-    out = args.output or default_run_dir(scenario.name) / "flight.mcap"
+    check_route_endpoints(scenario, waypoints, args.route)
+    out = output_file(args.output, default_run_dir(scenario.name) / "flight.mcap")
     fly_to_file(scenario, path, waypoints, out, args.aircraft, args.wind, args.seed)
     return EXIT_OK
+
+
+def check_route_endpoints(scenario, waypoints, route_arg: str) -> None:
+    """A route flown for a scenario starts at its start and ends at its goal (SPEC.md)."""
+    tolerance_m = max(scenario.planner.cell_m, 10.0)
+    for which, index in (("start", 0), ("goal", -1)):
+        gap_m = float(np.hypot(*np.subtract(waypoints[index], getattr(scenario.mission, which))))
+        if gap_m > tolerance_m:
+            end = "starts" if index == 0 else "ends"
+            raise UsageError(
+                f"{route_arg}: the route {end} {gap_m:,.0f} m from the scenario's {which}"
+                f" (tolerance {tolerance_m:g} m): is it a route for {scenario.name!r}?"
+            )
 
 
 def fly_to_file(scenario, path: Path, waypoints, out: Path, aircraft=None, wind=None, seed=None):
@@ -258,6 +300,8 @@ def fly_to_file(scenario, path: Path, waypoints, out: Path, aircraft=None, wind=
         )
     finally:
         progress.close()
+    for warning in getattr(outcome, "warnings", ()):
+        print(f"warning: {warning}", file=sys.stderr)
     _say(
         f"flight: {out} ({outcome.end.value}: {outcome.reason};"
         f" {outcome.duration_s:.0f} s simulated,"
@@ -285,7 +329,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     flight = Path(args.flight)
     log = read_log(flight)
-    out = args.output or flight.with_suffix(".html")
+    out = output_file(args.output, flight.with_suffix(".html"))
     write_report_html(log, check_log(log), out)
     _say(f"report: {out}")
     return EXIT_OK
@@ -295,7 +339,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from logs import check_log, read_log, write_report_html
 
     scenario, path = _load(args.scenario)
-    out_dir = args.output or default_run_dir(scenario.name)
+    out_dir = output_dir(args.output, default_run_dir(scenario.name))
     ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
     if not ok:
         return EXIT_FINDING
@@ -314,6 +358,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 # -- the parser ----------------------------------------------------------------------------------
 
 
+def _version() -> str:
+    try:
+        return importlib.metadata.version("fitl")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from scenarios import Algorithm
 
@@ -322,6 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Flight-in-the-loop validation of UAV surveillance routes along linear "
         "infrastructure: plan a route, fly it in JSBSim, log to MCAP, check the log.",
     )
+    parser.add_argument("--version", action="version", version=f"fitl {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=_Parser)  # fmt: skip
     scen_help = "a scenario file, or the name of a bundled scenario (see `fitl scenarios`)"
@@ -382,17 +434,26 @@ def _bad_input_errors() -> tuple[type[Exception], ...]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    func: Callable[[argparse.Namespace], int] = args.func
-    bad_input = _bad_input_errors()
+    command = "fitl"
     try:
-        return func(args)
-    except bad_input as e:
-        print(f"fitl {args.command}: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f"fitl {args.command}"
+        func: Callable[[argparse.Namespace], int] = args.func
+        bad_input = _bad_input_errors()
+        try:
+            return func(args)
+        except bad_input as e:
+            print(f"{command}: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except OSError as e:
+            if e.filename is None:
+                raise
+            # an output that cannot be written (disk full, permissions) is the user's to fix
+            print(f"{command}: cannot write {e.filename}: {e.strerror}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print(f"fitl {args.command}: interrupted", file=sys.stderr)
+        print(f"{command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `fitl check x.mcap | head`
         return EXIT_OK

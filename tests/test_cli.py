@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -80,8 +82,8 @@ def test_unknown_subcommand_is_exit_2() -> None:
 def test_wind_parsing() -> None:
     wind = parse_wind("10@270")
     assert (wind.speed_mps, wind.from_deg) == (10.0, 270.0)
-    for text in ("10", "@270", "x@1", "-3@10", "nan@0"):
-        with pytest.raises(Exception, match="--wind"):
+    for text in ("10", "@270", "x@1", "-3@10", "nan@0", "10@400"):
+        with pytest.raises(argparse.ArgumentTypeError):
             parse_wind(text)
 
 
@@ -89,3 +91,32 @@ def test_default_run_dir_is_under_runs() -> None:
     path = default_run_dir("powerline")
     assert path.parts[0] == "runs" and path.name.startswith("powerline-")
     assert not path.is_absolute()
+
+
+def test_outputs_are_refused_before_any_work(tmp_path: Path) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("", encoding="utf-8")
+    result = fitl("run", "powerline", "-o", str(afile))
+    assert result.returncode == 2 and "not a folder" in result.stderr
+    assert "Traceback" not in result.stderr
+    result = fitl("plan", "powerline", "-o", str(tmp_path))
+    assert result.returncode == 2 and "is a directory" in result.stderr
+    assert afile.read_text(encoding="utf-8") == ""
+
+
+def test_a_route_for_another_scenario_is_refused(tmp_path: Path) -> None:
+    route = tmp_path / "r.geojson"
+    line = {"type": "LineString", "coordinates": [[10.0, 50.0, 150.0], [10.1, 50.0, 150.0]]}
+    feature = {"type": "Feature", "properties": {}, "geometry": line}
+    route.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
+    out = tmp_path / "f.mcap"
+    result = fitl("fly", "powerline", "--route", str(route), "-o", str(out))
+    assert result.returncode == 2, result.stderr
+    assert "scenario's start" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_version(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.startswith("fitl ")
