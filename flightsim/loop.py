@@ -12,6 +12,7 @@ integrated exactly for that piecewise-constant rate).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -30,7 +31,9 @@ from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import LineString
 
 from logs import EventLevel, FlightLogWriter, map_layers
+from logs import checks as loc_check
 from scenarios.buffer import VideoBuffer
+from scenarios.errors import ScenarioError
 from scenarios.frame import local_to_lonlat, lonlat_to_local
 from scenarios.link import link_at, station_name
 from scenarios.model import Scenario
@@ -40,7 +43,6 @@ from .errors import FlightError
 from .sim import AircraftState, Environment, InitialState, Simulator
 
 TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times the route's length / airspeed
-UPSET_ROLL_DEG = 60.0
 GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear contact is caught too)
 STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
 LOG_BATCH = 200  # log samples per vectorized batch (20 s at 10 Hz)
@@ -58,10 +60,23 @@ class FlightEnd(Enum):
     TIME_LIMIT = "time_limit"
 
 
+# the closing /events message: a flight that did not reach its goal is not routine
+END_LEVEL = {
+    FlightEnd.GOAL_REACHED: EventLevel.INFO,
+    FlightEnd.TIME_LIMIT: EventLevel.WARNING,
+    FlightEnd.LOSS_OF_CONTROL: EventLevel.ERROR,
+}
+
+
 @dataclass(frozen=True)
 class FlightOutcome:
     """How a flight ended (``reason`` says why in words), what it flew (simulated seconds,
-    horizontal metres along the logged track), the fullest the buffer got, and wall time."""
+    horizontal metres along the logged track), the fullest the buffer got, and wall time.
+
+    ``warnings``: what a user should hear about even when the flight ends (an untrimmed start,
+    the time limit), one sentence each, in flight order. ``scenario``: the scenario actually
+    flown (the overrides of :func:`fly` applied), as logged on ``/scenario``.
+    """
 
     end: FlightEnd
     reason: str
@@ -70,6 +85,50 @@ class FlightOutcome:
     max_buffer_mb: float
     wall_time_s: float
     dropped_mb: float = 0.0
+    warnings: tuple[str, ...] = ()
+    scenario: Scenario | None = None
+
+
+@dataclass(frozen=True)
+class ControlLimits:
+    """Where a flight is out of control: airspeed below ``min_airspeed_mps``, ``|roll|`` over
+    ``max_roll_deg``, ``|pitch|`` over ``max_pitch_deg`` (any time), angle of attack over
+    ``alpha_stall_deg`` (sustained); the ground and a non-finite state always are.
+
+    :meth:`for_flight` makes these at least as strict as the log checker's loss-of-control rule
+    (:mod:`logs.checks`), so a flight ends wherever its log would be flagged, not fly on.
+    """
+
+    min_airspeed_mps: float
+    max_roll_deg: float
+    max_pitch_deg: float
+    alpha_stall_deg: float
+    min_airspeed_source: str = ""  # what sets min_airspeed_mps, for the reason text
+
+    def __post_init__(self) -> None:
+        for name in ("min_airspeed_mps", "max_roll_deg", "max_pitch_deg", "alpha_stall_deg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+
+    @classmethod
+    def for_flight(cls, gains: AutopilotGains, scenario: Scenario) -> ControlLimits:
+        """The aircraft's own stall limit or the checker's (a fraction of the mission
+        airspeed), whichever is higher; the checker's upset limits."""
+        stall_mps = gains.stall_margin * gains.stall_speed_mps
+        v = scenario.mission.airspeed_mps
+        floor_mps = loc_check.STALL_FRACTION * v
+        return cls(
+            min_airspeed_mps=max(stall_mps, floor_mps),
+            max_roll_deg=scenario.aircraft.max_bank_deg + loc_check.UPSET_ROLL_MARGIN_DEG,
+            max_pitch_deg=loc_check.UPSET_PITCH_DEG,
+            alpha_stall_deg=gains.alpha_stall_deg,
+            min_airspeed_source=(
+                f"{loc_check.STALL_FRACTION:g} of the mission airspeed {v:g} m/s"
+                if floor_mps > stall_mps
+                else f"{gains.stall_margin:g} of the stall speed {gains.stall_speed_mps:g} m/s"
+            ),
+        )
 
 
 def meridian_radii_m(lat_rad: float, alt_m: float) -> tuple[float, float]:
@@ -143,30 +202,36 @@ def _check_waypoints(waypoints_m: ArrayLike) -> NDArray[np.float64]:
 
 
 def _loss_of_control(
-    s: AircraftState, gains: AutopilotGains, stall_since_s: float | None
+    s: AircraftState, limits: ControlLimits, stall_since_s: float | None
 ) -> tuple[str | None, float | None]:
-    """(reason or None, when the angle of attack went beyond stall or None)."""
+    """(reason or None, when the angle of attack went beyond stall or None).
+
+    Angles are compared in degrees, converted as the log converts them, so that a logged
+    sample the checker flags is flagged here too, to the last bit."""
     if not all(map(math.isfinite, s)):
         return "the simulation diverged (non-finite state)", stall_since_s
-    if s.on_ground or s.agl_m < GROUND_AGL_M:
+    if s.on_ground or min(s.agl_m, s.alt_m - loc_check.GROUND_ALT_M) < GROUND_AGL_M:
         return f"hit the ground (altitude {s.alt_m:.1f} m)", stall_since_s
-    if abs(s.roll_rad) > math.radians(UPSET_ROLL_DEG):
-        return (
-            f"upset: bank {math.degrees(s.roll_rad):.0f} deg beyond {UPSET_ROLL_DEG:.0f}",
-            stall_since_s,
+    roll_deg = math.degrees(s.roll_rad)
+    if abs(roll_deg) > limits.max_roll_deg:
+        why = f"upset: bank {roll_deg:.0f} deg beyond {limits.max_roll_deg:.0f} deg"
+        return why, stall_since_s
+    pitch_deg = math.degrees(s.pitch_rad)
+    if abs(pitch_deg) > limits.max_pitch_deg:
+        why = f"upset: pitch {pitch_deg:.0f} deg beyond {limits.max_pitch_deg:.0f} deg"
+        return why, stall_since_s
+    if s.airspeed_mps < limits.min_airspeed_mps:
+        why = (
+            f"stalled: airspeed {s.airspeed_mps:.2f} m/s below {limits.min_airspeed_mps:.2f} m/s"
+            f" ({limits.min_airspeed_source})"
         )
-    v_min = gains.stall_margin * gains.stall_speed_mps
-    if s.airspeed_mps < v_min:
-        return (
-            f"stalled: airspeed {s.airspeed_mps:.1f} m/s below {v_min:.1f} m/s",
-            stall_since_s,
-        )
-    if s.alpha_rad > math.radians(gains.alpha_stall_deg):
+        return why, stall_since_s
+    if s.alpha_rad > math.radians(limits.alpha_stall_deg):
         since = s.t_s if stall_since_s is None else stall_since_s
         if s.t_s - since >= STALL_ALPHA_HOLD_S:
             return (
                 f"stalled: angle of attack {math.degrees(s.alpha_rad):.0f} deg beyond "
-                f"{gains.alpha_stall_deg:.0f} deg",
+                f"{limits.alpha_stall_deg:.0f} deg",
                 since,
             )
         return None, since
@@ -328,7 +393,7 @@ class _LogSession:
         self._rec.events.extend(events)
         self._rec.flush()
 
-    def finish(self, t_end_s: float, end: str, reason: str) -> tuple[float, float, float]:
+    def finish(self, t_end_s: float, end: FlightEnd, reason: str) -> tuple[float, float, float]:
         """Write the closing event and close the log: (distance_m, max_buffer_mb, dropped_mb)."""
         rec = self._rec
         assert rec is not None
@@ -336,8 +401,8 @@ class _LogSession:
         buf = rec.buffer
         rec.log.write_event(
             t_end_s,
-            EventLevel.INFO,
-            f"end of flight: {end}: {reason}; {t_end_s:.1f} s, "
+            END_LEVEL[end],
+            f"end of flight: {end.value}: {reason}; {t_end_s:.1f} s, "
             f"{rec.distance_m / 1000:.2f} km, max buffer {buf.peak_mb:.1f} MB",
         )
         self._writer.close()
@@ -408,7 +473,7 @@ class _ChildLog:
             except OSError:
                 self._broken = True  # the child failed; finish() will say why
 
-    def finish(self, t_end_s: float, end: str, reason: str) -> tuple[float, float, float]:
+    def finish(self, t_end_s: float, end: FlightEnd, reason: str) -> tuple[float, float, float]:
         if not self._broken:
             with contextlib.suppress(OSError):
                 self._conn.send(("finish", t_end_s, end, reason))
@@ -437,6 +502,34 @@ def _open_log(
     return session
 
 
+def effective_scenario(
+    scenario: Scenario,
+    *,
+    aircraft_model: str | None = None,
+    wind: tuple[float, float] | None = None,
+    seed: int | None = None,
+) -> Scenario:
+    """``scenario`` with :func:`fly`'s overrides applied: what is flown, and so what the log's
+    ``/scenario`` records and the checker reads. A wind direction is taken modulo 360 deg."""
+    sim = scenario.sim
+    wind_mps, wind_from_deg = wind if wind is not None else (sim.wind_mps, sim.wind_from_deg)
+    try:
+        return dataclasses.replace(
+            scenario,
+            aircraft=dataclasses.replace(
+                scenario.aircraft, model=aircraft_model or scenario.aircraft.model
+            ),
+            sim=dataclasses.replace(
+                sim,
+                wind_mps=float(wind_mps),
+                wind_from_deg=float(wind_from_deg) % 360.0,
+                seed=int(sim.seed if seed is None else seed),
+            ),
+        )
+    except ScenarioError as e:
+        raise FlightError(f"flight overrides: {e}") from None
+
+
 def fly(
     scenario: Scenario,
     waypoints_m: ArrayLike,
@@ -454,26 +547,26 @@ def fly(
     from_deg) overrides the scenario's; ``seed`` its turbulence seed; ``aircraft_dir`` is
     the resolved folder of the scenario's own aircraft. ``progress(fraction)`` is called a few
     times per second of wall time. Loss of control and the time limit are outcomes, not
-    errors; bad input (an aircraft JSBSim cannot load, a degenerate route) raises
-    :class:`FlightError`.
+    errors; bad input (an aircraft JSBSim cannot load, a degenerate route, a bad override)
+    raises :class:`FlightError`. The log's ``/scenario`` and ``FlightOutcome.scenario`` are the
+    scenario flown, overrides applied (:func:`effective_scenario`).
     """
     wall0 = time.perf_counter()
     wp = _check_waypoints(waypoints_m)
-    sim_cfg = scenario.sim
-    mission = scenario.mission
-    model = aircraft_model or scenario.aircraft.model
-    wind_mps, wind_from_deg = (
-        wind if wind is not None else (sim_cfg.wind_mps, sim_cfg.wind_from_deg)
-    )
+    flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
+    sim_cfg = flown.sim
+    mission = flown.mission
+    model = flown.aircraft.model
     env = Environment(
-        wind_mps=float(wind_mps),
-        wind_from_deg=float(wind_from_deg),
+        wind_mps=sim_cfg.wind_mps,
+        wind_from_deg=sim_cfg.wind_from_deg,
         turbulence=sim_cfg.turbulence,
-        seed=int(sim_cfg.seed if seed is None else seed),
+        seed=sim_cfg.seed,
     )
     gains = AutopilotGains.for_aircraft(model)
+    limits = ControlLimits.for_flight(gains, flown)
     sim = Simulator(model, sim_cfg.rate_hz, aircraft_dir)
-    lon0, lat0 = (float(v) for v in local_to_lonlat(wp[0, 0], wp[0, 1], scenario.origin))
+    lon0, lat0 = (float(v) for v in local_to_lonlat(wp[0, 0], wp[0, 1], flown.origin))
     dx, dy = wp[1] - wp[0]
     heading_deg = math.degrees(math.atan2(dx, dy)) % 360.0  # local grid ~ true north here
     sim.start(InitialState(lat0, lon0, mission.altitude_m, mission.airspeed_mps, heading_deg), env)
@@ -484,7 +577,7 @@ def fly(
         wp,
         mission.altitude_m,
         mission.airspeed_mps,
-        scenario.aircraft.max_bank_deg,
+        flown.aircraft.max_bank_deg,
         Trim(aileron, elevator, rudder, throttle, s.pitch_rad),
     )
     legs = np.hypot(*np.diff(wp, axis=0).T)
@@ -494,17 +587,20 @@ def fly(
     rate = sim.rate_hz
     steps_per_guidance = max(1, round(rate / gains.guidance_hz))
     dt_guidance_s = steps_per_guidance / rate
-    frame = LocalLinearization(scenario.origin)
+    frame = LocalLinearization(flown.origin)
 
     end: FlightEnd | None = None
     reason = ""
-    log = _open_log(out_path, scenario, wp)
+    warnings: list[str] = []
+    log = _open_log(out_path, flown, wp)
     samples: list[tuple[float, ...]] = []
     events: list[Event] = []
     if not sim.trimmed:
-        events.append((0.0, EventLevel.WARNING, f"{model}: JSBSim could not trim; untrimmed"))
+        warnings.append(f"JSBSim could not trim {model}; flying untrimmed")
+        events.append((0.0, EventLevel.WARNING, warnings[-1]))
     step = 0
     next_guidance = 0
+    guided_step = -1  # the step of the last guidance update, whose state ``s`` holds
     log_k = 0
     next_log = 0
     stall_since: float | None = None
@@ -513,8 +609,9 @@ def fly(
         while True:
             if step == next_guidance:
                 s = sim.state()
+                guided_step = step
                 t_s = step / rate  # exact; JSBSim's own clock is a running float sum
-                why, stall_since = _loss_of_control(s, gains, stall_since)
+                why, stall_since = _loss_of_control(s, limits, stall_since)
                 if why is not None:
                     end, reason = FlightEnd.LOSS_OF_CONTROL, why
                     events.append((t_s, EventLevel.ERROR, f"loss of control: {why}"))
@@ -545,7 +642,13 @@ def fly(
                     break
                 if t_s >= time_limit_s:
                     end = FlightEnd.TIME_LIMIT
-                    reason = f"time limit {time_limit_s:.0f} s (twice the route at airspeed)"
+                    done_m = leg_start[ap.route.leg] + max(0.0, ap.along_track_m)
+                    reason = (
+                        f"time limit {time_limit_s:.0f} s (twice the route at airspeed): the goal "
+                        f"was not reached ({min(done_m, route_m) / 1000:.2f} of "
+                        f"{route_m / 1000:.2f} km along the route)"
+                    )
+                    warnings.append(f"flight unfinished: {reason}")
                     break
                 sim.command(ap.aileron, ap.elevator, ap.rudder, ap.throttle)
                 next_guidance += steps_per_guidance
@@ -556,7 +659,19 @@ def fly(
                         done_m = leg_start[ap.route.leg] + max(0.0, ap.along_track_m)
                         progress(min(1.0, float(done_m) / route_m))
             if step == next_log:
-                s_log = s if step == next_guidance - steps_per_guidance else sim.state()
+                if step != guided_step:
+                    # a sample between guidance updates: the checker will see it, so it is
+                    # held to the same limits (else a log rate above the guidance rate could
+                    # log an upset the flight never noticed)
+                    s_log = sim.state()
+                    why, stall_since = _loss_of_control(s_log, limits, stall_since)
+                    if why is not None:
+                        s = s_log
+                        end, reason = FlightEnd.LOSS_OF_CONTROL, why
+                        events.append((step / rate, EventLevel.ERROR, f"loss of control: {why}"))
+                        break
+                else:
+                    s_log = s
                 samples.append(_sample_row(step / rate, s_log, ap.throttle, ap.route.leg))
                 log_k += 1
                 next_log = round(log_k * rate / sim_cfg.log_rate_hz)
@@ -570,7 +685,7 @@ def fly(
         t_end_s = step / rate
         samples.append(_sample_row(t_end_s, s, ap.throttle, ap.route.leg))
         log.write(samples, events)
-        distance_m, max_buffer_mb, dropped_mb = log.finish(t_end_s, end.value, reason)
+        distance_m, max_buffer_mb, dropped_mb = log.finish(t_end_s, end, reason)
     except BaseException as e:
         # keep what was flown: the pending samples go in before the log is closed early
         with contextlib.suppress(Exception):
@@ -587,4 +702,6 @@ def fly(
         max_buffer_mb=max_buffer_mb,
         wall_time_s=time.perf_counter() - wall0,
         dropped_mb=dropped_mb,
+        warnings=tuple(warnings),
+        scenario=flown,
     )

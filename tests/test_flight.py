@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -16,7 +17,8 @@ from shapely.geometry import LineString, Point
 from flightsim import FlightEnd, FlightError, fly, loop
 from flightsim.autopilot import AutopilotGains
 from flightsim.sim import AircraftState
-from logs import ViolationKind, check_log, read_log
+from logs import EventLevel, ViolationKind, check_log, read_log
+from logs.checks import Track, check_loss_of_control
 from scenarios import parse_scenario
 from scenarios.frame import local_to_lonlat
 from scenarios.model import Scenario, Turbulence
@@ -166,9 +168,16 @@ def test_a_flight_that_cannot_reach_the_goal_hits_the_time_limit(
     scenario: Scenario, tmp_path: Path
 ) -> None:
     # a 70 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit
-    outcome = fly(scenario, ROUTE[:2], tmp_path / "t.mcap", wind=(45.0, 90.0))
+    path = tmp_path / "t.mcap"
+    outcome = fly(scenario, ROUTE[:2], path, wind=(45.0, 90.0))
     assert outcome.end is FlightEnd.TIME_LIMIT
     assert outcome.duration_s == pytest.approx(2 * 1200 / 40, abs=0.2)
+    # an unfinished flight is a warning, in the log and for the caller, not routine news
+    last = read_log(path).events.iloc[-1]
+    assert last.message.startswith("end of flight: time_limit")
+    assert "not reached" in last.message
+    assert last.level == EventLevel.WARNING
+    assert [w for w in outcome.warnings if "time limit" in w and "not reached" in w]
 
 
 def test_bad_input_is_a_flight_error(scenario: Scenario, tmp_path: Path) -> None:
@@ -260,31 +269,124 @@ def test_the_j3cub_flies_the_same_route(scenario: Scenario, tmp_path: Path) -> N
     mission = dataclasses.replace(scenario.mission, airspeed_mps=25.0)
     slow = dataclasses.replace(scenario, mission=mission)
     path = tmp_path / "cub.mcap"
-    outcome = fly(slow, ROUTE, path, aircraft_model="J3Cub", wind=(5.0, 0.0))
+    outcome = fly(slow, ROUTE, path, aircraft_model="J3Cub", wind=(5.0, 360.0), seed=7)
     assert outcome.end is FlightEnd.GOAL_REACHED
-    state = read_log(path).frames["/aircraft/state"]
+    log = read_log(path)
+    state = log.frames["/aircraft/state"]
     assert np.abs(state.crosstrack_m).max() < 25.0
     assert np.abs(state.airspeed_mps - 25.0).max() < 4.0
+    # the log records what was flown, not the scenario file; the checker reads it from there
+    logged = log.scenario_model
+    for flown in (logged, outcome.scenario):
+        assert flown.aircraft.model == "J3Cub"
+        assert (flown.sim.wind_mps, flown.sim.wind_from_deg, flown.sim.seed) == (5.0, 0.0, 7)
+        assert flown.mission == slow.mission
+    assert logged == outcome.scenario
+    assert log.scenario == outcome.scenario.to_dict()
+    assert outcome.warnings == ()
 
 
-def test_loss_of_control_causes() -> None:
+def test_bad_overrides_are_a_flight_error(scenario: Scenario, tmp_path: Path) -> None:
+    with pytest.raises(FlightError, match="wind_mps"):
+        fly(scenario, ROUTE, tmp_path / "w.mcap", wind=(-1.0, 0.0))
+    with pytest.raises(FlightError, match="seed"):
+        fly(scenario, ROUTE, tmp_path / "s.mcap", seed=-1)
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("log_rate_hz", [10.0, 40.0])
+def test_the_flight_ends_where_the_checker_sees_loss_of_control(
+    scenario: Scenario, tmp_path: Path, log_rate_hz: float
+) -> None:
+    # a c172x told to fly 150 m/s cannot trim there and slows to below half of it; at 40 Hz
+    # most log samples fall between the 10 Hz guidance updates
+    fast = dataclasses.replace(
+        scenario,
+        mission=dataclasses.replace(scenario.mission, airspeed_mps=150.0),
+        sim=dataclasses.replace(scenario.sim, log_rate_hz=log_rate_hz),
+    )
+    path = tmp_path / "fast.mcap"
+    outcome = fly(fast, ROUTE, path)
+    assert outcome.end is FlightEnd.LOSS_OF_CONTROL
+    assert "stalled" in outcome.reason and "mission airspeed 150 m/s" in outcome.reason
+    assert outcome.warnings == ("JSBSim could not trim c172x; flying untrimmed",)
+    log = read_log(path)
+    untrimmed = log.events[log.events.message.str.contains("could not trim")]
+    assert list(untrimmed.level) == [EventLevel.WARNING]
+    loc = [v for v in check_log(log).violations if v.kind is ViolationKind.LOSS_OF_CONTROL]
+    # flagged by the checker only at the last sample: the flight did not fly on out of control
+    assert [(v.t_start_s, v.t_end_s) for v in loc] == [(outcome.duration_s, outcome.duration_s)]
+    assert loc[0].limit == 75.0 and loc[0].worst < 75.0  # too slow, in the checker's words
+    assert log.events.level.iloc[-1] == EventLevel.ERROR
+
+
+@given(
+    alt_m=st.one_of(st.floats(-20.0, 400.0), st.just(math.nan)),
+    airspeed_mps=st.floats(0.0, 200.0),
+    roll_deg=st.floats(-180.0, 180.0),
+    pitch_deg=st.floats(-90.0, 90.0),
+    mission_mps=st.floats(10.0, 150.0),
+    max_bank_deg=st.floats(5.0, 60.0),
+)
+@settings(max_examples=200, deadline=None)
+def test_the_flight_is_at_least_as_strict_as_the_checker(
+    scenario: Scenario,
+    alt_m: float,
+    airspeed_mps: float,
+    roll_deg: float,
+    pitch_deg: float,
+    mission_mps: float,
+    max_bank_deg: float,
+) -> None:
+    sc = dataclasses.replace(
+        scenario,
+        mission=dataclasses.replace(scenario.mission, airspeed_mps=mission_mps),
+        aircraft=dataclasses.replace(scenario.aircraft, max_bank_deg=max_bank_deg),
+    )
+    limits = loop.ControlLimits.for_flight(AutopilotGains.for_aircraft("c172x"), sc)
+    roll, pitch = math.radians(roll_deg), math.radians(pitch_deg)
+    s = AircraftState(5.0, 0.87, 0.17, alt_m, alt_m, airspeed_mps, airspeed_mps, 0.0, 0.0,
+                      roll, pitch, *[0.0] * 6, False)  # fmt: skip
+    # one logged sample of that state, as the recorder writes it
+    row = {"t_s": 5.0, "x_m": 0.0, "y_m": 0.0, "alt_m": alt_m, "airspeed_mps": airspeed_mps,
+           "roll_deg": math.degrees(roll), "pitch_deg": math.degrees(pitch)}  # fmt: skip
+    state = pd.DataFrame([row])
+    track = Track(state.t_s.to_numpy(), state.x_m.to_numpy(), state.y_m.to_numpy(),
+                  state.alt_m.to_numpy(), state)  # fmt: skip
+    flagged = check_loss_of_control(track, pd.DataFrame(), sc)
+    why, _ = loop._loss_of_control(s, limits, None)
+    if flagged:
+        assert why is not None
+
+
+def test_loss_of_control_causes(scenario: Scenario) -> None:
     gains = AutopilotGains.for_aircraft("c172x")
+    limits = loop.ControlLimits.for_flight(gains, scenario)  # mission 40 m/s, bank limit 30 deg
+    assert limits.min_airspeed_mps == gains.stall_margin * gains.stall_speed_mps  # 20 > 40 / 2
     ok = AircraftState(10.0, 0.1, 0.2, 150.0, 150.0, 40.0, 40.0, 0.0, *[0.0] * 9, False)
-    assert loop._loss_of_control(ok, gains, None) == (None, None)
+    assert loop._loss_of_control(ok, limits, None) == (None, None)
+    assert loop._loss_of_control(ok._replace(roll_rad=math.radians(-59)), limits, None)[0] is None
     cases = {
         "diverged": ok._replace(alt_m=math.nan),
         "ground": ok._replace(on_ground=True),
-        "upset": ok._replace(roll_rad=math.radians(-61)),
+        "upset: bank": ok._replace(roll_rad=math.radians(-61)),
+        "upset: pitch": ok._replace(pitch_rad=math.radians(31)),
         "stalled: airspeed": ok._replace(airspeed_mps=0.7 * gains.stall_speed_mps),
     }
     for word, state in cases.items():
-        why, _ = loop._loss_of_control(state, gains, None)
+        why, _ = loop._loss_of_control(state, limits, None)
         assert why is not None and word in why
+    # a faster mission: half its airspeed is the floor, as the checker has it
+    fast = dataclasses.replace(scenario.mission, airspeed_mps=60.0)
+    fast_limits = loop.ControlLimits.for_flight(gains, dataclasses.replace(scenario, mission=fast))
+    why, _ = loop._loss_of_control(ok._replace(airspeed_mps=29.0), fast_limits, None)
+    assert why is not None and "0.5 of the mission airspeed 60 m/s" in why
+    assert loop._loss_of_control(ok._replace(airspeed_mps=29.0), limits, None)[0] is None
     # a high angle of attack is a stall only when it lasts (a gust is not)
     high = ok._replace(alpha_rad=math.radians(gains.alpha_stall_deg + 2))
-    why, since = loop._loss_of_control(high, gains, None)
+    why, since = loop._loss_of_control(high, limits, None)
     assert why is None and since == 10.0
-    assert loop._loss_of_control(high._replace(t_s=10.5), gains, since)[0] is None
-    why, _ = loop._loss_of_control(high._replace(t_s=11.0), gains, since)
+    assert loop._loss_of_control(high._replace(t_s=10.5), limits, since)[0] is None
+    why, _ = loop._loss_of_control(high._replace(t_s=11.0), limits, since)
     assert why is not None and "angle of attack" in why
-    assert loop._loss_of_control(ok._replace(t_s=10.5), gains, since) == (None, None)
+    assert loop._loss_of_control(ok._replace(t_s=10.5), limits, since) == (None, None)
