@@ -24,6 +24,11 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
   control" in its text). ``detail`` says which; ``worst``/``limit`` are those of the gravest
   cause present (ground: lowest altitude / 0; stall: lowest airspeed / stall airspeed; upset:
   largest angle / its limit; divergence and events: null / null).
+- ``incomplete``: the flight never reached the mission goal: no sample came within
+  :func:`goal_radius_m` of ``mission.goal`` (a time limit, a crash, a log cut short). Judged from
+  the track alone, because a foreign log's ``/events`` are free text. One violation at the last
+  sample: ``t_start_s = t_end_s`` its time, ``worst`` its distance to the goal (m; null if no
+  position was ever logged), ``limit`` the goal radius, the place the last known position.
 """
 
 from __future__ import annotations
@@ -41,9 +46,8 @@ import shapely
 from numpy.typing import NDArray
 
 from scenarios import Scenario
-from scenarios.frame import local_to_lonlat, lonlat_to_local
+from scenarios.frame import local_to_lonlat
 
-from . import schemas
 from .reader import FlightLog
 from .schemas import EventLevel
 
@@ -52,6 +56,12 @@ STALL_FRACTION = 0.5
 UPSET_ROLL_MARGIN_DEG = 30.0  # past the autopilot bank limit: no autopilot flies that
 UPSET_PITCH_DEG = 30.0
 DROP_EPS_MB = 1e-9  # float noise in a cumulative counter is not lost video
+# The goal is reached when a sample comes this close. fitl's flight loop ends a flight on the
+# sample that passes the goal, metres from it (the route's cross-track error); another flight
+# loop may stop a little short, or log slower. The depth of field is the corridor's own scale,
+# and GOAL_RADIUS_S at airspeed covers a sparse log; a flight cut kilometres short is outside both.
+GOAL_RADIUS_S = 5.0
+STALL_DETAIL = f"airspeed below {STALL_FRACTION:.0%} of the mission airspeed"
 LOSS_OF_CONTROL_TEXT = re.compile(r"loss of control|lost control", re.IGNORECASE)
 
 Bools = NDArray[np.bool_]
@@ -64,6 +74,7 @@ class ViolationKind(Enum):
     NO_FLY = "no_fly"
     STORAGE_OVERFLOW = "storage_overflow"
     LOSS_OF_CONTROL = "loss_of_control"
+    INCOMPLETE = "incomplete"  # not in SPEC.md's list: see logs/README.md
 
 
 @dataclass(frozen=True)
@@ -123,9 +134,10 @@ class CheckReport:
     def summary_lines(self) -> list[str]:
         """Human summary for ``fitl check`` without ``--json``."""
         n = len(self.violations)
-        lines = ["OK: no violations" if self.ok else f"FAIL: {n} violation{'s' * (n != 1)}"]
+        head = "OK: no violations" if self.ok else f"FAIL: {n} violation{'s' * (n != 1)}"
         if self.truncated:
-            lines.append("warning: the log is truncated; checked up to its last readable sample")
+            head += " in a truncated log (checked up to its last readable sample)"
+        lines = [head]
         for v in self.violations:
             worst = "-" if v.worst is None else f"{v.worst:.1f}"
             limit = "-" if v.limit is None else f"{v.limit:g}"
@@ -173,11 +185,8 @@ def runs(mask: Bools) -> list[tuple[int, int]]:
 
 @dataclass(frozen=True)
 class Track:
-    """The flown samples as arrays: sim time (s), local position (m), from ``/aircraft/state``.
-
-    Where a log has no ``/aircraft/state`` the track comes from ``/aircraft/fix``, projected
-    into the local frame, so a minimal foreign log still checks for the geometric kinds.
-    """
+    """The flown samples as arrays: sim time (s), local position (m), from ``/aircraft/state``
+    (which the reader guarantees; ``/aircraft/fix`` is only for Foxglove's map)."""
 
     t_s: Floats
     x_m: Floats
@@ -188,14 +197,6 @@ class Track:
     @staticmethod
     def from_log(log: FlightLog) -> Track:
         state = log.state
-        if state.empty and not log.frame(schemas.FIX.name).empty:
-            fix = log.frame(schemas.FIX.name)
-            x, y = lonlat_to_local(fix["longitude"], fix["latitude"], log.scenario_model.origin)
-            state = pd.DataFrame(index=fix.index)
-            for col in schemas.STATE_FIELDS:
-                state[col] = np.nan
-            state["t_s"], state["x_m"], state["y_m"] = fix.index.to_numpy(), x, y
-            state["alt_m"] = fix["altitude"].to_numpy()
         return Track(
             t_s=state["t_s"].to_numpy(dtype=float),
             x_m=state["x_m"].to_numpy(dtype=float),
@@ -333,7 +334,7 @@ def loss_of_control_event_times(events: pd.DataFrame) -> Floats:
 def check_loss_of_control(
     track: Track, events: pd.DataFrame, scenario: Scenario
 ) -> list[Violation]:
-    """Diverged, hit the ground, stalled or upset (see the module docstring)."""
+    """Diverged, hit the ground, too slow, upset or reported (see the module docstring)."""
     st = track.state
     n = len(track.t_s)
     if n == 0:
@@ -367,7 +368,7 @@ def check_loss_of_control(
                 ("diverged", diverged),
                 ("hit the ground", ground),
                 ("reported", reported),
-                ("stalled", stall),
+                (STALL_DETAIL, stall),
                 ("upset", rolled | pitched),
             )
             if m[s].any()
@@ -405,6 +406,39 @@ def check_loss_of_control(
             )
         )
     return out
+
+
+def goal_radius_m(scenario: Scenario) -> float:
+    """How close (m, horizontal) a sample must come to ``mission.goal`` for the flight to have
+    reached it: ``max(dof_m, GOAL_RADIUS_S * airspeed_mps)``."""
+    return max(scenario.infrastructure.dof_m, GOAL_RADIUS_S * scenario.mission.airspeed_mps)
+
+
+def check_incomplete(track: Track, scenario: Scenario) -> list[Violation]:
+    """The goal never reached (see the module docstring); an empty track has no last sample to
+    report at and yields nothing (the reader refuses a log without ``/aircraft/state``)."""
+    n = len(track.t_s)
+    if n == 0:
+        return []
+    gx, gy = scenario.mission.goal
+    to_goal = np.hypot(track.x_m - gx, track.y_m - gy)  # NaN where the position is not known
+    finite = np.flatnonzero(np.isfinite(to_goal))
+    radius = goal_radius_m(scenario)
+    if len(finite) and to_goal[finite].min() <= radius:
+        return []
+    if len(finite):
+        last = int(finite[-1])  # a diverged end has no position: the last one known
+        closest = int(finite[np.argmin(to_goal[finite])])
+        worst: float | None = float(to_goal[last])
+        lon, lat = track.lonlat(last, scenario.origin)
+        detail = (
+            f"goal not reached: {to_goal[last]:.0f} m short at the end"
+            f" (closest {to_goal[closest]:.0f} m at t={track.t_s[closest]:.1f} s)"
+        )
+    else:
+        worst, lon, lat, detail = None, math.nan, math.nan, "goal not reached: no position logged"
+    t_end = float(track.t_s[n - 1])
+    return [Violation(ViolationKind.INCOMPLETE, t_end, t_end, worst, radius, lon, lat, detail)]
 
 
 # -- metrics and the report ----------------------------------------------------------------------
@@ -449,6 +483,7 @@ def check_log(log: FlightLog) -> CheckReport:
         *check_no_fly(track, scenario),
         *check_storage_overflow(link, track, scenario),
         *check_loss_of_control(track, log.events, scenario),
+        *check_incomplete(track, scenario),
     ]
     found.sort(key=lambda v: (v.t_start_s, v.kind.value))
     return CheckReport(tuple(found), metrics(track, link, scenario), truncated=log.truncated)

@@ -5,12 +5,16 @@ lz4 or uncompressed chunks (or none), ints where floats are expected, extra fiel
 topics, missing optional topics, messages out of time order. It reads the file as a stream
 of records, not through the summary section, so a file cut short by a crash yields every
 record before the cut, with ``truncated`` set. What is not an MCAP flight log at all (no MCAP
-magic, no ``/scenario``, a scenario that does not validate) is a :class:`LogError`.
+magic, no ``/scenario``, a scenario that does not validate) is a :class:`LogError`, and so is a
+log that lacks what the checks stand on: SPEC.md's required topics (``/scenario``,
+``/aircraft/state``, ``/link``) with every field of the "Flight log" table in every message,
+numbers where numbers belong. Checking a log without them would pass it for want of evidence.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +34,20 @@ TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
 
 _NUMERIC_STATE = tuple(f for f in schemas.STATE_FIELDS if f != "waypoint")
 _NUMERIC_LINK = tuple(f for f in schemas.LINK_FIELDS if f != "station")
+
+# Fields that may be JSON null. /link: no station in range (SPEC.md "station (name or null)")
+# leaves no distance, path loss or SNR. /aircraft/state: every value but the time, as
+# fitl.AircraftState declares: a simulation that diverged is logged as nulls, and that is a
+# loss_of_control to report, not a broken log.
+_NULLABLE = {
+    schemas.STATE.name: frozenset(schemas.STATE_FIELDS) - {"t_s"},
+    schemas.LINK.name: frozenset({"station", "distance_m", "pathloss_db", "snr_db"}),
+}
+_REQUIRED_FIELDS = {
+    schemas.STATE.name: schemas.STATE_FIELDS,
+    schemas.LINK.name: schemas.LINK_FIELDS,
+}
+_STRING_FIELDS = frozenset({"station"})
 
 
 @dataclass(frozen=True)
@@ -114,8 +132,17 @@ def read_log(path: str | Path) -> FlightLog:
     for topic, msgs in raw.items():
         msgs.sort(key=lambda m: m[0])  # stable: equal times keep file order
         times = [m[0] for m in msgs]
+        if topic in _REQUIRED_FIELDS:
+            _require_fields(label, topic, msgs)
         bodies = [m[1] if isinstance(m[1], dict) else {"value": m[1]} for m in msgs]
-        frames[topic] = _typed_frame(topic, times, bodies)
+        frames[topic] = _typed_frame(topic, times, bodies, label)
+    for topic in _REQUIRED_FIELDS:
+        if topic not in frames:
+            hint = " (the file is truncated)" if truncated else ""
+            raise LogError(
+                f"{label}: no {topic} messages{hint}: a flight log needs /scenario,"
+                ' /aircraft/state and /link (SPEC.md "Flight log")'
+            )
     return FlightLog(
         path=path,
         scenario=scenario,
@@ -191,6 +218,68 @@ def _decode_json(payloads: list[bytes]) -> list[Any]:
     return values
 
 
+def _at(time_s: float) -> str:
+    return f"(message at log time {time_s:.3f} s)"
+
+
+def _require_fields(label: str, topic: str, msgs: list[tuple[int, Any]]) -> None:
+    """Every message of ``topic`` is a JSON object with every SPEC.md field, or LogError."""
+    need = frozenset(_REQUIRED_FIELDS[topic])
+    for t_ns, body in msgs:
+        if not isinstance(body, dict):
+            raise LogError(f"{label}: {topic}: not a JSON object {_at(t_ns / 1e9)}")
+        if not need <= body.keys():
+            missing = ", ".join(f for f in _REQUIRED_FIELDS[topic] if f not in body)
+            raise LogError(f"{label}: {topic}: field {missing} missing {_at(t_ns / 1e9)}")
+
+
+def _require_types(label: str, topic: str, frame: pd.DataFrame) -> None:
+    """Numbers (ints or floats, not booleans) where SPEC.md has numbers, a name where it has
+    one, null only where allowed; else LogError. Runs on the columns as decoded, before any
+    coercion."""
+    nullable = _NULLABLE[topic]
+    for name in _REQUIRED_FIELDS[topic]:
+        is_name = name in _STRING_FIELDS
+        bad = _first_bad(frame[name], is_name, name in nullable)
+        if bad is None:
+            continue
+        i, got = bad
+        what = ("a name" if is_name else "a number") + (" or null" if name in nullable else "")
+        raise LogError(f"{label}: {topic}: {name} must be {what}, got {got} {_at(frame.index[i])}")
+
+
+def _first_bad(col: pd.Series, is_name: bool, nullable: bool) -> tuple[int, str] | None:
+    """(position, the value as JSON) of the first value that does not fit, or None."""
+    kind = col.dtype.kind
+    if not is_name:  # a numeric dtype settles a whole column at once, as it nearly always does
+        if kind in "iu" or (kind == "f" and nullable):
+            return None
+        if kind == "f":  # null (or a foreign writer's NaN) where a number must be
+            bad = np.flatnonzero(~np.isfinite(col.to_numpy()))
+            return (int(bad[0]), "null") if len(bad) else None
+    fits = _is_name if is_name else _is_number
+    for i, v in enumerate(col.tolist()):
+        if not (fits(v) or (nullable and _is_null(v))):
+            text = "null" if _is_null(v) else json.dumps(v)
+            return i, text if len(text) <= 40 else text[:37] + "..."
+    return None
+
+
+def _is_number(value: Any) -> bool:
+    if isinstance(value, float):
+        return math.isfinite(value)
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_null(value: Any) -> bool:
+    # Python's json reads a foreign writer's NaN; the checks take it for the null it stands for
+    return value is None or (isinstance(value, float) and not math.isfinite(value))
+
+
+def _is_name(value: Any) -> bool:
+    return isinstance(value, str)
+
+
 def _geojson(message: Any, label: str) -> dict[str, Any] | None:
     text = message.get("geojson") if isinstance(message, dict) else None
     if not isinstance(text, str):
@@ -202,21 +291,24 @@ def _geojson(message: Any, label: str) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-def _typed_frame(topic: str, times_ns: list[int], bodies: list[dict[str, Any]]) -> pd.DataFrame:
-    """A frame of ``bodies`` indexed by log time (s), with SPEC.md columns typed and present."""
+def _typed_frame(
+    topic: str, times_ns: list[int], bodies: list[dict[str, Any]], label: str = ""
+) -> pd.DataFrame:
+    """A frame of ``bodies`` indexed by log time (s), with SPEC.md columns typed and present;
+    the required topics' columns are checked (LogError) before they are coerced."""
     index = pd.Index(np.asarray(times_ns, dtype=np.int64) / 1e9, name=TIME_INDEX)
     frame = pd.DataFrame.from_records(bodies, index=index) if bodies else pd.DataFrame(index=index)
+    if bodies and topic in _REQUIRED_FIELDS:
+        _require_types(label, topic, frame)
     if topic == schemas.STATE.name:
         _numeric(frame, _NUMERIC_STATE)
         frame["waypoint"] = pd.to_numeric(
             frame.get("waypoint", pd.Series(index=index, dtype=float)), errors="coerce"
         ).astype("Int64")
-        _fill_time(frame)
     elif topic == schemas.LINK.name:
         _numeric(frame, _NUMERIC_LINK)
         station = frame.get("station", pd.Series(index=index, dtype=object))
         frame["station"] = station.astype(object).where(station.notna(), None)
-        _fill_time(frame)
     elif topic == schemas.FIX.name:
         _numeric(frame, schemas.FIX_FIELDS)
     elif topic == schemas.EVENTS.name:
@@ -234,11 +326,3 @@ def _numeric(frame: pd.DataFrame, columns: tuple[str, ...]) -> None:
             frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
         else:
             frame[col] = np.nan
-
-
-def _fill_time(frame: pd.DataFrame) -> None:
-    # t_s is the field SPEC.md defines; the log time stands in where a writer left it out
-    t = frame["t_s"].to_numpy()
-    missing = ~np.isfinite(t)
-    if missing.any():
-        frame.loc[missing, "t_s"] = frame.index.to_numpy()[missing]

@@ -6,6 +6,7 @@ everything SPEC.md allows a foreign writer to do."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from mcap.writer import CompressionType, Writer
 from pyproj import Transformer
 
 from flightsim.cli import main
-from logs import check_log, read_log
+from logs import LogError, check_log, read_log
 
 ORIGIN = (10.0, 50.0)
 # SPEC.md "The local frame", spelled out here rather than imported
@@ -87,9 +88,19 @@ def _num(v: float) -> float | int:
     return int(v) if float(v).is_integer() else float(v)  # ints where the value allows
 
 
+Edit = Callable[[dict], dict]
+
+
 def write_foreign_log(
-    path: Path, tr: dict[str, np.ndarray], *, events: list[tuple[float, int, str]] = ()
+    path: Path,
+    tr: dict[str, np.ndarray],
+    *,
+    events: list[tuple[float, int, str]] = (),
+    skip: tuple[str, ...] = (),
+    edit: dict[str, Edit] | None = None,
 ) -> Path:
+    """``skip``: topics left out; ``edit``: topic -> a rewrite of each of its messages."""
+    edit = edit or {}
     with open(path, "wb") as f:
         w = Writer(f, compression=CompressionType.LZ4, chunk_size=64 * 1024)
         w.start(profile="", library="contract-test")
@@ -114,6 +125,9 @@ def write_foreign_log(
         }
 
         def put(topic: str, t: float, msg: dict) -> None:
+            if topic in skip:
+                return
+            msg = edit[topic](msg) if topic in edit else msg
             ns = round(t * 1e9)
             w.add_message(ch[topic], ns, json.dumps(msg).encode(), ns)
 
@@ -251,7 +265,12 @@ def test_loss_of_control_from_events_and_attitude(tmp_path):
     got = [(v.kind.value, v.t_start_s, v.t_end_s, v.detail) for v in report.violations]
     assert got == [
         ("loss_of_control", pytest.approx(60.0), pytest.approx(61.0), "upset"),
-        ("loss_of_control", pytest.approx(70.0), pytest.approx(70.4), "stalled"),
+        (
+            "loss_of_control",
+            pytest.approx(70.0),
+            pytest.approx(70.4),
+            "airspeed below 50% of the mission airspeed",
+        ),
         ("loss_of_control", pytest.approx(100.0), pytest.approx(100.0), "reported"),
     ]
     assert report.violations[0].worst == 80.0
@@ -262,36 +281,84 @@ def test_a_diverged_state_is_a_loss_of_control(tmp_path):
     tr = clean_track()
     tr["x"][at(150.0, 200.0)] = np.nan  # written as JSON NaN, which Python's json reads
     report = check_log(read_log(write_foreign_log(tmp_path / "f.mcap", tr)))
-    (v,) = report.violations
+    v, short = report.violations
     assert (v.kind.value, v.t_start_s, v.t_end_s) == ("loss_of_control", 150.0, 200.0)
     assert v.detail == "diverged" and v.worst is None
     lon, lat = TO_LONLAT.transform(100 + 8 * 149.9, 250.0)  # the last place it was known
     assert (v.lon, v.lat) == pytest.approx((lon, lat), abs=1e-7)
+    # nor did it get to the goal: 1900 - 1299.2 m short where it was last known
+    assert (short.kind.value, short.t_start_s, short.t_end_s) == ("incomplete", 200.0, 200.0)
+    assert short.worst == pytest.approx(600.8) and (short.lon, short.lat) == (v.lon, v.lat)
 
 
-def test_a_log_with_only_fixes_still_checks_the_geometry(tmp_path):
-    tr = planted_track()
-    path = tmp_path / "fix-only.mcap"
-    with open(path, "wb") as f:
-        w = Writer(f, compression=CompressionType.NONE)
-        w.start()
-        ids = {
-            t: w.register_channel(t, "json", w.register_schema(s, "jsonschema", b"{}"))
-            for t, s in (("/scenario", "fitl.Scenario"), ("/aircraft/fix", "foxglove.LocationFix"))
-        }
-        w.add_message(ids["/scenario"], 0, json.dumps(SCENARIO).encode(), 0)
-        lon, lat = TO_LONLAT.transform(tr["x"], tr["y"])
-        for i, t in enumerate(tr["t"]):
-            ns = round(t * 1e9)
-            msg = {"latitude": lat[i], "longitude": lon[i], "altitude": tr["alt"][i]}
-            w.add_message(ids["/aircraft/fix"], ns, json.dumps(msg).encode(), ns)
-        w.finish()
+def test_a_log_with_only_fixes_is_bad_input(tmp_path, capsys):
+    path = write_foreign_log(tmp_path / "fix-only.mcap", planted_track(), skip=STATE_AND_LINK)
+    with pytest.raises(LogError, match="no /aircraft/state messages"):
+        read_log(path)
+    assert main(["check", str(path)]) == 2
+
+
+STATE_AND_LINK = ("/aircraft/state", "/link")
+
+
+def without(field: str) -> Edit:
+    return lambda msg: {k: v for k, v in msg.items() if k != field}
+
+
+def setting(field: str, value: object) -> Edit:
+    return lambda msg: {**msg, field: value}
+
+
+BROKEN = {  # what is wrong -> (skip, edit, what the error must name)
+    "no /link": (("/link",), {}, ["/link"]),
+    "no /aircraft/state": (("/aircraft/state",), {}, ["/aircraft/state"]),
+    "buffer_mb a string": ((), {"/link": setting("buffer_mb", "x")}, ["/link", "buffer_mb"]),
+    "x_m removed": ((), {"/aircraft/state": without("x_m")}, ["/aircraft/state", "x_m"]),
+    "station removed": ((), {"/link": without("station")}, ["/link", "station"]),
+    "rate_mbps null": ((), {"/link": setting("rate_mbps", None)}, ["/link", "rate_mbps"]),
+    "t_s null": ((), {"/aircraft/state": setting("t_s", None)}, ["/aircraft/state", "t_s"]),
+    "a boolean roll": ((), {"/aircraft/state": setting("roll_deg", True)}, ["roll_deg"]),
+    "a list for alt": ((), {"/aircraft/state": setting("alt_m", [150])}, ["alt_m"]),
+    "a number for station": ((), {"/link": setting("station", 3)}, ["/link", "station"]),
+    "state not an object": ((), {"/aircraft/state": lambda m: [m["x_m"]]}, ["/aircraft/state"]),
+}
+
+
+@pytest.mark.parametrize("case", BROKEN, ids=list(BROKEN))
+def test_a_broken_log_is_bad_input_naming_topic_and_field(tmp_path, capsys, case):
+    skip, edit, names = BROKEN[case]
+    path = write_foreign_log(tmp_path / "broken.mcap", clean_track(), skip=skip, edit=edit)
+    with pytest.raises(LogError) as info:
+        read_log(path)
+    for name in names:
+        assert name in str(info.value)
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and all(name in err for name in names)
+
+
+def test_a_field_broken_in_one_message_only_is_found(tmp_path):
+    def late(msg: dict) -> dict:
+        return {**msg, "snr_db": "strong"} if msg["t_s"] == 150 else msg
+
+    path = write_foreign_log(tmp_path / "f.mcap", clean_track(), edit={"/link": late})
+    with pytest.raises(LogError, match=r"/link: snr_db must be a number or null.*150\.000 s"):
+        read_log(path)
+
+
+def test_reading_stays_liberal_where_spec_allows(tmp_path):
+    # nulls where SPEC.md allows them, a diverged state as nulls, ints, extra fields: all fine
+    def loose(msg: dict) -> dict:
+        return {**msg, "station": "tower", "snr_db": None, "extra": {"a": 1}, "buffer_mb": 10}
+
+    def diverged(msg: dict) -> dict:
+        return {**msg, "x_m": None, "y_m": None} if msg["t_s"] >= 199 else msg
+
+    path = write_foreign_log(
+        tmp_path / "f.mcap", clean_track(), edit={"/link": loose, "/aircraft/state": diverged}
+    )
     report = check_log(read_log(path))
-    got = [(v.kind.value, v.t_start_s, v.t_end_s) for v in report.violations]
-    expected = [e[:3] for e in EXPECTED if e[0] in ("row", "dof", "no_fly", "loss_of_control")]
-    assert [g[0] for g in got] == [e[0] for e in expected]
-    flat = [x for g in got for x in g[1:]]
-    assert flat == pytest.approx([x for e in expected for x in e[1:]], abs=1e-6)
+    assert [v.kind.value for v in report.violations] == ["loss_of_control"]
 
 
 def test_a_log_without_scenario_is_bad_input(tmp_path, capsys):
@@ -324,11 +391,21 @@ def test_a_truncated_foreign_log_checks_what_it_has(tmp_path, capsys, keep):
     report = check_log(log)
     last_t = log.state["t_s"].iloc[-1]
     expected = [e[:3] for e in EXPECTED if e[1] <= last_t]
+    last = log.state.iloc[-1]
+    to_goal = np.hypot(1900 - log.state["x_m"], 250 - log.state["y_m"])
+    if to_goal.min() > 300:  # the goal radius: max(dof_m, 5 s at airspeed)
+        expected.append(("incomplete", last_t, last_t))
     got = kinds_and_times(report)
     assert [g[:2] for g in got] == [e[:2] for e in expected]  # the last one may be cut short
+    if keep == 0.5:
+        assert got[-1][0] == "incomplete"
+        assert report.violations[-1].worst == pytest.approx(np.hypot(1900 - last.x_m, 0))
     code = main(["check", str(cut)])
-    assert code == (1 if expected else 0)
-    assert "truncated" in capsys.readouterr().out
+    assert code == 1
+    out = capsys.readouterr().out
+    assert out.startswith("FAIL") and "truncated" in out.splitlines()[0]
+    assert main(["check", str(cut), "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["truncated"] is True
 
 
 @pytest.mark.parametrize("content", [b"", b"not a log", b"\x89MCAP0\r\n\x01garbage"])

@@ -16,11 +16,14 @@ from logs.checks import (
     Violation,
     ViolationKind,
     check_dof,
+    check_incomplete,
+    check_loss_of_control,
     check_row,
     check_storage_overflow,
     runs,
 )
 from scenarios import parse_scenario
+from scenarios.frame import local_to_lonlat
 
 SCENARIO = parse_scenario(
     {
@@ -129,3 +132,57 @@ def test_report_verdict_json_and_summary():
     assert CheckReport((), {}).ok and CheckReport((), {}).summary_lines()[0].startswith("OK")
     with pytest.raises(ValueError):
         Violation(ViolationKind.ROW, 2.0, 1.0, 0.0, 50.0, 0.0, 0.0)
+
+
+GOAL = (1000.0, 100.0)  # SCENARIO's mission goal; dof_m 300 > 5 s at 30 m/s: radius 300 m
+
+points = st.tuples(st.floats(-3000, 3000), st.floats(-3000, 3000))
+
+
+def track_through(xy: list[tuple[float, float]]) -> Track:
+    n = len(xy)
+    t = np.arange(n) / 10.0
+    x, y = (np.array(c, dtype=float) for c in zip(*xy, strict=True))
+    state = pd.DataFrame({"t_s": t, "x_m": x, "y_m": y, "alt_m": 150.0})
+    return Track(t_s=t, x_m=x, y_m=y, alt_m=np.full(n, 150.0), state=state)
+
+
+@given(st.lists(points, min_size=1, max_size=200))
+@settings(max_examples=80, deadline=None)
+def test_incomplete_iff_no_sample_comes_within_the_goal_radius(xy):
+    found = check_incomplete(track_through(xy), SCENARIO)
+    to_goal = [math.dist(p, GOAL) for p in xy]
+    assert bool(found) == (min(to_goal) > 300.0)
+    if found:
+        (v,) = found
+        last_t = (len(xy) - 1) / 10.0
+        assert (v.kind, v.t_start_s, v.t_end_s) == (ViolationKind.INCOMPLETE, last_t, last_t)
+        assert v.worst == pytest.approx(to_goal[-1]) and v.limit == 300.0
+        assert math.isfinite(v.lon) and math.isfinite(v.lat)
+
+
+def test_incomplete_is_placed_at_the_last_known_position():
+    xy = [(0.0, 100.0), (200.0, 100.0), (math.nan, math.nan)]  # diverged at the end
+    (v,) = check_incomplete(track_through(xy), SCENARIO)
+    assert v.t_end_s == pytest.approx(0.2) and v.worst == pytest.approx(800.0)
+    lon, lat = local_to_lonlat(200.0, 100.0, SCENARIO.origin)
+    assert (v.lon, v.lat) == pytest.approx((float(lon), float(lat)))
+    (lost,) = check_incomplete(track_through([(math.nan, math.nan)] * 3), SCENARIO)
+    assert lost.worst is None and math.isnan(lost.lon)
+
+
+def test_a_wide_radius_when_the_log_is_sparse_for_the_airspeed():
+    mission = {"start": [0, 100], "goal": [1000, 100], "airspeed_mps": 100}
+    fast = parse_scenario({**SCENARIO.to_dict(), "mission": mission})
+    # 5 s at 100 m/s = 500 m beats dof_m 300: a sample 450 m short has reached the goal
+    assert check_incomplete(track_through([(0.0, 100.0), (550.0, 100.0)]), fast) == []
+    assert check_incomplete(track_through([(0.0, 100.0), (450.0, 100.0)]), fast)
+
+
+def test_slow_flight_is_named_for_the_airspeed_criterion():
+    track = track_of([100.0] * 20)
+    track.state.loc[5:9, "airspeed_mps"] = 14.0  # mission airspeed: the default
+    half = SCENARIO.mission.airspeed_mps / 2
+    (v,) = check_loss_of_control(track, pd.DataFrame(), SCENARIO)
+    assert v.detail == "airspeed below 50% of the mission airspeed" and "stall" not in v.detail
+    assert (v.worst, v.limit) == (14.0, half)

@@ -91,6 +91,7 @@ def test_non_finite_values_are_written_as_null(tmp_path, scenario):
     with FlightLogWriter(path) as log:
         log.write_scenario(scenario.to_dict())
         log.write_state(0.0, *scenario.mission.start, math.nan, math.inf, 30, 0, 0, 0, 0.5, 1, 0)
+        log.write_link(0.0, None, math.nan, None, None, 0.0, 0.0, 0.0)
     raw = path.read_bytes()
     assert b"NaN" not in raw and b"Infinity" not in raw
     state = read_log(path).state
@@ -139,6 +140,7 @@ def test_an_exception_leaves_a_complete_log_that_says_why(tmp_path, scenario):
         log.write_scenario(scenario.to_dict())
         for i in range(50):
             log.write_state(i / 10, *scenario.mission.start, 150, 30, 30, 0, 0, 90, 0.5, 1, 0)
+            log.write_link(i / 10, None, None, None, None, 0.0, 0.0, 0.0)
         raise RuntimeError("boom")
     flight = read_log(path)
     assert not flight.truncated
@@ -337,6 +339,8 @@ def test_the_foxglove_layout_plots_fields_the_log_has(tmp_path, scenario, flight
 def test_ctrl_c_inside_a_write_waits_for_the_record_to_be_whole(tmp_path, scenario):
     writer = FlightLogWriter(tmp_path / "f.mcap").open()
     writer.write_scenario(scenario.to_dict())
+    writer.write_state(0.0, *scenario.mission.start, 150, 30, 30, 0, 0, 90, 0.5, 1, 0)
+    writer.write_link(0.0, None, None, None, None, 0.0, 0.0, 0.0)
     guard = writer._guard  # what _add does around mcap's add_message
     guard.hold()
     os.kill(os.getpid(), signal.SIGINT)

@@ -60,16 +60,12 @@ def test_an_unwritable_report_is_a_log_error(tmp_path, overflowing_log, capsys):
     assert "cannot write" in capsys.readouterr().err
 
 
-def test_a_log_without_samples_still_reports(tmp_path):
+def test_a_log_without_samples_is_bad_input(tmp_path, capsys):
     from logs import FlightLogWriter
 
     scenario = load_scenario(resolve_scenario("powerline"))
     with FlightLogWriter(tmp_path / "f.mcap") as log:
         log.write_scenario(scenario.to_dict())
-    flight = read_log(tmp_path / "f.mcap")
-    report = check_log(flight)
-    assert (
-        report.ok and report.metrics["samples"] == 0 and report.metrics["min_separation_m"] is None
-    )
-    write_report_html(flight, report, tmp_path / "r.html")
-    assert "OK: no violations" in (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert main(["report", str(tmp_path / "f.mcap"), "-o", str(tmp_path / "r.html")]) == 2
+    assert "no /aircraft/state messages" in capsys.readouterr().err
+    assert not (tmp_path / "r.html").exists()
