@@ -78,6 +78,19 @@ def test_fitl_fly_flies_a_route_file(tmp_path: Path) -> None:
     assert check_log(log).ok
 
 
+def test_the_log_records_the_overrides_flown(tmp_path: Path) -> None:
+    scenario, route = write_case(tmp_path, 40.0)
+    out = tmp_path / "f.mcap"
+    done = fitl(
+        "fly", str(scenario), "--route", str(route), "-o", str(out),
+        "--wind", "8@90", "--aircraft", "c172p", "--seed", "7", cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    flown = read_log(out).scenario_model  # what the checker judges the flight by
+    assert flown.aircraft.model == "c172p"
+    assert (flown.sim.wind_mps, flown.sim.wind_from_deg, flown.sim.seed) == (8.0, 90.0, 7)
+
+
 def test_fitl_fly_exits_0_on_loss_of_control(tmp_path: Path) -> None:
     scenario, route = write_case(tmp_path, 12.0)  # far below the c172x's stall speed
     out = tmp_path / "f.mcap"
