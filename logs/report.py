@@ -39,7 +39,10 @@ VIOLATION_COLOURS = {
     ViolationKind.NO_FLY: "#8c564b",
     ViolationKind.STORAGE_OVERFLOW: "#ff7f0e",
     ViolationKind.LOSS_OF_CONTROL: "#000000",
+    ViolationKind.INCOMPLETE: "#7f7f7f",
 }
+SECTOR_MIN_LENGTH_M = 500.0  # drawn length of a sector's edges without a max_range_m ...
+SECTOR_LENGTH_FRACTION = 0.1  # ... else this much of the line's extent, if longer
 
 
 def _stride(n: int, cap: int) -> slice:
@@ -125,6 +128,49 @@ def _violation_xy(v: Violation, origin: tuple[float, float]) -> tuple[float, flo
     return float(x), float(y)
 
 
+def _ray(x0_m: float, y0_m: float, bearing_deg: float, length_m: float) -> list[float]:
+    """The point ``length_m`` from (x0, y0) on a compass bearing (0 north, clockwise)."""
+    a = np.radians(bearing_deg)
+    return [x0_m + length_m * float(np.sin(a)), y0_m + length_m * float(np.cos(a))]
+
+
+def _sector_traces(s: Scenario) -> list[go.Scatter]:
+    """Each sector antenna's beam: its two edges and its boresight (dotted) from the station,
+    ``max_range_m`` long where set. Compass bearings are drawn on the local grid, whose north
+    is true north at the origin (the convergence is far below a drawing's accuracy)."""
+    minx, miny, maxx, maxy = s.infrastructure.line.bounds
+    extent_m = float(np.hypot(maxx - minx, maxy - miny))
+    default_m = max(SECTOR_MIN_LENGTH_M, SECTOR_LENGTH_FRACTION * extent_m)
+    traces = []
+    for b in s.base_stations:
+        if b.azimuth_deg is None or b.beamwidth_deg is None:
+            continue
+        r = b.max_range_m or default_m
+        x0, y0 = b.position
+        half = b.beamwidth_deg / 2
+        edges = [
+            _ray(x0, y0, b.azimuth_deg - half, r),
+            [x0, y0],
+            _ray(x0, y0, b.azimuth_deg + half, r),
+        ]
+        bore = [[x0, y0], _ray(x0, y0, b.azimuth_deg, r)]
+        name = f"{b.name}: sector {b.azimuth_deg:g} deg, {b.beamwidth_deg:g} deg wide"
+        for points, dash in ((edges, "solid"), (bore, "dot")):
+            xy = np.asarray(points)
+            traces.append(
+                go.Scatter(
+                    x=xy[:, 0],
+                    y=xy[:, 1],
+                    mode="lines",
+                    name=name,
+                    line={"color": "#555", "width": 1, "dash": dash},
+                    hoverinfo="name",
+                    showlegend=False,
+                )
+            )
+    return traces
+
+
 def plan_figure(log: FlightLog, report: CheckReport) -> go.Figure:
     """Plan view, local frame (x east, y north, metres), equal axes."""
     s: Scenario = log.scenario_model
@@ -177,6 +223,8 @@ def plan_figure(log: FlightLog, report: CheckReport) -> go.Figure:
                 marker={"size": 10, "symbol": "diamond", "color": "#333"},
             )
         )
+    for trace in _sector_traces(s):
+        fig.add_trace(trace)
     for b in s.base_stations:
         fig.add_trace(
             go.Scatter(
@@ -249,17 +297,22 @@ def plan_figure(log: FlightLog, report: CheckReport) -> go.Figure:
 
 
 def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
-    """Separation vs ROW/DOF, SNR and rate, buffer vs capacity, against sim time."""
+    """Separation vs ROW/DOF, SNR, rate vs the video bitrate, buffer vs capacity, against sim
+    time; one row each, so every quantity has an axis of its own units and range."""
     s = log.scenario_model
     track = Track.from_log(log)
     link = log.link
     fig = make_subplots(
-        rows=3,
+        rows=4,
         cols=1,
         shared_xaxes=True,
-        vertical_spacing=0.06,
-        specs=[[{}], [{"secondary_y": True}], [{}]],
-        subplot_titles=("Separation from the line", "Link", "On-board video buffer"),
+        vertical_spacing=0.05,
+        subplot_titles=(
+            "Separation from the line",
+            "Link: SNR",
+            "Link: achievable rate",
+            "On-board video buffer",
+        ),
     )
     k = _stride(len(track.t_s), MAX_TIME_POINTS)
     sep = separation_m(s, track.x_m, track.y_m)
@@ -278,9 +331,14 @@ def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
             annotation_text=f"{name} {value:g}",
             annotation_position="top left",
         )
+    video = s.storage.video_mbps
+    rate_top = video
     if not link.empty:
         j = _stride(len(link), MAX_TIME_POINTS)
         t = link["t_s"].to_numpy(dtype=float)[j]
+        rate = link["rate_mbps"].to_numpy(dtype=float)
+        if np.isfinite(rate).any():
+            rate_top = max(rate_top, float(np.nanmax(rate)))
         fig.add_trace(
             go.Scatter(
                 x=t,
@@ -292,24 +350,9 @@ def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
             col=1,
         )
         fig.add_trace(
-            go.Scatter(
-                x=t,
-                y=link["rate_mbps"].to_numpy(dtype=float)[j],
-                name="rate (Mbit/s)",
-                line={"color": "#ff7f0e"},
-            ),
-            row=2,
+            go.Scatter(x=t, y=rate[j], name="rate (Mbit/s)", line={"color": "#ff7f0e"}),
+            row=3,
             col=1,
-            secondary_y=True,
-        )
-        fig.add_hline(
-            y=s.storage.video_mbps,
-            line_dash="dot",
-            line_color="#ff7f0e",
-            row=2,
-            col=1,
-            secondary_y=True,
-            annotation_text=f"video {s.storage.video_mbps:g} Mbit/s",
         )
         fig.add_trace(
             go.Scatter(
@@ -318,7 +361,7 @@ def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
                 name="buffer (MB)",
                 line={"color": "#9467bd"},
             ),
-            row=3,
+            row=4,
             col=1,
         )
         fig.add_trace(
@@ -328,23 +371,43 @@ def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
                 name="dropped (MB)",
                 line={"color": "#d62728"},
             ),
-            row=3,
+            row=4,
             col=1,
         )
+    fig.add_hline(
+        y=video,
+        line_dash="dot",
+        line_color="#ff7f0e",
+        row=3,
+        col=1,
+        annotation_text=f"video {video:g} Mbit/s",
+        annotation_position="top left",
+    )
     fig.add_hline(
         y=s.storage.capacity_mb,
         line_dash="dash",
         line_color="#d62728",
-        row=3,
+        row=4,
         col=1,
         annotation_text=f"capacity {s.storage.capacity_mb:g} MB",
+        annotation_position="top left",
     )
+    rows_of = {
+        ViolationKind.ROW: [1],
+        ViolationKind.DOF: [1],
+        ViolationKind.STORAGE_OVERFLOW: [4],
+    }
     for v in report.violations:
-        row = {ViolationKind.ROW: 1, ViolationKind.DOF: 1, ViolationKind.STORAGE_OVERFLOW: 3}.get(
-            v.kind
-        )
-        rows = [row] if row else [1, 2, 3]
-        for r in rows:
+        for r in rows_of.get(v.kind, [1, 2, 3, 4]):
+            if v.kind is ViolationKind.INCOMPLETE:  # one instant: where the log stops short
+                fig.add_vline(
+                    x=v.t_end_s,
+                    line_dash="dot",
+                    line_color=VIOLATION_COLOURS[v.kind],
+                    row=r,
+                    col=1,
+                )
+                continue
             fig.add_vrect(
                 x0=v.t_start_s,
                 x1=max(v.t_end_s, v.t_start_s + 0.1),
@@ -356,10 +419,11 @@ def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
             )
     fig.update_yaxes(title_text="m", row=1, col=1)
     fig.update_yaxes(title_text="dB", row=2, col=1)
-    fig.update_yaxes(title_text="Mbit/s", row=2, col=1, secondary_y=True)
-    fig.update_yaxes(title_text="MB", row=3, col=1)
-    fig.update_xaxes(title_text="simulation time (s)", row=3, col=1)
-    fig.update_layout(height=900, template="plotly_white", legend={"orientation": "h", "y": -0.08})
+    # a rate is never negative and 0 (no link) is its most telling value: the axis starts there
+    fig.update_yaxes(title_text="Mbit/s", range=[0.0, 1.1 * rate_top], row=3, col=1)
+    fig.update_yaxes(title_text="MB", rangemode="tozero", row=4, col=1)
+    fig.update_xaxes(title_text="simulation time (s)", row=4, col=1)
+    fig.update_layout(height=1100, template="plotly_white", legend={"orientation": "h", "y": -0.06})
     return fig
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from flightsim.cli import main
@@ -69,3 +70,39 @@ def test_a_log_without_samples_is_bad_input(tmp_path, capsys):
     assert main(["report", str(tmp_path / "f.mcap"), "-o", str(tmp_path / "r.html")]) == 2
     assert "no /aircraft/state messages" in capsys.readouterr().err
     assert not (tmp_path / "r.html").exists()
+
+
+def test_rate_has_its_own_axis_from_zero_and_sectors_show_their_beam(tmp_path):
+    from logs.report import plan_figure, time_figure
+
+    scenario = load_scenario(resolve_scenario("rail"))  # sector antennas
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, synthetic_flight(scenario, rate_hz=1.0, duration_s=300.0))
+    log = read_log(path)
+    report = check_log(log)
+    fig = time_figure(log, report)
+    rate = next(t for t in fig.data if t.name == "rate (Mbit/s)")
+    snr = next(t for t in fig.data if t.name == "SNR (dB)")
+    assert rate.yaxis != snr.yaxis  # not overlaid on the SNR axis
+    axis = fig.layout[rate.yaxis.replace("y", "yaxis")]
+    low, high = axis.range
+    assert low == 0 and high >= max(max(rate.y), scenario.storage.video_mbps)
+    beams = [t for t in plan_figure(log, report).data if "sector" in (t.name or "")]
+    sectors = [b for b in scenario.base_stations if b.azimuth_deg is not None]
+    assert len(beams) == 2 * len(sectors)  # edges and boresight per sector antenna
+    b = sectors[0]
+    bore = next(t for t in beams if t.name.startswith(b.name) and t.line.dash == "dot")
+    bearing = np.degrees(np.arctan2(bore.x[1] - bore.x[0], bore.y[1] - bore.y[0])) % 360
+    assert bearing == pytest.approx(b.azimuth_deg)
+
+
+def test_an_incomplete_flight_is_reported(tmp_path):
+    scenario = load_scenario(resolve_scenario("powerline"))
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, synthetic_flight(scenario, rate_hz=1.0, duration_s=100.0))
+    log = read_log(path)
+    report = check_log(log)
+    assert [v.kind.value for v in report.violations] == ["incomplete"]
+    write_report_html(log, report, tmp_path / "r.html")
+    page = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert "incomplete" in page and "goal not reached" in page
