@@ -431,12 +431,11 @@ def check_incomplete(track: Track, scenario: Scenario) -> list[Violation]:
         closest = int(finite[np.argmin(to_goal[finite])])
         worst: float | None = float(to_goal[last])
         lon, lat = track.lonlat(last, scenario.origin)
-        detail = (
-            f"goal not reached: {to_goal[last]:.0f} m short at the end"
-            f" (closest {to_goal[closest]:.0f} m at t={track.t_s[closest]:.1f} s)"
-        )
+        detail = f"ended {to_goal[last]:.0f} m from the goal"
+        if closest != last:  # it turned away, or got lost: say how near it came
+            detail += f", closest {to_goal[closest]:.0f} m at t={track.t_s[closest]:.1f} s"
     else:
-        worst, lon, lat, detail = None, math.nan, math.nan, "goal not reached: no position logged"
+        worst, lon, lat, detail = None, math.nan, math.nan, "no position logged"
     t_end = float(track.t_s[n - 1])
     return [Violation(ViolationKind.INCOMPLETE, t_end, t_end, worst, radius, lon, lat, detail)]
 

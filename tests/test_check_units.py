@@ -165,10 +165,14 @@ def test_incomplete_is_placed_at_the_last_known_position():
     xy = [(0.0, 100.0), (200.0, 100.0), (math.nan, math.nan)]  # diverged at the end
     (v,) = check_incomplete(track_through(xy), SCENARIO)
     assert v.t_end_s == pytest.approx(0.2) and v.worst == pytest.approx(800.0)
+    assert v.detail == "ended 800 m from the goal"
     lon, lat = local_to_lonlat(200.0, 100.0, SCENARIO.origin)
     assert (v.lon, v.lat) == pytest.approx((float(lon), float(lat)))
     (lost,) = check_incomplete(track_through([(math.nan, math.nan)] * 3), SCENARIO)
-    assert lost.worst is None and math.isnan(lost.lon)
+    assert lost.worst is None and math.isnan(lost.lon) and lost.detail == "no position logged"
+    away = [(0.0, 100.0), (600.0, 100.0), (0.0, 100.0)]  # turned back 400 m short
+    (v,) = check_incomplete(track_through(away), SCENARIO)
+    assert v.detail == "ended 1000 m from the goal, closest 400 m at t=0.1 s"
 
 
 def test_a_wide_radius_when_the_log_is_sparse_for_the_airspeed():

@@ -105,4 +105,4 @@ def test_an_incomplete_flight_is_reported(tmp_path):
     assert [v.kind.value for v in report.violations] == ["incomplete"]
     write_report_html(log, report, tmp_path / "r.html")
     page = (tmp_path / "r.html").read_text(encoding="utf-8")
-    assert "incomplete" in page and "goal not reached" in page
+    assert "incomplete" in page and "m from the goal" in page
