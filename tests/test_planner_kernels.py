@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, box
 
@@ -33,6 +33,9 @@ coords = st.floats(0.0, 12.0, allow_nan=False)
     run0=st.floats(0.0, 5.0),
 )
 def test_hole_run_is_the_length_inside_one_hole_block(x0, y0, w, h, ax, ay, bx, by, run0) -> None:
+    # a segment lying on a grid line is on the boundary of two cells: the kernel takes cells
+    # half-open ([i, i + 1)), shapely closed, so the two agree only off that measure-zero case
+    assume(not (ax == bx and ax.is_integer()) and not (ay == by and ay.is_integer()))
     hole = np.zeros((12, 12), dtype=np.uint8)
     hole[y0 : y0 + h, x0 : x0 + w] = 1
     seg = LineString([(ax, ay), (bx, by)])
