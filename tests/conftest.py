@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# CI gates a landing: there the property tests draw the same examples every run, so a red CI
+# is a reproducible finding, never luck. Locally they keep exploring new examples.
+settings.register_profile("ci", derandomize=True, deadline=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 # A 3.6 km east-west line in Germany; start and goal ~167 m south of it, inside [50, 300] m.
 BASE_TOML = """\
