@@ -103,7 +103,9 @@ class ControlLimits:
     max_roll_deg: float
     max_pitch_deg: float
     alpha_stall_deg: float
-    min_airspeed_source: str = ""  # what sets min_airspeed_mps, for the reason text
+    # for the reason text: what falling below min_airspeed_mps is, and what sets that limit
+    slow_word: str = "stalled"
+    min_airspeed_source: str = ""
 
     def __post_init__(self) -> None:
         for name in ("min_airspeed_mps", "max_roll_deg", "max_pitch_deg", "alpha_stall_deg"):
@@ -123,6 +125,9 @@ class ControlLimits:
             max_roll_deg=scenario.aircraft.max_bank_deg + loc_check.UPSET_ROLL_MARGIN_DEG,
             max_pitch_deg=loc_check.UPSET_PITCH_DEG,
             alpha_stall_deg=gains.alpha_stall_deg,
+            # above the stall: the aircraft cannot hold its mission airspeed, which the
+            # checker counts as loss of control all the same
+            slow_word="too slow" if floor_mps > stall_mps else "stalled",
             min_airspeed_source=(
                 f"{loc_check.STALL_FRACTION:g} of the mission airspeed {v:g} m/s"
                 if floor_mps > stall_mps
@@ -222,8 +227,8 @@ def _loss_of_control(
         return why, stall_since_s
     if s.airspeed_mps < limits.min_airspeed_mps:
         why = (
-            f"stalled: airspeed {s.airspeed_mps:.2f} m/s below {limits.min_airspeed_mps:.2f} m/s"
-            f" ({limits.min_airspeed_source})"
+            f"{limits.slow_word}: airspeed {s.airspeed_mps:.2f} m/s below "
+            f"{limits.min_airspeed_mps:.2f} m/s ({limits.min_airspeed_source})"
         )
         return why, stall_since_s
     if s.alpha_rad > math.radians(limits.alpha_stall_deg):

@@ -308,7 +308,7 @@ def test_the_flight_ends_where_the_checker_sees_loss_of_control(
     path = tmp_path / "fast.mcap"
     outcome = fly(fast, ROUTE, path)
     assert outcome.end is FlightEnd.LOSS_OF_CONTROL
-    assert "stalled" in outcome.reason and "mission airspeed 150 m/s" in outcome.reason
+    assert "too slow" in outcome.reason and "mission airspeed 150 m/s" in outcome.reason
     assert outcome.warnings == ("JSBSim could not trim c172x; flying untrimmed",)
     log = read_log(path)
     untrimmed = log.events[log.events.message.str.contains("could not trim")]
@@ -380,7 +380,8 @@ def test_loss_of_control_causes(scenario: Scenario) -> None:
     fast = dataclasses.replace(scenario.mission, airspeed_mps=60.0)
     fast_limits = loop.ControlLimits.for_flight(gains, dataclasses.replace(scenario, mission=fast))
     why, _ = loop._loss_of_control(ok._replace(airspeed_mps=29.0), fast_limits, None)
-    assert why is not None and "0.5 of the mission airspeed 60 m/s" in why
+    assert why is not None and why.startswith("too slow")
+    assert "0.5 of the mission airspeed 60 m/s" in why
     assert loop._loss_of_control(ok._replace(airspeed_mps=29.0), limits, None)[0] is None
     # a high angle of attack is a stall only when it lasts (a gust is not)
     high = ok._replace(alpha_rad=math.radians(gains.alpha_stall_deg + 2))
