@@ -20,11 +20,13 @@ from pathlib import Path
 
 import jsbsim
 import numpy as np
+import pandas as pd
 
 # run as a script, sys.path[0] is bench/, where this very file would shadow the `logs` package
 sys.path[0] = str(Path(__file__).resolve().parent.parent)
 
 from logs import check_log, read_log, write_report_html  # noqa: E402
+from logs import reader as log_reader  # noqa: E402
 from logs.synthetic import synthetic_flight, write_flight  # noqa: E402
 from scenarios import bundled_scenarios, load_scenario  # noqa: E402
 
@@ -69,6 +71,24 @@ def jsbsim_step_s(rate_hz: float, steps: int, repeats: int) -> float:
     return best_time_s(run, repeats) / steps
 
 
+def _validation(path: Path) -> Callable[[], object]:
+    """What read_log spends on refusing a broken log, on its own: the required-field and type
+    checks of the two per-sample topics, over messages decoded beforehand."""
+    with open(path, "rb") as f:
+        raw, _, _ = log_reader._read_messages(f, path.stat().st_size)
+    frames = {
+        topic: (raw[topic], pd.DataFrame.from_records([m[1] for m in raw[topic]]))
+        for topic in ("/aircraft/state", "/link")
+    }
+
+    def validate() -> None:
+        for topic, (msgs, frame) in frames.items():
+            log_reader._require_fields("bench", topic, msgs)
+            log_reader._require_types("bench", topic, frame)
+
+    return validate
+
+
 def run(duration_s: float, repeats: int) -> list[str]:
     scenario = load_scenario(bundled_scenarios()["powerline"])
     flight = synthetic_flight(scenario, rate_hz=10.0, duration_s=duration_s)
@@ -78,6 +98,7 @@ def run(duration_s: float, repeats: int) -> list[str]:
         write_s = best_time_s(lambda: write_flight(path, scenario, flight), repeats)
         size_mb = path.stat().st_size / 1e6
         read_s = best_time_s(lambda: read_log(path), repeats)
+        validate_s = best_time_s(_validation(path), repeats)
         log = read_log(path)
         check_s = best_time_s(lambda: check_log(log), repeats)
         report = check_log(log)
@@ -98,6 +119,8 @@ def run(duration_s: float, repeats: int) -> list[str]:
         f"write      {write_s:7.3f} s  {per_sample_s * 1e6:6.1f} us/sample"
         f"  {per_sample_s / 3 * 1e6:5.1f} us/message  file {size_mb:.1f} MB",
         f"read       {read_s:7.3f} s  (read_log: MCAP -> frames)",
+        f"  of which {validate_s:7.3f} s ({validate_s / read_s * 100:.0f}%) checking the required"
+        " fields and types of /aircraft/state and /link",
         f"check      {check_s:7.3f} s  target <= {CHECK_TARGET_S:g} s  {ok}",
         f"report     {report_s:7.3f} s  page {html_mb:.1f} MB (plotly.js inlined)",
         f"jsbsim     {step_s * 1e6:6.1f} us/step (c172x, {rate_hz:g} Hz);"
