@@ -8,7 +8,8 @@ module: run as a script, bench/logs.py would shadow the logs package).
   (target <= 25 m), and with a 10 m/s wind from four directions (target <= 35 m);
 - the same route by c172x and by J3Cub: completes without loss of control;
 - speed: a full flight of the default scenario against bare JSBSim stepping the same aircraft
-  for the same simulated time at the same rate, measured in one run (best of 3 each).
+  for the same simulated time at the same rate, measured in one run (best of SPEED_RUNS each,
+  interleaved, so that a busy spell of a shared machine hits all three alike).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from scenarios.model import Scenario
 
 TURN_DEG = 30.0
 LEG_M = 1500.0
+SPEED_RUNS = 5  # a shared 2-core machine: the best of a few runs is the machine's own speed
 
 
 def bench_scenario(model: str, airspeed_mps: float) -> Scenario:
@@ -167,7 +169,7 @@ def speed(out: list[str], tmp: Path) -> None:
     bares = []
     default_mode = loop.LOG_IN_CHILD
     try:
-        for _ in range(3):
+        for _ in range(SPEED_RUNS):
             for mode, runs in walls.items():
                 child = mode != "in-process log"
                 loop.LOG_IN_CHILD = child
@@ -183,7 +185,7 @@ def speed(out: list[str], tmp: Path) -> None:
                f"{scenario.sim.rate_hz:g} Hz, {source}): {outcome.end.value}, "
                f"{outcome.duration_s:.0f} s simulated, {km:.2f} km")  # fmt: skip
     out.append(f"  load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end "
-               f"({os.cpu_count()} cores); best of 3 interleaved runs each")  # fmt: skip
+               f"({os.cpu_count()} cores); best of {SPEED_RUNS} interleaved runs each")  # fmt: skip
     out.append(f"  bare JSBSim, same steps: {bare_s:.2f} s ({steps / bare_s:,.0f} steps/s; runs "
                f"{', '.join(f'{v:.2f}' for v in bares)})")  # fmt: skip
     for mode, runs in walls.items():
