@@ -417,3 +417,16 @@ def test_garbage_exits_2_without_traceback(tmp_path, capsys, content):
     err = capsys.readouterr().err
     assert "Traceback" not in err and str(path) in err
     assert not (tmp_path / "r.html").exists()
+
+
+def test_a_log_of_the_first_100_s_is_incomplete(tmp_path, capsys):
+    tr = {k: v[: at(0.0, 100.0).stop] for k, v in clean_track().items()}  # x = 100 .. 900 m
+    path = write_foreign_log(tmp_path / "short.mcap", tr)
+    assert main(["check", str(path), "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["truncated"] is False
+    (v,) = out["violations"]
+    lon, lat = TO_LONLAT.transform(900.0, 250.0)
+    assert v["kind"] == "incomplete" and v["t_start_s"] == v["t_end_s"] == pytest.approx(100.0)
+    assert v["worst"] == pytest.approx(1000.0) and v["limit"] == 300.0  # max(dof_m, 5 s x 8 m/s)
+    assert (v["lon"], v["lat"]) == pytest.approx((lon, lat), abs=1e-7)
