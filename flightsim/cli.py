@@ -300,7 +300,7 @@ def fly_to_file(scenario, path: Path, waypoints, out: Path, aircraft=None, wind=
         )
     finally:
         progress.close()
-    for warning in getattr(outcome, "warnings", ()):
+    for warning in outcome.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     _say(
         f"flight: {out} ({outcome.end.value}: {outcome.reason};"
