@@ -2,6 +2,16 @@
 
 Cells are numbered flat (iy * nx + ix). The searches keep their per-cell arrays over the free
 cells only (a 40 km corridor is ~3 % of its bounding box), through ``compact_ids``.
+
+A kernel called from Python returns scalars or one array, never a tuple holding an array.
+Numba (0.68) boxes a returned tuple item by item without checking each item, and boxing an
+array runs Python code (it unpickles the array's Python type), which is where a signal that
+arrived during the kernel gets handled. A Ctrl-C during a search thus turned an item of the
+result into NULL: a SystemError, or, on a kernel's first call in a process (where the
+unpickler's memo miss swallows the KeyboardInterrupt), a tuple with a hole that segfaulted
+when unpacked. One array alone is safe (its failed boxing is the call's error), so a search
+writes its tree into ``parent``, an array the caller passes in (``parent_buffer``), returns
+scalars, and ``route_points`` reads the route back in a second call.
 """
 
 from __future__ import annotations
@@ -45,6 +55,48 @@ def compact_ids(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             flat_of[n] = k
             n += 1
     return cid, flat_of
+
+
+def parent_buffer(free: np.ndarray, n_bins: int = 1) -> NDArray[np.int64]:
+    """Room for a search's tree: one entry a (free cell, heading sector) state.
+
+    States are ``compact_id * n_bins + sector``; the search initialises every entry.
+    """
+    return np.empty(int(np.count_nonzero(free)) * n_bins, np.int64)
+
+
+@njit(cache=True)
+def route_points(
+    free: np.ndarray,
+    parent: np.ndarray,
+    found: int,
+    n_bins: int,
+    s_cell: int,
+    g_cell: int,
+    sx: float,
+    sy: float,
+    gx: float,
+    gy: float,
+) -> np.ndarray:
+    """The vertices (grid units, root first) of the tree path that ends in state ``found``.
+
+    ``parent`` is the tree a search wrote (-1 at the root); empty when ``found`` < 0.
+    """
+    nx = free.shape[1]
+    _, flat_of = compact_ids(free)
+    n_pts = 0
+    st = found
+    while st >= 0:
+        n_pts += 1
+        st = parent[st]
+    pts = np.empty((n_pts, 2))
+    st = found
+    i = n_pts - 1
+    while st >= 0:
+        pts[i, 0], pts[i, 1] = cell_pos(flat_of[st // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
+        i -= 1
+        st = parent[st]
+    return pts
 
 
 @njit(cache=True)

@@ -17,12 +17,15 @@ from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
 
 
 @njit(cache=True)
-def _search(free, sx, sy, gx, gy, s_cell, g_cell):
+def _search(free, sx, sy, gx, gy, s_cell, g_cell, parent):
+    # parent (out): the search tree, -1 at the root; only scalars come back (_search_common)
     ny, nx = free.shape
     cid, flat_of = sc.compact_ids(free)
     n = flat_of.size
+    if parent.size != n:
+        raise ValueError("parent must hold one entry a free cell")
+    parent[:] = -1
     g = np.full(n, np.inf)
-    parent = np.full(n, -1, np.int64)
     closed = np.zeros(n, np.uint8)
     heap = [(0.0, np.int64(0))]
     heap.pop()
@@ -62,19 +65,7 @@ def _search(free, sx, sy, gx, gy, s_cell, g_cell):
                 g[m] = gn
                 parent[m] = par
                 heapq.heappush(heap, (gn + math.hypot(gx - qx, gy - qy), m))
-    n_pts = 0
-    st = found
-    while st >= 0:
-        n_pts += 1
-        st = parent[st]
-    pts = np.empty((n_pts, 2))
-    st = found
-    i = n_pts - 1
-    while st >= 0:
-        pts[i, 0], pts[i, 1] = sc.cell_pos(flat_of[st], nx, s_cell, g_cell, sx, sy, gx, gy)
-        i -= 1
-        st = parent[st]
-    return found >= 0, pts, expansions
+    return found, expansions
 
 
 def search(
@@ -85,9 +76,11 @@ def search(
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
-    found, pts, expansions = _search(world.free_u8, sx, sy, gx, gy, s_cell, g_cell)
-    if not found:
+    parent = sc.parent_buffer(world.free_u8)
+    found, expansions = _search(world.free_u8, sx, sy, gx, gy, s_cell, g_cell, parent)
+    if found < 0:
         return SearchOutcome(False, np.empty((0, 2)), expansions, reason="no path")
+    pts = sc.route_points(world.free_u8, parent, found, 1, s_cell, g_cell, sx, sy, gx, gy)
     if len(pts) == 1:
         pts = np.array([[sx, sy], [gx, gy]])
     return SearchOutcome(True, sc.path_to_metres(world, pts, start_m, goal_m), expansions)

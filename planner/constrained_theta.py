@@ -106,20 +106,26 @@ def _search(  # one loop, kept together so numba compiles it as one unit
     max_depth,
     ring,
     max_expansions,
+    parent,
+    rej,
 ):
+    # parent, rej (out): the search tree (-1: root or unreached), the rejection counters;
+    # only scalars come back (see _search_common)
     ny, nx = free.shape
     hole_flat = hole.ravel()
     cid, flat_of = sc.compact_ids(free)
     n_cells = flat_of.size
     n_states = n_cells * n_bins
+    if parent.size != n_states or rej.size != sc.N_REJ:
+        raise ValueError("parent must hold one entry a state, rej one a rejection counter")
+    parent[:] = -1
+    rej[:] = 0
     g = np.full(n_states, np.inf)
-    parent = np.full(n_states, -1, np.int64)
     local = np.full(n_states, -1, np.int64)
     run = np.zeros(n_states)
     leg = np.zeros(n_states)  # length of the straight leg ending at the state
     closed = np.zeros(n_states, np.uint8)
     reopened = np.zeros(n_states, np.uint8)
-    rej = np.zeros(sc.N_REJ, np.int64)
     rescinded = {np.int64(-1)}
 
     start = np.int64(cid[s_cell]) * n_bins
@@ -339,22 +345,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
                 flo = flat_of[lo // n_bins]
                 heapq.heappush(heap, (g[lo] + _h(flo, nx, s_cell, g_cell, sx, sy, gx, gy), lo))
 
-    # the route, goal first
-    n_pts = 0
-    st = found
-    while st >= 0:
-        n_pts += 1
-        st = parent[st]
-    pts = np.empty((n_pts, 2))
-    st = found
-    i = n_pts - 1
-    while st >= 0:
-        pts[i, 0], pts[i, 1] = sc.cell_pos(
-            flat_of[st // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy
-        )
-        i -= 1
-        st = parent[st]
-    return end, pts, expansions, backtracks, rej
+    return end, found, expansions, backtracks
 
 
 def ring_radius_cells(constraints: Constraints, world: RasterWorld) -> int:
@@ -408,7 +399,9 @@ def search(
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
-    end, pts, expansions, backtracks, rej = _search(
+    parent = sc.parent_buffer(world.free_u8, heading_bins)
+    rej = np.zeros(sc.N_REJ, np.int64)
+    end, found, expansions, backtracks = _search(
         world.free_u8,
         world.hole_u8,
         world.clearance,
@@ -430,8 +423,13 @@ def search(
         shortcut_depth,
         ring_offsets(ring_radius_cells(constraints, world) if ring_steps else 0),
         max_expansions,
+        parent,
+        rej,
     )
     if end == sc.END_FOUND:
+        pts = sc.route_points(
+            world.free_u8, parent, found, heading_bins, s_cell, g_cell, sx, sy, gx, gy
+        )
         if len(pts) == 1:  # start and goal share a cell
             pts = np.array([[sx, sy], [gx, gy]])
         # collinear vertices split one straight leg in two; the leg check saw it whole
