@@ -22,12 +22,14 @@ from typing import IO, Any, NoReturn
 
 import numpy as np
 
+from .errors import FlightError
+
 EXIT_OK = 0
 EXIT_FINDING = 1
 EXIT_BAD_INPUT = 2
 
 
-class UsageError(Exception):
+class UsageError(FlightError):
     """Bad command-line input (not a scenario or log problem)."""
 
 
@@ -428,9 +430,7 @@ def _bad_input_errors() -> tuple[type[Exception], ...]:
     from planner import PlannerError
     from scenarios import ScenarioError
 
-    from .errors import FlightError
-
-    return (ScenarioError, PlannerError, LogError, FlightError, UsageError)
+    return (ScenarioError, PlannerError, LogError, FlightError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
