@@ -167,7 +167,7 @@ def test_altitude_too_low_to_hold_is_loss_of_control(scenario: Scenario, tmp_pat
 def test_a_flight_that_cannot_reach_the_goal_hits_the_time_limit(
     scenario: Scenario, tmp_path: Path
 ) -> None:
-    # a 70 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit
+    # a 45 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit
     path = tmp_path / "t.mcap"
     outcome = fly(scenario, ROUTE[:2], path, wind=(45.0, 90.0))
     assert outcome.end is FlightEnd.TIME_LIMIT
