@@ -102,16 +102,6 @@ def run(algo: str, case: Case, constraints: Constraints = CONSTRAINTS) -> dict:
     t0 = time.perf_counter()
     if algo == "constrained-theta":
         out = constrained_theta.search(case.world, case.start, case.goal, constraints)
-    elif algo == "constrained-theta (literal)":
-        out = constrained_theta.search(
-            case.world,
-            case.start,
-            case.goal,
-            constraints,
-            heading_bins=1,
-            both_parents=False,
-            shortcut_depth=1,
-        )
     elif algo == "bruteforce":
         out = bruteforce.search(case.world, case.start, case.goal, constraints)
     else:
@@ -205,7 +195,7 @@ def with_two_holes(case: Case, radius_cells: float, rng: np.random.Generator) ->
     return Case(case.map_name, case.x0, case.y0, case.start, case.goal, True, world)
 
 
-ALGOS = ["theta", "constrained-theta", "constrained-theta (literal)", "bruteforce"]
+ALGOS = ["theta", "constrained-theta", "bruteforce"]
 
 
 def table(title: str, groups: dict[str, list[dict]]) -> list[str]:
@@ -320,9 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     report += [
         "### random512-20-0: success against the turn and leg limits",
         "",
-        "| max turn deg | min leg m | constrained-theta | literal | bruteforce | "
+        "| max turn deg | min leg m | constrained-theta | bruteforce | "
         "constrained-theta median s |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|",
     ]
     for turn, leg in ((20.0, 0.0), (30.0, 15.0), (30.0, 0.0), (45.0, 15.0)):
         cons = Constraints(max_turn_deg=turn, min_leg_m=leg)

@@ -25,12 +25,11 @@ Where the seed is ambiguous, and what this module does:
 1. One parent per cell. The seed keeps Theta*'s single parent per cell; with a turn limit
    that closes a cell reached at the wrong heading and makes the search fail in narrow
    places, which the seed answers with backtracking described only for one greedy path. Here
-   the closed list is keyed by (cell, heading sector) with ``heading_bins`` sectors (16 by
-   default), so a cell may hold one parent per incoming heading sector, and both the
-   shortcut (path 2) and the A* step (path 1) are kept when they land in different sectors
-   (the seed tries path 1 only when path 2 fails). ``shortcut_depth`` > 1 also tries older
-   ancestors as shortcut parents. A straight run of A* steps carries its total length
-   (``leg``), so the min-leg check sees the whole straight leg, not its last cell.
+   the closed list is keyed by (cell, heading sector) with ``HEADING_BINS`` sectors, so a
+   cell may hold one parent per incoming heading sector, and both the shortcut (path 2) and
+   the A* step (path 1) are kept when they land in different sectors (the seed tries path 1
+   only when path 2 fails). A straight run of A* steps carries its total length (``leg``),
+   so the min-leg check sees the whole straight leg, not its last cell.
 2. "Backtrack to the neighbour that took part in the triangle inequality": read as the node
    whose expansion generated the dead end (Theta*'s A* predecessor). A node is reopened at
    most ``MAX_REOPEN`` times so the search terminates.
@@ -46,8 +45,7 @@ Where the seed is ambiguous, and what this module does:
    step, and the search cannot turn there (measured: 5 of 12 Milan strips solved with 16
    sectors and no ring). A node whose straight leg is already ``min_leg`` long also steps to
    the cells on a ring one min-leg out (at least 4 cells) within the turn limit, i.e. it
-   turns by any angle the ring resolves. ``ring_steps=False`` plus ``heading_bins=1`` and
-   ``both_parents=False`` is the literal seed algorithm (benchmarked as "literal").
+   turns by any angle the ring resolves.
 """
 
 from __future__ import annotations
@@ -72,9 +70,8 @@ from ._kernels import (
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints, simplify_collinear
 
 MAX_REOPEN = 3
-DEFAULT_HEADING_BINS = 16
-DEFAULT_SHORTCUT_DEPTH = 1
-DEFAULT_MAX_EXPANSIONS = 20_000_000
+HEADING_BINS = 16
+MAX_EXPANSIONS = 20_000_000  # a bound on the run time, far above any corridor's cell count
 
 
 @njit(cache=True)
@@ -98,19 +95,13 @@ def _search(  # one loop, kept together so numba compiles it as one unit
     max_turn,
     min_leg,
     budget,
-    n_bins,
-    use_inner,
-    use_forced,
-    use_backtrack,
-    both_parents,
-    max_depth,
     ring,
-    max_expansions,
     parent,
     rej,
 ):
     # parent, rej (out): the search tree (-1: root or unreached), the rejection counters;
     # only scalars come back (see _search_common)
+    n_bins = HEADING_BINS
     ny, nx = free.shape
     hole_flat = hole.ravel()
     cid, flat_of = sc.compact_ids(free)
@@ -173,8 +164,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
             end = sc.END_FOUND
             break
         if (
-            use_inner
-            and not in_inner
+            not in_inner
             and hole_flat[c_flat] != 0
             and p >= 0
             and hole_flat[flat_of[p // n_bins]] == 0
@@ -184,7 +174,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
             continue
         closed[s] = 1
         expansions += 1
-        if expansions > max_expansions:
+        if expansions > MAX_EXPANSIONS:
             end = sc.END_CAPPED
             break
 
@@ -243,52 +233,41 @@ def _search(  # one loop, kept together so numba compiles it as one unit
                             leg[t] = leg[s] + d if straight1 else d
                             hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
                             heapq.heappush(heap, (gn + hn, t))
-            # path 2: the shortcut from the parent, if the turn at the parent allows it; then
-            # from older ancestors too (ambiguity 1), each checked the same way
-            q = p
-            depth = 0
-            while q >= 0 and depth < max_depth:
-                depth += 1
-                qq = q
-                q = parent[q]
-                q_flat = flat_of[qq // n_bins]
-                if q_flat == n_flat:
-                    continue
-                if not both_parents and why < 0:
-                    break
-                if why < 0 and straight1 and depth == 1:
-                    continue  # the same leg as path 1
-                if use_forced and not (
-                    hole_flat[q_flat] == hole_flat[c_flat]
-                    and hole_flat[c_flat] == hole_flat[n_flat]
-                ):
-                    break  # entry and exit nodes of a hole are forced parents
-                if use_backtrack and (qq * n_cells + cn) in rescinded:
-                    continue
-                ax, ay = sc.cell_pos(q_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-                straight2 = True
-                if q >= 0:
-                    bx, by = sc.cell_pos(flat_of[q // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
-                    tr = turn_rad(bx, by, ax, ay, qx, qy)
-                    straight2 = tr <= STRAIGHT_RAD
-                    if tr > max_turn or (not straight2 and leg[qq] < min_leg):
-                        continue
-                if not segment_clear_fast(free, clear, ax, ay, qx, qy):
-                    continue
-                worst, run_end = hole_run_fast(hole, uniform, ax, ay, qx, qy, run[qq])
-                if worst > budget:
-                    continue
+            # path 2: the shortcut p -> n, if the turn at p (from its own parent) allows it;
+            # not when path 1 took the same straight leg, and never across a hole boundary
+            # (entry and exit nodes of a hole are forced parents)
+            ok2 = (
+                has_p
+                and p_flat != n_flat
+                and not (why < 0 and straight1)
+                and hole_flat[p_flat] == hole_flat[c_flat]
+                and hole_flat[c_flat] == hole_flat[n_flat]
+                and (p * n_cells + cn) not in rescinded
+            )
+            straight2 = True
+            pp = parent[p] if has_p else -1
+            if ok2 and pp >= 0:
+                bx, by = sc.cell_pos(flat_of[pp // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
+                tr = turn_rad(bx, by, px, py, qx, qy)
+                straight2 = tr <= STRAIGHT_RAD
+                ok2 = tr <= max_turn and (straight2 or leg[p] >= min_leg)
+            if ok2:
+                ok2 = segment_clear_fast(free, clear, px, py, qx, qy)
+            if ok2:
+                worst, run_end = hole_run_fast(hole, uniform, px, py, qx, qy, run[p])
+                ok2 = worst <= budget
+            if ok2:
                 any_ok = True
-                t = cn * n_bins + heading_bin(ax, ay, qx, qy, n_bins)
+                t = cn * n_bins + heading_bin(px, py, qx, qy, n_bins)
                 if closed[t] == 0:
-                    d = math.hypot(qx - ax, qy - ay)
-                    gn = g[qq] + d
+                    d = math.hypot(qx - px, qy - py)
+                    gn = g[p] + d
                     if gn < g[t] - 1e-12:
                         g[t] = gn
-                        parent[t] = qq
+                        parent[t] = p
                         local[t] = s
                         run[t] = run_end
-                        leg[t] = leg[qq] + d if straight2 else d
+                        leg[t] = leg[p] + d if straight2 else d
                         hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
                         heapq.heappush(heap, (gn + hn, t))
             if why >= 0 and not any_ok:
@@ -334,7 +313,7 @@ def _search(  # one loop, kept together so numba compiles it as one unit
                 leg[t] = d
                 hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
                 heapq.heappush(heap, (gn + hn, t))
-        if n_valid == 0 and use_backtrack and has_p:
+        if n_valid == 0 and has_p:
             # a dead end: rescind the shortcut that led here, retry through the A* neighbour
             backtracks += 1
             rescinded.add(p * n_cells + s // n_bins)
@@ -370,14 +349,6 @@ def search(
     goal_m: XY,
     constraints: Constraints,
     *,
-    heading_bins: int = DEFAULT_HEADING_BINS,
-    inner_open_list: bool = True,
-    forced_parents: bool = True,
-    backtracking: bool = True,
-    both_parents: bool = True,
-    shortcut_depth: int = DEFAULT_SHORTCUT_DEPTH,
-    ring_steps: bool = True,
-    max_expansions: int = DEFAULT_MAX_EXPANSIONS,
     relax: bool = True,
 ) -> SearchOutcome:
     """Plan from ``start_m`` to ``goal_m`` (metres) on ``world`` under ``constraints``.
@@ -385,21 +356,11 @@ def search(
     On failure, ``relax`` re-plans with one bound lifted at a time to name the constraint
     that closed the search (at most two more searches).
     """
-    options = dict(
-        heading_bins=heading_bins,
-        inner_open_list=inner_open_list,
-        forced_parents=forced_parents,
-        backtracking=backtracking,
-        both_parents=both_parents,
-        shortcut_depth=shortcut_depth,
-        ring_steps=ring_steps,
-        max_expansions=max_expansions,
-    )
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
-    parent = sc.parent_buffer(world.free_u8, heading_bins)
+    parent = sc.parent_buffer(world.free_u8, HEADING_BINS)
     rej = np.zeros(sc.N_REJ, np.int64)
     end, found, expansions, backtracks = _search(
         world.free_u8,
@@ -415,20 +376,13 @@ def search(
         math.radians(constraints.max_turn_deg) + 1e-12,
         constraints.min_leg_m / world.cell_m - 1e-9,
         sc.budget_grid(world, constraints.max_hole_run_m),
-        heading_bins,
-        inner_open_list,
-        forced_parents,
-        backtracking,
-        both_parents,
-        shortcut_depth,
-        ring_offsets(ring_radius_cells(constraints, world) if ring_steps else 0),
-        max_expansions,
+        ring_offsets(ring_radius_cells(constraints, world)),
         parent,
         rej,
     )
     if end == sc.END_FOUND:
         pts = sc.route_points(
-            world.free_u8, parent, found, heading_bins, s_cell, g_cell, sx, sy, gx, gy
+            world.free_u8, parent, found, HEADING_BINS, s_cell, g_cell, sx, sy, gx, gy
         )
         if len(pts) == 1:  # start and goal share a cell
             pts = np.array([[sx, sy], [gx, gy]])
@@ -437,7 +391,7 @@ def search(
         return SearchOutcome(True, pts_m, expansions, backtracks=backtracks)
     lead = "expansion cap reached; " if end == sc.END_CAPPED else ""
     if end == sc.END_EXHAUSTED and relax:
-        why = _binding_constraint(world, start_m, goal_m, constraints, options)
+        why = _binding_constraint(world, start_m, goal_m, constraints)
     else:
         why = sc.closed_by(rej)
     return SearchOutcome(
@@ -450,12 +404,12 @@ def search(
 
 
 def _binding_constraint(
-    world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints, options: dict
+    world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints
 ) -> str:
     """Which constraint closed the search: re-plan with one bound lifted at a time."""
 
     def solvable(c: Constraints) -> bool:
-        return search(world, start_m, goal_m, c, relax=False, **options).found
+        return search(world, start_m, goal_m, c, relax=False).found
 
     turn, leg, budget = constraints.max_turn_deg, constraints.min_leg_m, constraints.max_hole_run_m
     if not math.isinf(budget) and solvable(Constraints(turn, leg, math.inf)):
