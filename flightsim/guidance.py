@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 G_MPS2 = 9.80665  # standard gravity
 
@@ -122,6 +122,20 @@ def fly_by_distance_m(turn_rad: float, groundspeed_mps: float, max_bank_rad: flo
     return radius * math.tan(min(turn_rad, math.radians(120.0)) / 2.0)
 
 
+def check_waypoints(waypoints_m: ArrayLike) -> NDArray[np.float64]:
+    """``waypoints_m`` as an n x 2 float array (local metres) if it is a route guidance can fly:
+    at least two points, all finite, no two consecutive ones the same; else ValueError."""
+    wp = np.asarray(waypoints_m, dtype=float)
+    if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
+        raise ValueError(f"need at least 2 waypoints as an n x 2 array, got {wp.shape}")
+    if not np.isfinite(wp).all():
+        raise ValueError("waypoints must be finite")
+    # a zero-length leg has no direction to follow
+    if (np.hypot(*np.diff(wp, axis=0).T) <= 0).any():
+        raise ValueError("two consecutive waypoints are the same point")
+    return wp
+
+
 class WaypointSequencer:
     """Which leg is active: fly-by switching (turn anticipation) and the end of the route.
 
@@ -132,13 +146,7 @@ class WaypointSequencer:
     """
 
     def __init__(self, waypoints_m: ArrayLike, max_bank_rad: float, lead_s: float) -> None:
-        wp = np.asarray(waypoints_m, dtype=float)
-        if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
-            raise ValueError("waypoints must be an (n >= 2) x 2 array")
-        if not np.all(np.isfinite(wp)):
-            raise ValueError("waypoints must be finite")
-        if np.any(np.hypot(*np.diff(wp, axis=0).T) <= 0):
-            raise ValueError("consecutive waypoints must differ")
+        wp = check_waypoints(waypoints_m)
         self._wp = [(float(x), float(y)) for x, y in wp]
         self._turn = [0.0] + [
             turn_angle_rad(wp[i - 1], wp[i], wp[i + 1]) for i in range(1, len(wp) - 1)

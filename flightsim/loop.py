@@ -40,6 +40,7 @@ from scenarios.model import Scenario
 
 from .autopilot import Autopilot, AutopilotGains, NavState, Trim
 from .errors import FlightError
+from .guidance import check_waypoints
 from .sim import AircraftState, Environment, InitialState, Simulator
 
 TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times the route's length / airspeed
@@ -193,17 +194,6 @@ class LocalLinearization:
             j00 * lon_rate + j01 * lat_rate,
             j10 * lon_rate + j11 * lat_rate,
         )
-
-
-def _check_waypoints(waypoints_m: ArrayLike) -> NDArray[np.float64]:
-    wp = np.asarray(waypoints_m, dtype=float)
-    if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
-        raise FlightError(f"route: need at least 2 waypoints as an n x 2 array, got {wp.shape}")
-    if not np.isfinite(wp).all():
-        raise FlightError("route: waypoints must be finite")
-    if (np.hypot(*np.diff(wp, axis=0).T) <= 0).any():
-        raise FlightError("route: two consecutive waypoints are the same point")
-    return wp
 
 
 def _loss_of_control(
@@ -557,7 +547,10 @@ def fly(
     scenario flown, overrides applied (:func:`effective_scenario`).
     """
     wall0 = time.perf_counter()
-    wp = _check_waypoints(waypoints_m)
+    try:
+        wp = check_waypoints(waypoints_m)  # before JSBSim loads: a bad route fails at once
+    except ValueError as e:
+        raise FlightError(f"route: {e}") from None
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
     sim_cfg = flown.sim
     mission = flown.mission

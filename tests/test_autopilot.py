@@ -17,6 +17,7 @@ from flightsim.guidance import (
     L1Guidance,
     L1Params,
     WaypointSequencer,
+    check_waypoints,
     fly_by_distance_m,
     l1_distance_m,
     turn_angle_rad,
@@ -93,6 +94,11 @@ def test_sequencer_rejects_degenerate_routes() -> None:
     for bad in ([[0, 0]], [[0, 0], [0, 0]], [[0, 0], [math.nan, 1]], [0, 1, 2]):
         with pytest.raises(ValueError):
             WaypointSequencer(bad, 0.5, 1.0)
+    # a route that only repeats a point between other points is still degenerate
+    with pytest.raises(ValueError, match="same point"):
+        check_waypoints([[0, 0], [5, 5], [5, 5], [9, 0]])
+    ok = check_waypoints([[0, 0], [5, 5]])
+    assert ok.dtype == np.float64 and ok.shape == (2, 2)
 
 
 @given(errors=st.lists(st.floats(-10, 10), min_size=1, max_size=200))
