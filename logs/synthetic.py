@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from shapely.geometry import Point
 
 from scenarios import Scenario
-from scenarios.buffer import VideoBuffer
+from scenarios.buffer import integrate
 from scenarios.frame import local_to_lonlat
 from scenarios.link import link_at, station_name
 
@@ -81,13 +81,8 @@ def synthetic_flight(
     lon, lat = local_to_lonlat(x, y, scenario.origin)
 
     link = link_at(scenario, x, y, alt)
-    buf = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
-    buffer_mb, dropped_mb = np.empty_like(t), np.empty_like(t)
-    dt = 1.0 / rate_hz
-    for i, r in enumerate(link.rate_mbps.tolist()):
-        if i:
-            buf.step(r, dt)
-        buffer_mb[i], dropped_mb[i] = buf.buffer_mb, buf.dropped_mb
+    storage = scenario.storage
+    buf = integrate(t, link.rate_mbps, storage.capacity_mb, storage.video_mbps)
     names = [station_name(scenario, int(k)) for k in range(len(scenario.base_stations))]
     station = [names[k] if k >= 0 else None for k in link.station_index.tolist()]
     return SyntheticFlight(
@@ -103,8 +98,8 @@ def synthetic_flight(
         pathloss_db=link.pathloss_db,
         snr_db=link.snr_db,
         rate_mbps=link.rate_mbps,
-        buffer_mb=buffer_mb,
-        dropped_mb=dropped_mb,
+        buffer_mb=buf.buffer_mb,
+        dropped_mb=buf.dropped_mb,
         route_m=np.asarray(path.coords),
     )
 

@@ -8,6 +8,10 @@ per second (so a rate difference moves ``diff / 8`` MB each second).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 BITS_PER_BYTE = 8.0
 
@@ -76,3 +80,48 @@ class VideoBuffer:
     def overflowing(self) -> bool:
         """True if video was lost in the last step (the buffer is full and still filling)."""
         return self._overflowing
+
+
+@dataclass(frozen=True)
+class BufferTrace:
+    """The buffer at each sample of :func:`integrate` (arrays of the samples' length)."""
+
+    buffer_mb: NDArray[np.float64]
+    dropped_mb: NDArray[np.float64]  # cumulative since the first sample
+
+    def __post_init__(self) -> None:
+        if self.buffer_mb.shape != self.dropped_mb.shape:
+            raise ValueError("BufferTrace: buffer_mb and dropped_mb differ in shape")
+
+    @property
+    def peak_mb(self) -> float:
+        """The highest level at any sample (the level is monotonic between them), megabytes."""
+        return float(self.buffer_mb.max(initial=0.0))
+
+    @property
+    def final_dropped_mb(self) -> float:
+        return float(self.dropped_mb[-1]) if self.dropped_mb.size else 0.0
+
+
+def integrate(
+    t_s: ArrayLike, rate_mbps: ArrayLike, capacity_mb: float, video_mbps: float
+) -> BufferTrace:
+    """The buffer at each sample time, starting empty at ``t_s[0]``, seconds.
+
+    Sample i's rate holds from ``t_s[i]`` until ``t_s[i + 1]`` (the last one is never used):
+    the link is what it was last measured to be, as in the flight loop. Exact for rates that
+    are piecewise constant between samples, since :meth:`VideoBuffer.step` is exact for one
+    constant rate. ``t_s`` must not decrease.
+    """
+    t = np.asarray(t_s, dtype=float).reshape(-1)
+    rate = np.asarray(rate_mbps, dtype=float).reshape(-1)
+    if t.shape != rate.shape:
+        raise ValueError(f"t_s and rate_mbps differ in length: {t.size} != {rate.size}")
+    buf = VideoBuffer(capacity_mb, video_mbps)
+    level, dropped = np.zeros(t.size), np.zeros(t.size)
+    # the recursion clamps at both bounds every step, so it does not vectorize; stepping with
+    # Python floats rather than numpy scalars keeps the loop cheap
+    for i, (r, dt) in enumerate(zip(rate[:-1].tolist(), np.diff(t).tolist(), strict=True), 1):
+        buf.step(r, dt)
+        level[i], dropped[i] = buf.buffer_mb, buf.dropped_mb
+    return BufferTrace(buffer_mb=level, dropped_mb=dropped)

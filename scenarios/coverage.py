@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import linemerge, substring
 
-from .buffer import VideoBuffer
+from .buffer import integrate
 from .link import coverage_radius_m, link_at
 from .model import BaseStation, Scenario
 
@@ -208,11 +208,10 @@ def corridor_coverage(scenario: Scenario) -> CorridorCoverage:
     crossings = tuple(
         HoleCrossing(entry_m=a, exit_m=b, d_zero_m=d_zero) for a, b in _runs(s, in_hole)
     )
-    buf = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
-    # each sample's rate holds over the step after it (piecewise constant, exact for the buffer)
-    dt = np.diff(s) / scenario.mission.airspeed_mps
-    for r, t in zip(rate[:-1].tolist(), dt.tolist(), strict=True):
-        buf.step(r, t)
+    storage = scenario.storage
+    buf = integrate(
+        s / scenario.mission.airspeed_mps, rate, storage.capacity_mb, storage.video_mbps
+    )
     return CorridorCoverage(
         covered_fraction=min(max(covered, 0.0), 1.0),
         centre_length_m=length,
@@ -222,7 +221,7 @@ def corridor_coverage(scenario: Scenario) -> CorridorCoverage:
         airspeed_mps=scenario.mission.airspeed_mps,
         capacity_mb=scenario.storage.capacity_mb,
         peak_buffer_mb=buf.peak_mb,
-        dropped_mb=buf.dropped_mb,
+        dropped_mb=buf.final_dropped_mb,
     )
 
 

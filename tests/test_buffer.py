@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from scenarios.buffer import VideoBuffer
+from scenarios.buffer import VideoBuffer, integrate
 
 CAPACITY_MB = 300.0
 VIDEO_MBPS = 8.0
@@ -98,3 +99,56 @@ def test_splitting_a_constant_rate_step_changes_nothing(rate: float, dt: float, 
 def test_rejects_bad_steps(rate: float, dt: float) -> None:
     with pytest.raises(ValueError):
         VideoBuffer(CAPACITY_MB, VIDEO_MBPS).step(rate, dt)
+
+
+def test_integrate_holds_each_rate_until_the_next_sample() -> None:
+    # no link for the first 10 s, then a link fast enough to drain 2 MB/s
+    trace = integrate([0.0, 10.0, 20.0], [0.0, 24.0, 24.0], CAPACITY_MB, VIDEO_MBPS)
+    assert trace.buffer_mb[0] == 0.0
+    assert trace.buffer_mb[1] == pytest.approx(10.0)  # 10 s at 1 MB/s: sample 0's rate
+    assert trace.buffer_mb[2] == pytest.approx(0.0, abs=1e-9)  # drained in 5 s, then empty
+    assert trace.peak_mb == pytest.approx(10.0)
+
+
+samples = st.lists(st.tuples(rates, st.floats(min_value=0.0, max_value=100.0)), max_size=30)
+
+
+@given(samples)
+def test_integrate_is_the_step_by_step_buffer(steps: list[tuple[float, float]]) -> None:
+    t = np.concatenate([[0.0], np.cumsum([dt for _, dt in steps])])
+    rate = [r for r, _ in steps] + [123.0]  # the last sample's rate is never held
+    trace = integrate(t, rate, CAPACITY_MB, VIDEO_MBPS)
+    buf = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    for i, (r, dt) in enumerate(steps, 1):
+        buf.step(r, dt)
+        # t went through cumsum and diff: equal up to rounding only
+        assert trace.buffer_mb[i] == pytest.approx(buf.buffer_mb, abs=1e-9)
+        assert trace.dropped_mb[i] == pytest.approx(buf.dropped_mb, abs=1e-9)
+    assert trace.final_dropped_mb == pytest.approx(buf.dropped_mb, abs=1e-9)
+    assert trace.peak_mb == pytest.approx(buf.peak_mb, abs=1e-9)
+
+
+@given(samples, st.integers(min_value=0, max_value=29), st.floats(0.0, 1.0))
+def test_integrate_ignores_a_sample_that_repeats_the_held_rate(
+    steps: list[tuple[float, float]], k: int, frac: float
+) -> None:
+    """Exact for piecewise-constant rates: sampling the same rate once more changes nothing."""
+    if not steps:
+        return
+    k = k % len(steps)
+    t = np.concatenate([[0.0], np.cumsum([dt for _, dt in steps])])
+    rate = np.array([r for r, _ in steps] + [0.0])
+    fine_t = np.insert(t, k + 1, t[k] + frac * (t[k + 1] - t[k]))
+    fine_rate = np.insert(rate, k + 1, rate[k])
+    coarse = integrate(t, rate, CAPACITY_MB, VIDEO_MBPS)
+    fine = integrate(fine_t, fine_rate, CAPACITY_MB, VIDEO_MBPS)
+    keep = np.delete(np.arange(fine_t.size), k + 1)
+    assert np.allclose(fine.buffer_mb[keep], coarse.buffer_mb, atol=1e-6)
+    assert np.allclose(fine.dropped_mb[keep], coarse.dropped_mb, atol=1e-6)
+
+
+def test_integrate_rejects_mismatched_samples_and_time_going_back() -> None:
+    with pytest.raises(ValueError):
+        integrate([0.0, 1.0], [1.0], CAPACITY_MB, VIDEO_MBPS)
+    with pytest.raises(ValueError):
+        integrate([0.0, 2.0, 1.0], [1.0, 1.0, 1.0], CAPACITY_MB, VIDEO_MBPS)

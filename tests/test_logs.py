@@ -46,6 +46,18 @@ def flight(scenario):
     return synthetic_flight(scenario, duration_s=60.0)
 
 
+def test_the_synthetic_buffer_holds_each_rate_until_the_next_sample(scenario):
+    """As the flight loop does: the interval before sample i carries sample i-1's rate."""
+    flight = synthetic_flight(scenario, rate_hz=1.0)
+    video, capacity = scenario.storage.video_mbps, scenario.storage.capacity_mb
+    assert (flight.rate_mbps < video).any()  # the pass crosses a hole: the buffer moves
+    change = np.diff(flight.buffer_mb)
+    held = (video - flight.rate_mbps[:-1]) / 8.0 * np.diff(flight.t_s)
+    unclamped = (flight.buffer_mb[1:] > 0) & (flight.buffer_mb[1:] < capacity)
+    assert unclamped.sum() > 10
+    assert np.allclose(change[unclamped], held[unclamped])
+
+
 @pytest.mark.parametrize("compression", list(Compression))
 def test_round_trip_reads_back_what_was_written(tmp_path, scenario, flight, compression):
     path = tmp_path / "f.mcap"
