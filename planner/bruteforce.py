@@ -26,16 +26,32 @@ Where the seed is ambiguous, and what this module does:
 from __future__ import annotations
 
 import math
+from enum import Enum
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import theta
+from ._kernels import STRAIGHT_RAD, turn_rad
 from ._search_common import grid_reachable
 from .world import XY, Constraints, RasterWorld, SearchOutcome
 
 DEFAULT_MAX_ITERATIONS = 200
 MAX_REPAIRS = 100  # local detours tried on one Theta* route before re-planning
+
+
+class Failure(Enum):
+    """The constraint a route fails first, in the seed's priority order."""
+
+    STORAGE = "storage"
+    TURN = "turn"
+    MIN_LEG = "min-leg"
+
+
+def _turn_at(pts: NDArray[np.float64], i: int) -> float:
+    """Heading change at inner waypoint ``i``, radians in [0, pi]."""
+    (ax, ay), (bx, by), (cx, cy) = pts[i - 1], pts[i], pts[i + 1]
+    return turn_rad(ax, ay, bx, by, cx, cy)
 
 
 def _cells_along(world: RasterWorld, a_m: XY, b_m: XY, n: int) -> list[tuple[int, int]]:
@@ -46,7 +62,7 @@ def _cells_along(world: RasterWorld, a_m: XY, b_m: XY, n: int) -> list[tuple[int
 
 def first_failure(
     world: RasterWorld, pts: NDArray[np.float64], constraints: Constraints
-) -> tuple[str, int, list[tuple[int, int]]] | None:
+) -> tuple[Failure, int, list[tuple[int, int]]] | None:
     """(constraint, waypoint index, cells to block) of the first failure by priority, or None."""
     max_turn = math.radians(constraints.max_turn_deg) + 1e-9
     # storage first: the leg whose hole stretch passes the bound
@@ -67,18 +83,15 @@ def first_failure(
                 for c in _cells_along(world, cut, tuple(b), n)
                 if world.is_free(*c) and world.hole[c[1], c[0]]
             ]
-            return "storage", i + 1, cells
+            return Failure.STORAGE, i + 1, cells
         run = end
-    headings = np.arctan2(*np.diff(pts, axis=0)[:, ::-1].T)
     for i in range(1, len(pts) - 1):
-        turn = abs((headings[i] - headings[i - 1] + math.pi) % (2 * math.pi) - math.pi)
-        if turn > max_turn:
-            return "turn", i, [world.cell_of(*pts[i])]
+        if _turn_at(pts, i) > max_turn:
+            return Failure.TURN, i, [world.cell_of(*pts[i])]
     for i in range(1, len(pts) - 1):
-        turn = abs((headings[i] - headings[i - 1] + math.pi) % (2 * math.pi) - math.pi)
         leg = float(np.hypot(*(pts[i] - pts[i - 1])))
-        if turn > 1e-9 and leg < constraints.min_leg_m - 1e-9:
-            return "min-leg", i, [world.cell_of(*pts[i])]
+        if _turn_at(pts, i) > STRAIGHT_RAD and leg < constraints.min_leg_m - 1e-9:
+            return Failure.MIN_LEG, i, [world.cell_of(*pts[i])]
     return None
 
 
@@ -95,7 +108,6 @@ def _local_repair(
     t1, t2, t3 = pts[i - 1], pts[i], pts[i + 1]
     leg = float(np.hypot(*(t2 - t1)))
     max_turn = math.radians(constraints.max_turn_deg)
-    h_in = math.atan2(t2[1] - t1[1], t2[0] - t1[0])
     before = pts[i - 2] if i >= 2 else None
     k = 1
     while k * world.cell_m < leg:
@@ -103,10 +115,7 @@ def _local_repair(
         k += 1
         if float(np.hypot(*(b - t1))) < constraints.min_leg_m and before is not None:
             break  # t1 turns, so the leg t1-b must keep min_leg
-        turn = abs(
-            (math.atan2(t3[1] - b[1], t3[0] - b[0]) - h_in + math.pi) % (2 * math.pi) - math.pi
-        )
-        if turn > max_turn + 1e-9:
+        if turn_rad(t1[0], t1[1], b[0], b[1], t3[0], t3[1]) > max_turn + 1e-9:
             continue
         if not world.segment_clear(tuple(b), tuple(t3)):
             continue
@@ -162,12 +171,14 @@ def search(
             if failure is None:
                 return SearchOutcome(True, pts, expansions, iteration)
             kind, index, cells = failure
-            last = f"the {kind} constraint at waypoint {index}"
-            repaired = None if kind == "storage" else _local_repair(w, pts, index, constraints)
+            last = f"the {kind.value} constraint at waypoint {index}"
+            repaired = (
+                None if kind is Failure.STORAGE else _local_repair(w, pts, index, constraints)
+            )
             if repaired is None:
                 break
             pts = repaired
-        if kind != "storage":
+        if kind is not Failure.STORAGE:
             # no local detour: block the failing vertex and the end of the leg into it
             t1, t2 = pts[index - 1], pts[index]
             back = min(float(np.hypot(*(t2 - t1))), 2 * constraints.min_leg_m + 2 * w.cell_m)
