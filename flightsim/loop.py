@@ -197,9 +197,11 @@ class LocalLinearization:
 
 
 def _loss_of_control(
-    s: AircraftState, limits: ControlLimits, stall_since_s: float | None
+    s: AircraftState, t_s: float, limits: ControlLimits, stall_since_s: float | None
 ) -> tuple[str | None, float | None]:
-    """(reason or None, when the angle of attack went beyond stall or None).
+    """(reason or None, when the angle of attack went beyond stall or None) for state ``s`` at
+    flight time ``t_s``, seconds: the loop's exact ``step / rate``, the clock of the log (JSBSim's
+    own ``s.t_s`` is a running float sum that drifts from it).
 
     Angles are compared in degrees, converted as the log converts them, so that a logged
     sample the checker flags is flagged here too, to the last bit."""
@@ -222,8 +224,8 @@ def _loss_of_control(
         )
         return why, stall_since_s
     if s.alpha_rad > math.radians(limits.alpha_stall_deg):
-        since = s.t_s if stall_since_s is None else stall_since_s
-        if s.t_s - since >= STALL_ALPHA_HOLD_S:
+        since = t_s if stall_since_s is None else stall_since_s
+        if t_s - since >= STALL_ALPHA_HOLD_S:
             return (
                 f"stalled: angle of attack {math.degrees(s.alpha_rad):.0f} deg beyond "
                 f"{limits.alpha_stall_deg:.0f} deg",
@@ -609,7 +611,7 @@ def fly(
                 s = sim.state()
                 guided_step = step
                 t_s = step / rate  # exact; JSBSim's own clock is a running float sum
-                why, stall_since = _loss_of_control(s, limits, stall_since)
+                why, stall_since = _loss_of_control(s, t_s, limits, stall_since)
                 if why is not None:
                     end, reason = FlightEnd.LOSS_OF_CONTROL, why
                     events.append((t_s, EventLevel.ERROR, f"loss of control: {why}"))
@@ -662,11 +664,12 @@ def fly(
                     # held to the same limits (else a log rate above the guidance rate could
                     # log an upset the flight never noticed)
                     s_log = sim.state()
-                    why, stall_since = _loss_of_control(s_log, limits, stall_since)
+                    t_log_s = step / rate
+                    why, stall_since = _loss_of_control(s_log, t_log_s, limits, stall_since)
                     if why is not None:
                         s = s_log
                         end, reason = FlightEnd.LOSS_OF_CONTROL, why
-                        events.append((step / rate, EventLevel.ERROR, f"loss of control: {why}"))
+                        events.append((t_log_s, EventLevel.ERROR, f"loss of control: {why}"))
                         break
                 else:
                     s_log = s

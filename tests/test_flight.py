@@ -354,7 +354,7 @@ def test_the_flight_is_at_least_as_strict_as_the_checker(
     track = Track(state.t_s.to_numpy(), state.x_m.to_numpy(), state.y_m.to_numpy(),
                   state.alt_m.to_numpy(), state)  # fmt: skip
     flagged = check_loss_of_control(track, pd.DataFrame(), sc)
-    why, _ = loop._loss_of_control(s, limits, None)
+    why, _ = loop._loss_of_control(s, 5.0, limits, None)
     if flagged:
         assert why is not None
 
@@ -364,8 +364,9 @@ def test_loss_of_control_causes(scenario: Scenario) -> None:
     limits = loop.ControlLimits.for_flight(gains, scenario)  # mission 40 m/s, bank limit 30 deg
     assert limits.min_airspeed_mps == gains.stall_margin * gains.stall_speed_mps  # 20 > 40 / 2
     ok = AircraftState(10.0, 0.1, 0.2, 150.0, 150.0, 40.0, 40.0, 0.0, *[0.0] * 9, False)
-    assert loop._loss_of_control(ok, limits, None) == (None, None)
-    assert loop._loss_of_control(ok._replace(roll_rad=math.radians(-59)), limits, None)[0] is None
+    assert loop._loss_of_control(ok, 10.0, limits, None) == (None, None)
+    banked = ok._replace(roll_rad=math.radians(-59))
+    assert loop._loss_of_control(banked, 10.0, limits, None)[0] is None
     cases = {
         "diverged": ok._replace(alt_m=math.nan),
         "ground": ok._replace(on_ground=True),
@@ -374,20 +375,25 @@ def test_loss_of_control_causes(scenario: Scenario) -> None:
         "stalled: airspeed": ok._replace(airspeed_mps=0.7 * gains.stall_speed_mps),
     }
     for word, state in cases.items():
-        why, _ = loop._loss_of_control(state, limits, None)
+        why, _ = loop._loss_of_control(state, 10.0, limits, None)
         assert why is not None and word in why
     # a faster mission: half its airspeed is the floor, as the checker has it
     fast = dataclasses.replace(scenario.mission, airspeed_mps=60.0)
     fast_limits = loop.ControlLimits.for_flight(gains, dataclasses.replace(scenario, mission=fast))
-    why, _ = loop._loss_of_control(ok._replace(airspeed_mps=29.0), fast_limits, None)
+    why, _ = loop._loss_of_control(ok._replace(airspeed_mps=29.0), 10.0, fast_limits, None)
     assert why is not None and why.startswith("too slow")
     assert "0.5 of the mission airspeed 60 m/s" in why
-    assert loop._loss_of_control(ok._replace(airspeed_mps=29.0), limits, None)[0] is None
+    assert loop._loss_of_control(ok._replace(airspeed_mps=29.0), 10.0, limits, None)[0] is None
     # a high angle of attack is a stall only when it lasts (a gust is not)
     high = ok._replace(alpha_rad=math.radians(gains.alpha_stall_deg + 2))
-    why, since = loop._loss_of_control(high, limits, None)
+    why, since = loop._loss_of_control(high, 10.0, limits, None)
     assert why is None and since == 10.0
-    assert loop._loss_of_control(high._replace(t_s=10.5), limits, since)[0] is None
-    why, _ = loop._loss_of_control(high._replace(t_s=11.0), limits, since)
+    assert loop._loss_of_control(high, 10.5, limits, since)[0] is None
+    why, _ = loop._loss_of_control(high, 11.0, limits, since)
     assert why is not None and "angle of attack" in why
-    assert loop._loss_of_control(ok._replace(t_s=10.5), limits, since) == (None, None)
+    assert loop._loss_of_control(ok, 10.5, limits, since) == (None, None)
+    # the hold is timed by the time given, the log's clock, not by JSBSim's float sum
+    why, since = loop._loss_of_control(high._replace(t_s=11.5), 10.5, limits, 10.0)
+    assert why is None and since == 10.0
+    why, _ = loop._loss_of_control(high._replace(t_s=10.9), 11.0, limits, 10.0)
+    assert why is not None
