@@ -23,7 +23,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from ._kernels import NEIGHBOURS, segment_clear
-from .world import XY, RasterWorld
+from .world import XY, RasterWorld, simplify_collinear
 
 # Rejection counters the searches keep, by the constraint that refused a move.
 REJ_BLOCKED = 0  # the move touches a blocked cell (corridor edge, no-fly zone, obstacle)
@@ -149,12 +149,19 @@ def grid_reachable(free: np.ndarray, s_cell: int, g_cell: int) -> bool:
     return False
 
 
-def path_to_metres(world: RasterWorld, pts_grid: NDArray[np.float64], start_m: XY, goal_m: XY):
-    """Grid-unit vertices -> metres, with the exact start and goal points at the ends."""
+def path_to_metres(
+    world: RasterWorld, pts_grid: NDArray[np.float64], start_m: XY, goal_m: XY
+) -> NDArray[np.float64]:
+    """Grid-unit vertices -> a route in metres: the exact start and goal points at the ends,
+    collinear vertices merged.
+
+    A search's route is final here (the one place it is simplified): a straight leg split at a
+    collinear vertex would read as two short legs to the min-leg check that saw it whole.
+    """
     pts = world.to_metres(pts_grid[:, 0], pts_grid[:, 1])
     pts[0] = start_m
     pts[-1] = goal_m
-    return pts
+    return simplify_collinear(pts)
 
 
 def budget_grid(world: RasterWorld, metres: float) -> float:

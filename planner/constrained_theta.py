@@ -67,7 +67,7 @@ from ._kernels import (
     segment_clear_fast,
     turn_rad,
 )
-from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints, simplify_collinear
+from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
 
 MAX_REOPEN = 3
 HEADING_BINS = 16
@@ -386,8 +386,7 @@ def search(
         )
         if len(pts) == 1:  # start and goal share a cell
             pts = np.array([[sx, sy], [gx, gy]])
-        # collinear vertices split one straight leg in two; the leg check saw it whole
-        pts_m = simplify_collinear(sc.path_to_metres(world, pts, start_m, goal_m))
+        pts_m = sc.path_to_metres(world, pts, start_m, goal_m)
         return SearchOutcome(True, pts_m, expansions, backtracks=backtracks)
     lead = "expansion cap reached; " if end == sc.END_CAPPED else ""
     if end == sc.END_EXHAUSTED and relax:

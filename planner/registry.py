@@ -14,7 +14,7 @@ from scenarios.model import Algorithm, Scenario
 
 from . import astar, bruteforce, constrained_theta, theta
 from .scenario_world import flight_margin_m, scenario_constraints, scenario_world
-from .world import XY, Constraints, RasterWorld, SearchOutcome, simplify_collinear
+from .world import XY, Constraints, RasterWorld, SearchOutcome
 
 Search = Callable[[RasterWorld, XY, XY, Constraints], SearchOutcome]
 
@@ -75,11 +75,10 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
             reason=out.reason,
             backtracks=out.backtracks,
         )
-    pts = simplify_collinear(out.waypoints_m)
     return PlanResult(
         status=PlanStatus.FOUND,
-        waypoints_m=pts,
-        length_m=float(np.sum(np.hypot(*np.diff(pts, axis=0).T))),
+        waypoints_m=out.waypoints_m,
+        length_m=out.length_m,
         expansions=out.expansions,
         iterations=out.iterations,
         plan_time_s=elapsed,

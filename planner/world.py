@@ -122,7 +122,8 @@ class RasterWorld:
 
 @dataclass(frozen=True)
 class SearchOutcome:
-    """What a search returns: a route in metres (start first, goal last) or why there is none."""
+    """What a search returns: a route in metres (start first, goal last, no inner vertex where
+    it goes straight on) or why there is none."""
 
     found: bool
     waypoints_m: NDArray[np.float64]
