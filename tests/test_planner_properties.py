@@ -1,8 +1,9 @@
 """Properties of the planners on random worlds (hypothesis).
 
 Every route any algorithm returns passes the independent verifier (the baselines astar and
-theta are held to the obstacles only: they ignore turn, leg and storage by design), and
-constrained-theta solves whatever bruteforce solves.
+theta are held to the obstacles only: they ignore turn, leg and storage by design) and has no
+inner waypoint where it goes straight on, and constrained-theta solves whatever bruteforce
+solves.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from scenarios.model import Algorithm
 NY, NX = 20, 48
 CELL_M = 3.0
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Most drawn worlds leave a route under every constraint set (the obstacles are thin, the
+# holes short): fewer found routes than this means the property was checked on next to none.
+MIN_FOUND_SHARE = 0.5
 
 
 def longest_stretch_m(world: RasterWorld, pts: np.ndarray) -> float:
@@ -66,8 +70,16 @@ def worlds(draw):
     return world, start, goal, cons
 
 
+def turns_rad(pts: np.ndarray) -> np.ndarray:
+    """Heading change at each inner waypoint, from the legs' cross and dot products."""
+    u, v = np.diff(pts, axis=0)[:-1], np.diff(pts, axis=0)[1:]
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    return np.abs(np.arctan2(cross, np.einsum("ij,ij->i", u, v)))
+
+
 def assert_valid(world, pts, cons, *, full: bool) -> None:
-    np.testing.assert_allclose(pts[0], pts[0])
+    # a waypoint where the route goes straight on splits one leg in two for the leg check
+    assert np.all(turns_rad(pts) > 1e-9), turns_rad(pts)
     v = verify_grid_route(
         world.free, world.cell_m, world.origin_m, pts, cons.max_turn_deg, cons.min_leg_m
     )
@@ -78,23 +90,35 @@ def assert_valid(world, pts, cons, *, full: bool) -> None:
         assert not [x for x in v if x.constraint in (Constraint.NO_FLY, Constraint.CORRIDOR)]
 
 
-@SETTINGS
-@given(worlds())
-def test_every_returned_route_passes_the_verifier(case) -> None:
-    world, start, goal, cons = case
-    for search, full in (
+def test_every_returned_route_passes_the_verifier() -> None:
+    searches = (
         (constrained_theta.search, True),
         (bruteforce.search, True),
         (theta.search, False),
         (astar.search, False),
-    ):
-        out = search(world, start, goal, cons)
-        if out.found:
-            np.testing.assert_allclose(out.waypoints_m[0], start)
-            np.testing.assert_allclose(out.waypoints_m[-1], goal)
-            assert_valid(world, out.waypoints_m, cons, full=full)
-        else:
-            assert out.reason
+    )
+    found = {search: 0 for search, _ in searches}
+    examples = 0
+
+    @SETTINGS
+    @given(worlds())
+    def check(case) -> None:
+        nonlocal examples
+        examples += 1
+        world, start, goal, cons = case
+        for search, full in searches:
+            out = search(world, start, goal, cons)
+            if out.found:
+                found[search] += 1
+                np.testing.assert_allclose(out.waypoints_m[0], start)
+                np.testing.assert_allclose(out.waypoints_m[-1], goal)
+                assert_valid(world, out.waypoints_m, cons, full=full)
+            else:
+                assert out.reason
+
+    check()
+    for search, n in found.items():
+        assert n >= MIN_FOUND_SHARE * examples, (search.__module__, n, examples)
 
 
 @settings(
