@@ -132,7 +132,7 @@ class Autopilot:
         self.altitude_m = altitude_m
         self.airspeed_mps = airspeed_mps
         try:
-            self.route = WaypointSequencer(waypoints_m, self.max_bank_rad, gains.turn_lead_s)
+            self._route = WaypointSequencer(waypoints_m, self.max_bank_rad, gains.turn_lead_s)
         except ValueError as e:
             raise FlightError(f"route: {e}") from None
         self._l1 = L1Guidance(gains.l1)
@@ -144,12 +144,12 @@ class Autopilot:
         self._reached = False
 
     def update(self, s: NavState, dt_s: float) -> None:
-        a, b = self.route.segment()
+        a, b = self._route.segment()
         self._l1.update(s.x_m, s.y_m, s.vx_mps, s.vy_mps, a, b)
         gs = math.hypot(s.vx_mps, s.vy_mps)
-        self._reached = self.route.update(self._l1.along_track_m, gs)
-        if self._reached and not self.route.done:
-            a, b = self.route.segment()
+        self._reached = self._route.update(self._l1.along_track_m, gs)
+        if self._reached and not self._route.done:
+            a, b = self._route.segment()
             self._l1.update(s.x_m, s.y_m, s.vx_mps, s.vy_mps, a, b)
         # coordinated turn: tan(phi) = a_lat / g
         roll_dem = math.atan2(self._l1.lateral_accel_mps2, G_MPS2)
@@ -170,6 +170,25 @@ class Autopilot:
     def waypoint_reached(self) -> bool:
         """True if the last update switched legs or finished the route."""
         return self._reached
+
+    @property
+    def reached_waypoint(self) -> int | None:
+        """Index of the waypoint the last update reached (its leg ended there), else None."""
+        if not self._reached:
+            return None
+        # a switch makes the reached waypoint the new leg's start; the route's end does not
+        # switch, so the goal is the active leg's end
+        return self._route.leg + 1 if self._route.done else self._route.leg
+
+    @property
+    def leg(self) -> int:
+        """Index of the active leg, from waypoint ``leg`` to ``leg + 1``."""
+        return self._route.leg
+
+    @property
+    def route_done(self) -> bool:
+        """True once the last leg's end is passed."""
+        return self._route.done
 
     @property
     def crosstrack_m(self) -> float:

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from flightsim.autopilot import AutopilotGains
+from flightsim.autopilot import Autopilot, AutopilotGains, NavState, Trim
 from flightsim.control import PID, PIDGains, PitchController, RollController
 from flightsim.guidance import (
     G_MPS2,
@@ -99,6 +99,22 @@ def test_sequencer_rejects_degenerate_routes() -> None:
         check_waypoints([[0, 0], [5, 5], [5, 5], [9, 0]])
     ok = check_waypoints([[0, 0], [5, 5]])
     assert ok.dtype == np.float64 and ok.shape == (2, 2)
+
+
+def test_autopilot_says_which_waypoint_it_reached() -> None:
+    ap = Autopilot(
+        AutopilotGains.for_aircraft("c172x"), [[0, 0], [1000, 0], [2000, 0]], 150, 40, 30, Trim()
+    )
+
+    def at(x_m: float) -> tuple[int | None, int, bool]:
+        ap.update(NavState(x_m, 0.0, 40.0, 0.0, 150.0, 0.0, 40.0, 0.0, 0.0, 0.0, 0.0), 0.1)
+        return ap.reached_waypoint, ap.leg, ap.route_done
+
+    # a straight route has no turn to anticipate: each waypoint is reached where it is passed
+    assert at(500.0) == (None, 0, False)
+    assert at(1000.5) == (1, 1, False)
+    assert at(1500.0) == (None, 1, False)
+    assert at(2000.5) == (2, 1, True)
 
 
 @given(errors=st.lists(st.floats(-10, 10), min_size=1, max_size=200))

@@ -165,13 +165,16 @@ def test_altitude_too_low_to_hold_is_loss_of_control(scenario: Scenario, tmp_pat
 
 
 def test_a_flight_that_cannot_reach_the_goal_hits_the_time_limit(
-    scenario: Scenario, tmp_path: Path
+    scenario: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    # a 45 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit
+    # a 45 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit, here
+    # 1.5 times the route at airspeed (shorter than the default, and named as it is set)
+    monkeypatch.setattr(loop, "TIME_LIMIT_FACTOR", 1.5)
     path = tmp_path / "t.mcap"
     outcome = fly(scenario, ROUTE[:2], path, wind=(45.0, 90.0))
     assert outcome.end is FlightEnd.TIME_LIMIT
-    assert outcome.duration_s == pytest.approx(2 * 1200 / 40, abs=0.2)
+    assert outcome.duration_s == pytest.approx(1.5 * 1200 / 40, abs=0.2)
+    assert "time limit 45 s (1.5 times the route at airspeed)" in outcome.reason
     # an unfinished flight is a warning, in the log and for the caller, not routine news
     last = read_log(path).events.iloc[-1]
     assert last.message.startswith("end of flight: time_limit")

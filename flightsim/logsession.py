@@ -1,0 +1,299 @@
+"""The writing side of a flight: log samples in, MCAP out, in-process or in a forked child.
+
+The loop hands over batches of samples (:func:`sample_row`) and events. A batch is written at
+once: positions are projected, separation and the link budget evaluated for the whole batch
+(vectorized), then the buffer integrated and the messages written in time order, so they are
+exactly those of a sample-by-sample loop. The link rate of a sample holds until the next sample
+(the buffer is integrated exactly for that piecewise-constant rate).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import multiprocessing
+import signal
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.geometry import LineString
+
+from logs import EventLevel, FlightLogWriter, map_layers
+from scenarios.buffer import VideoBuffer
+from scenarios.frame import lonlat_to_local
+from scenarios.link import link_at, station_name
+from scenarios.model import Scenario
+
+from .errors import FlightError
+from .sim import AircraftState
+
+
+def sample_row(t_s: float, s: AircraftState, throttle: float, leg: int) -> tuple[float, ...]:
+    """What a log sample keeps of the state at flight time ``t_s`` (cheap: the loop builds one
+    per log tick); ``leg`` is the active leg's index."""
+    return (
+        t_s,
+        s.lat_rad,
+        s.lon_rad,
+        s.alt_m,
+        s.airspeed_mps,
+        math.hypot(s.v_north_mps, s.v_east_mps),
+        s.roll_rad,
+        s.pitch_rad,
+        s.yaw_rad,
+        throttle,
+        float(leg),
+    )
+
+
+Event = tuple[float, EventLevel, str]
+
+
+class _Recorder:
+    """Log samples and events pending a batch write; owns the buffer and the track sums."""
+
+    def __init__(self, log: FlightLogWriter, scenario: Scenario, wp: NDArray[np.float64]):
+        self.log = log
+        self.scenario = scenario
+        self._a = wp[:-1]
+        d = np.diff(wp, axis=0)
+        self._t = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+        self._route = LineString(wp)
+        self.buffer = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
+        self.samples: list[tuple[float, ...]] = []
+        self.events: list[Event] = []
+        self.distance_m = 0.0
+        self._last_xy: tuple[float, float] | None = None
+        self._last_t_s: float | None = None
+        self._last_rate = 0.0
+        self._covered: bool | None = None
+        self._overflowing = False
+
+    def flush(self) -> None:
+        if not self.samples:
+            self._write_events(math.inf)
+            return
+        a = np.array(self.samples)
+        self.samples = []
+        t, lat, lon, alt = a[:, 0], np.degrees(a[:, 1]), np.degrees(a[:, 2]), a[:, 3]
+        finite = np.isfinite(lat) & np.isfinite(lon)
+        x = np.full(len(a), np.nan)
+        y = np.full(len(a), np.nan)
+        if finite.any():
+            x[finite], y[finite] = lonlat_to_local(lon[finite], lat[finite], self.scenario.origin)
+        leg = a[:, 10].astype(int)
+        rel_x, rel_y = x - self._a[leg, 0], y - self._a[leg, 1]
+        side = np.sign(rel_x * self._t[leg, 1] - rel_y * self._t[leg, 0])  # right of track: +
+        # the distance to the route polyline, not to the active leg's line: that one jumps at
+        # every fly-by switch, while the route itself is what the aircraft should be on
+        cross = np.where(side < 0, -1.0, 1.0) * shapely.distance(shapely.points(x, y), self._route)
+        link = link_at(self.scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
+        video = self.scenario.storage.video_mbps
+        log = self.log
+        for i in range(len(a)):
+            ti = float(t[i])
+            self._write_events(ti)
+            if self._last_t_s is not None:
+                self.buffer.step(self._last_rate, ti - self._last_t_s)
+            rate = float(link.rate_mbps[i])
+            if finite[i]:
+                if self._last_xy is not None:
+                    self.distance_m += math.hypot(x[i] - self._last_xy[0], y[i] - self._last_xy[1])
+                self._last_xy = (float(x[i]), float(y[i]))
+            self._radio_events(ti, rate, video)
+            log.write_fix(ti, float(lat[i]), float(lon[i]), float(alt[i]))
+            row = a[i]
+            log.write_state(
+                ti,
+                float(x[i]),
+                float(y[i]),
+                float(alt[i]),
+                float(row[4]),
+                float(row[5]),
+                math.degrees(row[6]),
+                math.degrees(row[7]),
+                math.degrees(row[8]) % 360.0,
+                float(row[9]),
+                int(leg[i]) + 1,
+                float(cross[i]),
+            )
+            k = int(link.station_index[i])
+            has = k >= 0
+            log.write_link(
+                ti,
+                station_name(self.scenario, k),
+                float(link.distance_m[i]) if has else None,
+                float(link.pathloss_db[i]) if has else None,
+                float(link.snr_db[i]) if has else None,
+                rate,
+                self.buffer.buffer_mb,
+                self.buffer.dropped_mb,
+            )
+            self._last_t_s = ti
+            self._last_rate = rate
+        self._write_events(math.inf)
+
+    def _radio_events(self, t_s: float, rate: float, video: float) -> None:
+        covered = rate >= video
+        if self._covered is not None and covered != self._covered:
+            if covered:
+                msg = f"coverage regained: link {rate:.1f} Mbit/s carries the video"
+                self.log.write_event(t_s, EventLevel.INFO, msg)
+            else:
+                msg = f"coverage lost: link {rate:.1f} Mbit/s below video {video:g} Mbit/s"
+                self.log.write_event(t_s, EventLevel.WARNING, msg)
+        self._covered = covered
+        if self.buffer.overflowing != self._overflowing:
+            self._overflowing = self.buffer.overflowing
+            if self._overflowing:
+                lost = self.buffer.dropped_mb
+                msg = f"buffer overflow start: buffer full, video lost ({lost:.1f} MB so far)"
+                self.log.write_event(t_s, EventLevel.ERROR, msg)
+            else:
+                msg = f"buffer overflow end: {self.buffer.dropped_mb:.1f} MB of video lost"
+                self.log.write_event(t_s, EventLevel.WARNING, msg)
+
+    def _write_events(self, until_s: float) -> None:
+        keep = []
+        for t_s, level, message in self.events:
+            if t_s <= until_s:
+                self.log.write_event(t_s, level, message)
+            else:
+                keep.append((t_s, level, message))
+        self.events = keep
+
+
+class LogSession:
+    """The writing side of a flight: the MCAP writer and the recorder, fed batches."""
+
+    def __init__(self, out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64]):
+        self._writer = FlightLogWriter(out_path)
+        self._scenario = scenario
+        self._wp = wp
+        self._rec: _Recorder | None = None
+
+    def open(self) -> None:
+        log = self._writer.open()
+        log.write_scenario(self._scenario.to_dict())
+        log.write_route(map_layers(self._scenario, self._wp))
+        self._rec = _Recorder(log, self._scenario, self._wp)
+
+    def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
+        assert self._rec is not None
+        self._rec.samples.extend(samples)
+        self._rec.events.extend(events)
+        self._rec.flush()
+
+    def finish(self, t_end_s: float, level: EventLevel, outcome: str) -> tuple[float, float, float]:
+        """Write the closing event, ``outcome`` (how the flight ended, in words) at ``level``
+        with the track's totals, and close the log: (distance_m, max_buffer_mb, dropped_mb)."""
+        rec = self._rec
+        assert rec is not None
+        rec.flush()
+        buf = rec.buffer
+        rec.log.write_event(
+            t_end_s,
+            level,
+            f"end of flight: {outcome}; {t_end_s:.1f} s, "
+            f"{rec.distance_m / 1000:.2f} km, max buffer {buf.peak_mb:.1f} MB",
+        )
+        self._writer.close()
+        return rec.distance_m, buf.peak_mb, buf.dropped_mb
+
+    def abort(self, exc: BaseException) -> None:
+        """Finalize the log after a failure (the writer records why)."""
+        self._writer.__exit__(type(exc), exc, None)
+
+
+def _serve(conn: Connection, session: LogSession) -> None:
+    """The log-writer process: runs ``session`` on what the flight sends."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the flight handles Ctrl-C and says so
+    try:
+        session.open()
+    except BaseException as e:
+        conn.send(("error", e))
+        return
+    conn.send(("ok", None))
+    try:
+        while True:
+            msg = conn.recv()
+            if msg[0] == "write":
+                session.write(msg[1], msg[2])
+            elif msg[0] == "finish":
+                conn.send(("ok", session.finish(*msg[1:])))
+                return
+            else:
+                session.abort(msg[1])
+                return
+    except EOFError:
+        session.abort(RuntimeError("the flight process went away"))
+    except BaseException as e:
+        session.abort(e)
+        conn.send(("error", e))
+
+
+class ChildLog:
+    """A :class:`LogSession` in a forked process, so that encoding and compressing the log
+    (about as costly as the JSBSim steps it records) runs beside the flight on a second core.
+    The messages are the same as written in-process: the child only ever sees the batches."""
+
+    def __init__(self, session: LogSession) -> None:
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, session), daemon=True)
+        self._proc.start()
+        child.close()
+        self._broken = False
+        status, value = self._recv()
+        if status == "error":
+            self._proc.join()
+            raise value
+
+    def _recv(self) -> tuple[str, Any]:
+        try:
+            return self._conn.recv()
+        except EOFError:
+            return "error", FlightError("the log writer process died")
+
+    def open(self) -> None:
+        pass  # opened by the child before the constructor returns
+
+    def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
+        if not self._broken:
+            try:
+                self._conn.send(("write", samples, events))
+            except OSError:
+                self._broken = True  # the child failed; finish() will say why
+
+    def finish(self, t_end_s: float, level: EventLevel, outcome: str) -> tuple[float, float, float]:
+        if not self._broken:
+            with contextlib.suppress(OSError):
+                self._conn.send(("finish", t_end_s, level, outcome))
+        status, value = self._recv()
+        self._proc.join()
+        if status == "error":
+            raise value
+        return value
+
+    def abort(self, exc: BaseException) -> None:
+        try:
+            self._conn.send(("abort", exc))
+        except Exception:  # unpicklable or a closed pipe: still finalize the log
+            with contextlib.suppress(OSError):
+                self._conn.send(("abort", RuntimeError(f"{type(exc).__name__}: {exc}")))
+        self._proc.join(timeout=60)
+
+
+def open_log(
+    out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64], *, in_child: bool
+) -> LogSession | ChildLog:
+    """An open log of ``scenario`` flown along ``wp``, written here or in a forked child."""
+    session = LogSession(out_path, scenario, wp)
+    if in_child:
+        return ChildLog(session)
+    session.open()
+    return session
