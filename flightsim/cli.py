@@ -12,6 +12,7 @@ import argparse
 import importlib.metadata
 import json
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -65,9 +66,14 @@ def write_json(path: Path, data: Any) -> None:
 
 
 def default_run_dir(scenario_name: str, now: time.struct_time | None = None) -> Path:
-    """runs/NAME-YYYYmmdd-HHMMSS/ under the current directory (SPEC.md)."""
+    """runs/NAME-YYYYmmdd-HHMMSS/ under the current directory (SPEC.md).
+
+    NAME is the scenario's name made safe for one folder name: a name such as "../x" must not
+    put outputs outside runs/.
+    """
     stamp = time.strftime("%Y%m%d-%H%M%S", now or time.localtime())
-    return Path("runs") / f"{scenario_name}-{stamp}"
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "-", scenario_name).strip(".-") or "scenario"
+    return Path("runs") / f"{safe}-{stamp}"
 
 
 @dataclass(frozen=True)

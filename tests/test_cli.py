@@ -91,6 +91,10 @@ def test_default_run_dir_is_under_runs() -> None:
     path = default_run_dir("powerline")
     assert path.parts[0] == "runs" and path.name.startswith("powerline-")
     assert not path.is_absolute()
+    for hostile in ("../../etc", "/abs/path", "a b/c", ".."):
+        path = default_run_dir(hostile)
+        assert len(path.parts) == 2 and path.parts[0] == "runs", path
+        assert ".." not in path.parts and "/" not in path.name
 
 
 def test_outputs_are_refused_before_any_work(tmp_path: Path) -> None:
