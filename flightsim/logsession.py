@@ -63,6 +63,7 @@ class _Recorder:
         d = np.diff(wp, axis=0)
         self._t = d / np.hypot(d[:, 0], d[:, 1])[:, None]
         self._route = LineString(wp)
+        self._line = scenario.infrastructure.line
         self.buffer = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
         self.samples: list[tuple[float, ...]] = []
         self.events: list[Event] = []
@@ -90,7 +91,11 @@ class _Recorder:
         side = np.sign(rel_x * self._t[leg, 1] - rel_y * self._t[leg, 0])  # right of track: +
         # the distance to the route polyline, not to the active leg's line: that one jumps at
         # every fly-by switch, while the route itself is what the aircraft should be on
-        cross = np.where(side < 0, -1.0, 1.0) * shapely.distance(shapely.points(x, y), self._route)
+        points = shapely.points(x, y)
+        with np.errstate(invalid="ignore"):  # a non-finite position gives NaN, logged as null
+            cross = np.where(side < 0, -1.0, 1.0) * shapely.distance(points, self._route)
+            # for Foxglove's plots only (beyond SPEC.md): the checker recomputes it from x, y
+            separation = shapely.distance(self._line, points)
         link = link_at(self.scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
         video = self.scenario.storage.video_mbps
         log = self.log
@@ -120,6 +125,7 @@ class _Recorder:
                 float(row[9]),
                 int(leg[i]) + 1,
                 float(cross[i]),
+                float(separation[i]),
             )
             k = int(link.station_index[i])
             has = k >= 0

@@ -24,10 +24,7 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import IO, Any
 
-import numpy as np
-import shapely
 from mcap.writer import CompressionType, Writer
-from shapely.geometry import LineString
 
 from scenarios import ScenarioError, parse_scenario
 
@@ -112,10 +109,6 @@ class FlightLogWriter:
         self._next_flush_ns = _ns(FLUSH_EVERY_S)
         self._closed = False
         self._guard = _InterruptGuard.inactive()
-        self._line: LineString | None = None
-        # states wait for their separation_m, computed for a batch at once (one vectorized
-        # shapely call instead of a Point and a distance per sample)
-        self._pending_states: list[tuple[int, dict[str, Any]]] = []
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -155,10 +148,7 @@ class FlightLogWriter:
         guard = self._guard
         guard.hold()
         try:
-            try:
-                self._write_pending_states()
-            finally:
-                self._closed = True
+            self._closed = True
             try:
                 self._mcap.finish()
             finally:
@@ -202,7 +192,6 @@ class FlightLogWriter:
     def _maybe_flush(self, log_time_ns: int) -> None:
         if log_time_ns >= self._next_flush_ns:
             assert self._mcap is not None
-            self._write_pending_states()
             self._guard.hold()
             try:
                 self._mcap.flush()
@@ -223,28 +212,13 @@ class FlightLogWriter:
         if log_time_ns > self._last_ns:
             self._last_ns = log_time_ns
 
-    def _write_pending_states(self) -> None:
-        pending, self._pending_states = self._pending_states, []
-        if not pending:
-            return
-        if self._line is not None:
-            x = np.array([m["x_m"] for _, m in pending], dtype=float)
-            y = np.array([m["y_m"] for _, m in pending], dtype=float)
-            with np.errstate(invalid="ignore"):
-                sep = shapely.distance(self._line, shapely.points(x, y))
-            for (_, m), d in zip(pending, sep.tolist(), strict=True):
-                m["separation_m"] = d if math.isfinite(d) else None
-        channel_id = self._channels[schemas.STATE.name]
-        for ns, m in pending:
-            self._add(channel_id, ns, m)
-
     def write_scenario(self, scenario_dict: dict[str, Any]) -> None:
-        """``/scenario`` at t = 0: the resolved scenario, ``Scenario.to_dict()``."""
+        """``/scenario`` at t = 0: the resolved scenario, ``Scenario.to_dict()``; one the reader
+        could not parse back is refused (LogError) rather than logged."""
         try:
-            scenario = parse_scenario(scenario_dict, "/scenario")
+            parse_scenario(scenario_dict, "/scenario")
         except ScenarioError as e:
             raise LogError(f"{self.path}: {e}") from None
-        self._line = scenario.infrastructure.line
         self._write(schemas.SCENARIO.name, 0, scenario_dict)
 
     def write_route(self, geojson_feature_collection: dict[str, Any]) -> None:
@@ -283,38 +257,33 @@ class FlightLogWriter:
         throttle: float,
         waypoint: int,
         crosstrack_m: float,
+        separation_m: float | None = None,
     ) -> None:
         """``/aircraft/state``; ``x_m, y_m`` in the scenario's local frame.
 
-        Adds ``separation_m`` (beyond SPEC.md) for Foxglove's Plot panel, which cannot compute
-        a distance to the line; the checker recomputes it and never reads this field.
+        ``separation_m`` (beyond SPEC.md; the writer's caller computes it) is for Foxglove's
+        Plot panel, which cannot compute a distance to the line; the checker recomputes it and
+        never reads this field.
         """
-        if self._mcap is None or self._closed:
-            raise LogError(f"{self.path}: the log is not open (use FlightLogWriter as `with`)")
-        ns = _ns(t_s)
-        self._pending_states.append(
-            (
-                ns,
-                {
-                    "t_s": t_s,
-                    "x_m": x_m,
-                    "y_m": y_m,
-                    "alt_m": alt_m,
-                    "airspeed_mps": airspeed_mps,
-                    "groundspeed_mps": groundspeed_mps,
-                    "roll_deg": roll_deg,
-                    "pitch_deg": pitch_deg,
-                    "heading_deg": heading_deg,
-                    "throttle": throttle,
-                    "waypoint": waypoint,
-                    "crosstrack_m": crosstrack_m,
-                    "separation_m": None,
-                },
-            )
+        self._write(
+            schemas.STATE.name,
+            _ns(t_s),
+            {
+                "t_s": t_s,
+                "x_m": x_m,
+                "y_m": y_m,
+                "alt_m": alt_m,
+                "airspeed_mps": airspeed_mps,
+                "groundspeed_mps": groundspeed_mps,
+                "roll_deg": roll_deg,
+                "pitch_deg": pitch_deg,
+                "heading_deg": heading_deg,
+                "throttle": throttle,
+                "waypoint": waypoint,
+                "crosstrack_m": crosstrack_m,
+                "separation_m": separation_m,
+            },
         )
-        if ns > self._last_ns:
-            self._last_ns = ns
-        self._maybe_flush(ns)
 
     def write_link(
         self,

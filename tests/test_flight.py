@@ -77,6 +77,17 @@ def test_short_flight_reaches_the_goal_and_tracks_the_route(flown) -> None:
     assert list(dict.fromkeys(state.waypoint.astype(int))) == [1, 2, 3, 4]
 
 
+def test_the_state_carries_the_separation_from_the_line(flown, scenario: Scenario) -> None:
+    _, log, _ = flown
+    state = log.frames["/aircraft/state"]
+    line = scenario.infrastructure.line
+    expected = [line.distance(Point(x, y)) for x, y in zip(state.x_m, state.y_m, strict=True)]
+    np.testing.assert_allclose(state.separation_m, expected, rtol=0, atol=1e-9)
+    assert (
+        100.0 < state.separation_m.min() < state.separation_m.max() < 300.0
+    )  # route: y -250..-150
+
+
 def test_log_has_every_topic_at_the_log_rate(flown) -> None:
     outcome, log, _ = flown
     for topic in ("/aircraft/fix", "/aircraft/state", "/link"):
