@@ -18,7 +18,7 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import linemerge, substring
 
 from .buffer import integrate
-from .link import coverage_radius_m, link_at
+from .link import coverage_radius_m, link_at, station_reach
 from .model import BaseStation, Scenario
 
 # Vertices per quarter circle of a coverage disc: the chord error is r (1 - cos(pi / 4q)),
@@ -45,12 +45,14 @@ def station_coverage(scenario: Scenario, station: BaseStation) -> shapely.Geomet
         return Polygon()
     cx, cy = station.position
     disc = Point(cx, cy).buffer(r, quad_segs=_QUAD_SEGS)
-    if station.azimuth_deg is None or station.beamwidth_deg is None or station.beamwidth_deg >= 360:
+    reach = station_reach(station, scenario.origin)
+    if reach.grid_azimuth_deg is None:
         return disc
     # the wedge reaches past the disc so that the intersection leaves the arc of the disc
-    half = station.beamwidth_deg / 2.0
-    n = max(2, int(np.ceil(station.beamwidth_deg / 2.0)))
-    bearings = np.radians(np.linspace(station.azimuth_deg - half, station.azimuth_deg + half, n))
+    half = reach.beamwidth_deg / 2.0
+    n = max(2, int(np.ceil(reach.beamwidth_deg / 2.0)))
+    axis = reach.grid_azimuth_deg  # grid bearings: the sector's true azimuth less the convergence
+    bearings = np.radians(np.linspace(axis - half, axis + half, n))
     reach = 2.0 * r
     arc = np.column_stack([cx + reach * np.sin(bearings), cy + reach * np.cos(bearings)])
     wedge = Polygon(np.vstack([[cx, cy], arc]))

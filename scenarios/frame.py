@@ -2,8 +2,9 @@
 
 SPEC.md "The local frame": PROJ ``+proj=tmerc +lat_0=LAT +lon_0=LON +k=1 +x_0=0 +y_0=0
 +ellps=WGS84`` centred at the scenario origin; x east, y north, metres. Transverse Mercator is
-conformal, so headings and turn angles measured on the map are the true ones (up to the tiny
-grid convergence away from the central meridian, which does not change angles between legs).
+conformal, so angles between directions measured on the map are the true ones; a compass
+bearing measured on the map is off by the grid's meridian convergence (zero on the central
+meridian, a fraction of a degree across a corridor), which :func:`meridian_convergence_deg` gives.
 
 Every function takes its origin explicitly; there is no module state but a memo of the
 (immutable) pyproj transformers.
@@ -16,7 +17,7 @@ from functools import lru_cache
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
-from pyproj import Transformer
+from pyproj import Proj, Transformer
 
 LonLat = tuple[float, float]
 
@@ -30,6 +31,23 @@ def tmerc_proj_string(origin_lonlat: LonLat) -> str:
 @lru_cache(maxsize=32)
 def _transformer(origin_lonlat: LonLat) -> Transformer:
     return Transformer.from_crs("EPSG:4326", tmerc_proj_string(origin_lonlat), always_xy=True)
+
+
+@lru_cache(maxsize=32)
+def _proj(origin_lonlat: LonLat) -> Proj:
+    return Proj(tmerc_proj_string(origin_lonlat))
+
+
+def meridian_convergence_deg(x_m: float, y_m: float, origin_lonlat: LonLat) -> float:
+    """The grid's meridian convergence at local (x_m, y_m), degrees.
+
+    Grid north lies this far clockwise of true north there (positive east of the central
+    meridian in the northern hemisphere), so a true bearing is the grid bearing plus this.
+    PROJ's scale-factor analysis (``Proj.get_factors``); checked against ``pyproj.Geod``
+    azimuths in tests/test_link.py.
+    """
+    lon, lat = local_to_lonlat(x_m, y_m, origin_lonlat)
+    return float(_proj(origin_lonlat).get_factors(float(lon), float(lat)).meridian_convergence)
 
 
 def lonlat_to_local(

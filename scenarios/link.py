@@ -12,11 +12,14 @@ station to the aircraft.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .frame import meridian_convergence_deg
 from .model import BaseStation, Radio, RadioModel, Scenario
 
 FloatArray = NDArray[np.float64]
@@ -34,50 +37,31 @@ _BLOCK_POINTS = 1 << 16
 # -- pure formulas -------------------------------------------------------------------------------
 
 
-def free_space_pathloss_db(distance_m: ArrayLike, frequency_mhz: float) -> FloatArray:
-    """Free-space basic transmission loss, dB (ITU-R P.525-4 §2.2).
+def loss_law(radio: Radio, height_m: ArrayLike) -> tuple[float | FloatArray, float]:
+    """``radio.model``'s path loss as ``L_dB = slope_db * log10(d_m) + intercept_db``.
 
-    ``L = 20 log10(d_m) + 20 log10(f_MHz) - 27.55``: P.525's ``32.45 + 20 log10(f_MHz) +
-    20 log10(d_km)`` with the distance in metres.
+    Every model of SPEC.md "Link budget" is a line in log10 of the 3D distance d (metres), f in
+    MHz, so this is the one place the laws are written:
+
+    - free-space, ITU-R P.525-4 §2.2 (its ``32.45 + 20 log10 f_MHz + 20 log10 d_km`` with d in
+      metres): slope 20, intercept ``20 log10 f - 27.55``;
+    - log-distance with d0 = 1 m (Rappaport, *Wireless Communications*, 2nd ed., §4.9.1):
+      slope ``10 n``, intercept FSPL(d0) ``= 20 log10 f - 27.55``;
+    - 3gpp-rma-av, 3GPP TR 36.777 V15.0.0 Annex B, RMa-AV LOS (10 m < h <= 300 m): slope
+      ``max(23.9 - 1.8 log10 h_m, 20)``, intercept ``20 log10(40 pi f_GHz / 3)``.
+
+    ``height_m``: the aircraft's height, used by RMa-AV only (its slope then has the height's
+    shape). The loader checks the mission altitude's range; in flight the height is clamped to
+    1 m so that log10 stays finite if the aircraft sinks to the ground.
     """
-    d = np.asarray(distance_m, dtype=float)
-    return 20.0 * np.log10(d) + (20.0 * math.log10(frequency_mhz) + FSPL_CONSTANT_DB)
-
-
-def log_distance_pathloss_db(
-    distance_m: ArrayLike, frequency_mhz: float, exponent: float
-) -> FloatArray:
-    """Log-distance path loss, dB, with reference distance d0 = 1 m.
-
-    ``L = FSPL(d0) + 10 n log10(d / d0) = 20 log10(f_MHz) - 27.55 + 10 n log10(d_m)``
-    (Rappaport, *Wireless Communications*, 2nd ed., §4.9.1; FSPL(d0) from ITU-R P.525).
-    """
-    d = np.asarray(distance_m, dtype=float)
-    return (10.0 * exponent) * np.log10(d) + (20.0 * math.log10(frequency_mhz) + FSPL_CONSTANT_DB)
-
-
-def rma_av_los_exponent(height_m: ArrayLike) -> FloatArray:
-    """The distance factor of the RMa-AV LOS model: ``max(23.9 - 1.8 log10(h_m), 20)``.
-
-    3GPP TR 36.777 V15.0.0, Annex B (RMa-AV, LOS, 10 m < h_UT <= 300 m).
-    """
-    h = np.asarray(height_m, dtype=float)
-    return np.maximum(23.9 - 1.8 * np.log10(h), 20.0)
-
-
-def rma_av_los_pathloss_db(
-    distance_3d_m: ArrayLike, frequency_ghz: float, height_m: ArrayLike
-) -> FloatArray:
-    """3GPP TR 36.777 V15.0.0 Annex B RMa-AV LOS path loss, dB (10 m < h_UT <= 300 m).
-
-    ``PL = max(23.9 - 1.8 log10(h_UT), 20) log10(d_3D) + 20 log10(40 pi f_c / 3)``, d_3D in
-    metres, f_c in GHz, h_UT the aircraft height in metres. The caller checks the height range
-    (the loader rejects a mission altitude outside it).
-    """
-    d = np.asarray(distance_3d_m, dtype=float)
-    return rma_av_los_exponent(height_m) * np.log10(d) + 20.0 * math.log10(
-        40.0 * math.pi * frequency_ghz / 3.0
-    )
+    free_space_at_1m_db = 20.0 * math.log10(radio.frequency_mhz) + FSPL_CONSTANT_DB
+    if radio.model is RadioModel.FREE_SPACE:
+        return 20.0, free_space_at_1m_db
+    if radio.model is RadioModel.LOG_DISTANCE:
+        return 10.0 * radio.pathloss_exponent, free_space_at_1m_db
+    h = np.maximum(height_m, MIN_RMA_HEIGHT_M)
+    slope = np.maximum(23.9 - 1.8 * np.log10(h), 20.0)
+    return slope, 20.0 * math.log10(40.0 * math.pi * (radio.frequency_mhz / 1000.0) / 3.0)
 
 
 def noise_floor_dbm(bandwidth_hz: float, noise_figure_db: float) -> float:
@@ -120,30 +104,15 @@ def shannon_rate_mbps(
     return np.where(snr >= min_snr_db, bandwidth_mhz * eff, 0.0)
 
 
-def bearing_deg(dx_m: ArrayLike, dy_m: ArrayLike) -> FloatArray:
-    """Compass bearing of the vector (dx east, dy north), degrees in [0, 360)."""
-    return np.mod(np.degrees(np.arctan2(dx_m, dy_m)), 360.0)
-
-
-def in_sector(bearing: ArrayLike, azimuth_deg: float, beamwidth_deg: float) -> NDArray[np.bool_]:
-    """True where ``bearing`` (compass degrees) lies within ±beamwidth/2 of ``azimuth_deg``."""
-    off = np.mod(np.asarray(bearing, dtype=float) - azimuth_deg + 180.0, 360.0) - 180.0
-    return np.abs(off) <= beamwidth_deg / 2.0
-
-
 def pathloss_db(radio: Radio, distance_3d_m: ArrayLike, aircraft_height_m: ArrayLike) -> FloatArray:
-    """Path loss of ``radio.model`` at ``distance_3d_m``; the height matters for RMa-AV only.
+    """Path loss of ``radio.model`` at ``distance_3d_m``, dB (:func:`loss_law`).
 
     Distances below d0 = 1 m are evaluated at 1 m: the models are far-field laws, and the
     clamp keeps log10 finite when the aircraft passes over an antenna.
     """
+    slope, intercept = loss_law(radio, aircraft_height_m)
     d = np.maximum(np.asarray(distance_3d_m, dtype=float), MIN_DISTANCE_M)
-    if radio.model is RadioModel.FREE_SPACE:
-        return free_space_pathloss_db(d, radio.frequency_mhz)
-    if radio.model is RadioModel.LOG_DISTANCE:
-        return log_distance_pathloss_db(d, radio.frequency_mhz, radio.pathloss_exponent)
-    h = np.maximum(np.asarray(aircraft_height_m, dtype=float), MIN_RMA_HEIGHT_M)
-    return rma_av_los_pathloss_db(d, radio.frequency_mhz / 1000.0, h)
+    return slope * np.log10(d) + intercept
 
 
 def rate_mbps(radio: Radio, snr: ArrayLike) -> FloatArray:
@@ -157,21 +126,72 @@ def radio_noise_dbm(radio: Radio) -> float:
     return noise_floor_dbm(radio.bandwidth_mhz * 1e6, radio.noise_figure_db)
 
 
-def station_reaches(
-    station: BaseStation, dx_m: ArrayLike, dy_m: ArrayLike
-) -> NDArray[np.bool_] | None:
-    """Where ``station`` may link at all: within ``max_range_m`` (horizontal) and its sector.
+@dataclass(frozen=True)
+class StationReach:
+    """Where one station may link at all: within ``max_range_m`` (horizontal) and its sector.
 
-    ``dx_m, dy_m``: aircraft minus station, metres. None means everywhere (omni, no range).
+    SPEC.md "Link budget": the sector is ±beamwidth/2 about the azimuth of the bearing from
+    the station to the aircraft, compass degrees from true north. The local grid's north lies
+    the meridian convergence (:func:`scenarios.frame.meridian_convergence_deg`) clockwise of
+    true north at the station, so on the grid the boresight points at ``grid_azimuth_deg =
+    azimuth_deg - convergence``. Omni (or 360-degree) antennas have ``grid_azimuth_deg`` None.
     """
-    ok: NDArray[np.bool_] | None = None
-    if station.max_range_m is not None:
-        ok = np.hypot(dx_m, dy_m) <= station.max_range_m
-    if station.is_sector and station.beamwidth_deg is not None and station.beamwidth_deg < 360:
-        assert station.azimuth_deg is not None
-        sector = in_sector(bearing_deg(dx_m, dy_m), station.azimuth_deg, station.beamwidth_deg)
-        ok = sector if ok is None else ok & sector
-    return ok
+
+    max_range_m: float | None
+    grid_azimuth_deg: float | None = None
+    beamwidth_deg: float = 360.0
+    # derived in __post_init__: the boresight as a grid unit vector, and cos(beamwidth / 2)
+    axis_east: float = field(init=False, repr=False)
+    axis_north: float = field(init=False, repr=False)
+    cos_half_beam: float = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.max_range_m is not None and not self.max_range_m > 0:
+            raise ValueError(f"StationReach: max_range_m must be > 0, got {self.max_range_m}")
+        if not 0 < self.beamwidth_deg <= 360:
+            raise ValueError(f"StationReach: beamwidth_deg must be in (0, 360], got {self}")
+        a = math.radians(self.grid_azimuth_deg or 0.0)
+        object.__setattr__(self, "axis_east", math.sin(a))
+        object.__setattr__(self, "axis_north", math.cos(a))
+        object.__setattr__(self, "cos_half_beam", math.cos(math.radians(self.beamwidth_deg / 2)))
+
+    def contains(self, dx_m: Any, dy_m: Any) -> Any:
+        """True where the aircraft, ``(dx_m, dy_m)`` east/north of the station on the grid
+        (metres; floats or arrays), is in range and in sector.
+
+        Written with operators only, so that the flight loop's one-point calls stay in Python
+        floats: the angle off the boresight is within half the beam iff its cosine is at least
+        ``cos(beamwidth / 2)``, i.e. iff ``d . axis >= |d| cos(beamwidth / 2)``.
+        """
+        ok: Any = True
+        h2 = dx_m * dx_m + dy_m * dy_m
+        if self.max_range_m is not None:
+            ok = h2 <= self.max_range_m * self.max_range_m
+        if self.grid_azimuth_deg is not None:
+            along = dx_m * self.axis_east + dy_m * self.axis_north
+            ok = ok & (along >= self.cos_half_beam * h2**0.5)
+        return ok
+
+
+def station_reach(station: BaseStation, origin_lonlat: tuple[float, float]) -> StationReach:
+    """The :class:`StationReach` of ``station`` in the local frame about ``origin_lonlat``."""
+    if station.azimuth_deg is None or station.beamwidth_deg is None or station.beamwidth_deg >= 360:
+        return StationReach(station.max_range_m)
+    gamma = meridian_convergence_deg(*station.position, origin_lonlat)
+    return StationReach(station.max_range_m, station.azimuth_deg - gamma, station.beamwidth_deg)
+
+
+@lru_cache(maxsize=64)
+def _reaches(
+    origin_lonlat: tuple[float, float], stations: tuple[BaseStation, ...]
+) -> tuple[StationReach, ...]:
+    return tuple(station_reach(st, origin_lonlat) for st in stations)
+
+
+def station_reaches(scenario: Scenario) -> tuple[StationReach, ...]:
+    """Each base station's :class:`StationReach`, in order; memoized per origin and stations
+    (the convergence is one PROJ call per sector station)."""
+    return _reaches(scenario.origin, scenario.base_stations)
 
 
 # -- the scenario's link -------------------------------------------------------------------------
@@ -252,6 +272,7 @@ def _best_link(
     noise = radio_noise_dbm(radio)
     sl = slice(offset, offset + x.size)
     index, dist, loss, snr, rate = (a[sl] for a in out)
+    reaches = station_reaches(scenario)
     for i, station in enumerate(scenario.base_stations):
         dx = x - station.position[0]
         dy = y - station.position[1]
@@ -261,9 +282,7 @@ def _best_link(
         r = rate_mbps(radio, s)
         # NaN comparisons are False, so the first reachable station always wins an empty slot
         better = (index == NO_STATION) | (r > rate) | ((r == rate) & (s > snr))
-        reach = station_reaches(station, dx, dy)
-        if reach is not None:
-            better &= reach
+        better &= reaches[i].contains(dx, dy)
         index[better] = i
         dist[better] = d[better]
         loss[better] = pl[better]
@@ -278,23 +297,14 @@ def _best_link_scalar(
     radio = scenario.radio
     eirp_dbm = radio.tx_power_dbm + radio.tx_gain_dbi
     noise = radio_noise_dbm(radio)
-    f_db = 20.0 * math.log10(radio.frequency_mhz) + FSPL_CONSTANT_DB
-    if radio.model is RadioModel.FREE_SPACE:
-        slope = 20.0
-    elif radio.model is RadioModel.LOG_DISTANCE:
-        slope = 10.0 * radio.pathloss_exponent
-    else:
-        slope = max(23.9 - 1.8 * math.log10(max(alt, MIN_RMA_HEIGHT_M)), 20.0)
-        f_db = 20.0 * math.log10(40.0 * math.pi * (radio.frequency_mhz / 1000.0) / 3.0)
+    slope_np, f_db = loss_law(radio, alt)
+    slope = float(slope_np)  # Python floats from here: numpy scalars are slower one by one
+    reaches = station_reaches(scenario)
     best: tuple[int, float, float, float, float] = (NO_STATION, math.nan, math.nan, math.nan, 0.0)
     for i, st in enumerate(scenario.base_stations):
         dx, dy = x - st.position[0], y - st.position[1]
-        if st.max_range_m is not None and math.hypot(dx, dy) > st.max_range_m:
+        if not reaches[i].contains(dx, dy):
             continue
-        if st.azimuth_deg is not None and st.beamwidth_deg is not None and st.beamwidth_deg < 360:
-            bearing = math.degrees(math.atan2(dx, dy)) % 360.0
-            if abs((bearing - st.azimuth_deg + 180.0) % 360.0 - 180.0) > st.beamwidth_deg / 2.0:
-                continue
         d = math.sqrt(dx * dx + dy * dy + (alt - st.height_m) ** 2)
         pl = slope * math.log10(max(d, MIN_DISTANCE_M)) + f_db
         s = eirp_dbm + st.gain_dbi - pl - noise
@@ -338,14 +348,8 @@ def coverage_radius_m(scenario: Scenario, station: BaseStation, min_rate_mbps: f
         radio.tx_power_dbm + radio.tx_gain_dbi + station.gain_dbi - radio_noise_dbm(radio)
     ) - need_snr_db
     h = scenario.mission.altitude_m
-    if radio.model is RadioModel.FREE_SPACE:
-        slope, intercept = 20.0, 20.0 * math.log10(radio.frequency_mhz) + FSPL_CONSTANT_DB
-    elif radio.model is RadioModel.LOG_DISTANCE:
-        slope = 10.0 * radio.pathloss_exponent
-        intercept = 20.0 * math.log10(radio.frequency_mhz) + FSPL_CONSTANT_DB
-    else:
-        slope = float(rma_av_los_exponent(max(h, MIN_RMA_HEIGHT_M)))
-        intercept = 20.0 * math.log10(40.0 * math.pi * (radio.frequency_mhz / 1000.0) / 3.0)
+    slope_np, intercept = loss_law(radio, h)
+    slope = float(slope_np)
     if max_loss_db < intercept:
         return 0.0  # not even at d0 = 1 m, where link_at clamps the distance
     d3_max = 10.0 ** ((max_loss_db - intercept) / slope)

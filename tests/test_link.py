@@ -9,20 +9,33 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pyproj import Geod
 
-from scenarios import Scenario, parse_scenario
+from scenarios import Radio, RadioModel, Scenario, parse_scenario
+from scenarios.frame import local_to_lonlat, meridian_convergence_deg
 from scenarios.link import (
     NO_STATION,
+    StationReach,
     coverage_radius_m,
-    free_space_pathloss_db,
-    in_sector,
     link_at,
-    log_distance_pathloss_db,
+    loss_law,
     noise_floor_dbm,
-    rma_av_los_pathloss_db,
+    pathloss_db,
     shannon_rate_mbps,
     station_name,
+    station_reaches,
 )
+
+WGS84 = Geod(ellps="WGS84")
+# the true azimuth of a straight grid segment and grid bearing + convergence at its start
+# differ by the arc-to-chord correction: under 0.001 degree over the tests' ~30 km
+EDGE_DEG = 1e-3
+
+
+def true_bearing_deg(s: Scenario, x0: float, y0: float, x1: float, y1: float) -> float:
+    """Geodesic azimuth from local (x0, y0) to (x1, y1), compass degrees from true north."""
+    (lon0, lon1), (lat0, lat1) = local_to_lonlat([x0, x1], [y0, y1], s.origin)
+    return WGS84.inv(float(lon0), float(lat0), float(lon1), float(lat1))[0] % 360.0
 
 
 def make_scenario(
@@ -43,19 +56,22 @@ def make_scenario(
     )
 
 
-def reference_link(s: Scenario, x: float, y: float, alt: float) -> tuple[int, float, float]:
-    """SPEC.md "Link budget" written out with scalar math: (station index, snr_db, rate)."""
+def reference_link(s: Scenario, x: float, y: float, alt: float) -> tuple[int, float, float, bool]:
+    """SPEC.md "Link budget" written out with scalar math and geodesic bearings:
+    (station index, snr_db, rate, whether some station's sector edge is within EDGE_DEG)."""
     r = s.radio
     noise = -174 + 10 * math.log10(r.bandwidth_mhz * 1e6) + r.noise_figure_db
     best = (-1, math.nan, 0.0)
+    near_edge = False
     for i, b in enumerate(s.base_stations):
         dx, dy = x - b.position[0], y - b.position[1]
         if b.max_range_m is not None and math.hypot(dx, dy) > b.max_range_m:
             continue
-        if b.azimuth_deg is not None and b.beamwidth_deg is not None:
-            bearing = math.degrees(math.atan2(dx, dy)) % 360
-            off = (bearing - b.azimuth_deg + 180) % 360 - 180
-            if abs(off) > b.beamwidth_deg / 2:
+        if b.azimuth_deg is not None and b.beamwidth_deg is not None and b.beamwidth_deg < 360:
+            bearing = true_bearing_deg(s, *b.position, x, y)
+            off = abs((bearing - b.azimuth_deg + 180) % 360 - 180)
+            near_edge |= abs(off - b.beamwidth_deg / 2) < EDGE_DEG or math.hypot(dx, dy) < 1.0
+            if off > b.beamwidth_deg / 2:
                 continue
         d = max(math.dist((x, y, alt), (*b.position, b.height_m)), 1.0)
         f = r.frequency_mhz
@@ -73,26 +89,45 @@ def reference_link(s: Scenario, x: float, y: float, alt: float) -> tuple[int, fl
             rate = r.bandwidth_mhz * eff
         if best[0] == -1 or rate > best[2] or (rate == best[2] and snr > best[1]):
             best = (i, snr, rate)
-    return best
+    return (*best, near_edge)
 
 
 # -- known values --------------------------------------------------------------------------------
 
 
+def loss(model: RadioModel, d_m: Any, frequency_mhz: float, h_m: Any = 150.0, **kw: Any) -> Any:
+    return pathloss_db(Radio(model=model, frequency_mhz=frequency_mhz, **kw), d_m, h_m)
+
+
 def test_free_space_2400_mhz_1_km() -> None:
-    assert float(free_space_pathloss_db(1000.0, 2400.0)) == pytest.approx(100.05, abs=0.005)
+    assert float(loss(RadioModel.FREE_SPACE, 1000.0, 2400.0)) == pytest.approx(100.05, abs=0.005)
 
 
 def test_rma_av_los_known_value() -> None:
-    pl = float(rma_av_los_pathloss_db(1000.0, 0.7, 100.0))
+    pl = float(loss(RadioModel.RMA_AV, 1000.0, 700.0, 100.0))
     assert pl == pytest.approx(90.24, abs=0.005)
 
 
 def test_rma_av_exponent_floors_at_20_high_up() -> None:
     # above h = 10^(3.9/1.8) ~ 147 m the distance factor is the free-space 20
     d = np.array([100.0, 1000.0, 10000.0])
-    pl = rma_av_los_pathloss_db(d, 2.4, 250.0)
+    pl = loss(RadioModel.RMA_AV, d, 2400.0, 250.0)
     assert np.allclose(np.diff(pl), 20.0)
+
+
+def test_rma_av_slope_follows_each_points_height() -> None:
+    h = np.array([20.0, 100.0, 300.0])
+    slope, _ = loss_law(Radio(model=RadioModel.RMA_AV, frequency_mhz=700.0), h)
+    assert np.allclose(slope, [23.9 - 1.8 * math.log10(20), 23.9 - 1.8 * math.log10(100), 20.0])
+
+
+@pytest.mark.parametrize("model", list(RadioModel))
+def test_loss_law_is_what_pathloss_and_coverage_use(model: RadioModel) -> None:
+    radio = Radio(model=model, frequency_mhz=900.0, pathloss_exponent=2.9)
+    slope, intercept = loss_law(radio, 120.0)
+    d = np.array([1.0, 37.0, 5e3])
+    assert np.allclose(pathloss_db(radio, d, 120.0), slope * np.log10(d) + intercept)
+    assert float(pathloss_db(radio, 0.2, 120.0)) == pytest.approx(intercept)  # d0 = 1 m clamp
 
 
 def test_noise_floor_10_mhz_nf_5() -> None:
@@ -101,12 +136,13 @@ def test_noise_floor_10_mhz_nf_5() -> None:
 
 def test_log_distance_meets_free_space_at_d0_and_with_exponent_2() -> None:
     d = np.array([1.0, 10.0, 1234.5, 1e5])
-    assert float(log_distance_pathloss_db(1.0, 2400, 3.5)) == pytest.approx(
-        float(free_space_pathloss_db(1.0, 2400))
+    ld, fs = RadioModel.LOG_DISTANCE, RadioModel.FREE_SPACE
+    assert float(loss(ld, 1.0, 2400, pathloss_exponent=3.5)) == pytest.approx(
+        float(loss(fs, 1.0, 2400))
     )
-    assert np.allclose(log_distance_pathloss_db(d, 900, 2.0), free_space_pathloss_db(d, 900))
+    assert np.allclose(loss(ld, d, 900, pathloss_exponent=2.0), loss(fs, d, 900))
     # 10 n dB per decade
-    assert np.allclose(np.diff(log_distance_pathloss_db(d[1:3], 900, 3.0)), 30 * np.log10(123.45))
+    assert np.allclose(np.diff(loss(ld, d[1:3], 900, pathloss_exponent=3.0)), 30 * np.log10(123.45))
 
 
 # -- rate ----------------------------------------------------------------------------------------
@@ -152,14 +188,48 @@ def test_sector_antenna_gives_nothing_behind_it() -> None:
     assert link.rate_mbps[0] > 0
 
 
-@given(st.floats(-720, 720), st.floats(1, 360), st.floats(0, 360))
-def test_in_sector_matches_the_angular_distance(az: float, bw: float, bearing: float) -> None:
+@given(
+    st.floats(-720, 720),
+    st.floats(1, 360),
+    st.floats(0, 360),
+    st.floats(1.0, 1e5),
+    st.one_of(st.none(), st.floats(1.0, 1e5)),
+)
+def test_reach_matches_the_angular_distance_and_the_range(
+    az: float, bw: float, bearing: float, dist: float, max_range: float | None
+) -> None:
+    reach = StationReach(max_range, az, bw)
+    b = math.radians(bearing)
+    inside = bool(reach.contains(dist * math.sin(b), dist * math.cos(b)))
+    inside_v = reach.contains(np.array([dist * math.sin(b)]), np.array([dist * math.cos(b)]))
+    assert inside == bool(inside_v[0])  # floats and arrays take the same operators
     off = abs((bearing - az + 180) % 360 - 180)
-    inside = bool(in_sector(bearing, az, bw))
-    if off < bw / 2 - 1e-9:
-        assert inside
-    elif off > bw / 2 + 1e-9:
+    if max_range is not None and dist > max_range * (1 + 1e-9):
         assert not inside
+    elif off < bw / 2 - 1e-6 and (max_range is None or dist < max_range * (1 - 1e-9)):
+        assert inside
+    elif off > bw / 2 + 1e-6:
+        assert not inside
+
+
+def test_the_sector_is_about_true_north_far_from_the_origin() -> None:
+    # 60 km east of the origin at 50 N, grid north is ~0.7 degree east of true north: a
+    # 2-degree sector looking true north covers grid bearings [-1 - gamma, 1 - gamma]
+    x0 = 60000.0
+    s = make_scenario([{"name": "n", "position": [x0, 0], "azimuth_deg": 0, "beamwidth_deg": 2}])
+    gamma = meridian_convergence_deg(x0, 0.0, s.origin)
+    assert 0.5 < gamma < 0.8  # east of the central meridian in the north: grid north is east
+    (reach,) = station_reaches(s)
+    assert reach.grid_azimuth_deg == pytest.approx(-gamma)
+    # 10 km away at these grid bearings; a sector about grid north gets the last three wrong
+    grid_deg = np.array([-0.95 - gamma, 0.95 - gamma, 1.05 - gamma, 0.9])
+    x, y = x0 + 1e4 * np.sin(np.radians(grid_deg)), 1e4 * np.cos(np.radians(grid_deg))
+    true = np.array([true_bearing_deg(s, x0, 0.0, xi, yi) for xi, yi in zip(x, y, strict=True)])
+    inside = np.abs((true + 180) % 360 - 180) <= 1.0
+    assert inside.tolist() == [True, True, False, False]
+    assert (link_at(s, x, y, 150.0).station_index == 0).tolist() == inside.tolist()
+    for xi, yi, want in zip(x, y, inside, strict=True):
+        assert (int(link_at(s, xi, yi, 150.0).station_index) == 0) == want
 
 
 def test_sector_wraps_through_north() -> None:
@@ -256,7 +326,9 @@ def test_vectorized_scalar_and_reference_agree(
         for name in ("distance_m", "pathloss_db", "snr_db", "rate_mbps"):
             a, b = float(getattr(one, name)), float(getattr(vec, name)[k])
             assert a == pytest.approx(b, rel=1e-9, abs=1e-9, nan_ok=True), name
-        index, snr, rate = reference_link(s, x, y, alt)
+        index, snr, rate, near_edge = reference_link(s, x, y, alt)
+        if near_edge:
+            continue  # grid and geodesic may disagree within the arc-to-chord correction
         if index == NO_STATION:
             assert vec.station_index[k] == NO_STATION and np.isnan(vec.snr_db[k])
             continue
