@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from scenarios import Scenario
 from scenarios.frame import local_to_lonlat
+from scenarios.runs import runs
 
 from .reader import FlightLog
 from .schemas import EventLevel
@@ -171,16 +172,6 @@ def _json_number(value: float | None) -> float | None:
         return value
     value = float(value)
     return value if math.isfinite(value) else None
-
-
-# -- runs of samples -----------------------------------------------------------------------------
-
-
-def runs(mask: Bools) -> list[tuple[int, int]]:
-    """Contiguous runs of True in ``mask`` as inclusive (first, last) index pairs."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from shapely.ops import linemerge, substring
 from .buffer import integrate
 from .link import coverage_radius_m, link_at, station_reach
 from .model import BaseStation, Scenario
+from .runs import runs
 
 # Vertices per quarter circle of a coverage disc: the chord error is r (1 - cos(pi / 4q)),
 # 0.45 m on a 6 km disc with 64.
@@ -229,17 +230,9 @@ def corridor_coverage(scenario: Scenario) -> CorridorCoverage:
 
 def _runs(s: NDArray[np.float64], mask: NDArray[np.bool_]) -> list[tuple[float, float]]:
     """(entry, exit) of each run of True in ``mask`` sampled at ``s``; edges at midpoints."""
-    edges = np.flatnonzero(np.diff(mask.astype(np.int8)))
-    starts = list(edges[mask[edges + 1]] + 1)
-    ends = list(edges[mask[edges]])
-    if mask[0]:
-        starts.insert(0, 0)
-    if mask[-1]:
-        ends.append(len(mask) - 1)
     mid = (s[:-1] + s[1:]) / 2.0
-    out = []
-    for i, j in zip(starts, ends, strict=True):
-        entry = s[0] if i == 0 else mid[i - 1]
-        exit_ = s[-1] if j == len(mask) - 1 else mid[j]
-        out.append((float(entry), float(exit_)))
-    return out
+    last = len(mask) - 1
+    return [
+        (float(s[0] if i == 0 else mid[i - 1]), float(s[-1] if j == last else mid[j]))
+        for i, j in runs(mask)
+    ]

@@ -20,10 +20,10 @@ from logs.checks import (
     check_loss_of_control,
     check_row,
     check_storage_overflow,
-    runs,
 )
 from scenarios import parse_scenario
 from scenarios.frame import local_to_lonlat
+from scenarios.runs import runs
 
 SCENARIO = parse_scenario(
     {
