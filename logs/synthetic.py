@@ -117,6 +117,10 @@ def write_flight(
 ) -> None:
     """Log ``flight`` to ``path`` through :class:`FlightLogWriter`, as the flight loop would."""
     speed = scenario.mission.airspeed_mps
+    # for Foxglove's plots only, as the flight's recorder writes it: the checker recomputes it
+    separation = shapely.distance(
+        scenario.infrastructure.line, shapely.points(flight.x_m, flight.y_m)
+    )
     with FlightLogWriter(path, compression=compression) as log:
         log.write_scenario(scenario.to_dict())
         log.write_route(map_layers(scenario, flight.route_m))
@@ -136,10 +140,11 @@ def write_flight(
             flight.rate_mbps.tolist(),
             flight.buffer_mb.tolist(),
             flight.dropped_mb.tolist(),
+            separation.tolist(),
             strict=True,
         )
-        for t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop in cols:
+        for t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop, sep in cols:
             log.write_fix(t, lat, lon, alt)
-            log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0)
+            log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0, sep)
             log.write_link(t, st, _opt(d), _opt(pl), _opt(snr), rate, b, drop)
         log.write_event(float(flight.t_s[-1]), EventLevel.INFO, "end of flight")
