@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 from shapely.geometry import LineString, mapping
 
 from scenarios import Scenario
+from scenarios.coverage import hole_polygons
 from scenarios.frame import geometry_local_to_lonlat
 
 
@@ -54,12 +55,7 @@ def _feature(
 
 
 def coverage_holes(scenario: Scenario) -> shapely.Geometry | None:
-    """The coverage holes inside the corridor (local), or None where the radio model's
-    coverage module is unavailable (the map is then drawn without them)."""
-    try:
-        from scenarios.coverage import hole_polygons
-    except ImportError:
-        return None
+    """The coverage holes inside the corridor (local), or None where there are none."""
     holes = hole_polygons(scenario)
     return None if holes.is_empty else holes
 

@@ -52,7 +52,6 @@ LINK_FIELDS = (
     "dropped_mb",
 )  # fmt: skip
 FIX_FIELDS = ("latitude", "longitude", "altitude")
-EVENT_FIELDS = ("level", "message", "name")
 
 
 @cache

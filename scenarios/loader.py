@@ -24,12 +24,12 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiPolygon, Point, Polygon, mapping, shape
+from shapely.geometry import LineString, MultiPolygon, Point, Polygon, shape
 from shapely.ops import linemerge
 from shapely.validation import explain_validity
 
 from .errors import ScenarioError
-from .frame import geometry_local_to_lonlat, lonlat_to_local
+from .frame import geometry_local_to_lonlat, geometry_lonlat_to_local, lonlat_to_local
 from .model import (
     Aircraft,
     BaseStation,
@@ -248,10 +248,11 @@ class _Coords:
         coords = shapely.get_coordinates(geom)
         if coords.size and not np.isfinite(coords).all():
             raise FieldError(field_path, "has non-finite coordinates")
-        if self.crs is Crs.WGS84:
-            for lon, lat in coords:
-                check_lonlat(float(lon), float(lat), field_path)
-        return shapely.transform(geom, self.to_local)
+        if self.crs is Crs.LOCAL:
+            return geom
+        for lon, lat in coords:
+            check_lonlat(float(lon), float(lat), field_path)
+        return geometry_lonlat_to_local(geom, self.origin)
 
 
 def check_lonlat(lon: float, lat: float, field_path: str) -> None:
@@ -702,12 +703,3 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "planner": fields(s.planner),
         "sim": fields(s.sim),
     }  # fmt: skip
-
-
-def geojson_feature(geom: shapely.Geometry, origin: tuple[float, float], **props: Any) -> dict:
-    """A GeoJSON Feature (RFC 7946, lon/lat) of a local-frame geometry."""
-    return {
-        "type": "Feature",
-        "properties": props,
-        "geometry": mapping(geometry_local_to_lonlat(geom, origin)),
-    }
