@@ -5,8 +5,8 @@ arrays; :func:`link_at` applies them to a scenario, vectorized over points and l
 (few) stations, and keeps the station with the highest rate (ties: the highest SNR).
 
 Conventions: distances in metres, frequencies in MHz unless a name says ``_ghz``, powers in dBm,
-gains and losses in dB. Bearings are compass degrees (0 = north, clockwise), measured from the
-station to the aircraft.
+gains and losses in dB. Bearings are compass degrees (0 = true north, clockwise), measured from
+the station to the aircraft; :class:`StationReach` turns them onto the local grid.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -155,7 +154,9 @@ class StationReach:
         object.__setattr__(self, "axis_north", math.cos(a))
         object.__setattr__(self, "cos_half_beam", math.cos(math.radians(self.beamwidth_deg / 2)))
 
-    def contains(self, dx_m: Any, dy_m: Any) -> Any:
+    def contains(
+        self, dx_m: float | FloatArray, dy_m: float | FloatArray
+    ) -> bool | NDArray[np.bool_]:
         """True where the aircraft, ``(dx_m, dy_m)`` east/north of the station on the grid
         (metres; floats or arrays), is in range and in sector.
 
@@ -163,11 +164,12 @@ class StationReach:
         floats: the angle off the boresight is within half the beam iff its cosine is at least
         ``cos(beamwidth / 2)``, i.e. iff ``d . axis >= |d| cos(beamwidth / 2)``.
         """
-        ok: Any = True
+        ok: bool | NDArray[np.bool_] = True
         h2 = dx_m * dx_m + dy_m * dy_m
         if self.max_range_m is not None:
             ok = h2 <= self.max_range_m * self.max_range_m
-        if self.grid_azimuth_deg is not None:
+        # a full circle has no edge to test (and cos(180) would reject a rounding error)
+        if self.grid_azimuth_deg is not None and self.beamwidth_deg < 360:
             along = dx_m * self.axis_east + dy_m * self.axis_north
             ok = ok & (along >= self.cos_half_beam * h2**0.5)
         return ok
