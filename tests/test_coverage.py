@@ -83,6 +83,19 @@ def test_polygons_agree_with_the_mask() -> None:
     assert holes.within(corridor.buffer(1e-6))
 
 
+def test_a_far_sectors_polygon_is_turned_to_true_north_like_the_mask() -> None:
+    # 45 km east of the origin the grid is ~0.48 degree off true north; the sector's edge
+    # crosses the corridor ~29 km away, so an unturned wedge would be off by ~240 m
+    far = {"name": "far", "position": [45000, -2000], "azimuth_deg": 276, "beamwidth_deg": 4}
+    s = straight_scenario([{**far, "gain_dbi": 25}], radio={"tx_power_dbm": 30})
+    holes = hole_polygons(s)
+    x, y = np.meshgrid(np.arange(-300, 30300, 25.0), np.arange(-300, 300, 25.0))
+    clear = shapely.distance(holes.boundary, shapely.points(x, y)) > 2.0
+    clear &= shapely.contains_xy(s.infrastructure.corridor, x, y)
+    assert 0.2 < holes.area / s.infrastructure.corridor.area < 0.8  # the edge is inside
+    assert np.array_equal(shapely.contains_xy(holes, x, y)[clear], hole_mask(s, x, y)[clear])
+
+
 def test_sector_covers_nothing_behind_it() -> None:
     s = straight_scenario([{"name": "s", "position": [15000, 0], "azimuth_deg": 90,
                             "beamwidth_deg": 60, "gain_dbi": 15}])  # fmt: skip
