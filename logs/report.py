@@ -24,7 +24,7 @@ from plotly.subplots import make_subplots
 from shapely.geometry import Polygon
 
 from scenarios import Scenario
-from scenarios.frame import lonlat_to_local
+from scenarios.frame import lonlat_to_local, meridian_convergence_deg
 
 from .checks import CheckReport, Track, Violation, ViolationKind, separation_m
 from .errors import LogError
@@ -136,8 +136,8 @@ def _ray(x0_m: float, y0_m: float, bearing_deg: float, length_m: float) -> list[
 
 def _sector_traces(s: Scenario) -> list[go.Scatter]:
     """Each sector antenna's beam: its two edges and its boresight (dotted) from the station,
-    ``max_range_m`` long where set. Compass bearings are drawn on the local grid, whose north
-    is true north at the origin (the convergence is far below a drawing's accuracy)."""
+    ``max_range_m`` long where set. The azimuth is from true north; on the local grid it is
+    turned by the station's meridian convergence, as the link budget does."""
     minx, miny, maxx, maxy = s.infrastructure.line.bounds
     extent_m = float(np.hypot(maxx - minx, maxy - miny))
     default_m = max(SECTOR_MIN_LENGTH_M, SECTOR_LENGTH_FRACTION * extent_m)
@@ -148,12 +148,9 @@ def _sector_traces(s: Scenario) -> list[go.Scatter]:
         r = b.max_range_m or default_m
         x0, y0 = b.position
         half = b.beamwidth_deg / 2
-        edges = [
-            _ray(x0, y0, b.azimuth_deg - half, r),
-            [x0, y0],
-            _ray(x0, y0, b.azimuth_deg + half, r),
-        ]
-        bore = [[x0, y0], _ray(x0, y0, b.azimuth_deg, r)]
+        axis = b.azimuth_deg - meridian_convergence_deg(x0, y0, s.origin)
+        edges = [_ray(x0, y0, axis - half, r), [x0, y0], _ray(x0, y0, axis + half, r)]
+        bore = [[x0, y0], _ray(x0, y0, axis, r)]
         name = f"{b.name}: sector {b.azimuth_deg:g} deg, {b.beamwidth_deg:g} deg wide"
         for points, dash in ((edges, "solid"), (bore, "dot")):
             xy = np.asarray(points)

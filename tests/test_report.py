@@ -6,11 +6,13 @@ import re
 
 import numpy as np
 import pytest
+from pyproj import Geod
 
 from flightsim.cli import main
 from logs import check_log, read_log, write_report_html
 from logs.synthetic import synthetic_flight, write_flight
 from scenarios import load_scenario, resolve_scenario
+from scenarios.frame import local_to_lonlat
 
 
 @pytest.fixture(scope="module")
@@ -92,8 +94,10 @@ def test_rate_has_its_own_axis_from_zero_and_sectors_show_their_beam(tmp_path):
     assert len(beams) == 2 * len(sectors)  # edges and boresight per sector antenna
     b = sectors[0]
     bore = next(t for t in beams if t.name.startswith(b.name) and t.line.dash == "dot")
-    bearing = np.degrees(np.arctan2(bore.x[1] - bore.x[0], bore.y[1] - bore.y[0])) % 360
-    assert bearing == pytest.approx(b.azimuth_deg)
+    # drawn on the local grid, the boresight points at the azimuth from true north
+    lon, lat = local_to_lonlat(np.asarray(bore.x), np.asarray(bore.y), scenario.origin)
+    bearing = Geod(ellps="WGS84").inv(lon[0], lat[0], lon[1], lat[1])[0] % 360
+    assert (bearing - b.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=1e-3)
 
 
 def test_an_incomplete_flight_is_reported(tmp_path):
