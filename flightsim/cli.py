@@ -23,6 +23,8 @@ from typing import IO, Any, NoReturn
 
 import numpy as np
 
+from scenarios.model import MAX_WIND_MPS
+
 from .errors import FlightError
 
 EXIT_OK = 0
@@ -93,8 +95,10 @@ def parse_wind(text: str) -> Wind:
         raise argparse.ArgumentTypeError(
             f"expected SPEED@FROM_DEG in m/s and degrees, e.g. 10@270, got {text!r}"
         ) from None
-    if not (np.isfinite(wind.speed_mps) and wind.speed_mps >= 0):
-        raise argparse.ArgumentTypeError(f"speed must be >= 0 m/s, got {text!r}")
+    if not (np.isfinite(wind.speed_mps) and 0 <= wind.speed_mps <= MAX_WIND_MPS):
+        raise argparse.ArgumentTypeError(
+            f"speed must be between 0 and {MAX_WIND_MPS:g} m/s, got {text!r}"
+        )
     if not 0 <= wind.from_deg <= 360:
         raise argparse.ArgumentTypeError(
             f"direction must be a compass bearing in [0, 360] degrees, got {text!r}"

@@ -17,6 +17,7 @@ import re
 import tomllib
 import types
 import typing
+import warnings
 from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
@@ -50,6 +51,8 @@ TOP_LEVEL_KEYS = frozenset(
     {"name", "description", "crs", "origin", "infrastructure", "mission", "aircraft",
      "no_fly", "base_station", "radio", "storage", "planner", "sim"}
 )  # fmt: skip
+# the planner rasterizes the corridor's bounding box: beyond this it needs several GB
+MAX_GRID_CELLS = 50_000_000
 LONLAT_DECIMALS = 10  # how scenario_to_dict writes degrees
 RMA_AV_HEIGHT_RANGE_M = (10.0, 300.0)  # TR 36.777 Annex B RMa-AV: 10 m < h <= 300 m
 
@@ -64,6 +67,7 @@ class _Source:
         self.text = text
 
     def error(self, field_path: str, message: str) -> ScenarioError:
+        message = " ".join(message.split())  # one line, whatever a library's text holds
         line = _toml_line(self.text, field_path) if self.text else None
         where = f"{self.label}:{line}" if line else self.label
         return ScenarioError(f"{where}: {field_path}: {message}")
@@ -292,9 +296,14 @@ def _read_geojson(src: _Source, ref: Any, field_path: str) -> list[tuple[dict, s
         if not isinstance(feature, dict) or not isinstance(feature.get("geometry"), dict):
             raise FieldError(field_path, f"{where} has no geometry")
         try:
-            geom = shape(feature["geometry"])
+            with warnings.catch_warnings():  # NaN coordinates warn on stderr; refused below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                geom = shape(feature["geometry"])
         except Exception as e:  # shapely raises many kinds on malformed GeoJSON
             raise FieldError(field_path, f"{where}: invalid GeoJSON geometry ({e})") from None
+        coords = shapely.get_coordinates(geom)
+        if geom.is_empty or not np.isfinite(coords).all():
+            raise FieldError(field_path, f"{where}: empty or non-finite coordinates")
         props = feature.get("properties")
         out.append((props if isinstance(props, dict) else {}, geom))
     return out
@@ -310,20 +319,19 @@ def _infrastructure_line(table: dict[str, Any], coords: _Coords, src: _Source) -
         except FieldError as e:
             raise src.error(f"infrastructure.{e.field}", e.reason) from None
     try:
-        lines = [g for _, g in _read_geojson(src, table["file"], "file")]
-        for g in lines:
+        parts: list[LineString] = []
+        for _, g in _read_geojson(src, table["file"], "file"):
             if g.geom_type not in ("LineString", "MultiLineString"):
                 raise FieldError("file", f"expected LineString features, found {g.geom_type}")
-        merged = (
-            linemerge(lines) if len(lines) > 1 or lines[0].geom_type != "LineString" else lines[0]
-        )
+            parts.extend(g.geoms if g.geom_type == "MultiLineString" else [g])
+        if not parts:
+            raise FieldError("file", f"{table['file']} contains no features")
+        merged = parts[0] if len(parts) == 1 else linemerge(parts)
         if merged.geom_type != "LineString":
             raise FieldError("file", "the features do not join into one connected line")
         return coords.geometry(merged, "file")
     except FieldError as e:
         raise src.error(f"infrastructure.{e.field}", e.reason) from None
-    except IndexError:
-        raise src.error("infrastructure.file", "contains no features") from None
 
 
 def _polygon_from_rings(value: Any, coords: _Coords, field_path: str) -> Polygon:
@@ -515,18 +523,22 @@ def _origin(data: dict, crs: Crs, infra: dict, src: _Source) -> tuple[float, flo
         raise src.error("origin", 'is required when crs = "local"')
     # default: the first vertex of the infrastructure line, read in lon/lat
     first: Any = None
+    first_field = "line[0]"
     if isinstance(infra.get("line"), list) and infra["line"]:
         first = infra["line"][0]
     elif "file" in infra:
+        first_field = "file"
         try:
             features = _read_geojson(src, infra["file"], "file")
-            first = list(shapely.get_coordinates(features[0][1])[0]) if features else None
+            if not features:
+                raise FieldError("file", f"{infra['file']} contains no features")
+            first = list(shapely.get_coordinates(features[0][1])[0])
         except FieldError as e:
             raise src.error(f"infrastructure.{e.field}", e.reason) from None
     if first is None:
         raise src.error("infrastructure.line", 'is required (line = [...] or file = "...")')
     try:
-        lon, lat = _Coords(Crs.WGS84, (0.0, 0.0)).pair(first, "line[0]")
+        lon, lat = _Coords(Crs.WGS84, (0.0, 0.0)).pair(first, first_field)
     except FieldError as e:
         raise src.error(f"infrastructure.{e.field}", e.reason) from None
     if abs(lat) > 89.0:
@@ -548,6 +560,14 @@ def _check_cross_section(s: Scenario, src: _Source) -> None:
         for zone in s.no_fly:
             if zone.polygon.intersects(Point(x, y)):
                 raise src.error(f"mission.{key}", f"is inside no-fly zone {zone.name!r}")
+    min_x, min_y, max_x, max_y = infra.line.buffer(infra.dof_m, quad_segs=2).bounds
+    cells = ((max_x - min_x) / s.planner.cell_m + 1) * ((max_y - min_y) / s.planner.cell_m + 1)
+    if cells > MAX_GRID_CELLS:
+        raise src.error(
+            "planner.cell_m",
+            f"{s.planner.cell_m:g} m cells make a planning grid of {cells:,.0f} cells over the"
+            f" corridor's bounds, more than {MAX_GRID_CELLS:,}; use larger cells",
+        )
     band_m = infra.dof_m - infra.row_m
     if s.planner.cell_m > band_m / 2:
         raise src.error(

@@ -25,6 +25,9 @@ from .errors import ScenarioError
 
 XY = tuple[float, float]
 
+MAX_ALTITUDE_M = 20_000.0  # a sanity bound: typos such as 150000 for 150 are refused
+MAX_WIND_MPS = 100.0  # stronger than any hurricane's sustained wind
+
 
 class FieldError(ScenarioError):
     """A value failed its check; ``field`` is the key inside its section."""
@@ -202,6 +205,12 @@ class Mission:
     def __post_init__(self) -> None:
         # the simulated ground is at mean sea level (no terrain yet): a flight must be above it
         _positive(self.altitude_m, "altitude_m")
+        _require(
+            self.altitude_m <= MAX_ALTITUDE_M,
+            "altitude_m",
+            f"must be at most {MAX_ALTITUDE_M:g} m (no surveillance UAV flies higher), got"
+            f" {self.altitude_m:g}",
+        )
         _positive(self.airspeed_mps, "airspeed_mps")
         _require(math.dist(self.start, self.goal) > 0, "goal", "is the same point as the start")
 
@@ -306,6 +315,11 @@ class SimSettings:
             f"must not exceed rate_hz ({self.log_rate_hz} > {self.rate_hz})",
         )
         _non_negative(self.wind_mps, "wind_mps")
+        _require(
+            self.wind_mps <= MAX_WIND_MPS,
+            "wind_mps",
+            f"must be at most {MAX_WIND_MPS:g} m/s, got {self.wind_mps:g}",
+        )
         _compass(self.wind_from_deg, "wind_from_deg")
         _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
 

@@ -82,7 +82,7 @@ def test_unknown_subcommand_is_exit_2() -> None:
 def test_wind_parsing() -> None:
     wind = parse_wind("10@270")
     assert (wind.speed_mps, wind.from_deg) == (10.0, 270.0)
-    for text in ("10", "@270", "x@1", "-3@10", "nan@0", "10@400"):
+    for text in ("10", "@270", "x@1", "-3@10", "nan@0", "10@400", "500@90"):
         with pytest.raises(argparse.ArgumentTypeError):
             parse_wind(text)
 

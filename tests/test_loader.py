@@ -92,6 +92,17 @@ def test_geojson_files_are_read_relative_to_the_scenario(write_scenario) -> None
     assert all(z.polygon.area > 1000 for z in s.no_fly)
 
 
+def test_a_multilinestring_file_is_joined_into_one_line(write_scenario) -> None:
+    parts = {
+        "type": "MultiLineString",
+        "coordinates": [[[10.0, 50.0], [10.02, 50.0]], [[10.02, 50.0], [10.05, 50.0]]],
+    }
+    text = BASE_TOML.replace("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "m.geojson"')
+    s = load_scenario(write_scenario(text, m__geojson=json.dumps(parts)))
+    assert len(s.infrastructure.line.coords) == 3
+    assert math.isclose(s.infrastructure.line.length, 3584, rel_tol=0.01)
+
+
 @pytest.mark.parametrize("crs", ["EPSG:4326", "local"])
 def test_to_dict_round_trips(write_scenario, crs: str) -> None:
     text = BASE_TOML + (
@@ -203,6 +214,20 @@ MALFORMED = [
      "mission.altitude_m", "> 0"),
     ("wind-direction-not-a-compass", _add("[sim]\nwind_from_deg = 400"), {},
      "sim.wind_from_deg", "[0, 360]"),
+    ("planning-grid-too-large",
+     lambda t: t.replace("dof_m = 300", "dof_m = 20000") + "\n[planner]\ncell_m = 1\n", {},
+     "planner.cell_m", "planning grid"),
+    ("altitude-typo", _sub("[mission]", "[mission]\naltitude_m = 150000"), {},
+     "mission.altitude_m", "at most"),
+    ("one-point-line-file", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "p.geojson"'),
+     {"p__geojson": json.dumps({"type": "LineString", "coordinates": [[10.0, 50.0]]})},
+     "infrastructure.file", "invalid GeoJSON geometry"),
+    ("nan-in-line-file", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "n.geojson"'),
+     {"n__geojson": '{"type": "LineString", "coordinates": [[10.0, 50.0], [NaN, 50.0]]}'},
+     "infrastructure.file", "non-finite"),
+    ("empty-line-file", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "e.geojson"'),
+     {"e__geojson": '{"type": "FeatureCollection", "features": []}'},
+     "infrastructure.file", "contains no features"),
     ("cells-wider-than-the-corridor", _add("[planner]\ncell_m = 5000"), {}, "planner.cell_m",
      "cannot resolve"),
     ("line-too-short", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", "line = [[10.0, 50.0]]"),
