@@ -189,8 +189,12 @@ def _read_messages(
     out = {}
     for topic, msgs in raw.items():
         decoded = _decode_json([data for _, data in msgs])
+        # an undecodable message of a topic the checker needs stays in, to be refused there
+        keep_bad = topic in _REQUIRED_FIELDS or topic == schemas.SCENARIO.name
         out[topic] = [
-            (t, body) for (t, _), body in zip(msgs, decoded, strict=True) if body is not _BAD
+            (t, body)
+            for (t, _), body in zip(msgs, decoded, strict=True)
+            if keep_bad or body is not _BAD
         ]
         if len(out[topic]) < len(msgs):
             skipped.add(topic)
@@ -227,7 +231,8 @@ def _require_fields(label: str, topic: str, msgs: list[tuple[int, Any]]) -> None
     need = frozenset(_REQUIRED_FIELDS[topic])
     for t_ns, body in msgs:
         if not isinstance(body, dict):
-            raise LogError(f"{label}: {topic}: not a JSON object {_at(t_ns / 1e9)}")
+            what = "not valid JSON" if body is _BAD else "not a JSON object"
+            raise LogError(f"{label}: {topic}: {what} {_at(t_ns / 1e9)}")
         if not need <= body.keys():
             missing = ", ".join(f for f in _REQUIRED_FIELDS[topic] if f not in body)
             raise LogError(f"{label}: {topic}: field {missing} missing {_at(t_ns / 1e9)}")

@@ -129,7 +129,8 @@ def write_foreign_log(
                 return
             msg = edit[topic](msg) if topic in edit else msg
             ns = round(t * 1e9)
-            w.add_message(ch[topic], ns, json.dumps(msg).encode(), ns)
+            data = msg if isinstance(msg, bytes) else json.dumps(msg).encode()  # bytes: as is
+            w.add_message(ch[topic], ns, data, ns)
 
         put("/scenario", 0.0, SCENARIO)
         lon, lat = TO_LONLAT.transform(tr["x"], tr["y"])
@@ -343,6 +344,15 @@ def test_a_field_broken_in_one_message_only_is_found(tmp_path):
 
     path = write_foreign_log(tmp_path / "f.mcap", clean_track(), edit={"/link": late})
     with pytest.raises(LogError, match=r"/link: snr_db must be a number or null.*150\.000 s"):
+        read_log(path)
+
+
+def test_an_undecodable_message_of_a_needed_topic_is_bad_input(tmp_path):
+    def garbled(msg: dict) -> dict | bytes:
+        return b"{not json" if msg["t_s"] == 150 else msg
+
+    path = write_foreign_log(tmp_path / "f.mcap", clean_track(), edit={"/link": garbled})
+    with pytest.raises(LogError, match=r"/link: not valid JSON.*150\.000 s"):
         read_log(path)
 
 

@@ -95,7 +95,7 @@ def test_writer_logs_separation_for_plotting(tmp_path, scenario, flight):
     ]
     np.testing.assert_allclose(
         state["separation_m"], expected, atol=1e-6
-    )  # the writer re-parses the lon/lat scenario
+    )  # write_flight computes it as the flight loop does
 
 
 def test_non_finite_values_are_written_as_null(tmp_path, scenario):
