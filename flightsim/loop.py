@@ -35,7 +35,8 @@ from .guidance import check_waypoints
 from .logsession import ChildLog, Event, LogSession, open_log, sample_row
 from .sim import AircraftState, Environment, InitialState, Simulator
 
-TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times the route's length / airspeed
+TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times its expected duration
+MIN_PROGRESS_FRACTION = 0.1  # a leg into a wind at or above airspeed is still given an end
 GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear contact is caught too)
 STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
 LOG_BATCH = 200  # log samples per vectorized batch (20 s at 10 Hz)
@@ -45,6 +46,27 @@ PROGRESS_EVERY_S = 0.25  # wall-clock spacing of progress callbacks
 LOG_IN_CHILD = "fork" in multiprocessing.get_all_start_methods() and (os.cpu_count() or 1) > 1
 _WGS84_A_M = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
+
+
+def expected_duration_s(
+    waypoints_m: NDArray[np.float64], airspeed_mps: float, wind_mps: float, wind_from_deg: float
+) -> float:
+    """Time to fly the route's legs at ``airspeed_mps`` in a steady wind, seconds.
+
+    Per leg of unit direction u, the ground speed g along u solves |g u - w| = V (the wind
+    triangle): ``g = u.w + sqrt(V^2 - |w|^2 + (u.w)^2)``, with w the wind velocity (it blows
+    *from* ``wind_from_deg``, compass, so it points to from + 180). A leg the wind makes
+    unflyable (g below MIN_PROGRESS_FRACTION of V, or no solution) counts at that fraction.
+    """
+    to_rad = math.radians(wind_from_deg + 180.0)
+    wind = np.array([math.sin(to_rad), math.cos(to_rad)]) * wind_mps  # x east, y north
+    legs = np.diff(np.asarray(waypoints_m, dtype=float), axis=0)
+    length = np.hypot(legs[:, 0], legs[:, 1])
+    along = (legs @ wind) / np.where(length > 0, length, 1.0)
+    disc = airspeed_mps**2 - wind_mps**2 + along**2
+    ground = along + np.sqrt(np.maximum(disc, 0.0))
+    ground = np.maximum(np.where(disc >= 0, ground, 0.0), MIN_PROGRESS_FRACTION * airspeed_mps)
+    return float(np.sum(length / ground))
 
 
 class FlightEnd(Enum):
@@ -309,7 +331,9 @@ class _Flight:
         self.goal = len(wp) - 1
         self.leg_start_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(wp, axis=0).T))])
         self.route_m = float(self.leg_start_m[-1])
-        self.time_limit_s = TIME_LIMIT_FACTOR * self.route_m / flown.mission.airspeed_mps
+        self.time_limit_s = TIME_LIMIT_FACTOR * expected_duration_s(
+            wp, flown.mission.airspeed_mps, flown.sim.wind_mps, flown.sim.wind_from_deg
+        )
         self.progress = progress
         self.next_progress_wall_s = wall0_s
         self.end: FlightEnd | None = None
@@ -397,9 +421,10 @@ class _Flight:
         if t_s >= self.time_limit_s:
             self.end = FlightEnd.TIME_LIMIT
             self.reason = (
-                f"time limit {self.time_limit_s:.0f} s ({TIME_LIMIT_FACTOR:g} times the route at "
-                f"airspeed): the goal was not reached ({self._along_route_m() / 1000:.2f} of "
-                f"{self.route_m / 1000:.2f} km along the route)"
+                f"time limit {self.time_limit_s:.0f} s ({TIME_LIMIT_FACTOR:g} times the expected "
+                f"duration in this wind): the goal was not reached "
+                f"({self._along_route_m() / 1000:.2f} of {self.route_m / 1000:.2f} km along "
+                "the route)"
             )
             self.warnings.append(f"flight unfinished: {self.reason}")
             return True

@@ -175,17 +175,31 @@ def test_altitude_too_low_to_hold_is_loss_of_control(scenario: Scenario, tmp_pat
     assert "ground" in outcome.reason
 
 
+def test_the_expected_duration_follows_the_wind_triangle() -> None:
+    east = np.array([[0.0, 0.0], [1200.0, 0.0]])  # one leg flown towards the east
+    assert loop.expected_duration_s(east, 40.0, 0.0, 0.0) == pytest.approx(30.0)
+    assert loop.expected_duration_s(east, 40.0, 10.0, 90.0) == pytest.approx(1200 / 30)  # head
+    assert loop.expected_duration_s(east, 40.0, 10.0, 270.0) == pytest.approx(1200 / 50)  # tail
+    cross = 1200 / math.sqrt(40.0**2 - 30.0**2)
+    assert loop.expected_duration_s(east, 40.0, 30.0, 0.0) == pytest.approx(cross)
+    # no ground speed left: the leg still gets an end, at the minimum progress
+    floor = 1200 / (loop.MIN_PROGRESS_FRACTION * 40)
+    assert loop.expected_duration_s(east, 40.0, 45.0, 90.0) == pytest.approx(floor)
+
+
 def test_a_flight_that_cannot_reach_the_goal_hits_the_time_limit(
     scenario: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # a 45 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit, here
-    # 1.5 times the route at airspeed (shorter than the default, and named as it is set)
+    # 1.5 times the expected duration (shorter than the default, and named as it is set); the
+    # wind leaves no ground speed, so the leg is expected at MIN_PROGRESS_FRACTION of airspeed
     monkeypatch.setattr(loop, "TIME_LIMIT_FACTOR", 1.5)
     path = tmp_path / "t.mcap"
     outcome = fly(scenario, ROUTE[:2], path, wind=(45.0, 90.0))
     assert outcome.end is FlightEnd.TIME_LIMIT
-    assert outcome.duration_s == pytest.approx(1.5 * 1200 / 40, abs=0.2)
-    assert "time limit 45 s (1.5 times the route at airspeed)" in outcome.reason
+    expected_s = 1200 / (loop.MIN_PROGRESS_FRACTION * 40)
+    assert outcome.duration_s == pytest.approx(1.5 * expected_s, abs=0.2)
+    assert f"time limit {1.5 * expected_s:.0f} s (1.5 times the expected duration" in outcome.reason
     # an unfinished flight is a warning, in the log and for the caller, not routine news
     last = read_log(path).events.iloc[-1]
     assert last.message.startswith("end of flight: time_limit")
