@@ -33,9 +33,9 @@ def scenario() -> Scenario:
 
 def test_a_flight_cut_by_the_time_limit_is_incomplete(scenario, tmp_path: Path, capsys):
     path = tmp_path / "headwind.mcap"
-    # 30 m/s from the east against 40 m/s eastbound: 10 m/s over the ground, 1.5 km would take
-    # 150 s, the time limit is twice the route at airspeed (75 s)
-    outcome = fly(scenario, ROUTE, path, wind=(30.0, 90.0))
+    # 45 m/s from the east against 40 m/s eastbound: the aircraft is blown backwards and the
+    # time limit (twice the expected duration in that wind) ends the flight short of the goal
+    outcome = fly(scenario, ROUTE, path, wind=(45.0, 90.0))
     assert outcome.end is FlightEnd.TIME_LIMIT
     log = read_log(path)
     report = check_log(log)
