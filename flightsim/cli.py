@@ -23,13 +23,22 @@ from typing import IO, Any, NoReturn
 
 import numpy as np
 
+from logs import LogError, check_log, read_log, write_report_html
+from planner import PlannerError, PlanStatus, plan, read_route, route_to_geojson, verify_route
+from scenarios import Algorithm, Scenario, ScenarioError, load_scenario, resolve_scenario
+from scenarios.catalog import DEFAULT_SCENARIO, bundled_scenarios, describe
+from scenarios.coverage import corridor_coverage
+from scenarios.loader import available_aircraft, resolve_aircraft_dir
 from scenarios.model import MAX_WIND_MPS
 
 from .errors import FlightError
+from .loop import FlightOutcome, fly
 
 EXIT_OK = 0
 EXIT_FINDING = 1
 EXIT_BAD_INPUT = 2
+# the root exception of every stage: each means bad input
+BAD_INPUT = (ScenarioError, PlannerError, LogError, FlightError)
 
 
 class UsageError(FlightError):
@@ -110,7 +119,7 @@ def parse_seed(text: str) -> int:
     try:
         seed = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+        seed = -1
     if seed < 0:
         raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
     return seed
@@ -149,16 +158,13 @@ def _say(line: str = "") -> None:
 # -- loading -------------------------------------------------------------------------------------
 
 
-def _load(arg: str | None):  # -> (Scenario, Path)
-    from scenarios import load_scenario, resolve_scenario
+def _load(arg: str | None) -> tuple[Scenario, Path]:
 
     path = resolve_scenario(arg)
     return load_scenario(path), path
 
 
-def _aircraft_dir(scenario, path: Path) -> Path | None:
-    from scenarios.loader import resolve_aircraft_dir
-
+def _aircraft_dir(scenario: Scenario, path: Path) -> Path | None:
     return resolve_aircraft_dir(scenario, path.parent)
 
 
@@ -166,8 +172,6 @@ def _aircraft_dir(scenario, path: Path) -> Path | None:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from scenarios.catalog import DEFAULT_SCENARIO, bundled_scenarios, describe
-
     bundled = bundled_scenarios()
     width = max((len(n) for n in bundled), default=0)
     for name, path in bundled.items():
@@ -183,9 +187,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def scenario_summary_lines(scenario, path: Path) -> list[str]:
-    from scenarios.coverage import corridor_coverage
-
+def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
     infra, mission, storage = scenario.infrastructure, scenario.mission, scenario.storage
     about = f" — {scenario.description}" if scenario.description else ""
     start_goal_km = float(np.hypot(*np.subtract(mission.goal, mission.start))) / 1000
@@ -235,11 +237,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK if ok else EXIT_FINDING
 
 
-def plan_to_file(scenario, algorithm_name: str | None, out: Path):
+def plan_to_file(
+    scenario: Scenario, algorithm_name: str | None, out: Path
+) -> tuple[bool, np.ndarray | None]:
     """Plan, verify, write the route GeoJSON. Returns (ok, waypoints_m or None)."""
-    from planner import PlanStatus, plan, route_to_geojson, verify_route
-    from scenarios import Algorithm
-
     algorithm = Algorithm(algorithm_name) if algorithm_name else None
     result = plan(scenario, algorithm)
     name = result.algorithm.value
@@ -264,8 +265,6 @@ def plan_to_file(scenario, algorithm_name: str | None, out: Path):
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
-    from planner import read_route
-
     scenario, path = _load(args.scenario)
     waypoints = read_route(Path(args.route), scenario)
     check_route_endpoints(scenario, waypoints, args.route)
@@ -274,7 +273,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def check_route_endpoints(scenario, waypoints, route_arg: str) -> None:
+def check_route_endpoints(scenario: Scenario, waypoints: np.ndarray, route_arg: str) -> None:
     """A route flown for a scenario starts at its start and ends at its goal (SPEC.md)."""
     tolerance_m = max(scenario.planner.cell_m, 10.0)
     for which, index in (("start", 0), ("goal", -1)):
@@ -287,12 +286,16 @@ def check_route_endpoints(scenario, waypoints, route_arg: str) -> None:
             )
 
 
-def fly_to_file(scenario, path: Path, waypoints, out: Path, aircraft=None, wind=None, seed=None):
-    from flightsim import fly
-
+def fly_to_file(
+    scenario: Scenario,
+    path: Path,
+    waypoints: np.ndarray,
+    out: Path,
+    aircraft: str | None = None,
+    wind: Wind | None = None,
+    seed: int | None = None,
+) -> FlightOutcome:
     if aircraft is not None:
-        from scenarios.loader import available_aircraft
-
         names = available_aircraft(_aircraft_dir(scenario, path))
         if aircraft not in names:
             raise UsageError(
@@ -324,8 +327,6 @@ def fly_to_file(scenario, path: Path, waypoints, out: Path, aircraft=None, wind=
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from logs import check_log, read_log
-
     log = read_log(Path(args.flight))
     report = check_log(log)
     if args.json:
@@ -337,19 +338,15 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from logs import check_log, read_log, write_report_html
-
     flight = Path(args.flight)
-    log = read_log(flight)
     out = output_file(args.output, flight.with_suffix(".html"))
+    log = read_log(flight)
     write_report_html(log, check_log(log), out)
     _say(f"report: {out}")
     return EXIT_OK
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from logs import check_log, read_log, write_report_html
-
     scenario, path = _load(args.scenario)
     out_dir = output_dir(args.output, default_run_dir(scenario.name))
     ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
@@ -378,8 +375,6 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from scenarios import Algorithm
-
     parser = _Parser(
         prog="fitl",
         description="Flight-in-the-loop validation of UAV surveillance routes along linear "
@@ -434,15 +429,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _bad_input_errors() -> tuple[type[Exception], ...]:
-    """The root exceptions of every stage: each means bad input (exit 2)."""
-    from logs import LogError
-    from planner import PlannerError
-    from scenarios import ScenarioError
-
-    return (ScenarioError, PlannerError, LogError, FlightError)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     command = "fitl"
     try:
@@ -450,10 +436,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         command = f"fitl {args.command}"
         func: Callable[[argparse.Namespace], int] = args.func
-        bad_input = _bad_input_errors()
         try:
             return func(args)
-        except bad_input as e:
+        except BAD_INPUT as e:
             print(f"{command}: {e}", file=sys.stderr)
             return EXIT_BAD_INPUT
         except OSError as e:
