@@ -155,6 +155,12 @@ def _say(line: str = "") -> None:
     print(line, flush=True)
 
 
+def _status(line: str) -> None:
+    """What a long step is doing, on stderr, only for a person at a terminal."""
+    if sys.stderr.isatty():
+        print(line, file=sys.stderr, flush=True)
+
+
 # -- loading -------------------------------------------------------------------------------------
 
 
@@ -242,6 +248,8 @@ def plan_to_file(
 ) -> tuple[bool, np.ndarray | None]:
     """Plan, verify, write the route GeoJSON. Returns (ok, waypoints_m or None)."""
     algorithm = Algorithm(algorithm_name) if algorithm_name else None
+    chosen = (algorithm or scenario.planner.algorithm).value
+    _status(f"planning {scenario.name} with {chosen} (the first run compiles the planner)...")
     result = plan(scenario, algorithm)
     name = result.algorithm.value
     if result.status is not PlanStatus.FOUND:
@@ -354,6 +362,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_FINDING
     flight = out_dir / "flight.mcap"
     fly_to_file(scenario, path, waypoints, flight)
+    _status("checking the flight log and writing the report...")
     log = read_log(flight)
     report = check_log(log)
     write_json(out_dir / "check.json", report.to_dict())
