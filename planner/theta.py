@@ -1,96 +1,17 @@
 """Basic Theta* (Nash, Daniel, Koenig, Felner, "Theta*: Any-Angle Path Planning on Grids",
 JAIR 39, 2010): A* on cell centres where a neighbour takes the current node's parent as its
 own whenever the two see each other. No turn, leg or storage constraint: the seed's baseline.
+The loop is ``_best_first``'s, with the shortcut.
 """
 
 from __future__ import annotations
 
-import heapq
-import math
-
-import numpy as np
-from numba import njit
-
-from . import _search_common as sc
-from ._kernels import NEIGHBOURS, segment_clear, segment_clear_fast
-from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
-
-
-@njit(cache=True)
-def _search(free, clear, sx, sy, gx, gy, s_cell, g_cell, parent):
-    # parent (out): the search tree, -1 at the root; only scalars come back (_search_common)
-    ny, nx = free.shape
-    cid, flat_of = sc.compact_ids(free)
-    n = flat_of.size
-    if parent.size != n:
-        raise ValueError("parent must hold one entry a free cell")
-    parent[:] = -1
-    g = np.full(n, np.inf)
-    closed = np.zeros(n, np.uint8)
-    heap = [(0.0, np.int64(0))]
-    heap.pop()
-    s = np.int64(cid[s_cell])
-    g[s] = 0.0
-    heapq.heappush(heap, (math.hypot(gx - sx, gy - sy), np.int64(s)))
-    expansions = 0
-    found = -1
-    while len(heap) > 0:
-        _, c = heapq.heappop(heap)
-        if closed[c]:
-            continue
-        c_flat = flat_of[c]
-        if c_flat == g_cell:
-            found = c
-            break
-        closed[c] = 1
-        expansions += 1
-        cx, cy = sc.cell_pos(c_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-        p = parent[c]
-        px = py = 0.0
-        if p >= 0:
-            px, py = sc.cell_pos(flat_of[p], nx, s_cell, g_cell, sx, sy, gx, gy)
-        ix = c_flat % nx
-        iy = c_flat // nx
-        for k in range(8):
-            jx = ix + NEIGHBOURS[k, 0]
-            jy = iy + NEIGHBOURS[k, 1]
-            if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
-                continue
-            n_flat = jy * nx + jx
-            m = np.int64(cid[n_flat])
-            if m < 0 or closed[m]:
-                continue
-            qx, qy = sc.cell_pos(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-            if p >= 0 and segment_clear_fast(free, clear, px, py, qx, qy):
-                par = p
-                gn = g[p] + math.hypot(qx - px, qy - py)
-            elif segment_clear(free, cx, cy, qx, qy):
-                par = c
-                gn = g[c] + math.hypot(qx - cx, qy - cy)
-            else:
-                continue
-            if gn < g[m] - 1e-12:
-                g[m] = gn
-                parent[m] = par
-                heapq.heappush(heap, (gn + math.hypot(gx - qx, gy - qy), m))
-    return found, expansions
+from . import _best_first
+from .world import XY, Constraints, RasterWorld, SearchOutcome
 
 
 def search(
     world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints | None = None
 ) -> SearchOutcome:
     """Shortest any-angle path on free cells; ``constraints`` is ignored (the baseline)."""
-    (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
-    why = sc.unreachable_reason(world, s_cell, g_cell)
-    if why is not None:
-        return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
-    parent = sc.parent_buffer(world.free_u8)
-    found, expansions = _search(
-        world.free_u8, world.clearance, sx, sy, gx, gy, s_cell, g_cell, parent
-    )
-    if found < 0:
-        return SearchOutcome(False, np.empty((0, 2)), expansions, reason="no path")
-    pts = sc.route_points(world.free_u8, parent, found, 1, s_cell, g_cell, sx, sy, gx, gy)
-    if len(pts) == 1:
-        pts = np.array([[sx, sy], [gx, gy]])
-    return SearchOutcome(True, sc.path_to_metres(world, pts, start_m, goal_m), expansions)
+    return _best_first.search(world, start_m, goal_m, any_angle=True)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from numba.core import types
 
-from planner import astar, constrained_theta, theta
+from planner import _best_first, astar, constrained_theta, theta
 from planner.world import Constraints, RasterWorld
 
 # The real CLI, with the registry's constrained-theta entry wrapped to say when the search
@@ -97,13 +97,21 @@ def test_ctrl_c_during_the_search_exits_130_and_writes_nothing(tmp_path: Path) -
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("module", [astar, theta, constrained_theta], ids=lambda m: m.__name__)
-def test_search_kernels_return_no_array(module) -> None:
+@pytest.mark.parametrize(
+    ("module", "kernel"),
+    [
+        (astar, _best_first._astar),
+        (theta, _best_first._theta),
+        (constrained_theta, constrained_theta._search),
+    ],
+    ids=["astar", "theta", "constrained_theta"],
+)
+def test_search_kernels_return_no_array(module, kernel) -> None:
     """A kernel's result tuple must not hold an array (the boxing that breaks under Ctrl-C);
     checked on the compiled signatures, since a timed SIGINT per algorithm would be slow."""
     out = module.search(small_world(), SMALL_START_M, SMALL_GOAL_M, SMALL_CONSTRAINTS)
     assert out.found and math.dist(out.waypoints_m[-1], SMALL_GOAL_M) < 1e-9
-    signatures = module._search.nopython_signatures
+    signatures = kernel.nopython_signatures
     assert signatures
     for sig in signatures:
         ret = sig.return_type
