@@ -121,6 +121,22 @@ def test_every_returned_route_passes_the_verifier() -> None:
         assert n >= MIN_FOUND_SHARE * examples, (search.__module__, n, examples)
 
 
+@SETTINGS
+@given(worlds())
+def test_theta_and_astar_share_reachability_and_theta_is_no_longer(case) -> None:
+    """One kernel, shortcut on or off: the same cells are reachable, the shortcut only ever
+    replaces a two-leg path by a straight one (triangle inequality), and an 8-connected path
+    is never shorter than the straight line."""
+    world, start, goal, _ = case
+    a = astar.search(world, start, goal)
+    t = theta.search(world, start, goal)
+    assert a.found == t.found
+    if a.found:
+        assert math.dist(start, goal) - 1e-9 <= t.length_m <= a.length_m + 1e-9
+        if world.segment_clear(start, goal):  # the shortcut reaches back to the start
+            assert len(t.waypoints_m) == 2, t.waypoints_m
+
+
 @settings(
     SETTINGS, derandomize=True
 )  # a fixed sample: a completeness gap is a finding, not a flake
