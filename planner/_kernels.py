@@ -58,6 +58,17 @@ def segment_clear(free: np.ndarray, ax: float, ay: float, bx: float, by: float) 
 
 
 @njit(cache=True)
+def _walk_axis(a: float, d: float) -> tuple[int, float, float]:
+    """One axis of the Amanatides-Woo walk from coordinate ``a`` moving ``d`` per unit t:
+    (cell step, t at the first cell edge, t per cell)."""
+    if d > 0:
+        return 1, (math.floor(a) + 1 - a) / d, 1.0 / d
+    if d < 0:
+        return -1, (a - math.floor(a)) / -d, -1.0 / d
+    return 0, math.inf, math.inf
+
+
+@njit(cache=True)
 def hole_run(
     hole: np.ndarray, ax: float, ay: float, bx: float, by: float, run0: float
 ) -> tuple[float, float]:
@@ -77,31 +88,8 @@ def hole_run(
         return best, run
     ix = math.floor(ax)
     iy = math.floor(ay)
-    inf = math.inf
-    if dx > 0:
-        step_x = 1
-        t_max_x = (ix + 1 - ax) / dx
-        t_dx = 1.0 / dx
-    elif dx < 0:
-        step_x = -1
-        t_max_x = (ax - ix) / -dx
-        t_dx = -1.0 / dx
-    else:
-        step_x = 0
-        t_max_x = inf
-        t_dx = inf
-    if dy > 0:
-        step_y = 1
-        t_max_y = (iy + 1 - ay) / dy
-        t_dy = 1.0 / dy
-    elif dy < 0:
-        step_y = -1
-        t_max_y = (ay - iy) / -dy
-        t_dy = -1.0 / dy
-    else:
-        step_y = 0
-        t_max_y = inf
-        t_dy = inf
+    step_x, t_max_x, t_dx = _walk_axis(ax, dx)
+    step_y, t_max_y, t_dy = _walk_axis(ay, dy)
     t = 0.0
     while True:
         t_next = min(t_max_x, t_max_y, 1.0)
