@@ -27,11 +27,10 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString
 
+from bench._common import bare_simulator, emit
 from flightsim import FlightEnd, fly, loop
-from flightsim.sim import Environment, InitialState, Simulator
 from logs import read_log
 from scenarios import load_scenario, parse_scenario, resolve_scenario
-from scenarios.frame import local_to_lonlat
 from scenarios.model import Scenario
 
 TURN_DEG = 30.0
@@ -138,18 +137,6 @@ def quality(out: list[str], tmp: Path) -> bool:
     return ok
 
 
-def bare_jsbsim_s(scenario: Scenario, start_xy: np.ndarray, steps: int) -> float:
-    """Wall time of JSBSim alone: the same aircraft, trimmed at the same start, stepped
-    ``steps`` times in a tight Python loop (no property access)."""
-    sim = Simulator(scenario.aircraft.model, scenario.sim.rate_hz)
-    lon, lat = (float(v) for v in local_to_lonlat(start_xy[0], start_xy[1], scenario.origin))
-    m = scenario.mission
-    sim.start(InitialState(lat, lon, m.altitude_m, m.airspeed_mps, 45.0), Environment())
-    t0 = time.perf_counter()
-    sim.run(steps)
-    return time.perf_counter() - t0
-
-
 def speed(out: list[str], tmp: Path) -> None:
     scenario = load_scenario(resolve_scenario(None))
     try:
@@ -176,7 +163,10 @@ def speed(out: list[str], tmp: Path) -> None:
                 outcome = fly(scenario, route, tmp / "default.mcap")
                 runs.append(outcome.wall_time_s)
             steps = round(outcome.duration_s * scenario.sim.rate_hz)
-            bares.append(bare_jsbsim_s(scenario, route[0], steps))
+            sim = bare_simulator(scenario)
+            t0 = time.perf_counter()
+            sim.run(steps)
+            bares.append(time.perf_counter() - t0)
     finally:
         loop.LOG_IN_CHILD = default_mode
     bare_s = min(bares)
@@ -210,10 +200,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         ok = quality(out, Path(tmp))
         speed(out, Path(tmp))
-    text = "\n".join(out) + "\n"
-    print(text, end="")
-    if args.output:
-        args.output.write_text(text, encoding="utf-8")
+    emit(out, args.output)
     return 0 if ok else 1
 
 

@@ -1,9 +1,9 @@
 """Link-budget throughput: point evaluations per second per station, for each path-loss model.
 
-Run: ``python bench/link.py [-o bench/results/link.txt]``. The issue's target is >= 1e6
-point-evaluations per second per station on one core. Also measured: one-point calls (the
-flight loop's use) and ``hole_mask`` over the default scenario's planner grid. The machine is
-shared and noisy, so each figure is the best of several repeats within one run.
+Run from the repository root: ``python -m bench.link [-o bench/results/link.txt]``. The issue's
+target is >= 1e6 point-evaluations per second per station on one core. Also measured: one-point
+calls (the flight loop's use) and ``hole_mask`` over the default scenario's planner grid. The
+machine is shared and noisy, so each figure is the best of several repeats within one run.
 """
 
 from __future__ import annotations
@@ -11,29 +11,17 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import sys
-import time
-from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from bench._common import best_time_s, emit
 from scenarios import RadioModel, Scenario, bundled_scenarios, load_scenario
 from scenarios.coverage import hole_mask
 from scenarios.link import link_at
 
 TARGET_PER_S_PER_STATION = 1e6
-
-
-def best_time_s(fn: Callable[[], object], repeats: int) -> float:
-    fn()  # warm caches (pyproj, numpy dispatch) before timing
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def with_model(s: Scenario, model: RadioModel) -> Scenario:
@@ -82,11 +70,7 @@ def main() -> int:
     ap.add_argument("-n", "--points", type=int, default=1_000_000)
     ap.add_argument("-r", "--repeats", type=int, default=5)
     args = ap.parse_args()
-    lines = run(args.points, args.repeats)
-    text = "\n".join(lines) + "\n"
-    sys.stdout.write(text)
-    if args.output:
-        args.output.write_text(text, encoding="utf-8")
+    emit(run(args.points, args.repeats), args.output)
     return 0
 
 

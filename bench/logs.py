@@ -1,10 +1,11 @@
 """Flight-log cost: write, read, check and report a synthetic one-hour 10 Hz flight.
 
-Run: ``python bench/logs.py [-o bench/results/logs.txt]``. Targets (issue 5): checking takes
-<= 1 s; the writer's cost per logged sample (one /aircraft/fix, /aircraft/state and /link
-message) is small against the JSBSim steps it logs, measured here in the same run (c172x at
-the scenario's 120 Hz, so 12 steps per 10 Hz sample). The machine is shared and noisy: each
-figure is the best of several repeats, and the comparison is a ratio within one run.
+Run from the repository root: ``python -m bench.logs [-o bench/results/logs.txt]``. Targets
+(issue 5): checking takes <= 1 s; the writer's cost per logged sample (one /aircraft/fix,
+/aircraft/state and /link message) is small against the JSBSim steps it logs, measured here in
+the same run (c172x at the scenario's 120 Hz, so 12 steps per 10 Hz sample). The machine is
+shared and noisy: each figure is the best of several repeats, and the comparison is a ratio
+within one run.
 """
 
 from __future__ import annotations
@@ -14,61 +15,22 @@ import os
 import platform
 import sys
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
 
-import jsbsim
 import numpy as np
 import pandas as pd
 
 # run as a script, sys.path[0] is bench/, where this very file would shadow the `logs` package
 sys.path[0] = str(Path(__file__).resolve().parent.parent)
 
+from bench._common import bare_simulator, best_time_s, emit  # noqa: E402
 from logs import check_log, read_log, write_report_html  # noqa: E402
 from logs import reader as log_reader  # noqa: E402
 from logs.synthetic import synthetic_flight, write_flight  # noqa: E402
 from scenarios import bundled_scenarios, load_scenario  # noqa: E402
 
 CHECK_TARGET_S = 1.0
-
-
-def best_time_s(fn: Callable[[], object], repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def jsbsim_step_s(rate_hz: float, steps: int, repeats: int) -> float:
-    """Seconds per ``FGFDMExec.run()`` of c172x in cruise (what the flight loop calls)."""
-    fdm = jsbsim.FGFDMExec(None)
-    fdm.set_debug_level(0)
-    fdm.load_model("c172x")
-    n = 0
-    while fdm.set_output_filename(n, os.devnull):
-        n += 1
-    fdm.disable_output()
-    fdm.set_dt(1.0 / rate_hz)
-    for prop, value in (
-        ("ic/h-sl-ft", 500.0),
-        ("ic/vc-kts", 80.0),
-        ("ic/psi-true-deg", 90.0),
-        ("ic/lat-geod-deg", 12.8),
-        ("ic/long-gc-deg", 77.45),
-    ):
-        fdm[prop] = value
-    fdm.run_ic()
-    fdm["fcs/throttle-cmd-norm"] = 0.7
-    fdm["propulsion/set-running"] = -1
-
-    def run() -> None:
-        for _ in range(steps):
-            fdm.run()
-
-    return best_time_s(run, repeats) / steps
 
 
 def _validation(path: Path) -> Callable[[], object]:
@@ -108,7 +70,9 @@ def run(duration_s: float, repeats: int) -> list[str]:
 
     rate_hz = scenario.sim.rate_hz
     steps_per_sample = rate_hz / scenario.sim.log_rate_hz
-    step_s = jsbsim_step_s(rate_hz, 2400, repeats)
+    steps = 2400
+    sim = bare_simulator(scenario)
+    step_s = best_time_s(lambda: sim.run(steps), repeats) / steps
     per_sample_s = write_s / n
     ok = "ok" if check_s <= CHECK_TARGET_S else "ABOVE TARGET"
     return [
@@ -136,10 +100,7 @@ def main() -> int:
     ap.add_argument("-d", "--duration", type=float, default=3600.0, help="flight seconds")
     ap.add_argument("-r", "--repeats", type=int, default=3)
     args = ap.parse_args()
-    text = "\n".join(run(args.duration, args.repeats)) + "\n"
-    sys.stdout.write(text)
-    if args.output:
-        args.output.write_text(text, encoding="utf-8")
+    emit(run(args.duration, args.repeats), args.output)
     return 0
 
 
