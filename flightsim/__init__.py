@@ -1,7 +1,7 @@
 """flightsim: fly a route in JSBSim with fitl's own autopilot and log the flight (SPEC.md).
 
-The only package that imports jsbsim. ``fly`` is the entry point; ``flightsim.cli`` is the
-``fitl`` command and is not imported here.
+The only package that imports jsbsim. ``fly`` is the entry point; the ``fitl`` command lives in
+the ``fitl`` package (the only one that imports every stage).
 """
 
 from .errors import FlightError

@@ -45,11 +45,12 @@ from .model import (
     Scenario,
     SimSettings,
     Storage,
+    Validation,
 )
 
 TOP_LEVEL_KEYS = frozenset(
     {"name", "description", "crs", "origin", "infrastructure", "mission", "aircraft",
-     "no_fly", "base_station", "radio", "storage", "planner", "sim"}
+     "no_fly", "base_station", "radio", "storage", "planner", "sim", "validation"}
 )  # fmt: skip
 # the planner rasterizes the corridor's bounding box: beyond this it needs several GB
 MAX_GRID_CELLS = 50_000_000
@@ -138,9 +139,30 @@ def _show(value: Any) -> str:
     return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
 
 
+MAX_LIST_ITEMS = 10_000  # a list in a scenario longer than this is a mistake
+
+
+def _list_converter(item: Any) -> Callable[[Any, str], tuple[Any, ...]]:
+    """A TOML array -> a tuple of ``item`` values (a lone value is refused: say ``[0]``)."""
+    convert, _ = _scalar_converter(item)
+
+    def to_tuple(value: Any, field_path: str) -> tuple[Any, ...]:
+        if not isinstance(value, list):
+            raise FieldError(field_path, f"must be a list, got {_show(value)}")
+        if len(value) > MAX_LIST_ITEMS:
+            raise FieldError(field_path, f"has {len(value)} items (at most {MAX_LIST_ITEMS})")
+        return tuple(convert(v, field_path) for v in value)
+
+    return to_tuple
+
+
 def _scalar_converter(annotation: Any) -> tuple[Callable[[Any, str], Any], bool]:
-    """(converter, optional) for a dataclass field annotation."""
+    """(converter, optional) for a dataclass field annotation (scalars and tuples of them)."""
     optional = False
+    if typing.get_origin(annotation) is tuple:
+        item, ellipsis = typing.get_args(annotation)
+        assert ellipsis is Ellipsis, annotation  # only homogeneous tuples are fields
+        return _list_converter(item), False
     origin = typing.get_origin(annotation)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
@@ -460,7 +482,9 @@ def parse_scenario(
         if section not in data:
             raise src.error(section, "is required")
     tables: dict[str, dict[str, Any]] = {}
-    for section in ("infrastructure", "mission", "aircraft", "radio", "storage", "planner", "sim"):
+    for section in (
+        "infrastructure", "mission", "aircraft", "radio", "storage", "planner", "sim", "validation"
+    ):  # fmt: skip
         try:
             tables[section] = _table(data.get(section, {}), section)
         except FieldError as e:
@@ -499,6 +523,7 @@ def parse_scenario(
         storage=_build(Storage, tables["storage"], "storage", src),
         planner=_build(PlannerSettings, tables["planner"], "planner", src),
         sim=_build(SimSettings, tables["sim"], "sim", src),
+        validation=_build(Validation, tables["validation"], "validation", src),
         description=description,
     )
     _check_cross_section(scenario, src)
@@ -696,7 +721,10 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
             v = getattr(obj, f.name)
             if f.name in skip or v is None:
                 continue
-            out[f.name] = v.value if isinstance(v, Enum) else v
+            if isinstance(v, tuple):
+                out[f.name] = [x.value if isinstance(x, Enum) else x for x in v]
+            else:
+                out[f.name] = v.value if isinstance(v, Enum) else v
         return out
 
     infra = s.infrastructure
@@ -722,4 +750,5 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "storage": fields(s.storage),
         "planner": fields(s.planner),
         "sim": fields(s.sim),
+        "validation": fields(s.validation),
     }  # fmt: skip

@@ -200,6 +200,7 @@ class Mission:
     start: XY
     goal: XY
     altitude_m: float = 150.0
+    altitude_tol_m: float = 30.0  # the check's band about the route's altitude, +-metres
     airspeed_mps: float = 30.0
 
     def __post_init__(self) -> None:
@@ -211,6 +212,7 @@ class Mission:
             f"must be at most {MAX_ALTITUDE_M:g} m (no surveillance UAV flies higher), got"
             f" {self.altitude_m:g}",
         )
+        _positive(self.altitude_tol_m, "altitude_tol_m")
         _positive(self.airspeed_mps, "airspeed_mps")
         _require(math.dist(self.start, self.goal) > 0, "goal", "is the same point as the start")
 
@@ -324,6 +326,67 @@ class SimSettings:
         _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
 
 
+MAX_VALIDATION_CASES = 100_000  # a sweep larger than this is a typo, not a campaign
+
+
+@dataclass(frozen=True)
+class Validation:
+    """The conditions `fitl sweep` and the pytest plugin fly a route in (SPEC.md [validation]).
+
+    ``samples == 0``: the full grid, wind speeds x directions x turbulence x seeds x aircraft.
+    ``samples > 0``: that many Monte Carlo draws, wind speed and direction uniform over the
+    [min, max] of their lists, seeded by ``seeds[0]``. ``aircraft``: models flown besides
+    ``[aircraft] model``.
+    """
+
+    wind_mps: tuple[float, ...] = (0.0,)
+    wind_from_deg: tuple[float, ...] = (270.0,)
+    turbulence: tuple[Turbulence, ...] = (Turbulence.NONE,)
+    seeds: tuple[int, ...] = (0,)
+    aircraft: tuple[str, ...] = ()
+    samples: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("wind_mps", "wind_from_deg", "turbulence", "seeds"):
+            _require(len(getattr(self, name)) > 0, name, "must list at least one value")
+        for v in self.wind_mps:
+            _require(
+                math.isfinite(v) and 0 <= v <= MAX_WIND_MPS,
+                "wind_mps",
+                f"every speed must be in [0, {MAX_WIND_MPS:g}] m/s, got {v:g}",
+            )
+        for v in self.wind_from_deg:
+            _compass(v, "wind_from_deg")
+        for v in self.seeds:
+            _require(v >= 0, "seeds", f"every seed must be >= 0, got {v}")
+        for v in self.aircraft:
+            _require(bool(v), "aircraft", "names must not be empty")
+        _require(
+            0 <= self.samples <= MAX_VALIDATION_CASES,
+            "samples",
+            f"must be in [0, {MAX_VALIDATION_CASES}], got {self.samples}",
+        )
+        _require(
+            self.case_count <= MAX_VALIDATION_CASES,
+            "wind_mps",
+            f"the grid has {self.case_count} cases (at most {MAX_VALIDATION_CASES})",
+        )
+
+    @property
+    def case_count(self) -> int:
+        """How many cases the table asks for (each aircraft counts, the scenario's own too)."""
+        models = 1 + len(self.aircraft)
+        if self.samples:
+            return self.samples * len(self.turbulence) * models
+        return (
+            len(self.wind_mps)
+            * len(self.wind_from_deg)
+            * len(self.turbulence)
+            * len(self.seeds)
+            * models
+        )
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A fully resolved scenario; geometry in the local frame centred at ``origin``.
@@ -344,6 +407,7 @@ class Scenario:
     storage: Storage = field(default_factory=Storage)
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     sim: SimSettings = field(default_factory=SimSettings)
+    validation: Validation = field(default_factory=Validation)
     description: str = ""
 
     @property

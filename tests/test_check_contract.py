@@ -14,7 +14,7 @@ import pytest
 from mcap.writer import CompressionType, Writer
 from pyproj import Transformer
 
-from flightsim.cli import main
+from fitl.cli import main
 from logs import LogError, check_log, read_log
 
 ORIGIN = (10.0, 50.0)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fitl.cli import main
 from flightsim import FlightEnd, fly
-from flightsim.cli import main
 from logs import ViolationKind, check_log, read_log
 from scenarios import parse_scenario
 from scenarios.model import Scenario

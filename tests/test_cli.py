@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from flightsim.cli import default_run_dir, main, parse_wind
+from fitl.cli import default_run_dir, main, parse_wind
 from scenarios import bundled_scenarios
 
 from .conftest import BASE_TOML
@@ -19,7 +19,7 @@ from .conftest import BASE_TOML
 def fitl(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     """Run the real command in a subprocess (console entry point's module)."""
     return subprocess.run(
-        [sys.executable, "-m", "flightsim.cli", *args],
+        [sys.executable, "-m", "fitl.cli", *args],
         capture_output=True,
         text=True,
         cwd=cwd,

@@ -42,7 +42,7 @@ def fitl(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     # install can resolve the packages as namespaces)
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.run(
-        [sys.executable, "-m", "flightsim.cli", *args],
+        [sys.executable, "-m", "fitl.cli", *args],
         cwd=cwd,
         env=env,
         capture_output=True,

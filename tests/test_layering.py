@@ -1,5 +1,6 @@
 """The layout is the design: each stage imports only the stages before it, and only
-`flightsim` imports jsbsim. Checked on the source, so a stray import fails here, not in review."""
+`flightsim` imports jsbsim (`fitl`, the face users touch, is the last stage). Checked on the
+source, so a stray import fails here, not in review."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-STAGES = ["scenarios", "planner", "logs", "flightsim"]
+STAGES = ["scenarios", "planner", "logs", "flightsim", "fitl"]
 
 
 def _imported_top_levels(path: Path) -> set[str]:
@@ -32,7 +33,7 @@ def test_a_stage_imports_only_earlier_stages(stage: str) -> None:
     assert {k: v for k, v in offenders.items() if v} == {}
 
 
-@pytest.mark.parametrize("stage", ["scenarios", "planner", "logs"])
+@pytest.mark.parametrize("stage", ["scenarios", "planner", "logs", "fitl"])
 def test_only_flightsim_imports_jsbsim(stage: str) -> None:
     users = [
         str(p.relative_to(ROOT))

@@ -42,7 +42,7 @@ CLI_WITH_TRACED_SEARCH = textwrap.dedent(
             raise
 
     planner.ALGORITHMS[Algorithm.CONSTRAINED_THETA] = traced
-    runpy.run_module("flightsim.cli", run_name="__main__", alter_sys=True)
+    runpy.run_module("fitl.cli", run_name="__main__", alter_sys=True)
     """
 )
 # The powerline search kernel runs >= 1 s on this machine; the signal lands well inside it.

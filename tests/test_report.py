@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pyproj import Geod
 
-from flightsim.cli import main
+from fitl.cli import main
 from logs import check_log, read_log, write_report_html
 from logs.synthetic import synthetic_flight, write_flight
 from scenarios import load_scenario, resolve_scenario

@@ -23,6 +23,8 @@ from typing import IO, Any, NoReturn
 
 import numpy as np
 
+from flightsim.errors import FlightError
+from flightsim.loop import FlightOutcome, fly
 from logs import LogError, check_log, read_log, write_report_html
 from planner import PlannerError, PlanStatus, plan, read_route, route_to_geojson, verify_route
 from scenarios import Algorithm, Scenario, ScenarioError, load_scenario, resolve_scenario
@@ -30,9 +32,6 @@ from scenarios.catalog import DEFAULT_SCENARIO, bundled_scenarios, describe
 from scenarios.coverage import corridor_coverage
 from scenarios.loader import available_aircraft, resolve_aircraft_dir
 from scenarios.model import MAX_WIND_MPS
-
-from .errors import FlightError
-from .loop import FlightOutcome, fly
 
 EXIT_OK = 0
 EXIT_FINDING = 1
