@@ -10,7 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from fitl.cli import default_run_dir, main, parse_wind
+from fitl.cli import main
+from fitl.outputs import default_run_dir
+from fitl.wind import parse_wind
 from scenarios import bundled_scenarios
 
 from .conftest import BASE_TOML

@@ -1,0 +1,214 @@
+"""The subcommands of ``fitl`` (SPEC.md "Command line"): each loads its inputs, calls one
+library function per stage and maps outcomes to exit codes. Imported only once a command runs,
+so ``fitl --help`` does not pay for the stages."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from flightsim.loop import FlightOutcome, fly
+from logs import check_log, read_log, write_report_html
+from planner import PlanStatus, plan, read_route, route_to_geojson, verify_route
+from scenarios import Algorithm, Scenario, load_scenario, resolve_scenario
+from scenarios.catalog import DEFAULT_SCENARIO, bundled_scenarios, describe
+from scenarios.coverage import corridor_coverage
+from scenarios.loader import available_aircraft, resolve_aircraft_dir
+
+from .errors import UsageError
+from .exits import EXIT_FINDING, EXIT_OK
+from .outputs import default_run_dir, output_dir, output_file, write_json
+from .terminal import Progress, say, status
+from .wind import Wind
+
+# -- loading -------------------------------------------------------------------------------------
+
+
+def _load(arg: str | None) -> tuple[Scenario, Path]:
+
+    path = resolve_scenario(arg)
+    return load_scenario(path), path
+
+
+def _aircraft_dir(scenario: Scenario, path: Path) -> Path | None:
+    return resolve_aircraft_dir(scenario, path.parent)
+
+
+# -- subcommands ---------------------------------------------------------------------------------
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    bundled = bundled_scenarios()
+    width = max((len(n) for n in bundled), default=0)
+    for name, path in bundled.items():
+        marker = " (default)" if name == DEFAULT_SCENARIO else ""
+        say(f"{name:<{width}}  {describe(path)}{marker}")
+    return EXIT_OK
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    scenario, path = _load(args.scenario)
+    for line in scenario_summary_lines(scenario, path):
+        say(line)
+    return EXIT_OK
+
+
+def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
+    infra, mission, storage = scenario.infrastructure, scenario.mission, scenario.storage
+    about = f" — {scenario.description}" if scenario.description else ""
+    start_goal_km = float(np.hypot(*np.subtract(mission.goal, mission.start))) / 1000
+    no_fly_km2 = sum(z.polygon.area for z in scenario.no_fly) / 1e6
+    return [
+        f"{path}: valid",
+        f"scenario        {scenario.name}{about}",
+        f"infrastructure  {infra.line.length / 1000:.2f} km line,"
+        f" corridor {infra.row_m:g}-{infra.dof_m:g} m ({infra.corridor.area / 1e6:.2f} km²)",
+        f"mission         {start_goal_km:.2f} km start to goal, {mission.altitude_m:g} m MSL,"
+        f" {mission.airspeed_mps:g} m/s, aircraft {scenario.aircraft.model}",
+        f"no-fly zones    {len(scenario.no_fly)} ({no_fly_km2:.3f} km²)",
+        f"base stations   {len(scenario.base_stations)}, radio {scenario.radio.model.value}",
+        f"storage         {storage.capacity_mb:g} MB at {storage.video_mbps:g} Mbit/s:"
+        f" d_zero {scenario.d_zero_m / 1000:.2f} km",
+        *corridor_coverage(scenario).summary_lines(),
+    ]
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    scenario, _ = _load(args.scenario)
+    out = output_file(args.output, default_run_dir(scenario.name) / "route.geojson")
+    ok, _ = plan_to_file(scenario, args.algorithm, out)
+    return EXIT_OK if ok else EXIT_FINDING
+
+
+def plan_to_file(
+    scenario: Scenario, algorithm_name: str | None, out: Path
+) -> tuple[bool, np.ndarray | None]:
+    """Plan, verify, write the route GeoJSON. Returns (ok, waypoints_m or None)."""
+    algorithm = Algorithm(algorithm_name) if algorithm_name else None
+    chosen = (algorithm or scenario.planner.algorithm).value
+    status(f"planning {scenario.name} with {chosen} (the first run compiles the planner)...")
+    result = plan(scenario, algorithm)
+    name = result.algorithm.value
+    if result.status is not PlanStatus.FOUND:
+        print(f"{scenario.name}: no feasible route ({name}): {result.reason}", file=sys.stderr)
+        return False, None
+    problems = verify_route(scenario, result.waypoints_m)
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        print(
+            f"{scenario.name}: {name} returned a route that breaks the constraints, not written:"
+            f" {problems[0].message}{more}",
+            file=sys.stderr,
+        )
+        return False, None
+    write_json(out, route_to_geojson(scenario, result))
+    say(
+        f"route: {out} ({len(result.waypoints_m)} waypoints, {result.length_m / 1000:.2f} km,"
+        f" {name}, {result.expansions} expansions, {result.plan_time_s:.2f} s)"
+    )
+    return True, result.waypoints_m
+
+
+def cmd_fly(args: argparse.Namespace) -> int:
+    scenario, path = _load(args.scenario)
+    waypoints = read_route(Path(args.route), scenario)
+    check_route_endpoints(scenario, waypoints, args.route)
+    out = output_file(args.output, default_run_dir(scenario.name) / "flight.mcap")
+    fly_to_file(scenario, path, waypoints, out, args.aircraft, args.wind, args.seed)
+    return EXIT_OK
+
+
+def check_route_endpoints(scenario: Scenario, waypoints: np.ndarray, route_arg: str) -> None:
+    """A route flown for a scenario starts at its start and ends at its goal (SPEC.md)."""
+    tolerance_m = max(scenario.planner.cell_m, 10.0)
+    for which, index in (("start", 0), ("goal", -1)):
+        gap_m = float(np.hypot(*np.subtract(waypoints[index], getattr(scenario.mission, which))))
+        if gap_m > tolerance_m:
+            end = "starts" if index == 0 else "ends"
+            raise UsageError(
+                f"{route_arg}: the route {end} {gap_m:,.0f} m from the scenario's {which}"
+                f" (tolerance {tolerance_m:g} m): is it a route for {scenario.name!r}?"
+            )
+
+
+def fly_to_file(
+    scenario: Scenario,
+    path: Path,
+    waypoints: np.ndarray,
+    out: Path,
+    aircraft: str | None = None,
+    wind: Wind | None = None,
+    seed: int | None = None,
+) -> FlightOutcome:
+    if aircraft is not None:
+        names = available_aircraft(_aircraft_dir(scenario, path))
+        if aircraft not in names:
+            raise UsageError(
+                f"--aircraft: unknown JSBSim aircraft {aircraft!r}; available: {', '.join(names)}"
+            )
+    progress = Progress("flying")
+    try:
+        outcome = fly(
+            scenario,
+            waypoints,
+            out,
+            aircraft_model=aircraft,
+            wind=(wind.speed_mps, wind.from_deg) if wind else None,
+            seed=seed,
+            progress=progress,
+            aircraft_dir=_aircraft_dir(scenario, path),
+        )
+    finally:
+        progress.close()
+    for warning in outcome.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    say(
+        f"flight: {out} ({outcome.end.value}: {outcome.reason};"
+        f" {outcome.duration_s:.0f} s simulated,"
+        f" {outcome.distance_m / 1000:.2f} km, max buffer {outcome.max_buffer_mb:.0f} MB,"
+        f" {outcome.wall_time_s:.1f} s wall)"
+    )
+    return outcome
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    log = read_log(Path(args.flight))
+    report = check_log(log)
+    if args.json:
+        say(json.dumps(report.to_dict(), indent=2))
+    else:
+        for line in report.summary_lines():
+            say(line)
+    return EXIT_OK if report.ok else EXIT_FINDING
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    flight = Path(args.flight)
+    out = output_file(args.output, flight.with_suffix(".html"))
+    log = read_log(flight)
+    write_report_html(log, check_log(log), out)
+    say(f"report: {out}")
+    return EXIT_OK
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    scenario, path = _load(args.scenario)
+    out_dir = output_dir(args.output, default_run_dir(scenario.name))
+    ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
+    if not ok:
+        return EXIT_FINDING
+    flight = out_dir / "flight.mcap"
+    fly_to_file(scenario, path, waypoints, flight)
+    status("checking the flight log and writing the report...")
+    log = read_log(flight)
+    report = check_log(log)
+    write_json(out_dir / "check.json", report.to_dict())
+    write_report_html(log, report, out_dir / "report.html")
+    for line in report.summary_lines():
+        say(line)
+    say(f"outputs: {out_dir}/ (route.geojson, flight.mcap, check.json, report.html)")
+    return EXIT_OK if report.ok else EXIT_FINDING

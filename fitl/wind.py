@@ -1,0 +1,47 @@
+"""Command-line values: wind as ``SPEED@FROM_DEG``, seeds."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+
+from scenarios.model import MAX_WIND_MPS
+
+
+@dataclass(frozen=True)
+class Wind:
+    speed_mps: float
+    from_deg: float
+
+
+def parse_wind(text: str) -> Wind:
+    """``SPEED@FROM_DEG`` (m/s, compass degrees the wind blows from), e.g. ``10@270``."""
+    speed, sep, direction = text.partition("@")
+    try:
+        if not sep:
+            raise ValueError
+        wind = Wind(float(speed), float(direction))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected SPEED@FROM_DEG in m/s and degrees, e.g. 10@270, got {text!r}"
+        ) from None
+    if not (math.isfinite(wind.speed_mps) and 0 <= wind.speed_mps <= MAX_WIND_MPS):
+        raise argparse.ArgumentTypeError(
+            f"speed must be between 0 and {MAX_WIND_MPS:g} m/s, got {text!r}"
+        )
+    if not 0 <= wind.from_deg <= 360:
+        raise argparse.ArgumentTypeError(
+            f"direction must be a compass bearing in [0, 360] degrees, got {text!r}"
+        )
+    return wind
+
+
+def parse_seed(text: str) -> int:
+    try:
+        seed = int(text)
+    except ValueError:
+        seed = -1
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return seed
