@@ -45,3 +45,20 @@ def write_scenario(tmp_path: Path):
         return path
 
     return write
+
+
+@pytest.fixture(scope="session")
+def clean_flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One real, clean flight of BASE_TOML, made once: a folder with ``scenario.toml``,
+    ``route.geojson`` and ``flight.mcap`` (a few seconds of JSBSim). Treat it as read only:
+    copy a file before damaging it."""
+    from fitl.cli import main
+
+    base = tmp_path_factory.mktemp("clean-flight")
+    scenario = base / "scenario.toml"
+    scenario.write_text(BASE_TOML, encoding="utf-8")
+    route, flight = base / "route.geojson", base / "flight.mcap"
+    assert main(["plan", str(scenario), "-o", str(route)]) == 0
+    assert main(["fly", str(scenario), "--route", str(route), "-o", str(flight)]) == 0
+    assert main(["check", str(flight)]) == 0, "the clean flight must check clean"
+    return base
