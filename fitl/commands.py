@@ -126,7 +126,9 @@ def check_route_endpoints(scenario: Scenario, waypoints: np.ndarray, route_arg: 
     """A route flown for a scenario starts at its start and ends at its goal (SPEC.md)."""
     tolerance_m = max(scenario.planner.cell_m, 10.0)
     for which, index in (("start", 0), ("goal", -1)):
-        gap_m = float(np.hypot(*np.subtract(waypoints[index], getattr(scenario.mission, which))))
+        gap_m = float(
+            np.hypot(*np.subtract(waypoints[index][:2], getattr(scenario.mission, which)))
+        )
         if gap_m > tolerance_m:
             end = "starts" if index == 0 else "ends"
             raise UsageError(

@@ -11,6 +11,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from .control import (
@@ -21,7 +22,7 @@ from .control import (
     RollController,
 )
 from .errors import FlightError
-from .guidance import G_MPS2, L1Guidance, L1Params, WaypointSequencer
+from .guidance import G_MPS2, L1Guidance, L1Params, WaypointSequencer, check_waypoints
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,8 @@ class Trim:
 
 
 class Autopilot:
-    """Flies ``waypoints_m`` (local, n x 2) at ``altitude_m`` and ``airspeed_mps``.
+    """Flies ``waypoints_m`` (local, n x 3: x_m, y_m, alt_m) at ``airspeed_mps``; the altitude
+    demand is linear along each leg from its start's altitude to its end's.
 
     ``update(state, dt_s)`` runs sequencing, L1, altitude/speed and the attitude loops once;
     the getters then give the commands to hold until the next update.
@@ -122,19 +124,23 @@ class Autopilot:
         self,
         gains: AutopilotGains,
         waypoints_m: ArrayLike,
-        altitude_m: float,
         airspeed_mps: float,
         max_bank_deg: float,
         trim: Trim,
     ) -> None:
         self.gains = gains
         self.max_bank_rad = math.radians(max_bank_deg)
-        self.altitude_m = altitude_m
         self.airspeed_mps = airspeed_mps
         try:
-            self._route = WaypointSequencer(waypoints_m, self.max_bank_rad, gains.turn_lead_s)
+            wp = check_waypoints(waypoints_m)
+            if wp.shape[1] != 3:
+                raise ValueError(f"need n x 3 waypoints (x_m, y_m, alt_m), got {wp.shape}")
+            self._route = WaypointSequencer(wp, self.max_bank_rad, gains.turn_lead_s)
         except ValueError as e:
             raise FlightError(f"route: {e}") from None
+        self._alt_m = [float(h) for h in wp[:, 2]]
+        self._leg_m = [float(d) for d in np.hypot(*np.diff(wp[:, :2], axis=0).T)]
+        self._alt_dem_m = self._alt_m[0]
         self._l1 = L1Guidance(gains.l1)
         self._roll = RollController(gains.roll, trim.aileron)
         self._pitch = PitchController(gains.pitch, trim.elevator)
@@ -154,8 +160,9 @@ class Autopilot:
         # coordinated turn: tan(phi) = a_lat / g
         roll_dem = math.atan2(self._l1.lateral_accel_mps2, G_MPS2)
         self._roll_dem_rad = max(-self.max_bank_rad, min(self.max_bank_rad, roll_dem))
+        self._alt_dem_m = self._leg_altitude_m(self._l1.along_track_m)
         self._energy.update(
-            self.altitude_m,
+            self._alt_dem_m,
             s.alt_m,
             s.climb_mps,
             self.airspeed_mps,
@@ -165,6 +172,17 @@ class Autopilot:
         )
         self._roll.update(self._roll_dem_rad, s.roll_rad, s.p_radps, dt_s)
         self._pitch.update(self._energy.pitch_dem_rad, s.pitch_rad, s.q_radps, dt_s)
+
+    def _leg_altitude_m(self, along_m: float) -> float:
+        """The route's altitude at ``along_m`` along the active leg (held at the leg's ends)."""
+        i = self._route.leg
+        frac = min(max(along_m / self._leg_m[i], 0.0), 1.0)
+        return self._alt_m[i] + frac * (self._alt_m[i + 1] - self._alt_m[i])
+
+    @property
+    def altitude_dem_m(self) -> float:
+        """The altitude demanded at the last update, metres above mean sea level."""
+        return self._alt_dem_m
 
     @property
     def waypoint_reached(self) -> bool:

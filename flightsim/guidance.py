@@ -123,16 +123,17 @@ def fly_by_distance_m(turn_rad: float, groundspeed_mps: float, max_bank_rad: flo
 
 
 def check_waypoints(waypoints_m: ArrayLike) -> NDArray[np.float64]:
-    """``waypoints_m`` as an n x 2 float array (local metres) if it is a route guidance can fly:
-    at least two points, all finite, no two consecutive ones the same; else ValueError."""
+    """``waypoints_m`` (local metres: n x 2, or n x 3 with the altitude last) as a float array
+    if it is a route guidance can fly: at least two points, all finite, no two consecutive ones
+    at the same horizontal position (a fixed-wing cannot climb on the spot); else ValueError."""
     wp = np.asarray(waypoints_m, dtype=float)
-    if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
-        raise ValueError(f"need at least 2 waypoints as an n x 2 array, got {wp.shape}")
+    if wp.ndim != 2 or wp.shape[1] not in (2, 3) or len(wp) < 2:
+        raise ValueError(f"need at least 2 waypoints as an n x 2 or n x 3 array, got {wp.shape}")
     if not np.isfinite(wp).all():
         raise ValueError("waypoints must be finite")
     # a zero-length leg has no direction to follow
-    if (np.hypot(*np.diff(wp, axis=0).T) <= 0).any():
-        raise ValueError("two consecutive waypoints are the same point")
+    if (np.hypot(*np.diff(wp[:, :2], axis=0).T) <= 0).any():
+        raise ValueError("two consecutive waypoints are at the same horizontal position")
     return wp
 
 
@@ -146,7 +147,7 @@ class WaypointSequencer:
     """
 
     def __init__(self, waypoints_m: ArrayLike, max_bank_rad: float, lead_s: float) -> None:
-        wp = check_waypoints(waypoints_m)
+        wp = check_waypoints(waypoints_m)[:, :2]
         self._wp = [(float(x), float(y)) for x, y in wp]
         self._turn = [0.0] + [
             turn_angle_rad(wp[i - 1], wp[i], wp[i + 1]) for i in range(1, len(wp) - 1)

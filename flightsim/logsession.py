@@ -186,7 +186,7 @@ class LogSession:
         log = self._writer.open()
         log.write_scenario(self._scenario.to_dict())
         log.write_route(map_layers(self._scenario, self._wp))
-        self._rec = _Recorder(log, self._scenario, self._wp)
+        self._rec = _Recorder(log, self._scenario, self._wp[:, :2])  # horizontal cross-track
 
     def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
         assert self._rec is not None

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from logs import EventLevel
 from logs import checks as loc_check
+from planner.route_io import with_altitudes
 from scenarios.errors import ScenarioError
 from scenarios.frame import local_to_lonlat, lonlat_to_local
 from scenarios.model import Scenario
@@ -280,8 +281,8 @@ def effective_scenario(
 def _start(
     flown: Scenario, wp: NDArray[np.float64], gains: AutopilotGains, aircraft_dir: Path | None
 ) -> tuple[Simulator, Autopilot]:
-    """JSBSim trimmed at the route's start, heading down its first leg, at the mission's
-    altitude and airspeed; the autopilot flying ``wp`` from that trim."""
+    """JSBSim trimmed at the route's start, heading down its first leg, at the start's
+    altitude and the mission airspeed; the autopilot flying ``wp`` (n x 3) from that trim."""
     sim_cfg, mission = flown.sim, flown.mission
     env = Environment(
         wind_mps=sim_cfg.wind_mps,
@@ -291,14 +292,13 @@ def _start(
     )
     sim = Simulator(flown.aircraft.model, sim_cfg.rate_hz, aircraft_dir)
     lon0, lat0 = (float(v) for v in local_to_lonlat(wp[0, 0], wp[0, 1], flown.origin))
-    dx, dy = wp[1] - wp[0]
+    dx, dy = wp[1, :2] - wp[0, :2]
     heading_deg = math.degrees(math.atan2(dx, dy)) % 360.0  # local grid ~ true north here
-    sim.start(InitialState(lat0, lon0, mission.altitude_m, mission.airspeed_mps, heading_deg), env)
+    sim.start(InitialState(lat0, lon0, wp[0, 2], mission.airspeed_mps, heading_deg), env)
     aileron, elevator, rudder, throttle = sim.controls()
     ap = Autopilot(
         gains,
         wp,
-        mission.altitude_m,
         mission.airspeed_mps,
         flown.aircraft.max_bank_deg,
         Trim(aileron, elevator, rudder, throttle, sim.state().pitch_rad),
@@ -329,10 +329,11 @@ class _Flight:
         self.steps_per_guidance = max(1, round(sim.rate_hz / ap.gains.guidance_hz))
         self.frame = LocalLinearization(flown.origin)
         self.goal = len(wp) - 1
-        self.leg_start_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(wp, axis=0).T))])
+        legs_m = np.hypot(*np.diff(wp[:, :2], axis=0).T)
+        self.leg_start_m = np.concatenate([[0.0], np.cumsum(legs_m)])
         self.route_m = float(self.leg_start_m[-1])
         self.time_limit_s = TIME_LIMIT_FACTOR * expected_duration_s(
-            wp, flown.mission.airspeed_mps, flown.sim.wind_mps, flown.sim.wind_from_deg
+            wp[:, :2], flown.mission.airspeed_mps, flown.sim.wind_mps, flown.sim.wind_from_deg
         )
         self.progress = progress
         self.next_progress_wall_s = wall0_s
@@ -465,7 +466,9 @@ def fly(
     progress: Callable[[float], Any] | None = None,
     aircraft_dir: Path | None = None,
 ) -> FlightOutcome:
-    """Fly ``waypoints_m`` (local, n x 2, start first) in JSBSim and log to ``out_path``.
+    """Fly ``waypoints_m`` (local, start first: n x 3 as x_m, y_m, alt_m above mean sea level,
+    or n x 2 at ``mission.altitude_m``) in JSBSim and log to ``out_path``. The altitude is
+    flown linear between waypoints.
 
     ``aircraft_model`` overrides ``scenario.aircraft.model``; ``wind`` = (speed_mps,
     from_deg) overrides the scenario's; ``seed`` its turbulence seed; ``aircraft_dir`` is
@@ -477,7 +480,8 @@ def fly(
     """
     wall0 = time.perf_counter()
     try:
-        wp = check_waypoints(waypoints_m)  # before JSBSim loads: a bad route fails at once
+        # before JSBSim loads: a bad route fails at once
+        wp = check_waypoints(with_altitudes(waypoints_m, scenario.mission.altitude_m))
     except ValueError as e:
         raise FlightError(f"route: {e}") from None
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)

@@ -14,11 +14,12 @@ from typing import Any
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike
-from shapely.geometry import LineString, mapping
+from shapely.geometry import mapping
 
+from planner.route_io import with_altitudes
 from scenarios import Scenario
 from scenarios.coverage import hole_polygons
-from scenarios.frame import geometry_local_to_lonlat
+from scenarios.frame import geometry_local_to_lonlat, local_to_lonlat
 
 
 class LayerKind(Enum):
@@ -62,14 +63,18 @@ def coverage_holes(scenario: Scenario) -> shapely.Geometry | None:
 
 def map_layers(scenario: Scenario, waypoints_m: ArrayLike) -> dict[str, Any]:
     """The ``/route`` FeatureCollection for ``scenario`` and the planned ``waypoints_m``
-    (n x 2, local metres, start first; empty when no route was found). The route's
-    coordinates are [lon, lat, alt_m] at the mission altitude, like the route file."""
+    (local metres, start first; n x 3 with alt_m, or n x 2 at the mission altitude; empty
+    when no route was found). The route's coordinates are [lon, lat, alt_m], like the route
+    file, so a checker can judge the flown altitude against them."""
     origin = scenario.origin
     features = []
-    wp = np.asarray(waypoints_m, dtype=float).reshape(-1, 2)
-    if len(wp) >= 2:
-        line = geometry_local_to_lonlat(LineString(wp), origin)
-        coords = [[lon, lat, scenario.mission.altitude_m] for lon, lat in line.coords]
+    wp = np.asarray(waypoints_m, dtype=float)
+    if wp.size and len(wp) >= 2:
+        wp = with_altitudes(wp, scenario.mission.altitude_m)
+        lon, lat = local_to_lonlat(wp[:, 0], wp[:, 1], origin)
+        coords = [
+            [float(a), float(b), float(h)] for a, b, h in zip(lon, lat, wp[:, 2], strict=True)
+        ]
         features.append(
             {
                 "type": "Feature",

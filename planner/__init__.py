@@ -10,7 +10,7 @@ algorithm; its docstring lists where the seed is ambiguous and what was chosen),
 
 from .errors import PlannerError, RouteError
 from .registry import ALGORITHMS, PlanResult, PlanStatus, plan
-from .route_io import read_route, route_to_geojson
+from .route_io import read_route, route_to_geojson, with_altitudes
 from .verify import Constraint, RouteViolation, verify_route
 
 __all__ = [
@@ -25,4 +25,5 @@ __all__ = [
     "read_route",
     "route_to_geojson",
     "verify_route",
+    "with_altitudes",
 ]

@@ -8,23 +8,36 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from scenarios.frame import local_to_lonlat, lonlat_to_local
-from scenarios.model import Scenario
+from scenarios.model import MAX_ALTITUDE_M, Scenario
 
 from .errors import PlannerError, RouteError
 from .registry import PlanResult
 
 
+def with_altitudes(waypoints: ArrayLike, altitude_m: float) -> NDArray[np.float64]:
+    """Waypoints as (n x 3): x_m, y_m, alt_m. An (n x 2) route is at ``altitude_m`` throughout
+    (SPEC.md: a 2D route is flown at the mission altitude); an (n x 3) one keeps its own.
+    ValueError for any other shape."""
+    wp = np.asarray(waypoints, dtype=float)
+    if wp.ndim == 2 and wp.shape[1] == 3:
+        return wp
+    if wp.ndim == 2 and wp.shape[1] == 2:
+        return np.column_stack([wp, np.full(len(wp), float(altitude_m))])
+    raise ValueError(f"waypoints must be an n x 2 or n x 3 array, got shape {wp.shape}")
+
+
 def route_to_geojson(scenario: Scenario, result: PlanResult) -> dict[str, Any]:
-    """The route as a FeatureCollection whose first Feature is the LineString of waypoints."""
+    """The route as a FeatureCollection whose first Feature is the LineString of waypoints,
+    [lon, lat, alt_m]: a plan without altitudes is at the mission altitude."""
     if not result.found:
         raise PlannerError(f"no route to write: {result.reason}")
-    pts = np.asarray(result.waypoints_m, dtype=float)
-    lon, lat = local_to_lonlat(pts[:, 0], pts[:, 1], scenario.origin)
     alt = scenario.mission.altitude_m
-    coords = [[float(a), float(b), float(alt)] for a, b in zip(lon, lat, strict=True)]
+    pts = with_altitudes(result.waypoints_m, alt)
+    lon, lat = local_to_lonlat(pts[:, 0], pts[:, 1], scenario.origin)
+    coords = [[float(a), float(b), float(h)] for a, b, h in zip(lon, lat, pts[:, 2], strict=True)]
     props = {
         "kind": "route",
         "scenario": scenario.name,
@@ -64,7 +77,11 @@ def _line_coords(doc: Any) -> Any:
 
 
 def read_route(path: str | Path, scenario: Scenario) -> NDArray[np.float64]:
-    """A route file -> (n x 2) local waypoints; RouteError ``FILE: what is wrong`` if bad."""
+    """A route file -> (n x 3) waypoints: local x_m, y_m and alt_m above mean sea level.
+
+    A 2D route (no position has an altitude) is flown at ``mission.altitude_m`` (SPEC.md); a
+    route where only some positions have one is refused, as is an altitude beyond the
+    scenario's sanity bounds. RouteError ``FILE: what is wrong`` if bad."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -77,6 +94,7 @@ def read_route(path: str | Path, scenario: Scenario) -> NDArray[np.float64]:
         if not isinstance(coords, list) or len(coords) < 2:
             raise ValueError("the LineString needs at least 2 positions")
         lonlat = []
+        alts: list[float | None] = []
         for i, c in enumerate(coords):
             if (
                 not isinstance(c, list)
@@ -88,8 +106,36 @@ def read_route(path: str | Path, scenario: Scenario) -> NDArray[np.float64]:
             if not (math.isfinite(lon) and math.isfinite(lat)) or abs(lat) > 90 or abs(lon) > 180:
                 raise ValueError(f"position {i} [{lon}, {lat}] is not a lon/lat pair")
             lonlat.append((lon, lat))
+            alts.append(_altitude_m(c, i))
+        alt_m = _route_altitudes_m(alts, scenario.mission.altitude_m)
     except ValueError as e:
         raise RouteError(f"{path}: {e}") from None
     arr = np.asarray(lonlat)
     x, y = lonlat_to_local(arr[:, 0], arr[:, 1], scenario.origin)
-    return np.column_stack([x, y])
+    return np.column_stack([x, y, alt_m])
+
+
+def _altitude_m(position: list[float], index: int) -> float | None:
+    """The altitude of a GeoJSON position, metres above mean sea level, or None if it has none."""
+    if len(position) < 3:
+        return None
+    alt = float(position[2])
+    if not (math.isfinite(alt) and 0 < alt <= MAX_ALTITUDE_M):
+        raise ValueError(
+            f"position {index}: altitude {alt:g} m is outside (0, {MAX_ALTITUDE_M:g}] m above"
+            " mean sea level"
+        )
+    return alt
+
+
+def _route_altitudes_m(alts: list[float | None], default_m: float) -> NDArray[np.float64]:
+    """Every waypoint's altitude: the file's, or ``default_m`` for a route without any."""
+    missing = [i for i, a in enumerate(alts) if a is None]
+    if len(missing) == len(alts):
+        return np.full(len(alts), float(default_m))
+    if missing:
+        raise ValueError(
+            f"position {missing[0]} has no altitude while others do: give every position"
+            " [lon, lat, alt] or none"
+        )
+    return np.asarray(alts, dtype=float)

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from flightsim.autopilot import Autopilot, AutopilotGains, NavState, Trim
 from flightsim.control import PID, PIDGains, PitchController, RollController
+from flightsim.errors import FlightError
 from flightsim.guidance import (
     G_MPS2,
     L1Guidance,
@@ -95,16 +96,19 @@ def test_sequencer_rejects_degenerate_routes() -> None:
         with pytest.raises(ValueError):
             WaypointSequencer(bad, 0.5, 1.0)
     # a route that only repeats a point between other points is still degenerate
-    with pytest.raises(ValueError, match="same point"):
+    with pytest.raises(ValueError, match="same horizontal position"):
         check_waypoints([[0, 0], [5, 5], [5, 5], [9, 0]])
+    # a climb on the spot is no leg a fixed-wing can fly either
+    with pytest.raises(ValueError, match="same horizontal position"):
+        check_waypoints([[0, 0, 100], [5, 5, 100], [5, 5, 300]])
     ok = check_waypoints([[0, 0], [5, 5]])
     assert ok.dtype == np.float64 and ok.shape == (2, 2)
+    assert check_waypoints([[0, 0, 100], [5, 5, 300]]).shape == (2, 3)
 
 
 def test_autopilot_says_which_waypoint_it_reached() -> None:
-    ap = Autopilot(
-        AutopilotGains.for_aircraft("c172x"), [[0, 0], [1000, 0], [2000, 0]], 150, 40, 30, Trim()
-    )
+    route = [[0, 0, 150], [1000, 0, 150], [2000, 0, 150]]
+    ap = Autopilot(AutopilotGains.for_aircraft("c172x"), route, 40, 30, Trim())
 
     def at(x_m: float) -> tuple[int | None, int, bool]:
         ap.update(NavState(x_m, 0.0, 40.0, 0.0, 150.0, 0.0, 40.0, 0.0, 0.0, 0.0, 0.0), 0.1)
@@ -115,6 +119,26 @@ def test_autopilot_says_which_waypoint_it_reached() -> None:
     assert at(1000.5) == (1, 1, False)
     assert at(1500.0) == (None, 1, False)
     assert at(2000.5) == (2, 1, True)
+
+
+def test_autopilot_demands_the_route_altitude_linear_along_each_leg() -> None:
+    route = [[0, 0, 100], [1000, 0, 300], [2000, 0, 200]]
+    ap = Autopilot(AutopilotGains.for_aircraft("c172x"), route, 40, 30, Trim())
+
+    def demand_at(x_m: float) -> float:
+        ap.update(NavState(x_m, 0.0, 40.0, 0.0, 150.0, 0.0, 40.0, 0.0, 0.0, 0.0, 0.0), 0.1)
+        return ap.altitude_dem_m
+
+    assert demand_at(-50.0) == pytest.approx(100.0)  # before the start: the start's altitude
+    assert demand_at(250.0) == pytest.approx(150.0)
+    assert demand_at(750.0) == pytest.approx(250.0)
+    assert demand_at(1500.0) == pytest.approx(250.0)  # second leg, half way down to 200
+    assert demand_at(1999.0) == pytest.approx(200.1)
+
+
+def test_autopilot_refuses_a_route_without_altitudes() -> None:
+    with pytest.raises(FlightError, match="n x 3"):
+        Autopilot(AutopilotGains.for_aircraft("c172x"), [[0, 0], [1000, 0]], 40, 30, Trim())
 
 
 @given(errors=st.lists(st.floats(-10, 10), min_size=1, max_size=200))

@@ -77,6 +77,32 @@ def test_short_flight_reaches_the_goal_and_tracks_the_route(flown) -> None:
     assert list(dict.fromkeys(state.waypoint.astype(int))) == [1, 2, 3, 4]
 
 
+ROUTE_ALT_M = np.array([150.0, 190.0, 190.0, 160.0, 160.0])
+
+
+def route_altitude_m(route_xyz: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    """The route's altitude (linear between waypoints) at the nearest point of its polyline."""
+    line = LineString(route_xyz)  # 3D: shapely interpolates z along the line
+    return np.array(
+        [line.interpolate(line.project(Point(x, y))).z for x, y in zip(x_m, y_m, strict=True)]
+    )
+
+
+def test_a_route_with_altitudes_is_flown_at_them(scenario: Scenario, tmp_path: Path) -> None:
+    route = np.column_stack([ROUTE, ROUTE_ALT_M])
+    path = tmp_path / "climb.mcap"
+    outcome = fly(scenario, route, path)
+    assert outcome.end is FlightEnd.GOAL_REACHED
+    log = read_log(path)
+    state = log.frames["/aircraft/state"]
+    assert state.alt_m.iloc[0] == pytest.approx(150.0, abs=1.0)  # starts at the route's start
+    want = route_altitude_m(route, state.x_m.to_numpy(), state.y_m.to_numpy())
+    assert np.abs(state.alt_m.to_numpy() - want).max() < 15.0
+    assert state.alt_m.max() > 180.0  # it did climb (a level flight at 150 m fails above)
+    planned = next(f for f in log.route["features"] if f["properties"]["kind"] == "route")
+    np.testing.assert_allclose([c[2] for c in planned["geometry"]["coordinates"]], ROUTE_ALT_M)
+
+
 def test_the_state_carries_the_separation_from_the_line(flown, scenario: Scenario) -> None:
     _, log, _ = flown
     state = log.frames["/aircraft/state"]

@@ -127,9 +127,10 @@ def test_default_scenario_plans_a_valid_route(tmp_path) -> None:
     path = tmp_path / "route.geojson"
     path.write_text(json.dumps(doc))
     back = read_route(path, s)
-    np.testing.assert_allclose(back, r.waypoints_m, atol=1e-3)
-    np.testing.assert_allclose(back[0], s.mission.start, atol=1e-3)
-    np.testing.assert_allclose(back[-1], s.mission.goal, atol=1e-3)
+    np.testing.assert_allclose(back[:, :2], r.waypoints_m, atol=1e-3)
+    np.testing.assert_allclose(back[:, 2], s.mission.altitude_m)
+    np.testing.assert_allclose(back[0, :2], s.mission.start, atol=1e-3)
+    np.testing.assert_allclose(back[-1, :2], s.mission.goal, atol=1e-3)
 
 
 @pytest.mark.parametrize(
