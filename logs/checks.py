@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Any
 
@@ -46,9 +46,10 @@ import shapely
 from numpy.typing import NDArray
 
 from scenarios import Scenario
-from scenarios.frame import local_to_lonlat
+from scenarios.frame import local_to_lonlat, lonlat_to_local
 from scenarios.runs import runs
 
+from .chainage import chainage_m, chainage_span_m, km_span_text
 from .reader import FlightLog
 from .schemas import EventLevel
 
@@ -90,6 +91,11 @@ class Violation:
     lon: float
     lat: float
     detail: str = ""
+    # where along the infrastructure line (m from its first vertex; logs.chainage): of the
+    # worst sample, and the span the violating samples cover; None where no position is known
+    chainage_m: float | None = None
+    chainage_from_m: float | None = None
+    chainage_to_m: float | None = None
 
     def __post_init__(self) -> None:
         if not self.t_start_s <= self.t_end_s:
@@ -104,6 +110,9 @@ class Violation:
             "limit": _json_number(self.limit),
             "lon": _json_number(self.lon),
             "lat": _json_number(self.lat),
+            "chainage_m": _json_number(self.chainage_m),
+            "chainage_from_m": _json_number(self.chainage_from_m),
+            "chainage_to_m": _json_number(self.chainage_to_m),
         }
         if self.detail:
             out["detail"] = self.detail
@@ -144,7 +153,8 @@ class CheckReport:
             limit = "-" if v.limit is None else f"{v.limit:g}"
             detail = f" ({v.detail})" if v.detail else ""
             lines.append(
-                f"  {v.kind.value:<16} t={v.t_start_s:.1f}-{v.t_end_s:.1f} s  worst {worst}"
+                f"  {v.kind.value:<16} {km_span_text(v.chainage_from_m, v.chainage_to_m)}"
+                f"  t={v.t_start_s:.1f}-{v.t_end_s:.1f} s  worst {worst}"
                 f" (limit {limit}) at {v.lon:.6f}, {v.lat:.6f}{detail}"
             )
         m = self.metrics
@@ -462,6 +472,24 @@ def metrics(track: Track, link: pd.DataFrame, scenario: Scenario) -> dict[str, f
     }
 
 
+def _with_chainage(found: list[Violation], track: Track, scenario: Scenario) -> list[Violation]:
+    """Each violation with its chainage: of its worst point, and the span of the track samples
+    from its start to its end (its worst point alone when none of them has a position)."""
+    line = scenario.infrastructure.line
+    along = chainage_m(line, track.x_m, track.y_m)
+    out = []
+    for v in found:
+        at = None
+        if v.lon is not None and math.isfinite(v.lon):
+            x, y = lonlat_to_local(v.lon, v.lat, scenario.origin)
+            at = float(chainage_m(line, x, y))
+        in_run = (track.t_s >= v.t_start_s) & (track.t_s <= v.t_end_s)
+        span = chainage_span_m(along[in_run]) or (None if at is None else (at, at))
+        lo, hi = span or (None, None)
+        out.append(replace(v, chainage_m=at, chainage_from_m=lo, chainage_to_m=hi))
+    return out
+
+
 def check_log(log: FlightLog) -> CheckReport:
     """Run every check on ``log`` (geometry from its own ``/scenario``); sorted by start time."""
     scenario = log.scenario_model
@@ -476,4 +504,5 @@ def check_log(log: FlightLog) -> CheckReport:
         *check_incomplete(track, scenario),
     ]
     found.sort(key=lambda v: (v.t_start_s, v.kind.value))
+    found = _with_chainage(found, track, scenario)
     return CheckReport(tuple(found), metrics(track, link, scenario), truncated=log.truncated)

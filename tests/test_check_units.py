@@ -124,6 +124,9 @@ def test_report_verdict_json_and_summary():
             "limit": 50.0,
             "lon": 10.0,
             "lat": 50.0,
+            "chainage_m": None,  # check_log places it (tests/test_chainage.py)
+            "chainage_from_m": None,
+            "chainage_to_m": None,
         }
     ]
     assert d["metrics"]["min_separation_m"] is None  # NaN is not JSON
