@@ -1,6 +1,9 @@
-"""An independent check of SPEC.md "What a route must satisfy" (turn, leg, corridor, no-fly,
-storage), on exact geometry. It shares no code with the searches: shapely for the corridor
-and no-fly zones, the coverage mask sampled along the route for the storage bound.
+"""An independent check of SPEC.md "What a route must satisfy" (ends, turn, leg, corridor,
+no-fly, storage), on exact geometry. It shares no code with the searches: shapely for the
+corridor, the no-fly zones and the coverage holes (:func:`scenarios.coverage.hole_polygons`,
+the link budget inverted per station; its discs are inscribed polygons, so a hole is never
+smaller than the true one). A hole stretch is the exact length of the route inside the hole
+polygons, contiguous across waypoints.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import shapely
 from numpy.typing import ArrayLike
 from shapely.geometry import LineString, Point
 
-from scenarios.coverage import hole_mask
+from scenarios.coverage import hole_polygons
 from scenarios.model import Scenario
 
 # Slack for floating-point noise, in the constraint's own unit (deg or m).
@@ -26,9 +29,13 @@ STRAIGHT_DEG = 1e-6
 # Vertices per quarter circle of the DOF buffer: inscribed, so it errs on the strict side by
 # dof_m (1 - cos(pi / 256)), 2 cm at 300 m.
 _QUAD_SEGS = 64
+# A route's first and last waypoints are the scenario's start and goal to this much (a route
+# that went through a ground-station file is rounded to about 1 cm).
+ENDPOINT_TOL_M = 0.05
 
 
 class Constraint(Enum):
+    ENDPOINT = "endpoint"
     TURN = "turn"
     LEG = "leg"
     CORRIDOR = "corridor"
@@ -65,6 +72,18 @@ def verify_route(scenario: Scenario, waypoints_m: ArrayLike) -> list[RouteViolat
     heads = _headings_deg(pts)
     ac = scenario.aircraft
 
+    for index, which in ((0, "start"), (len(pts) - 1, "goal")):
+        want = getattr(scenario.mission, which)
+        gap = math.dist(pts[index], want)
+        if gap > ENDPOINT_TOL_M:
+            out.append(
+                RouteViolation(
+                    Constraint.ENDPOINT,
+                    index,
+                    f"waypoint {index} is {gap:.2f} m from the mission's {which} "
+                    f"({want[0]:.1f}, {want[1]:.1f})",
+                )
+            )
     for i in np.nonzero(seg_len <= TOL_M)[0]:
         out.append(RouteViolation(Constraint.LEG, int(i), f"leg {i} has zero length"))
     for i in range(1, len(pts) - 1):
@@ -130,36 +149,55 @@ def verify_route(scenario: Scenario, waypoints_m: ArrayLike) -> list[RouteViolat
     return out
 
 
+def hole_stretches_m(
+    scenario: Scenario, pts: np.ndarray, along: np.ndarray
+) -> list[tuple[float, float]]:
+    """The route's contiguous stretches inside coverage holes: (from, to) metres along it.
+
+    Each leg is cut exactly by the hole polygons; pieces that meet (at a waypoint, or where
+    two hole polygons touch) are one stretch.
+    """
+    holes = hole_polygons(scenario)
+    if holes.is_empty:
+        return []
+    shapely.prepare(holes)
+    pieces: list[tuple[float, float]] = []
+    for i in range(len(pts) - 1):
+        leg = LineString(pts[i : i + 2])
+        if leg.length <= 0 or not holes.intersects(leg):
+            continue
+        cut = leg.intersection(holes)
+        for part in getattr(cut, "geoms", [cut]):
+            if part.is_empty or part.length <= 0:  # a point where the leg grazes a hole
+                continue
+            ends = [leg.project(Point(c)) for c in (part.coords[0], part.coords[-1])]
+            pieces.append((along[i] + min(ends), along[i] + max(ends)))
+    pieces.sort()
+    merged: list[tuple[float, float]] = []
+    for a, b in pieces:
+        if merged and a <= merged[-1][1] + TOL_M:
+            merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
+        else:
+            merged.append((a, b))
+    return merged
+
+
 def _storage_violations(
     scenario: Scenario, pts: np.ndarray, along: np.ndarray
 ) -> list[RouteViolation]:
-    """Contiguous in-hole stretches longer than d_zero, from the mask sampled along the route.
-
-    Samples are at most cell_m / 4 apart; a stretch counts from its first to its last in-hole
-    sample plus one spacing, so a stretch is never under-measured by more than the spacing.
-    """
-    total = float(along[-1])
-    step = min(scenario.planner.cell_m / 4.0, 5.0)
-    n = max(2, math.ceil(total / step) + 1)
-    s = np.linspace(0.0, total, n)
-    spacing = total / (n - 1)
-    x = np.interp(s, along, pts[:, 0])
-    y = np.interp(s, along, pts[:, 1])
-    inside = np.asarray(hole_mask(scenario, x, y), dtype=bool)
+    """Contiguous in-hole stretches longer than d_zero (exact lengths)."""
     d_zero = scenario.d_zero_m
     out = []
-    edges = np.diff(np.concatenate([[0], inside.astype(np.int8), [0]]))
-    for a, b in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0], strict=True):
-        length = min(total, s[b - 1] - s[a] + spacing)
-        if length > d_zero + TOL_M:
-            leg = int(np.searchsorted(along, s[a], side="right") - 1)
+    for a, b in hole_stretches_m(scenario, pts, along):
+        if b - a > d_zero + TOL_M:
+            leg = int(np.searchsorted(along, a, side="right") - 1)
             leg = min(max(leg, 0), len(pts) - 2)
             out.append(
                 RouteViolation(
                     Constraint.STORAGE,
                     leg,
-                    f"coverage-hole stretch of {length:.0f} m ({s[a]:.0f}-{s[b - 1]:.0f} m "
-                    f"along the route, from leg {leg}) exceeds d_zero_m {d_zero:.0f}",
+                    f"coverage-hole stretch of {b - a:.1f} m ({a:.0f}-{b:.0f} m along the "
+                    f"route, from leg {leg}) exceeds d_zero_m {d_zero:.0f}",
                 )
             )
     return out

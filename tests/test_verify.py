@@ -51,7 +51,7 @@ def test_turn_over_the_limit_is_reported_at_its_waypoint() -> None:
 def test_short_leg_ending_in_a_turn_is_reported_but_the_last_leg_is_exempt() -> None:
     v = verify_route(S, [(100, 175), (130, 175), (800, 200), (2900, 175)])
     assert (Constraint.LEG, 0) in kinds(v)
-    assert verify_route(S, [(100, 175), (2870, 175), (2900, 180)]) == []
+    assert verify_route(S, [(100, 175), (2870, 170), (2900, 175)]) == []
 
 
 def test_straight_on_waypoints_do_not_split_a_leg() -> None:
@@ -115,3 +115,36 @@ def test_line_of_sight_kernel_agrees_with_exact_geometry(cells, ax, ay, bx, by) 
 @pytest.mark.parametrize("n", [0, 1])
 def test_too_few_waypoints(n: int) -> None:
     assert verify_route(S, [(100, 175)] * n)[0].constraint is Constraint.LEG
+
+
+def two_discs(radius_m: float) -> str:
+    """Covered within ``radius_m`` of (0, 175) and of (3000, 175): one hole between, exactly
+    3000 - 2 radius_m long on y = 175 (a disc polygon has a vertex on its x axis)."""
+    return HEAD.format(name="two", sx=100, sy=175, gx=2900, gy=175) + "".join(
+        f'\n[[base_station]]\nname = "s{x}"\nposition = [{x}, 175]\nmax_range_m = {radius_m}\n'
+        for x in (0, 3000)
+    )
+
+
+@pytest.mark.parametrize("over_m", [0.5, -0.5])
+def test_hole_stretch_is_measured_exactly_not_sampled(over_m: float) -> None:
+    # counterexample: the sampled stretch accepted a 280 m stretch against d_zero 276 m
+    s = parse_scenario(tomllib.loads(two_discs((3000 - 300 - over_m) / 2)), "two.toml")
+    assert s.d_zero_m == 300
+    route = [s.mission.start, (1500, 175), s.mission.goal]  # a waypoint inside the hole
+    v = verify_route(s, route)
+    if over_m > 0:
+        assert kinds(v) == [(Constraint.STORAGE, 0)]
+        assert "stretch of 300.5 m" in v[0].message
+    else:
+        assert v == []
+
+
+def test_route_ends_must_be_the_mission_start_and_goal() -> None:
+    # counterexample: a valid-looking route from somewhere else passed
+    v = verify_route(S, [(150, 175), (2900, 175)])
+    assert kinds(v) == [(Constraint.ENDPOINT, 0)]
+    assert "start" in v[0].message
+    v = verify_route(S, [(100, 175), (2800, 175)])
+    assert kinds(v) == [(Constraint.ENDPOINT, 1)]
+    assert "goal" in v[0].message
