@@ -97,6 +97,8 @@ def scenario_world(scenario: Scenario, margin_m: float = 0.0) -> RasterWorld:
         i1 = min(nx - 1, int((maxx - x0) / cell) + 1)
         j0 = max(0, int((miny - y0) / cell) - 1)
         j1 = min(ny - 1, int((maxy - y0) / cell) + 1)
+        if i0 > i1 or j0 > j1:
+            continue  # the zone lies wholly off the planning grid: nothing to block
         jj, ii = np.mgrid[j0 : j1 + 1, i0 : i1 + 1]
         boxes = shapely.box(
             x0 + ii * cell, y0 + jj * cell, x0 + (ii + 1) * cell, y0 + (jj + 1) * cell

@@ -25,7 +25,7 @@ from scenarios.coverage import hole_mask
 from scenarios.loader import parse_scenario
 from scenarios.model import Algorithm, Scenario
 
-from .planner_cases import CONCAVE, UNREACHABLE, hole_case
+from .planner_cases import CONCAVE, HEAD, UNREACHABLE, hole_case
 
 
 def scenario(text: str) -> Scenario:
@@ -151,3 +151,13 @@ def test_read_route_names_the_file_and_the_problem(tmp_path, content: str, expec
     with pytest.raises(RouteError) as e:
         read_route(path, s)
     assert str(e.value).startswith(str(path)) and expected in str(e.value)
+
+
+def test_a_no_fly_zone_off_the_planning_grid_is_ignored() -> None:
+    # issue 9: a zone beyond the grid's edge crashed the rasterizer (negative dimensions)
+    far = '\n[[no_fly]]\nname = "far"\npolygon = [[9e3, 9e3], [9.1e3, 9e3], [9.1e3, 9.1e3]]\n'
+    far += '\n[[base_station]]\nname = "all"\nposition = [1500, 0]\nmax_range_m = 5000\n'
+    s = scenario(HEAD.format(name="far", sx=100, sy=175, gx=2900, gy=175) + far)
+    r = plan(s, Algorithm.CONSTRAINED_THETA)
+    assert r.status is PlanStatus.FOUND
+    assert verify_route(s, r.waypoints_m) == []
