@@ -43,7 +43,8 @@ LAYER_COLOURS = {
 def _feature(
     geom: shapely.Geometry, origin: tuple[float, float], kind: LayerKind, **props: Any
 ) -> dict[str, Any]:
-    lonlat = geometry_local_to_lonlat(geom, origin)
+    # RFC 7946 3.1.6: exterior rings counter-clockwise, holes clockwise (a no-op on lines)
+    lonlat = shapely.orient_polygons(geometry_local_to_lonlat(geom, origin), exterior_cw=False)
     # Leaflet path options, which Foxglove's Map panel reads from a feature's "style"
     style = {"color": LAYER_COLOURS[kind], "weight": 2, "opacity": 0.8}
     if lonlat.geom_type in ("Polygon", "MultiPolygon"):

@@ -9,9 +9,9 @@ import pytest
 from pyproj import Geod
 
 from fitl.cli import main
-from logs import check_log, read_log, write_report_html
+from logs import check_log, map_layers, read_log, write_report_html
 from logs.synthetic import synthetic_flight, write_flight
-from scenarios import load_scenario, resolve_scenario
+from scenarios import load_scenario, parse_scenario, resolve_scenario
 from scenarios.frame import local_to_lonlat
 
 
@@ -110,3 +110,34 @@ def test_an_incomplete_flight_is_reported(tmp_path):
     write_report_html(log, report, tmp_path / "r.html")
     page = (tmp_path / "r.html").read_text(encoding="utf-8")
     assert "incomplete" in page and "m from the goal" in page
+
+
+def _signed_area(ring: list[list[float]]) -> float:
+    """Shoelace: positive for a counter-clockwise ring (lon east, lat north)."""
+    c = np.asarray(ring, dtype=float)[:, :2]
+    return 0.5 * float(np.sum(c[:-1, 0] * c[1:, 1] - c[1:, 0] * c[:-1, 1]))
+
+
+def test_route_polygons_are_wound_as_rfc_7946_says():
+    scenario = load_scenario(resolve_scenario("powerline"))
+    # a no-fly zone written clockwise, as a user may well draw it
+    x0, y0 = scenario.mission.start
+    cw = [[x0 + 500, y0 + 800], [x0 + 900, y0 + 800], [x0 + 900, y0 + 400], [x0 + 500, y0 + 400]]
+    data = scenario.to_dict()
+    lon, lat = local_to_lonlat(np.array([p[0] for p in cw]), np.array([p[1] for p in cw]),
+                               scenario.origin)  # fmt: skip
+    data["no_fly"] = [{"name": "cw", "polygon": np.column_stack([lon, lat]).tolist()}]
+    fc = map_layers(
+        parse_scenario(data), np.asarray([scenario.mission.start, scenario.mission.goal])
+    )
+    rings = 0
+    for feature in fc["features"]:
+        geom = feature["geometry"]
+        polygons = {"Polygon": [geom["coordinates"]], "MultiPolygon": geom["coordinates"]}.get(
+            geom["type"], []
+        )
+        for exterior, *holes in polygons:
+            assert _signed_area(exterior) > 0, feature["properties"]["kind"]
+            assert all(_signed_area(h) < 0 for h in holes)
+            rings += 1 + len(holes)
+    assert rings >= 3  # the corridor (with its hole about the line) and the zone
