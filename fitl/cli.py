@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from scenarios.errors import FitlError
 from scenarios.model import Algorithm
 
 from .exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
@@ -26,16 +27,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message} (see {self.prog} --help)\n")
-
-
-def _bad_input_types() -> tuple[type[Exception], ...]:
-    """The root exception of every stage: each means bad input."""
-    from flightsim.errors import FlightError
-    from logs.errors import LogError
-    from planner.errors import PlannerError
-    from scenarios.errors import ScenarioError
-
-    return (ScenarioError, PlannerError, LogError, FlightError)
 
 
 def _handler(spec: str) -> Callable[[argparse.Namespace], int]:
@@ -114,10 +105,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         command = f"fitl {args.command}"
-        bad_input = _bad_input_types()
         try:
             return _handler(args.handler)(args)
-        except bad_input as e:
+        except FitlError as e:  # every stage's root: bad input
             print(f"{command}: {e}", file=sys.stderr)
             return EXIT_BAD_INPUT
         except OSError as e:

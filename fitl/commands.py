@@ -1,6 +1,8 @@
 """The subcommands of ``fitl`` (SPEC.md "Command line"): each loads its inputs, calls one
 library function per stage and maps outcomes to exit codes. Imported only once a command runs,
-so ``fitl --help`` does not pay for the stages."""
+so ``fitl --help`` does not pay for the stages; and each command imports the stages it uses
+inside its own body, so ``fitl check`` does not pay for the planner (numba), the report
+(plotly) or the simulator (JSBSim)."""
 
 from __future__ import annotations
 
@@ -8,16 +10,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-
-import numpy as np
-
-from flightsim.loop import FlightOutcome, fly
-from logs import check_log, read_log, write_report_html
-from planner import PlanStatus, plan, read_route, route_to_geojson, verify_route
-from scenarios import Algorithm, Scenario, load_scenario, resolve_scenario
-from scenarios.catalog import DEFAULT_SCENARIO, bundled_scenarios, describe
-from scenarios.coverage import corridor_coverage
-from scenarios.loader import available_aircraft, resolve_aircraft_dir
+from typing import TYPE_CHECKING
 
 from .errors import UsageError
 from .exits import EXIT_FINDING, EXIT_OK
@@ -25,16 +18,25 @@ from .outputs import default_run_dir, output_dir, output_file, write_json
 from .terminal import Progress, say, status
 from .wind import Wind
 
+if TYPE_CHECKING:
+    import numpy as np
+
+    from flightsim.loop import FlightOutcome
+    from scenarios import Scenario
+
 # -- loading -------------------------------------------------------------------------------------
 
 
 def _load(arg: str | None) -> tuple[Scenario, Path]:
+    from scenarios import load_scenario, resolve_scenario
 
     path = resolve_scenario(arg)
     return load_scenario(path), path
 
 
 def _aircraft_dir(scenario: Scenario, path: Path) -> Path | None:
+    from scenarios.loader import resolve_aircraft_dir
+
     return resolve_aircraft_dir(scenario, path.parent)
 
 
@@ -42,6 +44,8 @@ def _aircraft_dir(scenario: Scenario, path: Path) -> Path | None:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
+    from scenarios.catalog import DEFAULT_SCENARIO, bundled_scenarios, describe
+
     bundled = bundled_scenarios()
     width = max((len(n) for n in bundled), default=0)
     for name, path in bundled.items():
@@ -58,6 +62,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
+    import numpy as np
+
+    from scenarios.coverage import corridor_coverage
+
     infra, mission, storage = scenario.infrastructure, scenario.mission, scenario.storage
     about = f" — {scenario.description}" if scenario.description else ""
     start_goal_km = float(np.hypot(*np.subtract(mission.goal, mission.start))) / 1000
@@ -88,6 +96,9 @@ def plan_to_file(
     scenario: Scenario, algorithm_name: str | None, out: Path
 ) -> tuple[bool, np.ndarray | None]:
     """Plan, verify, write the route GeoJSON. Returns (ok, waypoints_m or None)."""
+    from planner import PlanStatus, plan, route_to_geojson, verify_route
+    from scenarios import Algorithm
+
     algorithm = Algorithm(algorithm_name) if algorithm_name else None
     chosen = (algorithm or scenario.planner.algorithm).value
     status(f"planning {scenario.name} with {chosen} (the first run compiles the planner)...")
@@ -114,7 +125,9 @@ def plan_to_file(
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
-    scenario, path = _load(args.scenario)
+    scenario, path = _load(args.scenario)  # a bad scenario is refused before the stages load
+    from planner import read_route
+
     waypoints = read_route(Path(args.route), scenario)
     check_route_endpoints(scenario, waypoints, args.route)
     out = output_file(args.output, default_run_dir(scenario.name) / "flight.mcap")
@@ -124,6 +137,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
 def check_route_endpoints(scenario: Scenario, waypoints: np.ndarray, route_arg: str) -> None:
     """A route flown for a scenario starts at its start and ends at its goal (SPEC.md)."""
+    import numpy as np
+
     tolerance_m = max(scenario.planner.cell_m, 10.0)
     for which, index in (("start", 0), ("goal", -1)):
         gap_m = float(
@@ -146,6 +161,9 @@ def fly_to_file(
     wind: Wind | None = None,
     seed: int | None = None,
 ) -> FlightOutcome:
+    from flightsim.loop import fly
+    from scenarios.loader import available_aircraft
+
     if aircraft is not None:
         names = available_aircraft(_aircraft_dir(scenario, path))
         if aircraft not in names:
@@ -178,6 +196,8 @@ def fly_to_file(
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    from logs import check_log, read_log
+
     log = read_log(Path(args.flight))
     report = check_log(log)
     if args.json:
@@ -189,6 +209,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from logs import check_log, read_log, write_report_html
+
     flight = Path(args.flight)
     out = output_file(args.output, flight.with_suffix(".html"))
     log = read_log(flight)
@@ -198,7 +220,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    scenario, path = _load(args.scenario)
+    scenario, path = _load(args.scenario)  # a bad scenario is refused before the stages load
+    from logs import check_log, read_log, write_report_html
+
     out_dir = output_dir(args.output, default_run_dir(scenario.name))
     ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
     if not ok:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from flightsim.errors import FlightError
+from scenarios.errors import FitlError
 
 
-class UsageError(FlightError):
-    """Bad command-line input (not a scenario or log problem)."""
+class UsageError(FitlError):
+    """Bad command-line or API input (not a scenario, route or log problem)."""

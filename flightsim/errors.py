@@ -1,7 +1,9 @@
 """The root exception of the `flightsim` package."""
 
+from scenarios.errors import FitlError
 
-class FlightError(Exception):
+
+class FlightError(FitlError):
     """A flight cannot be set up: bad input such as an aircraft JSBSim cannot load.
 
     Expected outcomes of a flight (loss of control, a time limit) are not errors: they are

@@ -1,29 +1,21 @@
 """The flight log: MCAP writer and reader, violation checks, the HTML report.
 
 SPEC.md "Flight log" and "Check report" are the contract; docs/interfaces.md the seams.
+Names are imported on first use (:mod:`scenarios.lazy`): ``fitl check`` reads and checks a log
+without loading the report's plotting library.
 """
 
-from .checks import CheckReport, Violation, ViolationKind, check_log
-from .errors import LogError
-from .layers import LayerKind, map_layers
-from .reader import FlightLog, read_log
-from .report import write_report_html
-from .schemas import EventLevel, foxglove_layout_path
-from .writer import Compression, FlightLogWriter
+from __future__ import annotations
 
-__all__ = [
-    "CheckReport",
-    "Compression",
-    "EventLevel",
-    "FlightLog",
-    "FlightLogWriter",
-    "LayerKind",
-    "LogError",
-    "Violation",
-    "ViolationKind",
-    "check_log",
-    "foxglove_layout_path",
-    "map_layers",
-    "read_log",
-    "write_report_html",
-]
+from scenarios.lazy import lazy_exports
+
+_EXPORTS = {
+    ".checks": ("CheckReport", "Violation", "ViolationKind", "check_log"),
+    ".errors": ("LogError",),
+    ".layers": ("LayerKind", "map_layers"),
+    ".reader": ("FlightLog", "read_log"),
+    ".report": ("write_report_html",),
+    ".schemas": ("EventLevel", "foxglove_layout_path"),
+    ".writer": ("Compression", "FlightLogWriter"),
+}
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -1,7 +1,9 @@
 """The root exception of the `logs` package."""
 
+from scenarios.errors import FitlError
 
-class LogError(Exception):
+
+class LogError(FitlError):
     """A flight log cannot be read or checked (not MCAP, no scenario, bad scenario, ...).
 
     The message is one line a user can act on: ``FILE: what is wrong``. The command line

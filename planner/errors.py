@@ -4,8 +4,10 @@ Expected outcomes (no route, a violated constraint) are return values; these are
 input and misuse.
 """
 
+from scenarios.errors import FitlError
 
-class PlannerError(Exception):
+
+class PlannerError(FitlError):
     """The planner was given something it cannot work with; the message is one line."""
 
 

@@ -1,45 +1,32 @@
-"""The world: scenario model and loader, the local frame, geometry, radio link and buffer."""
+"""The world: scenario model and loader, the local frame, geometry, radio link and buffer.
 
-from .catalog import DEFAULT_SCENARIO, bundled_scenarios, resolve_scenario
-from .errors import ScenarioError
-from .loader import load_scenario, parse_scenario, scenario_to_dict
-from .model import (
-    Aircraft,
-    Algorithm,
-    BaseStation,
-    Crs,
-    Infrastructure,
-    Mission,
-    NoFlyZone,
-    PlannerSettings,
-    Radio,
-    RadioModel,
-    Scenario,
-    SimSettings,
-    Storage,
-    Turbulence,
-)
+Names are imported on first use (:mod:`scenarios.lazy`), so ``import scenarios.model`` or
+``scenarios.errors`` does not pay for the loader's projections and geometry.
+"""
 
-__all__ = [
-    "DEFAULT_SCENARIO",
-    "Aircraft",
-    "Algorithm",
-    "BaseStation",
-    "Crs",
-    "Infrastructure",
-    "Mission",
-    "NoFlyZone",
-    "PlannerSettings",
-    "Radio",
-    "RadioModel",
-    "Scenario",
-    "ScenarioError",
-    "SimSettings",
-    "Storage",
-    "Turbulence",
-    "bundled_scenarios",
-    "load_scenario",
-    "parse_scenario",
-    "resolve_scenario",
-    "scenario_to_dict",
-]
+from __future__ import annotations
+
+from .lazy import lazy_exports
+
+_EXPORTS = {
+    ".catalog": ("DEFAULT_SCENARIO", "bundled_scenarios", "resolve_scenario"),
+    ".errors": ("FitlError", "ScenarioError"),
+    ".loader": ("load_scenario", "parse_scenario", "scenario_to_dict"),
+    ".model": (
+        "Aircraft",
+        "Algorithm",
+        "BaseStation",
+        "Crs",
+        "Infrastructure",
+        "Mission",
+        "NoFlyZone",
+        "PlannerSettings",
+        "Radio",
+        "RadioModel",
+        "Scenario",
+        "SimSettings",
+        "Storage",
+        "Turbulence",
+    ),
+}
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
