@@ -83,11 +83,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="check a flight log for violations")
     p.add_argument("flight", help="flight log (MCAP)")
     p.add_argument("--json", action="store_true", help="print the check report as JSON")
+    _log_source_arguments(p, scen_help)
     p.set_defaults(handler="fitl.commands:cmd_check")
 
     p = sub.add_parser("report", help="write a self-contained HTML report of a flight log")
     p.add_argument("flight", help="flight log (MCAP)")
     p.add_argument("-o", "--output", type=Path, help="HTML file (default: beside the log)")
+    _log_source_arguments(p, scen_help)
     p.set_defaults(handler="fitl.commands:cmd_report")
 
     p = sub.add_parser("validate", help="load and check a scenario, print a summary")
@@ -97,6 +99,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenarios", help="list the bundled scenarios")
     p.set_defaults(handler="fitl.commands:cmd_scenarios")
     return parser
+
+
+def _log_source_arguments(p: argparse.ArgumentParser, scen_help: str) -> None:
+    """``--scenario`` and ``--fix-topic``: check a log from another tool (positions only)."""
+    p.add_argument("--scenario", help=scen_help + "; checked against instead of the log's"
+                   " /scenario (needed when the log has none)")  # fmt: skip
+    p.add_argument("--fix-topic", metavar="TOPIC", help="the foxglove.LocationFix topic to take"
+                   " positions from (default: the only one, or /aircraft/fix)")  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

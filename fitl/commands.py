@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from flightsim.loop import FlightOutcome
+    from logs import FlightLog
     from scenarios import Scenario
 
 # -- loading -------------------------------------------------------------------------------------
@@ -195,10 +196,29 @@ def fly_to_file(
     return outcome
 
 
-def cmd_check(args: argparse.Namespace) -> int:
-    from logs import check_log, read_log
+def load_flight_arg(args: argparse.Namespace) -> FlightLog:
+    """The log of ``args.flight``, with ``--scenario`` and ``--fix-topic`` applied; what was
+    applied is said on stderr (a different verdict must not come as a surprise)."""
+    if args.scenario is None and args.fix_topic is None:
+        from logs import read_log
 
-    log = read_log(Path(args.flight))
+        return read_log(Path(args.flight))
+    from logs import load_flight
+
+    scenario, label = None, ""
+    if args.scenario is not None:
+        scenario, path = _load(args.scenario)
+        label = str(path) if Path(args.scenario).exists() else args.scenario
+    loaded = load_flight(Path(args.flight), scenario, label, args.fix_topic)
+    for note in loaded.notes:
+        print(f"fitl {args.command}: {note}", file=sys.stderr)
+    return loaded.log
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from logs import check_log
+
+    log = load_flight_arg(args)
     report = check_log(log)
     if args.json:
         say(json.dumps(report.to_dict(), indent=2))
@@ -209,11 +229,11 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from logs import check_log, read_log, write_report_html
+    from logs import check_log, write_report_html
 
     flight = Path(args.flight)
     out = output_file(args.output, flight.with_suffix(".html"))
-    log = read_log(flight)
+    log = load_flight_arg(args)
     write_report_html(log, check_log(log), out)
     say(f"report: {out}")
     return EXIT_OK

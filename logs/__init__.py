@@ -12,6 +12,7 @@ from scenarios.lazy import lazy_exports
 _EXPORTS = {
     ".checks": ("CheckReport", "Violation", "ViolationKind", "check_log"),
     ".errors": ("LogError",),
+    ".foreign": ("ForeignLog", "LoadedFlight", "load_flight", "read_foreign_log"),
     ".layers": ("LayerKind", "map_layers"),
     ".reader": ("FlightLog", "read_log"),
     ".report": ("write_report_html",),

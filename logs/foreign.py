@@ -1,0 +1,400 @@
+"""A flight log from another tool: positions as ``foxglove.LocationFix`` on some topic.
+
+A real flight converted to MCAP, a ROS 2 bag, another simulator: what they share is a stream of
+positions, ``foxglove.LocationFix`` (or ROS 2's ``sensor_msgs/msg/NavSatFix``, the same three
+fields) in JSON, protobuf or ROS 2 (CDR) encoding. :func:`read_foreign_log` turns one into the
+:class:`~logs.reader.FlightLog` the checker takes, checked against a scenario given by the user
+(or the log's own ``/scenario``):
+
+- time: each message's MCAP log time, from the first position's (seconds);
+- ``/aircraft/state``: ``x_m, y_m`` from latitude/longitude in the scenario's local frame
+  (``scenarios.frame``), ``alt_m`` the fix's altitude as logged (LocationFix says above the
+  WGS84 ellipsoid; fitl has no geoid, so it is taken as the mission's MSL: a few tens of metres
+  apart in places), ground speed and heading from successive positions; airspeed, attitude and
+  throttle are not known (NaN: no check fires on a value that was never logged);
+- ``/link``: the scenario's link budget and buffer along the track (``scenarios.link``,
+  ``scenarios.buffer``): the log has no link of its own, so storage is judged from the
+  physics, as SPEC.md asks of every log;
+- ``sim.log_rate_hz`` of the scenario becomes the positions' median rate, since that is the
+  rate the log was written at and a gap is judged against it (SPEC.md ``evidence``);
+- ``/route``: the log's own, if it has a fitl ``/route``.
+
+Decoding is the ``mcap`` package's: ``mcap-protobuf-support`` and ``mcap-ros2-support``
+decoder factories read the schemas the file carries; JSON needs no schema.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from mcap.decoder import DecoderFactory
+from mcap.records import Channel, Footer, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
+from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+from scenarios import Scenario, ScenarioError, parse_scenario
+from scenarios.buffer import integrate
+from scenarios.frame import lonlat_to_local
+from scenarios.link import link_at, station_name
+
+from . import schemas
+from .errors import LogError
+from .reader import MCAP_MAGIC, TIME_INDEX, FlightLog, read_log
+
+# schema names that carry latitude/longitude/altitude, as the encodings spell them
+POSITION_SCHEMAS = frozenset(
+    {
+        "foxglove.LocationFix",  # protobuf, jsonschema, flatbuffer
+        "foxglove_msgs/msg/LocationFix",  # ROS 2
+        "foxglove_msgs/LocationFix",
+        "sensor_msgs/msg/NavSatFix",
+        "sensor_msgs/NavSatFix",
+    }
+)
+POSITION_FIELDS = ("latitude", "longitude", "altitude")
+
+
+@dataclass(frozen=True)
+class ForeignLog:
+    """A foreign log, read: the :class:`FlightLog` to check, the topic its positions came from,
+    and whether the file carried a ``/scenario`` of its own (the command says which it used)."""
+
+    log: FlightLog
+    fix_topic: str
+    logged_scenario: bool
+
+
+class _JsonDecoderFactory(DecoderFactory):
+    """JSON messages (any schema, or none): one ``json.loads``."""
+
+    def decoder_for(
+        self, message_encoding: str, schema: Schema | None
+    ) -> Callable[[bytes], Any] | None:
+        return json.loads if message_encoding.lower() == "json" else None
+
+
+_FACTORIES: tuple[DecoderFactory, ...] = (
+    _JsonDecoderFactory(),
+    ProtobufDecoderFactory(),
+    Ros2DecoderFactory(),
+)
+
+
+@dataclass
+class _Topic:
+    channel: Channel
+    schema: Schema | None
+    messages: list[tuple[int, bytes]]
+
+
+def _is_position(schema: Schema) -> bool:
+    return schema.name in POSITION_SCHEMAS
+
+
+def _open(path: Path) -> Any:
+    try:
+        stream = open(path, "rb")  # noqa: SIM115 (the caller closes it)
+    except FileNotFoundError:
+        raise LogError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise LogError(f"{path}: is a directory, not a flight log") from None
+    except OSError as e:
+        raise LogError(f"{path}: cannot read: {e.strerror}") from None
+    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        stream.close()
+        raise LogError(f"{path}: not an MCAP file (bad magic bytes)")
+    stream.seek(0)
+    return stream
+
+
+def _scan(path: Path) -> tuple[dict[str, _Topic], bool]:
+    """Every message of every topic, raw (log time ns, bytes), and whether the file is whole."""
+    schemas_by_id: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    topics: dict[str, _Topic] = {}
+    complete = False
+    with _open(path) as stream:
+        size = stream.seek(0, 2)
+        stream.seek(0)
+        reader = StreamReader(stream, validate_crcs=True, record_size_limit=max(size, 1))
+        try:
+            for record in reader.records:
+                if isinstance(record, Message):
+                    channel = channels.get(record.channel_id)
+                    if channel is not None:
+                        topic = topics.setdefault(
+                            channel.topic,
+                            _Topic(channel, schemas_by_id.get(channel.schema_id), []),
+                        )
+                        topic.messages.append((record.log_time, record.data))
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Schema):
+                    schemas_by_id[record.id] = record
+                elif isinstance(record, Footer):
+                    complete = True
+        # as in logs.reader: a cut or damaged file raises nearly anything; what came before
+        # the damage is good, and the log is marked truncated
+        except Exception:
+            complete = False
+    return topics, complete
+
+
+def _decoder(topic: _Topic, label: str) -> Callable[[bytes], Any]:
+    encoding = topic.channel.message_encoding
+    for factory in _FACTORIES:
+        try:
+            decode = factory.decoder_for(encoding, topic.schema)
+        except Exception as e:  # a schema the decoder cannot parse
+            raise LogError(
+                f"{label}: {topic.channel.topic}: cannot read its {encoding} schema: {e}"
+            ) from None
+        if decode is not None:
+            return decode
+    raise LogError(
+        f"{label}: {topic.channel.topic}: message encoding {encoding!r} is not one fitl reads"
+        " (json, protobuf, cdr)"
+    )
+
+
+def _field(message: Any, name: str) -> Any:
+    return message.get(name) if isinstance(message, dict) else getattr(message, name, None)
+
+
+def _positions(topic: _Topic, label: str) -> tuple[np.ndarray, np.ndarray]:
+    """(log times ns, n x 3 lat/lon/alt) of ``topic``, time-sorted; non-finite fixes dropped
+    (a receiver without a fix writes NaN: a gap in the evidence, not a position)."""
+    decode = _decoder(topic, label)
+    name = topic.channel.topic
+    times, values = [], []
+    for t_ns, data in sorted(topic.messages, key=lambda m: m[0]):
+        at = f"(message at log time {t_ns / 1e9:.3f} s)"
+        try:
+            message = decode(data)
+        except Exception:
+            raise LogError(f"{label}: {name}: cannot decode the message {at}") from None
+        row = []
+        for field in POSITION_FIELDS:
+            v = _field(message, field)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise LogError(f"{label}: {name}: {field} must be a number {at}")
+            row.append(float(v))
+        lat, lon, _ = row
+        if not all(math.isfinite(v) for v in row):
+            continue
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise LogError(f"{label}: {name}: latitude/longitude out of range {at}")
+        times.append(t_ns)
+        values.append(row)
+    return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=float).reshape(-1, 3)
+
+
+def _choose_topic(topics: dict[str, _Topic], fix_topic: str | None, label: str) -> _Topic:
+    found = {n: t for n, t in topics.items() if t.schema is not None and _is_position(t.schema)}
+    listing = ", ".join(sorted(found)) or "none"
+    if fix_topic is not None:
+        if fix_topic not in topics:
+            raise LogError(
+                f"{label}: --fix-topic {fix_topic}: no such topic (position topics: {listing})"
+            )
+        return topics[fix_topic]
+    if not found:
+        raise LogError(f"{label}: no foxglove.LocationFix (or NavSatFix) topic: nothing to check")
+    if len(found) == 1:
+        return next(iter(found.values()))
+    if schemas.FIX.name in found:
+        return found[schemas.FIX.name]
+    raise LogError(f"{label}: several position topics ({listing}): choose one with --fix-topic")
+
+
+def _logged_json(topics: dict[str, _Topic], name: str, label: str) -> Any:
+    topic = topics.get(name)
+    if topic is None or not topic.messages:
+        return None
+    try:
+        return _decoder(topic, label)(topic.messages[-1][1])
+    except LogError:
+        raise
+    except Exception:
+        raise LogError(f"{label}: {name}: cannot decode the message") from None
+
+
+def _with_log_rate(scenario: Scenario, t_s: np.ndarray, label: str) -> tuple[dict, Scenario]:
+    """The scenario as a dict and model, with ``sim.log_rate_hz`` the positions' median rate."""
+    data = scenario.to_dict()
+    dt = np.diff(t_s)
+    dt = dt[dt > 0]
+    if len(dt):
+        rate_hz = float(1.0 / np.median(dt))
+        sim = data.setdefault("sim", {})
+        sim["log_rate_hz"] = rate_hz
+        sim["rate_hz"] = max(float(sim.get("rate_hz") or 0.0), rate_hz)
+    try:
+        return data, parse_scenario(data, f"{label}: scenario")
+    except ScenarioError as e:
+        raise LogError(str(e)) from None
+
+
+def _motion(t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground speed (m/s) and compass heading (deg: 0 north, clockwise) from the positions,
+    by central differences (one-sided at the ends); NaN with fewer than two samples."""
+    if len(t_s) < 2:
+        return np.full(len(t_s), np.nan), np.full(len(t_s), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vx, vy = np.gradient(x_m, t_s), np.gradient(y_m, t_s)
+    return np.hypot(vx, vy), np.degrees(np.arctan2(vx, vy)) % 360.0
+
+
+def _frames(scenario: Scenario, t_s: np.ndarray, fix: np.ndarray) -> dict[str, pd.DataFrame]:
+    index = pd.Index(t_s, name=TIME_INDEX)
+    lat, lon, alt = fix[:, 0], fix[:, 1], fix[:, 2]
+    x, y = lonlat_to_local(lon, lat, scenario.origin)
+    speed, heading = _motion(t_s, x, y)
+    unknown = np.full(len(t_s), np.nan)
+    state = pd.DataFrame(
+        {
+            "t_s": t_s,
+            "x_m": x,
+            "y_m": y,
+            "alt_m": alt,
+            "airspeed_mps": unknown,
+            "groundspeed_mps": speed,
+            "roll_deg": unknown,
+            "pitch_deg": unknown,
+            "heading_deg": heading,
+            "throttle": unknown,
+            "waypoint": pd.array([pd.NA] * len(t_s), dtype="Int64"),
+            "crosstrack_m": unknown,
+        },
+        index=index,
+    )
+    budget = link_at(scenario, x, y, alt)
+    storage = scenario.storage
+    buffer = integrate(t_s, budget.rate_mbps, storage.capacity_mb, storage.video_mbps)
+    names = [station_name(scenario, i) for i in range(len(scenario.base_stations))]
+    link = pd.DataFrame(
+        {
+            "t_s": t_s,
+            "station": [names[i] if i >= 0 else None for i in budget.station_index.tolist()],
+            "distance_m": budget.distance_m,
+            "pathloss_db": budget.pathloss_db,
+            "snr_db": budget.snr_db,
+            "rate_mbps": budget.rate_mbps,
+            "buffer_mb": buffer.buffer_mb,
+            "dropped_mb": buffer.dropped_mb,
+        },
+        index=index,
+    )
+    fix_frame = pd.DataFrame({"latitude": lat, "longitude": lon, "altitude": alt}, index=index)
+    return {schemas.STATE.name: state, schemas.LINK.name: link, schemas.FIX.name: fix_frame}
+
+
+def read_foreign_log(
+    path: str | Path, scenario: Scenario | None = None, fix_topic: str | None = None
+) -> ForeignLog:
+    """The positions of ``fix_topic`` (default: the log's only position topic, or
+    ``/aircraft/fix``) as a :class:`FlightLog` for ``scenario`` (default: the log's
+    ``/scenario``). Raises :class:`LogError` for what cannot be checked."""
+    path = Path(path)
+    return _foreign(path, *_scan(path), scenario, fix_topic)
+
+
+def _foreign(
+    path: Path,
+    topics: dict[str, _Topic],
+    complete: bool,
+    scenario: Scenario | None,
+    fix_topic: str | None,
+) -> ForeignLog:
+    label = str(path)
+    logged = _logged_json(topics, schemas.SCENARIO.name, label)
+    if scenario is None:
+        if not isinstance(logged, dict):
+            raise LogError(
+                f"{label}: no /scenario in the log: give the scenario to check it against"
+                " with --scenario"
+            )
+        try:
+            scenario = parse_scenario(logged, f"{label}: /scenario")
+        except ScenarioError as e:
+            raise LogError(str(e)) from None
+    topic = _choose_topic(topics, fix_topic, label)
+    times_ns, fix = _positions(topic, label)
+    if not len(times_ns):
+        raise LogError(f"{label}: {topic.channel.topic}: no position with a fix: nothing to check")
+    t_s = (times_ns - times_ns[0]) / 1e9
+    data, model = _with_log_rate(scenario, t_s, label)
+    route = _logged_json(topics, schemas.ROUTE.name, label)
+    geojson = route.get("geojson") if isinstance(route, dict) else None
+    try:
+        route_fc = json.loads(geojson) if isinstance(geojson, str) else None
+    except ValueError:
+        route_fc = None  # a foreign /route is for display only: a bad one is not drawn
+    log = FlightLog(
+        path=path,
+        scenario=data,
+        scenario_model=model,
+        frames=_frames(model, t_s, fix),
+        route=route_fc if isinstance(route_fc, dict) else None,
+        truncated=not complete,
+    )
+    return ForeignLog(log, topic.channel.topic, isinstance(logged, dict))
+
+
+@dataclass(frozen=True)
+class LoadedFlight:
+    """What ``fitl check``/``report`` check: the log, and notes for the user's terminal."""
+
+    log: FlightLog
+    notes: tuple[str, ...]
+
+
+def load_flight(
+    path: str | Path,
+    scenario: Scenario | None = None,
+    scenario_label: str = "",
+    fix_topic: str | None = None,
+) -> LoadedFlight:
+    """What ``fitl check FLIGHT [--scenario S] [--fix-topic T]`` checks. A fitl log (one with
+    ``/aircraft/state``) is read by :func:`read_log`; given ``fix_topic``, or when the log has
+    no ``/aircraft/state``, its positions are read by :func:`read_foreign_log`. ``scenario``,
+    when given, replaces the log's ``/scenario`` (``scenario_label`` names it in the notes,
+    which say so for the user's terminal)."""
+    path = Path(path)
+    instead = f"checking against {scenario_label or (scenario.name if scenario else '')},"
+    instead += " not the log's /scenario"
+    if fix_topic is None:
+        try:
+            log = read_log(path)
+        except LogError:
+            topics, complete = _scan(path)
+            if schemas.STATE.name in topics:  # a fitl log, damaged: its own error stands
+                raise
+        else:
+            if scenario is None:
+                return LoadedFlight(log, ())
+            replaced = FlightLog(
+                path=log.path,
+                scenario=scenario.to_dict(),
+                scenario_model=scenario,
+                frames=log.frames,
+                route=log.route,
+                truncated=log.truncated,
+                skipped_topics=log.skipped_topics,
+            )
+            return LoadedFlight(replaced, (instead,))
+    else:
+        topics, complete = _scan(path)
+    foreign = _foreign(path, topics, complete, scenario, fix_topic)
+    notes = [f"positions from {foreign.fix_topic}"]
+    if scenario is not None and foreign.logged_scenario:
+        notes.append(instead)
+    return LoadedFlight(foreign.log, tuple(notes))

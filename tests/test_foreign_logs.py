@@ -1,0 +1,238 @@
+"""Logs from other tools: positions as foxglove.LocationFix, checked like fitl's own logs.
+
+Each foreign log here is written by a small writer of its own (the mcap package and the
+encodings' libraries, nothing of fitl's writer), from the same positions as a fitl log of the
+same flight; the two must check alike.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
+from google.protobuf import descriptor_pb2
+from mcap.writer import Writer
+
+from fitl.cli import main
+from logs import ViolationKind, check_log, read_log
+from logs.foreign import load_flight, read_foreign_log
+from logs.synthetic import synthetic_flight, write_flight
+from scenarios import load_scenario, resolve_scenario
+
+EPOCH_NS = 1_765_000_000 * 10**9  # a real recorder logs wall-clock time, not time from t0
+
+
+def _descriptor_set(message_class: type) -> bytes:
+    """The FileDescriptorSet of a protobuf message: its file and every file it imports."""
+    files: dict[str, descriptor_pb2.FileDescriptorProto] = {}
+
+    def add(fd):
+        if fd.name in files:
+            return
+        for dep in fd.dependencies:
+            add(dep)
+        proto = descriptor_pb2.FileDescriptorProto()
+        fd.CopyToProto(proto)
+        files[fd.name] = proto
+
+    add(message_class.DESCRIPTOR.file)
+    return descriptor_pb2.FileDescriptorSet(file=list(files.values())).SerializeToString()
+
+
+def write_protobuf_fixes(
+    path: Path, t_s, lat, lon, alt, topic: str = "/gps", extra_topic: str | None = None
+) -> None:
+    """An MCAP of LocationFix messages only, protobuf-encoded, log times from EPOCH_NS."""
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="", library="a test's own writer")
+        schema = writer.register_schema(
+            name="foxglove.LocationFix", encoding="protobuf", data=_descriptor_set(LocationFix)
+        )
+        channels = [writer.register_channel(topic, "protobuf", schema)]
+        if extra_topic:
+            channels.append(writer.register_channel(extra_topic, "protobuf", schema))
+        for t, la, lo, al in zip(t_s, lat, lon, alt, strict=True):
+            t_ns = EPOCH_NS + round(t * 1e9)
+            fix = LocationFix(latitude=la, longitude=lo, altitude=al, frame_id="gps")
+            fix.timestamp.FromNanoseconds(t_ns)
+            for channel in channels:
+                writer.add_message(channel, t_ns, fix.SerializeToString(), t_ns)
+        writer.finish()
+
+
+def write_json_fixes(path: Path, t_s, lat, lon, alt, topic: str = "/fix") -> None:
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        schema = writer.register_schema(
+            name="foxglove.LocationFix",
+            encoding="jsonschema",
+            data=json.dumps({"type": "object"}).encode(),
+        )
+        channel = writer.register_channel(topic, "json", schema)
+        for t, la, lo, al in zip(t_s, lat, lon, alt, strict=True):
+            body = {"latitude": la, "longitude": lo, "altitude": al, "frame_id": "gps"}
+            writer.add_message(channel, round(t * 1e9), json.dumps(body).encode(), 0)
+        writer.finish()
+
+
+ROS2_LOCATION_FIX = """\
+builtin_interfaces/Time timestamp
+string frame_id
+float64 latitude
+float64 longitude
+float64 altitude
+float64[9] position_covariance
+uint8 position_covariance_type
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+
+def write_ros2_fixes(path: Path, t_s, lat, lon, alt, topic: str = "/fix") -> None:
+    from mcap_ros2.writer import Writer as Ros2Writer
+
+    with open(path, "wb") as stream:
+        writer = Ros2Writer(stream)
+        schema = writer.register_msgdef("foxglove_msgs/msg/LocationFix", ROS2_LOCATION_FIX)
+        for t, la, lo, al in zip(t_s, lat, lon, alt, strict=True):
+            t_ns = EPOCH_NS + round(t * 1e9)
+            message = {
+                "timestamp": {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9},
+                "frame_id": "gps",
+                "latitude": la,
+                "longitude": lo,
+                "altitude": al,
+                "position_covariance": [0.0] * 9,
+                "position_covariance_type": 0,
+            }
+            writer.write_message(topic, schema, message, log_time=t_ns, publish_time=t_ns)
+        writer.finish()
+
+
+@pytest.fixture(scope="module")
+def holes():
+    # the bundled "holes" scenario; 40 m off the line: inside the right of way as well as
+    # overflowing the buffer in its two close holes
+    scenario = load_scenario(resolve_scenario("holes"))
+    return scenario, synthetic_flight(scenario, rate_hz=2.0, offset_m=40.0)
+
+
+@pytest.fixture(scope="module")
+def fitl_log(holes, tmp_path_factory):
+    scenario, flight = holes
+    path = tmp_path_factory.mktemp("fitl") / "flight.mcap"
+    write_flight(path, scenario, flight)
+    return path
+
+
+def _signature(report):
+    return [(v.kind, round(v.t_start_s, 3), round(v.t_end_s, 3)) for v in report.violations]
+
+
+@pytest.mark.parametrize("writer", [write_protobuf_fixes, write_json_fixes, write_ros2_fixes])
+def test_a_location_fix_log_checks_like_the_fitl_log_of_the_same_flight(
+    tmp_path, holes, fitl_log, writer
+):
+    scenario, f = holes
+    foreign = tmp_path / "foreign.mcap"
+    writer(foreign, f.t_s, f.lat_deg, f.lon_deg, f.alt_m)
+    ours = check_log(read_log(fitl_log))
+    theirs = check_log(read_foreign_log(foreign, scenario).log)
+    kinds = {v.kind for v in ours.violations}
+    assert {ViolationKind.ROW, ViolationKind.STORAGE_OVERFLOW} <= kinds  # the test can fail
+    assert _signature(theirs) == _signature(ours)
+    for a, b in zip(ours.violations, theirs.violations, strict=True):
+        assert b.worst == pytest.approx(a.worst, abs=1e-3)
+        # (not chainage_m: at 40 m all along, the worst separation is a tie broken by
+        # micrometres of projection round trip)
+        assert b.chainage_from_m == pytest.approx(a.chainage_from_m, abs=1e-3)
+        assert b.chainage_to_m == pytest.approx(a.chainage_to_m, abs=1e-3)
+    for key in ("duration_s", "distance_m", "min_separation_m", "max_buffer_mb", "dropped_mb"):
+        assert theirs.metrics[key] == pytest.approx(ours.metrics[key], abs=1e-3), key
+
+
+def test_the_cli_checks_a_foreign_log_against_a_scenario_and_says_what_it_used(
+    tmp_path, holes, capsys
+):
+    _, f = holes
+    foreign = tmp_path / "foreign.mcap"
+    write_protobuf_fixes(foreign, f.t_s, f.lat_deg, f.lon_deg, f.alt_m)
+    assert main(["check", str(foreign), "--scenario", "holes", "--json"]) == 1
+    out, err = capsys.readouterr()
+    kinds = {v["kind"] for v in json.loads(out)["violations"]}
+    assert {"row", "storage_overflow"} <= kinds
+    assert "positions from /gps" in err
+    out_html = tmp_path / "r.html"
+    assert main(["report", str(foreign), "--scenario", "holes", "-o", str(out_html)]) == 0
+    assert "storage_overflow" in out_html.read_text(encoding="utf-8")
+
+
+def test_scenario_flag_wins_over_the_logged_one_and_says_so(tmp_path, fitl_log, capsys):
+    # the fitl log of "holes" checked against the same world with a narrower right of way
+    # would be the same; checked against "powerline", another line entirely, it is all DOF
+    assert main(["check", str(fitl_log), "--scenario", "powerline", "--json"]) == 1
+    out, err = capsys.readouterr()
+    assert "not the log's /scenario" in err and "powerline" in err
+    assert "dof" in {v["kind"] for v in json.loads(out)["violations"]}
+
+
+def test_what_cannot_be_checked_is_one_line_and_exit_2(tmp_path, holes, capsys):
+    _, f = holes
+    foreign = tmp_path / "foreign.mcap"
+    write_protobuf_fixes(foreign, f.t_s, f.lat_deg, f.lon_deg, f.alt_m, extra_topic="/gps2")
+    cases = [
+        ([str(foreign)], "give the scenario to check it against with --scenario"),
+        ([str(foreign), "--scenario", "holes"], "several position topics (/gps, /gps2)"),
+        ([str(foreign), "--scenario", "holes", "--fix-topic", "/nope"], "no such topic"),
+    ]
+    for argv, message in cases:
+        assert main(["check", *argv]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert main(["check", str(foreign), "--scenario", "holes", "--fix-topic", "/gps2"]) == 1
+    assert "positions from /gps2" in capsys.readouterr().err
+
+
+def test_time_is_the_log_time_from_the_first_position(tmp_path, holes):
+    scenario, f = holes
+    foreign = tmp_path / "foreign.mcap"
+    write_protobuf_fixes(foreign, f.t_s, f.lat_deg, f.lon_deg, f.alt_m)
+    log = read_foreign_log(foreign, scenario).log
+    np.testing.assert_allclose(log.state["t_s"].to_numpy(), f.t_s - f.t_s[0], atol=1e-9)
+    # ground speed from the positions: the synthetic flight flies at the mission airspeed
+    speed = log.state["groundspeed_mps"].to_numpy()[5:-5]
+    assert np.median(speed) == pytest.approx(scenario.mission.airspeed_mps, rel=0.02)
+    assert log.scenario_model.sim.log_rate_hz == pytest.approx(2.0)
+
+
+def test_a_gap_in_the_positions_is_missing_evidence(tmp_path, holes):
+    if not hasattr(ViolationKind, "EVIDENCE"):
+        pytest.skip("the evidence check comes with issue 9 (trustworthy verdicts)")
+    scenario, f = holes
+    keep = (f.t_s < 100.0) | (f.t_s > 160.0)  # a minute without a fix
+    foreign = tmp_path / "foreign.mcap"
+    write_protobuf_fixes(foreign, f.t_s[keep], f.lat_deg[keep], f.lon_deg[keep], f.alt_m[keep])
+    report = check_log(load_flight(foreign, scenario).log)
+    gaps = [v for v in report.violations if v.kind is ViolationKind.EVIDENCE]
+    assert gaps and any(v.t_start_s <= 100.5 and v.t_end_s >= 159.5 for v in gaps)
+
+
+@pytest.mark.slow
+def test_the_positions_of_a_real_flight_check_like_the_flight(tmp_path, clean_flight):
+    log = read_log(clean_flight / "flight.mcap")
+    fix = log.frame("/aircraft/fix")
+    foreign = tmp_path / "foreign.mcap"
+    t = fix.index.to_numpy()
+    write_protobuf_fixes(
+        foreign, t, fix["latitude"].to_numpy(), fix["longitude"].to_numpy(), fix["altitude"]
+    )
+    ours, theirs = check_log(log), check_log(read_foreign_log(foreign, log.scenario_model).log)
+    assert ours.ok and theirs.ok
+    assert theirs.metrics["distance_m"] == pytest.approx(ours.metrics["distance_m"], rel=1e-6)
