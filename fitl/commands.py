@@ -200,9 +200,14 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
     """The log of ``args.flight``, with ``--scenario`` and ``--fix-topic`` applied; what was
     applied is said on stderr (a different verdict must not come as a surprise)."""
     if args.scenario is None and args.fix_topic is None:
-        from logs import read_log
+        from logs import LogError, read_log
 
-        return read_log(Path(args.flight))
+        try:
+            return read_log(Path(args.flight))
+        except LogError as e:
+            from logs.foreign import foreign_hint
+
+            raise LogError(f"{e}{foreign_hint(args.flight)}") from None
     from logs import load_flight
 
     scenario, label = None, ""

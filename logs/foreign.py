@@ -95,6 +95,18 @@ class _Topic:
     messages: list[tuple[int, bytes]]
 
 
+def foreign_hint(path: str | Path) -> str:
+    """For the error on a log that is not fitl's: how to check its positions, or ""."""
+    try:
+        topics, _ = _scan(Path(path))
+    except LogError:
+        return ""
+    found = sorted(n for n, t in topics.items() if t.schema and _is_position(t.schema))
+    if not found or schemas.STATE.name in topics:
+        return ""
+    return f" (its positions on {', '.join(found)} can be checked with --scenario SCENARIO)"
+
+
 def _is_position(schema: Schema) -> bool:
     return schema.name in POSITION_SCHEMAS
 

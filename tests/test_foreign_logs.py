@@ -188,7 +188,8 @@ def test_what_cannot_be_checked_is_one_line_and_exit_2(tmp_path, holes, capsys):
     foreign = tmp_path / "foreign.mcap"
     write_protobuf_fixes(foreign, f.t_s, f.lat_deg, f.lon_deg, f.alt_m, extra_topic="/gps2")
     cases = [
-        ([str(foreign)], "give the scenario to check it against with --scenario"),
+        ([str(foreign)], "its positions on /gps, /gps2 can be checked with --scenario"),
+        ([str(foreign), "--fix-topic", "/gps"], "no /scenario in the log: give the scenario"),
         ([str(foreign), "--scenario", "holes"], "several position topics (/gps, /gps2)"),
         ([str(foreign), "--scenario", "holes", "--fix-topic", "/nope"], "no such topic"),
     ]
