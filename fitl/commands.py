@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .errors import UsageError
+from .api import check_aircraft, check_route_endpoints
 from .exits import EXIT_FINDING, EXIT_OK
 from .outputs import default_run_dir, output_dir, output_file, write_json
 from .terminal import Progress, say, status
@@ -136,23 +136,6 @@ def cmd_fly(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def check_route_endpoints(scenario: Scenario, waypoints: np.ndarray, route_arg: str) -> None:
-    """A route flown for a scenario starts at its start and ends at its goal (SPEC.md)."""
-    import numpy as np
-
-    tolerance_m = max(scenario.planner.cell_m, 10.0)
-    for which, index in (("start", 0), ("goal", -1)):
-        gap_m = float(
-            np.hypot(*np.subtract(waypoints[index][:2], getattr(scenario.mission, which)))
-        )
-        if gap_m > tolerance_m:
-            end = "starts" if index == 0 else "ends"
-            raise UsageError(
-                f"{route_arg}: the route {end} {gap_m:,.0f} m from the scenario's {which}"
-                f" (tolerance {tolerance_m:g} m): is it a route for {scenario.name!r}?"
-            )
-
-
 def fly_to_file(
     scenario: Scenario,
     path: Path,
@@ -163,14 +146,9 @@ def fly_to_file(
     seed: int | None = None,
 ) -> FlightOutcome:
     from flightsim.loop import fly
-    from scenarios.loader import available_aircraft
 
     if aircraft is not None:
-        names = available_aircraft(_aircraft_dir(scenario, path))
-        if aircraft not in names:
-            raise UsageError(
-                f"--aircraft: unknown JSBSim aircraft {aircraft!r}; available: {', '.join(names)}"
-            )
+        check_aircraft(aircraft, _aircraft_dir(scenario, path), "--aircraft")
     progress = Progress("flying")
     try:
         outcome = fly(

@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+pytest_plugins = ["pytester"]  # the pytest plugin is tested the way pytest tests its own
+
 # CI gates a landing: there the property tests draw the same examples every run, so a red CI
 # is a reproducible finding, never luck. Locally they keep exploring new examples.
 settings.register_profile("ci", derandomize=True, deadline=None)

@@ -1,0 +1,352 @@
+"""The public Python API (``import fitl``): what the command line does, as functions.
+
+``load_scenario`` -> ``plan`` -> ``fly`` -> ``check`` -> ``report`` (and ``sweep``, from
+:mod:`fitl.campaign`), each the library call behind one ``fitl`` command, with the same checks
+and the same one-line :class:`fitl.FitlError` for bad input. Expected outcomes are results,
+never exceptions: no feasible route is a :class:`planner.PlanResult` whose ``found`` is False,
+violations are a :class:`CheckResult` whose ``ok`` is False.
+
+The stages are imported inside the functions that use them, so ``import fitl`` and ``fitl
+check`` stay cheap (tests/test_startup.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import UsageError
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from flightsim.loop import FlightOutcome
+    from logs.checks import CheckReport, Violation
+    from planner.registry import PlanResult
+    from scenarios.model import Algorithm, Scenario, Turbulence
+
+PathLike = str | os.PathLike[str]
+
+
+class Metrics(Mapping[str, "float | None"]):
+    """A check's metrics (SPEC.md "Check report"), by name or as attributes:
+    ``metrics["max_crosstrack_m"] == metrics.max_crosstrack_m``. ``None``: not measurable
+    (e.g. no sample in the log). Read only."""
+
+    __slots__ = ("_values",)
+
+    def __init__(self, values: Mapping[str, float | None]) -> None:
+        object.__setattr__(self, "_values", dict(values))
+
+    def __getitem__(self, name: str) -> float | None:
+        return self._values[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __getattr__(self, name: str) -> float | None:
+        try:
+            return self._values[name]
+        except KeyError:
+            known = ", ".join(self._values) or "none"
+            raise AttributeError(f"no metric {name!r}; the metrics are: {known}") from None
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError("metrics are read only")
+
+    def __repr__(self) -> str:
+        return f"Metrics({self._values!r})"
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The verdict on one flight log: ``ok`` iff no violation (SPEC.md "Check report").
+
+    ``report`` is the checker's own :class:`logs.CheckReport` (``to_dict()`` gives the JSON
+    of ``fitl check --json``); ``violations`` and ``metrics`` are its contents.
+    """
+
+    log_path: Path
+    report: CheckReport
+
+    @property
+    def ok(self) -> bool:
+        return self.report.ok
+
+    @property
+    def violations(self) -> tuple[Violation, ...]:
+        return self.report.violations
+
+    @property
+    def metrics(self) -> Metrics:
+        return Metrics(self.report.metrics)
+
+    def summary(self) -> str:
+        """What ``fitl check`` prints: the verdict, one line per violation (kind, time span,
+        worst against the limit, where), then the metrics."""
+        return "\n".join(self.report.summary_lines())
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """One flight and the check of its log: ``ok``, ``violations``, ``metrics`` and
+    ``log_path`` as :class:`CheckResult`'s; ``outcome`` says how the flight ended
+    (``outcome.end``: goal reached, loss of control, time limit)."""
+
+    outcome: FlightOutcome
+    check: CheckResult
+
+    @property
+    def log_path(self) -> Path:
+        return self.check.log_path
+
+    @property
+    def ok(self) -> bool:
+        return self.check.ok
+
+    @property
+    def violations(self) -> tuple[Violation, ...]:
+        return self.check.violations
+
+    @property
+    def metrics(self) -> Metrics:
+        return self.check.metrics
+
+    def summary(self) -> str:
+        return self.check.summary()
+
+    def __repr__(self) -> str:  # what a failing ``assert flight.ok`` shows
+        kinds = ", ".join(
+            f"{v.kind.value} {v.t_start_s:.1f}-{v.t_end_s:.1f} s" for v in self.violations
+        )
+        return (
+            f"FlightResult(ok={self.ok}, end={self.outcome.end.value},"
+            f" violations=[{kinds}], log_path={str(self.log_path)!r})"
+        )
+
+
+# -- the functions -------------------------------------------------------------------------------
+
+
+def load_scenario(scenario: PathLike) -> Scenario:
+    """A scenario file, or the name of a bundled scenario (``fitl scenarios``), loaded and
+    validated. Its ``aircraft.aircraft_dir``, if relative, is made absolute against the file's
+    folder, so the returned value flies the same from any working directory.
+
+    Raises :class:`fitl.ScenarioError` (``FILE: FIELD: what is wrong``) on bad input.
+    """
+    from scenarios import load_scenario as load
+    from scenarios import resolve_scenario
+
+    path = resolve_scenario(scenario)
+    loaded = load(path)
+    aircraft_dir = loaded.aircraft.aircraft_dir
+    if aircraft_dir is None or Path(aircraft_dir).is_absolute():
+        return loaded
+    absolute = str((path.parent / aircraft_dir).resolve())
+    return dataclasses.replace(
+        loaded, aircraft=dataclasses.replace(loaded.aircraft, aircraft_dir=absolute)
+    )
+
+
+def _scenario(scenario: Scenario | PathLike) -> Scenario:
+    from scenarios.model import Scenario
+
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+def plan(
+    scenario: Scenario | PathLike,
+    algorithm: Algorithm | str | None = None,
+    out: PathLike | None = None,
+) -> PlanResult:
+    """Plan a route (default algorithm: the scenario's ``[planner] algorithm``).
+
+    Returns the planner's :class:`fitl.PlanResult`: ``found`` (else ``reason`` says which
+    constraint closed the search), ``waypoints_m`` (local metres, start first), ``length_m``.
+    A found route is verified against every constraint of SPEC.md; with ``out`` it is also
+    written there as route GeoJSON (what ``fitl plan -o`` writes). Bad input raises
+    :class:`fitl.FitlError`; a route that breaks the constraints (a planner bug) raises
+    :class:`fitl.PlannerError` rather than being returned.
+    """
+    from planner import PlannerError, route_to_geojson, verify_route
+    from planner import plan as plan_route
+    from scenarios.model import Algorithm
+
+    sc = _scenario(scenario)
+    if isinstance(algorithm, str):
+        try:
+            algorithm = Algorithm(algorithm)
+        except ValueError:
+            names = ", ".join(a.value for a in Algorithm)
+            raise UsageError(f"algorithm: unknown {algorithm!r}; one of: {names}") from None
+    result = plan_route(sc, algorithm)
+    if result.found:
+        problems = verify_route(sc, result.waypoints_m)
+        if problems:
+            raise PlannerError(
+                f"{sc.name}: {result.algorithm.value} returned a route that breaks the"
+                f" constraints: {problems[0].message}"
+            )
+        if out is not None:
+            from .outputs import write_json
+
+            write_json(Path(out), route_to_geojson(sc, result))
+    return result
+
+
+def route_waypoints(
+    scenario: Scenario, route: PlanResult | NDArray[np.float64] | PathLike, label: str = "route"
+) -> NDArray[np.float64]:
+    """``route`` (a found :class:`PlanResult`, an (n x 2) or (n x 3) array of local metres,
+    or a route file ``fitl fly --route`` takes) as waypoints that start at the scenario's
+    start and end at its goal (SPEC.md); :class:`fitl.FitlError` otherwise."""
+    import numpy as np
+
+    from planner import read_route
+    from planner.registry import PlanResult
+
+    if isinstance(route, PlanResult):
+        if not route.found:
+            raise UsageError(f"{label}: the plan found no route ({route.reason})")
+        waypoints = np.asarray(route.waypoints_m, dtype=float)
+    elif isinstance(route, str | os.PathLike):
+        label = str(route)
+        waypoints = read_route(Path(route), scenario)
+    else:
+        waypoints = np.asarray(route, dtype=float)
+        if waypoints.ndim != 2 or waypoints.shape[0] < 2 or waypoints.shape[1] not in (2, 3):
+            raise UsageError(f"{label}: expected an (n x 2) or (n x 3) array of waypoints")
+    check_route_endpoints(scenario, waypoints, label)
+    return waypoints
+
+
+def check_route_endpoints(scenario: Scenario, waypoints: NDArray[np.float64], label: str) -> None:
+    """A route flown for a scenario starts at its start and ends at its goal (SPEC.md)."""
+    import numpy as np
+
+    tolerance_m = max(scenario.planner.cell_m, 10.0)
+    for which, index in (("start", 0), ("goal", -1)):
+        gap_m = float(
+            np.hypot(*np.subtract(waypoints[index][:2], getattr(scenario.mission, which)))
+        )
+        if gap_m > tolerance_m:
+            end = "starts" if index == 0 else "ends"
+            raise UsageError(
+                f"{label}: the route {end} {gap_m:,.0f} m from the scenario's {which}"
+                f" (tolerance {tolerance_m:g} m): is it a route for {scenario.name!r}?"
+            )
+
+
+def check_aircraft(model: str, aircraft_dir: PathLike | None, flag: str = "aircraft") -> None:
+    """``model`` is a JSBSim aircraft fitl can load (shipped with jsbsim or in
+    ``aircraft_dir``); :class:`fitl.FitlError` naming the available ones otherwise."""
+    from scenarios.loader import available_aircraft
+
+    names = available_aircraft(Path(aircraft_dir) if aircraft_dir else None)
+    if model not in names:
+        raise UsageError(
+            f"{flag}: unknown JSBSim aircraft {model!r}; available: {', '.join(names)}"
+        )
+
+
+def _wind(wind: str | tuple[float, float] | None) -> tuple[float, float] | None:
+    import argparse
+
+    from .wind import parse_wind
+
+    if wind is None:
+        return None
+    if isinstance(wind, str):
+        try:
+            parsed = parse_wind(wind)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"wind: {e}") from None
+        return parsed.speed_mps, parsed.from_deg
+    speed_mps, from_deg = wind
+    return float(speed_mps), float(from_deg)
+
+
+def _turbulence(scenario: Scenario, turbulence: Turbulence | str | None) -> Scenario:
+    from scenarios.model import Turbulence
+
+    if turbulence is None:
+        return scenario
+    try:
+        severity = Turbulence(turbulence)
+    except ValueError:
+        names = ", ".join(t.value for t in Turbulence)
+        raise UsageError(f"turbulence: unknown {turbulence!r}; one of: {names}") from None
+    return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, turbulence=severity))
+
+
+def fly(
+    scenario: Scenario | PathLike,
+    route: PlanResult | NDArray[np.float64] | PathLike,
+    out: PathLike,
+    *,
+    aircraft: str | None = None,
+    wind: str | tuple[float, float] | None = None,
+    turbulence: Turbulence | str | None = None,
+    seed: int | None = None,
+    progress: Callable[[float], Any] | None = None,
+) -> FlightResult:
+    """Fly ``route`` in JSBSim, log the flight to ``out`` (MCAP) and check the log.
+
+    ``route``: a found :class:`fitl.PlanResult`, waypoints in local metres ((n x 2) or
+    (n x 3) with altitudes), or a route file (what ``fitl fly --route`` takes). Overrides of
+    the scenario's conditions: ``aircraft`` (a JSBSim model), ``wind`` (``"SPEED@FROM_DEG"``
+    such as ``"12@90"``, or ``(speed_mps, from_deg)``; compass direction the wind blows
+    from), ``turbulence`` (``"none" | "light" | "moderate" | "severe"``) and its ``seed``.
+    ``progress(fraction)`` is called a few times a second. Loss of control and violations
+    are in the result; bad input raises :class:`fitl.FitlError` before anything is flown.
+    """
+    from flightsim.loop import fly as fly_route
+
+    wind_override = _wind(wind)  # every option is checked before JSBSim loads
+    sc = _turbulence(_scenario(scenario), turbulence)
+    if aircraft is not None:
+        check_aircraft(aircraft, sc.aircraft.aircraft_dir)
+    waypoints = route_waypoints(sc, route)
+    aircraft_dir = sc.aircraft.aircraft_dir
+    out = Path(out)
+    outcome = fly_route(
+        sc,
+        waypoints,
+        out,
+        aircraft_model=aircraft,
+        wind=wind_override,
+        seed=seed,
+        progress=progress,
+        aircraft_dir=Path(aircraft_dir) if aircraft_dir else None,
+    )
+    return FlightResult(outcome, check(out))
+
+
+def check(log: PathLike) -> CheckResult:
+    """Check a flight log (SPEC.md "Check report"): what ``fitl check`` does. Raises
+    :class:`fitl.LogError` if it is not a readable fitl log."""
+    from logs import check_log, read_log
+
+    path = Path(log)
+    return CheckResult(path, check_log(read_log(path)))
+
+
+def report(log: PathLike, out: PathLike | None = None) -> Path:
+    """Write the self-contained HTML report of a flight log (default: beside it, ``.html``);
+    returns its path. Raises :class:`fitl.LogError` if the log is not readable."""
+    from logs import check_log, read_log, write_report_html
+
+    path = Path(log)
+    html = Path(out) if out is not None else path.with_suffix(".html")
+    flight_log = read_log(path)
+    write_report_html(flight_log, check_log(flight_log), html)
+    return html
