@@ -10,6 +10,7 @@ from __future__ import annotations
 from scenarios.lazy import lazy_exports
 
 _EXPORTS = {
+    ".envelope": ("Envelope", "check_envelope"),
     ".errors": ("FlightError",),
     ".loop": ("FlightEnd", "FlightOutcome", "fly"),
 }

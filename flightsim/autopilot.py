@@ -1,6 +1,10 @@
-"""The autopilot: waypoint sequencing, L1 lateral guidance, bank/pitch inner loops, altitude
-and airspeed hold, composed at one rate. Per-aircraft gains come from ``flightsim/data/MODEL.toml``
-(``default.toml`` for aircraft without their own); there is no per-aircraft code.
+"""The autopilot: waypoint sequencing, L1 lateral guidance, TECS for altitude and airspeed,
+bank/pitch inner loops and a yaw damper, composed at one rate.
+
+Gains are not per aircraft files: one reference set (``flightsim/data/reference.toml``, tuned on
+the c172x) is scaled to each aircraft from its own figures, read from the JSBSim model and the
+pre-flight envelope check (:mod:`flightsim.envelope`): the attitude loops by the control power
+of each axis at the mission airspeed, the energy loops by the thrust and weight.
 """
 
 from __future__ import annotations
@@ -15,14 +19,48 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .control import (
-    AltitudeSpeedController,
-    EnergyGains,
     PIDGains,
     PitchController,
     RollController,
+    TecsGains,
+    TotalEnergyController,
+    YawDamper,
+    clamp,
 )
 from .errors import FlightError
 from .guidance import G_MPS2, L1Guidance, L1Params, WaypointSequencer, check_waypoints
+from .sim import Airframe
+
+REFERENCE_GAINS = Path(__file__).parent / "data" / "reference.toml"  # installed package data
+GAIN_SCALE_RANGE = (0.2, 5.0)  # beyond this the reference set says nothing about an aircraft
+CLIMB_MARGIN = 0.6  # of the climb and sink the excess thrust allows: reserve for turns, gusts
+
+
+@dataclass(frozen=True)
+class AircraftFigures:
+    """What the gains are scaled from (SI): the airframe at the mission altitude, the mission
+    airspeed, and the engines' thrust there at full throttle, at idle and in level flight."""
+
+    airframe: Airframe
+    airspeed_mps: float
+    thrust_max_n: float
+    thrust_idle_n: float
+    thrust_level_n: float
+
+    def control_time_s2(self) -> tuple[float, float, float]:
+        """(roll, pitch, yaw) inertia over aerodynamic moment scale, s^2: ``I / (q S L)`` with
+        q the dynamic pressure and L the span (roll, yaw) or mean chord (pitch). A surface's
+        angular acceleration per unit deflection is the inverse times its moment coefficient,
+        so a loop's gain in proportion to this keeps its dynamics (Etkin and Reid, "Dynamics of
+        Flight", 3rd ed., sec. 4.4, the nondimensional moment equations)."""
+        a = self.airframe
+        q_pa = 0.5 * a.rho_kgm3 * self.airspeed_mps**2
+        qs = q_pa * a.wing_area_m2
+        return (
+            a.ixx_kgm2 / (qs * a.span_m),
+            a.iyy_kgm2 / (qs * a.chord_m),
+            a.izz_kgm2 / (qs * a.span_m),
+        )
 
 
 @dataclass(frozen=True)
@@ -37,7 +75,9 @@ class AutopilotGains:
     l1: L1Params
     roll: PIDGains
     pitch: PIDGains
-    energy: EnergyGains
+    yaw_rate_gain_s: float
+    sideslip_gain: float
+    tecs: TecsGains
 
     def __post_init__(self) -> None:
         if not (self.guidance_hz > 0 and self.stall_speed_mps > 0 and self.turn_lead_s >= 0):
@@ -46,40 +86,65 @@ class AutopilotGains:
             raise ValueError(f"stall_margin must be in (0, 1], got {self.stall_margin}")
 
     @classmethod
-    def for_aircraft(cls, model: str) -> AutopilotGains:
-        """The gains for JSBSim aircraft ``model`` (its own file, else the default one)."""
-        data = Path(__file__).parent / "data"  # package data, installed beside this module
-        source = data / f"{model}.toml"
-        if Path(model).name != model or not source.is_file():  # a plain name, nothing else
-            source = data / "default.toml"
+    def for_aircraft(
+        cls, figures: AircraftFigures, stall_speed_mps: float, reference: Path = REFERENCE_GAINS
+    ) -> AutopilotGains:
+        """The reference gains scaled to an aircraft of ``figures``."""
         try:
-            raw = tomllib.loads(source.read_text(encoding="utf-8"))
-            return cls.from_dict(raw)
+            raw = tomllib.loads(reference.read_text(encoding="utf-8"))
+            return cls.scaled(raw, figures, stall_speed_mps)
         except (tomllib.TOMLDecodeError, ValueError, TypeError, KeyError) as e:
-            raise FlightError(f"{source.name}: bad autopilot gains: {e}") from None
+            raise FlightError(f"{reference.name}: bad autopilot gains: {e}") from None
 
     @classmethod
-    def from_dict(cls, raw: dict[str, Any]) -> AutopilotGains:
-        def build(kind: type, table: dict[str, Any]) -> Any:
+    def scaled(
+        cls, raw: dict[str, Any], figures: AircraftFigures, stall_speed_mps: float
+    ) -> AutopilotGains:
+        """Gains from a reference table ``raw`` (see ``reference.toml``) for ``figures``."""
+
+        def build(kind: type, table: dict[str, Any], **extra: Any) -> Any:
             known = {f.name for f in fields(kind)}
             unknown = set(table) - known
             if unknown:
                 raise ValueError(f"unknown keys {sorted(unknown)}")
-            return kind(**table)
+            return kind(**table, **extra)
 
-        energy = dict(raw["energy"])
-        energy["climb"] = build(PIDGains, energy["climb"])
-        energy["speed"] = build(PIDGains, energy["speed"])
-        top = {k: v for k, v in raw.items() if k not in ("l1", "roll", "pitch", "energy")}
+        ref = raw["reference"]
+        roll_s2, pitch_s2, yaw_s2 = figures.control_time_s2()
+
+        def scale(value_s2: float, ref_s2: float) -> float:
+            return clamp(value_s2 / ref_s2, *GAIN_SCALE_RANGE)
+
+        def pid(table: dict[str, Any], k: float) -> PIDGains:
+            g = build(PIDGains, table)
+            return PIDGains(g.kp * k, g.ki * k, g.kd * k, g.i_limit)
+
+        k_yaw = scale(yaw_s2, ref["yaw_s2"])
+        tecs = raw["tecs"]
+        a = figures.airframe
+        v = figures.airspeed_mps
+        climb_gamma = (figures.thrust_max_n - figures.thrust_level_n) / a.weight_n
+        sink_gamma = (figures.thrust_level_n - figures.thrust_idle_n) / a.weight_n
+        span_n = figures.thrust_max_n - figures.thrust_idle_n
+        top = {k: v for k, v in raw.items() if k not in ("reference", "l1", "roll", "pitch",
+                                                          "yaw", "tecs")}  # fmt: skip
         return build(
             cls,
-            {
-                **top,
-                "l1": build(L1Params, raw["l1"]),
-                "roll": build(PIDGains, raw["roll"]),
-                "pitch": build(PIDGains, raw["pitch"]),
-                "energy": build(EnergyGains, energy),
-            },
+            top,
+            stall_speed_mps=stall_speed_mps,
+            l1=build(L1Params, raw["l1"]),
+            roll=pid(raw["roll"], scale(roll_s2, ref["roll_s2"])),
+            pitch=pid(raw["pitch"], scale(pitch_s2, ref["pitch_s2"])),
+            yaw_rate_gain_s=raw["yaw"]["yaw_rate_gain_s"] * k_yaw,
+            sideslip_gain=raw["yaw"]["sideslip_gain"] * k_yaw,
+            tecs=build(
+                TecsGains,
+                tecs,
+                max_climb_mps=max(CLIMB_MARGIN * climb_gamma * v, 1e-3),
+                max_sink_mps=max(CLIMB_MARGIN * sink_gamma * v, 1e-3),
+                max_accel_mps2=max(CLIMB_MARGIN * climb_gamma * G_MPS2 / 2, 1e-3),
+                throttle_per_gamma=a.weight_n / max(span_n, 1e-6 * a.weight_n),
+            ),
         )
 
 
@@ -99,6 +164,8 @@ class NavState(NamedTuple):
     pitch_rad: float
     p_radps: float
     q_radps: float
+    r_radps: float = 0.0
+    beta_rad: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -116,7 +183,7 @@ class Autopilot:
     """Flies ``waypoints_m`` (local, n x 3: x_m, y_m, alt_m) at ``airspeed_mps``; the altitude
     demand is linear along each leg from its start's altitude to its end's.
 
-    ``update(state, dt_s)`` runs sequencing, L1, altitude/speed and the attitude loops once;
+    ``update(state, dt_s)`` runs sequencing, L1, TECS, the attitude loops and the yaw damper once;
     the getters then give the commands to hold until the next update.
     """
 
@@ -144,8 +211,8 @@ class Autopilot:
         self._l1 = L1Guidance(gains.l1)
         self._roll = RollController(gains.roll, trim.aileron)
         self._pitch = PitchController(gains.pitch, trim.elevator)
-        self._energy = AltitudeSpeedController(gains.energy, trim.pitch_rad, trim.throttle)
-        self._rudder = trim.rudder
+        self._energy = TotalEnergyController(gains.tecs, trim.pitch_rad, trim.throttle)
+        self._yaw = YawDamper(gains.yaw_rate_gain_s, gains.sideslip_gain, trim.rudder)
         self._roll_dem_rad = 0.0
         self._reached = False
 
@@ -160,9 +227,18 @@ class Autopilot:
         # coordinated turn: tan(phi) = a_lat / g
         roll_dem = math.atan2(self._l1.lateral_accel_mps2, G_MPS2)
         self._roll_dem_rad = max(-self.max_bank_rad, min(self.max_bank_rad, roll_dem))
-        self._alt_dem_m = self._leg_altitude_m(self._l1.along_track_m)
+        along_m = self._l1.along_track_m
+        self._alt_dem_m = self._leg_altitude_m(along_m)
+        i = self._route.leg
+        on_leg = 0.0 <= along_m <= self._leg_m[i]
+        (ax, ay), (bx, by) = self._route.segment()
+        # the route's own climb rate where the demand ramps: its slope times the ground speed
+        # along the leg (the altitude error loop only trims what this leaves)
+        slope = (self._alt_m[i + 1] - self._alt_m[i]) / self._leg_m[i]
+        v_along = (s.vx_mps * (bx - ax) + s.vy_mps * (by - ay)) / self._leg_m[i]
         self._energy.update(
             self._alt_dem_m,
+            slope * v_along if on_leg else 0.0,
             s.alt_m,
             s.climb_mps,
             self.airspeed_mps,
@@ -172,6 +248,7 @@ class Autopilot:
         )
         self._roll.update(self._roll_dem_rad, s.roll_rad, s.p_radps, dt_s)
         self._pitch.update(self._energy.pitch_dem_rad, s.pitch_rad, s.q_radps, dt_s)
+        self._yaw.update(s.r_radps, s.beta_rad, s.roll_rad, s.airspeed_mps)
 
     def _leg_altitude_m(self, along_m: float) -> float:
         """The route's altitude at ``along_m`` along the active leg (held at the leg's ends)."""
@@ -235,7 +312,7 @@ class Autopilot:
 
     @property
     def rudder(self) -> float:
-        return self._rudder
+        return self._yaw.rudder
 
     @property
     def throttle(self) -> float:

@@ -1,4 +1,5 @@
-"""Inner loops: bank and pitch attitude to surfaces; altitude and airspeed to pitch and throttle.
+"""Inner loops: bank and pitch attitude to surfaces, yaw damping on the rudder; altitude and
+airspeed to pitch and throttle by total energy (TECS).
 
 Signs: roll right, pitch nose-up and climb are positive; surface commands are JSBSim's
 normalised ones (+aileron rolls right, +elevator pitches nose DOWN, hence the minus in
@@ -10,6 +11,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from .guidance import G_MPS2
+
+SPEED_SLACK_MPS = 1.0  # airspeed error that, with the throttle at a limit, makes pitch hold speed
 
 
 def clamp(value: float, low: float, high: float) -> float:
@@ -94,53 +99,106 @@ class PitchController:
         return -self._pid.output
 
 
-@dataclass(frozen=True)
-class EnergyGains:
-    """Altitude and airspeed hold.
+class YawDamper:
+    """Rudder as a yaw damper and turn coordinator: ``rudder = trim + k_r (r - r_turn) - k_beta
+    beta`` with ``r_turn = g tan(phi) / V`` the yaw rate of a coordinated turn at bank phi
+    (Stevens, Lewis and Johnson, "Aircraft Control and Simulation", 3rd ed., sec. 4.4 and eq.
+    2.4-17). JSBSim's positive rudder yaws the nose LEFT (negative r, positive sideslip), so a
+    yaw rate short of the turn's, or sideslip from the right, asks for negative rudder."""
 
-    ``h_to_climb_per_s``: climb rate demanded per metre of altitude error (1/s), limited to
-    ``max_climb_mps``; ``climb``: climb-rate error (m/s) to pitch (rad); ``speed``: airspeed
-    error (m/s) to throttle; ``climb_to_throttle``: throttle per m/s of demanded climb (the
-    energy a climb costs, so speed does not sag first); pitch limits in degrees.
+    def __init__(self, k_r_s: float, k_beta: float, trim: float = 0.0) -> None:
+        self.k_r_s = k_r_s
+        self.k_beta = k_beta
+        self.trim = trim
+        self._rudder = clamp(trim, -1.0, 1.0)
+
+    def update(self, r_radps: float, beta_rad: float, roll_rad: float, airspeed_mps: float) -> None:
+        r_turn = G_MPS2 * math.tan(clamp(roll_rad, -1.2, 1.2)) / max(airspeed_mps, 1.0)
+        u = self.trim + self.k_r_s * (r_radps - r_turn) - self.k_beta * beta_rad
+        self._rudder = clamp(u, -1.0, 1.0)
+
+    @property
+    def rudder(self) -> float:
+        return self._rudder
+
+
+@dataclass(frozen=True)
+class TecsGains:
+    """Total-energy control (:class:`TotalEnergyController`), every figure per aircraft.
+
+    ``h_to_climb_per_s``: climb rate demanded per metre of altitude error (1/s);
+    ``v_to_accel_per_s``: acceleration demanded per m/s of airspeed error (1/s); climb, sink and
+    acceleration limits in m/s and m/s^2 (from the aircraft's excess thrust at the mission
+    airspeed); ``throttle_per_gamma``: throttle per unit of specific total-energy rate (weight
+    over the throttle's thrust span, W / (T_max - T_idle)); ``kp_*``, ``ki_*``: the energy-rate
+    (throttle) and energy-balance (pitch, rad per rad) loops, ``ki`` in 1/s; pitch limits and
+    the bank's pitch compensation in degrees / rad.
     """
 
     h_to_climb_per_s: float
+    v_to_accel_per_s: float
     max_climb_mps: float
-    climb: PIDGains
-    speed: PIDGains
-    climb_to_throttle: float
+    max_sink_mps: float
+    max_accel_mps2: float
+    throttle_per_gamma: float
+    kp_total: float
+    ki_total: float
+    kp_balance: float
+    ki_balance: float
     bank_to_pitch: float
     pitch_min_deg: float
     pitch_max_deg: float
+    vdot_filter_s: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (self.h_to_climb_per_s > 0 and self.max_climb_mps > 0):
-            raise ValueError("h_to_climb_per_s and max_climb_mps must be > 0")
+        for name in ("h_to_climb_per_s", "v_to_accel_per_s", "max_climb_mps", "max_sink_mps",
+                     "max_accel_mps2", "throttle_per_gamma", "vdot_filter_s"):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v}")
+        for name in ("kp_total", "ki_total", "kp_balance", "ki_balance", "bank_to_pitch"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v}")
         if not self.pitch_min_deg < 0 < self.pitch_max_deg:
             raise ValueError("need pitch_min_deg < 0 < pitch_max_deg")
 
 
-class AltitudeSpeedController:
-    """Altitude to pitch demand, airspeed to throttle.
+class TotalEnergyController:
+    """Altitude and airspeed by total energy (TECS: Lambregts, "Vertical flight path and speed
+    control autopilot design using total energy principles", AIAA 83-2239; as ArduPlane's
+    AP_TECS and PX4's TECS do it).
 
-    ``hdot_dem = clamp(k_h (h_dem - h), +-max_climb)``; pitch demand ``theta_trim +
-    PID(hdot_dem - hdot) + k_bank (1/cos(phi) - 1)`` (the extra lift a bank needs);
-    throttle ``thr_trim + PID(V_dem - V) + k_climb * hdot_dem``. A decoupled PID scheme with an
-    energy feed-forward (what ArduPlane does without TECS, and a pilot does by hand).
+    Rates are specific (per unit weight, divided by V): flight path ``gamma = hdot / V`` and
+    ``vdot / g``. Throttle drives the total-energy rate ``gamma + vdot/g`` (thrust is what
+    changes it); pitch drives the balance ``gamma - vdot/g`` (pitch trades height for speed).
+    Demands: ``hdot_dem = clamp(hdot_ff + k_h (h_dem - h), -max_sink, max_climb)``,
+    ``vdot_dem = clamp(k_v (V_dem - V), +-max_accel)``. Each loop: feed-forward of the demand
+    plus PI on the error. A climb demand therefore comes with its thrust at once (speed does not
+    sag), and the sink limit is what idle thrust can hold at the airspeed (no overspeed). When
+    the throttle saturates with the airspeed off by SPEED_SLACK_MPS, pitch holds airspeed alone
+    (ArduPlane's speed weight 2): energy the engine cannot give is taken from height, never from
+    speed.
     """
 
-    def __init__(self, gains: EnergyGains, pitch_trim_rad: float, throttle_trim: float) -> None:
+    def __init__(self, gains: TecsGains, pitch_trim_rad: float, throttle_trim: float) -> None:
         self.gains = gains
-        lo, hi = math.radians(gains.pitch_min_deg), math.radians(gains.pitch_max_deg)
-        self._pitch = PID(gains.climb, lo, hi, pitch_trim_rad)
-        self._throttle = PID(gains.speed, 0.0, 1.0, throttle_trim)
+        self._pitch_lo = math.radians(gains.pitch_min_deg)
+        self._pitch_hi = math.radians(gains.pitch_max_deg)
+        self._pitch_trim = pitch_trim_rad
+        self._thr_trim = throttle_trim
+        self._i_total = 0.0  # throttle
+        self._i_balance = 0.0  # rad of pitch
+        self._v_prev: float | None = None
+        self._vdot = 0.0
         self._climb_dem_mps = 0.0
-        self._pitch_dem_rad = self._pitch.output
-        self._thr = self._throttle.output
+        self._thr = clamp(throttle_trim, 0.0, 1.0)
+        self._pitch_dem_rad = clamp(pitch_trim_rad, self._pitch_lo, self._pitch_hi)
 
     def update(
         self,
         alt_dem_m: float,
+        climb_ff_mps: float,
         alt_m: float,
         climb_mps: float,
         speed_dem_mps: float,
@@ -149,18 +207,60 @@ class AltitudeSpeedController:
         dt_s: float,
     ) -> None:
         g = self.gains
+        v = max(airspeed_mps, 1.0)
+        if self._v_prev is not None:
+            raw = (airspeed_mps - self._v_prev) / dt_s
+            self._vdot += (raw - self._vdot) * min(1.0, dt_s / g.vdot_filter_s)
+        self._v_prev = airspeed_mps
         hdot_dem = clamp(
-            g.h_to_climb_per_s * (alt_dem_m - alt_m), -g.max_climb_mps, g.max_climb_mps
+            climb_ff_mps + g.h_to_climb_per_s * (alt_dem_m - alt_m),
+            -g.max_sink_mps,
+            g.max_climb_mps,
+        )
+        vdot_dem = clamp(
+            g.v_to_accel_per_s * (speed_dem_mps - airspeed_mps), -g.max_accel_mps2, g.max_accel_mps2
         )
         self._climb_dem_mps = hdot_dem
-        bank_comp = g.bank_to_pitch * (1.0 / max(math.cos(roll_rad), 0.5) - 1.0)
-        self._pitch_dem_rad = self._pitch.update(hdot_dem - climb_mps, 0.0, dt_s) + bank_comp
-        self._thr = clamp(
-            self._throttle.update(speed_dem_mps - airspeed_mps, 0.0, dt_s)
-            + g.climb_to_throttle * hdot_dem,
-            0.0,
-            1.0,
+        gamma_dem, gamma = hdot_dem / v, climb_mps / v
+        acc_dem, acc = vdot_dem / G_MPS2, self._vdot / G_MPS2
+        total_dem, total_err = gamma_dem + acc_dem, (gamma_dem - gamma) + (acc_dem - acc)
+        # throttle: trim + feed-forward of the demanded energy rate + PI on its error
+        thr_unsat = (
+            self._thr_trim
+            + g.throttle_per_gamma * (total_dem + g.kp_total * total_err)
+            + self._i_total
         )
+        # out of throttle and short of speed, or at idle and over it: the engine cannot
+        # close the energy gap, so pitch must not spend speed on height
+        speed_err = speed_dem_mps - airspeed_mps
+        saturated = (thr_unsat >= 1.0 and speed_err > SPEED_SLACK_MPS) or (
+            thr_unsat <= 0.0 and speed_err < -SPEED_SLACK_MPS
+        )
+        if not ((thr_unsat >= 1.0 and total_err > 0) or (thr_unsat <= 0.0 and total_err < 0)):
+            self._i_total = clamp(
+                self._i_total + g.throttle_per_gamma * g.ki_total * total_err * dt_s, -1.0, 1.0
+            )
+        self._thr = clamp(thr_unsat, 0.0, 1.0)
+        # pitch: the balance; with the throttle at a limit and the speed off, airspeed alone
+        speed_weight = 2.0 if saturated else 1.0
+        balance_dem = (2.0 - speed_weight) * gamma_dem - speed_weight * acc_dem
+        balance_err = balance_dem - ((2.0 - speed_weight) * gamma - speed_weight * acc)
+        bank_comp = g.bank_to_pitch * (1.0 / max(math.cos(roll_rad), 0.5) - 1.0)
+        pitch_unsat = (
+            self._pitch_trim
+            + balance_dem
+            + g.kp_balance * balance_err
+            + self._i_balance
+            + bank_comp
+        )
+        if not (
+            (pitch_unsat >= self._pitch_hi and balance_err > 0)
+            or (pitch_unsat <= self._pitch_lo and balance_err < 0)
+        ):
+            self._i_balance = clamp(
+                self._i_balance + g.ki_balance * balance_err * dt_s, -self._pitch_hi, self._pitch_hi
+            )
+        self._pitch_dem_rad = clamp(pitch_unsat, self._pitch_lo, self._pitch_hi)
 
     @property
     def pitch_dem_rad(self) -> float:

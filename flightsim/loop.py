@@ -27,26 +27,25 @@ from logs import EventLevel
 from logs import checks as loc_check
 from planner.route_io import with_altitudes
 from scenarios.errors import ScenarioError
-from scenarios.frame import local_to_lonlat, lonlat_to_local
+from scenarios.frame import local_to_lonlat
 from scenarios.model import Scenario
 
-from .autopilot import Autopilot, AutopilotGains, NavState, Trim
+from .autopilot import Autopilot, AutopilotGains, Trim
+from .envelope import Envelope, check_envelope
 from .errors import FlightError
 from .guidance import check_waypoints
+from .limits import ControlLimits, loss_of_control
 from .logsession import ChildLog, Event, LogSession, open_log, sample_row
+from .navframe import LocalLinearization
 from .sim import AircraftState, Environment, InitialState, Simulator
 
 TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times its expected duration
 MIN_PROGRESS_FRACTION = 0.1  # a leg into a wind at or above airspeed is still given an end
-GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear contact is caught too)
-STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
 LOG_BATCH = 200  # log samples per vectorized batch (20 s at 10 Hz)
 PROGRESS_EVERY_S = 0.25  # wall-clock spacing of progress callbacks
 # write the log in a forked process where there is fork (logsession.ChildLog): encoding and
 # chunking cost about a third of the JSBSim time they record, and a second core takes that off
 LOG_IN_CHILD = "fork" in multiprocessing.get_all_start_methods() and (os.cpu_count() or 1) > 1
-_WGS84_A_M = 6378137.0
-_WGS84_E2 = 6.69437999014e-3
 
 
 def expected_duration_s(
@@ -71,7 +70,8 @@ def expected_duration_s(
 
 
 class FlightEnd(Enum):
-    GOAL_REACHED = "goal_reached"
+    GOAL_REACHED = "goal_reached"  # past the route's end, within the checker's goal radius
+    GOAL_MISSED = "goal_missed"  # past the route's end, but outside that radius
     LOSS_OF_CONTROL = "loss_of_control"
     TIME_LIMIT = "time_limit"
 
@@ -79,6 +79,7 @@ class FlightEnd(Enum):
 # the closing /events message: a flight that did not reach its goal is not routine
 END_LEVEL = {
     FlightEnd.GOAL_REACHED: EventLevel.INFO,
+    FlightEnd.GOAL_MISSED: EventLevel.WARNING,
     FlightEnd.TIME_LIMIT: EventLevel.WARNING,
     FlightEnd.LOSS_OF_CONTROL: EventLevel.ERROR,
 }
@@ -89,9 +90,9 @@ class FlightOutcome:
     """How a flight ended (``reason`` says why in words), what it flew (simulated seconds,
     horizontal metres along the logged track), the fullest the buffer got, and wall time.
 
-    ``warnings``: what a user should hear about even when the flight ends (an untrimmed start,
-    the time limit), one sentence each, in flight order. ``scenario``: the scenario actually
-    flown (the overrides of :func:`fly` applied), as logged on ``/scenario``.
+    ``warnings``: what a user should hear about even when the flight ends (the time
+    limit), one sentence each, in flight order. ``scenario``: the scenario actually flown
+    (the overrides of :func:`fly` applied), as logged on ``/scenario``.
     """
 
     end: FlightEnd
@@ -103,151 +104,6 @@ class FlightOutcome:
     dropped_mb: float = 0.0
     warnings: tuple[str, ...] = ()
     scenario: Scenario | None = None
-
-
-@dataclass(frozen=True)
-class ControlLimits:
-    """Where a flight is out of control: airspeed below ``min_airspeed_mps``, ``|roll|`` over
-    ``max_roll_deg``, ``|pitch|`` over ``max_pitch_deg`` (any time), angle of attack over
-    ``alpha_stall_deg`` (sustained); the ground and a non-finite state always are.
-
-    :meth:`for_flight` makes these at least as strict as the log checker's loss-of-control rule
-    (:mod:`logs.checks`), so a flight ends wherever its log would be flagged, not fly on.
-    """
-
-    min_airspeed_mps: float
-    max_roll_deg: float
-    max_pitch_deg: float
-    alpha_stall_deg: float
-    # for the reason text: what falling below min_airspeed_mps is, and what sets that limit
-    slow_word: str = "stalled"
-    min_airspeed_source: str = ""
-
-    def __post_init__(self) -> None:
-        for name in ("min_airspeed_mps", "max_roll_deg", "max_pitch_deg", "alpha_stall_deg"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value}")
-
-    @classmethod
-    def for_flight(cls, gains: AutopilotGains, scenario: Scenario) -> ControlLimits:
-        """The aircraft's own stall limit or the checker's (a fraction of the mission
-        airspeed), whichever is higher; the checker's upset limits."""
-        stall_mps = gains.stall_margin * gains.stall_speed_mps
-        v = scenario.mission.airspeed_mps
-        floor_mps = loc_check.STALL_FRACTION * v
-        return cls(
-            min_airspeed_mps=max(stall_mps, floor_mps),
-            max_roll_deg=scenario.aircraft.max_bank_deg + loc_check.UPSET_ROLL_MARGIN_DEG,
-            max_pitch_deg=loc_check.UPSET_PITCH_DEG,
-            alpha_stall_deg=gains.alpha_stall_deg,
-            # above the stall: the aircraft cannot hold its mission airspeed, which the
-            # checker counts as loss of control all the same
-            slow_word="too slow" if floor_mps > stall_mps else "stalled",
-            min_airspeed_source=(
-                f"{loc_check.STALL_FRACTION:g} of the mission airspeed {v:g} m/s"
-                if floor_mps > stall_mps
-                else f"{gains.stall_margin:g} of the stall speed {gains.stall_speed_mps:g} m/s"
-            ),
-        )
-
-
-def meridian_radii_m(lat_rad: float, alt_m: float) -> tuple[float, float]:
-    """(M + h, N + h): WGS84 meridional and prime-vertical radii of curvature at geodetic
-    latitude ``lat_rad``, plus the altitude; metres (Torge, Geodesy, eqs. 4.15 and 4.16)."""
-    s2 = math.sin(lat_rad) ** 2
-    w = math.sqrt(1.0 - _WGS84_E2 * s2)
-    return _WGS84_A_M * (1.0 - _WGS84_E2) / w**3 + alt_m, _WGS84_A_M / w + alt_m
-
-
-class LocalLinearization:
-    """The local frame (:mod:`scenarios.frame`) linearized about a reference point that
-    follows the aircraft: guidance needs the position every update, and PROJ's exact transform
-    per update would be the loop's largest cost. The reference moves when the aircraft is
-    ``refresh_deg`` away; the affine error grows with the square of that distance (centimetres
-    at 2 km). Logged positions use the exact transform."""
-
-    def __init__(self, origin: tuple[float, float], refresh_deg: float = 0.02) -> None:
-        self.origin = origin
-        self.refresh_deg = refresh_deg
-        self._ref = (math.inf, math.inf)
-        self._x0 = self._y0 = 0.0
-        self._j = (1.0, 0.0, 0.0, 1.0)  # d(x, y) / d(lon, lat), metres per degree
-        self._deg_per_m = (0.0, 0.0)  # (east, north) degrees of lon/lat per metre
-
-    def _refresh(self, lon_deg: float, lat_deg: float) -> None:
-        h = 1e-3
-        x, y = lonlat_to_local(
-            [lon_deg, lon_deg + h, lon_deg], [lat_deg, lat_deg, lat_deg + h], self.origin
-        )
-        self._ref = (lon_deg, lat_deg)
-        self._x0, self._y0 = float(x[0]), float(y[0])
-        # radii of curvature at the reference: over refresh_deg they change by ~1e-6
-        lat = math.radians(lat_deg)
-        m, n = meridian_radii_m(lat, 0.0)
-        self._deg_per_m = (math.degrees(1.0 / (n * math.cos(lat))), math.degrees(1.0 / m))
-        self._j = (
-            (x[1] - x[0]) / h,
-            (x[2] - x[0]) / h,
-            (y[1] - y[0]) / h,
-            (y[2] - y[0]) / h,
-        )
-
-    def nav(self, s: AircraftState) -> tuple[float, float, float, float]:
-        """(x_m, y_m, vx_mps, vy_mps) in the local frame from a JSBSim state."""
-        lon = math.degrees(s.lon_rad)
-        lat = math.degrees(s.lat_rad)
-        if abs(lon - self._ref[0]) > self.refresh_deg or abs(lat - self._ref[1]) > self.refresh_deg:
-            self._refresh(lon, lat)
-        j00, j01, j10, j11 = self._j
-        dlon, dlat = lon - self._ref[0], lat - self._ref[1]
-        lon_rate = s.v_east_mps * self._deg_per_m[0]
-        lat_rate = s.v_north_mps * self._deg_per_m[1]
-        return (
-            self._x0 + j00 * dlon + j01 * dlat,
-            self._y0 + j10 * dlon + j11 * dlat,
-            j00 * lon_rate + j01 * lat_rate,
-            j10 * lon_rate + j11 * lat_rate,
-        )
-
-
-def _loss_of_control(
-    s: AircraftState, t_s: float, limits: ControlLimits, stall_since_s: float | None
-) -> tuple[str | None, float | None]:
-    """(reason or None, when the angle of attack went beyond stall or None) for state ``s`` at
-    flight time ``t_s``, seconds: the loop's exact ``step / rate``, the clock of the log (JSBSim's
-    own ``s.t_s`` is a running float sum that drifts from it).
-
-    Angles are compared in degrees, converted as the log converts them, so that a logged
-    sample the checker flags is flagged here too, to the last bit."""
-    if not all(map(math.isfinite, s)):
-        return "the simulation diverged (non-finite state)", stall_since_s
-    if s.on_ground or min(s.agl_m, s.alt_m - loc_check.GROUND_ALT_M) < GROUND_AGL_M:
-        return f"hit the ground (altitude {s.alt_m:.1f} m)", stall_since_s
-    roll_deg = math.degrees(s.roll_rad)
-    if abs(roll_deg) > limits.max_roll_deg:
-        why = f"upset: bank {roll_deg:.0f} deg beyond {limits.max_roll_deg:.0f} deg"
-        return why, stall_since_s
-    pitch_deg = math.degrees(s.pitch_rad)
-    if abs(pitch_deg) > limits.max_pitch_deg:
-        why = f"upset: pitch {pitch_deg:.0f} deg beyond {limits.max_pitch_deg:.0f} deg"
-        return why, stall_since_s
-    if s.airspeed_mps < limits.min_airspeed_mps:
-        why = (
-            f"{limits.slow_word}: airspeed {s.airspeed_mps:.2f} m/s below "
-            f"{limits.min_airspeed_mps:.2f} m/s ({limits.min_airspeed_source})"
-        )
-        return why, stall_since_s
-    if s.alpha_rad > math.radians(limits.alpha_stall_deg):
-        since = t_s if stall_since_s is None else stall_since_s
-        if t_s - since >= STALL_ALPHA_HOLD_S:
-            return (
-                f"stalled: angle of attack {math.degrees(s.alpha_rad):.0f} deg beyond "
-                f"{limits.alpha_stall_deg:.0f} deg",
-                since,
-            )
-        return None, since
-    return None, None
 
 
 def effective_scenario(
@@ -279,10 +135,15 @@ def effective_scenario(
 
 
 def _start(
-    flown: Scenario, wp: NDArray[np.float64], gains: AutopilotGains, aircraft_dir: Path | None
+    flown: Scenario,
+    wp: NDArray[np.float64],
+    envelope: Envelope,
+    gains: AutopilotGains,
+    aircraft_dir: Path | None,
 ) -> tuple[Simulator, Autopilot]:
-    """JSBSim trimmed at the route's start, heading down its first leg, at the start's
-    altitude and the mission airspeed; the autopilot flying ``wp`` (n x 3) from that trim."""
+    """JSBSim at the route's start, heading down its first leg, at the start's altitude and
+    the mission airspeed; the autopilot flying ``wp`` (n x 3) from JSBSim's trim, or where
+    that fails, from the envelope check's."""
     sim_cfg, mission = flown.sim, flown.mission
     env = Environment(
         wind_mps=sim_cfg.wind_mps,
@@ -296,13 +157,12 @@ def _start(
     heading_deg = math.degrees(math.atan2(dx, dy)) % 360.0  # local grid ~ true north here
     sim.start(InitialState(lat0, lon0, wp[0, 2], mission.airspeed_mps, heading_deg), env)
     aileron, elevator, rudder, throttle = sim.controls()
-    ap = Autopilot(
-        gains,
-        wp,
-        mission.airspeed_mps,
-        flown.aircraft.max_bank_deg,
-        Trim(aileron, elevator, rudder, throttle, sim.state().pitch_rad),
-    )
+    if sim.trimmed:
+        trim = Trim(aileron, elevator, rudder, throttle, sim.state().pitch_rad)
+    else:
+        trim = envelope.trim()
+        sim.command(trim.aileron, trim.elevator, trim.rudder, trim.throttle)
+    ap = Autopilot(gains, wp, mission.airspeed_mps, flown.aircraft.max_bank_deg, trim)
     return sim, ap
 
 
@@ -329,6 +189,9 @@ class _Flight:
         self.steps_per_guidance = max(1, round(sim.rate_hz / ap.gains.guidance_hz))
         self.frame = LocalLinearization(flown.origin)
         self.goal = len(wp) - 1
+        # the checker's test of a complete flight (its `incomplete` rule), horizontal metres
+        self.goal_xy = flown.mission.goal
+        self.goal_radius_m = loc_check.goal_radius_m(flown)
         legs_m = np.hypot(*np.diff(wp[:, :2], axis=0).T)
         self.leg_start_m = np.concatenate([[0.0], np.cumsum(legs_m)])
         self.route_m = float(self.leg_start_m[-1])
@@ -344,9 +207,6 @@ class _Flight:
         self.events: list[Event] = []
         self.stall_since_s: float | None = None
         self.s = sim.state()  # the state of the last guidance update (or of the end)
-        if not sim.trimmed:
-            self.warnings.append(f"JSBSim could not trim {flown.aircraft.model}; flying untrimmed")
-            self.events.append((0.0, EventLevel.WARNING, self.warnings[-1]))
 
     def run(self, log: LogSession | ChildLog) -> float:
         """Fly until the flight ends, handing ``log`` full batches; the end time, seconds.
@@ -377,7 +237,7 @@ class _Flight:
         return t_end_s
 
     def _lost_control(self, s: AircraftState, t_s: float) -> bool:
-        why, self.stall_since_s = _loss_of_control(s, t_s, self.limits, self.stall_since_s)
+        why, self.stall_since_s = loss_of_control(s, t_s, self.limits, self.stall_since_s)
         if why is None:
             return False
         self.end, self.reason = FlightEnd.LOSS_OF_CONTROL, why
@@ -395,29 +255,23 @@ class _Flight:
         if self._lost_control(s, t_s):
             return True
         ap = self.ap
-        x, y, vx, vy = self.frame.nav(s)
-        ap.update(
-            NavState(
-                x,
-                y,
-                vx,
-                vy,
-                s.alt_m,
-                -s.v_down_mps,
-                s.airspeed_mps,
-                s.roll_rad,
-                s.pitch_rad,
-                s.p_radps,
-                s.q_radps,
-            ),
-            self.steps_per_guidance / self.rate_hz,
-        )
+        nav = self.frame.nav_state(s)
+        ap.update(nav, self.steps_per_guidance / self.rate_hz)
         reached = ap.reached_waypoint
         if reached is not None:
             self.events.append((t_s, EventLevel.INFO, f"waypoint {reached} reached"))
         if ap.route_done:
-            self.end = FlightEnd.GOAL_REACHED
-            self.reason = f"passed the goal (waypoint {self.goal})"
+            gap_m = math.hypot(nav.x_m - self.goal_xy[0], nav.y_m - self.goal_xy[1])
+            if gap_m <= self.goal_radius_m:
+                self.end = FlightEnd.GOAL_REACHED
+                self.reason = f"passed the goal (waypoint {self.goal})"
+            else:
+                self.end = FlightEnd.GOAL_MISSED
+                self.reason = (
+                    f"passed the end of the route {gap_m:,.0f} m from the goal (the goal radius"
+                    f" is {self.goal_radius_m:,.0f} m)"
+                )
+                self.warnings.append(f"goal missed: {self.reason}")
             return True
         if t_s >= self.time_limit_s:
             self.end = FlightEnd.TIME_LIMIT
@@ -485,9 +339,12 @@ def fly(
     except ValueError as e:
         raise FlightError(f"route: {e}") from None
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
-    gains = AutopilotGains.for_aircraft(flown.aircraft.model)
+    envelope = check_envelope(flown, aircraft_dir=aircraft_dir, altitude_m=float(wp[0, 2]))
+    if not envelope.flyable:
+        raise FlightError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")
+    gains = envelope.gains()
     limits = ControlLimits.for_flight(gains, flown)
-    sim, ap = _start(flown, wp, gains, aircraft_dir)
+    sim, ap = _start(flown, wp, envelope, gains, aircraft_dir)
     flight = _Flight(flown, wp, sim, ap, limits, progress, wall0)
     log = open_log(out_path, flown, wp, in_child=LOG_IN_CHILD)
     try:

@@ -29,6 +29,9 @@ from .errors import FlightError
 _log = logging.getLogger(__name__)
 
 FT_M = 0.3048  # international foot, metres
+LBF_N = 4.4482216152605  # pound-force, newtons
+SLUGFT2_KGM2 = 1.3558179483314  # slug square foot, kilogram square metres
+SLUGFT3_KGM3 = 515.378818  # slug per cubic foot, kilograms per cubic metre
 
 # MIL-F-8785C reference intensities, as tabulated in JSBSim's FGWinds.h:
 # (windspeed at 20 ft AGL in ft/s, probability-of-exceedance curve index)
@@ -66,6 +69,7 @@ class Prop(StrEnum):
     RANDOM_SEED = "simulation/randomseed"
     DO_TRIM = "simulation/do_simple_trim"
     SET_RUNNING = "propulsion/set-running"
+    STARTER = "propulsion/starter_cmd"
     # state
     SIM_TIME_S = "simulation/sim-time-sec"
     LAT_RAD = "position/lat-geod-rad"
@@ -85,6 +89,15 @@ class Prop(StrEnum):
     ALPHA_RAD = "aero/alpha-rad"
     BETA_RAD = "aero/beta-rad"
     WOW = "gear/wow"
+    # the airframe (JSBSim's metrics and mass balance) and the engines' output
+    WEIGHT_LBS = "inertia/weight-lbs"
+    WING_AREA_SQFT = "metrics/Sw-sqft"
+    SPAN_FT = "metrics/bw-ft"
+    CHORD_FT = "metrics/cbarw-ft"
+    IXX_SLUGFT2 = "inertia/ixx-slugs_ft2"
+    IYY_SLUGFT2 = "inertia/iyy-slugs_ft2"
+    IZZ_SLUGFT2 = "inertia/izz-slugs_ft2"
+    RHO_SLUGFT3 = "atmosphere/rho-slugs_ft3"
     # controls (normalised, JSBSim signs: +aileron rolls right, +elevator pitches nose down)
     AILERON = "fcs/aileron-cmd-norm"
     ELEVATOR = "fcs/elevator-cmd-norm"
@@ -153,6 +166,23 @@ def crab_air_velocity_mps(
     a_cross = max(-airspeed_mps, min(airspeed_mps, -cross))
     a_along = math.sqrt(airspeed_mps**2 - a_cross**2)
     return a_along * t_n - a_cross * t_e, a_along * t_e + a_cross * t_n
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """What the autopilot's gains and the envelope check read from a JSBSim model (SI): weight
+    (N), wing area (m^2), span and mean chord (m), moments of inertia (kg m^2), the number of
+    engines, and the air density at the current altitude (kg/m^3)."""
+
+    weight_n: float
+    wing_area_m2: float
+    span_m: float
+    chord_m: float
+    ixx_kgm2: float
+    iyy_kgm2: float
+    izz_kgm2: float
+    engines: int
+    rho_kgm3: float
 
 
 class AircraftState(NamedTuple):
@@ -281,7 +311,11 @@ class Simulator:
             pm.get_node(str(p), True)
             for p in (Prop.AILERON, Prop.ELEVATOR, Prop.RUDDER, Prop.THROTTLE)
         ]
-        self._engines = max(1, self._fdm.get_propulsion().get_num_engines())
+        self.engines = self._fdm.get_propulsion().get_num_engines()
+        self._engines = max(1, self.engines)
+        self._thrust_nodes = [
+            pm.get_node(f"propulsion/engine[{i}]/thrust-lbs", True) for i in range(self.engines)
+        ]
         self.trimmed = False
 
     def __getitem__(self, prop: Prop | str) -> float:
@@ -337,6 +371,9 @@ class Simulator:
         for i in range(self._engines):
             self[f"{Prop.MIXTURE}[{i}]"] = 1.0
             self[f"{Prop.THROTTLE}[{i}]"] = 0.6
+        # piston models whose systems hold the magnetos off (c182, p51d) stop at once, set
+        # running or not, unless the starter is engaged
+        self[Prop.STARTER] = 1
         self[Prop.SET_RUNNING] = -1  # all engines: magnetos, starter, mixture as each needs
 
     def run(self, steps: int) -> None:
@@ -370,6 +407,24 @@ class Simulator:
             beta,
             wow > 0.5,
         )
+
+    def airframe(self) -> Airframe:
+        """The model's weight, geometry and inertia, and the density where it is (SI)."""
+        return Airframe(
+            weight_n=self[Prop.WEIGHT_LBS] * LBF_N,
+            wing_area_m2=self[Prop.WING_AREA_SQFT] * FT_M**2,
+            span_m=self[Prop.SPAN_FT] * FT_M,
+            chord_m=self[Prop.CHORD_FT] * FT_M,
+            ixx_kgm2=self[Prop.IXX_SLUGFT2] * SLUGFT2_KGM2,
+            iyy_kgm2=self[Prop.IYY_SLUGFT2] * SLUGFT2_KGM2,
+            izz_kgm2=self[Prop.IZZ_SLUGFT2] * SLUGFT2_KGM2,
+            engines=self.engines,
+            rho_kgm3=self[Prop.RHO_SLUGFT3] * SLUGFT3_KGM3,
+        )
+
+    def thrust_n(self) -> float:
+        """The engines' thrust together, newtons."""
+        return sum(n.get_double_value() for n in self._thrust_nodes) * LBF_N
 
     def command(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
         """Set the normalised surface commands ([-1, 1]) and throttle ([0, 1]), engine 0 and

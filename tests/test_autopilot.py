@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +12,22 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from flightsim.autopilot import Autopilot, AutopilotGains, NavState, Trim
-from flightsim.control import PID, PIDGains, PitchController, RollController
+from flightsim.autopilot import (
+    REFERENCE_GAINS,
+    AircraftFigures,
+    Autopilot,
+    AutopilotGains,
+    NavState,
+    Trim,
+)
+from flightsim.control import (
+    PID,
+    PIDGains,
+    PitchController,
+    RollController,
+    TotalEnergyController,
+    YawDamper,
+)
 from flightsim.errors import FlightError
 from flightsim.guidance import (
     G_MPS2,
@@ -23,6 +39,15 @@ from flightsim.guidance import (
     l1_distance_m,
     turn_angle_rad,
 )
+from flightsim.sim import Airframe
+
+# the c172x's figures at 45 m/s and 150 m (as JSBSim gives them), the reference aircraft
+C172X = AircraftFigures(
+    Airframe(weight_n=11031.6, wing_area_m2=16.165, span_m=10.973, chord_m=1.4935,
+             ixx_kgm2=2841.4, iyy_kgm2=2040.5, izz_kgm2=4271.4, engines=1, rho_kgm3=1.2075),
+    airspeed_mps=45.0, thrust_max_n=2240.0, thrust_idle_n=15.0, thrust_level_n=990.0,
+)  # fmt: skip
+C172X_GAINS = AutopilotGains.for_aircraft(C172X, stall_speed_mps=27.5)
 
 coord = st.floats(-5000, 5000)
 speed = st.floats(5.0, 80.0)
@@ -108,7 +133,7 @@ def test_sequencer_rejects_degenerate_routes() -> None:
 
 def test_autopilot_says_which_waypoint_it_reached() -> None:
     route = [[0, 0, 150], [1000, 0, 150], [2000, 0, 150]]
-    ap = Autopilot(AutopilotGains.for_aircraft("c172x"), route, 40, 30, Trim())
+    ap = Autopilot(C172X_GAINS, route, 40, 30, Trim())
 
     def at(x_m: float) -> tuple[int | None, int, bool]:
         ap.update(NavState(x_m, 0.0, 40.0, 0.0, 150.0, 0.0, 40.0, 0.0, 0.0, 0.0, 0.0), 0.1)
@@ -123,7 +148,7 @@ def test_autopilot_says_which_waypoint_it_reached() -> None:
 
 def test_autopilot_demands_the_route_altitude_linear_along_each_leg() -> None:
     route = [[0, 0, 100], [1000, 0, 300], [2000, 0, 200]]
-    ap = Autopilot(AutopilotGains.for_aircraft("c172x"), route, 40, 30, Trim())
+    ap = Autopilot(C172X_GAINS, route, 40, 30, Trim())
 
     def demand_at(x_m: float) -> float:
         ap.update(NavState(x_m, 0.0, 40.0, 0.0, 150.0, 0.0, 40.0, 0.0, 0.0, 0.0, 0.0), 0.1)
@@ -138,7 +163,7 @@ def test_autopilot_demands_the_route_altitude_linear_along_each_leg() -> None:
 
 def test_autopilot_refuses_a_route_without_altitudes() -> None:
     with pytest.raises(FlightError, match="n x 3"):
-        Autopilot(AutopilotGains.for_aircraft("c172x"), [[0, 0], [1000, 0]], 40, 30, Trim())
+        Autopilot(C172X_GAINS, [[0, 0], [1000, 0]], 40, 30, Trim())
 
 
 @given(errors=st.lists(st.floats(-10, 10), min_size=1, max_size=200))
@@ -166,28 +191,98 @@ def test_attitude_loops_push_the_right_way() -> None:
     assert pitch.elevator < 0  # nose up wanted: JSBSim's elevator is positive nose-down
 
 
-def test_every_gains_file_loads_and_unknown_aircraft_get_the_default() -> None:
-    data = Path(__file__).parents[1] / "flightsim" / "data"
-    names = sorted(p.stem for p in data.glob("*.toml"))
-    assert {"c172x", "J3Cub", "default"} <= set(names)
-    for name in names:
-        gains = AutopilotGains.for_aircraft(name)
-        assert gains.guidance_hz > 0
-    assert AutopilotGains.for_aircraft("some-other-jet") == AutopilotGains.for_aircraft("default")
+def test_the_reference_aircraft_gets_the_reference_gains() -> None:
+    raw = tomllib.loads(REFERENCE_GAINS.read_text(encoding="utf-8"))
+    # the c172x at the reference airspeed: scale 1 on every axis, to rounding of its figures
+    assert C172X_GAINS.roll.kp == pytest.approx(raw["roll"]["kp"], rel=1e-3)
+    assert C172X_GAINS.pitch.kd == pytest.approx(raw["pitch"]["kd"], rel=1e-3)
+    assert C172X_GAINS.yaw_rate_gain_s == pytest.approx(raw["yaw"]["yaw_rate_gain_s"], rel=1e-3)
+    # climb and sink from the excess thrust: 0.6 * V * (T - D) / W
+    assert C172X_GAINS.tecs.max_climb_mps == pytest.approx(0.6 * 45 * (2240 - 990) / 11031.6)
+    assert C172X_GAINS.tecs.max_sink_mps == pytest.approx(0.6 * 45 * (990 - 15) / 11031.6)
+    assert C172X_GAINS.tecs.throttle_per_gamma == pytest.approx(11031.6 / (2240 - 15))
 
 
-def test_bad_gains_are_rejected() -> None:
-    raw = {
-        "guidance_hz": 20, "stall_speed_mps": 20, "stall_margin": 0.8, "alpha_stall_deg": 18,
-        "turn_lead_s": 1, "l1": {"period_s": 17, "damping": 0.75},
-        "roll": {"kp": 1}, "pitch": {"kp": 1},
-        "energy": {"h_to_climb_per_s": 0.2, "max_climb_mps": 3, "climb_to_throttle": 0,
-                   "bank_to_pitch": 0, "pitch_min_deg": -10, "pitch_max_deg": 10,
-                   "climb": {"kp": 0.1}, "speed": {"kp": 0.1}},
-    }  # fmt: skip
-    assert AutopilotGains.from_dict(raw).roll.kp == 1
+@given(q_ratio=st.floats(0.3, 3.0), inertia_ratio=st.floats(0.3, 3.0))
+def test_gains_scale_with_inertia_over_dynamic_pressure(q_ratio: float, inertia_ratio: float):
+    airframe = dataclasses.replace(C172X.airframe, ixx_kgm2=C172X.airframe.ixx_kgm2 * inertia_ratio,
+                                   iyy_kgm2=C172X.airframe.iyy_kgm2 * inertia_ratio)  # fmt: skip
+    other = dataclasses.replace(C172X, airframe=airframe, airspeed_mps=45.0 * math.sqrt(q_ratio))
+    gains = AutopilotGains.for_aircraft(other, stall_speed_mps=27.5)
+    k = min(max(inertia_ratio / q_ratio, 0.2), 5.0)
+    assert gains.roll.kp == pytest.approx(C172X_GAINS.roll.kp * k, rel=1e-3)
+    assert gains.pitch.kp == pytest.approx(C172X_GAINS.pitch.kp * k, rel=1e-3)
+    assert gains.yaw_rate_gain_s == pytest.approx(C172X_GAINS.yaw_rate_gain_s / q_ratio, rel=1e-3)
+
+
+def test_bad_gains_are_rejected(tmp_path: Path) -> None:
+    raw = tomllib.loads(REFERENCE_GAINS.read_text(encoding="utf-8"))
+    assert AutopilotGains.scaled(raw, C172X, 27.5).roll.kp == pytest.approx(
+        raw["roll"]["kp"], rel=1e-3
+    )
     with pytest.raises(ValueError, match="unknown"):
-        AutopilotGains.from_dict({**raw, "roll": {"kp": 1, "kq": 2}})
+        AutopilotGains.scaled({**raw, "roll": {"kp": 1, "kq": 2}}, C172X, 27.5)
     with pytest.raises(ValueError):
-        AutopilotGains.from_dict({**raw, "pitch": {"kp": -1}})
-    assert np.isfinite(raw["guidance_hz"])
+        AutopilotGains.scaled({**raw, "pitch": {"kp": -1}}, C172X, 27.5)
+    bad = tmp_path / "gains.toml"
+    bad.write_text("guidance_hz = ", encoding="utf-8")
+    with pytest.raises(FlightError, match=r"gains\.toml: bad autopilot gains"):
+        AutopilotGains.for_aircraft(C172X, 27.5, reference=bad)
+
+
+def _tecs(**limits: float) -> TotalEnergyController:
+    gains = dataclasses.replace(C172X_GAINS.tecs, **limits)
+    return TotalEnergyController(gains, pitch_trim_rad=0.04, throttle_trim=0.6)
+
+
+def test_tecs_a_climb_comes_with_its_thrust_and_pitch_at_once() -> None:
+    tecs = _tecs()
+    tecs.update(250.0, 0.0, 150.0, 0.0, 40.0, 40.0, 0.0, 0.1)  # 100 m low, on speed
+    assert tecs.climb_dem_mps == pytest.approx(C172X_GAINS.tecs.max_climb_mps)  # limited
+    # throttle up by at least the energy rate of that climb; nose up
+    gamma = tecs.climb_dem_mps / 40.0
+    assert tecs.throttle >= 0.6 + C172X_GAINS.tecs.throttle_per_gamma * gamma - 1e-9
+    assert tecs.pitch_dem_rad > 0.04
+
+
+def test_tecs_slow_on_altitude_trades_throttle_not_height() -> None:
+    tecs = _tecs()
+    tecs.update(150.0, 0.0, 150.0, 0.0, 40.0, 36.0, 0.0, 0.1)  # 4 m/s slow at the altitude
+    assert tecs.throttle > 0.6  # energy is short: throttle
+    assert tecs.pitch_dem_rad < 0.04  # balance: some height for speed, nose down
+
+
+def test_tecs_descent_at_idle_holds_speed_with_pitch() -> None:
+    tecs = _tecs()
+    for _ in range(50):  # well above, fast: the throttle saturates at idle
+        tecs.update(100.0, 0.0, 400.0, -1.0, 40.0, 44.0, 0.0, 0.1)
+    assert tecs.throttle == 0.0
+    assert tecs.climb_dem_mps == pytest.approx(-C172X_GAINS.tecs.max_sink_mps)
+    # with the throttle at idle pitch holds airspeed alone: too fast means nose up
+    assert tecs.pitch_dem_rad > 0.04 - 1e-9
+
+
+@given(
+    alt_err=st.floats(-500, 500), v_err=st.floats(-15, 15), climb=st.floats(-10, 10),
+    roll=st.floats(-1.0, 1.0),
+)  # fmt: skip
+def test_tecs_outputs_stay_in_their_limits(alt_err: float, v_err: float, climb: float, roll):
+    tecs = _tecs()
+    g = C172X_GAINS.tecs
+    for _ in range(20):
+        tecs.update(150.0 + alt_err, 0.0, 150.0, climb, 40.0 + v_err, 40.0, roll, 0.1)
+        assert 0.0 <= tecs.throttle <= 1.0
+        assert math.radians(g.pitch_min_deg) <= tecs.pitch_dem_rad <= math.radians(g.pitch_max_deg)
+        assert -g.max_sink_mps <= tecs.climb_dem_mps <= g.max_climb_mps
+
+
+def test_yaw_damper_coordinates_the_turn() -> None:
+    yaw = YawDamper(k_r_s=1.0, k_beta=1.0)
+    # banked right 30 deg at 40 m/s: a coordinated turn yaws at g tan(30)/40 rad/s to the right
+    r_turn = G_MPS2 * math.tan(math.radians(30)) / 40.0
+    yaw.update(r_turn, 0.0, math.radians(30), 40.0)
+    assert yaw.rudder == pytest.approx(0.0)
+    yaw.update(0.0, 0.0, math.radians(30), 40.0)  # not yawing with the bank: right rudder
+    assert yaw.rudder < 0  # (JSBSim's positive rudder yaws left)
+    yaw.update(0.0, 0.05, 0.0, 40.0)  # sideslip from the right: yaw right into it
+    assert yaw.rudder < 0

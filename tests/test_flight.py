@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from shapely.geometry import LineString, Point
 
 from flightsim import FlightEnd, FlightError, fly, loop
 from flightsim.autopilot import AutopilotGains
+from flightsim.envelope import Envelope, check_envelope
 from flightsim.sim import AircraftState
 from logs import EventLevel, ViolationKind, check_log, read_log
 from logs.checks import Track, check_loss_of_control
@@ -51,6 +53,20 @@ def scenario() -> Scenario:
 def flown(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory):
     path = tmp_path_factory.mktemp("flight") / "flight.mcap"
     return fly(scenario, ROUTE, path), read_log(path), path
+
+
+@pytest.fixture(scope="module")
+def gains(scenario: Scenario) -> AutopilotGains:
+    """The c172x's gains at the unit scenario's 40 m/s, from its real envelope check."""
+    return check_envelope(scenario).gains()
+
+
+@pytest.fixture
+def unchecked(scenario: Scenario, monkeypatch: pytest.MonkeyPatch) -> None:
+    """fly() without its pre-flight refusal: the envelope of the unit scenario is used whatever
+    the mission, so that the in-flight loss-of-control handling can be tested at all."""
+    envelope = check_envelope(scenario)
+    monkeypatch.setattr(loop, "check_envelope", lambda *args, **kwargs: envelope)
 
 
 def messages(path: Path) -> list[tuple[str, int, bytes]]:
@@ -191,14 +207,36 @@ def _loss_of_control(scenario: Scenario, tmp_path: Path, **mission: float):
     return outcome
 
 
-def test_airspeed_far_below_stall_is_loss_of_control(scenario: Scenario, tmp_path: Path) -> None:
+def test_airspeed_far_below_stall_is_loss_of_control(
+    scenario: Scenario, tmp_path: Path, unchecked: None
+) -> None:
     outcome = _loss_of_control(scenario, tmp_path, airspeed_mps=12.0)
     assert "stall" in outcome.reason
 
 
-def test_altitude_too_low_to_hold_is_loss_of_control(scenario: Scenario, tmp_path: Path) -> None:
+def test_altitude_too_low_to_hold_is_loss_of_control(
+    scenario: Scenario, tmp_path: Path, unchecked: None
+) -> None:
     outcome = _loss_of_control(scenario, tmp_path, altitude_m=0.5)
     assert "ground" in outcome.reason
+
+
+def test_what_cannot_fly_the_mission_is_refused_before_flight(
+    scenario: Scenario, tmp_path: Path
+) -> None:
+    slow_mission = dataclasses.replace(scenario.mission, airspeed_mps=12.0)
+    slow = dataclasses.replace(scenario, mission=slow_mission)
+    with pytest.raises(FlightError, match=r"aircraft 'c172x': too slow at 12 m/s"):
+        fly(slow, ROUTE, tmp_path / "slow.mcap")
+    with pytest.raises(FlightError, match=r"aircraft 'ball': not an aircraft"):
+        fly(scenario, ROUTE, tmp_path / "ball.mcap", aircraft_model="ball")
+    with pytest.raises(FlightError, match=r"aircraft 'SGS': has no engine"):
+        fly(scenario, ROUTE, tmp_path / "sgs.mcap", aircraft_model="SGS")
+    # the ground is no altitude to hold: the level hold before flight hits it
+    low = np.column_stack([ROUTE, np.full(len(ROUTE), 0.5)])
+    with pytest.raises(FlightError, match=r"cannot hold 40 m/s level at 0.5 m: hit the ground"):
+        fly(scenario, low, tmp_path / "low.mcap")
+    assert not any(tmp_path.iterdir())
 
 
 def test_the_expected_duration_follows_the_wind_triangle() -> None:
@@ -242,6 +280,18 @@ def test_bad_input_is_a_flight_error(scenario: Scenario, tmp_path: Path) -> None
     with pytest.raises(FlightError, match="route"):
         fly(scenario, [[0.0, 0.0], [0.0, 0.0]], tmp_path / "z.mcap")
     assert not any(tmp_path.iterdir())
+
+
+def test_a_route_that_ends_short_of_the_goal_misses_it(scenario: Scenario, tmp_path: Path):
+    # the route's end is 2 km before the scenario's goal: passing it is no arrival
+    path = tmp_path / "short.mcap"
+    outcome = fly(scenario, ROUTE[:2], path)
+    assert outcome.end is FlightEnd.GOAL_MISSED
+    assert re.search(r"route 1,9\d\d m from the goal \(the goal radius is 300 m\)", outcome.reason)
+    assert [w for w in outcome.warnings if w.startswith("goal missed")]
+    log = read_log(path)
+    assert log.events.iloc[-1].level == EventLevel.WARNING
+    assert ViolationKind.INCOMPLETE in {v.kind for v in check_log(log).violations}
 
 
 def test_progress_is_reported_up_to_one(scenario: Scenario, tmp_path: Path) -> None:
@@ -350,10 +400,18 @@ def test_bad_overrides_are_a_flight_error(scenario: Scenario, tmp_path: Path) ->
 
 @pytest.mark.parametrize("log_rate_hz", [10.0, 40.0])
 def test_the_flight_ends_where_the_checker_sees_loss_of_control(
-    scenario: Scenario, tmp_path: Path, log_rate_hz: float
+    scenario: Scenario,
+    tmp_path: Path,
+    log_rate_hz: float,
+    unchecked: None,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    # a c172x told to fly 150 m/s cannot trim there and slows to below half of it; at 40 Hz
-    # most log samples fall between the 10 Hz guidance updates
+    # a c172x told to fly 150 m/s, past the envelope check and with its nose held level (else
+    # TECS dives for the speed), slows to below half of it; at 40 Hz most log samples fall
+    # between the 10 Hz guidance updates
+    level = check_envelope(scenario).gains()
+    level = dataclasses.replace(level, tecs=dataclasses.replace(level.tecs, pitch_min_deg=-0.5))
+    monkeypatch.setattr(Envelope, "gains", lambda self: level)
     fast = dataclasses.replace(
         scenario,
         mission=dataclasses.replace(scenario.mission, airspeed_mps=150.0),
@@ -363,10 +421,7 @@ def test_the_flight_ends_where_the_checker_sees_loss_of_control(
     outcome = fly(fast, ROUTE, path)
     assert outcome.end is FlightEnd.LOSS_OF_CONTROL
     assert "too slow" in outcome.reason and "mission airspeed 150 m/s" in outcome.reason
-    assert outcome.warnings == ("JSBSim could not trim c172x; flying untrimmed",)
     log = read_log(path)
-    untrimmed = log.events[log.events.message.str.contains("could not trim")]
-    assert list(untrimmed.level) == [EventLevel.WARNING]
     loc = [v for v in check_log(log).violations if v.kind is ViolationKind.LOSS_OF_CONTROL]
     # flagged by the checker only at the last sample: the flight did not fly on out of control
     assert [(v.t_start_s, v.t_end_s) for v in loc] == [(outcome.duration_s, outcome.duration_s)]
@@ -385,6 +440,7 @@ def test_the_flight_ends_where_the_checker_sees_loss_of_control(
 @settings(max_examples=200, deadline=None)
 def test_the_flight_is_at_least_as_strict_as_the_checker(
     scenario: Scenario,
+    gains: AutopilotGains,
     alt_m: float,
     airspeed_mps: float,
     roll_deg: float,
@@ -397,7 +453,7 @@ def test_the_flight_is_at_least_as_strict_as_the_checker(
         mission=dataclasses.replace(scenario.mission, airspeed_mps=mission_mps),
         aircraft=dataclasses.replace(scenario.aircraft, max_bank_deg=max_bank_deg),
     )
-    limits = loop.ControlLimits.for_flight(AutopilotGains.for_aircraft("c172x"), sc)
+    limits = loop.ControlLimits.for_flight(gains, sc)
     roll, pitch = math.radians(roll_deg), math.radians(pitch_deg)
     s = AircraftState(5.0, 0.87, 0.17, alt_m, alt_m, airspeed_mps, airspeed_mps, 0.0, 0.0,
                       roll, pitch, *[0.0] * 6, False)  # fmt: skip
@@ -408,19 +464,18 @@ def test_the_flight_is_at_least_as_strict_as_the_checker(
     track = Track(state.t_s.to_numpy(), state.x_m.to_numpy(), state.y_m.to_numpy(),
                   state.alt_m.to_numpy(), state)  # fmt: skip
     flagged = check_loss_of_control(track, pd.DataFrame(), sc)
-    why, _ = loop._loss_of_control(s, 5.0, limits, None)
+    why, _ = loop.loss_of_control(s, 5.0, limits, None)
     if flagged:
         assert why is not None
 
 
-def test_loss_of_control_causes(scenario: Scenario) -> None:
-    gains = AutopilotGains.for_aircraft("c172x")
+def test_loss_of_control_causes(scenario: Scenario, gains: AutopilotGains) -> None:
     limits = loop.ControlLimits.for_flight(gains, scenario)  # mission 40 m/s, bank limit 30 deg
     assert limits.min_airspeed_mps == gains.stall_margin * gains.stall_speed_mps  # 20 > 40 / 2
     ok = AircraftState(10.0, 0.1, 0.2, 150.0, 150.0, 40.0, 40.0, 0.0, *[0.0] * 9, False)
-    assert loop._loss_of_control(ok, 10.0, limits, None) == (None, None)
+    assert loop.loss_of_control(ok, 10.0, limits, None) == (None, None)
     banked = ok._replace(roll_rad=math.radians(-59))
-    assert loop._loss_of_control(banked, 10.0, limits, None)[0] is None
+    assert loop.loss_of_control(banked, 10.0, limits, None)[0] is None
     cases = {
         "diverged": ok._replace(alt_m=math.nan),
         "ground": ok._replace(on_ground=True),
@@ -429,25 +484,25 @@ def test_loss_of_control_causes(scenario: Scenario) -> None:
         "stalled: airspeed": ok._replace(airspeed_mps=0.7 * gains.stall_speed_mps),
     }
     for word, state in cases.items():
-        why, _ = loop._loss_of_control(state, 10.0, limits, None)
+        why, _ = loop.loss_of_control(state, 10.0, limits, None)
         assert why is not None and word in why
     # a faster mission: half its airspeed is the floor, as the checker has it
     fast = dataclasses.replace(scenario.mission, airspeed_mps=60.0)
     fast_limits = loop.ControlLimits.for_flight(gains, dataclasses.replace(scenario, mission=fast))
-    why, _ = loop._loss_of_control(ok._replace(airspeed_mps=29.0), 10.0, fast_limits, None)
+    why, _ = loop.loss_of_control(ok._replace(airspeed_mps=29.0), 10.0, fast_limits, None)
     assert why is not None and why.startswith("too slow")
     assert "0.5 of the mission airspeed 60 m/s" in why
-    assert loop._loss_of_control(ok._replace(airspeed_mps=29.0), 10.0, limits, None)[0] is None
+    assert loop.loss_of_control(ok._replace(airspeed_mps=29.0), 10.0, limits, None)[0] is None
     # a high angle of attack is a stall only when it lasts (a gust is not)
     high = ok._replace(alpha_rad=math.radians(gains.alpha_stall_deg + 2))
-    why, since = loop._loss_of_control(high, 10.0, limits, None)
+    why, since = loop.loss_of_control(high, 10.0, limits, None)
     assert why is None and since == 10.0
-    assert loop._loss_of_control(high, 10.5, limits, since)[0] is None
-    why, _ = loop._loss_of_control(high, 11.0, limits, since)
+    assert loop.loss_of_control(high, 10.5, limits, since)[0] is None
+    why, _ = loop.loss_of_control(high, 11.0, limits, since)
     assert why is not None and "angle of attack" in why
-    assert loop._loss_of_control(ok, 10.5, limits, since) == (None, None)
+    assert loop.loss_of_control(ok, 10.5, limits, since) == (None, None)
     # the hold is timed by the time given, the log's clock, not by JSBSim's float sum
-    why, since = loop._loss_of_control(high._replace(t_s=11.5), 10.5, limits, 10.0)
+    why, since = loop.loss_of_control(high._replace(t_s=11.5), 10.5, limits, 10.0)
     assert why is None and since == 10.0
-    why, _ = loop._loss_of_control(high._replace(t_s=10.9), 11.0, limits, 10.0)
+    why, _ = loop.loss_of_control(high._replace(t_s=10.9), 11.0, limits, 10.0)
     assert why is not None

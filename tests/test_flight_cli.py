@@ -51,7 +51,9 @@ def fitl(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
-def write_case(tmp_path: Path, airspeed: float) -> tuple[Path, Path]:
+def write_case(
+    tmp_path: Path, airspeed: float, alt_m: tuple[float, float] = (150.0, 150.0)
+) -> tuple[Path, Path]:
     scenario = tmp_path / "s.toml"
     scenario.write_text(SCENARIO_TOML.format(airspeed=airspeed), encoding="utf-8")
     lon, lat = local_to_lonlat([0.0, 1500.0], [-150.0, -150.0], (10.0, 50.0))
@@ -61,8 +63,8 @@ def write_case(tmp_path: Path, airspeed: float) -> tuple[Path, Path]:
         "properties": {"scenario": "fly-cli", "algorithm": "hand", "length_m": 1500.0,
                        "plan_time_s": 0.0, "expansions": 0},
         "geometry": {"type": "LineString",
-                     "coordinates": [[float(a), float(b), 150.0] for a, b in zip(lon, lat,
-                                                                               strict=True)]},
+                     "coordinates": [[float(a), float(b), h] for a, b, h in zip(lon, lat, alt_m,
+                                                                                strict=True)]},
     }  # fmt: skip
     route.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
     return scenario, route
@@ -91,8 +93,18 @@ def test_the_log_records_the_overrides_flown(tmp_path: Path) -> None:
     assert (flown.sim.wind_mps, flown.sim.wind_from_deg, flown.sim.seed) == (8.0, 90.0, 7)
 
 
-def test_fitl_fly_exits_0_on_loss_of_control(tmp_path: Path) -> None:
+def test_fitl_fly_refuses_an_aircraft_that_cannot_fly_the_mission(tmp_path: Path) -> None:
     scenario, route = write_case(tmp_path, 12.0)  # far below the c172x's stall speed
+    out = tmp_path / "f.mcap"
+    done = fitl("fly", str(scenario), "--route", str(route), "-o", str(out), cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.startswith("fitl fly: aircraft 'c172x': too slow at 12 m/s")
+    assert len(done.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_fitl_fly_exits_0_on_loss_of_control(tmp_path: Path) -> None:
+    # a route down to 1 m above the sea: flown as it says, into the ground
+    scenario, route = write_case(tmp_path, 40.0, alt_m=(30.0, 1.0))
     out = tmp_path / "f.mcap"
     done = fitl("fly", str(scenario), "--route", str(route), "-o", str(out), cwd=tmp_path)
     assert done.returncode == 0, done.stderr

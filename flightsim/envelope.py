@@ -1,0 +1,256 @@
+"""The pre-flight envelope check: can this JSBSim model fly the mission at all?
+
+Refused, with the reason in one line: a model JSBSim cannot load or start, something that is
+not an aircraft (no wing to speak of), an aircraft without an engine (a glider: fitl flies
+powered aircraft), an engine that gives no thrust, and an aircraft that cannot hold the
+mission airspeed level at the mission altitude with its own autopilot (out of throttle, near
+the stall, or unable to climb), nor turn at the bank limit without stalling, nor turn at all.
+JSBSim's own trim fails for many shipped models that fly well, so the check does not trust it
+alone: it measures the engines' thrust at full and idle throttle, then flies the aircraft
+straight and level for :data:`HOLD_S` seconds in calm air, reads the trim off the last
+:data:`SETTLE_S` of it, and flies a :data:`TURN_DEG` turn.
+
+The outcome is a value (:class:`Envelope`), never an exception: a sweep asks about every
+aircraft before it flies any, and :func:`flightsim.fly` refuses what it says is not flyable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from scenarios.model import Scenario
+
+from .autopilot import AircraftFigures, Autopilot, AutopilotGains, Trim
+from .errors import FlightError
+from .guidance import fly_by_distance_m
+from .limits import ControlLimits, loss_of_control
+from .navframe import LocalLinearization
+from .sim import Airframe, Environment, InitialState, Simulator
+
+PROBE_S = 4.0  # seconds at full, then at idle throttle, for each to reach its thrust
+HOLD_S = 20.0  # seconds of level flight at the mission airspeed and altitude
+SETTLE_S = 6.0  # the last seconds of the hold: the trim is their average
+TURN_DEG = 45.0  # then a fly-by turn this sharp ...
+TURN_S = 15.0  # ... after which the aircraft is on the new leg:
+TURN_CROSSTRACK_M = 40.0  # this close to it
+TURN_HEADING_DEG = 15.0  # and heading along it this well
+TURN_STALL_MARGIN = 1.15  # airspeed over the stall speed in a turn at the bank limit
+SPEED_TOL_MPS = 2.5  # airspeed held within this of the mission's at the end of the hold
+ALTITUDE_TOL_M = 10.0  # and the altitude within this
+FULL_THROTTLE = 0.97  # a trim at or above this leaves nothing for a climb or a turn
+MIN_CLIMB_MPS = 0.5  # a climb rate the excess thrust must at least allow
+MAX_WING_LOADING_NPM2 = 10_000.0  # heavier per wing area than any fixed-wing (a B747: ~7,500)
+MIN_WING_AREA_M2 = 0.1
+CL_MAX = 1.5  # a clean wing's maximum lift coefficient (Raymer, "Aircraft Design", sec. 12.4)
+ALPHA_MARGIN_DEG = 3.0  # a trim this close to the stall angle of attack is too slow
+HOLD_ROUTE_M = 100_000.0  # the last leg of the hold (it never reaches its end)
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The outcome of :func:`check_envelope`: ``flyable``, and if not, ``reason`` (one line,
+    without the model's name). The trim figures are those of the level hold (NaN where the check
+    stopped before it): throttle, pitch and angle of attack, elevator, the climb and sink rates
+    the autopilot may use (a margin inside what the thrust allows), and the estimated clean
+    stall speed, ``sqrt(2 W / (rho S CL_max))``."""
+
+    model: str
+    airspeed_mps: float
+    altitude_m: float
+    flyable: bool
+    reason: str = ""
+    trim_throttle: float = math.nan
+    trim_pitch_deg: float = math.nan
+    trim_alpha_deg: float = math.nan
+    trim_elevator: float = math.nan
+    max_climb_mps: float = math.nan
+    max_sink_mps: float = math.nan
+    stall_speed_mps: float = math.nan
+    figures: AircraftFigures | None = None
+    jsbsim_trimmed: bool = False
+
+    def __post_init__(self) -> None:
+        if self.flyable == bool(self.reason):
+            raise ValueError("an envelope has a reason exactly when it is not flyable")
+
+    def gains(self) -> AutopilotGains:
+        """The autopilot's gains for this aircraft at this airspeed (flyable envelopes only)."""
+        if self.figures is None:
+            raise FlightError(f"aircraft {self.model!r}: {self.reason}")
+        return AutopilotGains.for_aircraft(self.figures, self.stall_speed_mps)
+
+    def trim(self) -> Trim:
+        """The hold's trim, for a start JSBSim could not trim."""
+        return Trim(
+            elevator=self.trim_elevator,
+            throttle=self.trim_throttle,
+            pitch_rad=math.radians(self.trim_pitch_deg),
+        )
+
+
+def stall_speed_mps(airframe: Airframe) -> float:
+    """Clean stall speed, m/s: lift = weight at CL_max, ``V_s = sqrt(2 W / (rho S CL_max))``."""
+    return math.sqrt(2.0 * airframe.weight_n / (airframe.rho_kgm3 * airframe.wing_area_m2 * CL_MAX))
+
+
+def _not_an_aircraft(a: Airframe) -> str:
+    if a.wing_area_m2 < MIN_WING_AREA_M2:
+        return f"not an aircraft: no wing (area {a.wing_area_m2:.2g} m²)"
+    loading = a.weight_n / a.wing_area_m2
+    if loading > MAX_WING_LOADING_NPM2:
+        return (
+            f"not an aircraft: wing loading {loading:,.0f} N/m² (no fixed-wing carries more than"
+            f" {MAX_WING_LOADING_NPM2:,.0f})"
+        )
+    if a.engines == 0:
+        return "has no engine (a glider?): fitl flies powered aircraft"
+    return ""
+
+
+def check_envelope(
+    scenario: Scenario,
+    aircraft_model: str | None = None,
+    aircraft_dir: Path | None = None,
+    *,
+    altitude_m: float | None = None,
+) -> Envelope:
+    """Whether ``aircraft_model`` (default: the scenario's) can fly ``scenario``'s mission: hold
+    ``mission.airspeed_mps`` level at ``altitude_m`` (default ``mission.altitude_m``) and climb.
+    ``aircraft_dir``: the scenario's own aircraft folder, as :func:`flightsim.fly` takes it."""
+    model = aircraft_model or scenario.aircraft.model
+    v = scenario.mission.airspeed_mps
+    h = scenario.mission.altitude_m if altitude_m is None else altitude_m
+    refused = Envelope(model, v, h, flyable=False, reason="?")
+    try:
+        sim = Simulator(model, scenario.sim.rate_hz, aircraft_dir)
+        lon0, lat0 = scenario.origin
+        start = InitialState(lat0, lon0, h, v, 0.0)
+        sim.start(start, Environment())
+        airframe = sim.airframe()
+        why = _not_an_aircraft(airframe)
+        if why:
+            return replace(refused, reason=why)
+        bank_deg = scenario.aircraft.max_bank_deg
+        turn_stall_mps = (
+            TURN_STALL_MARGIN
+            * stall_speed_mps(airframe)
+            / math.sqrt(math.cos(math.radians(bank_deg)))
+        )
+        if v < turn_stall_mps:
+            return replace(
+                refused,
+                reason=f"too slow at {v:g} m/s: a {bank_deg:g}-degree banked turn needs at least"
+                f" {turn_stall_mps:.0f} m/s (estimated stall {stall_speed_mps(airframe):.0f} m/s)",
+            )
+        thrust_max_n, thrust_idle_n = _probe_thrust(sim)
+        if thrust_max_n <= 0.0:
+            return replace(refused, reason="its engine gives no thrust in JSBSim (it does not run)")
+        sim.start(start, Environment())
+        return _hold(sim, scenario, model, airframe, thrust_max_n, thrust_idle_n, start)
+    except FlightError as e:
+        return replace(refused, reason=str(e).removeprefix(f"aircraft {model!r}: "))
+
+
+def _probe_thrust(sim: Simulator) -> tuple[float, float]:
+    """(full, idle) thrust, newtons, each after PROBE_S seconds at that throttle."""
+    steps = round(PROBE_S * sim.rate_hz)
+    thrust = []
+    for throttle in (1.0, 0.0):
+        _, elevator, _, _ = sim.controls()
+        sim.command(0.0, elevator, 0.0, throttle)
+        sim.run(steps)
+        thrust.append(sim.thrust_n())
+    return thrust[0], thrust[1]
+
+
+def _hold(
+    sim: Simulator,
+    scenario: Scenario,
+    model: str,
+    airframe: Airframe,
+    thrust_max_n: float,
+    thrust_idle_n: float,
+    start: InitialState,
+) -> Envelope:
+    """Fly straight and level for HOLD_S seconds; judge the last SETTLE_S."""
+    v, h = start.airspeed_mps, start.alt_m
+    stall_mps = stall_speed_mps(airframe)
+    # the level thrust is not known yet: half way leaves the hold room both ways
+    figures = AircraftFigures(airframe, v, thrust_max_n, thrust_idle_n,
+                              0.5 * (thrust_max_n + thrust_idle_n))  # fmt: skip
+    gains = AutopilotGains.for_aircraft(figures, stall_mps)
+    aileron, elevator, rudder, throttle = sim.controls()
+    trim = Trim(aileron, elevator, rudder, throttle, sim.state().pitch_rad)
+    turn = math.radians(TURN_DEG)
+    bank = math.radians(scenario.aircraft.max_bank_deg)
+    # the turn starts HOLD_S into the hold (the sequencer's switch distance before it)
+    lead_m = fly_by_distance_m(turn, v, bank) + gains.turn_lead_s * v * turn / math.pi
+    turn_at_m = v * HOLD_S + lead_m
+    far = (HOLD_ROUTE_M * math.sin(turn), turn_at_m + HOLD_ROUTE_M * math.cos(turn))
+    route = np.array([[0.0, 0.0, h], [0.0, turn_at_m, h], [far[0], far[1], h]])
+    ap = Autopilot(gains, route, v, scenario.aircraft.max_bank_deg, trim)
+    limits = ControlLimits.for_flight(gains, scenario)
+    frame = LocalLinearization(scenario.origin)
+    per_update = max(1, round(sim.rate_hz / gains.guidance_hz))
+    dt_s = per_update / sim.rate_hz
+    n_hold = round(HOLD_S / dt_s)
+    n_updates = n_hold + round(TURN_S / dt_s)
+    n_settle = round(SETTLE_S / dt_s)
+    rows = []
+    since: float | None = None
+    for k in range(n_updates):
+        s = sim.state()
+        why, since = loss_of_control(s, k * dt_s, limits, since)
+        if why is not None:
+            return _refuse(model, v, h, f"cannot hold {v:g} m/s level at {h:g} m: {why}")
+        ap.update(frame.nav_state(s), dt_s)
+        sim.command(ap.aileron, ap.elevator, ap.rudder, ap.throttle)
+        if n_hold - n_settle <= k < n_hold:
+            rows.append((s.airspeed_mps, s.alt_m, ap.throttle, s.pitch_rad, s.alpha_rad,
+                         ap.elevator, sim.thrust_n()))  # fmt: skip
+        sim.run(per_update)
+    speed, alt, thr, pitch, alpha, elev, thrust_level_n = np.mean(np.array(rows), axis=0)
+    hold = f"cannot hold {v:g} m/s level at {h:g} m"
+    if abs(speed - v) > SPEED_TOL_MPS or abs(alt - h) > ALTITUDE_TOL_M:
+        return _refuse(model, v, h, f"{hold}: it settles at {speed:.1f} m/s, {alt - h:+.0f} m"
+                       f" off the altitude, throttle {thr:.2f}")  # fmt: skip
+    if thr >= FULL_THROTTLE:
+        return _refuse(model, v, h, f"{hold}: it needs full throttle (too slow or too high for it)")
+    alpha_deg = math.degrees(alpha)
+    if alpha_deg > gains.alpha_stall_deg - ALPHA_MARGIN_DEG:
+        return _refuse(model, v, h, f"{hold}: angle of attack {alpha_deg:.0f} deg, near the stall")
+    end = frame.nav_state(sim.state())
+    heading_off_deg = abs(math.degrees(math.atan2(end.vx_mps, end.vy_mps)) - TURN_DEG)
+    off_m = abs(ap.crosstrack_m)
+    if ap.leg != 1 or off_m > TURN_CROSSTRACK_M or heading_off_deg > TURN_HEADING_DEG:
+        return _refuse(model, v, h, f"cannot turn: {TURN_S:g} s into a {TURN_DEG:g}-degree turn"
+                       f" it is {off_m:.0f} m off the new leg, heading"
+                       f" {heading_off_deg:.0f} deg off it")  # fmt: skip
+    figures = replace(figures, thrust_level_n=float(thrust_level_n))
+    flown = AutopilotGains.for_aircraft(figures, stall_mps).tecs
+    if flown.max_climb_mps < MIN_CLIMB_MPS:
+        return _refuse(model, v, h, f"cannot climb at {v:g} m/s at {h:g} m (at most"
+                       f" {flown.max_climb_mps:.2f} m/s with its thrust)")  # fmt: skip
+    return Envelope(
+        model,
+        v,
+        h,
+        flyable=True,
+        trim_throttle=float(thr),
+        trim_pitch_deg=math.degrees(pitch),
+        trim_alpha_deg=alpha_deg,
+        trim_elevator=float(elev),
+        max_climb_mps=flown.max_climb_mps,
+        max_sink_mps=flown.max_sink_mps,
+        stall_speed_mps=stall_mps,
+        figures=figures,
+        jsbsim_trimmed=sim.trimmed,
+    )
+
+
+def _refuse(model: str, v: float, h: float, reason: str) -> Envelope:
+    return Envelope(model, v, h, flyable=False, reason=reason)

@@ -1,0 +1,79 @@
+"""The local frame as guidance sees it: linearized about the aircraft, refreshed as it flies."""
+
+from __future__ import annotations
+
+import math
+
+from scenarios.frame import lonlat_to_local
+
+from .autopilot import NavState
+from .sim import AircraftState
+
+_WGS84_A_M = 6378137.0
+_WGS84_E2 = 6.69437999014e-3
+
+
+def meridian_radii_m(lat_rad: float, alt_m: float) -> tuple[float, float]:
+    """(M + h, N + h): WGS84 meridional and prime-vertical radii of curvature at geodetic
+    latitude ``lat_rad``, plus the altitude; metres (Torge, Geodesy, eqs. 4.15 and 4.16)."""
+    s2 = math.sin(lat_rad) ** 2
+    w = math.sqrt(1.0 - _WGS84_E2 * s2)
+    return _WGS84_A_M * (1.0 - _WGS84_E2) / w**3 + alt_m, _WGS84_A_M / w + alt_m
+
+
+class LocalLinearization:
+    """The local frame (:mod:`scenarios.frame`) linearized about a reference point that
+    follows the aircraft: guidance needs the position every update, and PROJ's exact transform
+    per update would be the loop's largest cost. The reference moves when the aircraft is
+    ``refresh_deg`` away; the affine error grows with the square of that distance (centimetres
+    at 2 km). Logged positions use the exact transform."""
+
+    def __init__(self, origin: tuple[float, float], refresh_deg: float = 0.02) -> None:
+        self.origin = origin
+        self.refresh_deg = refresh_deg
+        self._ref = (math.inf, math.inf)
+        self._x0 = self._y0 = 0.0
+        self._j = (1.0, 0.0, 0.0, 1.0)  # d(x, y) / d(lon, lat), metres per degree
+        self._deg_per_m = (0.0, 0.0)  # (east, north) degrees of lon/lat per metre
+
+    def _refresh(self, lon_deg: float, lat_deg: float) -> None:
+        h = 1e-3
+        x, y = lonlat_to_local(
+            [lon_deg, lon_deg + h, lon_deg], [lat_deg, lat_deg, lat_deg + h], self.origin
+        )
+        self._ref = (lon_deg, lat_deg)
+        self._x0, self._y0 = float(x[0]), float(y[0])
+        # radii of curvature at the reference: over refresh_deg they change by ~1e-6
+        lat = math.radians(lat_deg)
+        m, n = meridian_radii_m(lat, 0.0)
+        self._deg_per_m = (math.degrees(1.0 / (n * math.cos(lat))), math.degrees(1.0 / m))
+        self._j = (
+            (x[1] - x[0]) / h,
+            (x[2] - x[0]) / h,
+            (y[1] - y[0]) / h,
+            (y[2] - y[0]) / h,
+        )
+
+    def nav(self, s: AircraftState) -> tuple[float, float, float, float]:
+        """(x_m, y_m, vx_mps, vy_mps) in the local frame from a JSBSim state."""
+        lon = math.degrees(s.lon_rad)
+        lat = math.degrees(s.lat_rad)
+        if abs(lon - self._ref[0]) > self.refresh_deg or abs(lat - self._ref[1]) > self.refresh_deg:
+            self._refresh(lon, lat)
+        j00, j01, j10, j11 = self._j
+        dlon, dlat = lon - self._ref[0], lat - self._ref[1]
+        lon_rate = s.v_east_mps * self._deg_per_m[0]
+        lat_rate = s.v_north_mps * self._deg_per_m[1]
+        return (
+            self._x0 + j00 * dlon + j01 * dlat,
+            self._y0 + j10 * dlon + j11 * dlat,
+            j00 * lon_rate + j01 * lat_rate,
+            j10 * lon_rate + j11 * lat_rate,
+        )
+
+    def nav_state(self, s: AircraftState) -> NavState:
+        """What the autopilot sees of JSBSim state ``s``: local position and velocity, climb
+        rate up, and the air data and attitude as they are."""
+        x, y, vx, vy = self.nav(s)
+        return NavState(x, y, vx, vy, s.alt_m, -s.v_down_mps, s.airspeed_mps, s.roll_rad,
+                        s.pitch_rad, s.p_radps, s.q_radps, s.r_radps, s.beta_rad)  # fmt: skip

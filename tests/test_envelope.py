@@ -1,0 +1,61 @@
+"""The pre-flight envelope check on real JSBSim models (a fraction of a second each)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from flightsim import check_envelope
+from flightsim.envelope import Envelope
+from scenarios import load_scenario, resolve_scenario
+
+POWERLINE = load_scenario(resolve_scenario("powerline"))  # 40 m/s at 150 m
+
+
+def at(airspeed_mps: float):
+    return dataclasses.replace(
+        POWERLINE, mission=dataclasses.replace(POWERLINE.mission, airspeed_mps=airspeed_mps)
+    )
+
+
+def test_a_light_aircraft_at_its_cruise_is_flyable_with_its_trim() -> None:
+    env = check_envelope(POWERLINE)
+    assert env.flyable and env.reason == "" and env.model == "c172x"
+    assert 0.3 < env.trim_throttle < 0.9
+    assert -2.0 < env.trim_alpha_deg < 10.0
+    assert 0.5 < env.max_climb_mps < 6.0 and 0.5 < env.max_sink_mps < 6.0
+    assert 20.0 < env.stall_speed_mps < 35.0  # the c172x's clean stall is about 25 m/s
+    gains = env.gains()
+    assert gains.tecs.max_climb_mps == pytest.approx(env.max_climb_mps)
+
+
+@pytest.mark.parametrize(
+    "model, airspeed_mps, reason",
+    [
+        ("ball", 40.0, "not an aircraft"),
+        ("SGS", 40.0, "has no engine"),
+        ("c172x", 12.0, "too slow at 12 m/s: a 30-degree banked turn needs at least"),
+        ("c172x", 150.0, "cannot hold 150 m/s level at 150 m"),
+        ("Camel", 40.0, "cannot turn"),  # its model does not answer the ailerons
+        ("no-such-plane", 40.0, "JSBSim cannot load it"),
+    ],
+)
+def test_what_cannot_fly_the_mission_is_refused_in_one_line(
+    model: str, airspeed_mps: float, reason: str
+) -> None:
+    env = check_envelope(at(airspeed_mps), model)
+    assert not env.flyable and env.model == model
+    assert reason in env.reason and "\n" not in env.reason
+    assert not env.reason.startswith("aircraft")  # the caller names the model
+    assert math.isnan(env.trim_throttle)
+    with pytest.raises(Exception, match=model):
+        env.gains()
+
+
+def test_an_envelope_has_a_reason_exactly_when_refused() -> None:
+    with pytest.raises(ValueError):
+        Envelope("c172x", 40.0, 150.0, flyable=False)
+    with pytest.raises(ValueError):
+        Envelope("c172x", 40.0, 150.0, flyable=True, reason="no")
