@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import html
+import json
 import re
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from pyproj import Geod
 
 from fitl.cli import main
 from logs import check_log, map_layers, read_log, write_report_html
+from logs.chainage import km_span_text
 from logs.synthetic import synthetic_flight, write_flight
 from scenarios import load_scenario, parse_scenario, resolve_scenario
-from scenarios.frame import local_to_lonlat
+from scenarios.frame import local_to_lonlat, lonlat_to_local
 
 
 @pytest.fixture(scope="module")
@@ -141,3 +146,120 @@ def test_route_polygons_are_wound_as_rfc_7946_says():
             assert all(_signed_area(h) < 0 for h in holes)
             rings += 1 + len(holes)
     assert rings >= 3  # the corridor (with its hole about the line) and the zone
+
+
+HOSTILE = '<a href="https://example.org">x</a>'
+
+
+def test_every_string_from_the_scenario_is_text_not_markup(tmp_path):
+    scenario = load_scenario(resolve_scenario("rail"))  # base stations, sectors
+    data = scenario.to_dict()
+    data["name"] = "rail " + HOSTILE
+    data["description"] = "about " + HOSTILE
+    data["base_station"][0]["name"] = "tower " + HOSTILE
+    x0, y0 = scenario.mission.start
+    ring = [[x0 + 100, y0 - 2000], [x0 + 400, y0 - 2000], [x0 + 400, y0 - 1700]]
+    lon, lat = local_to_lonlat(np.array([p[0] for p in ring]), np.array([p[1] for p in ring]),
+                               scenario.origin)  # fmt: skip
+    data["no_fly"] = [{"name": "zone " + HOSTILE, "polygon": np.column_stack([lon, lat]).tolist()}]
+    hostile = parse_scenario(data)
+    path = tmp_path / "f.mcap"
+    write_flight(path, hostile, synthetic_flight(hostile, rate_hz=1.0, duration_s=200.0))
+    log = read_log(path)
+    out = tmp_path / "r.html"
+    write_report_html(log, check_log(log), out)
+    page = out.read_text(encoding="utf-8")
+    # the figures' JSON escapes "<", ">" and "/" as \u003c, \u003e, \u002f (or "\/"): undo
+    # that, and every occurrence (title, heading, description, legend, sector and station
+    # labels, hover) must be the escaped text, in the HTML and in the figures alike
+    for code, char in (("\\u003c", "<"), ("\\u003e", ">"), ("\\u002f", "/"), ("\\/", "/"),
+                       ('\\"', '"')):  # fmt: skip
+        page = page.replace(code, char)
+    assert page.count("example.org") >= 7
+    assert page.count(html.escape(HOSTILE, quote=True)) == page.count("example.org")
+
+
+def test_a_click_on_a_violation_zooms_to_it(tmp_path, overflowing_log):
+    from logs.report import report_html
+
+    report = check_log(overflowing_log)
+    page = report_html(overflowing_log, report)
+    (v,) = report.violations
+    line = re.search(r"<button type='button' data-zoom=\"([^\"]+)\">([^<]+)</button>", page)
+    assert line is not None
+    where = km_span_text(v.chainage_from_m, v.chainage_to_m)
+    assert where.startswith("km ") and v.chainage_from_m < v.chainage_to_m
+    assert line.group(2) == f"{where}: storage: {v.worst:.0f} MB of video lost, buffer 250 MB full"
+    zoom = json.loads(html.unescape(line.group(1)))
+    x, y = lonlat_to_local(v.lon, v.lat, overflowing_log.scenario_model.origin)
+    assert zoom["x"][0] < x < zoom["x"][1] and zoom["y"][0] < y < zoom["y"][1]
+    assert zoom["t"][0] < v.t_start_s <= v.t_end_s < zoom["t"][1]
+    assert 'getElementById("plan")' in page and "zoom-reset" in page
+
+
+def test_violation_lines_say_where_and_what():
+    from logs.checks import Violation, ViolationKind
+    from logs.report import violation_line
+
+    row = Violation(ViolationKind.ROW, 1.0, 2.0, 52.3, 60.0, 0.0, 0.0, "", 12_500.0, 12_420.0,
+                    12_930.0)  # fmt: skip
+    assert violation_line(row) == "km 12.4-12.9: ROW 52 m < 60 m"
+    dof = Violation(ViolationKind.DOF, 1.0, 2.0, 340.0, 300.0, 0.0, 0.0, "", 500.0, 500.0, 520.0)
+    assert violation_line(dof) == "km 0.5: DOF 340 m > 300 m"
+    zone = Violation(ViolationKind.NO_FLY, 1.0, 2.0, 12.0, 0.0, 0.0, 0.0, "substation", 1.0, 1.0,
+                     1.0)  # fmt: skip
+    assert violation_line(zone) == "km 0.0: no-fly zone substation: 12 m inside"
+
+
+def test_the_time_plots_show_each_quantity_against_its_limit(tmp_path):
+    from logs.report import TIME_ROWS, time_figure
+
+    scenario = load_scenario(resolve_scenario("powerline"))
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, synthetic_flight(scenario, rate_hz=1.0, duration_s=300.0))
+    log = read_log(path)
+    fig = time_figure(log, check_log(log))
+    titles = {a.text for a in fig.layout.annotations}
+    assert {title for _, title, _ in TIME_ROWS} <= titles
+    names = {t.name for t in fig.data}
+    for name in ("separation (m)", "altitude (m)", "route altitude (m)", "airspeed (m/s)",
+                 "ground speed (m/s)", "bank (deg, right +)", "throttle", "SNR (dB)",
+                 "rate (Mbit/s)", "buffer (MB)"):  # fmt: skip
+        assert name in names
+    tol = scenario.mission.altitude_tol_m
+    band = next(t for t in fig.data if t.name == f"route +{tol:g} m")
+    assert np.allclose(band.y, scenario.mission.altitude_m + tol)
+    limits = {a.text for a in fig.layout.annotations}
+    assert f"max_bank_deg {scenario.aircraft.max_bank_deg:g}" in limits
+    assert f"capacity {scenario.storage.capacity_mb:g} MB" in limits
+
+
+def test_route_altitude_is_linear_along_the_route_between_waypoints():
+    from logs.report import route_altitude_m
+
+    route = np.array([[0.0, 0.0, 100.0], [1000.0, 0.0, 200.0], [1000.0, 1000.0, 200.0]])
+    got = route_altitude_m(route, 150.0, [250.0, 500.0, 1100.0, 900.0], [10.0, -30.0, 500.0, -5])
+    assert got == pytest.approx([125.0, 150.0, 200.0, 190.0])
+    assert route_altitude_m(None, 150.0, [1.0, 2.0], [0.0, 0.0]) == pytest.approx([150.0, 150.0])
+
+
+@given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=3000), st.integers(4, 500))
+def test_decimation_keeps_the_extremes(values, cap):
+    from logs.report import _minmax_indices
+
+    y = np.asarray(values)
+    idx = _minmax_indices(y, cap)
+    assert np.all(np.diff(idx) > 0) and len(idx) <= max(cap, 2) + 2
+    assert y[idx].max() == y.max() and y[idx].min() == y.min()
+
+
+@pytest.mark.slow
+def test_a_four_hour_flight_makes_a_page_under_10_mb(tmp_path):
+    scenario = load_scenario(resolve_scenario("powerline"))
+    path = tmp_path / "f.mcap"
+    flight = synthetic_flight(scenario, rate_hz=10.0, duration_s=4 * 3600.0)
+    write_flight(path, scenario, flight)
+    log = read_log(path)
+    assert len(log.state) == 4 * 3600 * 10 + 1
+    write_report_html(log, check_log(log), tmp_path / "r.html")
+    assert (tmp_path / "r.html").stat().st_size < 10_000_000
