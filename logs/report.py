@@ -46,8 +46,8 @@ from .errors import LogError
 from .layers import LAYER_COLOURS, LayerKind, coverage_holes
 from .reader import FlightLog
 
-MAX_PLAN_POINTS = 4000  # SVG stays responsive; violations are drawn from the full data
-MAX_TIME_POINTS = 4000  # per trace, as min/max pairs: 2000 buckets
+MAX_PLAN_POINTS = 2000  # one SVG marker each: the page opens fast; violations drawn in full
+MAX_TIME_POINTS = 2400  # per trace, as min/max pairs: 1200 buckets, about one per pixel
 MAX_VIOLATION_POINTS = 2000  # per violating stretch drawn on the plan view
 MAX_MARKED_VIOLATIONS = 200  # shaded on the time plots (more would bury the plots)
 ZOOM_MIN_HALF_M = 300.0  # the smallest plan box a zoom shows, half its side
