@@ -319,6 +319,7 @@ def fly(
     seed: int | None = None,
     progress: Callable[[float], Any] | None = None,
     aircraft_dir: Path | None = None,
+    log_in_child: bool = LOG_IN_CHILD,
 ) -> FlightOutcome:
     """Fly ``waypoints_m`` (local, start first: n x 3 as x_m, y_m, alt_m above mean sea level,
     or n x 2 at ``mission.altitude_m``) in JSBSim and log to ``out_path``. The altitude is
@@ -331,6 +332,9 @@ def fly(
     errors; bad input (an aircraft JSBSim cannot load, a degenerate route, a bad override)
     raises :class:`FlightError`. The log's ``/scenario`` and ``FlightOutcome.scenario`` are the
     scenario flown, overrides applied (:func:`effective_scenario`).
+
+    ``log_in_child``: write the log in a forked process beside the flight (the default where
+    that gives a second core); a campaign running one flight per core passes False.
     """
     wall0 = time.perf_counter()
     try:
@@ -346,7 +350,7 @@ def fly(
     limits = ControlLimits.for_flight(gains, flown)
     sim, ap = _start(flown, wp, envelope, gains, aircraft_dir)
     flight = _Flight(flown, wp, sim, ap, limits, progress, wall0)
-    log = open_log(out_path, flown, wp, in_child=LOG_IN_CHILD)
+    log = open_log(out_path, flown, wp, in_child=log_in_child)
     try:
         t_end_s = flight.run(log)
         log.write(flight.samples, flight.events)
