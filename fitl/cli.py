@@ -18,8 +18,16 @@ from typing import NoReturn
 from scenarios.errors import FitlError
 from scenarios.model import Algorithm
 
+from .condition_flags import (
+    parse_name_list,
+    parse_samples,
+    parse_seed_list,
+    parse_turbulence,
+    parse_turbulence_list,
+    parse_wind_grid,
+)
 from .exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
-from .wind import parse_seed, parse_wind
+from .wind import parse_int, parse_seed, parse_wind
 
 
 class _Parser(argparse.ArgumentParser):
@@ -58,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="plan, fly, check and report (default: the bundled default)")
     p.add_argument("scenario", nargs="?", help=scen_help + "; default: the bundled default")
     p.add_argument("-o", "--output", type=Path, help="output folder (default runs/NAME-TIME/)")
+    _condition_flags(p)
     p.set_defaults(handler="fitl.commands:cmd_run")
 
     p = sub.add_parser("plan", help="plan a route and write it as GeoJSON")
@@ -75,9 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "-o", "--output", type=Path, help="flight log (default runs/NAME-TIME/flight.mcap)"
     )
-    p.add_argument("--aircraft", help="JSBSim aircraft model (default: the scenario's)")
-    p.add_argument("--wind", type=parse_wind, help="SPEED@FROM_DEG, e.g. 10@270 (m/s, degrees)")
-    p.add_argument("--seed", type=parse_seed, help="turbulence seed (default: the scenario's)")
+    _condition_flags(p)
     p.set_defaults(handler="fitl.commands:cmd_fly")
 
     p = sub.add_parser("check", help="check a flight log for violations")
@@ -98,6 +105,73 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("scenarios", help="list the bundled scenarios")
     p.set_defaults(handler="fitl.commands:cmd_scenarios")
+
+    p = sub.add_parser(
+        "sweep",
+        help="fly one route under every condition of [validation] (or the flags)",
+        description="Fly one route under every condition of the scenario's [validation] table "
+        "and check each flight. A flag replaces the table's field. Lists are comma-separated "
+        "values or START:STOP[:STEP] ranges (stop included): --wind 0,5,10,15@0:315:45 is "
+        "4 speeds x 8 directions. Rerun the same command (same -o) to resume.",
+    )
+    p.add_argument("scenario", nargs="?", help=scen_help + "; default: the bundled default")
+    p.add_argument("--route", help="fly this route (any format `fitl fly` takes); default: plan")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        help="results folder (default runs/NAME-sweep-TIME/); the same one resumes",
+    )
+    p.add_argument(
+        "--wind",
+        type=parse_wind_grid,
+        metavar="SPEEDS@DIRECTIONS",
+        help="wind speeds (m/s) @ directions it blows from (deg), e.g. 0:15:5@0:315:45",
+    )
+    p.add_argument(
+        "--turbulence",
+        type=parse_turbulence_list,
+        metavar="LIST",
+        help="severities, e.g. none,light,moderate",
+    )
+    p.add_argument(
+        "--seeds", "--seed", type=parse_seed_list, metavar="LIST", help="turbulence seeds, e.g. 0:9"
+    )
+    p.add_argument(
+        "--aircraft",
+        type=parse_name_list,
+        metavar="LIST",
+        help="JSBSim models to fly, e.g. c172x,J3Cub (default: the scenario's)",
+    )
+    p.add_argument(
+        "--samples",
+        type=parse_samples,
+        metavar="N",
+        help="N Monte Carlo draws of wind and seed over the --wind ranges (0: the grid)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="cases at a time (default: one per core; ray: the cluster's CPUs)",
+    )
+    p.add_argument(
+        "--engine",
+        choices=["local", "ray"],
+        default="local",
+        help="local processes (default) or Ray tasks (pip install 'fitl[ray]')",
+    )
+    p.add_argument(
+        "--address",
+        metavar="ADDR",
+        help="Ray cluster address (auto: the one this machine is in; default: a local Ray)",
+    )
+    p.add_argument(
+        "--keep-all",
+        action="store_true",
+        help="keep every case's log and report (default: the failing cases')",
+    )
+    p.set_defaults(handler="fitl.campaign_cli:cmd_sweep")
     return parser
 
 
@@ -107,6 +181,19 @@ def _log_source_arguments(p: argparse.ArgumentParser, scen_help: str) -> None:
                    " /scenario (needed when the log has none)")  # fmt: skip
     p.add_argument("--fix-topic", metavar="TOPIC", help="the foxglove.LocationFix topic to take"
                    " positions from (default: the only one, or /aircraft/fix)")  # fmt: skip
+
+
+def _condition_flags(p: argparse.ArgumentParser) -> None:
+    """One flight's conditions: ``run`` and ``fly`` (``sweep`` takes lists)."""
+    p.add_argument("--aircraft", help="JSBSim aircraft model (default: the scenario's)")
+    p.add_argument("--wind", type=parse_wind, help="SPEED@FROM_DEG, e.g. 10@270 (m/s, degrees)")
+    p.add_argument("--turbulence", type=parse_turbulence,
+                   help="none, light, moderate or severe (default: the scenario's)")  # fmt: skip
+    p.add_argument("--seed", type=parse_seed, help="turbulence seed (default: the scenario's)")
+
+
+def _positive_int(text: str) -> int:
+    return parse_int(text, 1)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .api import check_aircraft, check_route_endpoints
+from .condition_flags import with_turbulence
 from .exits import EXIT_FINDING, EXIT_OK
 from .outputs import default_run_dir, output_dir, output_file, write_json
 from .terminal import Progress, say, status
@@ -132,6 +133,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     waypoints = read_route(Path(args.route), scenario)
     check_route_endpoints(scenario, waypoints, args.route)
     out = output_file(args.output, default_run_dir(scenario.name) / "flight.mcap")
+    scenario = with_turbulence(scenario, args.turbulence)
     fly_to_file(scenario, path, waypoints, out, args.aircraft, args.wind, args.seed)
     return EXIT_OK
 
@@ -231,7 +233,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not ok:
         return EXIT_FINDING
     flight = out_dir / "flight.mcap"
-    fly_to_file(scenario, path, waypoints, flight)
+    scenario = with_turbulence(scenario, args.turbulence)
+    fly_to_file(scenario, path, waypoints, flight, args.aircraft, args.wind, args.seed)
     status("checking the flight log and writing the report...")
     log = read_log(flight)
     report = check_log(log)

@@ -14,16 +14,23 @@ class Progress:
         self.stream = stream or sys.stderr
         self.enabled = self.stream.isatty()
         self._last_drawn = -1
+        self._last_detail = ""
 
-    def __call__(self, fraction: float) -> None:
+    def __call__(self, fraction: float, detail: str = "") -> None:
+        """Draw ``fraction`` done, and ``detail`` after it (redrawn when either changes)."""
         if not self.enabled:
             return
         percent = int(max(0.0, min(1.0, fraction)) * 100)
-        if percent == self._last_drawn:
+        if percent == self._last_drawn and detail == self._last_detail:
             return
-        self._last_drawn = percent
+        # pad over the end of a longer line drawn before
+        pad = " " * max(0, len(self._last_detail) - len(detail))
+        self._last_drawn, self._last_detail = percent, detail
         filled = percent * 30 // 100
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {percent:3d}%")
+        tail = f" {detail}" if detail else ""
+        self.stream.write(
+            f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {percent:3d}%{tail}{pad}"
+        )
         self.stream.flush()
 
     def close(self) -> None:

@@ -37,11 +37,18 @@ def parse_wind(text: str) -> Wind:
     return wind
 
 
-def parse_seed(text: str) -> int:
+def parse_int(text: str, low: int, high: int | None = None) -> int:
+    """An integer in [low, high] (no upper bound when ``high`` is None)."""
     try:
-        seed = int(text)
+        value = int(text)
+        ok = value >= low and (high is None or value <= high)
     except ValueError:
-        seed = -1
-    if seed < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return seed
+        ok = False
+    if not ok:
+        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise argparse.ArgumentTypeError(f"expected an integer {bound}, got {text!r}")
+    return value
+
+
+def parse_seed(text: str) -> int:
+    return parse_int(text, 0)

@@ -1,0 +1,113 @@
+"""``fitl sweep``: the command line of :mod:`fitl.campaign`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from planner import read_route
+
+from .api import check_aircraft, check_route_endpoints
+from .campaign import CampaignProgress, Engine, SweepResult, ray_available, sweep
+from .commands import _aircraft_dir, _load, plan_to_file
+from .condition_flags import override_validation
+from .errors import UsageError
+from .exits import EXIT_FINDING, EXIT_OK
+from .outputs import default_run_dir, output_dir
+from .terminal import Progress, say
+
+
+def _eta(seconds: float | None) -> str:
+    if seconds is None:
+        return "ETA --:--"
+    minutes, secs = divmod(round(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"ETA {hours}:{minutes:02d}:{secs:02d}" if hours else f"ETA {minutes}:{secs:02d}"
+
+
+class _Bar:
+    """cases done / failed / ETA on stderr when it is a terminal."""
+
+    def __init__(self) -> None:
+        self.bar = Progress("sweep")
+
+    def __call__(self, p: CampaignProgress) -> None:
+        detail = f"{p.done}/{p.total} cases, {p.failed} not passed, {_eta(p.eta_s)}"
+        self.bar(p.done / p.total if p.total else 1.0, detail)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def summary_lines(result: SweepResult) -> list[str]:
+    s = result.summary
+    lines = [
+        f"{'OK' if result.ok else 'FAIL'}: {s['passed']} of {s['cases']} cases passed,"
+        f" {s['failed']} failed, {s['not_flyable']} not flyable, {s['errors']} errors"
+    ]
+    if s["failed_by_kind"]:
+        kinds = ", ".join(f"{k} {n}" for k, n in s["failed_by_kind"].items())
+        lines.append(f"cases failed by kind: {kinds}")
+    for metric in ("max_crosstrack_m", "row_margin_m", "dof_margin_m"):
+        worst = s["worst"].get(metric)
+        if worst:
+            lines.append(f"worst {metric}: {worst['value']:.1f} ({worst['case']})")
+    lines.append(
+        f"outputs: {result.out_dir}/ (results.csv, results.parquet, summary.json, report.html,"
+        " cases/)"
+    )
+    return lines
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    engine = Engine(args.engine)
+    if engine is Engine.RAY and not ray_available():
+        raise UsageError("--engine ray: Ray is not installed; pip install 'fitl[ray]'")
+    if args.address is not None and engine is not Engine.RAY:
+        raise UsageError("--address: only with --engine ray")
+    scenario, path = _load(args.scenario)
+    scenario = override_validation(
+        scenario,
+        wind=args.wind,
+        turbulence=args.turbulence,
+        seeds=args.seeds,
+        aircraft=args.aircraft,
+        samples=args.samples,
+    )
+    aircraft_dir = _aircraft_dir(scenario, path)
+    for model in (scenario.aircraft.model, *scenario.validation.aircraft):
+        check_aircraft(model, aircraft_dir, "--aircraft")
+    out_dir = output_dir(args.output, default_run_dir(f"{scenario.name}-sweep"))
+    if args.route is not None:
+        waypoints = read_route(Path(args.route), scenario)
+        check_route_endpoints(scenario, waypoints, args.route)
+    else:
+        ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
+        if not ok or waypoints is None:
+            return EXIT_FINDING
+    bar = _Bar()
+    try:
+        result = sweep(
+            scenario,
+            waypoints,
+            out_dir=out_dir,
+            engine=engine,
+            workers=args.workers,
+            address=args.address,
+            keep_all=args.keep_all,
+            aircraft_dir=aircraft_dir,
+            progress=bar,
+        )
+    except KeyboardInterrupt:
+        bar.close()
+        print(
+            f"fitl sweep: interrupted; the finished cases are in {out_dir}/ (rerun the same"
+            " command to fly the rest)",
+            file=sys.stderr,
+        )
+        raise
+    bar.close()
+    for line in summary_lines(result):
+        say(line)
+    return EXIT_OK if result.ok else EXIT_FINDING

@@ -1,0 +1,147 @@
+"""`fitl sweep` as a user runs it: bad input, exit codes, Ctrl-C and resuming."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from fitl.cli import main
+
+from .conftest import BASE_TOML
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_main(args: list[str]) -> int:
+    """``fitl ARGS`` in this process: the exit code (argparse's usage errors exit)."""
+    try:
+        return main(args)
+    except SystemExit as e:
+        return int(e.code or 0)
+
+
+def fitl(*args: str, cwd: Path, **kwargs) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "fitl", *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--wind", "10"], r"argument --wind: expected SPEEDS@DIRECTIONS"),
+        (["--wind", "0:10:0@0"], r"argument --wind: wind speeds: the step must be > 0"),
+        (["--samples", "-3"], r"argument --samples: expected an integer"),
+        (["--turbulence", "gusty"], r"argument --turbulence: expected one of none, light"),
+        (["--workers", "0"], r"argument --workers: expected an integer >= 1"),
+        (["--aircraft", "c172x,nosuchplane"], r"--aircraft: unknown JSBSim aircraft 'nosuchplane'"),
+        (["--address", "auto"], r"--address: only with --engine ray"),
+    ],
+)
+def test_bad_sweep_input_is_one_line_and_exit_2(
+    write_scenario, tmp_path: Path, capsys, args: list[str], message: str
+) -> None:
+    path = write_scenario(BASE_TOML)
+    out = tmp_path / "out"
+    assert run_main(["sweep", str(path), "-o", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+def test_engine_ray_without_ray_is_one_line_and_exit_2(
+    write_scenario, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # what an uninstalled package looks like
+    path = write_scenario(BASE_TOML)
+    assert run_main(["sweep", str(path), "-o", str(tmp_path / "o"), "--engine", "ray"]) == 2
+    err = capsys.readouterr().err
+    assert err == "fitl sweep: --engine ray: Ray is not installed; pip install 'fitl[ray]'\n"
+
+
+def _journal_lines(out: Path) -> int:
+    journal = out / "journal.jsonl"
+    return len(journal.read_text().splitlines()) if journal.exists() else 0
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_finished_cases_and_a_rerun_resumes(write_scenario, tmp_path) -> None:
+    path = write_scenario(BASE_TOML)
+    out = tmp_path / "out"
+    args = ["sweep", str(path), "-o", str(out), "--wind", "0:7@90", "--workers", "1"]
+    proc = fitl(*args, cwd=tmp_path, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while _journal_lines(out) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C at a terminal does: the whole group
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    time.sleep(0.5)
+    assert not _group_alive(proc.pid), "a worker outlived the interrupted sweep"
+    summary = json.loads((out / "summary.json").read_text())
+    done = summary["done"]
+    assert summary["interrupted"] and 2 <= done < 8 and summary["cases"] == 8
+    first = pd.read_csv(out / "results.csv")
+    assert len(first) == done == _journal_lines(out)
+    assert not list(out.glob("**/*.tmp")) and not list(out.glob("cases/.*"))
+
+    proc = fitl(*args, cwd=tmp_path)
+    output, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "OK: 8 of 8 cases passed" in output
+    assert _journal_lines(out) == 8  # the finished cases were not flown again
+    second = pd.read_csv(out / "results.csv").set_index("case")
+    for _, row in first.iterrows():
+        assert second.at[row["case"], "wall_time_s"] == row["wall_time_s"]
+
+
+@pytest.mark.slow
+def test_a_sweep_plans_once_and_names_what_cannot_fly(write_scenario, tmp_path) -> None:
+    path = write_scenario(BASE_TOML)
+    out = tmp_path / "out"
+    proc = fitl("sweep", str(path), "-o", str(out), "--wind", "0,35@270", cwd=tmp_path)
+    output, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1, err  # a case that cannot fly is not a clean campaign
+    assert "FAIL: 1 of 2 cases passed, 0 failed, 1 not flyable, 0 errors" in output
+    assert (out / "route.geojson").exists()
+    rows = pd.read_csv(out / "results.csv", keep_default_na=False).set_index("wind_mps")
+    assert rows.at[35.0, "verdict"] == "not_flyable"
+    assert rows.at[35.0, "duration_s"] == ""  # not flown: no metric
+    assert rows.at[0.0, "verdict"] == "pass"
+    assert not (out / "cases").exists()
+
+    # the same route again, from the file, every case kept
+    out2 = tmp_path / "out2"
+    route = str(out / "route.geojson")
+    proc = fitl("sweep", str(path), "--route", route, "-o", str(out2), "--wind", "0@270",
+                "--keep-all", cwd=tmp_path)  # fmt: skip
+    output, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    (case,) = (out2 / "cases").iterdir()
+    assert case.name == "wind=0@270,seed=0,aircraft=c172x"
+    assert {p.name for p in case.iterdir()} == {"flight.mcap", "check.json", "report.html"}
