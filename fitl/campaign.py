@@ -1,5 +1,8 @@
 """Campaigns: one route flown and checked under every condition of a ``[validation]`` table.
 
+(The simulator and the planner are imported where a case flies or a route is planned, so the
+command's bad-input refusals stay quick.)
+
 :func:`sweep` plans once (or takes a route), expands the table into cases
 (:func:`fitl.conditions.conditions`, the pytest plugin's cases too), names the cases that cannot
 succeed before they fly (``not_flyable``), flies the rest on an engine and writes the results
@@ -47,10 +50,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-from flightsim.loop import TIME_LIMIT_FACTOR, expected_duration_s, fly
-from logs import CheckReport, ViolationKind, check_log, read_log, write_report_html
-from logs.checks import METRIC_KEYS
-from planner import PlanStatus, plan, route_to_geojson, verify_route
+from logs.checks import METRIC_KEYS, CheckReport, ViolationKind
 from scenarios.model import Scenario, Turbulence, Validation
 
 from .conditions import Condition, conditions
@@ -219,6 +219,8 @@ def preflight_reason(scenario: Scenario, condition: Condition) -> str:
 
 def case_timeout_s(job: CaseJob, case: Case) -> float:
     """How long (wall clock, seconds) a case may take before its worker counts as hung."""
+    from flightsim.loop import TIME_LIMIT_FACTOR, expected_duration_s
+
     c = case.condition
     limit_s = TIME_LIMIT_FACTOR * expected_duration_s(
         np.asarray(job.waypoints_m, dtype=float)[:, :2],
@@ -302,6 +304,9 @@ def report_row(case: Case, flown: Scenario, report: CheckReport, flight_end: str
 def fly_case(job: CaseJob, case: Case) -> CaseOutcome:
     """Fly and check one case in a private temporary folder (where the worker runs); keep the
     log and reports of a failing case (of every case with ``job.keep_all``)."""
+    from flightsim.loop import fly
+    from logs import check_log, read_log, write_report_html
+
     wall0_s = time.perf_counter()
     flown = case.condition.apply(job.scenario)
     with tempfile.TemporaryDirectory(prefix="fitl-case-") as tmp:
@@ -776,6 +781,8 @@ def run_campaign(
 
 def plan_route(scenario: Scenario) -> tuple[NDArray[np.float64] | None, str, dict[str, Any]]:
     """(waypoints or None, why not, route GeoJSON) from the scenario's own planner, verified."""
+    from planner import PlanStatus, plan, route_to_geojson, verify_route
+
     result = plan(scenario)
     if result.status is not PlanStatus.FOUND:
         return None, f"no feasible route ({result.algorithm.value}): {result.reason}", {}

@@ -6,8 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner import read_route
-
 from .api import check_aircraft, check_route_endpoints
 from .campaign import CampaignProgress, Engine, SweepResult, ray_available, sweep
 from .commands import _aircraft_dir, _load, plan_to_file
@@ -80,6 +78,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         check_aircraft(model, aircraft_dir, "--aircraft")
     out_dir = output_dir(args.output, default_run_dir(f"{scenario.name}-sweep"))
     if args.route is not None:
+        from planner import read_route
+
         waypoints = read_route(Path(args.route), scenario)
         check_route_endpoints(scenario, waypoints, args.route)
     else:
