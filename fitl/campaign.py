@@ -205,9 +205,9 @@ def campaign_cases(scenario: Scenario) -> list[Case]:
     return [Case(i, c) for i, c in enumerate(conditions(scenario))]
 
 
-def preflight_reason(scenario: Scenario, condition: Condition) -> str:
-    """Why ``condition`` cannot succeed before it is flown ("" when it may): a wind at or above
-    the mission airspeed leaves a leg into it with no ground speed."""
+def wind_reason(scenario: Scenario, condition: Condition) -> str:
+    """Why ``condition``'s wind cannot be flown ("" when it may): a wind at or above the
+    mission airspeed leaves a leg into it with no ground speed."""
     airspeed_mps = scenario.mission.airspeed_mps
     if condition.wind_mps >= airspeed_mps:
         return (
@@ -215,6 +215,17 @@ def preflight_reason(scenario: Scenario, condition: Condition) -> str:
             f" {airspeed_mps:g} m/s: no headway into it"
         )
     return ""
+
+
+def aircraft_reason(job: CaseJob, model: str) -> str:
+    """Why ``model`` cannot fly the mission ("" when it can): :func:`flightsim.check_envelope`
+    at the mission airspeed and the route's starting altitude, as :func:`flightsim.fly` asks."""
+    from flightsim import check_envelope
+
+    route = np.asarray(job.waypoints_m, dtype=float)
+    altitude_m = float(route[0, 2]) if route.shape[1] > 2 else None
+    envelope = check_envelope(job.scenario, model, job.aircraft_dir, altitude_m=altitude_m)
+    return "" if envelope.flyable else f"aircraft {model}: {envelope.reason}"
 
 
 def case_timeout_s(job: CaseJob, case: Case) -> float:
@@ -750,8 +761,14 @@ def run_campaign(
     if progress is not None:
         progress(CampaignProgress(len(done), len(cases), failed, None))
     flyable: list[Case] = []
+    aircraft: dict[str, str] = {}  # model: why it cannot fly ("" if it can), asked once each
     for case in todo:
-        reason = preflight_reason(scenario, case.condition)
+        reason = wind_reason(scenario, case.condition)
+        if not reason:
+            model = case.condition.aircraft
+            if model not in aircraft:
+                aircraft[model] = aircraft_reason(job, model)
+            reason = aircraft[model]
         if reason:
             outcome = unflown_outcome(case, Verdict.NOT_FLYABLE, reason)
             outcome.row["wall_time_s"] = 0.0

@@ -37,16 +37,18 @@ from scenarios import load_scenario, parse_scenario
 
 from .conftest import BASE_TOML
 
-# BASE_TOML with a video buffer a calm flight (110 s, 110 MB) fits in and a 10 m/s headwind
-# (from the east: the route flies east) overflows: ~165 s of video at 1 MB/s
-SMALL_BUFFER_TOML = BASE_TOML + "\n[storage]\ncapacity_mb = 140\n"
+# conftest's BASE_TOML (a 3.3 km route) at an airspeed the c172x holds in a banked turn
+SWEEP_TOML = BASE_TOML.replace("[aircraft]", "airspeed_mps = 40\n\n[aircraft]")
+# ... with a video buffer a calm flight (82 s, 82 MB) fits in and a 10 m/s headwind (from the
+# east: the route flies east) overflows: ~110 s of video at 1 MB/s
+SMALL_BUFFER_TOML = SWEEP_TOML + "\n[storage]\ncapacity_mb = 95\n"
 
 DOC = {
     "name": "campaign",
     "crs": "local",
     "origin": [10.0, 50.0],
     "infrastructure": {"line": [[0, 0], [5000, 0]], "row_m": 50, "dof_m": 300},
-    "mission": {"start": [100, -150], "goal": [4900, -150]},
+    "mission": {"start": [100, -150], "goal": [4900, -150], "airspeed_mps": 40},
     "aircraft": {"model": "c172x"},
 }
 
@@ -144,12 +146,23 @@ def test_a_folder_of_another_campaign_is_refused(tmp_path: Path) -> None:
 
 
 def test_a_wind_at_or_above_the_airspeed_is_not_flown(tmp_path: Path) -> None:
-    job = _job({"wind_mps": [29.99, 30, 45], "wind_from_deg": [0]})  # airspeed 30 m/s
+    job = _job({"wind_mps": [39.99, 40, 55], "wind_from_deg": [0]})  # airspeed 40 m/s
     result = run_campaign(job, tmp_path, workers=1, runner=quick_runner)
     verdicts = dict(zip(result.rows["wind_mps"], result.rows["verdict"], strict=True))
-    assert verdicts == {29.99: "pass", 30.0: "not_flyable", 45.0: "not_flyable"}
-    reason = result.rows.set_index("wind_mps").at[30.0, "reason"]
-    assert "at or above the mission airspeed 30 m/s" in reason
+    assert verdicts == {39.99: "pass", 40.0: "not_flyable", 55.0: "not_flyable"}
+    reason = result.rows.set_index("wind_mps").at[40.0, "reason"]
+    assert "at or above the mission airspeed 40 m/s" in reason
+
+
+def test_an_aircraft_that_cannot_fly_the_mission_is_not_flown(tmp_path: Path) -> None:
+    job = _job({"wind_mps": [0, 5], "aircraft": ["ball"]})  # JSBSim's ball has no wing
+    result = run_campaign(job, tmp_path, workers=1, runner=quick_runner)
+    rows = result.rows.set_index("case")
+    assert rows.loc["wind=0@270,seed=0,aircraft=c172x", "verdict"] == "pass"
+    ball = rows[rows["aircraft"] == "ball"]
+    assert len(ball) == 2 and (ball["verdict"] == "not_flyable").all()
+    assert ball["reason"].str.startswith("aircraft ball: not an aircraft").all()
+    assert result.summary["not_flyable"] == 2
 
 
 def test_ctrl_c_writes_the_finished_cases_and_raises(tmp_path: Path) -> None:

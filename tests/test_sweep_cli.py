@@ -16,7 +16,7 @@ import pytest
 
 from fitl.cli import main
 
-from .conftest import BASE_TOML
+from .test_sweep import SWEEP_TOML
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -55,7 +55,7 @@ def fitl(*args: str, cwd: Path, **kwargs) -> subprocess.Popen[str]:
 def test_bad_sweep_input_is_one_line_and_exit_2(
     write_scenario, tmp_path: Path, capsys, args: list[str], message: str
 ) -> None:
-    path = write_scenario(BASE_TOML)
+    path = write_scenario(SWEEP_TOML)
     out = tmp_path / "out"
     assert run_main(["sweep", str(path), "-o", str(out), *args]) == 2
     err = capsys.readouterr().err
@@ -68,7 +68,7 @@ def test_engine_ray_without_ray_is_one_line_and_exit_2(
     write_scenario, tmp_path: Path, capsys, monkeypatch
 ) -> None:
     monkeypatch.setitem(sys.modules, "ray", None)  # what an uninstalled package looks like
-    path = write_scenario(BASE_TOML)
+    path = write_scenario(SWEEP_TOML)
     assert run_main(["sweep", str(path), "-o", str(tmp_path / "o"), "--engine", "ray"]) == 2
     err = capsys.readouterr().err
     assert err == "fitl sweep: --engine ray: Ray is not installed; pip install 'fitl[ray]'\n"
@@ -89,7 +89,7 @@ def _group_alive(pgid: int) -> bool:
 
 @pytest.mark.slow
 def test_ctrl_c_keeps_the_finished_cases_and_a_rerun_resumes(write_scenario, tmp_path) -> None:
-    path = write_scenario(BASE_TOML)
+    path = write_scenario(SWEEP_TOML)
     out = tmp_path / "out"
     args = ["sweep", str(path), "-o", str(out), "--wind", "0:7@90", "--workers", "1"]
     proc = fitl(*args, cwd=tmp_path, start_new_session=True)
@@ -122,16 +122,16 @@ def test_ctrl_c_keeps_the_finished_cases_and_a_rerun_resumes(write_scenario, tmp
 
 @pytest.mark.slow
 def test_a_sweep_plans_once_and_names_what_cannot_fly(write_scenario, tmp_path) -> None:
-    path = write_scenario(BASE_TOML)
+    path = write_scenario(SWEEP_TOML)
     out = tmp_path / "out"
-    proc = fitl("sweep", str(path), "-o", str(out), "--wind", "0,35@270", cwd=tmp_path)
+    proc = fitl("sweep", str(path), "-o", str(out), "--wind", "0,45@270", cwd=tmp_path)
     output, err = proc.communicate(timeout=300)
     assert proc.returncode == 1, err  # a case that cannot fly is not a clean campaign
     assert "FAIL: 1 of 2 cases passed, 0 failed, 1 not flyable, 0 errors" in output
     assert (out / "route.geojson").exists()
     rows = pd.read_csv(out / "results.csv", keep_default_na=False).set_index("wind_mps")
-    assert rows.at[35.0, "verdict"] == "not_flyable"
-    assert rows.at[35.0, "duration_s"] == ""  # not flown: no metric
+    assert rows.at[45.0, "verdict"] == "not_flyable"
+    assert rows.at[45.0, "duration_s"] == ""  # not flown: no metric
     assert rows.at[0.0, "verdict"] == "pass"
     assert not (out / "cases").exists()
 
