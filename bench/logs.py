@@ -36,8 +36,8 @@ CHECK_TARGET_S = 1.0
 def _validation(path: Path) -> Callable[[], object]:
     """What read_log spends on refusing a broken log, on its own: the required-field and type
     checks of the two per-sample topics, over messages decoded beforehand."""
-    with open(path, "rb") as f:
-        raw, _, _ = log_reader._read_messages(f, path.stat().st_size)
+    scanned = log_reader.mcapscan.scan(path.read_bytes(), "bench", lambda topic: True)
+    raw = log_reader._spec_topics("bench", scanned)
     frames = {
         topic: (raw[topic], pd.DataFrame.from_records([m[1] for m in raw[topic]]))
         for topic in ("/aircraft/state", "/link")

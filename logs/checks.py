@@ -38,6 +38,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -46,10 +47,14 @@ import shapely
 from numpy.typing import NDArray
 
 from scenarios import Scenario
+from scenarios.buffer import integrate
 from scenarios.frame import local_to_lonlat, lonlat_to_local
+from scenarios.link import link_at
 from scenarios.runs import runs
 
+from . import evidence
 from .chainage import chainage_m, chainage_span_m, km_span_text
+from .plannedroute import planned_route
 from .reader import FlightLog
 from .schemas import EventLevel
 
@@ -58,11 +63,11 @@ STALL_FRACTION = 0.5
 UPSET_ROLL_MARGIN_DEG = 30.0  # past the autopilot bank limit: no autopilot flies that
 UPSET_PITCH_DEG = 30.0
 DROP_EPS_MB = 1e-9  # float noise in a cumulative counter is not lost video
-# The goal is reached when a sample comes this close. fitl's flight loop ends a flight on the
-# sample that passes the goal, metres from it (the route's cross-track error); another flight
-# loop may stop a little short, or log slower. The depth of field is the corridor's own scale,
-# and GOAL_RADIUS_S at airspeed covers a sparse log; a flight cut kilometres short is outside both.
-GOAL_RADIUS_S = 5.0
+# SPEC.md "Check report": the goal is reached when a sample comes within
+# max(GOAL_RADIUS_S * airspeed_mps, GOAL_RADIUS_MIN_M) of it (fitl's flight loop ends on the
+# sample that passes the goal, metres from it)
+GOAL_RADIUS_S = 3.0
+GOAL_RADIUS_MIN_M = 30.0
 STALL_DETAIL = f"airspeed below {STALL_FRACTION:.0%} of the mission airspeed"
 LOSS_OF_CONTROL_TEXT = re.compile(r"loss of control|lost control", re.IGNORECASE)
 
@@ -76,7 +81,9 @@ class ViolationKind(Enum):
     NO_FLY = "no_fly"
     STORAGE_OVERFLOW = "storage_overflow"
     LOSS_OF_CONTROL = "loss_of_control"
-    INCOMPLETE = "incomplete"  # not in SPEC.md's list: see logs/README.md
+    INCOMPLETE = "incomplete"
+    EVIDENCE = "evidence"
+    ALTITUDE = "altitude"
 
 
 @dataclass(frozen=True)
@@ -194,6 +201,24 @@ class Track:
     y_m: Floats
     alt_m: Floats
     state: pd.DataFrame
+    _separation: dict[int, Floats] = field(default_factory=dict, repr=False, compare=False)
+
+    @cached_property
+    def points(self) -> NDArray[np.object_]:
+        """The positions as shapely points (made once: shapely.points is the costly part)."""
+        with np.errstate(invalid="ignore"):
+            return shapely.points(self.x_m, self.y_m)
+
+    def separation_m(self, scenario: Scenario) -> Floats:
+        """:func:`separation_m` of the track, computed once per infrastructure line."""
+        line = scenario.infrastructure.line
+        key = id(line)
+        if key not in self._separation:
+            with np.errstate(invalid="ignore"):
+                sep = shapely.distance(line, self.points)
+            self._separation[key] = np.where(np.isfinite(self.x_m) & np.isfinite(self.y_m), sep,
+                                             np.nan)  # fmt: skip
+        return self._separation[key]
 
     @staticmethod
     def from_log(log: FlightLog) -> Track:
@@ -255,7 +280,7 @@ def _violations(
 
 def check_row(track: Track, scenario: Scenario) -> list[Violation]:
     """Separation below ``row_m`` (the right of way); worst = the smallest separation, m."""
-    sep = separation_m(scenario, track.x_m, track.y_m)
+    sep = track.separation_m(scenario)
     row = scenario.infrastructure.row_m
     with np.errstate(invalid="ignore"):
         mask = sep < row
@@ -264,7 +289,7 @@ def check_row(track: Track, scenario: Scenario) -> list[Violation]:
 
 def check_dof(track: Track, scenario: Scenario) -> list[Violation]:
     """Separation above ``dof_m`` (the camera's depth of field); worst = the largest, m."""
-    sep = separation_m(scenario, track.x_m, track.y_m)
+    sep = track.separation_m(scenario)
     dof = scenario.infrastructure.dof_m
     with np.errstate(invalid="ignore"):
         mask = sep > dof
@@ -273,7 +298,7 @@ def check_dof(track: Track, scenario: Scenario) -> list[Violation]:
 
 def check_no_fly(track: Track, scenario: Scenario) -> list[Violation]:
     """Samples inside (or on the edge of) a no-fly zone; worst = deepest penetration, m."""
-    points = shapely.points(track.x_m, track.y_m)
+    points = track.points
     out = []
     for zone in scenario.no_fly:
         inside = shapely.intersects(zone.polygon, points) & np.isfinite(track.x_m)
@@ -286,27 +311,55 @@ def check_no_fly(track: Track, scenario: Scenario) -> list[Violation]:
     return out
 
 
-def check_storage_overflow(link: pd.DataFrame, track: Track, scenario: Scenario) -> list[Violation]:
-    """Video lost to a full buffer, from the logged cumulative ``dropped_mb``; worst = the
-    megabytes dropped during the run. Placed at the aircraft sample nearest the run's start."""
-    if link.empty:
-        return []
-    t = link["t_s"].to_numpy(dtype=float)
-    dropped = np.nan_to_num(link["dropped_mb"].to_numpy(dtype=float), nan=0.0)
-    # a counter is cumulative: the running max ignores a writer's glitch downwards
-    dropped = np.maximum.accumulate(dropped)
+@dataclass(frozen=True)
+class LinkRecomputed:
+    """The link budget and buffer at each track sample, recomputed from the track and the
+    scenario with SPEC.md's formulas (``scenarios.link``, ``scenarios.buffer``): what the
+    checker judges storage by. Where the position is unknown (a diverged state) there is no
+    link (rate 0, SNR NaN); ``known`` marks the samples before the first such one."""
+
+    snr_db: Floats
+    rate_mbps: Floats
+    buffer_mb: Floats
+    dropped_mb: Floats
+    known: Bools
+
+
+def recompute_link(track: Track, scenario: Scenario) -> LinkRecomputed:
+    """:class:`LinkRecomputed` of ``track``: the link at each sample, held until the next one
+    (as the flight loop logs it), the buffer integrated from empty at the first sample."""
+    finite = np.isfinite(track.x_m) & np.isfinite(track.y_m) & np.isfinite(track.alt_m)
+    budget = link_at(
+        scenario,
+        np.where(finite, track.x_m, 0.0),
+        np.where(finite, track.y_m, 0.0),
+        np.where(finite, track.alt_m, scenario.mission.altitude_m),
+    )
+    rate = np.where(finite, budget.rate_mbps, 0.0)
+    snr = np.where(finite, budget.snr_db, np.nan)
+    # a log whose t_s steps back (an evidence finding) must not step the buffer backwards
+    t = np.maximum.accumulate(np.nan_to_num(track.t_s, nan=0.0)) if len(track.t_s) else track.t_s
+    buf = integrate(t, rate, scenario.storage.capacity_mb, scenario.storage.video_mbps)
+    return LinkRecomputed(snr, rate, buf.buffer_mb, buf.dropped_mb, np.cumprod(finite) > 0)
+
+
+def check_storage_overflow(
+    link: LinkRecomputed, track: Track, scenario: Scenario
+) -> list[Violation]:
+    """Video lost to a full buffer, from the recomputed cumulative ``dropped_mb`` (never the
+    logged one); worst = the megabytes lost during the run, where the loss began."""
+    dropped = link.dropped_mb
     before = np.concatenate([[0.0], dropped[:-1]])
     mask = dropped - before > DROP_EPS_MB
     out = []
     for a, b in runs(mask):
-        lost = float(dropped[b] - before[a])
-        lon, lat = _where_at(track, scenario, t[a])
+        lon, lat = track.lonlat(a, scenario.origin)
         out.append(
             Violation(
                 ViolationKind.STORAGE_OVERFLOW,
-                float(t[a]),
-                float(t[b]),
-                lost,
+                float(track.t_s[a]),
+                float(track.t_s[b]),
+                float(dropped[b] - before[a]),
                 scenario.storage.capacity_mb,
                 lon,
                 lat,
@@ -411,8 +464,8 @@ def check_loss_of_control(
 
 def goal_radius_m(scenario: Scenario) -> float:
     """How close (m, horizontal) a sample must come to ``mission.goal`` for the flight to have
-    reached it: ``max(dof_m, GOAL_RADIUS_S * airspeed_mps)``."""
-    return max(scenario.infrastructure.dof_m, GOAL_RADIUS_S * scenario.mission.airspeed_mps)
+    reached it (SPEC.md): ``max(GOAL_RADIUS_S * airspeed_mps, GOAL_RADIUS_MIN_M)``."""
+    return max(GOAL_RADIUS_S * scenario.mission.airspeed_mps, GOAL_RADIUS_MIN_M)
 
 
 def check_incomplete(track: Track, scenario: Scenario) -> list[Violation]:
@@ -441,6 +494,138 @@ def check_incomplete(track: Track, scenario: Scenario) -> list[Violation]:
     return [Violation(ViolationKind.INCOMPLETE, t_end, t_end, worst, radius, lon, lat, detail)]
 
 
+def check_altitude(track: Track, route_alt_m: Floats, scenario: Scenario) -> list[Violation]:
+    """More than ``mission.altitude_tol_m`` above or below the route's altitude at the route
+    point nearest the aircraft; worst = the largest deviation (m, + above, - below)."""
+    dev = track.alt_m - route_alt_m
+    tol = scenario.mission.altitude_tol_m
+    with np.errstate(invalid="ignore"):  # a diverged (NaN) altitude is a loss of control
+        mask = np.abs(dev) > tol
+    out = _violations(ViolationKind.ALTITUDE, track, scenario, mask, np.abs(dev), np.nanargmax, tol)
+    return [
+        Violation(
+            v.kind,
+            v.t_start_s,
+            v.t_end_s,
+            float(dev[i]),
+            v.limit,
+            v.lon,
+            v.lat,
+            f"{abs(dev[i]):.0f} m {'above' if dev[i] > 0 else 'below'} the route's"
+            f" {route_alt_m[i]:.0f} m",
+        )
+        for v, (a, b) in zip(out, runs(mask), strict=True)
+        for i in [a + int(np.nanargmax(np.abs(dev[a : b + 1])))]
+    ]
+
+
+def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[Violation]:
+    """Whether the log covers the flight (SPEC.md ``evidence``): what the reader found damaged
+    (a cut, a failed CRC, a broken summary), required topics with gaps, too few samples or a
+    ``t_s`` off its log time, and a logged ``/link`` that disagrees with the recomputation."""
+    scenario = log.scenario_model
+    span = _span(log)
+    out = []
+    if log.truncated and not log.damage:  # a FlightLog from an adapter that only knows this
+        out.append(_evidence(track, scenario, span[1], span[1], None, None, "the log is cut short"))
+    for d in log.damage:
+        t0 = span[0] if d.t_start_s is None else d.t_start_s
+        t1 = span[1] if d.t_end_s is None else max(d.t_end_s, t0)
+        out.append(_evidence(track, scenario, t0, t1, None, None, d.what))
+    period = 1.0 / scenario.sim.log_rate_hz
+    for topic in log.evidence_topics:
+        times = log.frame(topic).index.to_numpy(dtype=float)
+        if len(times) < 2:
+            what = "no messages" if len(times) == 0 else "a single message"
+            out.append(_evidence(track, scenario, *span, None, None, f"{topic}: {what}"))
+            continue
+        for g in evidence.gaps(times, span, period):
+            how = (
+                f"a gap of {g.longest_s:.1f} s"
+                if g.count == 1
+                else (f"{g.count} gaps, the longest {g.longest_s:.1f} s")
+            )
+            detail = f"{topic}: {how} between t={g.t_start_s:.1f} and {g.t_end_s:.1f} s"
+            limit = evidence.GAP_PERIODS * period
+            t0, t1 = g.t_start_s, g.t_end_s
+            out.append(_evidence(track, scenario, t0, t1, g.longest_s, limit, detail))
+    state_log_t = log.state.index.to_numpy(dtype=float)
+    with np.errstate(invalid="ignore"):
+        off = ~(np.abs(track.t_s - state_log_t) <= period)
+    for a, b in runs(off):
+        detail = f"/aircraft/state: t_s differs from its message's log time by over {period:g} s"
+        t0, t1 = float(state_log_t[a]), float(state_log_t[b])
+        out.append(_evidence(track, scenario, t0, t1, None, period, detail))
+    out += _link_disagreement(log, track, link)
+    return out
+
+
+def _span(log: FlightLog) -> tuple[float, float]:
+    """The log-time span (s) the required topics cover together."""
+    firsts, lasts = [], []
+    for topic in log.evidence_topics:
+        index = log.frame(topic).index
+        if len(index):
+            firsts.append(float(index[0]))
+            lasts.append(float(index[-1]))
+    return (min(firsts), max(lasts)) if firsts else (0.0, 0.0)
+
+
+def _evidence(
+    track: Track,
+    scenario: Scenario,
+    t_start_s: float,
+    t_end_s: float,
+    worst: float | None,
+    limit: float | None,
+    detail: str,
+) -> Violation:
+    lon, lat = _where_at(track, scenario, t_start_s)
+    return Violation(
+        ViolationKind.EVIDENCE, t_start_s, max(t_end_s, t_start_s), worst, limit, lon, lat, detail
+    )
+
+
+def _link_disagreement(log: FlightLog, track: Track, link: LinkRecomputed) -> list[Violation]:
+    """The logged ``/link`` against the link recomputed from the track, at the ``/link``
+    samples: SNR to 0.1 dB, buffer and lost video to 1 MB (only where the position is known)."""
+    logged = log.link
+    if logged.empty or len(track.t_s) == 0:
+        return []
+    scenario = log.scenario_model
+    t = logged["t_s"].to_numpy(dtype=float)
+    if len(t) == len(track.t_s) and np.array_equal(t, track.t_s):
+        snr, buf, drop, known = link.snr_db, link.buffer_mb, link.dropped_mb, link.known
+    else:  # another writer's rates: the track interpolated to the /link times
+        x, y, alt = (np.interp(t, track.t_s, v) for v in (track.x_m, track.y_m, track.alt_m))
+        finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(alt)
+        budget = link_at(scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
+        snr = np.where(finite, budget.snr_db, np.nan)
+        buf, drop = (np.interp(t, track.t_s, v) for v in (link.buffer_mb, link.dropped_mb))
+        first_unknown = track.t_s[~link.known][:1]
+        known = finite & (t < first_unknown[0] if len(first_unknown) else True)
+    checks = (
+        ("snr_db", "dB", snr, evidence.snr_disagrees, evidence.SNR_TOL_DB),
+        ("buffer_mb", "MB", buf, evidence.buffer_disagrees, evidence.BUFFER_TOL_MB),
+        ("dropped_mb", "MB", drop, evidence.buffer_disagrees, evidence.BUFFER_TOL_MB),
+    )
+    out = []
+    for name, unit, expected, disagrees, tol in checks:
+        got = logged[name].to_numpy(dtype=float)
+        bad = disagrees(got, expected) & known
+        for a, b in runs(bad):
+            diff = np.abs(got[a : b + 1] - expected[a : b + 1])
+            worst = float(np.nanmax(diff)) if np.isfinite(diff).any() else None
+            i = a + (int(np.nanargmax(diff)) if worst is not None else 0)
+            detail = (
+                f"/link {name} disagrees with the link budget and buffer recomputed from the"
+                f" track: logged {_fmt(got[i])}, recomputed {_fmt(expected[i])} {unit}"
+                f" at t={t[i]:.1f} s"
+            )
+            out.append(_evidence(track, scenario, float(t[a]), float(t[b]), worst, tol, detail))
+    return out
+
+
 # -- metrics and the report ----------------------------------------------------------------------
 
 
@@ -449,14 +634,14 @@ def _nan_stat(fn: Callable[[Floats], Any], values: Floats) -> float | None:
     return float(fn(finite)) if len(finite) else None
 
 
-def metrics(track: Track, link: pd.DataFrame, scenario: Scenario) -> dict[str, float | None]:
-    """SPEC.md's metrics (null where the log has nothing to measure them from)."""
-    sep = separation_m(scenario, track.x_m, track.y_m)
+def metrics(track: Track, link: LinkRecomputed, scenario: Scenario) -> dict[str, float | None]:
+    """SPEC.md's metrics (null where the log has nothing to measure them from); the buffer's
+    are the checker's recomputation."""
+    sep = track.separation_m(scenario)
     finite = np.isfinite(track.x_m) & np.isfinite(track.y_m)
     x, y = track.x_m[finite], track.y_m[finite]
     t = track.t_s[np.isfinite(track.t_s)]
-    buffer = link["buffer_mb"].to_numpy(dtype=float) if not link.empty else np.empty(0)
-    dropped = link["dropped_mb"].to_numpy(dtype=float) if not link.empty else np.empty(0)
+    buffer, dropped = link.buffer_mb, link.dropped_mb
     crosstrack = (
         track.state["crosstrack_m"].to_numpy(dtype=float) if len(track.t_s) else np.empty(0)
     )
@@ -494,7 +679,13 @@ def check_log(log: FlightLog) -> CheckReport:
     """Run every check on ``log`` (geometry from its own ``/scenario``); sorted by start time."""
     scenario = log.scenario_model
     track = Track.from_log(log)
-    link = log.link
+    link = recompute_link(track, scenario)
+    route = planned_route(log.route, scenario.origin, str(log.path))
+    route_alt = (
+        route.altitude_at_m(track.points, scenario.mission.altitude_m)
+        if route is not None
+        else np.full(len(track.t_s), scenario.mission.altitude_m)
+    )
     found = [
         *check_row(track, scenario),
         *check_dof(track, scenario),
@@ -502,6 +693,8 @@ def check_log(log: FlightLog) -> CheckReport:
         *check_storage_overflow(link, track, scenario),
         *check_loss_of_control(track, log.events, scenario),
         *check_incomplete(track, scenario),
+        *check_altitude(track, route_alt, scenario),
+        *check_evidence(log, track, link),
     ]
     found.sort(key=lambda v: (v.t_start_s, v.kind.value))
     found = _with_chainage(found, track, scenario)

@@ -25,6 +25,7 @@ decoder factories read the schemas the file carries; JSON needs no schema.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Callable
@@ -393,14 +394,9 @@ def load_flight(
         else:
             if scenario is None:
                 return LoadedFlight(log, ())
-            replaced = FlightLog(
-                path=log.path,
-                scenario=scenario.to_dict(),
-                scenario_model=scenario,
-                frames=log.frames,
-                route=log.route,
-                truncated=log.truncated,
-                skipped_topics=log.skipped_topics,
+            # everything else stays, the damage the reader found first of all
+            replaced = dataclasses.replace(
+                log, scenario=scenario.to_dict(), scenario_model=scenario
             )
             return LoadedFlight(replaced, (instead,))
     else:

@@ -2,32 +2,33 @@
 
 Liberal in what it reads, because the checker must work on logs fitl did not write: zstd,
 lz4 or uncompressed chunks (or none), ints where floats are expected, extra fields, extra
-topics, missing optional topics, messages out of time order. It reads the file as a stream
-of records, not through the summary section, so a file cut short by a crash yields every
-record before the cut, with ``truncated`` set. What is not an MCAP flight log at all (no MCAP
-magic, no ``/scenario``, a scenario that does not validate) is a :class:`LogError`, and so is a
-log that lacks what the checks stand on: SPEC.md's required topics (``/scenario``,
-``/aircraft/state``, ``/link``) with every field of the "Flight log" table in every message,
-numbers where numbers belong. Checking a log without them would pass it for want of evidence.
+topics, missing optional topics, messages out of time order. :mod:`logs.mcapscan` reads the
+file in one pass over its records, not through the summary section, so a damaged file (cut
+short by a crash, a flipped bit) yields every message that could be read, with the damage
+listed: the checker makes each one an ``evidence`` finding. What is not an MCAP flight log at
+all (no MCAP magic, no ``/scenario``, a scenario that does not validate, no
+``/aircraft/state``) is a :class:`LogError`, and so is a message of ``/aircraft/state`` or
+``/link`` without every field of the "Flight log" table, or with something other than a number
+where a number belongs: checking it would be a guess.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import mmap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from mcap.records import Channel, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
 
 from scenarios import Scenario, ScenarioError, parse_scenario
 
-from . import schemas
+from . import mcapscan, schemas
 from .errors import LogError
+from .mcapscan import Damage
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
@@ -48,6 +49,9 @@ _REQUIRED_FIELDS = {
     schemas.LINK.name: schemas.LINK_FIELDS,
 }
 _STRING_FIELDS = frozenset({"station"})
+_SPEC_TOPICS = {topic.name: topic.schema for topic in schemas.TOPICS}
+# the topics that must cover the whole flight (SPEC.md "Check report": evidence)
+EVIDENCE_TOPICS = (schemas.FIX.name, schemas.STATE.name, schemas.LINK.name)
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,8 @@ class FlightLog:
     route: dict[str, Any] | None = None
     truncated: bool = False
     skipped_topics: tuple[str, ...] = field(default=())
+    damage: tuple[Damage, ...] = ()
+    evidence_topics: tuple[str, ...] = EVIDENCE_TOPICS
 
     @property
     def events(self) -> pd.DataFrame:
@@ -94,7 +100,7 @@ def read_log(path: str | Path) -> FlightLog:
     path = Path(path)
     label = str(path)
     try:
-        stream = open(path, "rb")  # noqa: SIM115 (closed below; the reader streams from it)
+        stream = open(path, "rb")  # noqa: SIM115 (closed below; the map reads from it)
     except FileNotFoundError:
         raise LogError(f"{label}: file not found") from None
     except IsADirectoryError:
@@ -104,15 +110,18 @@ def read_log(path: str | Path) -> FlightLog:
     with stream:
         if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise LogError(f"{label}: not an MCAP file (bad magic bytes)")
-        stream.seek(0, 2)
-        size = stream.tell()
-        stream.seek(0)
-        raw, skipped, truncated = _read_messages(stream, size)
+        try:
+            data = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
+        except (OSError, ValueError) as e:
+            raise LogError(f"{label}: cannot read: {e}") from None
+        with data:
+            scanned = mcapscan.scan(data, label, lambda topic: topic in _SPEC_TOPICS)
+    raw = _spec_topics(label, scanned)
+    lost = "".join(f" ({d.what})" for d in scanned.damage[:1])
 
     scenario_msgs = raw.pop(schemas.SCENARIO.name, [])
     if not scenario_msgs:
-        hint = " (the file is truncated)" if truncated else ""
-        raise LogError(f"{label}: no /scenario message{hint}: the log cannot be checked")
+        raise LogError(f"{label}: no /scenario message{lost}: the log cannot be checked")
     scenario = scenario_msgs[-1][1]
     if not isinstance(scenario, dict):
         raise LogError(f"{label}: /scenario: expected a JSON object")
@@ -121,7 +130,7 @@ def read_log(path: str | Path) -> FlightLog:
     except ScenarioError as e:
         raise LogError(str(e)) from None
     except Exception as e:  # a value of a type the loader never meets in TOML
-        raise LogError(f"{label}: /scenario: cannot be read: {e!r}") from None
+        raise LogError(f"{label}: /scenario: cannot be read: {_short(repr(e))}") from None
 
     route = None
     route_msgs = raw.pop(schemas.ROUTE.name, [])
@@ -130,75 +139,60 @@ def read_log(path: str | Path) -> FlightLog:
 
     frames = {}
     for topic, msgs in raw.items():
-        msgs.sort(key=lambda m: m[0])  # stable: equal times keep file order
-        times = [m[0] for m in msgs]
         if topic in _REQUIRED_FIELDS:
             _require_fields(label, topic, msgs)
         bodies = [m[1] if isinstance(m[1], dict) else {"value": m[1]} for m in msgs]
-        frames[topic] = _typed_frame(topic, times, bodies, label)
-    for topic in _REQUIRED_FIELDS:
-        if topic not in frames:
-            hint = " (the file is truncated)" if truncated else ""
-            raise LogError(
-                f"{label}: no {topic} messages{hint}: a flight log needs /scenario,"
-                ' /aircraft/state and /link (SPEC.md "Flight log")'
-            )
+        frames[topic] = _typed_frame(topic, [m[0] for m in msgs], bodies, label)
+    if schemas.STATE.name not in frames:
+        raise LogError(
+            f"{label}: no /aircraft/state messages{lost}: a flight log needs /scenario and"
+            ' /aircraft/state (SPEC.md "Flight log")'
+        )
     return FlightLog(
         path=path,
         scenario=scenario,
         scenario_model=model,
         frames=frames,
         route=route,
-        truncated=truncated,
-        skipped_topics=tuple(sorted(skipped)),
+        truncated=not scanned.complete,
+        skipped_topics=tuple(sorted(t for t in scanned.topics if t not in _SPEC_TOPICS)),
+        damage=scanned.damage,
     )
 
 
-def _read_messages(
-    stream: Any, size: int
-) -> tuple[dict[str, list[tuple[int, Any]]], set[str], bool]:
-    """topic -> [(log_time_ns, decoded JSON)], topics skipped (not JSON), truncated flag."""
-    channels: dict[int, Channel] = {}
-    schema_by_id: dict[int, Schema] = {}
-    raw: dict[str, list[tuple[int, bytes]]] = {}
-    skipped: set[str] = set()
-    complete = False
-    # a length field past the end of the file is a cut (or garbage); don't try to allocate it
-    reader = StreamReader(stream, validate_crcs=True, record_size_limit=max(size, 1))
-    try:
-        for record in reader.records:
-            if isinstance(record, Message):
-                channel = channels.get(record.channel_id)
-                if channel is None:
-                    continue  # a message before its channel breaks the format; skip it
-                if channel.message_encoding.lower() != schemas.MESSAGE_ENCODING:
-                    skipped.add(channel.topic)
-                    continue
-                raw.setdefault(channel.topic, []).append((record.log_time, record.data))
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Schema):
-                schema_by_id[record.id] = record
-            elif isinstance(record, Footer):
-                complete = True
-    # A cut or corrupted file makes mcap (and its decompressors) raise nearly anything:
-    # McapError, struct.error, EOFError, OverflowError, zstd and lz4 errors with no common
-    # base. Whatever the parser stops on, everything before it is good and the rest is lost.
-    except Exception:
-        complete = False
+def _spec_topics(label: str, scanned: mcapscan.Scan) -> dict[str, list[tuple[int, Any]]]:
+    """SPEC.md's topics: topic -> [(log_time_ns, decoded JSON)] sorted by log time (stable:
+    equal times keep file order). A SPEC topic in another encoding or under another schema
+    name is not SPEC's topic: a LogError, since checking it as one would be a guess."""
     out = {}
-    for topic, msgs in raw.items():
-        decoded = _decode_json([data for _, data in msgs])
+    for topic in _SPEC_TOPICS:
+        got = scanned.topics.get(topic)
+        if got is None or not got.times_ns:
+            continue
+        want = _SPEC_TOPICS[topic]
+        if got.encoding.lower() != schemas.MESSAGE_ENCODING:
+            raise LogError(
+                f"{label}: {topic}: message encoding {_short(got.encoding)!r}, where SPEC.md"
+                ' "Flight log" has json'
+            )
+        if got.schema_name not in ("", want):  # "": schemaless JSON, allowed by MCAP
+            raise LogError(
+                f"{label}: {topic}: schema {_short(got.schema_name)!r}, where SPEC.md"
+                f' "Flight log" has {want}'
+            )
+        order = np.argsort(np.asarray(got.times_ns, dtype=np.uint64), kind="stable")
+        payloads = got.payloads or []
+        decoded = _decode_json([payloads[i] for i in order.tolist()])
+        times = [got.times_ns[i] for i in order.tolist()]
         # an undecodable message of a topic the checker needs stays in, to be refused there
         keep_bad = topic in _REQUIRED_FIELDS or topic == schemas.SCENARIO.name
-        out[topic] = [
-            (t, body)
-            for (t, _), body in zip(msgs, decoded, strict=True)
-            if keep_bad or body is not _BAD
-        ]
-        if len(out[topic]) < len(msgs):
-            skipped.add(topic)
-    return out, skipped, not complete
+        pairs = zip(times, decoded, strict=True)
+        out[topic] = [(t, body) for t, body in pairs if keep_bad or body is not _BAD]
+    return out
+
+
+def _short(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 _BAD = object()
@@ -211,13 +205,13 @@ def _decode_json(payloads: list[bytes]) -> list[Any]:
         values = json.loads(b"[" + b",".join(payloads) + b"]")
         if len(values) == len(payloads):  # else a payload held a comma-separated list
             return values
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):
         pass
     values = []
     for data in payloads:
         try:
             values.append(json.loads(data))
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, UnicodeDecodeError, RecursionError):  # RecursionError: nesting
             values.append(_BAD)
     return values
 
@@ -301,7 +295,8 @@ def _typed_frame(
 ) -> pd.DataFrame:
     """A frame of ``bodies`` indexed by log time (s), with SPEC.md columns typed and present;
     the required topics' columns are checked (LogError) before they are coerced."""
-    index = pd.Index(np.asarray(times_ns, dtype=np.int64) / 1e9, name=TIME_INDEX)
+    # uint64: MCAP's log time, which a hostile log may push to 2^64 - 1 ns
+    index = pd.Index(np.asarray(times_ns, dtype=np.uint64) / 1e9, name=TIME_INDEX)
     frame = pd.DataFrame.from_records(bodies, index=index) if bodies else pd.DataFrame(index=index)
     if bodies and topic in _REQUIRED_FIELDS:
         _require_types(label, topic, frame)

@@ -60,6 +60,8 @@ VIOLATION_COLOURS = {
     ViolationKind.STORAGE_OVERFLOW: "#ff7f0e",
     ViolationKind.LOSS_OF_CONTROL: "#000000",
     ViolationKind.INCOMPLETE: "#7f7f7f",
+    ViolationKind.EVIDENCE: "#e377c2",
+    ViolationKind.ALTITUDE: "#17becf",
 }
 SECTOR_MIN_LENGTH_M = 500.0  # drawn length of a sector's edges without a max_range_m ...
 SECTOR_LENGTH_FRACTION = 0.1  # ... else this much of the line's extent, if longer

@@ -8,8 +8,10 @@ the checks and the report with the geometry and link of a real scenario.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import shapely
@@ -22,7 +24,7 @@ from scenarios.frame import local_to_lonlat
 from scenarios.link import link_at, station_name
 
 from .layers import map_layers
-from .schemas import EventLevel
+from .schemas import FIX, LINK, STATE, EventLevel
 from .writer import Compression, FlightLogWriter
 
 Floats = NDArray[np.float64]
@@ -47,6 +49,7 @@ class SyntheticFlight:
     buffer_mb: Floats
     dropped_mb: Floats
     route_m: Floats  # the "planned" waypoints (n x 2)
+    rate_hz: float
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -101,6 +104,7 @@ def synthetic_flight(
         buffer_mb=buf.buffer_mb,
         dropped_mb=buf.dropped_mb,
         route_m=np.asarray(path.coords),
+        rate_hz=rate_hz,
     )
 
 
@@ -114,16 +118,32 @@ def write_flight(
     flight: SyntheticFlight,
     *,
     compression: Compression = Compression.ZSTD,
+    layers: dict[str, Any] | None = None,
+    keep: Callable[[str, int], bool] | None = None,
 ) -> None:
-    """Log ``flight`` to ``path`` through :class:`FlightLogWriter`, as the flight loop would."""
+    """Log ``flight`` to ``path`` through :class:`FlightLogWriter`, as the flight loop would.
+
+    ``layers``: the ``/route`` to log instead of :func:`map_layers` of the flight's path;
+    ``keep(topic, i)``: False leaves sample ``i`` of ``topic`` out (a damaged log, for tests).
+    """
+
+    def kept(topic: str, i: int) -> bool:
+        return keep is None or keep(topic, i)
+
     speed = scenario.mission.airspeed_mps
     # for Foxglove's plots only, as the flight's recorder writes it: the checker recomputes it
     separation = shapely.distance(
         scenario.infrastructure.line, shapely.points(flight.x_m, flight.y_m)
     )
+    resolved = scenario.to_dict()
+    # the log says the rate it was logged at, as the flight loop's does (the evidence check
+    # holds every topic to it)
+    resolved["sim"] = {**resolved["sim"], "log_rate_hz": flight.rate_hz}
+    if flight.rate_hz > resolved["sim"]["rate_hz"]:
+        resolved["sim"]["rate_hz"] = flight.rate_hz
     with FlightLogWriter(path, compression=compression) as log:
-        log.write_scenario(scenario.to_dict())
-        log.write_route(map_layers(scenario, flight.route_m))
+        log.write_scenario(resolved)
+        log.write_route(map_layers(scenario, flight.route_m) if layers is None else layers)
         log.write_event(0.0, EventLevel.INFO, "start of flight")
         cols = zip(
             flight.t_s.tolist(),
@@ -143,8 +163,11 @@ def write_flight(
             separation.tolist(),
             strict=True,
         )
-        for t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop, sep in cols:
-            log.write_fix(t, lat, lon, alt)
-            log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0, sep)
-            log.write_link(t, st, _opt(d), _opt(pl), _opt(snr), rate, b, drop)
+        for i, (t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop, sep) in enumerate(cols):
+            if kept(FIX.name, i):
+                log.write_fix(t, lat, lon, alt)
+            if kept(STATE.name, i):
+                log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0, sep)
+            if kept(LINK.name, i):
+                log.write_link(t, st, _opt(d), _opt(pl), _opt(snr), rate, b, drop)
         log.write_event(float(flight.t_s[-1]), EventLevel.INFO, "end of flight")

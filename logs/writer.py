@@ -119,8 +119,13 @@ class FlightLogWriter:
             self._stream = open(self.tmp_path, "wb")  # noqa: SIM115 (closed in close())
         except OSError as e:
             raise LogError(f"{self.tmp_path}: cannot write: {e.strerror}") from None
+        # the data-section CRC (off by default in mcap) makes any flipped bit outside the
+        # chunks' contents detectable too: a checker must never pass a damaged log
         self._mcap = Writer(
-            self._stream, chunk_size=self._chunk_size, compression=self._compression.value
+            self._stream,
+            chunk_size=self._chunk_size,
+            compression=self._compression.value,
+            enable_data_crcs=True,
         )
         self._guard = _InterruptGuard()
         self._mcap.start(profile="", library=WRITER_NAME)

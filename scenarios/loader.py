@@ -451,6 +451,21 @@ def _base_stations(entries: Any, coords: _Coords, src: _Source) -> list[BaseStat
 # -- the scenario --------------------------------------------------------------------------------
 
 
+def _unset_nulls(data: dict[str, Any]) -> dict[str, Any]:
+    """SPEC.md "Flight log": an optional field given as JSON null is not set (a log's
+    ``/scenario`` from another tool; TOML has no null). Keys, section keys and the keys of
+    each table in a list of tables (``no_fly``, ``base_station``) whose value is null go."""
+
+    def table(t: Any) -> Any:
+        return {k: v for k, v in t.items() if v is not None} if isinstance(t, dict) else t
+
+    out = {}
+    for key, value in data.items():
+        if value is not None:
+            out[key] = [table(t) for t in value] if isinstance(value, list) else table(value)
+    return out
+
+
 def parse_scenario(
     data: Any, label: str = "<scenario>", base_dir: Path | None = None, text: str | None = None
 ) -> Scenario:
@@ -463,6 +478,7 @@ def parse_scenario(
     src = _Source(label, base_dir, text)
     if not isinstance(data, dict):
         raise src.error("(top level)", "must be a table")
+    data = _unset_nulls(data)
     for key in data:
         if key not in TOP_LEVEL_KEYS:
             raise src.error(str(key), f"unknown key (allowed: {', '.join(sorted(TOP_LEVEL_KEYS))})")

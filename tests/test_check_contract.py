@@ -1,11 +1,13 @@
 """The checker against SPEC.md alone: logs written here directly with the `mcap` package (not
 through `logs`'s writer, its schemas or the scenario model), with violations planted at known
-times. Lz4 chunks, ints where floats are expected, extra fields, no /route and no /events:
-everything SPEC.md allows a foreign writer to do."""
+times, and the link budget and buffer computed here by hand from SPEC.md's formulas. Lz4
+chunks, ints where floats are expected, extra fields, no /route and no /events: everything
+SPEC.md allows a foreign writer to do."""
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -28,13 +30,37 @@ SCENARIO = {
     "crs": "local",
     "origin": list(ORIGIN),
     "infrastructure": {"line": [[0, 0], [2000, 0]], "row_m": 50, "dof_m": 300},
-    "mission": {"start": [100, 250], "goal": [1900, 250], "altitude_m": 150, "airspeed_mps": 8},
+    "mission": {"start": [100, 250], "goal": [1700, 250], "altitude_m": 150, "airspeed_mps": 8},
     "aircraft": {"model": "c172x"},
     "no_fly": [
         {"name": "substation", "polygon": [[800, 100], [1000, 100], [1000, 200], [800, 200]]}
     ],
+    # one tower covering x <= 1000 m of the track (t <= 112.5 s): then the buffer fills
+    "base_station": [
+        {
+            "name": "tower",
+            "position": [500, 250],
+            "height_m": 30,
+            "gain_dbi": 15,
+            "max_range_m": 500,
+        }
+    ],
+    "radio": {
+        "model": "log-distance",
+        "frequency_mhz": 2400,
+        "bandwidth_mhz": 10,
+        "tx_power_dbm": 23,
+        "tx_gain_dbi": 2,
+        "noise_figure_db": 5,
+        "pathloss_exponent": 2.2,
+        "min_snr_db": -5,
+        "shannon_alpha": 0.6,
+        "max_spectral_eff": 4.4,
+    },
     "storage": {"capacity_mb": 100, "video_mbps": 8},
 }
+# the planted log's scenario: a buffer too small for the 87.4 s out of coverage
+SMALL_BUFFER_MB = 49.95
 RATE_HZ = 10
 N = 2001  # t = 0 .. 200 s
 
@@ -48,9 +74,43 @@ def clean_track() -> dict[str, np.ndarray]:
         "alt": np.full(N, 150.0),
         "roll": np.zeros(N),
         "airspeed": np.full(N, 8.0),
-        "dropped": np.zeros(N),
-        "buffer": np.full(N, 10.0),
     }
+
+
+def spec_link(tr: dict[str, np.ndarray], scenario: dict) -> list[dict]:
+    """SPEC.md "Link budget" and the buffer of "What a route must satisfy", sample by sample,
+    for the one station of ``scenario``: the /link messages a correct writer logs."""
+    (st,) = scenario["base_station"]
+    radio, storage = scenario["radio"], scenario["storage"]
+    noise_dbm = -174 + 10 * math.log10(radio["bandwidth_mhz"] * 1e6) + radio["noise_figure_db"]
+    out, level, dropped, rate_before = [], 0.0, 0.0, 0.0
+    for i, t in enumerate(tr["t"]):
+        if i:  # the rate of the previous sample held until this one
+            level += (storage["video_mbps"] - rate_before) / 8 * (t - tr["t"][i - 1])
+            if level > storage["capacity_mb"]:
+                dropped += level - storage["capacity_mb"]
+                level = storage["capacity_mb"]
+            level = max(level, 0.0)
+        dx, dy = tr["x"][i] - st["position"][0], tr["y"][i] - st["position"][1]
+        msg = {"t_s": _num(t), "station": None, "distance_m": None, "pathloss_db": None,
+               "snr_db": None, "rate_mbps": 0}  # fmt: skip
+        if math.hypot(dx, dy) <= st["max_range_m"]:
+            d = math.sqrt(dx * dx + dy * dy + (tr["alt"][i] - st["height_m"]) ** 2)
+            loss = (
+                20 * math.log10(radio["frequency_mhz"])
+                - 27.55
+                + (10 * radio["pathloss_exponent"] * math.log10(d))
+            )
+            snr = radio["tx_power_dbm"] + radio["tx_gain_dbi"] + st["gain_dbi"] - loss - noise_dbm
+            rate = 0.0
+            if snr >= radio["min_snr_db"]:
+                eff = radio["shannon_alpha"] * math.log2(1 + 10 ** (snr / 10))
+                rate = radio["bandwidth_mhz"] * min(eff, radio["max_spectral_eff"])
+            msg |= {"station": st["name"], "distance_m": d, "pathloss_db": loss, "snr_db": snr,
+                    "rate_mbps": rate}  # fmt: skip
+        out.append(msg | {"buffer_mb": level, "dropped_mb": dropped})
+        rate_before = msg["rate_mbps"]
+    return out
 
 
 def at(t_from: float, t_to: float) -> slice:
@@ -64,22 +124,20 @@ def planted_track() -> dict[str, np.ndarray]:
     tr["y"][at(40.0, 45.0)] = 350.0  # dof ...
     tr["y"][at(42.0, 42.0)] = 400.0  # ... worst 400 m at t = 42.0
     tr["y"][at(90.0, 95.0)] = 150.0  # no-fly: x = 820..860, 50 m deep at most
-    tr["buffer"][at(119.0, 131.0)] = 100.0
-    tr["dropped"][at(120.0, 129.9)] = 0.1 * np.arange(1, 101)  # 10 MB lost over 120.0-129.9
-    tr["dropped"][at(130.0, 200.0)] = 10.0
-    tr["dropped"][at(150.0, 150.5)] = 10.0 + 0.4 * np.arange(1, 7)  # another 2.4 MB
-    tr["dropped"][at(150.6, 200.0)] = 12.4
-    tr["alt"][at(195.0, 198.9)] = 80.0
-    tr["alt"][at(199.0, 200.0)] = -1.0  # into the ground
+    tr["alt"][at(195.0, 198.9)] = 80.0  # 70 m below the mission altitude ...
+    tr["alt"][at(199.0, 200.0)] = -1.0  # ... then into the ground
     return tr
 
 
+PLANTED_SCENARIO = {**SCENARIO, "storage": {"capacity_mb": SMALL_BUFFER_MB, "video_mbps": 8}}
 EXPECTED = [  # kind, t_start_s, t_end_s, worst, limit
     ("row", 20.0, 24.9, 30.0, 50.0),
     ("dof", 40.0, 45.0, 400.0, 300.0),
     ("no_fly", 90.0, 95.0, 50.0, 0.0),
-    ("storage_overflow", 120.0, 129.9, 10.0, 100.0),
-    ("storage_overflow", 150.0, 150.5, 2.4, 100.0),
+    # out of range from t = 112.6 s (x = 1000.8 m), filling at 1 MB/s: full at 162.6 s, and
+    # 87.4 MB filled by 200 s of which 49.95 fit
+    ("storage_overflow", 162.6, 200.0, 87.4 - SMALL_BUFFER_MB, SMALL_BUFFER_MB),
+    ("altitude", 195.0, 200.0, -151.0, 30.0),
     ("loss_of_control", 199.0, 200.0, -1.0, 0.0),
 ]
 
@@ -98,9 +156,12 @@ def write_foreign_log(
     events: list[tuple[float, int, str]] = (),
     skip: tuple[str, ...] = (),
     edit: dict[str, Edit] | None = None,
+    scenario: dict | None = None,
 ) -> Path:
     """``skip``: topics left out; ``edit``: topic -> a rewrite of each of its messages."""
     edit = edit or {}
+    scenario = SCENARIO if scenario is None else scenario
+    links = spec_link(tr, scenario)
     with open(path, "wb") as f:
         w = Writer(f, compression=CompressionType.LZ4, chunk_size=64 * 1024)
         w.start(profile="", library="contract-test")
@@ -132,7 +193,7 @@ def write_foreign_log(
             data = msg if isinstance(msg, bytes) else json.dumps(msg).encode()  # bytes: as is
             w.add_message(ch[topic], ns, data, ns)
 
-        put("/scenario", 0.0, SCENARIO)
+        put("/scenario", 0.0, scenario)
         lon, lat = TO_LONLAT.transform(tr["x"], tr["y"])
         for i, t in enumerate(tr["t"]):
             sec, nsec = divmod(round(t * 1e9), 10**9)
@@ -166,20 +227,7 @@ def write_foreign_log(
                     "vendor_field": "ignored",
                 },
             )
-            put(
-                "/link",
-                t,
-                {
-                    "t_s": _num(t),
-                    "station": None,
-                    "distance_m": None,
-                    "pathloss_db": None,
-                    "snr_db": None,
-                    "rate_mbps": 0,
-                    "buffer_mb": _num(tr["buffer"][i]),
-                    "dropped_mb": float(tr["dropped"][i]),
-                },
-            )
+            put("/link", t, links[i])
         for t, level, message in events:
             sec, nsec = divmod(round(t * 1e9), 10**9)
             put(
@@ -210,13 +258,17 @@ def test_a_clean_foreign_log_has_no_violations(tmp_path):
     assert m["distance_m"] == pytest.approx(1600.0)
     assert m["min_separation_m"] == pytest.approx(250.0)
     assert m["max_separation_m"] == pytest.approx(250.0)
-    assert m["max_buffer_mb"] == pytest.approx(10.0)
+    assert m["max_buffer_mb"] == pytest.approx(87.4)  # from t = 112.6 s at 1 MB/s
     assert m["dropped_mb"] == 0.0
     assert m["max_crosstrack_m"] == 0.0
 
 
+def planted_log(path: Path) -> Path:
+    return write_foreign_log(path, planted_track(), scenario=PLANTED_SCENARIO)
+
+
 def test_every_planted_violation_is_found_once(tmp_path):
-    report = check_log(read_log(write_foreign_log(tmp_path / "bad.mcap", planted_track())))
+    report = check_log(read_log(planted_log(tmp_path / "bad.mcap")))
     assert not report.ok
     found = [(v.kind.value, v.t_start_s, v.t_end_s, v.worst, v.limit) for v in report.violations]
     assert len(found) == len(EXPECTED)
@@ -226,8 +278,7 @@ def test_every_planted_violation_is_found_once(tmp_path):
 
 
 def test_worst_is_placed_where_it_happened(tmp_path):
-    tr = planted_track()
-    report = check_log(read_log(write_foreign_log(tmp_path / "bad.mcap", tr)))
+    report = check_log(read_log(planted_log(tmp_path / "bad.mcap")))
     dof = next(v for v in report.violations if v.kind.value == "dof")
     lon, lat = TO_LONLAT.transform(100 + 8 * 42.0, 400.0)
     assert (dof.lon, dof.lat) == pytest.approx((lon, lat), abs=1e-7)
@@ -238,7 +289,7 @@ def test_worst_is_placed_where_it_happened(tmp_path):
 
 
 def test_the_json_report_follows_spec(tmp_path, capsys):
-    path = write_foreign_log(tmp_path / "bad.mcap", planted_track())
+    path = planted_log(tmp_path / "bad.mcap")
     assert main(["check", str(path), "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
     assert report["ok"] is False
@@ -287,9 +338,9 @@ def test_a_diverged_state_is_a_loss_of_control(tmp_path):
     assert v.detail == "diverged" and v.worst is None
     lon, lat = TO_LONLAT.transform(100 + 8 * 149.9, 250.0)  # the last place it was known
     assert (v.lon, v.lat) == pytest.approx((lon, lat), abs=1e-7)
-    # nor did it get to the goal: 1900 - 1299.2 m short where it was last known
+    # nor did it get to the goal: 1700 - 1299.2 m short where it was last known
     assert (short.kind.value, short.t_start_s, short.t_end_s) == ("incomplete", 200.0, 200.0)
-    assert short.worst == pytest.approx(600.8) and (short.lon, short.lat) == (v.lon, v.lat)
+    assert short.worst == pytest.approx(400.8) and (short.lon, short.lat) == (v.lon, v.lat)
 
 
 def test_a_log_with_only_fixes_is_bad_input(tmp_path, capsys):
@@ -311,7 +362,6 @@ def setting(field: str, value: object) -> Edit:
 
 
 BROKEN = {  # what is wrong -> (skip, edit, what the error must name)
-    "no /link": (("/link",), {}, ["/link"]),
     "no /aircraft/state": (("/aircraft/state",), {}, ["/aircraft/state"]),
     "buffer_mb a string": ((), {"/link": setting("buffer_mb", "x")}, ["/link", "buffer_mb"]),
     "x_m removed": ((), {"/aircraft/state": without("x_m")}, ["/aircraft/state", "x_m"]),
@@ -359,7 +409,7 @@ def test_an_undecodable_message_of_a_needed_topic_is_bad_input(tmp_path):
 def test_reading_stays_liberal_where_spec_allows(tmp_path):
     # nulls where SPEC.md allows them, a diverged state as nulls, ints, extra fields: all fine
     def loose(msg: dict) -> dict:
-        return {**msg, "station": "tower", "snr_db": None, "extra": {"a": 1}, "buffer_mb": 10}
+        return {**msg, "extra": {"a": 1}, "buffer_mb": round(msg["buffer_mb"])}
 
     def diverged(msg: dict) -> dict:
         return {**msg, "x_m": None, "y_m": None} if msg["t_s"] >= 199 else msg
@@ -393,7 +443,7 @@ def test_a_log_with_an_invalid_scenario_is_bad_input(tmp_path, capsys, monkeypat
 
 @pytest.mark.parametrize("keep", [0.5, 0.95])
 def test_a_truncated_foreign_log_checks_what_it_has(tmp_path, capsys, keep):
-    full = write_foreign_log(tmp_path / "bad.mcap", planted_track())
+    full = planted_log(tmp_path / "bad.mcap")
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(full.read_bytes()[: int(full.stat().st_size * keep)])
     log = read_log(cut)
@@ -402,14 +452,20 @@ def test_a_truncated_foreign_log_checks_what_it_has(tmp_path, capsys, keep):
     last_t = log.state["t_s"].iloc[-1]
     expected = [e[:3] for e in EXPECTED if e[1] <= last_t]
     last = log.state.iloc[-1]
-    to_goal = np.hypot(1900 - log.state["x_m"], 250 - log.state["y_m"])
-    if to_goal.min() > 300:  # the goal radius: max(dof_m, 5 s at airspeed)
+    to_goal = np.hypot(1700 - log.state["x_m"], 250 - log.state["y_m"])
+    if to_goal.min() > 30:  # the goal radius: max(3 s at airspeed, 30 m)
         expected.append(("incomplete", last_t, last_t))
     got = kinds_and_times(report)
+    # the cut is evidence lost at the last message read, and the only evidence finding
+    (lost,) = [v for v in report.violations if v.kind.value == "evidence"]
+    last_message_t = max(frame.index[-1] for frame in log.frames.values())
+    assert lost.t_start_s == pytest.approx(last_message_t) and "before its footer" in lost.detail
+    got = [g for g in got if g[0] != "evidence"]
     assert [g[:2] for g in got] == [e[:2] for e in expected]  # the last one may be cut short
     if keep == 0.5:
         assert got[-1][0] == "incomplete"
-        assert report.violations[-1].worst == pytest.approx(np.hypot(1900 - last.x_m, 0))
+        incomplete = next(v for v in report.violations if v.kind.value == "incomplete")
+        assert incomplete.worst == pytest.approx(np.hypot(1700 - last.x_m, 250 - last.y_m))
     code = main(["check", str(cut)])
     assert code == 1
     out = capsys.readouterr().out
@@ -438,5 +494,22 @@ def test_a_log_of_the_first_100_s_is_incomplete(tmp_path, capsys):
     (v,) = out["violations"]
     lon, lat = TO_LONLAT.transform(900.0, 250.0)
     assert v["kind"] == "incomplete" and v["t_start_s"] == v["t_end_s"] == pytest.approx(100.0)
-    assert v["worst"] == pytest.approx(1000.0) and v["limit"] == 300.0  # max(dof_m, 5 s x 8 m/s)
+    assert v["worst"] == pytest.approx(800.0) and v["limit"] == 30.0  # max(3 s x 8 m/s, 30 m)
     assert (v["lon"], v["lat"]) == pytest.approx((lon, lat), abs=1e-7)
+
+
+def test_optional_scenario_fields_given_as_null_are_not_set(tmp_path, capsys):
+    # another tool writes every optional field it leaves unset as JSON null
+    nulls = {
+        **PLANTED_SCENARIO,
+        "description": None,
+        "aircraft": {"model": "c172x", "aircraft_dir": None},
+        "base_station": [{**SCENARIO["base_station"][0], "azimuth_deg": None,
+                          "beamwidth_deg": None}],
+        "planner": None,
+    }  # fmt: skip
+    ours = check_log(read_log(planted_log(tmp_path / "ours.mcap")))
+    path = write_foreign_log(tmp_path / "nulls.mcap", planted_track(), scenario=nulls)
+    theirs = check_log(read_log(path))
+    assert theirs.to_dict() == ours.to_dict()
+    assert main(["check", str(path)]) == 1  # the planted violations, not bad input

@@ -43,7 +43,7 @@ def test_a_flight_cut_by_the_time_limit_is_incomplete(scenario, tmp_path: Path, 
     last = log.state.iloc[-1]
     assert v.t_start_s == v.t_end_s == pytest.approx(last.t_s)
     assert v.worst == pytest.approx(np.hypot(1500.0 - last.x_m, -150.0 - last.y_m))
-    assert v.worst > v.limit == 300.0  # max(dof_m 300, 5 s at 40 m/s)
+    assert v.worst > v.limit == 120.0  # max(3 s at 40 m/s, 30 m)
     assert main(["check", str(path)]) == 1
     assert "incomplete" in capsys.readouterr().out
 

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from logs.checks import (
     CheckReport,
+    LinkRecomputed,
     Track,
     Violation,
     ViolationKind,
@@ -21,7 +22,7 @@ from logs.checks import (
     check_row,
     check_storage_overflow,
 )
-from scenarios import parse_scenario
+from scenarios import Scenario, parse_scenario
 from scenarios.frame import local_to_lonlat
 from scenarios.runs import runs
 
@@ -101,7 +102,8 @@ def test_row_and_dof_match_a_sample_by_sample_reading(y):
 def test_overflow_runs_add_up_to_all_video_lost(increments):
     dropped = np.cumsum(increments)
     n = len(dropped)
-    link = pd.DataFrame({"t_s": np.arange(n) / 10.0, "dropped_mb": dropped, "buffer_mb": 100.0})
+    full = np.full(n, 100.0)
+    link = LinkRecomputed(full, full, full, dropped, np.ones(n, dtype=bool))
     found = check_storage_overflow(link, track_of([100.0] * n), SCENARIO)
     assert sum(v.worst for v in found) == pytest.approx(dropped[-1], abs=1e-6)
     assert len(found) == len(naive_runs([d > 1e-9 for d in increments]))
@@ -137,7 +139,7 @@ def test_report_verdict_json_and_summary():
         Violation(ViolationKind.ROW, 2.0, 1.0, 0.0, 50.0, 0.0, 0.0)
 
 
-GOAL = (1000.0, 100.0)  # SCENARIO's mission goal; dof_m 300 > 5 s at 30 m/s: radius 300 m
+GOAL = (1000.0, 100.0)  # SCENARIO's mission goal; 3 s at 30 m/s: radius 90 m
 
 points = st.tuples(st.floats(-3000, 3000), st.floats(-3000, 3000))
 
@@ -155,12 +157,12 @@ def track_through(xy: list[tuple[float, float]]) -> Track:
 def test_incomplete_iff_no_sample_comes_within_the_goal_radius(xy):
     found = check_incomplete(track_through(xy), SCENARIO)
     to_goal = [math.dist(p, GOAL) for p in xy]
-    assert bool(found) == (min(to_goal) > 300.0)
+    assert bool(found) == (min(to_goal) > 90.0)
     if found:
         (v,) = found
         last_t = (len(xy) - 1) / 10.0
         assert (v.kind, v.t_start_s, v.t_end_s) == (ViolationKind.INCOMPLETE, last_t, last_t)
-        assert v.worst == pytest.approx(to_goal[-1]) and v.limit == 300.0
+        assert v.worst == pytest.approx(to_goal[-1]) and v.limit == 90.0
         assert math.isfinite(v.lon) and math.isfinite(v.lat)
 
 
@@ -178,12 +180,19 @@ def test_incomplete_is_placed_at_the_last_known_position():
     assert v.detail == "ended 1000 m from the goal, closest 400 m at t=0.1 s"
 
 
-def test_a_wide_radius_when_the_log_is_sparse_for_the_airspeed():
-    mission = {"start": [0, 100], "goal": [1000, 100], "airspeed_mps": 100}
-    fast = parse_scenario({**SCENARIO.to_dict(), "mission": mission})
-    # 5 s at 100 m/s = 500 m beats dof_m 300: a sample 450 m short has reached the goal
-    assert check_incomplete(track_through([(0.0, 100.0), (550.0, 100.0)]), fast) == []
-    assert check_incomplete(track_through([(0.0, 100.0), (450.0, 100.0)]), fast)
+def test_the_goal_radius_is_three_seconds_of_airspeed_and_at_least_30_m():
+    def at(airspeed_mps: float) -> Scenario:
+        mission = {"start": [0, 100], "goal": [1000, 100], "airspeed_mps": airspeed_mps}
+        return parse_scenario({**SCENARIO.to_dict(), "mission": mission})
+
+    fast, slow = at(100.0), at(5.0)
+    # 3 s at 100 m/s = 300 m: a sample 290 m short has reached the goal, one 310 m short not
+    assert check_incomplete(track_through([(0.0, 100.0), (710.0, 100.0)]), fast) == []
+    assert check_incomplete(track_through([(0.0, 100.0), (690.0, 100.0)]), fast)
+    # 3 s at 5 m/s is 15 m: the floor of 30 m holds
+    assert check_incomplete(track_through([(0.0, 100.0), (975.0, 100.0)]), slow) == []
+    (v,) = check_incomplete(track_through([(0.0, 100.0), (965.0, 100.0)]), slow)
+    assert v.limit == 30.0
 
 
 def test_slow_flight_is_named_for_the_airspeed_criterion():

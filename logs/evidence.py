@@ -1,0 +1,68 @@
+"""Whether a log covers its flight (SPEC.md "Check report": ``evidence``): pure functions of
+message times and of the logged link against the link recomputed from the track.
+
+A required topic must have no gap longer than two log periods anywhere in the span the
+required topics cover together, so a topic that starts late or stops early has a gap at that
+end. Gaps a few samples apart are one stretch of missing evidence, so they merge: a topic
+thinned to every third message is one finding, not thousands.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Floats = NDArray[np.float64]
+Bools = NDArray[np.bool_]
+
+GAP_PERIODS = 2.0  # SPEC.md: a gap is longer than two log periods
+MERGE_PERIODS = 10.0  # gaps closer than this many log periods are one stretch
+SNR_TOL_DB = 0.1  # SPEC.md: the logged SNR agrees with the link budget to 0.1 dB ...
+BUFFER_TOL_MB = 1.0  # ... and the logged buffer with the recomputed one to 1 MB
+
+
+@dataclass(frozen=True)
+class Gap:
+    """A stretch ``[t_start_s, t_end_s]`` (log time, s) in which a topic has gaps: ``count``
+    of them, the longest ``longest_s``."""
+
+    t_start_s: float
+    t_end_s: float
+    count: int
+    longest_s: float
+
+
+def gaps(times_s: Floats, span: tuple[float, float], period_s: float) -> list[Gap]:
+    """The stretches of ``span`` (s) where the sorted message times ``times_s`` leave more than
+    ``GAP_PERIODS * period_s`` without a message, the span's ends included."""
+    t0, t1 = span
+    edges = np.concatenate([[t0], np.asarray(times_s, dtype=float), [t1]])
+    dt = np.diff(edges)
+    hit = np.flatnonzero(dt > GAP_PERIODS * period_s)
+    out: list[Gap] = []
+    for i in hit.tolist():
+        a, b, d = float(edges[i]), float(edges[i + 1]), float(dt[i])
+        if out and a - out[-1].t_end_s <= MERGE_PERIODS * period_s:
+            last = out[-1]
+            out[-1] = Gap(last.t_start_s, b, last.count + 1, max(last.longest_s, d))
+        else:
+            out.append(Gap(a, b, 1, d))
+    return out
+
+
+def snr_disagrees(logged_db: Floats, recomputed_db: Floats) -> Bools:
+    """Where the logged SNR (NaN = null: no station) and the recomputed one differ by more than
+    :data:`SNR_TOL_DB`, or only one of them has a station."""
+    a, b = np.asarray(logged_db, dtype=float), np.asarray(recomputed_db, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return (np.isfinite(a) != np.isfinite(b)) | (np.abs(a - b) > SNR_TOL_DB)
+
+
+def buffer_disagrees(logged_mb: Floats, recomputed_mb: Floats) -> Bools:
+    """Where the logged buffer (or lost-video counter) and the recomputed one differ by more
+    than :data:`BUFFER_TOL_MB`; a null logged value disagrees."""
+    a, b = np.asarray(logged_mb, dtype=float), np.asarray(recomputed_mb, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return ~(np.abs(a - b) <= BUFFER_TOL_MB)
