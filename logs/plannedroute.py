@@ -20,7 +20,10 @@ from shapely.geometry import LineString
 from scenarios.frame import lonlat_to_local
 
 from .errors import LogError
-from .layers import LayerKind
+
+# logs.layers.LayerKind.ROUTE's value (layers imports the planner, which `fitl check` must not
+# load: tests/test_startup.py)
+ROUTE_KIND = "route"
 
 Floats = NDArray[np.float64]
 
@@ -60,7 +63,7 @@ def planned_route(
         if not isinstance(feature, dict):
             continue
         props = feature.get("properties")
-        if not isinstance(props, dict) or props.get("kind") != LayerKind.ROUTE.value:
+        if not isinstance(props, dict) or props.get("kind") != ROUTE_KIND:
             continue
         return _parse(feature.get("geometry"), origin, label)
     return None

@@ -16,8 +16,9 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from fitl.cli import main
-from logs import ViolationKind, check_log, map_layers, read_log
+from logs import LayerKind, ViolationKind, check_log, map_layers, read_log
 from logs.evidence import GAP_PERIODS, MERGE_PERIODS, gaps
+from logs.plannedroute import ROUTE_KIND
 from logs.synthetic import SyntheticFlight, synthetic_flight, write_flight
 from scenarios import Scenario, parse_scenario
 from scenarios.frame import local_to_lonlat
@@ -157,6 +158,10 @@ def test_altitude_is_held_to_the_3d_route_interpolated_along_it(tmp_path, scenar
     # the band is left where the route is above 180 m: 30% of the way, at 30 m/s
     assert v.t_start_s == pytest.approx(30.1, abs=0.11) and v.t_end_s == 100.0
     assert v.worst == pytest.approx(-100.0) and "below" in v.detail
+
+
+def test_the_planned_route_is_found_by_its_layer_kind():
+    assert LayerKind.ROUTE.value == ROUTE_KIND
 
 
 def test_a_2d_route_is_held_to_the_mission_altitude(tmp_path, scenario, flight):

@@ -287,7 +287,7 @@ def test_a_route_that_ends_short_of_the_goal_misses_it(scenario: Scenario, tmp_p
     path = tmp_path / "short.mcap"
     outcome = fly(scenario, ROUTE[:2], path)
     assert outcome.end is FlightEnd.GOAL_MISSED
-    assert re.search(r"route 1,9\d\d m from the goal \(the goal radius is 300 m\)", outcome.reason)
+    assert re.search(r"route 1,9\d\d m from the goal \(the goal radius is 120 m\)", outcome.reason)
     assert [w for w in outcome.warnings if w.startswith("goal missed")]
     log = read_log(path)
     assert log.events.iloc[-1].level == EventLevel.WARNING
