@@ -58,7 +58,10 @@ def clean_flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     base = tmp_path_factory.mktemp("clean-flight")
     scenario = base / "scenario.toml"
-    scenario.write_text(BASE_TOML, encoding="utf-8")
+    # 40 m/s: c172x's banked turns need more than the default 30 (flightsim's envelope check)
+    scenario.write_text(
+        BASE_TOML.replace("[mission]\n", "[mission]\nairspeed_mps = 40\n"), encoding="utf-8"
+    )
     route, flight = base / "route.geojson", base / "flight.mcap"
     assert main(["plan", str(scenario), "-o", str(route)]) == 0
     assert main(["fly", str(scenario), "--route", str(route), "-o", str(flight)]) == 0
