@@ -576,7 +576,10 @@ def violation_line(v: Violation) -> str:
     elif kind == "storage_overflow" and known:
         what = f"storage: {w:.0f} MB of video lost, buffer {lim:g} MB full"
     elif kind == "altitude" and known:
-        what = f"altitude {w:+.0f} m off the route's (limit ±{lim:g} m)"
+        what = f"altitude {v.detail or f'{w:+.0f} m off the route'} (limit ±{lim:g} m)"
+        detail = ""
+    elif v.detail:  # loss of control, incomplete, evidence: the cause says it best
+        what, detail = f"{kind.replace('_', ' ')}: {v.detail}", ""
     else:
         worst = "" if w is None or not math.isfinite(w) else f" worst {w:.1f}"
         what = kind.replace("_", " ") + worst
@@ -756,7 +759,7 @@ ol.where button {{ font: inherit; cursor: pointer; background: #fff3f3;
 .t {{ color: #666; }}
 </style></head><body>
 <h1>fitl flight report: {html.escape(s.name)}</h1>
-<p>{html.escape(str(log.path.name))} &middot; {html.escape(s.description)}</p>
+<p>{html.escape(" · ".join(filter(None, (log.path.name, s.description))))}</p>
 {_conditions(log)}
 <h2 class="{"ok" if report.ok else "fail"}">{html.escape(verdict)}</h2>
 {warn}

@@ -209,6 +209,9 @@ def test_violation_lines_say_where_and_what():
     zone = Violation(ViolationKind.NO_FLY, 1.0, 2.0, 12.0, 0.0, 0.0, 0.0, "substation", 1.0, 1.0,
                      1.0)  # fmt: skip
     assert violation_line(zone) == "km 0.0: no-fly zone substation: 12 m inside"
+    lost = Violation(ViolationKind.LOSS_OF_CONTROL, 1.0, 2.0, -5.0, 0.0, 0.0, 0.0,
+                     "hit the ground", 27_960.0, 27_960.0, 40_400.0)  # fmt: skip
+    assert violation_line(lost) == "km 28.0-40.4: loss of control: hit the ground"
 
 
 def test_the_time_plots_show_each_quantity_against_its_limit(tmp_path):
