@@ -44,6 +44,12 @@ def _handler(spec: str) -> Callable[[argparse.Namespace], int]:
 
 # -- the parser ----------------------------------------------------------------------------------
 
+ROUTE_HELP = "route file: GeoJSON (from `fitl plan`), QGroundControl .plan or QGC WPL 110"
+SKIP_HELP = "skip (with a warning) mission items fitl cannot fly, instead of refusing the file"
+# the names fitl.exchange_cmd maps onto its enums; literal here so --help loads no stage
+EXPORT_FORMATS = ("plan", "wpl", "kml", "geojson")
+FIRMWARES = ("ardupilot", "px4")
+
 
 def _version() -> str:
     try:
@@ -80,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fly", help="fly a route in JSBSim and log the flight to MCAP")
     p.add_argument("scenario", help=scen_help)
-    p.add_argument("--route", required=True, help="route GeoJSON (from `fitl plan`)")
+    p.add_argument("--route", required=True, help=ROUTE_HELP)
+    p.add_argument("--skip-unsupported", action="store_true", help=SKIP_HELP)
     p.add_argument(
         "-o", "--output", type=Path, help="flight log (default runs/NAME-TIME/flight.mcap)"
     )
@@ -172,6 +179,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="keep every case's log and report (default: the failing cases')",
     )
     p.set_defaults(handler="fitl.campaign_cli:cmd_sweep")
+
+    p = sub.add_parser(
+        "export",
+        help="write a route for a ground station: QGroundControl .plan, QGC WPL 110, KML",
+    )
+    p.add_argument("route", help=ROUTE_HELP)
+    p.add_argument("--scenario", required=True, help=scen_help)
+    p.add_argument("--format", required=True, choices=EXPORT_FORMATS,
+                   help="plan: QGroundControl plan with the geofence; wpl: QGC WPL 110"
+                   " mission; kml: route and scenario layers; geojson: fitl's own")  # fmt: skip
+    p.add_argument("-o", "--output", type=Path,
+                   help="output file (default: beside ROUTE, named for the format)")  # fmt: skip
+    p.add_argument("--firmware", choices=FIRMWARES,
+                   help="the plan's firmwareType (default ardupilot)")  # fmt: skip
+    p.add_argument("--skip-unsupported", action="store_true", help=SKIP_HELP)
+    p.set_defaults(handler="fitl.exchange_cmd:cmd_export")
     return parser
 
 

@@ -12,11 +12,11 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .api import check_aircraft, check_route_endpoints
+from .api import check_aircraft
 from .condition_flags import with_turbulence
 from .exits import EXIT_FINDING, EXIT_OK
 from .outputs import default_run_dir, output_dir, output_file, write_json
-from .terminal import Progress, say, status
+from .terminal import Progress, say, status, warn
 from .wind import Wind
 
 if TYPE_CHECKING:
@@ -128,13 +128,14 @@ def plan_to_file(
 
 def cmd_fly(args: argparse.Namespace) -> int:
     scenario, path = _load(args.scenario)  # a bad scenario is refused before the stages load
-    from planner import read_route
+    from .route_input import route_for_flight
 
-    waypoints = read_route(Path(args.route), scenario)
-    check_route_endpoints(scenario, waypoints, args.route)
+    flown, waypoints = route_for_flight(
+        scenario, args.route, skip_unsupported=args.skip_unsupported
+    )
     out = output_file(args.output, default_run_dir(scenario.name) / "flight.mcap")
-    scenario = with_turbulence(scenario, args.turbulence)
-    fly_to_file(scenario, path, waypoints, out, args.aircraft, args.wind, args.seed)
+    flown = with_turbulence(flown, args.turbulence)
+    fly_to_file(flown, path, waypoints, out, args.aircraft, args.wind, args.seed)
     return EXIT_OK
 
 
@@ -166,7 +167,7 @@ def fly_to_file(
     finally:
         progress.close()
     for warning in outcome.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
+        warn(warning)
     say(
         f"flight: {out} ({outcome.end.value}: {outcome.reason};"
         f" {outcome.duration_s:.0f} s simulated,"

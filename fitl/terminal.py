@@ -47,3 +47,8 @@ def status(line: str) -> None:
     """What a long step is doing, on stderr, only for a person at a terminal."""
     if sys.stderr.isatty():
         print(line, file=sys.stderr, flush=True)
+
+
+def warn(line: str) -> None:
+    """Something the user should know that does not stop the command: ``warning: ...``."""
+    print(f"warning: {line}", file=sys.stderr, flush=True)

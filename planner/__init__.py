@@ -10,20 +10,32 @@ algorithm; its docstring lists where the seed is ambiguous and what was chosen),
 
 from .errors import PlannerError, RouteError
 from .registry import ALGORITHMS, PlanResult, PlanStatus, plan
-from .route_io import read_route, route_to_geojson, with_altitudes
+from .route_io import (
+    LoadedRoute,
+    RouteFormat,
+    load_route,
+    read_route,
+    route_to_geojson,
+    waypoints_to_geojson,
+    with_altitudes,
+)
 from .verify import Constraint, RouteViolation, verify_route
 
 __all__ = [
     "ALGORITHMS",
     "Constraint",
+    "LoadedRoute",
     "PlanResult",
     "PlanStatus",
     "PlannerError",
     "RouteError",
+    "RouteFormat",
     "RouteViolation",
+    "load_route",
     "plan",
     "read_route",
     "route_to_geojson",
     "verify_route",
+    "waypoints_to_geojson",
     "with_altitudes",
 ]

@@ -1,9 +1,13 @@
-"""Route files: SPEC.md "Route file" (GeoJSON FeatureCollection, [lon, lat, alt_m])."""
+"""Route files: SPEC.md "Route file" (GeoJSON FeatureCollection, [lon, lat, alt_m]), and the
+ground-station missions fitl also flies (QGroundControl ``.plan``, ``QGC WPL 110``), told apart
+by their content, never by their name."""
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +18,30 @@ from scenarios.frame import local_to_lonlat, lonlat_to_local
 from scenarios.model import MAX_ALTITUDE_M, Scenario
 
 from .errors import PlannerError, RouteError
+from .exchange import is_plan_document, is_wpl_text, mission_route, read_plan, read_wpl
 from .registry import PlanResult
+
+
+class RouteFormat(Enum):
+    GEOJSON = "GeoJSON route"
+    QGC_PLAN = "QGroundControl plan"
+    WPL = "QGC WPL 110 mission"
+
+
+@dataclass(frozen=True)
+class LoadedRoute:
+    """A route file read for a scenario.
+
+    ``waypoints_m``: (n x 3) local x_m, y_m and alt_m above mean sea level. ``notes``: for a
+    ground-station mission, one line per item that is not a plain waypoint, saying what was
+    done with it (for the user's terminal, as warnings). ``airspeed_mps``: an airspeed the
+    mission sets for the whole route (fly it at that), or None (the scenario's).
+    """
+
+    waypoints_m: NDArray[np.float64]
+    format: RouteFormat
+    notes: tuple[str, ...] = ()
+    airspeed_mps: float | None = None
 
 
 def with_altitudes(waypoints: ArrayLike, altitude_m: float) -> NDArray[np.float64]:
@@ -34,19 +61,34 @@ def route_to_geojson(scenario: Scenario, result: PlanResult) -> dict[str, Any]:
     [lon, lat, alt_m]: a plan without altitudes is at the mission altitude."""
     if not result.found:
         raise PlannerError(f"no route to write: {result.reason}")
+    return waypoints_to_geojson(
+        scenario,
+        result.waypoints_m,
+        {
+            "algorithm": result.algorithm.value,
+            "length_m": round(result.length_m, 3),
+            "plan_time_s": round(result.plan_time_s, 4),
+            "expansions": int(result.expansions),
+            "iterations": int(result.iterations),
+            "backtracks": int(result.backtracks),
+        },
+    )
+
+
+def waypoints_to_geojson(
+    scenario: Scenario, waypoints_m: ArrayLike, properties: dict[str, Any]
+) -> dict[str, Any]:
+    """Local waypoints ((n x 2) at the mission altitude, or (n x 3)) as a route file: SPEC.md's
+    FeatureCollection, [lon, lat, alt_m]; ``properties`` join ``kind``, ``scenario``,
+    ``waypoints`` and ``altitude_m`` on the LineString."""
     alt = scenario.mission.altitude_m
-    pts = with_altitudes(result.waypoints_m, alt)
+    pts = with_altitudes(waypoints_m, alt)
     lon, lat = local_to_lonlat(pts[:, 0], pts[:, 1], scenario.origin)
     coords = [[float(a), float(b), float(h)] for a, b, h in zip(lon, lat, pts[:, 2], strict=True)]
     props = {
         "kind": "route",
         "scenario": scenario.name,
-        "algorithm": result.algorithm.value,
-        "length_m": round(result.length_m, 3),
-        "plan_time_s": round(result.plan_time_s, 4),
-        "expansions": int(result.expansions),
-        "iterations": int(result.iterations),
-        "backtracks": int(result.backtracks),
+        **properties,
         "waypoints": len(coords),
         "altitude_m": alt,
     }
@@ -76,19 +118,54 @@ def _line_coords(doc: Any) -> Any:
     )
 
 
+def load_route(
+    path: str | Path, scenario: Scenario, *, skip_unsupported: bool = False
+) -> LoadedRoute:
+    """Any route file fitl flies, by its content: a ``QGC WPL`` first line is a plain-text
+    mission, a JSON object with ``fileType`` a QGroundControl plan, other JSON GeoJSON.
+
+    A mission's items are flown, skipped or refused as :mod:`planner.exchange.mission_route`
+    says; ``skip_unsupported`` skips (with a note) what would be refused. RouteError
+    ``FILE[:LINE]: what is wrong`` for a bad file or an item fitl cannot fly."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise RouteError(f"{path}: cannot read ({e.strerror or e})") from None
+    except UnicodeDecodeError:
+        raise RouteError(
+            f"{path}: not a route file (not UTF-8 text): give a GeoJSON route, a QGroundControl"
+            " .plan or a QGC WPL 110 file"
+        ) from None
+    if is_wpl_text(text):
+        mission, kind = read_wpl(text, str(path)), RouteFormat.WPL
+    else:
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise RouteError(
+                f"{path}: not valid JSON ({e}): give a GeoJSON route, a QGroundControl .plan or"
+                " a QGC WPL 110 file"
+            ) from None
+        if not is_plan_document(doc):
+            return LoadedRoute(_geojson_waypoints(doc, path, scenario), RouteFormat.GEOJSON)
+        mission, kind = read_plan(doc, str(path)), RouteFormat.QGC_PLAN
+    flown = mission_route(mission, scenario, skip_unsupported=skip_unsupported)
+    return LoadedRoute(flown.waypoints_m, kind, flown.notes, flown.airspeed_mps)
+
+
 def read_route(path: str | Path, scenario: Scenario) -> NDArray[np.float64]:
     """A route file -> (n x 3) waypoints: local x_m, y_m and alt_m above mean sea level.
 
     A 2D route (no position has an altitude) is flown at ``mission.altitude_m`` (SPEC.md); a
     route where only some positions have one is refused, as is an altitude beyond the
-    scenario's sanity bounds. RouteError ``FILE: what is wrong`` if bad."""
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise RouteError(f"{path}: cannot read ({e.strerror or e})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise RouteError(f"{path}: not valid JSON ({e})") from None
+    scenario's sanity bounds. Ground-station missions are read as :func:`load_route` reads
+    them (refusing what it refuses), without the notes it keeps for the user: call that to
+    show them. RouteError ``FILE: what is wrong`` if bad."""
+    return load_route(path, scenario).waypoints_m
+
+
+def _geojson_waypoints(doc: Any, path: Path, scenario: Scenario) -> NDArray[np.float64]:
     try:
         coords = _line_coords(doc)
         if not isinstance(coords, list) or len(coords) < 2:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scenarios.frame import lonlat_to_local
-from scenarios.model import Scenario
+from scenarios.model import MAX_ALTITUDE_M, Scenario
 
 from ..errors import RouteError
 from .mission import (
@@ -220,6 +220,11 @@ def _altitude(item: MissionItem, reading: _Reading) -> tuple[float, str]:
 
 def _fix(item: MissionItem, reading: _Reading) -> tuple[_Fix, str]:
     alt, how = _altitude(item, reading)
+    if not 0 < alt <= MAX_ALTITUDE_M:
+        # the simulated ground is at mean sea level (no terrain yet)
+        raise item.error(
+            f"altitude {alt:g} m AMSL is outside (0, {MAX_ALTITUDE_M:g}] m above mean sea level"
+        )
     if item.lat_deg is None or item.lon_deg is None:
         raise _Unflyable("it has no latitude/longitude")
     x, y = lonlat_to_local(item.lon_deg, item.lat_deg, reading.scenario.origin)
@@ -356,17 +361,20 @@ def loiter_path(
         theta_in = tangent_angle(centre, r, after, d, entering=False)
     else:
         theta_in = math.pi / 2
-    extra = 0.0
+    circles = 2 * math.pi * loiter.turns
+    extra = 0.0  # from where the turns end (a fractional turn too) on round to the exit
     if after is not None:
         theta_out = tangent_angle(centre, r, after, d, entering=False)
-        extra = ((theta_out - theta_in) * d) % (2 * math.pi)
+        extra = ((theta_out - (theta_in + d * circles)) * d) % (2 * math.pi)
     alt_in = loiter.alt_in_m
-    sweep = 2 * math.pi * loiter.turns + extra
-    n = max(1, math.ceil(math.degrees(sweep) / LOITER_STEP_DEG - 1e-9))
+    sweep = circles + extra
+    # one vertex for no sweep at all (in on the tangent, straight out again)
+    n = math.ceil(math.degrees(sweep) / LOITER_STEP_DEG - 1e-9) if sweep > 1e-9 else 0
     out = []
     for k in range(n + 1):
-        theta = theta_in + d * sweep * k / n
-        alt = alt_in + (loiter.alt_m - alt_in) * k / n
+        fraction = k / n if n else 1.0
+        theta = theta_in + d * sweep * fraction
+        alt = alt_in + (loiter.alt_m - alt_in) * fraction
         out.append(_Fix(loiter.x_m + r * math.cos(theta), loiter.y_m + r * math.sin(theta), alt))
     return out
 

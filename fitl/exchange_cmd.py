@@ -1,0 +1,103 @@
+"""``fitl export``: a route for a ground station (SPEC.md "Command line").
+
+The route (any file ``fitl fly`` takes) is read and checked for the scenario as ``fitl fly``
+reads it, then written as a QGroundControl ``.plan`` (mission and geofence), a ``QGC WPL 110``
+mission, KML (route and scenario layers) or fitl's GeoJSON. Every waypoint is written above
+mean sea level (MAV_FRAME_GLOBAL); home is the route's start at 0 m AMSL, fitl's simulated
+ground (it has no terrain).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UsageError
+from .exits import EXIT_OK
+from .outputs import atomic_output, output_file
+from .route_input import route_for_flight
+from .terminal import say
+
+# the simulated ground is at mean sea level (no terrain yet): home stands on it
+HOME_ALT_M = 0.0
+
+
+class ExportFormat(Enum):
+    """``--format``, and the suffix of its default output file."""
+
+    PLAN = ".plan"
+    WPL = ".waypoints"
+    KML = ".kml"
+    GEOJSON = ".geojson"
+
+
+def default_output(route: Path, fmt: ExportFormat) -> Path:
+    """Beside the route, its name with the format's suffix (route.geojson -> route.plan)."""
+    return route.with_suffix(fmt.value)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    fmt = ExportFormat[args.format.upper()]
+    if args.firmware is not None and fmt is not ExportFormat.PLAN:
+        raise UsageError(f"--firmware: only --format plan names a firmware, not {args.format}")
+    route = Path(args.route)
+    out = output_file(args.output, default_output(route, fmt))
+    if out.exists() and route.exists() and out.resolve() == route.resolve():
+        raise UsageError(f"-o: {out} is the route being exported; give another file name")
+    from scenarios import load_scenario, resolve_scenario
+
+    scenario = load_scenario(resolve_scenario(args.scenario))  # refused before the planner loads
+    # the stages only now: a bad flag or scenario is refused without loading numba
+    from planner import waypoints_to_geojson
+    from planner.exchange import (
+        Firmware,
+        HomePosition,
+        kml_text,
+        plan_document,
+        scenario_geofence,
+        wpl_text,
+    )
+    from scenarios.frame import local_to_lonlat
+
+    firmware = Firmware[(args.firmware or "ardupilot").upper()]
+    flown, waypoints = route_for_flight(
+        scenario, args.route, skip_unsupported=args.skip_unsupported
+    )
+    lon, lat = local_to_lonlat(waypoints[:, 0], waypoints[:, 1], flown.origin)
+    alt = waypoints[:, 2]
+    lat_lon_alt = [(float(a), float(b), float(h)) for a, b, h in zip(lat, lon, alt, strict=True)]
+    home = HomePosition(lat_lon_alt[0][0], lat_lon_alt[0][1], HOME_ALT_M)
+    what = f"{len(lat_lon_alt)} waypoints above mean sea level"
+    if fmt is ExportFormat.PLAN:
+        fence = scenario_geofence(flown)
+        doc = plan_document(
+            lat_lon_alt,
+            home=home,
+            cruise_speed_mps=flown.mission.airspeed_mps,
+            firmware=firmware,
+            fence=fence,
+        )
+        text = json.dumps(doc, indent=4) + "\n"
+        what += (
+            f", {firmware.name.lower()}, geofence: {len(fence.inclusion)} inclusion and"
+            f" {len(fence.exclusion)} exclusion polygon(s)"
+        )
+    elif fmt is ExportFormat.WPL:
+        text = wpl_text(lat_lon_alt, home)
+    elif fmt is ExportFormat.KML:
+        text = kml_text(flown, [(b, a, h) for a, b, h in lat_lon_alt])
+    else:
+        doc = waypoints_to_geojson(
+            flown,
+            np.asarray(waypoints),
+            {"source": str(route), "airspeed_mps": flown.mission.airspeed_mps},
+        )
+        text = json.dumps(doc, indent=2) + "\n"
+    with atomic_output(out) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    say(f"{fmt.name.lower()}: {out} ({what})")
+    return EXIT_OK
