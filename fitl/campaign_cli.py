@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from .api import check_aircraft, check_route_endpoints
+from .api import check_aircraft
 from .campaign import CampaignProgress, Engine, SweepResult, ray_available, sweep
 from .commands import _aircraft_dir, _load, plan_to_file
 from .condition_flags import override_validation
@@ -78,10 +77,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         check_aircraft(model, aircraft_dir, "--aircraft")
     out_dir = output_dir(args.output, default_run_dir(f"{scenario.name}-sweep"))
     if args.route is not None:
-        from planner import read_route
+        from .route_input import route_for_flight
 
-        waypoints = read_route(Path(args.route), scenario)
-        check_route_endpoints(scenario, waypoints, args.route)
+        scenario, waypoints = route_for_flight(
+            scenario, args.route, skip_unsupported=args.skip_unsupported
+        )
     else:
         ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
         if not ok or waypoints is None:

@@ -123,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scenario", nargs="?", help=scen_help + "; default: the bundled default")
     p.add_argument("--route", help="fly this route (any format `fitl fly` takes); default: plan")
+    p.add_argument("--skip-unsupported", action="store_true", help=SKIP_HELP)
     p.add_argument(
         "-o",
         "--output",

@@ -320,6 +320,15 @@ def test_qgc_plan_is_refused_without_the_flag(sitl, tmp_path, capsys) -> None:
     assert "terrain" in err and "--skip-unsupported" in err
 
 
+def test_sweep_takes_ground_station_routes_as_fly_does(tmp_path, capsys) -> None:
+    plan = shared_plan()
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(SITL_SCENARIO), "--route", str(plan), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and not out.exists()
+    assert err.startswith(f"fitl sweep: {plan}: item 4 (MAV_CMD_NAV_LOITER_TURNS (18)): ")
+
+
 def test_qgc_plan_with_the_flag_handles_every_item(sitl) -> None:
     plan = shared_plan()
     loaded = load_route(plan, sitl, skip_unsupported=True)
