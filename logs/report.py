@@ -44,6 +44,7 @@ from .chainage import chainage_m, km_span_text, tick_spacing_m
 from .checks import CheckReport, Track, Violation, ViolationKind, separation_m
 from .errors import LogError
 from .layers import LAYER_COLOURS, LayerKind, coverage_holes
+from .plannedroute import planned_route
 from .reader import FlightLog
 
 MAX_PLAN_POINTS = 2000  # one SVG marker each: the page opens fast; violations drawn in full
@@ -150,41 +151,6 @@ def _area_trace(geom: shapely.Geometry, name: str, colour: str, opacity: float) 
             )
         )
     return traces
-
-
-def _planned_route_xyz(log: FlightLog) -> np.ndarray | None:
-    """The planned route of ``/route`` as (n x 3) local x, y (m) and altitude (m MSL; the
-    mission altitude for a 2D route), or None when the log has none."""
-    s = log.scenario_model
-    for feature in (log.route or {}).get("features", []):
-        props = feature.get("properties") or {}
-        geom = feature.get("geometry") or {}
-        if props.get("kind") != LayerKind.ROUTE.value or geom.get("type") != "LineString":
-            continue
-        try:
-            coords = [
-                [*p[:2], p[2] if len(p) > 2 else s.mission.altitude_m] for p in geom["coordinates"]
-            ]
-            c = np.asarray(coords, dtype=float).reshape(-1, 3)
-        except (TypeError, ValueError):
-            return None  # a foreign writer's odd /route is not drawn; the checks never used it
-        if len(c) < 2 or not np.isfinite(c).all():
-            return None
-        x, y = lonlat_to_local(c[:, 0], c[:, 1], s.origin)
-        return np.column_stack([x, y, c[:, 2]])
-    return None
-
-
-def route_altitude_m(route_xyz: np.ndarray | None, default_m: float, x_m, y_m) -> np.ndarray:
-    """The route's altitude (m) at each point's nearest route point: linear in distance along
-    the route between waypoints (SPEC.md "Flight log"); ``default_m`` without a route."""
-    x = np.asarray(x_m, dtype=float)
-    if route_xyz is None:
-        return np.full(x.shape, default_m)
-    line = shapely.LineString(route_xyz[:, :2])
-    along = chainage_m(line, x, y_m)
-    at_vertex = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(route_xyz[:, :2], axis=0).T))])
-    return np.interp(along, at_vertex, route_xyz[:, 2])
 
 
 def _buffer_at(track: Track, link: pd.DataFrame) -> np.ndarray:
@@ -299,17 +265,22 @@ def plan_figure(log: FlightLog, report: CheckReport) -> go.Figure:
         )
     )
     fig.add_trace(_km_ticks(s))
-    route = _planned_route_xyz(log)
+    route = planned_route(log.route, s.origin, str(log.path))
     if route is not None:
+        alt = (
+            route.alt_m
+            if route.alt_m is not None
+            else np.full(len(route.xy_m), s.mission.altitude_m)
+        )
         fig.add_trace(
             go.Scatter(
-                x=route[:, 0],
-                y=route[:, 1],
+                x=route.xy_m[:, 0],
+                y=route.xy_m[:, 1],
                 mode="lines+markers",
                 name="planned route",
                 line={"color": LAYER_COLOURS[LayerKind.ROUTE], "dash": "dash"},
                 marker={"size": 6},
-                customdata=route[:, 2],
+                customdata=alt,
                 hovertemplate="waypoint, %{customdata:.0f} m<extra></extra>",
             )
         )
@@ -494,7 +465,12 @@ def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
     _limit(fig, "separation", s.infrastructure.row_m, f"row_m {s.infrastructure.row_m:g}")
     _limit(fig, "separation", s.infrastructure.dof_m, f"dof_m {s.infrastructure.dof_m:g}")
 
-    wanted = route_altitude_m(_planned_route_xyz(log), s.mission.altitude_m, track.x_m, track.y_m)
+    route = planned_route(log.route, s.origin, str(log.path))
+    wanted = (
+        route.altitude_at_m(track.points, s.mission.altitude_m)
+        if route is not None
+        else np.full(len(t), s.mission.altitude_m)
+    )
     tol = s.mission.altitude_tol_m
     _line(fig, "altitude", t, wanted + tol, f"route +{tol:g} m", "#d62728", dash="dot", width=1)
     _line(fig, "altitude", t, wanted - tol, f"route -{tol:g} m", "#d62728", dash="dot", width=1)

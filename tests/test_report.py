@@ -237,15 +237,6 @@ def test_the_time_plots_show_each_quantity_against_its_limit(tmp_path):
     assert f"capacity {scenario.storage.capacity_mb:g} MB" in limits
 
 
-def test_route_altitude_is_linear_along_the_route_between_waypoints():
-    from logs.report import route_altitude_m
-
-    route = np.array([[0.0, 0.0, 100.0], [1000.0, 0.0, 200.0], [1000.0, 1000.0, 200.0]])
-    got = route_altitude_m(route, 150.0, [250.0, 500.0, 1100.0, 900.0], [10.0, -30.0, 500.0, -5])
-    assert got == pytest.approx([125.0, 150.0, 200.0, 190.0])
-    assert route_altitude_m(None, 150.0, [1.0, 2.0], [0.0, 0.0]) == pytest.approx([150.0, 150.0])
-
-
 @given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=3000), st.integers(4, 500))
 def test_decimation_keeps_the_extremes(values, cap):
     from logs.report import _minmax_indices
