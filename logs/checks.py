@@ -134,6 +134,8 @@ class CheckReport:
     violations: tuple[Violation, ...]
     metrics: dict[str, float | None]
     truncated: bool = False
+    # /events, each {"t_s", "level" (foxglove.LogLevel name), "message", "chainage_m"}
+    events: tuple[dict[str, Any], ...] = ()
     ok: bool = field(init=False)
 
     def __post_init__(self) -> None:
@@ -146,6 +148,7 @@ class CheckReport:
             "violations": [v.to_dict() for v in self.violations],
             "metrics": {k: _json_number(v) for k, v in self.metrics.items()},
             "truncated": self.truncated,
+            "events": list(self.events),
         }
 
     def summary_lines(self) -> list[str]:
@@ -675,6 +678,30 @@ def _with_chainage(found: list[Violation], track: Track, scenario: Scenario) -> 
     return out
 
 
+def _events(events: pd.DataFrame, track: Track, scenario: Scenario) -> tuple[dict[str, Any], ...]:
+    """``/events`` as plain data, each placed on the line: the chainage of the last known
+    position at or before it (the first one for an event before any), None without one."""
+    if events.empty:
+        return ()
+    t = events["t_s"].to_numpy(dtype=float)
+    along = np.full(len(t), np.nan)
+    known = np.flatnonzero(np.isfinite(track.x_m) & np.isfinite(track.y_m))
+    if len(known):
+        j = np.searchsorted(track.t_s[known], t, side="right") - 1
+        i = known[np.clip(j, 0, len(known) - 1)]
+        along = chainage_m(scenario.infrastructure.line, track.x_m[i], track.y_m[i])
+    levels = {int(lv): lv.name.lower() for lv in EventLevel}
+    return tuple(
+        {
+            "t_s": float(ti),
+            "level": levels.get(int(lv), str(lv)),
+            "message": str(msg),
+            "chainage_m": _json_number(a),
+        }
+        for ti, lv, msg, a in zip(t, events["level"], events["message"], along, strict=True)
+    )
+
+
 def check_log(log: FlightLog) -> CheckReport:
     """Run every check on ``log`` (geometry from its own ``/scenario``); sorted by start time."""
     scenario = log.scenario_model
@@ -698,4 +725,9 @@ def check_log(log: FlightLog) -> CheckReport:
     ]
     found.sort(key=lambda v: (v.t_start_s, v.kind.value))
     found = _with_chainage(found, track, scenario)
-    return CheckReport(tuple(found), metrics(track, link, scenario), truncated=log.truncated)
+    return CheckReport(
+        tuple(found),
+        metrics(track, link, scenario),
+        truncated=log.truncated,
+        events=_events(log.events, track, scenario),
+    )

@@ -618,22 +618,10 @@ def _conditions(log: FlightLog) -> str:
     return _table(["condition", "value"], rows)
 
 
-def _events_table(log: FlightLog, track: Track) -> str:
-    events = log.events
-    if events.empty:
+def _events_table(report: CheckReport) -> str:
+    if not report.events:
         return "<p>None logged.</p>"
-    t = events["t_s"].to_numpy(dtype=float)
-    along = np.full(len(t), np.nan)
-    finite = np.flatnonzero(np.isfinite(track.x_m) & np.isfinite(track.y_m))
-    if len(finite):
-        ft = track.t_s[finite]
-        j = finite[np.clip(np.searchsorted(ft, t), 0, len(finite) - 1)]
-        along = chainage_m(log.scenario_model.infrastructure.line, track.x_m[j], track.y_m[j])
-    levels = {0: "unknown", 1: "debug", 2: "info", 3: "warning", 4: "error", 5: "fatal"}
-    rows = [
-        [_num(ti), _km(a), levels.get(int(lv), str(lv)), str(msg)]
-        for ti, a, lv, msg in zip(t, along, events["level"], events["message"], strict=True)
-    ]
+    rows = [[_num(e["t_s"]), _km(e["chainage_m"]), e["level"], e["message"]] for e in report.events]
     return _table(["t (s)", "km", "level", "message"], rows)
 
 
@@ -748,7 +736,7 @@ ol.where button {{ font: inherit; cursor: pointer; background: #fff3f3;
 {plan}
 {times}
 <h3>Events</h3>
-{_events_table(log, track)}
+{_events_table(report)}
 {zoom_js}
 </body></html>
 """

@@ -94,3 +94,9 @@ def test_every_violation_carries_its_chainage(tmp_path):
     d = v.to_dict()
     assert {"chainage_m", "chainage_from_m", "chainage_to_m"} <= d.keys()
     assert "km 0.0-9.0" in "\n".join(report.summary_lines())
+    # and every event, at the last position logged at or before it
+    events = report.to_dict()["events"]
+    assert [e["message"] for e in events] == ["start of flight", "end of flight"]
+    assert events[0]["chainage_m"] == pytest.approx(0.0, abs=60.0)
+    assert events[-1]["chainage_m"] == pytest.approx(9000.0, abs=60.0)
+    assert events[0]["level"] == "info"
