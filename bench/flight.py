@@ -1,23 +1,36 @@
-"""Flight quality and speed: real JSBSim flights through flightsim.fly (issue 6 targets).
+"""Flight quality and speed: real JSBSim flights through flightsim.fly (issues 6 and 13).
 
-Run from the repository root: ``python -m bench.flight [-o bench/results/flight.txt]`` (as a
-module: run as a script, bench/logs.py would shadow the logs package).
+Run from the repository root: ``python -m bench.flight [-o bench/results/flight.txt]``
+(``--part lateral|vertical|models|speed`` for one part; as a module: run as a script,
+bench/logs.py would shadow the logs package). Several minutes on a light machine.
 
-- straight legs, zero wind: cross-track RMS after capture (target <= 2 m);
-- fly-by turns of max_turn at 50 m/s (c172x): largest distance from the route polyline
-  (target <= 25 m), and with a 10 m/s wind from four directions (target <= 35 m);
-- the same route by c172x and by J3Cub: completes without loss of control;
-- speed: a full flight of the default scenario against bare JSBSim stepping the same aircraft
-  for the same simulated time at the same rate, measured in one run (best of SPEED_RUNS each,
-  interleaved, so that a busy spell of a shared machine hits all three alike).
+- lateral: straight legs in calm air, cross-track RMS after capture (target <= 2 m); fly-by turns
+  of max_turn at 50 m/s (c172x): largest distance from the route (target <= 25 m), and with a
+  10 m/s wind from four directions (target <= 35 m);
+- vertical: a route climbing 500 m and descending 500 m (2.5% gradients, a turn at the top),
+  every aircraft the models part finds flyable: largest altitude error against the route's
+  (target: within mission.altitude_tol_m throughout) and the airspeed range (a climb does not
+  cost airspeed, a descent does not overspeed);
+- models: every aircraft the jsbsim package ships, on every bundled scenario, at the scenario's
+  airspeed or else the lowest of CANDIDATE_MPS its envelope check accepts: refused before flight
+  (the reason) / flies clean / fails (the violations); powerline also in a 10 m/s wind. Target:
+  every model that is not refused flies powerline clean in both, max cross-track <= 25 m;
+- speed: a whole flight of the default scenario (fly()'s wall time: the envelope check, the
+  flight and its log; no process start-up) against bare JSBSim stepping the same aircraft for
+  the same simulated seconds with output directives disabled, best of SPEED_RUNS each,
+  interleaved, as a ratio in one run (target <= 1.25); then the same on one core (`taskset -c
+  0`, target <= 1.5). The load average is printed beside the figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import platform
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -25,17 +38,24 @@ from pathlib import Path
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString
+from shapely.geometry import LineString, Point
 
 from bench._common import bare_simulator, emit
-from flightsim import FlightEnd, fly, loop
-from logs import read_log
-from scenarios import load_scenario, parse_scenario, resolve_scenario
+from flightsim import FlightEnd, FlightError, check_envelope, fly, loop
+from logs import check_log, read_log
+from planner import PlanStatus, plan
+from scenarios import bundled_scenarios, load_scenario, parse_scenario, resolve_scenario
+from scenarios.loader import available_aircraft
 from scenarios.model import Scenario
 
 TURN_DEG = 30.0
 LEG_M = 1500.0
 SPEED_RUNS = 5  # a shared 2-core machine: the best of a few runs is the machine's own speed
+CANDIDATE_MPS = (45.0, 50.0, 55.0, 60.0)  # above 60 m/s a 60-300 m corridor is no place to fly
+CROSSTRACK_TARGET_M = 25.0
+CLIMB_M = 500.0
+CLIMB_GRADIENT = 0.025
+WIND = (10.0, 270.0)
 
 
 def bench_scenario(model: str, airspeed_mps: float) -> Scenario:
@@ -44,7 +64,7 @@ def bench_scenario(model: str, airspeed_mps: float) -> Scenario:
             "name": "bench-flight",
             "crs": "local",
             "origin": [10.0, 50.0],
-            "infrastructure": {"line": [[-2000.0, 600.0], [14000.0, 600.0]], "row_m": 0,
+            "infrastructure": {"line": [[-2000.0, 600.0], [60000.0, 600.0]], "row_m": 0,
                                "dof_m": 5000},
             "mission": {"start": [0.0, 0.0], "goal": [9000.0, 0.0], "altitude_m": 150,
                         "airspeed_mps": airspeed_mps},
@@ -53,6 +73,17 @@ def bench_scenario(model: str, airspeed_mps: float) -> Scenario:
         "bench-flight",
         None,
     )  # fmt: skip
+
+
+def with_goal(scenario: Scenario, route: np.ndarray) -> Scenario:
+    """``scenario`` with its goal at the route's end (a bench route is not a planned one)."""
+    goal = (float(route[-1, 0]), float(route[-1, 1]))
+    return dataclasses.replace(scenario, mission=dataclasses.replace(scenario.mission, goal=goal))
+
+
+def at_airspeed(scenario: Scenario, airspeed_mps: float) -> Scenario:
+    mission = dataclasses.replace(scenario.mission, airspeed_mps=airspeed_mps)
+    return dataclasses.replace(scenario, mission=mission)
 
 
 def zigzag_route() -> np.ndarray:
@@ -73,13 +104,30 @@ def straight_route() -> np.ndarray:
     return np.array([[0.0, 0.0], [4000.0, 0.0], [8000.0, 1000.0]])
 
 
+def climb_route(base_m: float) -> np.ndarray:
+    """Up CLIMB_M at CLIMB_GRADIENT, a 20-degree turn at the top, down again (x_m, y_m, alt_m)."""
+    run_m = CLIMB_M / CLIMB_GRADIENT
+    turn = math.radians(20.0)
+    top = (run_m, 0.0)
+    end = (top[0] + run_m * math.cos(turn), run_m * math.sin(turn))
+    return np.array(
+        [
+            [0.0, 0.0, base_m],
+            [1000.0, 0.0, base_m],  # level first: the climb starts from a settled trim
+            [top[0], top[1], base_m + CLIMB_M],
+            [end[0], end[1], base_m],
+            [end[0] + 1000.0 * math.cos(turn), end[1] + 1000.0 * math.sin(turn), base_m],
+        ]
+    )
+
+
 def track(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     st = read_log(path).frames["/aircraft/state"]
     return st.t_s.to_numpy(), st.x_m.to_numpy(), st.y_m.to_numpy()
 
 
 def max_distance_m(route: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
-    return float(shapely.distance(shapely.points(x, y), LineString(route)).max())
+    return float(shapely.distance(shapely.points(x, y), LineString(route[:, :2])).max())
 
 
 def straight_rms_m(route: np.ndarray, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
@@ -95,19 +143,23 @@ def straight_rms_m(route: np.ndarray, t: np.ndarray, x: np.ndarray, y: np.ndarra
     return float(np.sqrt(np.mean(d[keep] ** 2)))
 
 
-def quality(out: list[str], tmp: Path) -> bool:
+def verdict(good: bool) -> str:
+    return "PASS" if good else "FAIL"
+
+
+def lateral(out: list[str], tmp: Path) -> bool:
     ok = True
     route = straight_route()
     path = tmp / "straight.mcap"
-    outcome = fly(bench_scenario("c172x", 50.0), route, path)
+    outcome = fly(with_goal(bench_scenario("c172x", 50.0), route), route, path)
     rms = straight_rms_m(route, *track(path))
     good = outcome.end is FlightEnd.GOAL_REACHED and rms <= 2.0
     ok &= good
     out.append(f"straight legs, c172x 50 m/s, no wind: cross-track RMS after capture "
-               f"{rms:.2f} m (target <= 2)  {'PASS' if good else 'FAIL'}")  # fmt: skip
+               f"{rms:.2f} m (target <= 2)  {verdict(good)}")  # fmt: skip
 
     route = zigzag_route()
-    sc = bench_scenario("c172x", 50.0)
+    sc = with_goal(bench_scenario("c172x", 50.0), route)
     path = tmp / "turns.mcap"
     outcome = fly(sc, route, path)
     _, x, y = track(path)
@@ -115,7 +167,7 @@ def quality(out: list[str], tmp: Path) -> bool:
     good = outcome.end is FlightEnd.GOAL_REACHED and worst <= 25.0
     ok &= good
     out.append(f"fly-by turns of {TURN_DEG:g} deg, c172x 50 m/s, no wind: max distance from "
-               f"route {worst:.1f} m (target <= 25)  {'PASS' if good else 'FAIL'}")  # fmt: skip
+               f"route {worst:.1f} m (target <= 25)  {verdict(good)}")  # fmt: skip
     for from_deg in (0.0, 90.0, 180.0, 270.0):
         outcome = fly(sc, route, path, wind=(10.0, from_deg))
         _, x, y = track(path)
@@ -123,83 +175,213 @@ def quality(out: list[str], tmp: Path) -> bool:
         good = outcome.end is FlightEnd.GOAL_REACHED and worst <= 35.0
         ok &= good
         out.append(f"  with 10 m/s wind from {from_deg:3.0f} deg: max distance {worst:.1f} m "
-                   f"(target <= 35)  {'PASS' if good else 'FAIL'}")  # fmt: skip
-
-    for model, speed in (("c172x", 40.0), ("J3Cub", 25.0)):
-        path = tmp / f"{model}.mcap"
-        outcome = fly(bench_scenario(model, speed), route, path)
-        _, x, y = track(path)
-        good = outcome.end is FlightEnd.GOAL_REACHED
-        ok &= good
-        out.append(f"same route by {model} at {speed:g} m/s: {outcome.end.value}, "
-                   f"max distance {max_distance_m(route, x, y):.1f} m, "
-                   f"{outcome.duration_s:.0f} s  {'PASS' if good else 'FAIL'}")  # fmt: skip
+                   f"(target <= 35)  {verdict(good)}")  # fmt: skip
     return ok
+
+
+def shipped_models() -> list[str]:
+    return available_aircraft()
+
+
+def choose_airspeed(scenario: Scenario, model: str) -> tuple[float | None, str]:
+    """(airspeed the model can hold on this scenario, or None; the refusal at the scenario's
+    own airspeed)."""
+    first = check_envelope(scenario, model)
+    if first.flyable:
+        return scenario.mission.airspeed_mps, ""
+    for v in CANDIDATE_MPS:
+        if (
+            v > scenario.mission.airspeed_mps
+            and check_envelope(at_airspeed(scenario, v), model).flyable
+        ):
+            return v, ""
+    return None, first.reason
+
+
+def fly_and_judge(
+    scenario: Scenario, route: np.ndarray, path: Path, model: str, wind: tuple[float, float]
+) -> tuple[str, float, float]:
+    """(verdict words, max cross-track m, max altitude error m) of one flight."""
+    try:
+        outcome = fly(scenario, route, path, aircraft_model=model, wind=wind)
+    except FlightError as e:
+        return f"refused in flight ({e})", math.nan, math.nan
+    log = read_log(path)
+    report = check_log(log)
+    st = log.frames["/aircraft/state"]
+    xt = float(np.nanmax(np.abs(st.crosstrack_m.to_numpy())))
+    alt_err = float(np.nanmax(np.abs(st.alt_m.to_numpy() - scenario.mission.altitude_m)))
+    if report.ok:
+        return "clean", xt, alt_err
+    kinds = sorted({v.kind.value for v in report.violations})
+    return f"fails ({', '.join(kinds)}; {outcome.end.value})", xt, alt_err
+
+
+def models(out: list[str], tmp: Path) -> tuple[bool, dict[str, float]]:
+    """The model table; returns (target met, {flyable model: its powerline airspeed})."""
+    ok = True
+    flyable: dict[str, float] = {}
+    scenarios = {name: load_scenario(path) for name, path in bundled_scenarios().items()}
+    routes = {}
+    for name, sc in scenarios.items():
+        result = plan(sc)
+        routes[name] = result.waypoints_m if result.status is PlanStatus.FOUND else None
+    out.append("")
+    out.append("every aircraft the jsbsim package ships, on every bundled scenario (its own "
+               "wind; powerline also in a 10 m/s wind from 270 deg)")  # fmt: skip
+    out.append(f"  airspeed: the scenario's, else the lowest of {CANDIDATE_MPS} m/s the envelope "
+               "check accepts; xt = max cross-track, m")  # fmt: skip
+    counts = {"refused": 0, "clean": 0, "fails": 0}
+    for model in shipped_models():
+        t0 = time.perf_counter()
+        cells = []
+        for name, sc in scenarios.items():
+            v, why = choose_airspeed(sc, model)
+            if v is None:
+                cells.append(f"{name}: refused ({why})")
+                counts["refused"] += 1
+                continue
+            if routes[name] is None:
+                cells.append(f"{name}: no route planned")
+                continue
+            flown = at_airspeed(sc, v)
+            winds = [(sc.sim.wind_mps, sc.sim.wind_from_deg)]
+            if name == "powerline":
+                winds.append(WIND)
+                flyable[model] = v
+            for wind in winds:
+                words, xt, _ = fly_and_judge(flown, routes[name], tmp / "m.mcap", model, wind)
+                counts["clean" if words == "clean" else "fails"] += 1
+                label = f"{name} {v:g} m/s wind {wind[0]:g}"
+                cells.append(f"{label}: {words}, xt {xt:.1f}")
+                if name == "powerline":
+                    good = words == "clean" and xt <= CROSSTRACK_TARGET_M
+                    ok &= good
+                    cells[-1] += f"  {verdict(good)}"
+        out.append(f"{model} ({time.perf_counter() - t0:.0f} s)")
+        out.extend(f"    {c}" for c in cells)
+        print("\n".join(out[-len(cells) - 1 :]), file=sys.stderr, flush=True)
+    out.append(f"  cells: {counts['refused']} refused before flight, {counts['clean']} flights "
+               f"clean, {counts['fails']} flights with violations")  # fmt: skip
+    out.append(f"  target: every model not refused flies powerline clean at 0 and 10 m/s, xt <= "
+               f"{CROSSTRACK_TARGET_M:g} m  {verdict(ok)}")  # fmt: skip
+    return ok, flyable
+
+
+def vertical(out: list[str], tmp: Path, flyable: dict[str, float]) -> bool:
+    ok = True
+    out.append("")
+    out.append(f"climb {CLIMB_M:g} m and descend {CLIMB_M:g} m at {CLIMB_GRADIENT:.1%} from 150 m "
+               "(calm air): max altitude error against the route's, airspeed range")  # fmt: skip
+    for model, v in flyable.items():
+        route = climb_route(150.0)
+        sc = with_goal(bench_scenario(model, v), route)
+        tol = sc.mission.altitude_tol_m
+        path = tmp / "climb.mcap"
+        try:
+            outcome = fly(sc, route, path)
+        except FlightError as e:
+            out.append(f"  {model} {v:g} m/s: refused ({e})  FAIL")
+            ok = False
+            continue
+        st = read_log(path).frames["/aircraft/state"]
+        line = LineString(route)  # 3D: shapely interpolates z along it
+        want = np.array([line.interpolate(line.project(Point(x, y))).z
+                         for x, y in zip(st.x_m, st.y_m, strict=True)])  # fmt: skip
+        err = float(np.max(np.abs(st.alt_m.to_numpy() - want)))
+        env = check_envelope(sc)
+        good = outcome.end is FlightEnd.GOAL_REACHED and err <= tol
+        ok &= good
+        out.append(f"  {model} {v:g} m/s (climb limit {env.max_climb_mps:.1f} m/s, needs "
+                   f"{CLIMB_GRADIENT * v:.1f}): max altitude error {err:.1f} m (tol {tol:g}), "
+                   f"airspeed {st.airspeed_mps.min():.1f}-{st.airspeed_mps.max():.1f} m/s, "
+                   f"{outcome.end.value}  {verdict(good)}")  # fmt: skip
+    return ok
+
+
+def default_route(scenario: Scenario) -> np.ndarray:
+    result = plan(scenario)
+    if result.status is not PlanStatus.FOUND:
+        raise SystemExit(f"bench: no route on {scenario.name}: {result.reason}")
+    return result.waypoints_m
 
 
 def speed(out: list[str], tmp: Path) -> None:
     scenario = load_scenario(resolve_scenario(None))
-    try:
-        from planner import PlanStatus, plan
-
-        result = plan(scenario)
-        route = result.waypoints_m if result.status is PlanStatus.FOUND else None
-        source = f"planned ({len(route)} waypoints)" if route is not None else "no route"
-    except ImportError:
-        route = None
-    if route is None:  # fall back to a hand-made route 150 m right of the line
-        coords = np.array(scenario.infrastructure.line.offset_curve(-150.0).coords)
-        route = np.vstack([scenario.mission.start, coords[1:-1], scenario.mission.goal])
-        source = "hand-made offset route"
+    route = default_route(scenario)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     load0 = os.getloadavg()[0]
-    walls: dict[str, list[float]] = {"in-process log": [], "log in a child process": []}
-    bares = []
-    default_mode = loop.LOG_IN_CHILD
-    try:
-        for _ in range(SPEED_RUNS):
-            for mode, runs in walls.items():
-                child = mode != "in-process log"
-                loop.LOG_IN_CHILD = child
-                outcome = fly(scenario, route, tmp / "default.mcap")
-                runs.append(outcome.wall_time_s)
-            steps = round(outcome.duration_s * scenario.sim.rate_hz)
-            sim = bare_simulator(scenario)
-            t0 = time.perf_counter()
-            sim.run(steps)
-            bares.append(time.perf_counter() - t0)
-    finally:
-        loop.LOG_IN_CHILD = default_mode
-    bare_s = min(bares)
-    km = outcome.distance_m / 1000
-    out.append(f"default scenario ({scenario.name}, {scenario.aircraft.model}, "
-               f"{scenario.sim.rate_hz:g} Hz, {source}): {outcome.end.value}, "
-               f"{outcome.duration_s:.0f} s simulated, {km:.2f} km")  # fmt: skip
-    out.append(f"  load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end "
-               f"({os.cpu_count()} cores); best of {SPEED_RUNS} interleaved runs each")  # fmt: skip
-    out.append(f"  bare JSBSim, same steps: {bare_s:.2f} s ({steps / bare_s:,.0f} steps/s; runs "
+    walls: list[float] = []
+    bares: list[float] = []
+    for _ in range(SPEED_RUNS):
+        outcome = fly(scenario, route, tmp / "default.mcap")
+        walls.append(outcome.wall_time_s)
+        steps = round(outcome.duration_s * scenario.sim.rate_hz)
+        sim = bare_simulator(scenario)
+        t0 = time.perf_counter()
+        sim.run(steps)
+        bares.append(time.perf_counter() - t0)
+    bare_s, best = min(bares), min(walls)
+    mode = "log in a child process" if loop.LOG_IN_CHILD else "log in-process"
+    target = 1.25 if cores and cores > 1 else 1.5
+    out.append(f"  on {cores} core(s), {mode}: {outcome.duration_s:.0f} s simulated, "
+               f"{outcome.distance_m / 1000:.2f} km, {outcome.end.value}; load average "
+               f"{load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end")  # fmt: skip
+    out.append(f"    bare JSBSim, same steps: {bare_s:.2f} s (runs "
                f"{', '.join(f'{v:.2f}' for v in bares)})")  # fmt: skip
-    for mode, runs in walls.items():
-        best = min(runs)
-        out.append(f"  flight, {mode}: {best:.2f} s (runs {', '.join(f'{v:.2f}' for v in runs)}): "
-                   f"real-time factor {outcome.duration_s / best:.0f}x, ratio to bare JSBSim "
-                   f"{best / bare_s:.2f} (target <= 1.25)")  # fmt: skip
-    out.append(
-        "  fly() writes the log in a child process where fork and a second core exist, "
-        "else in-process"
+    out.append(f"    flight: {best:.2f} s (runs {', '.join(f'{v:.2f}' for v in walls)}): ratio to "
+               f"bare JSBSim {best / bare_s:.2f} (target <= {target:g})  "
+               f"{verdict(best / bare_s <= target)}")  # fmt: skip
+
+
+def speed_parts(out: list[str], tmp: Path) -> None:
+    scenario = load_scenario(resolve_scenario(None))
+    out.append("")
+    out.append(f"speed: default scenario ({scenario.name}, {scenario.aircraft.model}, "
+               f"{scenario.sim.rate_hz:g} Hz), best of {SPEED_RUNS} interleaved runs; fly()'s wall "
+               "time includes its envelope check (about 45 s simulated)")  # fmt: skip
+    speed(out, tmp)
+    taskset = shutil.which("taskset")
+    if taskset is None:
+        out.append("  one core: taskset not found, not measured")
+        return
+    done = subprocess.run(
+        [taskset, "-c", "0", sys.executable, "-m", "bench.flight", "--part", "speed-here"],
+        capture_output=True,
+        text=True,
+        check=False,
     )
+    out.extend(done.stdout.splitlines() or [f"  one core: failed: {done.stderr.strip()}"])
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--output", type=Path, help="also write the results here")
+    parser.add_argument(
+        "--part", choices=["all", "lateral", "models", "speed", "speed-here"], default="all"
+    )
     args = parser.parse_args()
-    out = [
-        f"bench/flight.py  {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}  "
-        f"python {platform.python_version()}  {platform.machine()}"
-    ]
-    with tempfile.TemporaryDirectory() as tmp:
-        ok = quality(out, Path(tmp))
-        speed(out, Path(tmp))
+    out: list[str] = []
+    ok = True
+    with tempfile.TemporaryDirectory() as tmp_dir:
+        tmp = Path(tmp_dir)
+        if args.part == "speed-here":  # the one-core child of the speed part
+            speed(out, tmp)
+            print("\n".join(out))
+            return 0
+        out.append(
+            f"bench/flight.py  {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}  "
+            f"python {platform.python_version()}  {platform.machine()}  "
+            f"load average {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)"
+        )
+        if args.part in ("all", "lateral"):
+            ok &= lateral(out, tmp)
+        if args.part in ("all", "models"):
+            models_ok, flyable = models(out, tmp)
+            ok &= models_ok
+            ok &= vertical(out, tmp, flyable)
+        if args.part in ("all", "speed"):
+            speed_parts(out, tmp)
     emit(out, args.output)
     return 0 if ok else 1
 

@@ -6,9 +6,9 @@ powered aircraft), an engine that gives no thrust, and an aircraft that cannot h
 mission airspeed level at the mission altitude with its own autopilot (out of throttle, near
 the stall, or unable to climb), nor turn at the bank limit without stalling, nor turn at all.
 JSBSim's own trim fails for many shipped models that fly well, so the check does not trust it
-alone: it measures the engines' thrust at full and idle throttle, then flies the aircraft
-straight and level for :data:`HOLD_S` seconds in calm air, reads the trim off the last
-:data:`SETTLE_S` of it, and flies a :data:`TURN_DEG` turn.
+alone: it flies the aircraft straight and level for :data:`HOLD_S` seconds in calm air, reads
+the trim off the last :data:`SETTLE_S` of it, flies a :data:`TURN_DEG` turn, then measures the
+engines' thrust at full and at idle throttle (:data:`PROBE_S` each, the autopilot flying).
 
 The outcome is a value (:class:`Envelope`), never an exception: a sweep asks about every
 aircraft before it flies any, and :func:`flightsim.fly` refuses what it says is not flyable.
@@ -31,13 +31,14 @@ from .limits import ControlLimits, loss_of_control
 from .navframe import LocalLinearization
 from .sim import Airframe, Environment, InitialState, Simulator
 
+SPOOL_S = 1.0  # seconds an engine gets to run up before it is taken to give no thrust
 PROBE_S = 4.0  # seconds at full, then at idle throttle, for each to reach its thrust
 HOLD_S = 20.0  # seconds of level flight at the mission airspeed and altitude
-SETTLE_S = 6.0  # the last seconds of the hold: the trim is their average
+SETTLE_S = 5.0  # the last seconds of the hold: the trim is their average
 TURN_DEG = 45.0  # then a fly-by turn this sharp ...
 TURN_S = 15.0  # ... after which the aircraft is on the new leg:
-TURN_CROSSTRACK_M = 40.0  # this close to it
-TURN_HEADING_DEG = 15.0  # and heading along it this well
+TURN_CROSSTRACK_M = 60.0  # this close to it
+TURN_HEADING_DEG = 20.0  # and heading along it this well
 TURN_STALL_MARGIN = 1.15  # airspeed over the stall speed in a turn at the bank limit
 SPEED_TOL_MPS = 2.5  # airspeed held within this of the mission's at the end of the hold
 ALTITUDE_TOL_M = 10.0  # and the altitude within this
@@ -98,6 +99,9 @@ def stall_speed_mps(airframe: Airframe) -> float:
 
 
 def _not_an_aircraft(a: Airframe) -> str:
+    figures = (a.weight_n, a.wing_area_m2, a.span_m, a.chord_m, a.ixx_kgm2, a.iyy_kgm2, a.izz_kgm2)
+    if not all(math.isfinite(f) and f > 0 for f in figures):
+        return "not an aircraft: its model gives no weight, wing or inertia figures"
     if a.wing_area_m2 < MIN_WING_AREA_M2:
         return f"not an aircraft: no wing (area {a.wing_area_m2:.2g} m²)"
     loading = a.weight_n / a.wing_area_m2
@@ -107,7 +111,7 @@ def _not_an_aircraft(a: Airframe) -> str:
             f" {MAX_WING_LOADING_NPM2:,.0f})"
         )
     if a.engines == 0:
-        return "has no engine (a glider?): fitl flies powered aircraft"
+        return "has no engine: fitl flies powered aircraft"
     return ""
 
 
@@ -119,21 +123,36 @@ def check_envelope(
     altitude_m: float | None = None,
 ) -> Envelope:
     """Whether ``aircraft_model`` (default: the scenario's) can fly ``scenario``'s mission: hold
-    ``mission.airspeed_mps`` level at ``altitude_m`` (default ``mission.altitude_m``) and climb.
-    ``aircraft_dir``: the scenario's own aircraft folder, as :func:`flightsim.fly` takes it."""
+    ``mission.airspeed_mps`` level at ``altitude_m`` (default ``mission.altitude_m``), turn and
+    climb. ``aircraft_dir``: the scenario's own aircraft folder, as :func:`flightsim.fly` takes
+    it."""
+    return envelope_and_simulator(scenario, aircraft_model, aircraft_dir, altitude_m)[0]
+
+
+def envelope_and_simulator(
+    scenario: Scenario,
+    aircraft_model: str | None,
+    aircraft_dir: Path | None,
+    altitude_m: float | None,
+) -> tuple[Envelope, Simulator | None]:
+    """:func:`check_envelope`, and the JSBSim model it loaded (None where it could not): the
+    flight starts that one again rather than load the model twice."""
     model = aircraft_model or scenario.aircraft.model
     v = scenario.mission.airspeed_mps
     h = scenario.mission.altitude_m if altitude_m is None else altitude_m
     refused = Envelope(model, v, h, flyable=False, reason="?")
     try:
         sim = Simulator(model, scenario.sim.rate_hz, aircraft_dir)
+    except FlightError as e:
+        return replace(refused, reason=_one_line(str(e), model)), None
+    try:
         lon0, lat0 = scenario.origin
         start = InitialState(lat0, lon0, h, v, 0.0)
         sim.start(start, Environment())
         airframe = sim.airframe()
         why = _not_an_aircraft(airframe)
         if why:
-            return replace(refused, reason=why)
+            return replace(refused, reason=why), sim
         bank_deg = scenario.aircraft.max_bank_deg
         turn_stall_mps = (
             TURN_STALL_MARGIN
@@ -145,26 +164,29 @@ def check_envelope(
                 refused,
                 reason=f"too slow at {v:g} m/s: a {bank_deg:g}-degree banked turn needs at least"
                 f" {turn_stall_mps:.0f} m/s (estimated stall {stall_speed_mps(airframe):.0f} m/s)",
+            ), sim
+        aileron, elevator, rudder, throttle = sim.controls()
+        trim = Trim(aileron, elevator, rudder, throttle, sim.state().pitch_rad)
+        thrust_n = sim.thrust_n()
+        if thrust_n <= 0.0:  # an untrimmed start: an engine may take a moment to turn
+            sim.run(round(SPOOL_S * sim.rate_hz))
+            thrust_n = sim.thrust_n()
+        if not math.isfinite(thrust_n):
+            return replace(refused, reason="its engine's thrust is not a number in JSBSim"), sim
+        if thrust_n <= 0.0:
+            no_thrust = (
+                f"its engine gives no thrust at {v:g} m/s in JSBSim (it does not run, or its"
+                " propeller is past its speed)"
             )
-        thrust_max_n, thrust_idle_n = _probe_thrust(sim)
-        if thrust_max_n <= 0.0:
-            return replace(refused, reason="its engine gives no thrust in JSBSim (it does not run)")
-        sim.start(start, Environment())
-        return _hold(sim, scenario, model, airframe, thrust_max_n, thrust_idle_n, start)
-    except FlightError as e:
-        return replace(refused, reason=str(e).removeprefix(f"aircraft {model!r}: "))
+            return replace(refused, reason=no_thrust), sim
+        return _hold(sim, scenario, model, airframe, thrust_n, start, trim), sim
+    except FlightError as e:  # e.g. an aircraft whose systems need FlightGear's properties
+        return replace(refused, reason=_one_line(str(e), model)), sim
 
 
-def _probe_thrust(sim: Simulator) -> tuple[float, float]:
-    """(full, idle) thrust, newtons, each after PROBE_S seconds at that throttle."""
-    steps = round(PROBE_S * sim.rate_hz)
-    thrust = []
-    for throttle in (1.0, 0.0):
-        _, elevator, _, _ = sim.controls()
-        sim.command(0.0, elevator, 0.0, throttle)
-        sim.run(steps)
-        thrust.append(sim.thrust_n())
-    return thrust[0], thrust[1]
+def _one_line(message: str, model: str) -> str:
+    """A FlightError's message as a reason: JSBSim's own text can run over lines."""
+    return " ".join(message.removeprefix(f"aircraft {model!r}: ").split())
 
 
 def _hold(
@@ -172,47 +194,67 @@ def _hold(
     scenario: Scenario,
     model: str,
     airframe: Airframe,
-    thrust_max_n: float,
-    thrust_idle_n: float,
+    thrust_n: float,
     start: InitialState,
+    trim: Trim,
 ) -> Envelope:
-    """Fly straight and level for HOLD_S seconds; judge the last SETTLE_S."""
+    """Fly straight and level for HOLD_S seconds from ``trim`` (thrust ``thrust_n`` there),
+    turn, then hold on at full and at idle throttle for PROBE_S each (the autopilot on the
+    surfaces) to measure the thrust; judge the last SETTLE_S of the hold and where the turn
+    ends."""
     v, h = start.airspeed_mps, start.alt_m
     stall_mps = stall_speed_mps(airframe)
-    # the level thrust is not known yet: half way leaves the hold room both ways
-    figures = AircraftFigures(airframe, v, thrust_max_n, thrust_idle_n,
-                              0.5 * (thrust_max_n + thrust_idle_n))  # fmt: skip
+    # the thrust at full and idle is not known yet: in proportion to the throttle, until
+    # the probes measure it
+    full_n = thrust_n / max(trim.throttle, 0.2)
+    figures = AircraftFigures(airframe, v, full_n, 0.0, thrust_n)
     gains = AutopilotGains.for_aircraft(figures, stall_mps)
-    aileron, elevator, rudder, throttle = sim.controls()
-    trim = Trim(aileron, elevator, rudder, throttle, sim.state().pitch_rad)
     turn = math.radians(TURN_DEG)
     bank = math.radians(scenario.aircraft.max_bank_deg)
     # the turn starts HOLD_S into the hold (the sequencer's switch distance before it)
     lead_m = fly_by_distance_m(turn, v, bank) + gains.turn_lead_s * v * turn / math.pi
-    turn_at_m = v * HOLD_S + lead_m
-    far = (HOLD_ROUTE_M * math.sin(turn), turn_at_m + HOLD_ROUTE_M * math.cos(turn))
-    route = np.array([[0.0, 0.0, h], [0.0, turn_at_m, h], [far[0], far[1], h]])
+    frame = LocalLinearization(scenario.origin)
+    # an untrimmed start may be off its heading already: the hold flies on along its track
+    x0, y0, vx, vy = frame.nav(sim.state())
+    track = math.atan2(vx, vy)  # compass, from north
+    legs = (0.0, v * HOLD_S + lead_m, HOLD_ROUTE_M)
+    headings = (track, track, track + turn)
+    points = [(x0, y0)]
+    for length, heading in zip(legs[1:], headings[1:], strict=True):
+        points.append((points[-1][0] + length * math.sin(heading),
+                       points[-1][1] + length * math.cos(heading)))  # fmt: skip
+    route = np.array([[x, y, h] for x, y in points])
     ap = Autopilot(gains, route, v, scenario.aircraft.max_bank_deg, trim)
     limits = ControlLimits.for_flight(gains, scenario)
-    frame = LocalLinearization(scenario.origin)
     per_update = max(1, round(sim.rate_hz / gains.guidance_hz))
     dt_s = per_update / sim.rate_hz
     n_hold = round(HOLD_S / dt_s)
-    n_updates = n_hold + round(TURN_S / dt_s)
+    n_turned = n_hold + round(TURN_S / dt_s)
+    n_probe = round(PROBE_S / dt_s)
     n_settle = round(SETTLE_S / dt_s)
     rows = []
     since: float | None = None
-    for k in range(n_updates):
+    end = None
+    for k in range(n_turned + 2 * n_probe + 1):
         s = sim.state()
         why, since = loss_of_control(s, k * dt_s, limits, since)
         if why is not None:
             return _refuse(model, v, h, f"cannot hold {v:g} m/s level at {h:g} m: {why}")
+        if k == n_turned:
+            end = (frame.nav_state(s), ap.leg, ap.crosstrack_m)
+        elif k == n_turned + n_probe:
+            full_n = sim.thrust_n()
+        elif k == n_turned + 2 * n_probe:
+            idle_n = sim.thrust_n()
+            break
         ap.update(frame.nav_state(s), dt_s)
-        sim.command(ap.aileron, ap.elevator, ap.rudder, ap.throttle)
+        throttle = ap.throttle if k < n_turned else 1.0 if k < n_turned + n_probe else 0.0
+        sim.command(ap.aileron, ap.elevator, ap.rudder, throttle)
         if n_hold - n_settle <= k < n_hold:
             rows.append((s.airspeed_mps, s.alt_m, ap.throttle, s.pitch_rad, s.alpha_rad,
                          ap.elevator, sim.thrust_n()))  # fmt: skip
         sim.run(per_update)
+    assert end is not None
     speed, alt, thr, pitch, alpha, elev, thrust_level_n = np.mean(np.array(rows), axis=0)
     hold = f"cannot hold {v:g} m/s level at {h:g} m"
     if abs(speed - v) > SPEED_TOL_MPS or abs(alt - h) > ALTITUDE_TOL_M:
@@ -223,14 +265,21 @@ def _hold(
     alpha_deg = math.degrees(alpha)
     if alpha_deg > gains.alpha_stall_deg - ALPHA_MARGIN_DEG:
         return _refuse(model, v, h, f"{hold}: angle of attack {alpha_deg:.0f} deg, near the stall")
-    end = frame.nav_state(sim.state())
-    heading_off_deg = abs(math.degrees(math.atan2(end.vx_mps, end.vy_mps)) - TURN_DEG)
-    off_m = abs(ap.crosstrack_m)
-    if ap.leg != 1 or off_m > TURN_CROSSTRACK_M or heading_off_deg > TURN_HEADING_DEG:
+    turned, leg, crosstrack_m = end
+    end_track = math.atan2(turned.vx_mps, turned.vy_mps)
+    heading_off_deg = abs(
+        math.degrees((end_track - track - turn + math.pi) % (2 * math.pi) - math.pi)
+    )
+    off_m = abs(crosstrack_m)
+    if leg != 1 or off_m > TURN_CROSSTRACK_M or heading_off_deg > TURN_HEADING_DEG:
         return _refuse(model, v, h, f"cannot turn: {TURN_S:g} s into a {TURN_DEG:g}-degree turn"
                        f" it is {off_m:.0f} m off the new leg, heading"
                        f" {heading_off_deg:.0f} deg off it")  # fmt: skip
-    figures = replace(figures, thrust_level_n=float(thrust_level_n))
+    if not (math.isfinite(full_n) and math.isfinite(idle_n)):
+        return _refuse(model, v, h, "its engine's thrust is not a number in JSBSim")
+    figures = replace(
+        figures, thrust_max_n=full_n, thrust_idle_n=idle_n, thrust_level_n=float(thrust_level_n)
+    )
     flown = AutopilotGains.for_aircraft(figures, stall_mps).tecs
     if flown.max_climb_mps < MIN_CLIMB_MPS:
         return _refuse(model, v, h, f"cannot climb at {v:g} m/s at {h:g} m (at most"

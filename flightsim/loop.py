@@ -31,7 +31,7 @@ from scenarios.frame import local_to_lonlat
 from scenarios.model import Scenario
 
 from .autopilot import Autopilot, AutopilotGains, Trim
-from .envelope import Envelope, check_envelope
+from .envelope import Envelope, envelope_and_simulator
 from .errors import FlightError
 from .guidance import check_waypoints
 from .limits import ControlLimits, loss_of_control
@@ -43,9 +43,16 @@ TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times its expected dur
 MIN_PROGRESS_FRACTION = 0.1  # a leg into a wind at or above airspeed is still given an end
 LOG_BATCH = 200  # log samples per vectorized batch (20 s at 10 Hz)
 PROGRESS_EVERY_S = 0.25  # wall-clock spacing of progress callbacks
-# write the log in a forked process where there is fork (logsession.ChildLog): encoding and
-# chunking cost about a third of the JSBSim time they record, and a second core takes that off
-LOG_IN_CHILD = "fork" in multiprocessing.get_all_start_methods() and (os.cpu_count() or 1) > 1
+# write the log in a forked process where there is fork and a second core to run it on
+# (logsession.ChildLog): encoding and chunking cost about a third of the JSBSim time they
+# record. On one core (taskset -c 0) the child would only compete with the flight.
+LOG_IN_CHILD = (
+    "fork" in multiprocessing.get_all_start_methods()
+    and (
+        len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    )
+    > 1
+)
 
 
 def expected_duration_s(
@@ -139,11 +146,11 @@ def _start(
     wp: NDArray[np.float64],
     envelope: Envelope,
     gains: AutopilotGains,
-    aircraft_dir: Path | None,
+    sim: Simulator,
 ) -> tuple[Simulator, Autopilot]:
     """JSBSim at the route's start, heading down its first leg, at the start's altitude and
-    the mission airspeed; the autopilot flying ``wp`` (n x 3) from JSBSim's trim, or where
-    that fails, from the envelope check's."""
+    the mission airspeed (``sim``: the model the envelope check flew, started again); the
+    autopilot flying ``wp`` (n x 3) from JSBSim's trim, or where that fails, the check's."""
     sim_cfg, mission = flown.sim, flown.mission
     env = Environment(
         wind_mps=sim_cfg.wind_mps,
@@ -151,7 +158,6 @@ def _start(
         turbulence=sim_cfg.turbulence,
         seed=sim_cfg.seed,
     )
-    sim = Simulator(flown.aircraft.model, sim_cfg.rate_hz, aircraft_dir)
     lon0, lat0 = (float(v) for v in local_to_lonlat(wp[0, 0], wp[0, 1], flown.origin))
     dx, dy = wp[1, :2] - wp[0, :2]
     heading_deg = math.degrees(math.atan2(dx, dy)) % 360.0  # local grid ~ true north here
@@ -343,12 +349,12 @@ def fly(
     except ValueError as e:
         raise FlightError(f"route: {e}") from None
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
-    envelope = check_envelope(flown, aircraft_dir=aircraft_dir, altitude_m=float(wp[0, 2]))
-    if not envelope.flyable:
+    envelope, checked = envelope_and_simulator(flown, None, aircraft_dir, float(wp[0, 2]))
+    if not envelope.flyable or checked is None:
         raise FlightError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")
     gains = envelope.gains()
     limits = ControlLimits.for_flight(gains, flown)
-    sim, ap = _start(flown, wp, envelope, gains, aircraft_dir)
+    sim, ap = _start(flown, wp, envelope, gains, checked)
     flight = _Flight(flown, wp, sim, ap, limits, progress, wall0)
     log = open_log(out_path, flown, wp, in_child=log_in_child)
     try:

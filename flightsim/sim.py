@@ -70,6 +70,8 @@ class Prop(StrEnum):
     DO_TRIM = "simulation/do_simple_trim"
     SET_RUNNING = "propulsion/set-running"
     STARTER = "propulsion/starter_cmd"
+    GEAR_CMD = "gear/gear-cmd-norm"  # 0: up (retractable gear; fixed gear ignores it)
+    GEAR_POS = "gear/gear-pos-norm"
     # state
     SIM_TIME_S = "simulation/sim-time-sec"
     LAT_RAD = "position/lat-geod-rad"
@@ -374,6 +376,9 @@ class Simulator:
         # piston models whose systems hold the magnetos off (c182, p51d) stop at once, set
         # running or not, unless the starter is engaged
         self[Prop.STARTER] = 1
+        # in the air with the gear up, where it retracts: a cruise, not an approach
+        self[Prop.GEAR_CMD] = 0.0
+        self[Prop.GEAR_POS] = 0.0
         self[Prop.SET_RUNNING] = -1  # all engines: magnetos, starter, mixture as each needs
 
     def run(self, steps: int) -> None:

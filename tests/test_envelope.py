@@ -37,7 +37,8 @@ def test_a_light_aircraft_at_its_cruise_is_flyable_with_its_trim() -> None:
         ("ball", 40.0, "not an aircraft"),
         ("SGS", 40.0, "has no engine"),
         ("c172x", 12.0, "too slow at 12 m/s: a 30-degree banked turn needs at least"),
-        ("c172x", 150.0, "cannot hold 150 m/s level at 150 m"),
+        ("c172x", 150.0, "its engine gives no thrust at 150 m/s"),
+        ("c172x", 70.0, "cannot hold 70 m/s level at 150 m"),  # it tops out near 65
         ("Camel", 40.0, "cannot turn"),  # its model does not answer the ailerons
         ("no-such-plane", 40.0, "JSBSim cannot load it"),
     ],

@@ -103,8 +103,10 @@ def test_fitl_fly_refuses_an_aircraft_that_cannot_fly_the_mission(tmp_path: Path
 
 
 def test_fitl_fly_exits_0_on_loss_of_control(tmp_path: Path) -> None:
-    # a route down to 1 m above the sea: flown as it says, into the ground
-    scenario, route = write_case(tmp_path, 40.0, alt_m=(30.0, 1.0))
+    # 5 m above the sea in severe turbulence: the gusts put it into the ground
+    scenario, route = write_case(tmp_path, 40.0, alt_m=(5.0, 5.0))
+    text = scenario.read_text(encoding="utf-8")
+    scenario.write_text(text + '\n[sim]\nturbulence = "severe"\n', encoding="utf-8")
     out = tmp_path / "f.mcap"
     done = fitl("fly", str(scenario), "--route", str(route), "-o", str(out), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
