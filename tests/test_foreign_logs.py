@@ -237,3 +237,39 @@ def test_the_positions_of_a_real_flight_check_like_the_flight(tmp_path, clean_fl
     ours, theirs = check_log(log), check_log(read_foreign_log(foreign, log.scenario_model).log)
     assert ours.ok and theirs.ok
     assert theirs.metrics["distance_m"] == pytest.approx(ours.metrics["distance_m"], rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (lambda fix: setattr(fix, "latitude", 123.0), "latitude/longitude out of range"),
+        (lambda fix: setattr(fix, "longitude", -200.0), "latitude/longitude out of range"),
+        (None, "cannot decode the message"),
+    ],
+)
+def test_a_bad_position_is_one_line_naming_topic_and_time(tmp_path, holes, capsys, damage, message):
+    _, f = holes
+    path = tmp_path / "bad.mcap"
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        schema = writer.register_schema(
+            name="foxglove.LocationFix", encoding="protobuf", data=_descriptor_set(LocationFix)
+        )
+        channel = writer.register_channel("/gps", "protobuf", schema)
+        for i in range(20):
+            fix = LocationFix(latitude=f.lat_deg[i], longitude=f.lon_deg[i], altitude=150.0)
+            data = fix.SerializeToString()
+            if i == 7:
+                if damage is None:
+                    data = b"\xff\xff\xff garbage"
+                else:
+                    damage(fix)
+                    data = fix.SerializeToString()
+            writer.add_message(channel, EPOCH_NS + i * 500_000_000, data, 0)
+        writer.finish()
+    out = tmp_path / "r.html"
+    assert main(["report", str(path), "--scenario", "holes", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "/gps" in err and f"{(EPOCH_NS + 7 * 500_000_000) / 1e9:.3f}" in err
+    assert err.count("\n") == 1 and not out.exists()
