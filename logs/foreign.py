@@ -351,13 +351,17 @@ def _foreign(
         route_fc = json.loads(geojson) if isinstance(geojson, str) else None
     except ValueError:
         route_fc = None  # a foreign /route is for display only: a bad one is not drawn
+    frames = _frames(model, t_s, fix)
     log = FlightLog(
         path=path,
         scenario=data,
         scenario_model=model,
-        frames=_frames(model, t_s, fix),
+        # the positions also under their own topic, the only evidence: state and link are
+        # made from them, so a gap is one finding, named as the user's log names it
+        frames={**frames, topic.channel.topic: frames[schemas.FIX.name]},
         route=route_fc if isinstance(route_fc, dict) else None,
         truncated=not complete,
+        evidence_topics=(topic.channel.topic,),
     )
     return ForeignLog(log, topic.channel.topic, isinstance(logged, dict))
 

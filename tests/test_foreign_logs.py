@@ -221,8 +221,9 @@ def test_a_gap_in_the_positions_is_missing_evidence(tmp_path, holes):
     foreign = tmp_path / "foreign.mcap"
     write_protobuf_fixes(foreign, f.t_s[keep], f.lat_deg[keep], f.lon_deg[keep], f.alt_m[keep])
     report = check_log(load_flight(foreign, scenario).log)
-    gaps = [v for v in report.violations if v.kind is ViolationKind.EVIDENCE]
-    assert gaps and any(v.t_start_s <= 100.5 and v.t_end_s >= 159.5 for v in gaps)
+    (gap,) = [v for v in report.violations if v.kind is ViolationKind.EVIDENCE]
+    assert gap.t_start_s <= 100.5 and gap.t_end_s >= 159.5
+    assert gap.detail.startswith("/gps: a gap of 61.0 s")  # named as the log names it
 
 
 @pytest.mark.slow
