@@ -35,7 +35,7 @@ from planner.exchange import (
     scenario_geofence,
     wpl_text,
 )
-from planner.exchange.mission_route import LOITER_STEP_DEG, tangent_angle
+from planner.exchange.mission_route import LOITER_GRADIENT, LOITER_STEP_DEG, tangent_angle
 from scenarios import load_scenario
 from scenarios.catalog import bundled_scenarios
 from scenarios.frame import local_to_lonlat, lonlat_to_local
@@ -361,13 +361,13 @@ def test_qgc_plan_with_the_flag_handles_every_item(sitl) -> None:
     assert lon_lat_alt[1] == pytest.approx((149.1982764, -35.363261, 784.0), abs=1e-7)
     assert lon_lat_alt[-2] == pytest.approx((149.1321836, -35.363261, 644.0), abs=1e-7)
     assert lon_lat_alt[-1] == pytest.approx((149.143199, -35.3408032, 624.0), abs=1e-7)
-    # item 6's circles: 200 m about its centre, descending from 784 to 664 m AMSL
+    # item 6: its 120 m descent fits the 6.5 km way in at 2.5%, so it reaches its 200 m circle
+    # at 664 m AMSL and goes round it once at most, counter-clockwise, to leave for item 8
     circle = wp[2:-2]
     cx, cy = lonlat_to_local(149.1321836, -35.3902103, sitl.origin)
     assert np.hypot(circle[:, 0] - cx, circle[:, 1] - cy) == pytest.approx(200.0, abs=1e-6)
-    assert circle[0, 2] == pytest.approx(784.0) and circle[-1, 2] == pytest.approx(664.0)
-    assert np.all(np.diff(circle[:, 2]) <= 0)
-    assert _swept_turns(circle, (cx, cy)) > 2.0  # at least the 2 turns its descent needs
+    assert np.all(circle[:, 2] == pytest.approx(664.0))
+    assert 0.0 < _swept_turns(circle, (cx, cy)) < 1.0
     assert loaded.airspeed_mps is None  # a ground speed does not set the airspeed
 
 
@@ -494,6 +494,30 @@ def test_a_loiter_is_flown_as_its_circles(unit, loiter) -> None:
     if not end_inside:
         assert turn[-1] < LOITER_STEP_DEG / 2 + 1e-6
     assert turn[1:-1].max(initial=0) <= LOITER_STEP_DEG + 1e-6
+
+
+@pytest.mark.parametrize("climb_m", [-300.0, -40.0, 5.0, 250.0])
+def test_a_loiter_to_altitude_circles_only_for_what_its_way_in_cannot_climb(unit, climb_m) -> None:
+    start = _wp(10.002, alt=400.0)
+    loiter = _item(31, [0, -150.0, 0, 0, 49.9985, 10.012, 400.0 + climb_m])  # ~700 m east
+    r = _route(unit, [start, loiter, _wp(10.048, alt=400.0 + climb_m)])
+    wp = r.waypoints_m
+    circle = wp[1:-1]
+    cx, cy = lonlat_to_local(10.012, 49.9985, unit.origin)
+    way_in_m = math.dist(wp[0, :2], circle[0, :2])
+    reach_m = way_in_m * LOITER_GRADIENT
+    turns = _swept_turns(circle, (cx, cy))
+    assert turns >= 0  # radius -150: counter-clockwise
+    if abs(climb_m) <= reach_m:  # the way in does it all: one pass round to the exit
+        assert np.all(circle[:, 2] == pytest.approx(400.0 + climb_m)) and turns < 1
+    else:  # the rest on whole circles at the same gradient
+        assert circle[0, 2] == pytest.approx(400.0 + math.copysign(reach_m, climb_m))
+        assert circle[-1, 2] == pytest.approx(400.0 + climb_m)
+        run_m = np.sum(np.hypot(*np.diff(circle[:, :2], axis=0).T))
+        assert abs(climb_m) - reach_m <= run_m * LOITER_GRADIENT * 1.01  # no steeper
+        assert math.floor(turns) == math.ceil(
+            (abs(climb_m) - reach_m) / (LOITER_GRADIENT * 2 * math.pi * 150.0)
+        )
 
 
 def test_tangent_angle_is_a_tangent_the_right_way_round() -> None:

@@ -1,5 +1,5 @@
 """QGroundControl's own ArduPlane SITL plan, flown (issue 15): with --skip-unsupported every item
-is handled, and what remains (two relative waypoints, one AMSL, a loiter to altitude, two more
+is handled, and what remains (a relative waypoint, an AMSL one, a loiter to altitude, two more
 relative ones) flies in JSBSim at the altitudes home's 584 m AMSL gives them."""
 
 from __future__ import annotations
@@ -32,10 +32,11 @@ def test_qgc_sitl_plan_flies_with_skip_unsupported(tmp_path: Path, capsys) -> No
     assert any("route check: turn of" in w for w in warnings)
     log = read_log(out)
     route = next(f for f in log.route["features"] if f["properties"].get("kind") == "route")
-    assert len(route["geometry"]["coordinates"]) == 70  # 4 waypoints and the loiter's circles
+    # 4 waypoints and item 6's way round its circle (18 vertices: under one turn)
+    assert len(route["geometry"]["coordinates"]) == 22
     alt = log.frames["/aircraft/state"]["alt_m"]
     # flown at AMSL altitudes from home's 584 m: 704 m at the start, up to item 3's 784 m,
-    # down the loiter's circles to 664 m and on to 624 m at the goal
+    # down on the way to item 6's loiter at 664 m and on to 624 m at the goal
     assert alt.iloc[0] == pytest.approx(704.0, abs=5.0)
     assert alt.max() == pytest.approx(784.0, abs=15.0)
     assert alt.iloc[-1] == pytest.approx(624.0, abs=15.0)

@@ -41,8 +41,9 @@ G_MPS2 = 9.80665
 # heading change between two vertices of a loiter's circle: 24 vertices a turn
 LOITER_STEP_DEG = 15.0
 # a loiter to altitude climbs or descends along its circles at most this steeply (rise over
-# run): 1.5 m/s at 30 m/s, well inside what every shipped fixed-wing holds
-LOITER_GRADIENT = 0.05
+# run): 0.6 m/s at 25 m/s, inside the J3Cub's idle-thrust sink there (0.8 m/s, flightsim's
+# envelope), the gentlest of the shipped fixed-wings fitl flies
+LOITER_GRADIENT = 0.025
 # a loiter without a radius flies this many times the tightest turn at the bank limit,
 # r = V^2 / (g tan(bank)), so the autopilot has room to hold it
 DEFAULT_LOITER_RADIUS_FACTOR = 1.5
@@ -113,8 +114,9 @@ class _Fix:
 @dataclass(frozen=True)
 class _Loiter:
     """A circle about (x_m, y_m); ``direction`` +1 counter-clockwise, -1 clockwise (seen from
-    above); ``turns`` full circles before leaving, from ``alt_in_m`` on entry to ``alt_m``
-    (different only for MAV_CMD_NAV_LOITER_TO_ALT, which climbs or descends on its circles)."""
+    above); ``turns`` full circles before leaving, at ``alt_m``. ``to_alt``
+    (MAV_CMD_NAV_LOITER_TO_ALT): the climb or descent to ``alt_m`` is flown on the way in, and
+    on circles only where the way in is too short for it (:func:`loiter_path`)."""
 
     x_m: float
     y_m: float
@@ -122,7 +124,7 @@ class _Loiter:
     radius_m: float
     direction: int
     turns: float
-    alt_in_m: float
+    to_alt: bool
 
 
 @dataclass
@@ -254,7 +256,6 @@ def _loiter(item: MissionItem, reading: _Reading) -> _Loiter:
         said.append(f"no radius given: {radius:.0f} m clockwise")
     direction = -1 if radius > 0 else 1
     radius = abs(radius)
-    alt_in = fix.alt_m
     if command == MavCmd.NAV_LOITER_TURNS:
         turns = item.param(1)
         if not (math.isfinite(turns) and turns >= 0):
@@ -267,10 +268,11 @@ def _loiter(item: MissionItem, reading: _Reading) -> _Loiter:
         turns = seconds * airspeed / (2 * math.pi * radius)
         shape = f"{seconds:g} s = {turns:.2f} turn(s) at {airspeed:g} m/s"
     else:
-        # it reaches the circle at the altitude it had, and circles until it has the new one
-        alt_in = reading.nodes[-1].alt_m if reading.nodes else fix.alt_m
-        turns = math.ceil(abs(fix.alt_m - alt_in) / (LOITER_GRADIENT * 2 * math.pi * radius))
-        shape = f"{turns} turn(s) from {alt_in:g} m AMSL (at most {LOITER_GRADIENT:.0%} steep)"
+        turns = 0.0
+        shape = (
+            f"climbing or descending at most {LOITER_GRADIENT:.1%} steep on the way in (on"
+            " circles if the way is too short)"
+        )
     side = "clockwise" if direction < 0 else "counter-clockwise"
     alt_text = how or f"{fix.alt_m:g} m AMSL"
     reading.note(
@@ -279,7 +281,8 @@ def _loiter(item: MissionItem, reading: _Reading) -> _Loiter:
         + ", ".join([*said, f"{shape} of {radius:.0f} m {side} at {alt_text}"])
         + ", left on the tangent to what follows",
     )
-    return _Loiter(fix.x_m, fix.y_m, fix.alt_m, radius, direction, turns, alt_in)
+    to_alt = command == MavCmd.NAV_LOITER_TO_ALT
+    return _Loiter(fix.x_m, fix.y_m, fix.alt_m, radius, direction, turns, to_alt)
 
 
 def _change_speed(item: MissionItem, reading: _Reading) -> None:
@@ -352,7 +355,10 @@ def loiter_path(
 ) -> list[_Fix]:
     """The loiter's circles as vertices LOITER_STEP_DEG apart: joined on the tangent from
     ``before``, ``turns`` full circles, then on round to the tangent toward ``after``; the
-    altitude goes from ``alt_in_m`` to ``alt_m`` evenly along the way."""
+    altitude is ``alt_m`` throughout, but for a loiter to altitude whose way in from ``before``
+    is too short to climb or descend at LOITER_GRADIENT: it reaches the circle with what the way
+    allowed, and circles (as many whole turns as the rest needs at that gradient) down or up.
+    Each circle of a loiter to altitude is then at another altitude over the same ground."""
     centre = (loiter.x_m, loiter.y_m)
     r, d = loiter.radius_m, loiter.direction
     if before is not None:
@@ -366,7 +372,15 @@ def loiter_path(
     if after is not None:
         theta_out = tangent_angle(centre, r, after, d, entering=False)
         extra = ((theta_out - (theta_in + d * circles)) * d) % (2 * math.pi)
-    alt_in = loiter.alt_in_m
+    alt_in = loiter.alt_m
+    if loiter.to_alt and before is not None:
+        entry = (loiter.x_m + r * math.cos(theta_in), loiter.y_m + r * math.sin(theta_in))
+        reach_m = math.dist((before.x_m, before.y_m), entry) * LOITER_GRADIENT
+        change_m = loiter.alt_m - before.alt_m
+        if abs(change_m) > reach_m:
+            alt_in = before.alt_m + math.copysign(reach_m, change_m)
+            rest_m = abs(change_m) - reach_m
+            circles = 2 * math.pi * math.ceil(rest_m / (LOITER_GRADIENT * 2 * math.pi * r) - 1e-9)
     sweep = circles + extra
     # one vertex for no sweep at all (in on the tangent, straight out again)
     n = math.ceil(math.degrees(sweep) / LOITER_STEP_DEG - 1e-9) if sweep > 1e-9 else 0
