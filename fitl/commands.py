@@ -182,9 +182,12 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
     applied is said on stderr (a different verdict must not come as a surprise)."""
     if args.scenario is None and args.fix_topic is None:
         from logs import LogError, read_log
+        from logs.errors import LogLimitError
 
         try:
             return read_log(Path(args.flight))
+        except LogLimitError:
+            raise  # too big to read: no second reading for a hint
         except LogError as e:
             from logs.foreign import foreign_hint
 

@@ -10,3 +10,7 @@ class LogError(FitlError):
     turns it into exit code 2 and prints only the message. A log that reads but breaks the
     rules is not an error: that is a :class:`logs.checks.CheckReport` with violations.
     """
+
+
+class LogLimitError(LogError):
+    """A log larger than fitl reads (logs.mcapscan's bounds): no other reading of it is tried."""

@@ -47,7 +47,8 @@ from scenarios.frame import lonlat_to_local
 from scenarios.link import link_at, station_name
 
 from . import schemas
-from .errors import LogError
+from .errors import LogError, LogLimitError
+from .mcapscan import MAX_MESSAGES
 from .reader import MCAP_MAGIC, TIME_INDEX, FlightLog, read_log
 
 # schema names that carry latitude/longitude/altitude, as the encodings spell them
@@ -139,7 +140,9 @@ def _scan(path: Path) -> tuple[dict[str, _Topic], bool]:
         stream.seek(0)
         reader = StreamReader(stream, validate_crcs=True, record_size_limit=max(size, 1))
         try:
-            for record in reader.records:
+            for count, record in enumerate(reader.records):
+                if count > MAX_MESSAGES:  # the reader's bound on hostile files, here too
+                    raise LogLimitError(f"{path}: more than {MAX_MESSAGES} records")
                 if isinstance(record, Message):
                     channel = channels.get(record.channel_id)
                     if channel is not None:
@@ -156,6 +159,8 @@ def _scan(path: Path) -> tuple[dict[str, _Topic], bool]:
                     complete = True
         # as in logs.reader: a cut or damaged file raises nearly anything; what came before
         # the damage is good, and the log is marked truncated
+        except LogLimitError:
+            raise
         except Exception:
             complete = False
     return topics, complete
@@ -391,6 +396,8 @@ def load_flight(
     if fix_topic is None:
         try:
             log = read_log(path)
+        except LogLimitError:
+            raise  # too big to read at all, by any route
         except LogError:
             topics, complete = _scan(path)
             if schemas.STATE.name in topics:  # a fitl log, damaged: its own error stands

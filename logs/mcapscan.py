@@ -31,7 +31,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Footer, Schema, Statistics
 
-from .errors import LogError
+from .errors import LogError, LogLimitError
 
 MAGIC = b"\x89MCAP0\r\n"
 # Bounds on what one file may make the reader hold (hostile logs): fitl's own chunks are
@@ -140,7 +140,7 @@ class _Walk:
                         self.last_ns = log_time
                 self.count += 1
                 if self.count > MAX_MESSAGES:
-                    raise LogError(
+                    raise LogLimitError(
                         f"{self.label}: more than {MAX_MESSAGES} messages: larger than fitl"
                         " checks (a 10 Hz flight of over 18 hours)"
                     )

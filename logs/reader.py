@@ -285,7 +285,7 @@ def _geojson(message: Any, label: str) -> dict[str, Any] | None:
         return None
     try:
         data = json.loads(text)
-    except ValueError:
+    except (ValueError, RecursionError):  # RecursionError: nested deeper than Python decodes
         raise LogError(f"{label}: /route: geojson is not valid JSON") from None
     return data if isinstance(data, dict) else None
 
