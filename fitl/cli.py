@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.metadata
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
 from scenarios.errors import FitlError
-from scenarios.model import Algorithm
+from scenarios.options import Algorithm
 
 from .condition_flags import (
     parse_name_list,
@@ -51,11 +50,21 @@ EXPORT_FORMATS = ("plan", "wpl", "kml", "geojson")
 FIRMWARES = ("ardupilot", "px4")
 
 
-def _version() -> str:
-    try:
-        return importlib.metadata.version("fitl")
-    except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
-        return "unknown"
+class _Version(argparse.Action):
+    """``--version``, looked up only when asked for (importlib.metadata costs start-up time)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> NoReturn:
+        import importlib.metadata
+
+        try:
+            version = importlib.metadata.version("fitl")
+        except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
+            version = "unknown"
+        print(f"fitl {version}")  # on stdout, as argparse's own version action does
+        parser.exit(EXIT_OK)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Flight-in-the-loop validation of UAV surveillance routes along linear "
         "infrastructure: plan a route, fly it in JSBSim, log to MCAP, check the log.",
     )
-    parser.add_argument("--version", action="version", version=f"fitl {_version()}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=_Parser)  # fmt: skip
     scen_help = "a scenario file, or the name of a bundled scenario (see `fitl scenarios`)"

@@ -6,7 +6,7 @@ import argparse
 import math
 from dataclasses import dataclass
 
-from scenarios.model import MAX_WIND_MPS
+from scenarios.options import MAX_WIND_MPS
 
 
 @dataclass(frozen=True)

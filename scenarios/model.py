@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
 from functools import cached_property
 from typing import Any
 
@@ -22,11 +21,9 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.validation import explain_validity
 
 from .errors import ScenarioError
+from .options import MAX_ALTITUDE_M, MAX_WIND_MPS, Algorithm, Crs, RadioModel, Turbulence
 
 XY = tuple[float, float]
-
-MAX_ALTITUDE_M = 20_000.0  # a sanity bound: typos such as 150000 for 150 are refused
-MAX_WIND_MPS = 100.0  # stronger than any hurricane's sustained wind
 
 
 class FieldError(ScenarioError):
@@ -61,37 +58,6 @@ def _compass(value: float, field_name: str) -> None:
         field_name,
         f"must be a compass direction in [0, 360] degrees, got {value}",
     )
-
-
-class Crs(Enum):
-    """How coordinates are written in the scenario file (and its GeoJSON files)."""
-
-    WGS84 = "EPSG:4326"  # [lon, lat] degrees
-    LOCAL = "local"  # [x east, y north] metres from `origin`
-
-
-class RadioModel(Enum):
-    FREE_SPACE = "free-space"  # ITU-R P.525
-    LOG_DISTANCE = "log-distance"  # d0 = 1 m, exponent `pathloss_exponent`
-    RMA_AV = "3gpp-rma-av"  # 3GPP TR 36.777 Annex B, RMa-AV LOS
-
-
-class Turbulence(Enum):
-    """Severities of JSBSim's Milspec/Tustin turbulence model."""
-
-    NONE = "none"
-    LIGHT = "light"
-    MODERATE = "moderate"
-    SEVERE = "severe"
-
-
-class Algorithm(Enum):
-    """Route planners; `planner` registers one implementation per member."""
-
-    ASTAR = "astar"  # 8-connected A*
-    THETA = "theta"  # basic Theta*, no turn limit
-    CONSTRAINED_THETA = "constrained-theta"  # the seed's angle-constrained Theta*
-    BRUTEFORCE = "bruteforce"  # the seed's iterative baseline
 
 
 @dataclass(frozen=True)

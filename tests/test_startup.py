@@ -26,8 +26,8 @@ print(json.dumps({"code": code, "heavy": heavy}), file=sys.__stderr__)
 """
 
 
-def _imports_of(*argv: str) -> tuple[int, list[str]]:
-    probe = f"HEAVY = {HEAVY!r}\n{PROBE}"
+def _imports_of(*argv: str, watch: tuple[str, ...] = HEAVY) -> tuple[int, list[str]]:
+    probe = f"HEAVY = {watch!r}\n{PROBE}"
     done = subprocess.run(
         [sys.executable, "-c", probe, *argv], capture_output=True, text=True, timeout=60
     )
@@ -49,6 +49,12 @@ def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_help_imports_no_stage_dependency() -> None:
     assert _imports_of("--help") == (0, [])
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["plan", "--help"]])
+def test_help_and_version_load_not_even_numpy(argv: list[str]) -> None:
+    geometry = ("numpy", "shapely", "pyproj", "pandas", "mcap")
+    assert _imports_of(*argv, watch=HEAVY + geometry) == (0, [])
 
 
 def test_check_reads_and_checks_without_planner_report_or_simulator(short_log: Path) -> None:
