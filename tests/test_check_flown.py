@@ -31,6 +31,7 @@ def scenario() -> Scenario:
     return parse_scenario(SCENARIO, "flown-check", None)
 
 
+@pytest.mark.slow
 def test_a_flight_cut_by_the_time_limit_is_incomplete(scenario, tmp_path: Path, capsys):
     path = tmp_path / "headwind.mcap"
     # 45 m/s from the east against 40 m/s eastbound: the aircraft is blown backwards and the

@@ -99,6 +99,7 @@ def test_default_run_dir_is_under_runs() -> None:
         assert ".." not in path.parts and "/" not in path.name
 
 
+@pytest.mark.slow
 def test_outputs_are_refused_before_any_work(tmp_path: Path) -> None:
     afile = tmp_path / "afile"
     afile.write_text("", encoding="utf-8")

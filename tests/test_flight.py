@@ -254,6 +254,7 @@ def test_the_expected_duration_follows_the_wind_triangle() -> None:
     assert loop.expected_duration_s(east, 40.0, 45.0, 90.0) == pytest.approx(floor)
 
 
+@pytest.mark.slow
 def test_a_flight_that_cannot_reach_the_goal_hits_the_time_limit(
     scenario: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

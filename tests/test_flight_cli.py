@@ -70,6 +70,7 @@ def write_case(
     return scenario, route
 
 
+@pytest.mark.slow
 def test_fitl_fly_flies_a_route_file(tmp_path: Path) -> None:
     scenario, route = write_case(tmp_path, 40.0)
     out = tmp_path / "f.mcap"
@@ -80,6 +81,7 @@ def test_fitl_fly_flies_a_route_file(tmp_path: Path) -> None:
     assert check_log(log).ok
 
 
+@pytest.mark.slow
 def test_the_log_records_the_overrides_flown(tmp_path: Path) -> None:
     scenario, route = write_case(tmp_path, 40.0)
     out = tmp_path / "f.mcap"
@@ -102,6 +104,7 @@ def test_fitl_fly_refuses_an_aircraft_that_cannot_fly_the_mission(tmp_path: Path
     assert len(done.stderr.strip().splitlines()) == 1 and not out.exists()
 
 
+@pytest.mark.slow
 def test_fitl_fly_exits_0_on_loss_of_control(tmp_path: Path) -> None:
     # 5 m above the sea in severe turbulence: the gusts put it into the ground
     scenario, route = write_case(tmp_path, 40.0, alt_m=(5.0, 5.0))

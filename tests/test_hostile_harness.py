@@ -25,6 +25,7 @@ def test_a_clean_log_is_clean_and_a_wrong_expectation_is_a_wrong_verdict(
     assert run_case(wrong, tmp_path / "b", clean_flight).outcome is Outcome.WRONG_VERDICT
 
 
+@pytest.mark.slow
 def test_a_missing_file_is_bad_input_with_its_message(tmp_path: Path) -> None:
     case = HostileCase("missing", lambda w, b: ["check", "nope.mcap"], 2, r"nope\.mcap")
     assert run_case(case, tmp_path, tmp_path).outcome is Outcome.CLEAN

@@ -203,6 +203,7 @@ def _spawn(path: Path) -> subprocess.Popen:
     return proc
 
 
+@pytest.mark.slow
 def test_sigint_leaves_a_complete_log(tmp_path):
     path = tmp_path / "f.mcap"
     proc = _spawn(path)
@@ -217,6 +218,7 @@ def test_sigint_leaves_a_complete_log(tmp_path):
     assert not (tmp_path / "f.mcap.tmp").exists()
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_a_readable_truncated_tmp(tmp_path):
     path = tmp_path / "f.mcap"
     proc = _spawn(path)

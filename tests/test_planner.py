@@ -111,6 +111,7 @@ def test_baselines_ignore_the_turn_limit_but_not_the_corridor() -> None:
     assert not kinds & {Constraint.CORRIDOR, Constraint.NO_FLY}
 
 
+@pytest.mark.slow
 def test_default_scenario_plans_a_valid_route(tmp_path) -> None:
     s = load_scenario(resolve_scenario("powerline"))
     r = plan(s)

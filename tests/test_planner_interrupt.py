@@ -62,6 +62,7 @@ SMALL_GOAL_M = (385.0, 60.0)
 SMALL_CONSTRAINTS = Constraints(max_turn_deg=30.0, min_leg_m=20.0, max_hole_run_m=100.0)
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_the_search_exits_130_and_writes_nothing(tmp_path: Path) -> None:
     # Compile (or load) the kernel here first, so that the child loads it from numba's cache
     # and the signal meets the kernel running, not numba compiling it.

@@ -55,6 +55,7 @@ def test_the_page_is_self_contained_and_shows_the_violations(tmp_path, overflowi
     assert not (tmp_path / "r.html.tmp").exists()
 
 
+@pytest.mark.slow
 def test_fitl_report_writes_beside_the_log_by_default(tmp_path, overflowing_log, capsys):
     flight = tmp_path / "flight.mcap"
     flight.write_bytes(overflowing_log.path.read_bytes())
@@ -62,6 +63,7 @@ def test_fitl_report_writes_beside_the_log_by_default(tmp_path, overflowing_log,
     assert "storage_overflow" in (tmp_path / "flight.html").read_text(encoding="utf-8")
 
 
+@pytest.mark.slow
 def test_an_unwritable_report_is_a_log_error(tmp_path, overflowing_log, capsys):
     target = tmp_path / "missing-dir" / "r.html"
     assert main(["report", str(overflowing_log.path), "-o", str(target)]) == 2

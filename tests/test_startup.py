@@ -1,6 +1,10 @@
 """Start fast: each command imports only what it needs (issue 12). ``fitl --help``, ``fitl
 check`` and a refusal of bad input must not load numba (the planner), plotly (the report) or
-JSBSim (the simulator); each is measured in a fresh interpreter, as a user's shell runs it."""
+JSBSim (the simulator), and ``--help`` not even numpy.
+
+The commands run one after another in one fresh interpreter, as a user's shell starts them:
+if none of the watched packages is loaded after all of them, none of them loads one (and if
+one is, the command that loaded it first is named)."""
 
 from __future__ import annotations
 
@@ -12,27 +16,34 @@ from pathlib import Path
 import pytest
 
 HEAVY = ("numba", "plotly", "jsbsim")
+GEOMETRY = ("numpy", "shapely", "pyproj", "pandas", "mcap")
 
-# runs argv through the command line, then reports which heavy packages got imported
+# runs each argv through the command line; reports exit codes and who loaded what first
 PROBE = """
 import json, sys
 from fitl.cli import main
-try:
-    code = main(sys.argv[1:])
-except SystemExit as e:
-    code = e.code
-heavy = sorted({m.split(".")[0] for m in sys.modules} & set(HEAVY))
-print(json.dumps({"code": code, "heavy": heavy}), file=sys.__stderr__)
+argvs, watch = json.loads(sys.argv[1]), set(json.loads(sys.argv[2]))
+codes, loaded_by = [], {}
+for argv in argvs:
+    try:
+        codes.append(main(argv))
+    except SystemExit as e:
+        codes.append(e.code)
+    for name in sorted({m.split(".")[0] for m in sys.modules} & watch - set(loaded_by)):
+        loaded_by[name] = " ".join(argv)
+print(json.dumps({"codes": codes, "loaded_by": loaded_by}), file=sys.__stderr__)
 """
 
 
-def _imports_of(*argv: str, watch: tuple[str, ...] = HEAVY) -> tuple[int, list[str]]:
-    probe = f"HEAVY = {watch!r}\n{PROBE}"
+def _run(argvs: list[list[str]], watch: tuple[str, ...]) -> tuple[list[int], dict[str, str]]:
     done = subprocess.run(
-        [sys.executable, "-c", probe, *argv], capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", PROBE, json.dumps(argvs), json.dumps(watch)],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     result = json.loads(done.stderr.strip().splitlines()[-1])
-    return result["code"], result["heavy"]
+    return result["codes"], result["loaded_by"]
 
 
 @pytest.fixture(scope="module")
@@ -47,39 +58,28 @@ def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_help_imports_no_stage_dependency() -> None:
-    assert _imports_of("--help") == (0, [])
+def test_help_and_version_load_not_even_numpy() -> None:
+    codes, loaded_by = _run([["--help"], ["--version"], ["plan", "--help"]], HEAVY + GEOMETRY)
+    assert (codes, loaded_by) == ([0, 0, 0], {})
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["plan", "--help"]])
-def test_help_and_version_load_not_even_numpy(argv: list[str]) -> None:
-    geometry = ("numpy", "shapely", "pyproj", "pandas", "mcap")
-    assert _imports_of(*argv, watch=HEAVY + geometry) == (0, [])
-
-
-def test_check_reads_and_checks_without_planner_report_or_simulator(short_log: Path) -> None:
-    code, heavy = _imports_of("check", str(short_log))
-    assert code in (0, 1)  # a verdict was reached (the synthetic flight need not be clean)
-    assert heavy == []
-
-
-def test_check_json_too(short_log: Path) -> None:
-    code, heavy = _imports_of("check", "--json", str(short_log))
-    assert code in (0, 1)
-    assert heavy == []
-
-
-@pytest.mark.parametrize("command", ["run", "plan", "fly", "validate"])
-def test_a_bad_scenario_is_refused_before_the_heavy_stages_load(
-    command: str, write_scenario
+def test_check_refusals_and_listing_load_no_planner_report_or_simulator(
+    short_log: Path, write_scenario
 ) -> None:
-    bad = write_scenario('name = "x"\n')  # no [infrastructure]
-    argv = [command, str(bad)] + (["--route", str(bad)] if command == "fly" else [])
-    assert _imports_of(*argv) == (2, [])
-
-
-def test_listing_scenarios_imports_nothing_heavy() -> None:
-    assert _imports_of("scenarios") == (0, [])
+    bad = str(write_scenario('name = "x"\n'))  # no [infrastructure]
+    argvs = [
+        ["check", "--json", str(short_log)],
+        ["check", str(short_log)],
+        ["run", bad],
+        ["fly", bad, "--route", bad],
+        ["plan", bad],
+        ["validate", bad],
+        ["scenarios"],
+    ]
+    codes, loaded_by = _run(argvs, HEAVY)
+    assert loaded_by == {}
+    assert codes[0] in (0, 1) and codes[1] == codes[0]  # a verdict (need not be clean)
+    assert codes[2:] == [2, 2, 2, 2, 0]
 
 
 @pytest.mark.parametrize("package", ["scenarios", "logs", "flightsim"])
