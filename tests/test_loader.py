@@ -326,6 +326,7 @@ def _replace(data, path, value):
     return out
 
 
+@pytest.mark.slow  # a fuzz run of 300 documents
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.dictionaries(st.sampled_from(KEYS), values, max_size=8))
 def test_arbitrary_documents_only_raise_scenario_error(data) -> None:
