@@ -278,6 +278,8 @@ def _wind(wind: str | tuple[float, float] | None) -> tuple[float, float] | None:
 def _turbulence(scenario: Scenario, turbulence: Turbulence | str | None) -> Scenario:
     from scenarios.model import Turbulence
 
+    from .condition_flags import with_turbulence
+
     if turbulence is None:
         return scenario
     try:
@@ -285,7 +287,7 @@ def _turbulence(scenario: Scenario, turbulence: Turbulence | str | None) -> Scen
     except ValueError:
         names = ", ".join(t.value for t in Turbulence)
         raise UsageError(f"turbulence: unknown {turbulence!r}; one of: {names}") from None
-    return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, turbulence=severity))
+    return with_turbulence(scenario, severity)
 
 
 def fly(

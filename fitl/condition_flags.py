@@ -13,17 +13,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
-from scenarios.model import (
-    MAX_VALIDATION_CASES,
-    MAX_WIND_MPS,
-    FieldError,
-    Scenario,
-    Turbulence,
-)
+from scenarios.options import MAX_VALIDATION_CASES, MAX_WIND_MPS, Turbulence
 
 from .errors import UsageError
 from .wind import parse_int
+
+if TYPE_CHECKING:  # the parser imports this module: no geometry until a command runs
+    from scenarios.model import Scenario
 
 RANGE_DECIMALS = 9  # 0:1:0.1 gives 0.3, not 0.30000000000000004
 
@@ -152,6 +150,8 @@ def override_validation(
     """``scenario`` with the sweep's flags replacing its ``[validation]`` fields (None: the
     table's). ``aircraft`` lists every model to fly: the first becomes ``[aircraft] model``,
     the rest ``validation.aircraft``. Raises :class:`UsageError` naming the flag."""
+    from scenarios.model import FieldError
+
     changes: dict[str, object] = {}
     if wind is not None:
         changes["wind_mps"], changes["wind_from_deg"] = wind

@@ -228,7 +228,11 @@ class FlightItem(pytest.Item):
                 )
             write_json(folder / "route.geojson", route_to_geojson(scenario, planned))
             self.route = planned
-        flight = api.fly(self.condition.apply(scenario), self.route, folder / "flight.mcap")
+        waypoints = api.route_waypoints(scenario, self.route)
+        why = _not_flyable(scenario, self.condition, waypoints)
+        if why:
+            raise FlyabilityFailure(f"{scenario.name}: not flyable, not flown: {why}")
+        flight = api.fly(self.condition.apply(scenario), waypoints, folder / "flight.mcap")
         self.user_properties.extend(_properties(flight))
         if flight.ok:
             shutil.rmtree(folder, ignore_errors=True)
@@ -268,12 +272,27 @@ class FlightItem(pytest.Item):
         return folder
 
     def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style: Any = None) -> Any:
+        from scenarios.errors import FitlError
+
         if isinstance(excinfo.value, FlyabilityFailure):
             return str(excinfo.value)
+        if isinstance(excinfo.value, FitlError):  # bad input found only in flight: one line
+            return f"fitl: {excinfo.value}"
         return super().repr_failure(excinfo, style=style)
 
     def reportinfo(self) -> tuple[Path, int | None, str]:
         return self.path, None, f"{self.path.name}::{self.name}"
+
+
+def _not_flyable(scenario: Scenario, condition: Condition, waypoints: Any) -> str:
+    """Why ``condition`` cannot succeed before it flies ("" if it may), by ``fitl sweep``'s
+    pre-flight rules (a wind at or above the airspeed, an aircraft that cannot hold the
+    mission's airspeed in a banked turn): a failure of the route in those conditions."""
+    from fitl.campaign import CaseJob, aircraft_reason, wind_reason
+
+    aircraft_dir = scenario.aircraft.aircraft_dir
+    job = CaseJob(scenario, waypoints, Path(aircraft_dir) if aircraft_dir else None)
+    return wind_reason(scenario, condition) or aircraft_reason(job, condition.aircraft)
 
 
 def _properties(flight: FlightResult) -> list[tuple[str, object]]:

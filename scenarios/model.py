@@ -21,7 +21,15 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.validation import explain_validity
 
 from .errors import ScenarioError
-from .options import MAX_ALTITUDE_M, MAX_WIND_MPS, Algorithm, Crs, RadioModel, Turbulence
+from .options import (
+    MAX_ALTITUDE_M,
+    MAX_VALIDATION_CASES,
+    MAX_WIND_MPS,
+    Algorithm,
+    Crs,
+    RadioModel,
+    Turbulence,
+)
 
 XY = tuple[float, float]
 
@@ -290,9 +298,6 @@ class SimSettings:
         )
         _compass(self.wind_from_deg, "wind_from_deg")
         _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
-
-
-MAX_VALIDATION_CASES = 100_000  # a sweep larger than this is a typo, not a campaign
 
 
 @dataclass(frozen=True)

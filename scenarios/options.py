@@ -11,6 +11,7 @@ from enum import Enum
 
 MAX_ALTITUDE_M = 20_000.0  # a sanity bound: typos such as 150000 for 150 are refused
 MAX_WIND_MPS = 100.0  # stronger than any hurricane's sustained wind
+MAX_VALIDATION_CASES = 100_000  # a sweep larger than this is a typo, not a campaign
 
 
 class Crs(Enum):

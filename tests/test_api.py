@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ast
-import importlib.util
 import json
 import os
 import re
@@ -50,11 +49,11 @@ def test_what_type_checkers_see_is_what_runs() -> None:
 
 
 def test_every_name_resolves() -> None:
+    import fitl.campaign
+
     for name in fitl.__all__:
-        module = next(m for m, names in fitl._EXPORTS.items() if name in names)
-        if module == ".campaign" and importlib.util.find_spec("fitl.campaign") is None:
-            continue  # the sweep lands separately; fitl.sweep resolves once it has
         assert getattr(fitl, name) is not None
+    assert fitl.sweep is fitl.campaign.sweep and fitl.SweepResult is fitl.campaign.SweepResult
     for root in (fitl.ScenarioError, fitl.PlannerError, fitl.LogError, fitl.FlightError):
         assert issubclass(root, fitl.FitlError)
     assert issubclass(fitl.UsageError, fitl.FitlError)

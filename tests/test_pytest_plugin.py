@@ -14,20 +14,23 @@ from pathlib import Path
 
 import pytest
 
-# pytester's in-process runs drop the modules a run imported; numpy and JSBSim cannot be
-# imported twice in one process, so the stages are imported here, once, before any run
-import fitl.api
-import fitl.conditions
-import flightsim.loop
-import logs.report
+import fitl
+import flightsim
+import logs
 import planner
-import scenarios.loader
+import scenarios
 from tests.conftest import BASE_TOML
 
-assert fitl.api and fitl.conditions and flightsim.loop and logs.report and planner
-assert scenarios.loader
+# pytester's in-process runs drop the modules a run imported; numpy and JSBSim cannot be
+# imported twice in one process (and a package's cached names would go stale), so every
+# stage's public names are imported here, once, before any run
+for _package in (scenarios, planner, logs, flightsim, fitl):
+    for _name in _package.__all__:
+        getattr(_package, _name)
 
-TWO_WINDS = BASE_TOML + "\n[validation]\nwind_mps = [0.0, 4.0]\nwind_from_deg = [270.0]\n"
+# 40 m/s: c172x's banked turns need more than the default 30 (flightsim's envelope check)
+FAST = BASE_TOML.replace("[mission]\n", "[mission]\nairspeed_mps = 40\n")
+TWO_WINDS = FAST + "\n[validation]\nwind_mps = [0.0, 4.0]\nwind_from_deg = [270.0]\n"
 START, GOAL = (10.002, 49.9985), (10.048, 49.9985)
 OFF_CORRIDOR = (10.025, 49.995)  # ~556 m south of the line
 
@@ -102,7 +105,7 @@ def test_markers_select_by_scenario_aircraft_and_wind(flyability: pytest.Pyteste
 
 
 def test_more_aircraft_put_the_aircraft_in_the_id(pytester: pytest.Pytester) -> None:
-    pytester.makefile(".toml", two=BASE_TOML + '\n[validation]\naircraft = ["J3Cub"]\n')
+    pytester.makefile(".toml", two=FAST + '\n[validation]\naircraft = ["J3Cub"]\n')
     assert _ids(pytester.runpytest("--co", "-q", "--fitl", "two.toml")) == [
         "two.toml::wind=0@270,seed=0,aircraft=c172x",
         "two.toml::wind=0@270,seed=0,aircraft=J3Cub",
@@ -112,7 +115,7 @@ def test_more_aircraft_put_the_aircraft_in_the_id(pytester: pytest.Pytester) -> 
 def test_a_bad_scenario_is_a_collection_error_with_the_one_line_message(
     flyability: pytest.Pytester,
 ) -> None:
-    flyability.makefile(".toml", broken=BASE_TOML.replace("row_m = 50", "row_m = -5"))
+    flyability.makefile(".toml", broken=FAST.replace("row_m = 50", "row_m = -5"))
     result = flyability.runpytest("--fitl", "broken.toml")
     result.assert_outcomes(errors=1)
     errors = [line for line in result.outlines if line.startswith("fitl: ")]
@@ -128,6 +131,19 @@ def test_a_route_for_another_scenario_is_an_error_not_a_failure(
     result.assert_outcomes(errors=2)
     text = result.stdout.str()
     assert "is it a route for 'unit'?" in text and "Traceback" not in text
+
+
+def test_a_condition_that_cannot_succeed_fails_unflown_with_the_reason(
+    flyability: pytest.Pytester,
+) -> None:
+    storm = TWO_WINDS.replace("wind_mps = [0.0, 4.0]", "wind_mps = [45.0]")
+    flyability.makefile(".toml", stormy=storm)
+    (flyability.path / "stormy.route.geojson").write_text(_route(START, GOAL))
+    result = flyability.runpytest("--fitl", "stormy.toml")
+    result.assert_outcomes(failed=1)
+    assert "unit: not flyable, not flown: wind 45 m/s is at or above the mission airspeed" in (
+        result.stdout.str()
+    )
 
 
 def test_a_missing_path_is_a_usage_error(pytester: pytest.Pytester) -> None:
@@ -182,7 +198,7 @@ def test_a_clean_and_a_failing_item_their_report_artifacts_junit_and_lf(
 
 @pytest.mark.slow
 def test_without_a_route_the_item_plans_first(pytester: pytest.Pytester) -> None:
-    pytester.makefile(".toml", planned=BASE_TOML)
+    pytester.makefile(".toml", planned=FAST)
     result = pytester.runpytest("--fitl", "planned.toml", "--junitxml=j.xml")
     result.assert_outcomes(passed=1)
     assert _properties(pytester.path / "j.xml")["planned.toml::wind=0@270,seed=0"]["ok"] == "True"
@@ -194,7 +210,7 @@ def test_no_feasible_route_fails_with_the_planners_reason(pytester: pytest.Pytes
         '\n[[no_fly]]\nname = "wall"\n'
         "polygon = [[10.02, 49.99], [10.03, 49.99], [10.03, 50.01], [10.02, 50.01]]\n"
     )
-    pytester.makefile(".toml", walled=BASE_TOML + wall)
+    pytester.makefile(".toml", walled=FAST + wall)
     result = pytester.runpytest("--fitl", "walled.toml")
     result.assert_outcomes(failed=1)
     assert "unit: no feasible route (constrained-theta): " in result.stdout.str()
