@@ -164,8 +164,9 @@ class StationReach:
         floats: the angle off the boresight is within half the beam iff its cosine is at least
         ``cos(beamwidth / 2)``, i.e. iff ``d . axis >= |d| cos(beamwidth / 2)``.
         """
-        ok: bool | NDArray[np.bool_] = True
         h2 = dx_m * dx_m + dy_m * dy_m
+        # True in the shape of the input (a float or an array), False where it is NaN
+        ok: bool | NDArray[np.bool_] = h2 >= 0
         if self.max_range_m is not None:
             ok = h2 <= self.max_range_m * self.max_range_m
         # a full circle has no edge to test (and cos(180) would reject a rounding error)
