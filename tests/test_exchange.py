@@ -320,6 +320,16 @@ def test_qgc_plan_is_refused_without_the_flag(sitl, tmp_path, capsys) -> None:
     assert "terrain" in err and "--skip-unsupported" in err
 
 
+def test_a_mission_for_another_place_gets_the_route_message(tmp_path, capsys) -> None:
+    plan = shared_plan()
+    args = ["fly", "powerline", "--route", str(plan), "--skip-unsupported"]
+    assert main([*args, "-o", str(tmp_path / "f.mcap")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert all(line.startswith("warning: ") for line in err[:-1])  # the items, as ever
+    assert err[-1].startswith(f"fitl fly: {plan}: the route starts ")
+    assert err[-1].endswith("is it a route for 'powerline'?")
+
+
 def test_sweep_takes_ground_station_routes_as_fly_does(tmp_path, capsys) -> None:
     plan = shared_plan()
     out = tmp_path / "sweep"
