@@ -440,7 +440,7 @@ def test_an_airspeed_change_mid_route_is_refused_or_skipped(unit) -> None:
         (_item(20, [0, 0, 0, 0, 0, 0, 0], frame=2), "returns to launch"),
         (_item(16, [0, 0, 0, None, 50.0, 10.03, 80], frame=10), "above terrain"),
         (_item(4242, [0, 0, 0, 0, 0, 0, 0], frame=2), "does not know this command"),
-        ({"type": "ComplexItem", "complexItemType": "survey"}, "ComplexItem"),
+        ({"type": "ComplexItem", "complexItemType": "StructureScan"}, "saved no mission items"),
     ],
 )
 def test_what_fitl_cannot_fly_is_refused_and_skipped_with_the_flag(unit, item, why) -> None:
@@ -465,6 +465,29 @@ def test_what_does_not_change_the_path_is_skipped_with_a_note(unit, item, why) -
     assert len(r.waypoints_m) == 2
     assert r.notes[0].startswith("m.plan: item 2 (") and ": skipped: " in r.notes[0]
     assert why in r.notes[0]
+
+
+def test_a_corridor_scan_flies_the_items_qgroundcontrol_saved_in_it(unit) -> None:
+    saved = [
+        _wp(10.02, alt=60.0, frame=3),
+        _item(206, [25, 0, 1, 0, 0, 0, 0], frame=2),
+        _wp(10.03, alt=70.0, frame=3),
+    ]
+    scan = {
+        "type": "ComplexItem",
+        "complexItemType": "CorridorScan",
+        "polyline": [[49.9985, 10.01], [49.9985, 10.04]],
+        "TransectStyleComplexItem": {"Items": saved, "version": 1},
+    }
+    r = _route(unit, [_wp(10.002), scan, _wp(10.048)])
+    assert list(r.waypoints_m[:, 2]) == [150.0, 160.0, 170.0, 150.0]  # home 100 m AMSL
+    labels = [n.split(": ")[1] for n in r.notes]
+    assert labels == [
+        "item 2.1 (MAV_CMD_NAV_WAYPOINT (16), in the CorridorScan ComplexItem)",
+        "item 2.2 (MAV_CMD_DO_SET_CAM_TRIGG_DIST (206), in the CorridorScan ComplexItem)",
+        "item 2.3 (MAV_CMD_NAV_WAYPOINT (16), in the CorridorScan ComplexItem)",
+    ]
+    assert ": skipped: a payload command" in r.notes[1]
 
 
 # a loiter between two waypoints: centres, radii (sign: direction), turns

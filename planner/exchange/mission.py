@@ -126,7 +126,10 @@ class MissionItem:
     lon_deg: float | None
     alt_m: float | None
     terrain_alt: bool = False
-    complex_type: str = ""  # a QGroundControl ComplexItem (survey, ...): not a MAVLink command
+    # a QGroundControl ComplexItem (survey, corridor scan...): ``sub`` 0 for the complex item
+    # itself (not a MAVLink command), k for the k-th mission item saved in it
+    complex_type: str = ""
+    sub: int = 0
 
     def __post_init__(self) -> None:
         if self.frame not in GLOBAL_FRAMES:
@@ -145,6 +148,11 @@ class MissionItem:
     @property
     def label(self) -> str:
         """``item 5 (MAV_CMD_NAV_WAYPOINT (16))``: how every message names this item."""
+        if self.complex_type and self.sub:
+            return (
+                f"item {self.seq}.{self.sub} ({command_name(self.command)}, in the"
+                f" {self.complex_type} ComplexItem)"
+            )
         if self.complex_type:
             return f"item {self.seq} ({self.complex_type} ComplexItem)"
         return f"item {self.seq} ({command_name(self.command)})"

@@ -167,8 +167,11 @@ def mission_route(
 
 
 def _read(item: MissionItem, reading: _Reading) -> None:
-    if item.complex_type:
-        raise _Unflyable("QGroundControl turns a ComplexItem into mission items only as it uploads")
+    if item.complex_type and not item.sub:
+        raise _Unflyable(
+            "QGroundControl saved no mission items in it (TransectStyleComplexItem.Items), and"
+            " fitl does not generate them"
+        )
     command = item.command
     if command == MavCmd.NAV_WAYPOINT:
         fix, how = _fix(item, reading)

@@ -93,7 +93,7 @@ def read_plan(doc: Any, source: str) -> Mission:
         source=source,
         kind="QGroundControl plan",
         home=_read_home(mission.get("plannedHomePosition"), source),
-        items=tuple(_read_item(raw, i, source) for i, raw in enumerate(items)),
+        items=tuple(item for i, raw in enumerate(items) for item in _read_items(raw, i, source)),
     )
 
 
@@ -113,15 +113,21 @@ def _read_home(raw: Any, source: str) -> HomePosition | None:
     return HomePosition(lat, lon, alt)
 
 
-def _read_item(raw: Any, index: int, source: str) -> MissionItem:
+def _read_items(raw: Any, index: int, source: str) -> list[MissionItem]:
+    """``mission.items[index]``: one SimpleItem, or a ComplexItem's saved mission items."""
     seq = index + 1  # QGroundControl numbers mission items from 1 (its plan view, doJumpId)
-    where = f"item {seq} (mission.items[{index}])"
+    if isinstance(raw, dict) and raw.get("type") == "ComplexItem":
+        return _complex_items(raw, seq, source)
+    return [_read_item(raw, seq, f"item {seq} (mission.items[{index}])", source)]
+
+
+def _read_item(
+    raw: Any, seq: int, where: str, source: str, sub: int = 0, complex_type: str = ""
+) -> MissionItem:
     try:
         if not isinstance(raw, dict):
             raise ValueError("not an object")
         kind = raw.get("type")
-        if kind == "ComplexItem":
-            return _complex_item(raw, seq, source)
         if kind != "SimpleItem":
             raise ValueError(f"type: {kind!r} is neither 'SimpleItem' nor 'ComplexItem'")
         command = _integer(raw.get("command"), "command")
@@ -144,14 +150,26 @@ def _read_item(raw: Any, index: int, source: str) -> MissionItem:
         lon_deg=p[5],
         alt_m=p[6],
         terrain_alt=unresolved,
+        sub=sub,
+        complex_type=complex_type,
     )
 
 
-def _complex_item(raw: dict[str, Any], seq: int, source: str) -> MissionItem:
-    """A survey, corridor or structure scan: QGroundControl expands it into mission items only
-    when it uploads, so fitl sees one item it cannot fly."""
+def _complex_items(raw: dict[str, Any], seq: int, source: str) -> list[MissionItem]:
+    """A survey or corridor scan: the mission items QGroundControl saved in it
+    (``TransectStyleComplexItem.Items``), numbered ``seq.1``, ``seq.2``...; a complex item
+    without them (a structure scan, a landing pattern) is one item fitl cannot fly."""
     name = raw.get("complexItemType")
-    return MissionItem(
+    kind = name if isinstance(name, str) and name else "unnamed"
+    transect = raw.get("TransectStyleComplexItem")
+    saved = transect.get("Items") if isinstance(transect, dict) else None
+    if isinstance(saved, list) and saved:
+        out = []
+        for k, item in enumerate(saved, start=1):
+            where = f"item {seq}.{k} (mission.items[{seq - 1}]...Items[{k - 1}])"
+            out.append(_read_item(item, seq, where, source, sub=k, complex_type=kind))
+        return out
+    placeholder = MissionItem(
         seq=seq,
         where=source,
         command=0,
@@ -160,8 +178,9 @@ def _complex_item(raw: dict[str, Any], seq: int, source: str) -> MissionItem:
         lat_deg=None,
         lon_deg=None,
         alt_m=None,
-        complex_type=name if isinstance(name, str) and name else "unnamed",
+        complex_type=kind,
     )
+    return [placeholder]
 
 
 # -- writing -------------------------------------------------------------------------------------
