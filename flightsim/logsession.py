@@ -10,9 +10,12 @@ exactly those of a sample-by-sample loop. The link rate of a sample holds until 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
 import multiprocessing
+import os
 import signal
+import sys
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -211,15 +214,72 @@ class LogSession:
         return rec.distance_m, buf.peak_mb, buf.dropped_mb
 
     def abort(self, exc: BaseException) -> None:
-        """Finalize the log after a failure (the writer records why)."""
-        self._writer.__exit__(type(exc), exc, None)
+        """Finalize the log after a failure (the writer records why). A log that cannot be
+        finalized (the disk is full) is removed, not left half-written."""
+        try:
+            self._writer.__exit__(type(exc), exc, None)
+        except OSError as e:
+            self._writer.tmp_path.unlink(missing_ok=True)
+            raise self.failed(e) from None
+
+    def failed(self, exc: BaseException) -> BaseException:
+        """``exc`` naming the log if it is an OS error without a file (a full disk)."""
+        if isinstance(exc, OSError) and exc.filename is None:
+            return OSError(exc.errno, exc.strerror, str(self._writer.path))
+        return exc
 
 
-def _serve(conn: Connection, session: LogSession) -> None:
+class _ParentGone(Exception):
+    """The flight process died without a word (``kill -9``): the writer finalizes and exits."""
+
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Make this (forked) process end when ``parent_pid`` does, however that one dies.
+
+    Linux delivers SIGTERM to us when the parent exits (prctl PR_SET_PDEATHSIG); elsewhere,
+    and as a second net, the pipe to the parent reaches EOF once the parent's end is closed
+    (see :func:`_serve`). A SIGTERM sent to the whole process group while the parent lives is
+    the parent's to handle: it then tells us to finalize.
+    """
+
+    def on_term(signum: int, frame: object) -> None:
+        if os.getppid() != parent_pid:
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the finalization must run
+            raise _ParentGone
+
+    signal.signal(signal.SIGTERM, on_term)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        raise _ParentGone
+
+
+def _detach_stdio() -> None:
+    """Point fds 0, 1, 2 at /dev/null: the writer never holds the caller's pipes, so a caller
+    reading our output sees EOF when the flight process ends, whatever the writer does."""
+    devnull = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):
+        os.dup2(devnull, fd)
+    os.close(devnull)
+
+
+def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: LogSession) -> None:
     """The log-writer process: runs ``session`` on what the flight sends."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the flight handles Ctrl-C and says so
+    # the flight handles Ctrl-C, SIGTERM and SIGHUP sent to the process group and says so
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    parent_end.close()  # else our own copy of it would keep the pipe open after the parent dies
+    _detach_stdio()
     try:
+        _die_with_parent(parent_pid)
         session.open()
+    except _ParentGone:
+        return
     except BaseException as e:
         conn.send(("error", e))
         return
@@ -235,11 +295,14 @@ def _serve(conn: Connection, session: LogSession) -> None:
             else:
                 session.abort(msg[1])
                 return
-    except EOFError:
+    except (EOFError, _ParentGone):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         session.abort(RuntimeError("the flight process went away"))
     except BaseException as e:
-        session.abort(e)
-        conn.send(("error", e))
+        with contextlib.suppress(Exception):  # the error to report is the first one
+            session.abort(e)
+        with contextlib.suppress(OSError):
+            conn.send(("error", session.failed(e)))
 
 
 class ChildLog:
@@ -250,7 +313,9 @@ class ChildLog:
     def __init__(self, session: LogSession) -> None:
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, session), daemon=True)
+        self._proc = ctx.Process(
+            target=_serve, args=(child, self._conn, os.getpid(), session), daemon=True
+        )
         self._proc.start()
         child.close()
         self._broken = False

@@ -2,10 +2,11 @@
 
 A flight can end any way (goal, crash, exception, Ctrl-C); the log must stay a valid MCAP
 file in every case, so the writer is a context manager that always finalizes, and it writes to
-``PATH.tmp`` and renames on close: a reader never sees a half-written file under the final
-name. Chunks are also closed every :data:`FLUSH_EVERY_S` of simulation time, so even a process
-killed outright (SIGKILL, power loss) leaves a ``.tmp`` whose finished chunks read back
-(:func:`logs.reader.read_log` flags it ``truncated``).
+``PATH.PID.tmp`` (unique per process: concurrent flights never share one) and renames on close:
+a reader never sees a half-written file under the final name. Chunks are also closed every
+:data:`FLUSH_EVERY_S` of simulation time, so even a process killed outright (SIGKILL, power
+loss) leaves a ``.tmp`` whose finished chunks read back (:func:`logs.reader.read_log` flags it
+``truncated``).
 
 The flight loop calls this at 10-50 Hz: a message is one ``json.dumps`` of a small dict, with no
 per-message schema validation.
@@ -98,7 +99,7 @@ class FlightLogWriter:
         chunk_size_bytes: int = CHUNK_SIZE_BYTES,
     ) -> None:
         self.path = Path(path)
-        self.tmp_path = self.path.with_name(self.path.name + ".tmp")
+        self.tmp_path = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
         self._compression = compression
         self._chunk_size = chunk_size_bytes
         self._stream: IO[bytes] | None = None
@@ -147,7 +148,7 @@ class FlightLogWriter:
         return channel_id
 
     def close(self) -> None:
-        """Finalize the MCAP (summary, footer) and rename ``PATH.tmp`` to ``PATH``."""
+        """Finalize the MCAP (summary, footer) and rename ``PATH.PID.tmp`` to ``PATH``."""
         if self._closed or self._mcap is None or self._stream is None:
             return
         guard = self._guard

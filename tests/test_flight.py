@@ -341,7 +341,7 @@ def test_an_interrupted_flight_leaves_a_finalized_log(
     log = read_log(path)
     assert "log closed early by KeyboardInterrupt" in log.events.message.iloc[-1]
     assert log.frames["/aircraft/state"].t_s.max() == pytest.approx(30.0, abs=0.5)
-    assert not (tmp_path / "i.mcap.tmp").exists()
+    assert not list(tmp_path.glob("i.mcap.*.tmp"))
 
 
 @given(

@@ -82,7 +82,7 @@ def test_round_trip_reads_back_what_was_written(tmp_path, scenario, flight, comp
     np.testing.assert_array_equal(link["dropped_mb"], flight.dropped_mb)
     assert list(log.events["message"]) == ["start of flight", "end of flight"]
     assert list(log.events["level"]) == [int(EventLevel.INFO)] * 2
-    assert not (tmp_path / "f.mcap.tmp").exists()
+    assert not list(tmp_path.glob("f.mcap.*.tmp"))
 
 
 def test_writer_logs_separation_for_plotting(tmp_path, scenario, flight):
@@ -160,7 +160,7 @@ def test_an_exception_leaves_a_complete_log_that_says_why(tmp_path, scenario):
     last = flight.events.iloc[-1]
     assert last["level"] == EventLevel.ERROR and "RuntimeError: boom" in last["message"]
     assert last["t_s"] == pytest.approx(4.9)
-    assert not (tmp_path / "f.mcap.tmp").exists()
+    assert not list(tmp_path.glob("f.mcap.*.tmp"))
 
 
 CHILD = textwrap.dedent(
@@ -215,7 +215,7 @@ def test_sigint_leaves_a_complete_log(tmp_path):
     assert len(flight.state) >= 301
     np.testing.assert_array_equal(np.diff(flight.state["x_m"]), 1.0)  # nothing lost or reordered
     assert "KeyboardInterrupt" in flight.events.iloc[-1]["message"]
-    assert not (tmp_path / "f.mcap.tmp").exists()
+    assert not list(tmp_path.glob("f.mcap.*.tmp"))
 
 
 @pytest.mark.slow
@@ -225,7 +225,8 @@ def test_sigkill_leaves_a_readable_truncated_tmp(tmp_path):
     proc.kill()
     proc.communicate(timeout=60)
     assert not path.exists()
-    flight = read_log(tmp_path / "f.mcap.tmp")
+    (tmp,) = tmp_path.glob("f.mcap.*.tmp")  # PATH.PID.tmp: unique per process
+    flight = read_log(tmp)
     assert flight.truncated
     # chunks close every 5 s of sim time: at least 25 of the 30 s before the kill survive
     assert len(flight.state) >= 250
