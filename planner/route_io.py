@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from scenarios.frame import local_to_lonlat, lonlat_to_local
+from scenarios.limits import MAX_ROUTE_BYTES, MAX_ROUTE_WAYPOINTS, read_bounded
 from scenarios.model import MAX_ALTITUDE_M, Scenario
 
 from .errors import PlannerError, RouteError
@@ -128,11 +129,9 @@ def load_route(
     says; ``skip_unsupported`` skips (with a note) what would be refused. RouteError
     ``FILE[:LINE]: what is wrong`` for a bad file or an item fitl cannot fly."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise RouteError(f"{path}: cannot read ({e.strerror or e})") from None
-    except UnicodeDecodeError:
+    try:  # a regular file of bounded size (a route may come from anyone)
+        text = read_bounded(path, str(path), MAX_ROUTE_BYTES).decode("utf-8")
+    except UnicodeDecodeError:  # the content is not quoted: the file may be anything
         raise RouteError(
             f"{path}: not a route file (not UTF-8 text): give a GeoJSON route, a QGroundControl"
             " .plan or a QGC WPL 110 file"
@@ -147,11 +146,19 @@ def load_route(
                 f"{path}: not valid JSON ({e}): give a GeoJSON route, a QGroundControl .plan or"
                 " a QGC WPL 110 file"
             ) from None
+        except RecursionError:
+            raise RouteError(f"{path}: nested too deeply to be a route file") from None
         if not is_plan_document(doc):
             return LoadedRoute(_geojson_waypoints(doc, path, scenario), RouteFormat.GEOJSON)
         mission, kind = read_plan(doc, str(path)), RouteFormat.QGC_PLAN
     flown = mission_route(mission, scenario, skip_unsupported=skip_unsupported)
+    _check_waypoint_count(len(flown.waypoints_m), path)
     return LoadedRoute(flown.waypoints_m, kind, flown.notes, flown.airspeed_mps)
+
+
+def _check_waypoint_count(n: int, path: Path) -> None:
+    if n > MAX_ROUTE_WAYPOINTS:
+        raise RouteError(f"{path}: {n} waypoints, more than the {MAX_ROUTE_WAYPOINTS} allowed")
 
 
 def read_route(path: str | Path, scenario: Scenario) -> NDArray[np.float64]:
@@ -170,6 +177,7 @@ def _geojson_waypoints(doc: Any, path: Path, scenario: Scenario) -> NDArray[np.f
         coords = _line_coords(doc)
         if not isinstance(coords, list) or len(coords) < 2:
             raise ValueError("the LineString needs at least 2 positions")
+        _check_waypoint_count(len(coords), path)  # before any work on them
         lonlat = []
         alts: list[float | None] = []
         for i, c in enumerate(coords):
@@ -179,7 +187,10 @@ def _geojson_waypoints(doc: Any, path: Path, scenario: Scenario) -> NDArray[np.f
                 or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in c)
             ):
                 raise ValueError(f"position {i} is not [lon, lat] or [lon, lat, alt]")
-            lon, lat = float(c[0]), float(c[1])
+            try:
+                lon, lat = float(c[0]), float(c[1])
+            except OverflowError:  # an integer of 400 digits
+                raise ValueError(f"position {i} is not a lon/lat pair (out of range)") from None
             if not (math.isfinite(lon) and math.isfinite(lat)) or abs(lat) > 90 or abs(lon) > 180:
                 raise ValueError(f"position {i} [{lon}, {lat}] is not a lon/lat pair")
             lonlat.append((lon, lat))
@@ -196,7 +207,10 @@ def _altitude_m(position: list[float], index: int) -> float | None:
     """The altitude of a GeoJSON position, metres above mean sea level, or None if it has none."""
     if len(position) < 3:
         return None
-    alt = float(position[2])
+    try:
+        alt = float(position[2])
+    except OverflowError:
+        alt = math.inf  # refused below
     if not (math.isfinite(alt) and 0 < alt <= MAX_ALTITUDE_M):
         raise ValueError(
             f"position {index}: altitude {alt:g} m is outside (0, {MAX_ALTITUDE_M:g}] m above"

@@ -31,6 +31,15 @@ from shapely.validation import explain_validity
 
 from .errors import ScenarioError
 from .frame import geometry_local_to_lonlat, geometry_lonlat_to_local, lonlat_to_local
+from .limits import (
+    MAX_AIRCRAFT_XML_BYTES,
+    MAX_GEOJSON_BYTES,
+    MAX_PLANNING_BYTES,
+    MAX_SCENARIO_BYTES,
+    format_bytes,
+    planning_grid_bytes,
+    read_bounded,
+)
 from .model import (
     Aircraft,
     BaseStation,
@@ -52,20 +61,23 @@ TOP_LEVEL_KEYS = frozenset(
     {"name", "description", "crs", "origin", "infrastructure", "mission", "aircraft",
      "no_fly", "base_station", "radio", "storage", "planner", "sim", "validation"}
 )  # fmt: skip
-# the planner rasterizes the corridor's bounding box: beyond this it needs several GB
-MAX_GRID_CELLS = 50_000_000
+MAX_NUMBER = 1e9  # the magnitude of any number in a scenario (the Earth is 4e7 m around)
 LONLAT_DECIMALS = 10  # how scenario_to_dict writes degrees
 RMA_AV_HEIGHT_RANGE_M = (10.0, 300.0)  # TR 36.777 Annex B RMa-AV: 10 m < h <= 300 m
 
 
 class _Source:
-    """Where a scenario came from: a label for messages, a folder for its GeoJSON files, and
-    the TOML text (to point at the line of a bad key)."""
+    """Where a scenario came from: a label for messages, a folder for its GeoJSON files (which
+    must lie inside it unless ``allow_outside``), and the TOML text (to point at the line of a
+    bad key)."""
 
-    def __init__(self, label: str, base_dir: Path | None, text: str | None) -> None:
+    def __init__(
+        self, label: str, base_dir: Path | None, text: str | None, allow_outside: bool = False
+    ) -> None:
         self.label = label
         self.base_dir = base_dir
         self.text = text
+        self.allow_outside = allow_outside
 
     def error(self, field_path: str, message: str) -> ScenarioError:
         message = " ".join(message.split())  # one line, whatever a library's text holds
@@ -108,12 +120,16 @@ def _to_float(value: Any, field_path: str) -> float:
         raise FieldError(field_path, f"number out of range: {value}") from None
     if not math.isfinite(result):
         raise FieldError(field_path, f"must be a finite number, got {value}")
+    if abs(result) > MAX_NUMBER:
+        raise FieldError(field_path, f"number out of range: {value:g} (at most {MAX_NUMBER:g})")
     return result
 
 
 def _to_int(value: Any, field_path: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise FieldError(field_path, f"must be an integer, got {_show(value)}")
+    if abs(value) > MAX_NUMBER:
+        raise FieldError(field_path, f"number out of range: {value:.3g} (at most {MAX_NUMBER:g})")
     return value
 
 
@@ -293,16 +309,18 @@ def _read_geojson(src: _Source, ref: Any, field_path: str) -> list[tuple[dict, s
     name = _to_str(ref, field_path)
     if src.base_dir is None:
         raise FieldError(field_path, "a file reference needs a scenario file to be relative to")
-    path = src.base_dir / name
+    path = inside_folder(src.base_dir, name, src.allow_outside, field_path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FieldError(field_path, f"file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise FieldError(field_path, f"cannot read {path}: {e}") from None
+        data = json.loads(read_bounded(path, name, MAX_GEOJSON_BYTES).decode("utf-8"))
+    except ScenarioError as e:
+        raise FieldError(field_path, str(e)) from None
+    except UnicodeDecodeError:  # the content is not quoted: the file may be anything
+        raise FieldError(field_path, f"{name} is not UTF-8 text") from None
     except json.JSONDecodeError as e:
         raise FieldError(field_path, f"{name} is not valid JSON ({e})") from None
-    if not isinstance(data, dict) or "type" not in data:
+    except RecursionError:
+        raise FieldError(field_path, f"{name} is nested too deeply to be GeoJSON") from None
+    if not isinstance(data, dict) or data.get("type") not in GEOJSON_TYPES:
         raise FieldError(field_path, f"{name} is not a GeoJSON object")
     if data["type"] == "FeatureCollection":
         features = data.get("features")
@@ -317,18 +335,45 @@ def _read_geojson(src: _Source, ref: Any, field_path: str) -> list[tuple[dict, s
         where = f"{name} feature {i}"
         if not isinstance(feature, dict) or not isinstance(feature.get("geometry"), dict):
             raise FieldError(field_path, f"{where} has no geometry")
+        kind = feature["geometry"].get("type")
+        if kind not in GEOJSON_TYPES:
+            raise FieldError(field_path, f"{where}: no GeoJSON geometry type")
         try:
             with warnings.catch_warnings():  # NaN coordinates warn on stderr; refused below
                 warnings.simplefilter("ignore", RuntimeWarning)
                 geom = shape(feature["geometry"])
-        except Exception as e:  # shapely raises many kinds on malformed GeoJSON
-            raise FieldError(field_path, f"{where}: invalid GeoJSON geometry ({e})") from None
+        except RecursionError:
+            raise FieldError(field_path, f"{where}: coordinates nested too deeply") from None
+        except Exception:  # shapely raises many kinds; its text may quote the file
+            raise FieldError(field_path, f"{where}: invalid GeoJSON geometry ({kind})") from None
         coords = shapely.get_coordinates(geom)
         if geom.is_empty or not np.isfinite(coords).all():
             raise FieldError(field_path, f"{where}: empty or non-finite coordinates")
         props = feature.get("properties")
         out.append((props if isinstance(props, dict) else {}, geom))
     return out
+
+
+GEOJSON_TYPES = frozenset(
+    {"FeatureCollection", "Feature", "Point", "MultiPoint", "LineString", "MultiLineString",
+     "Polygon", "MultiPolygon", "GeometryCollection"}
+)  # fmt: skip
+
+
+def inside_folder(base_dir: Path, name: str, allow_outside: bool, field_path: str) -> Path:
+    """``name`` (as written in a scenario) resolved against the scenario's folder.
+
+    A scenario is untrusted input: unless ``allow_outside``, the file must resolve (symlinks
+    followed, ``..`` applied) inside ``base_dir``, so a submitted scenario cannot read files
+    elsewhere on the machine. Messages quote ``name`` as written, never the resolved path.
+    """
+    path = base_dir / name
+    if not allow_outside and not path.resolve().is_relative_to(base_dir.resolve()):
+        raise FieldError(
+            field_path,
+            f"{name} is outside the scenario's folder (--allow-outside-paths allows it)",
+        )
+    return path
 
 
 def _infrastructure_line(table: dict[str, Any], coords: _Coords, src: _Source) -> LineString:
@@ -467,15 +512,21 @@ def _unset_nulls(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def parse_scenario(
-    data: Any, label: str = "<scenario>", base_dir: Path | None = None, text: str | None = None
+    data: Any,
+    label: str = "<scenario>",
+    base_dir: Path | None = None,
+    text: str | None = None,
+    *,
+    allow_outside_paths: bool = False,
 ) -> Scenario:
     """Plain data (a parsed TOML document, or a log's ``/scenario``) -> a validated Scenario.
 
     ``label`` names the source in messages; ``base_dir`` is where referenced GeoJSON files
-    are looked up. Does not check that the JSBSim aircraft exists (see :func:`load_scenario`):
-    a log must stay checkable on a machine without that aircraft.
+    are looked up (inside it only, unless ``allow_outside_paths``). Does not check that the
+    JSBSim aircraft exists (see :func:`load_scenario`): a log must stay checkable on a machine
+    without that aircraft.
     """
-    src = _Source(label, base_dir, text)
+    src = _Source(label, base_dir, text, allow_outside_paths)
     if not isinstance(data, dict):
         raise src.error("(top level)", "must be a table")
     data = _unset_nulls(data)
@@ -601,13 +652,16 @@ def _check_cross_section(s: Scenario, src: _Source) -> None:
         for zone in s.no_fly:
             if zone.polygon.intersects(Point(x, y)):
                 raise src.error(f"mission.{key}", f"is inside no-fly zone {zone.name!r}")
-    min_x, min_y, max_x, max_y = infra.line.buffer(infra.dof_m, quad_segs=2).bounds
-    cells = ((max_x - min_x) / s.planner.cell_m + 1) * ((max_y - min_y) / s.planner.cell_m + 1)
-    if cells > MAX_GRID_CELLS:
+    min_x, min_y, max_x, max_y = infra.line.bounds
+    pad_m = infra.dof_m + 2 * s.planner.cell_m  # as planner/scenario_world.py rasterizes
+    box_m2 = (max_x - min_x + 2 * pad_m) * (max_y - min_y + 2 * pad_m)
+    need = planning_grid_bytes(box_m2, infra.corridor.area, s.planner.cell_m)
+    if not need <= MAX_PLANNING_BYTES:
         raise src.error(
             "planner.cell_m",
-            f"{s.planner.cell_m:g} m cells make a planning grid of {cells:,.0f} cells over the"
-            f" corridor's bounds, more than {MAX_GRID_CELLS:,}; use larger cells",
+            f"{s.planner.cell_m:g} m cells over this corridor (dof_m={infra.dof_m:g}) make a"
+            f" planning grid of about {format_bytes(need)}, more than the"
+            f" {format_bytes(MAX_PLANNING_BYTES)} allowed; use larger cells or a narrower corridor",
         )
     band_m = infra.dof_m - infra.row_m
     if s.planner.cell_m > band_m / 2:
@@ -661,18 +715,15 @@ def resolve_aircraft_dir(scenario: Scenario, base_dir: Path | None) -> Path | No
     return path if path.is_absolute() or base_dir is None else base_dir / path
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read, parse and fully validate a scenario file, including its JSBSim aircraft."""
+def load_scenario(path: str | Path, *, allow_outside_paths: bool = False) -> Scenario:
+    """Read, parse and fully validate a scenario file, including its JSBSim aircraft.
+
+    The files it names (GeoJSON ``file =``, ``aircraft_dir``) must lie inside its folder
+    unless ``allow_outside_paths``.
+    """
     path = Path(path)
     label = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(f"{label}: file not found") from None
-    except IsADirectoryError:
-        raise ScenarioError(f"{label}: is a directory, not a scenario file") from None
-    except OSError as e:
-        raise ScenarioError(f"{label}: cannot read: {e.strerror}") from None
+    raw = read_bounded(path, label, MAX_SCENARIO_BYTES)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -681,9 +732,28 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(_toml_syntax_message(label, str(e))) from None
-    scenario = parse_scenario(data, label, path.parent, text)
-    check_aircraft_available(scenario, path.parent, label)
+    except RecursionError:
+        raise ScenarioError(f"{label}: invalid TOML: nested too deeply") from None
+    scenario = parse_scenario(
+        data, label, path.parent, text, allow_outside_paths=allow_outside_paths
+    )
+    check_aircraft_available(scenario, path.parent, label, allow_outside_paths)
     return scenario
+
+
+def scenario_inputs(path: str | Path) -> dict[str, Path]:
+    """The files a loaded scenario was read from, ``{what: path}``: the scenario file and the
+    GeoJSON files it names (what a command must never write over)."""
+    path = Path(path)
+    data = tomllib.loads(read_bounded(path, str(path), MAX_SCENARIO_BYTES).decode("utf-8"))
+    inputs = {"scenario file": path}
+    infra = data.get("infrastructure", {})
+    if isinstance(infra.get("file"), str):
+        inputs["infrastructure file"] = path.parent / infra["file"]
+    for i, zone in enumerate(data.get("no_fly", [])):
+        if isinstance(zone, dict) and isinstance(zone.get("file"), str):
+            inputs[f"no_fly[{i}] file"] = path.parent / zone["file"]
+    return inputs
 
 
 def _toml_syntax_message(label: str, message: str) -> str:
@@ -694,10 +764,27 @@ def _toml_syntax_message(label: str, message: str) -> str:
     return f"{label}:{m.group(2)}: invalid TOML: {m.group(1)} (column {m.group(3)})"
 
 
-def check_aircraft_available(scenario: Scenario, base_dir: Path | None, label: str) -> None:
+def check_aircraft_available(
+    scenario: Scenario, base_dir: Path | None, label: str, allow_outside_paths: bool = False
+) -> None:
+    written = scenario.aircraft.aircraft_dir
     aircraft_dir = resolve_aircraft_dir(scenario, base_dir)
-    if aircraft_dir is not None and not aircraft_dir.is_dir():
-        raise ScenarioError(f"{label}: aircraft.aircraft_dir: folder not found: {aircraft_dir}")
+    if aircraft_dir is not None and written is not None:
+        where = f"{label}: aircraft.aircraft_dir"
+        if base_dir is not None:
+            try:
+                inside_folder(base_dir, written, allow_outside_paths, "aircraft_dir")
+            except FieldError as e:
+                raise ScenarioError(f"{where}: {e.reason}") from None
+        if not aircraft_dir.is_dir():
+            raise ScenarioError(f"{where}: folder not found: {written}")
+        xml = aircraft_dir / scenario.aircraft.model / f"{scenario.aircraft.model}.xml"
+        if xml.exists():  # else a shipped model of that name, or unknown (below)
+            shown = f"{written}/{scenario.aircraft.model}/{xml.name}"
+            try:
+                read_bounded(xml, shown, MAX_AIRCRAFT_XML_BYTES)
+            except ScenarioError as e:
+                raise ScenarioError(f"{where}: {e}") from None
     names = available_aircraft(aircraft_dir)
     if scenario.aircraft.model not in names:
         shown = ", ".join(names) if names else "none (is jsbsim installed?)"

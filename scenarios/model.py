@@ -23,6 +23,9 @@ from shapely.validation import explain_validity
 from .errors import ScenarioError
 from .options import (
     MAX_ALTITUDE_M,
+    MAX_LOG_RATE_HZ,
+    MAX_RATE_HZ,
+    MAX_SEED,
     MAX_VALIDATION_CASES,
     MAX_WIND_MPS,
     Algorithm,
@@ -286,6 +289,16 @@ class SimSettings:
         _positive(self.rate_hz, "rate_hz")
         _positive(self.log_rate_hz, "log_rate_hz")
         _require(
+            self.rate_hz <= MAX_RATE_HZ,
+            "rate_hz",
+            f"must be at most {MAX_RATE_HZ:g} Hz, got {self.rate_hz:g}",
+        )
+        _require(
+            self.log_rate_hz <= MAX_LOG_RATE_HZ,
+            "log_rate_hz",
+            f"must be at most {MAX_LOG_RATE_HZ:g} Hz, got {self.log_rate_hz:g}",
+        )
+        _require(
             self.log_rate_hz <= self.rate_hz,
             "log_rate_hz",
             f"must not exceed rate_hz ({self.log_rate_hz} > {self.rate_hz})",
@@ -297,7 +310,7 @@ class SimSettings:
             f"must be at most {MAX_WIND_MPS:g} m/s, got {self.wind_mps:g}",
         )
         _compass(self.wind_from_deg, "wind_from_deg")
-        _require(self.seed >= 0, "seed", f"must be >= 0, got {self.seed}")
+        _require(0 <= self.seed <= MAX_SEED, "seed", f"must be in [0, {MAX_SEED}], got {self.seed}")
 
 
 @dataclass(frozen=True)

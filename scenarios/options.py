@@ -12,6 +12,9 @@ from enum import Enum
 MAX_ALTITUDE_M = 20_000.0  # a sanity bound: typos such as 150000 for 150 are refused
 MAX_WIND_MPS = 100.0  # stronger than any hurricane's sustained wind
 MAX_VALIDATION_CASES = 100_000  # a sweep larger than this is a typo, not a campaign
+MAX_RATE_HZ = 1000.0  # JSBSim steps; its aircraft are tuned for ~120 Hz
+MAX_LOG_RATE_HZ = 100.0  # log samples a second: ~10 MB a flight-hour at the default 10
+MAX_SEED = 2**31 - 1  # JSBSim's random seed is a C int
 
 
 class Crs(Enum):
