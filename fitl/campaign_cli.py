@@ -63,7 +63,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError("--engine ray: Ray is not installed; pip install 'fitl[ray]'")
     if args.address is not None and engine is not Engine.RAY:
         raise UsageError("--address: only with --engine ray")
-    scenario, path = _load(args.scenario)
+    scenario, path = _load(args.scenario, args)
     scenario = override_validation(
         scenario,
         wind=args.wind,

@@ -7,6 +7,7 @@ inside its own body, so ``fitl check`` does not pay for the planner (numba), the
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ from typing import TYPE_CHECKING
 from .api import check_aircraft
 from .condition_flags import with_turbulence
 from .exits import EXIT_FINDING, EXIT_OK
-from .outputs import default_run_dir, output_dir, output_file, write_json
+from .outputs import output_file, refuse_inputs, run_dir, run_file, write_json
 from .terminal import Progress, say, status, warn
 from .wind import Wind
 
@@ -29,11 +30,21 @@ if TYPE_CHECKING:
 # -- loading -------------------------------------------------------------------------------------
 
 
-def _load(arg: str | None) -> tuple[Scenario, Path]:
+def _load(arg: str | None, args: argparse.Namespace | None = None) -> tuple[Scenario, Path]:
+    """The scenario ``arg`` (a file or a bundled name); the files it names must lie in its
+    folder unless ``--allow-outside-paths``."""
     from scenarios import load_scenario, resolve_scenario
 
     path = resolve_scenario(arg)
-    return load_scenario(path), path
+    allow = getattr(args, "allow_outside_paths", False)
+    return load_scenario(path, allow_outside_paths=allow), path
+
+
+def _inputs(path: Path, **more: Path) -> dict[str, Path]:
+    """What a command reads and must never write over: the scenario's files and ``more``."""
+    from scenarios.loader import scenario_inputs
+
+    return {**scenario_inputs(path), **{k.replace("_", " "): v for k, v in more.items()}}
 
 
 def _aircraft_dir(scenario: Scenario, path: Path) -> Path | None:
@@ -57,7 +68,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    scenario, path = _load(args.scenario)
+    scenario, path = _load(args.scenario, args)
     for line in scenario_summary_lines(scenario, path):
         say(line)
     return EXIT_OK
@@ -88,9 +99,11 @@ def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    scenario, _ = _load(args.scenario)
-    out = output_file(args.output, default_run_dir(scenario.name) / "route.geojson")
-    ok, _ = plan_to_file(scenario, args.algorithm, out)
+    scenario, path = _load(args.scenario, args)
+    if args.output is not None:
+        refuse_inputs([args.output], _inputs(path))
+    with run_file(args.output, scenario.name, "route.geojson") as out:
+        ok, _ = plan_to_file(scenario, args.algorithm, out)
     return EXIT_OK if ok else EXIT_FINDING
 
 
@@ -127,15 +140,17 @@ def plan_to_file(
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
-    scenario, path = _load(args.scenario)  # a bad scenario is refused before the stages load
+    scenario, path = _load(args.scenario, args)  # refused before the stages load
     from .route_input import route_for_flight
 
+    if args.output is not None:
+        refuse_inputs([args.output], _inputs(path, route=Path(args.route)))
     flown, waypoints = route_for_flight(
         scenario, args.route, skip_unsupported=args.skip_unsupported
     )
-    out = output_file(args.output, default_run_dir(scenario.name) / "flight.mcap")
     flown = with_turbulence(flown, args.turbulence)
-    fly_to_file(flown, path, waypoints, out, args.aircraft, args.wind, args.seed)
+    with run_file(args.output, scenario.name, "flight.mcap") as out:
+        fly_to_file(flown, path, waypoints, out, args.aircraft, args.wind, args.seed)
     return EXIT_OK
 
 
@@ -180,12 +195,20 @@ def fly_to_file(
 def load_flight_arg(args: argparse.Namespace) -> FlightLog:
     """The log of ``args.flight``, with ``--scenario`` and ``--fix-topic`` applied; what was
     applied is said on stderr (a different verdict must not come as a surprise)."""
+    flight = Path(args.flight)
+    if not flight.exists():
+        left = sorted(flight.parent.glob(f"{glob.escape(flight.name)}.*.tmp"))
+        if left:  # a killed flight's log: it reads back up to its last finished chunk
+            raise UsageError(
+                f"{flight}: not found; a flight that did not finish left {left[-1]}"
+                " (its finished chunks read back: check that file)"
+            )
     if args.scenario is None and args.fix_topic is None:
         from logs import LogError, read_log
         from logs.errors import LogLimitError
 
         try:
-            return read_log(Path(args.flight))
+            return read_log(flight)
         except LogLimitError:
             raise  # too big to read: no second reading for a hint
         except LogError as e:
@@ -196,9 +219,9 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
 
     scenario, label = None, ""
     if args.scenario is not None:
-        scenario, path = _load(args.scenario)
+        scenario, path = _load(args.scenario, args)
         label = str(path) if Path(args.scenario).exists() else args.scenario
-    loaded = load_flight(Path(args.flight), scenario, label, args.fix_topic)
+    loaded = load_flight(flight, scenario, label, args.fix_topic)
     for note in loaded.notes:
         print(f"fitl {args.command}: {note}", file=sys.stderr)
     return loaded.log
@@ -222,6 +245,12 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     flight = Path(args.flight)
     out = output_file(args.output, flight.with_suffix(".html"))
+    inputs = {"flight log": flight}
+    if args.scenario is not None:
+        from scenarios import resolve_scenario
+
+        inputs["scenario file"] = resolve_scenario(args.scenario)
+    refuse_inputs([out], inputs)
     log = load_flight_arg(args)
     write_report_html(log, check_log(log), out)
     say(f"report: {out}")
@@ -229,10 +258,19 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    scenario, path = _load(args.scenario)  # a bad scenario is refused before the stages load
+    scenario, path = _load(args.scenario, args)  # refused before the stages load
+    if args.output is not None:
+        refuse_inputs([args.output / name for name in RUN_OUTPUTS], _inputs(path))
+    with run_dir(args.output, scenario.name) as out_dir:
+        return _run_in(scenario, path, out_dir, args)
+
+
+RUN_OUTPUTS = ("route.geojson", "flight.mcap", "check.json", "report.html")
+
+
+def _run_in(scenario: Scenario, path: Path, out_dir: Path, args: argparse.Namespace) -> int:
     from logs import check_log, read_log, write_report_html
 
-    out_dir = output_dir(args.output, default_run_dir(scenario.name))
     ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
     if not ok:
         return EXIT_FINDING
@@ -246,5 +284,5 @@ def cmd_run(args: argparse.Namespace) -> int:
     write_report_html(log, report, out_dir / "report.html")
     for line in report.summary_lines():
         say(line)
-    say(f"outputs: {out_dir}/ (route.geojson, flight.mcap, check.json, report.html)")
+    say(f"outputs: {out_dir}/ ({', '.join(RUN_OUTPUTS)})")
     return EXIT_OK if report.ok else EXIT_FINDING

@@ -1,11 +1,17 @@
 """Where commands write: output paths checked before any work, files that appear whole.
 
 An output is written to a temporary name beside it and renamed onto its final name only when
-complete, so a reader never sees half a file.
+complete, so a reader never sees half a file. No output may be one of the command's inputs.
+A default run folder is new for every run (created atomically, a suffix when two runs start in
+the same second); a folder given with ``-o`` is locked while a run writes there, so a second
+run into it refuses at once instead of mixing its files with the first one's.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import fcntl
 import json
 import os
 import re
@@ -30,6 +36,10 @@ def atomic_output(path: Path) -> Iterator[Path]:
     try:
         yield tmp
         tmp.replace(path)
+    except OSError as e:
+        if e.filename is None:  # a failed write() names no file: say which output it was
+            raise OSError(e.errno, e.strerror, str(path)) from None
+        raise
     finally:
         tmp.unlink(missing_ok=True)
 
@@ -63,6 +73,104 @@ def output_file(arg: Path | None, default: Path, flag: str = "-o") -> Path:
                 raise UsageError(f"{flag}: cannot write in {parent}")
             break
     return path
+
+
+def refuse_inputs(outputs: list[Path], inputs: dict[str, Path], flag: str = "-o") -> None:
+    """Refuse, before any work, an output that is one of the inputs (``{what: path}``): a
+    command must never write over what it reads. Paths are compared resolved (symlinks, ``..``)
+    and, for existing files, by identity (hard links)."""
+    for out in outputs:
+        for what, path in inputs.items():
+            if _same_file(out, path):
+                raise UsageError(f"{flag}: {out} is the {what}; writing there would overwrite it")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return a.resolve() == b.resolve()
+
+
+def claim_dir(base: Path) -> Path:
+    """Create and return a new folder ``base``, or ``base-2``, ``base-3``... if taken.
+
+    mkdir is atomic: two runs started in the same second get two folders.
+    """
+    base.parent.mkdir(parents=True, exist_ok=True)
+    for n in range(1, 10_000):
+        path = base if n == 1 else base.with_name(f"{base.name}-{n}")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise UsageError(f"{base.parent}: too many run folders named {base.name}-N")
+
+
+LOCK_NAME = ".fitl.lock"
+
+
+@contextmanager
+def locked_dir(folder: Path, flag: str = "-o") -> Iterator[Path]:
+    """Hold an exclusive lock on ``folder`` (flock on a lock file in it) while writing there;
+    refuse at once if another fitl run holds it."""
+    lock = folder / LOCK_NAME
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            os.close(fd)
+            if e.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise
+            raise UsageError(
+                f"{flag}: {folder} is in use by another fitl run; wait for it to end or choose"
+                " another folder"
+            ) from None
+        try:  # the holder before us may have removed the file after we opened it: retry
+            if os.path.samestat(os.fstat(fd), os.stat(lock)):
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        yield folder
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)
+
+
+@contextmanager
+def run_dir(arg: Path | None, scenario_name: str, flag: str = "-o") -> Iterator[Path]:
+    """The folder a command writes into: ``arg`` (locked while in use) or a new
+    runs/NAME-TIME/; a folder made here and left empty (the command failed) is removed."""
+    if arg is None:
+        path, made = claim_dir(default_run_dir(scenario_name)), True
+    else:
+        path = output_dir(arg, arg, flag)
+        made = not path.exists()
+        path.mkdir(parents=True, exist_ok=True)
+    try:
+        if arg is None:
+            yield path
+        else:
+            with locked_dir(path, flag):
+                yield path
+    finally:
+        if made:
+            with contextlib.suppress(OSError):  # not empty: it holds outputs
+                path.rmdir()
+
+
+@contextmanager
+def run_file(arg: Path | None, scenario_name: str, name: str, flag: str = "-o") -> Iterator[Path]:
+    """The one file a command writes: ``arg``, or NAME in a new runs/NAME-TIME/ folder."""
+    if arg is not None:
+        yield output_file(arg, arg, flag)
+        return
+    with run_dir(None, scenario_name, flag) as folder:
+        yield folder / name
 
 
 def output_dir(arg: Path | None, default: Path, flag: str = "-o") -> Path:

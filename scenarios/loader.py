@@ -745,8 +745,11 @@ def scenario_inputs(path: str | Path) -> dict[str, Path]:
     """The files a loaded scenario was read from, ``{what: path}``: the scenario file and the
     GeoJSON files it names (what a command must never write over)."""
     path = Path(path)
-    data = tomllib.loads(read_bounded(path, str(path), MAX_SCENARIO_BYTES).decode("utf-8"))
     inputs = {"scenario file": path}
+    try:
+        data = tomllib.loads(read_bounded(path, str(path), MAX_SCENARIO_BYTES).decode("utf-8"))
+    except (ScenarioError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
+        return inputs  # not loadable: the load that follows says why
     infra = data.get("infrastructure", {})
     if isinstance(infra.get("file"), str):
         inputs["infrastructure file"] = path.parent / infra["file"]
