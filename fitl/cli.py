@@ -8,8 +8,11 @@ what is wrong, never a traceback, and no partial output file is left behind.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
@@ -25,7 +28,7 @@ from .condition_flags import (
     parse_turbulence_list,
     parse_wind_grid,
 )
-from .exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
+from .exits import EXIT_BAD_INPUT, EXIT_OK, exit_for_signal
 from .wind import parse_int, parse_seed, parse_wind
 
 
@@ -82,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", help=scen_help + "; default: the bundled default")
     p.add_argument("-o", "--output", type=Path, help="output folder (default runs/NAME-TIME/)")
     _condition_flags(p)
+    _allow_outside_argument(p)
     p.set_defaults(handler="fitl.commands:cmd_run")
 
     p = sub.add_parser("plan", help="plan a route and write it as GeoJSON")
@@ -91,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--algorithm", choices=[a.value for a in Algorithm],
                    help="planner (default: the scenario's [planner] algorithm)")  # fmt: skip
+    _allow_outside_argument(p)
     p.set_defaults(handler="fitl.commands:cmd_plan")
 
     p = sub.add_parser("fly", help="fly a route in JSBSim and log the flight to MCAP")
@@ -101,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
         "-o", "--output", type=Path, help="flight log (default runs/NAME-TIME/flight.mcap)"
     )
     _condition_flags(p)
+    _allow_outside_argument(p)
     p.set_defaults(handler="fitl.commands:cmd_fly")
 
     p = sub.add_parser("check", help="check a flight log for violations")
@@ -117,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="load and check a scenario, print a summary")
     p.add_argument("scenario", help=scen_help)
+    _allow_outside_argument(p)
     p.set_defaults(handler="fitl.commands:cmd_validate")
 
     p = sub.add_parser("scenarios", help="list the bundled scenarios")
@@ -188,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="keep every case's log and report (default: the failing cases')",
     )
+    _allow_outside_argument(p)
     p.set_defaults(handler="fitl.campaign_cli:cmd_sweep")
 
     p = sub.add_parser(
@@ -204,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--firmware", choices=FIRMWARES,
                    help="the plan's firmwareType (default ardupilot)")  # fmt: skip
     p.add_argument("--skip-unsupported", action="store_true", help=SKIP_HELP)
+    _allow_outside_argument(p)
     p.set_defaults(handler="fitl.exchange_cmd:cmd_export")
     return parser
 
@@ -214,6 +223,53 @@ def _log_source_arguments(p: argparse.ArgumentParser, scen_help: str) -> None:
                    " /scenario (needed when the log has none)")  # fmt: skip
     p.add_argument("--fix-topic", metavar="TOPIC", help="the foxglove.LocationFix topic to take"
                    " positions from (default: the only one, or /aircraft/fix)")  # fmt: skip
+    _allow_outside_argument(p)
+
+
+def _allow_outside_argument(p: argparse.ArgumentParser) -> None:
+    """On every command that loads a scenario: a scenario is untrusted input by default."""
+    p.add_argument("--allow-outside-paths", action="store_true",
+                   help="let the scenario name files outside its own folder (GeoJSON files,"
+                   " aircraft_dir); refused by default")  # fmt: skip
+
+
+class _Stops:
+    """SIGTERM and SIGHUP taken as Ctrl-C, remembering which came (for the exit code).
+
+    A stop becomes the KeyboardInterrupt that Ctrl-C raises, so it ends a command the same
+    way: the flight log finalized under its final name, no half-written output. It goes
+    through the current SIGINT handler, so the log writer's guard still holds it until the
+    record being written is whole.
+    """
+
+    SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+    def __init__(self) -> None:
+        self.signum: int = signal.SIGINT
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> _Stops:
+        if threading.current_thread() is threading.main_thread():
+            for signum in self.SIGNALS:
+                self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)  # type: ignore[arg-type]
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.signum = signum
+        handler = signal.getsignal(signal.SIGINT)
+        if callable(handler) and handler is not signal.default_int_handler:
+            handler(signal.SIGINT, frame)
+        else:
+            raise KeyboardInterrupt
+
+    def message(self) -> str:
+        if self.signum == signal.SIGINT:
+            return "interrupted"
+        return f"stopped by {signal.Signals(self.signum).name}"
 
 
 def _condition_flags(p: argparse.ArgumentParser) -> None:
@@ -231,26 +287,34 @@ def _positive_int(text: str) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     command = "fitl"
-    try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        command = f"fitl {args.command}"
+    with _Stops() as stops:
         try:
-            return _handler(args.handler)(args)
-        except FitlError as e:  # every stage's root: bad input
-            print(f"{command}: {e}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        except OSError as e:
-            if e.filename is None:
-                raise
-            # an output that cannot be written (disk full, permissions) is the user's to fix
-            print(f"{command}: cannot write {e.filename}: {e.strerror}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print(f"{command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except BrokenPipeError:  # `fitl check x.mcap | head`
-        return EXIT_OK
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            command = f"fitl {args.command}"
+            try:
+                return _handler(args.handler)(args)
+            except FitlError as e:  # every stage's root: bad input
+                print(f"{command}: {e}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            except OSError as e:
+                if e.filename is None and e.errno != errno.ENOSPC:
+                    raise
+                print(f"{command}: {_os_error_line(e)}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+        except KeyboardInterrupt:
+            print(f"{command}: {stops.message()}", file=sys.stderr)
+            return exit_for_signal(stops.signum)
+        except BrokenPipeError:  # `fitl check x.mcap | head`
+            return EXIT_OK
+
+
+def _os_error_line(e: OSError) -> str:
+    """An output that cannot be written (disk full, permissions) is the user's to fix."""
+    if e.errno == errno.ENOSPC:
+        where = f" writing {e.filename}" if e.filename else ""
+        return f"no space left on device{where}"
+    return f"cannot write {e.filename}: {e.strerror}"
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import UsageError
 from .exits import EXIT_OK
-from .outputs import atomic_output, output_file
+from .outputs import atomic_output, output_file, refuse_inputs
 from .route_input import route_for_flight
 from .terminal import say
 
@@ -46,11 +46,13 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise UsageError(f"--firmware: only --format plan names a firmware, not {args.format}")
     route = Path(args.route)
     out = output_file(args.output, default_output(route, fmt))
-    if out.exists() and route.exists() and out.resolve() == route.resolve():
-        raise UsageError(f"-o: {out} is the route being exported; give another file name")
     from scenarios import load_scenario, resolve_scenario
+    from scenarios.loader import scenario_inputs
 
-    scenario = load_scenario(resolve_scenario(args.scenario))  # refused before the planner loads
+    scenario_path = resolve_scenario(args.scenario)
+    refuse_inputs([out], {"route being exported": route, **scenario_inputs(scenario_path)})
+    allow = args.allow_outside_paths
+    scenario = load_scenario(scenario_path, allow_outside_paths=allow)  # before the planner loads
     # the stages only now: a bad flag or scenario is refused without loading numba
     from planner import waypoints_to_geojson
     from planner.exchange import (
