@@ -61,7 +61,8 @@ TOP_LEVEL_KEYS = frozenset(
     {"name", "description", "crs", "origin", "infrastructure", "mission", "aircraft",
      "no_fly", "base_station", "radio", "storage", "planner", "sim", "validation"}
 )  # fmt: skip
-MAX_NUMBER = 1e9  # the magnitude of any number in a scenario (the Earth is 4e7 m around)
+MAX_NUMBER = 1e9  # the magnitude of any real number in a scenario (the Earth is 4e7 m around)
+MAX_INTEGER = 2**63 - 1  # TOML's integers are 64-bit; tomllib reads any length
 LONLAT_DECIMALS = 10  # how scenario_to_dict writes degrees
 RMA_AV_HEIGHT_RANGE_M = (10.0, 300.0)  # TR 36.777 Annex B RMa-AV: 10 m < h <= 300 m
 
@@ -128,8 +129,8 @@ def _to_float(value: Any, field_path: str) -> float:
 def _to_int(value: Any, field_path: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise FieldError(field_path, f"must be an integer, got {_show(value)}")
-    if abs(value) > MAX_NUMBER:
-        raise FieldError(field_path, f"number out of range: {value:.3g} (at most {MAX_NUMBER:g})")
+    if abs(value) > MAX_INTEGER:
+        raise FieldError(field_path, f"integer out of range: {value:.3g} (at most 2**63 - 1)")
     return value
 
 
