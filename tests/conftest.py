@@ -54,16 +54,6 @@ def clean_flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One real, clean flight of BASE_TOML, made once: a folder with ``scenario.toml``,
     ``route.geojson`` and ``flight.mcap`` (a few seconds of JSBSim). Treat it as read only:
     copy a file before damaging it."""
-    from fitl.cli import main
+    from .hostile import make_clean_flight
 
-    base = tmp_path_factory.mktemp("clean-flight")
-    scenario = base / "scenario.toml"
-    # 40 m/s: c172x's banked turns need more than the default 30 (flightsim's envelope check)
-    scenario.write_text(
-        BASE_TOML.replace("[mission]\n", "[mission]\nairspeed_mps = 40\n"), encoding="utf-8"
-    )
-    route, flight = base / "route.geojson", base / "flight.mcap"
-    assert main(["plan", str(scenario), "-o", str(route)]) == 0
-    assert main(["fly", str(scenario), "--route", str(route), "-o", str(flight)]) == 0
-    assert main(["check", str(flight)]) == 0, "the clean flight must check clean"
-    return base
+    return make_clean_flight(tmp_path_factory.mktemp("clean-flight"))

@@ -100,3 +100,19 @@ def assert_clean(case: HostileCase, work: Path, base: Path) -> None:
     assert result.outcome is Outcome.CLEAN, (
         f"{case.name}: {result.outcome.value} ({result.detail})\nstderr:\n{result.stderr[-2000:]}"
     )
+
+
+def make_clean_flight(base: Path) -> Path:
+    """Fill ``base`` with one real, clean flight of conftest's BASE_TOML (``scenario.toml``,
+    ``route.geojson``, ``flight.mcap``: a few seconds of JSBSim); the ``base`` of every case."""
+    from fitl.cli import main
+
+    from .conftest import BASE_TOML
+
+    scenario = base / "scenario.toml"
+    scenario.write_text(BASE_TOML, encoding="utf-8")
+    route, flight = base / "route.geojson", base / "flight.mcap"
+    assert main(["plan", str(scenario), "-o", str(route)]) == 0
+    assert main(["fly", str(scenario), "--route", str(route), "-o", str(flight)]) == 0
+    assert main(["check", str(flight)]) == 0, "the clean flight must check clean"
+    return base
