@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from .api import check_aircraft
 from .condition_flags import with_turbulence
+from .errors import UsageError
 from .exits import EXIT_FINDING, EXIT_OK
 from .outputs import output_file, refuse_inputs, run_dir, run_file, write_json
 from .terminal import Progress, say, status, warn
