@@ -34,6 +34,12 @@ goal = [10.048, 49.9985]
 model = "c172x"
 """
 
+# BASE_TOML as JSBSim can fly it: the pre-flight envelope check refuses the c172x at the default
+# 30 m/s (a 30-degree banked turn needs about 34 m/s)
+FLYABLE_TOML = BASE_TOML.replace(
+    "goal = [10.048, 49.9985]\n", "goal = [10.048, 49.9985]\nairspeed_mps = 40\n"
+)
+
 
 @pytest.fixture
 def write_scenario(tmp_path: Path):
@@ -51,7 +57,7 @@ def write_scenario(tmp_path: Path):
 
 @pytest.fixture(scope="session")
 def clean_flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One real, clean flight of BASE_TOML, made once: a folder with ``scenario.toml``,
+    """One real, clean flight of FLYABLE_TOML, made once: a folder with ``scenario.toml``,
     ``route.geojson`` and ``flight.mcap`` (a few seconds of JSBSim). Treat it as read only:
     copy a file before damaging it."""
     from .hostile import make_clean_flight

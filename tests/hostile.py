@@ -103,14 +103,14 @@ def assert_clean(case: HostileCase, work: Path, base: Path) -> None:
 
 
 def make_clean_flight(base: Path) -> Path:
-    """Fill ``base`` with one real, clean flight of conftest's BASE_TOML (``scenario.toml``,
+    """Fill ``base`` with one real, clean flight of conftest's FLYABLE_TOML (``scenario.toml``,
     ``route.geojson``, ``flight.mcap``: a few seconds of JSBSim); the ``base`` of every case."""
     from fitl.cli import main
 
-    from .conftest import BASE_TOML
+    from .conftest import FLYABLE_TOML
 
     scenario = base / "scenario.toml"
-    scenario.write_text(BASE_TOML, encoding="utf-8")
+    scenario.write_text(FLYABLE_TOML, encoding="utf-8")
     route, flight = base / "route.geojson", base / "flight.mcap"
     assert main(["plan", str(scenario), "-o", str(route)]) == 0
     assert main(["fly", str(scenario), "--route", str(route), "-o", str(flight)]) == 0

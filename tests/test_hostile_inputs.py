@@ -24,7 +24,7 @@ import pytest
 
 from scenarios.limits import MAX_GEOJSON_BYTES, MAX_ROUTE_BYTES, MAX_SCENARIO_BYTES
 
-from .conftest import BASE_TOML
+from .conftest import BASE_TOML, FLYABLE_TOML
 from .hostile import HostileCase, assert_clean
 
 # -- helpers: a case is its inputs, and the folder must be as they left it -------------------------
@@ -616,7 +616,7 @@ def test_cases_are_many_and_named_uniquely() -> None:
 # -- processes that end ---------------------------------------------------------------------------
 
 # a 21 km line: a flight of ~700 s simulated, a few seconds of wall time, long enough to be hit
-LONG_TOML = BASE_TOML.replace("[10.05, 50.0]", "[10.3, 50.0]").replace(
+LONG_TOML = FLYABLE_TOML.replace("[10.05, 50.0]", "[10.3, 50.0]").replace(
     "goal = [10.048, 49.9985]", "goal = [10.298, 49.9985]"
 )
 
@@ -736,7 +736,7 @@ def test_a_stopped_flight_finalizes_its_log_under_its_final_name(
 def test_four_runs_into_one_folder_each_finish_whole_or_refuse(tmp_path: Path) -> None:
     from logs import check_log, read_log
 
-    _scenario(tmp_path)
+    _scenario(tmp_path, FLYABLE_TOML)
     procs = [_fitl("run", "s.toml", "-o", "out", cwd=tmp_path) for _ in range(4)]
     results = [(p.wait(timeout=300), p.communicate()[1].decode()) for p in procs]
     codes = [code for code, _ in results]
