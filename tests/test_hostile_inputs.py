@@ -449,7 +449,7 @@ ROUTE_CASES = [
     case(
         "route-too-many-waypoints",
         2,
-        r"20000 positions, more than the 10000 allowed",
+        r"r\.geojson: 20000 waypoints, more than the 10000 allowed",
         _fly(_route_text(_route_coords([[10.0 + i * 1e-6, 49.9985] for i in range(20_000)]))),
     ),
     case(
