@@ -434,7 +434,7 @@ ROUTE_CASES = [
     case(
         "route-binary-secret",
         2,
-        NO_SECRET + r".*r\.geojson: not UTF-8 text",
+        NO_SECRET + r".*r\.geojson: not a route file \(not UTF-8 text\)",
         _fly(_route_text(b"\xff" + SECRET.encode())),
     ),
     case(
