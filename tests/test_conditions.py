@@ -77,7 +77,7 @@ def test_a_single_valued_range_draws_that_value() -> None:
     speed=st.floats(0, 100),
     direction=st.floats(0, 360),
     turbulence=st.sampled_from(list(Turbulence)),
-    seed=st.integers(0, 2**31),
+    seed=st.integers(0, 2**31 - 1),  # JSBSim's seed is a C int (SimSettings refuses more)
 )
 def test_apply_sets_exactly_the_flight_conditions(
     speed: float, direction: float, turbulence: Turbulence, seed: int
