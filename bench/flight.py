@@ -1,7 +1,7 @@
 """Flight quality and speed: real JSBSim flights through flightsim.fly (issues 6 and 13).
 
 Run from the repository root: ``python -m bench.flight [-o bench/results/flight.txt]``
-(``--part lateral|vertical|models|speed`` for one part; as a module: run as a script,
+(``--part lateral|models|speed``, repeatable, for some parts only; as a module: run as a script,
 bench/logs.py would shadow the logs package). Several minutes on a light machine.
 
 - lateral: straight legs in calm air, cross-track RMS after capture (target <= 2 m); fly-by turns
@@ -183,17 +183,24 @@ def shipped_models() -> list[str]:
     return available_aircraft()
 
 
+# refusals no airspeed changes: no candidate is tried after one of these
+WHATEVER_THE_AIRSPEED = ("not an aircraft", "has no engine", "JSBSim cannot")
+
+
 def choose_airspeed(scenario: Scenario, model: str) -> tuple[float | None, str]:
     """(airspeed the model can hold on this scenario, or None; the refusal at the scenario's
-    own airspeed)."""
+    own airspeed). Candidates below a refusal's "needs at least N m/s" are not tried."""
     first = check_envelope(scenario, model)
     if first.flyable:
         return scenario.mission.airspeed_mps, ""
+    if first.reason.startswith(WHATEVER_THE_AIRSPEED):
+        return None, first.reason
+    floor_mps = scenario.mission.airspeed_mps
+    if "needs at least" in first.reason:
+        floor_mps = float(first.reason.split("needs at least ")[1].split(" ")[0])
     for v in CANDIDATE_MPS:
-        if (
-            v > scenario.mission.airspeed_mps
-            and check_envelope(at_airspeed(scenario, v), model).flyable
-        ):
+        faster = v > max(floor_mps, scenario.mission.airspeed_mps)
+        if faster and check_envelope(at_airspeed(scenario, v), model).flyable:
             return v, ""
     return None, first.reason
 
@@ -358,14 +365,20 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--output", type=Path, help="also write the results here")
     parser.add_argument(
-        "--part", choices=["all", "lateral", "models", "speed", "speed-here"], default="all"
+        "--part",
+        action="append",
+        choices=["all", "lateral", "models", "speed", "speed-here"],
+        help="one part (repeat for more); default: all",
     )
     args = parser.parse_args()
+    parts = set(args.part or ["all"])
+    if "all" in parts:
+        parts = {"lateral", "models", "speed"}
     out: list[str] = []
     ok = True
     with tempfile.TemporaryDirectory() as tmp_dir:
         tmp = Path(tmp_dir)
-        if args.part == "speed-here":  # the one-core child of the speed part
+        if "speed-here" in parts:  # the one-core child of the speed part
             speed(out, tmp)
             print("\n".join(out))
             return 0
@@ -374,13 +387,13 @@ def main() -> int:
             f"python {platform.python_version()}  {platform.machine()}  "
             f"load average {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)"
         )
-        if args.part in ("all", "lateral"):
+        if "lateral" in parts:
             ok &= lateral(out, tmp)
-        if args.part in ("all", "models"):
+        if "models" in parts:
             models_ok, flyable = models(out, tmp)
             ok &= models_ok
             ok &= vertical(out, tmp, flyable)
-        if args.part in ("all", "speed"):
+        if "speed" in parts:
             speed_parts(out, tmp)
     emit(out, args.output)
     return 0 if ok else 1

@@ -39,6 +39,7 @@ TURN_DEG = 45.0  # then a fly-by turn this sharp ...
 TURN_S = 15.0  # ... after which the aircraft is on the new leg:
 TURN_CROSSTRACK_M = 60.0  # this close to it
 TURN_HEADING_DEG = 20.0  # and heading along it this well
+TURN_OVERSHOOT_M = 30.0  # nor swinging further past it on the way (the c172x: about 8 m)
 TURN_STALL_MARGIN = 1.15  # airspeed over the stall speed in a turn at the bank limit
 SPEED_TOL_MPS = 2.5  # airspeed held within this of the mission's at the end of the hold
 ALTITUDE_TOL_M = 10.0  # and the altitude within this
@@ -235,6 +236,8 @@ def _hold(
     rows = []
     since: float | None = None
     end = None
+    first_side = 0.0  # the side of the new leg the turn starts from (+1 right, -1 left)
+    overshoot_m = 0.0  # how far past the new leg it swings, on the other side
     for k in range(n_turned + 2 * n_probe + 1):
         s = sim.state()
         why, since = loss_of_control(s, k * dt_s, limits, since)
@@ -248,6 +251,9 @@ def _hold(
             idle_n = sim.thrust_n()
             break
         ap.update(frame.nav_state(s), dt_s)
+        if n_hold <= k < n_turned and ap.leg == 1:
+            first_side = first_side or math.copysign(1.0, ap.crosstrack_m)
+            overshoot_m = max(overshoot_m, -first_side * ap.crosstrack_m)
         throttle = ap.throttle if k < n_turned else 1.0 if k < n_turned + n_probe else 0.0
         sim.command(ap.aileron, ap.elevator, ap.rudder, throttle)
         if n_hold - n_settle <= k < n_hold:
@@ -275,6 +281,9 @@ def _hold(
         return _refuse(model, v, h, f"cannot turn: {TURN_S:g} s into a {TURN_DEG:g}-degree turn"
                        f" it is {off_m:.0f} m off the new leg, heading"
                        f" {heading_off_deg:.0f} deg off it")  # fmt: skip
+    if overshoot_m > TURN_OVERSHOOT_M:
+        swing = f"it swings {overshoot_m:.0f} m past the new leg (limit {TURN_OVERSHOOT_M:g})"
+        return _refuse(model, v, h, f"cannot hold a {TURN_DEG:g}-degree turn: {swing}")
     if not (math.isfinite(full_n) and math.isfinite(idle_n)):
         return _refuse(model, v, h, "its engine's thrust is not a number in JSBSim")
     figures = replace(

@@ -40,6 +40,7 @@ def test_a_light_aircraft_at_its_cruise_is_flyable_with_its_trim() -> None:
         ("c172x", 150.0, "its engine gives no thrust at 150 m/s"),
         ("c172x", 70.0, "cannot hold 70 m/s level at 150 m"),  # it tops out near 65
         ("Camel", 40.0, "cannot turn"),  # its model does not answer the ailerons
+        ("Boeing314", 50.0, "cannot hold a 45-degree turn: it swings"),  # a slow roller
         ("no-such-plane", 40.0, "JSBSim cannot load it"),
     ],
 )
