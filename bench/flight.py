@@ -105,18 +105,19 @@ def straight_route() -> np.ndarray:
 
 
 def climb_route(base_m: float) -> np.ndarray:
-    """Up CLIMB_M at CLIMB_GRADIENT, a 20-degree turn at the top, down again (x_m, y_m, alt_m)."""
+    """Level for 1 km, up CLIMB_M at CLIMB_GRADIENT heading 10 degrees left of east, a
+    20-degree turn at the top, down again as far, level for 1 km (x_m, y_m, alt_m)."""
     run_m = CLIMB_M / CLIMB_GRADIENT
-    turn = math.radians(20.0)
-    top = (run_m, 0.0)
-    end = (top[0] + run_m * math.cos(turn), run_m * math.sin(turn))
+    up, down = math.radians(10.0), math.radians(-10.0)
+    top = (1000.0 + run_m * math.cos(up), run_m * math.sin(up))
+    bottom = (top[0] + run_m * math.cos(down), top[1] + run_m * math.sin(down))
     return np.array(
         [
             [0.0, 0.0, base_m],
             [1000.0, 0.0, base_m],  # level first: the climb starts from a settled trim
             [top[0], top[1], base_m + CLIMB_M],
-            [end[0], end[1], base_m],
-            [end[0] + 1000.0 * math.cos(turn), end[1] + 1000.0 * math.sin(turn), base_m],
+            [bottom[0], bottom[1], base_m],
+            [bottom[0] + 1000.0, bottom[1], base_m],
         ]
     )
 
