@@ -1,7 +1,9 @@
 """Flight-log cost: write, read, check and report a synthetic one-hour 10 Hz flight.
 
-Run from the repository root: ``python -m bench.logs [-o bench/results/logs.txt]``. Targets
-(issue 5): checking takes <= 1 s; the writer's cost per logged sample (one /aircraft/fix,
+Run from the repository root: ``python -m bench.logs [-o bench/results/logs.txt]``. Targets:
+``fitl check`` of a one-hour log, reading and checking, takes <= 1 s in all (issue 12); the
+reader's pass over the records is compared with the ``mcap`` package's own StreamReader on the
+same file (a ratio within the run); the writer's cost per logged sample (one /aircraft/fix,
 /aircraft/state and /link message) is small against the JSBSim steps it logs, measured here in
 the same run (c172x at the scenario's 120 Hz, so 12 steps per 10 Hz sample). The machine is
 shared and noisy: each figure is the best of several repeats, and the comparison is a ratio
@@ -19,13 +21,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
+from mcap.stream_reader import StreamReader
 
 # run as a script, sys.path[0] is bench/, where this very file would shadow the `logs` package
 sys.path[0] = str(Path(__file__).resolve().parent.parent)
 
 from bench._common import bare_simulator, best_time_s, emit  # noqa: E402
-from logs import check_log, read_log, write_report_html  # noqa: E402
+from logs import check_log, fastdecode, mcapscan, read_log, write_report_html  # noqa: E402  # noqa: E402
 from logs import reader as log_reader  # noqa: E402
 from logs.synthetic import synthetic_flight, write_flight  # noqa: E402
 from scenarios import bundled_scenarios, load_scenario  # noqa: E402
@@ -33,22 +35,28 @@ from scenarios import bundled_scenarios, load_scenario  # noqa: E402
 CHECK_TARGET_S = 1.0
 
 
-def _validation(path: Path) -> Callable[[], object]:
-    """What read_log spends on refusing a broken log, on its own: the required-field and type
-    checks of the two per-sample topics, over messages decoded beforehand."""
-    scanned = log_reader.mcapscan.scan(path.read_bytes(), "bench", lambda topic: True)
-    raw = log_reader._spec_topics("bench", scanned)
-    frames = {
-        topic: (raw[topic], pd.DataFrame.from_records([m[1] for m in raw[topic]]))
-        for topic in ("/aircraft/state", "/link")
-    }
+def _stages(path: Path) -> tuple[Callable[[], object], Callable[[], object]]:
+    """read_log's two stages on their own: the pass over the MCAP records (mcapscan: CRCs,
+    summary, every message's time and payload), and the typed decoding of the per-sample
+    topics (fastdecode: /aircraft/fix, /aircraft/state, /link) from payloads scanned before."""
+    data = path.read_bytes()
 
-    def validate() -> None:
-        for topic, (msgs, frame) in frames.items():
-            log_reader._require_fields("bench", topic, msgs)
-            log_reader._require_types("bench", topic, frame)
+    def scan() -> object:
+        return mcapscan.scan(data, "bench", lambda topic: topic in log_reader._SPEC_TOPICS)
 
-    return validate
+    topics = scan().topics  # type: ignore[attr-defined]
+    per_sample = [(t, topics[t].payloads) for t in ("/aircraft/fix", "/aircraft/state", "/link")]
+
+    def decode() -> object:
+        return [fastdecode.columns(topic, payloads) for topic, payloads in per_sample]
+
+    return scan, decode
+
+
+def _mcap_stream(path: Path) -> int:
+    """Every record through mcap's StreamReader with CRCs checked (what the reader did before)."""
+    with open(path, "rb") as f:
+        return sum(1 for _ in StreamReader(f, validate_crcs=True).records)
 
 
 def run(duration_s: float, repeats: int) -> list[str]:
@@ -60,7 +68,9 @@ def run(duration_s: float, repeats: int) -> list[str]:
         write_s = best_time_s(lambda: write_flight(path, scenario, flight), repeats)
         size_mb = path.stat().st_size / 1e6
         read_s = best_time_s(lambda: read_log(path), repeats)
-        validate_s = best_time_s(_validation(path), repeats)
+        scan, decode = _stages(path)
+        scan_s, decode_s = best_time_s(scan, repeats), best_time_s(decode, repeats)
+        stream_s = best_time_s(lambda: _mcap_stream(path), repeats)
         log = read_log(path)
         check_s = best_time_s(lambda: check_log(log), repeats)
         report = check_log(log)
@@ -74,7 +84,6 @@ def run(duration_s: float, repeats: int) -> list[str]:
     sim = bare_simulator(scenario)
     step_s = best_time_s(lambda: sim.run(steps), repeats) / steps
     per_sample_s = write_s / n
-    ok = "ok" if check_s <= CHECK_TARGET_S else "ABOVE TARGET"
     return [
         f"# bench/logs.py  python {platform.python_version()}  numpy {np.__version__}"
         f"  {platform.machine()}  {os.cpu_count()} cpus (shared; best of {repeats})",
@@ -83,9 +92,17 @@ def run(duration_s: float, repeats: int) -> list[str]:
         f"write      {write_s:7.3f} s  {per_sample_s * 1e6:6.1f} us/sample"
         f"  {per_sample_s / 3 * 1e6:5.1f} us/message  file {size_mb:.1f} MB",
         f"read       {read_s:7.3f} s  (read_log: MCAP -> frames)",
-        f"  of which {validate_s:7.3f} s ({validate_s / read_s * 100:.0f}%) checking the required"
-        " fields and types of /aircraft/state and /link",
-        f"check      {check_s:7.3f} s  target <= {CHECK_TARGET_S:g} s  {ok}",
+        f"  of which {scan_s:7.3f} s ({scan_s / read_s * 100:.0f}%) the pass over the records"
+        " (CRCs, summary, chunk indexes)",
+        f"       and {decode_s:7.3f} s ({decode_s / read_s * 100:.0f}%) decoding /aircraft/fix,"
+        " /aircraft/state, /link into typed columns",
+        f"read + check {read_s + check_s:5.3f} s  target <= {CHECK_TARGET_S:g} s"
+        f"  {'ok' if read_s + check_s <= CHECK_TARGET_S else 'ABOVE TARGET'}"
+        f"  ({read_s / (read_s + check_s) * 100:.0f}% reading; {(read_s + check_s) / step_s:,.0f}"
+        " JSBSim steps of this run, a machine-independent measure)",
+        f"  mcap's StreamReader over the same records: {stream_s:.3f} s, the pass above is"
+        f" {stream_s / scan_s:.1f}x faster",
+        f"check      {check_s:7.3f} s  (check_log: every check, the link and buffer recomputed)",
         f"report     {report_s:7.3f} s  page {html_mb:.1f} MB (plotly.js inlined)",
         f"jsbsim     {step_s * 1e6:6.1f} us/step (c172x, {rate_hz:g} Hz);"
         f" {steps_per_sample:g} steps per logged sample = {step_s * steps_per_sample * 1e6:.0f} us",

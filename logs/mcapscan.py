@@ -41,6 +41,7 @@ MAX_MESSAGES = 2_000_000
 
 _RECORD = struct.Struct("<BQ")  # opcode, record length
 _MESSAGE = struct.Struct("<HIQQ")  # channel_id, sequence, log_time, publish_time
+_RECORD_AND_MESSAGE = struct.Struct("<BQHIQQ")
 _FOOTER_FIELDS_BYTES = 8 + 8  # summary_start, summary_offset_start: inside the summary CRC
 
 
@@ -88,13 +89,18 @@ class _Walk:
         self.label = label
         self.keep_payloads = keep_payloads
         self.schemas: dict[int, str] = {0: ""}  # schema id 0: no schema (allowed by MCAP)
-        self.sinks: dict[int, TopicMessages] = {}
+        # channel id -> the appends of its topic's times and payloads (None: not kept)
+        self.sinks: dict[int, tuple[Callable[[int], None], Callable[[bytes], None] | None]] = {}
         self.topics: dict[str, TopicMessages] = {}
         self.damage: list[Damage] = []
         self.chunks: dict[int, _ChunkSeen] = {}
         self.count = 0
         self.orphans = 0  # messages of a channel never declared
-        self.last_ns: int | None = None
+
+    @property
+    def last_ns(self) -> int | None:
+        """The latest log time read (ns), None before any message."""
+        return max((max(t.times_ns) for t in self.topics.values() if t.times_ns), default=None)
 
     def schema(self, record: Schema) -> None:
         self.schemas[record.id] = record.name
@@ -110,48 +116,61 @@ class _Walk:
                 payloads=[] if keep else None,
             )
             self.topics[record.topic] = sink
-        self.sinks[record.id] = sink
+        payloads = sink.payloads.append if sink.payloads is not None else None
+        self.sinks[record.id] = (sink.times_ns.append, payloads)
 
     def records(self, data: Any, start: int, end: int, where: str) -> str | None:
-        """Walk the records in ``data[start:end]``; None, or why the walk had to stop there."""
-        unpack_record, unpack_message = _RECORD.unpack_from, _MESSAGE.unpack_from
+        """Walk the records in ``data[start:end]``; None, or why the walk had to stop there.
+
+        The hot loop of the reader: a message's record header and fixed fields are one
+        unpack, and each channel's appends are looked up once per message."""
+        unpack_message, unpack_record = _RECORD_AND_MESSAGE.unpack_from, _RECORD.unpack_from
         sinks = self.sinks
+        message, head = Opcode.MESSAGE, _RECORD.size + _MESSAGE.size
+        count, orphans = 0, 0
         pos = start
+        problem = None
         while pos < end:
-            if pos + 9 > end:
-                return f"{where}: a record header is cut at byte {pos}"
-            op, length = unpack_record(data, pos)
-            body = pos + 9
-            nxt = body + length
+            if pos + head <= end:
+                op, length, channel_id, _, log_time, _ = unpack_message(data, pos)
+            elif pos + 9 <= end:
+                op, length = unpack_record(data, pos)
+            else:
+                problem = f"{where}: a record header is cut at byte {pos}"
+                break
+            nxt = pos + 9 + length
             if nxt > end:
-                return f"{where}: the record at byte {pos} runs past the end ({length} bytes)"
-            if op == Opcode.MESSAGE:
+                problem = f"{where}: the record at byte {pos} runs past the end ({length} bytes)"
+                break
+            if op == message:
                 if length < _MESSAGE.size:
-                    return f"{where}: the message at byte {pos} is too short"
-                channel_id, _, log_time, _ = unpack_message(data, body)
+                    problem = f"{where}: the message at byte {pos} is too short"
+                    break
+                count += 1
                 sink = sinks.get(channel_id)
                 if sink is None:
-                    self.orphans += 1
+                    orphans += 1
                 else:
-                    sink.times_ns.append(log_time)
-                    if sink.payloads is not None:
-                        sink.payloads.append(bytes(data[body + _MESSAGE.size : nxt]))
-                    if self.last_ns is None or log_time > self.last_ns:
-                        self.last_ns = log_time
-                self.count += 1
-                if self.count > MAX_MESSAGES:
-                    raise LogLimitError(
-                        f"{self.label}: more than {MAX_MESSAGES} messages: larger than fitl"
-                        " checks (a 10 Hz flight of over 18 hours)"
-                    )
+                    sink[0](log_time)
+                    if sink[1] is not None:
+                        sink[1](bytes(data[pos + head : nxt]))
             elif op == Opcode.CHANNEL:
-                self.channel(Channel.read(_stream(data, body, nxt)))
+                self.channel(Channel.read(_stream(data, pos + 9, nxt)))
             elif op == Opcode.SCHEMA:
-                self.schema(Schema.read(_stream(data, body, nxt)))
+                self.schema(Schema.read(_stream(data, pos + 9, nxt)))
             elif op == 0:
-                return f"{where}: byte {pos} does not start an MCAP record (opcode 0)"
+                problem = f"{where}: byte {pos} does not start an MCAP record (opcode 0)"
+                break
             pos = nxt
-        return None
+        self.count += count
+        self.orphans += orphans
+        # checked per chunk (at most MAX_CHUNK_BYTES): memory stays bounded all the same
+        if self.count > MAX_MESSAGES:
+            raise LogLimitError(
+                f"{self.label}: more than {MAX_MESSAGES} messages: larger than fitl"
+                " checks (a 10 Hz flight of over 18 hours)"
+            )
+        return problem
 
     def chunk(self, data: Any, pos: int, nxt: int) -> None:
         chunk = Chunk.read(_stream(data, pos + 9, nxt))
@@ -257,7 +276,8 @@ def scan(data: Any, label: str, keep_payloads: Callable[[str], bool]) -> Scan:
     if footer is not None and not complete:
         walk.damage.append(Damage(f"no closing magic after the footer at byte {footer[0]}"))
     if footer is None:
-        t = None if walk.last_ns is None else walk.last_ns / 1e9
+        last_ns = walk.last_ns
+        t = None if last_ns is None else last_ns / 1e9
         last = "" if t is None else f"; the last message read is at log time {t:.1f} s"
         reason = stop or f"the file ends at byte {size}"
         what = f"{reason}, before its footer: the rest of the log is lost{last}"

@@ -26,7 +26,7 @@ import pandas as pd
 
 from scenarios import Scenario, ScenarioError, parse_scenario
 
-from . import mcapscan, schemas
+from . import fastdecode, mcapscan, schemas
 from .errors import LogError
 from .mcapscan import Damage
 
@@ -116,7 +116,7 @@ def read_log(path: str | Path) -> FlightLog:
             raise LogError(f"{label}: cannot read: {e}") from None
         with data:
             scanned = mcapscan.scan(data, label, lambda topic: topic in _SPEC_TOPICS)
-    raw = _spec_topics(label, scanned)
+    raw, fast = _spec_topics(label, scanned)
     lost = "".join(f" ({d.what})" for d in scanned.damage[:1])
 
     scenario_msgs = raw.pop(schemas.SCENARIO.name, [])
@@ -137,7 +137,9 @@ def read_log(path: str | Path) -> FlightLog:
     if route_msgs:
         route = _geojson(route_msgs[-1][1], label)
 
-    frames = {}
+    frames = {
+        topic: _typed_frame(topic, times, columns) for topic, (times, columns) in fast.items()
+    }
     for topic, msgs in raw.items():
         if topic in _REQUIRED_FIELDS:
             _require_fields(label, topic, msgs)
@@ -160,11 +162,14 @@ def read_log(path: str | Path) -> FlightLog:
     )
 
 
-def _spec_topics(label: str, scanned: mcapscan.Scan) -> dict[str, list[tuple[int, Any]]]:
-    """SPEC.md's topics: topic -> [(log_time_ns, decoded JSON)] sorted by log time (stable:
-    equal times keep file order). A SPEC topic in another encoding or under another schema
+def _spec_topics(
+    label: str, scanned: mcapscan.Scan
+) -> tuple[dict[str, list[tuple[int, Any]]], dict[str, tuple[list[int], dict[str, Any]]]]:
+    """SPEC.md's topics, sorted by log time (stable: equal times keep file order): the per-sample
+    ones that :mod:`logs.fastdecode` takes as (times, columns), the others as
+    [(log_time_ns, decoded JSON)]. A SPEC topic in another encoding or under another schema
     name is not SPEC's topic: a LogError, since checking it as one would be a guess."""
-    out = {}
+    raw, fast = {}, {}
     for topic in _SPEC_TOPICS:
         got = scanned.topics.get(topic)
         if got is None or not got.times_ns:
@@ -180,15 +185,21 @@ def _spec_topics(label: str, scanned: mcapscan.Scan) -> dict[str, list[tuple[int
                 f"{label}: {topic}: schema {_short(got.schema_name)!r}, where SPEC.md"
                 f' "Flight log" has {want}'
             )
-        order = np.argsort(np.asarray(got.times_ns, dtype=np.uint64), kind="stable")
-        payloads = got.payloads or []
-        decoded = _decode_json([payloads[i] for i in order.tolist()])
-        times = [got.times_ns[i] for i in order.tolist()]
+        times, payloads = got.times_ns, got.payloads or []
+        t = np.asarray(times, dtype=np.uint64)
+        if len(t) > 1 and (t[1:] < t[:-1]).any():
+            order = np.argsort(t, kind="stable").tolist()
+            times, payloads = [times[i] for i in order], [payloads[i] for i in order]
+        columns = fastdecode.columns(topic, payloads)
+        if columns is not None:
+            fast[topic] = (times, columns)
+            continue
+        decoded = _decode_json(payloads)
         # an undecodable message of a topic the checker needs stays in, to be refused there
         keep_bad = topic in _REQUIRED_FIELDS or topic == schemas.SCENARIO.name
         pairs = zip(times, decoded, strict=True)
-        out[topic] = [(t, body) for t, body in pairs if keep_bad or body is not _BAD]
-    return out
+        raw[topic] = [(t, body) for t, body in pairs if keep_bad or body is not _BAD]
+    return raw, fast
 
 
 def _short(text: str, limit: int = 60) -> str:
@@ -291,20 +302,28 @@ def _geojson(message: Any, label: str) -> dict[str, Any] | None:
 
 
 def _typed_frame(
-    topic: str, times_ns: list[int], bodies: list[dict[str, Any]], label: str = ""
+    topic: str, times_ns: list[int], bodies: list[dict[str, Any]] | dict[str, Any], label: str = ""
 ) -> pd.DataFrame:
-    """A frame of ``bodies`` indexed by log time (s), with SPEC.md columns typed and present;
-    the required topics' columns are checked (LogError) before they are coerced."""
+    """A frame indexed by log time (s), with SPEC.md columns typed and present, of ``bodies``:
+    one JSON object per message (the required topics' columns are checked, LogError, before
+    they are coerced) or columns already typed (:mod:`logs.fastdecode`)."""
     # uint64: MCAP's log time, which a hostile log may push to 2^64 - 1 ns
     index = pd.Index(np.asarray(times_ns, dtype=np.uint64) / 1e9, name=TIME_INDEX)
-    frame = pd.DataFrame.from_records(bodies, index=index) if bodies else pd.DataFrame(index=index)
-    if bodies and topic in _REQUIRED_FIELDS:
-        _require_types(label, topic, frame)
+    if isinstance(bodies, dict):
+        frame = pd.DataFrame(bodies, index=index)
+    else:
+        frame = (
+            pd.DataFrame.from_records(bodies, index=index) if bodies else pd.DataFrame(index=index)
+        )
+        if bodies and topic in _REQUIRED_FIELDS:
+            _require_types(label, topic, frame)
     if topic == schemas.STATE.name:
         _numeric(frame, _NUMERIC_STATE)
-        frame["waypoint"] = pd.to_numeric(
+        waypoint = pd.to_numeric(
             frame.get("waypoint", pd.Series(index=index, dtype=float)), errors="coerce"
-        ).astype("Int64")
+        )
+        # an index is whole: a foreign 1.5 is no waypoint (and would not cast)
+        frame["waypoint"] = waypoint.where(waypoint == np.floor(waypoint)).astype("Int64")
     elif topic == schemas.LINK.name:
         _numeric(frame, _NUMERIC_LINK)
         station = frame.get("station", pd.Series(index=index, dtype=object))

@@ -410,3 +410,43 @@ def test_a_corrupted_byte_never_raises_anything_but_a_log_error(
     except LogError:
         return
     check_log(log)  # whatever was readable checks
+
+
+finite_or_null = st.none() | st.integers(-(10**6), 10**6) | st.floats(-1e6, 1e6)
+
+
+@given(
+    st.lists(
+        st.fixed_dictionaries(
+            {f: finite_or_null for f in schemas.STATE_FIELDS if f != "t_s"}
+            | {"t_s": st.integers(0, 10**4) | st.floats(0, 1e4)}
+        ),
+        min_size=1,
+        max_size=30,
+    )
+)
+@settings(max_examples=60, deadline=None)
+def test_the_fast_decoding_reads_what_the_json_one_reads(bodies):
+    from logs import fastdecode
+    from logs.reader import _typed_frame
+
+    payloads = [json.dumps(b).encode() for b in bodies]
+    times = list(range(len(bodies)))
+    columns = fastdecode.columns(schemas.STATE.name, payloads)
+    assert columns is not None
+    fast = _typed_frame(schemas.STATE.name, times, columns)
+    slow = _typed_frame(schemas.STATE.name, times, [json.loads(p) for p in payloads])
+    fast = fast.drop(columns=["separation_m"])
+    assert sorted(fast.columns) == sorted(slow.columns)
+    for name in fast.columns:
+        assert fast[name].equals(slow[name]), name
+
+
+def test_what_the_fast_decoding_refuses_is_left_to_the_json_one():
+    from logs import fastdecode
+
+    good = {f: 1 for f in schemas.LINK_FIELDS} | {"station": None}
+    for bad in ({**good, "rate_mbps": None}, {**good, "snr_db": True}, {**good, "t_s": "1"}):
+        assert fastdecode.columns(schemas.LINK.name, [json.dumps(bad).encode()]) is None
+    assert fastdecode.columns(schemas.LINK.name, [b'{"t_s": NaN}']) is None
+    assert fastdecode.columns(schemas.LINK.name, [json.dumps(good).encode()]) is not None

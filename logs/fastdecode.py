@@ -1,0 +1,101 @@
+"""The per-sample topics decoded straight into typed columns (msgspec), the reader's fast path.
+
+``/aircraft/state``, ``/link`` and ``/aircraft/fix`` are nearly all of a log's messages.
+msgspec decodes a topic's JSON into typed structs in one C pass, checking SPEC.md's types as
+it goes (numbers where numbers belong, ints taken for floats, booleans refused, null only
+where the schema allows it, every required field present): about 3x faster than ``json`` and
+no dict per message. Anything it does not take, a foreign writer's ``NaN`` included, returns
+None, and the reader decodes that topic the slow way, which says exactly what is wrong and
+where.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import msgspec
+import numpy as np
+
+from . import schemas
+
+
+class _State(msgspec.Struct, gc=False):
+    """fitl.AircraftState: every value but the time may be null (a diverged simulation)."""
+
+    t_s: float
+    x_m: float | None
+    y_m: float | None
+    alt_m: float | None
+    airspeed_mps: float | None
+    groundspeed_mps: float | None
+    roll_deg: float | None
+    pitch_deg: float | None
+    heading_deg: float | None
+    throttle: float | None
+    waypoint: float | None
+    crosstrack_m: float | None
+    separation_m: float | None = None  # fitl's extra field for Foxglove's plots
+
+
+class _Link(msgspec.Struct, gc=False):
+    """fitl.LinkState: no station in range leaves no distance, path loss or SNR."""
+
+    t_s: float
+    station: str | None
+    distance_m: float | None
+    pathloss_db: float | None
+    snr_db: float | None
+    rate_mbps: float
+    buffer_mb: float
+    dropped_mb: float
+
+
+class _Fix(msgspec.Struct, gc=False):
+    """foxglove.LocationFix, the fields the checker and the report read."""
+
+    latitude: float | None = None
+    longitude: float | None = None
+    altitude: float | None = None
+
+
+_TYPES: dict[str, type[msgspec.Struct]] = {
+    schemas.STATE.name: _State,
+    schemas.LINK.name: _Link,
+    schemas.FIX.name: _Fix,
+}
+_DECODERS = {topic: msgspec.json.Decoder(list[t]) for topic, t in _TYPES.items()}
+_TEXT = frozenset({"station"})
+
+
+def columns(topic: str, payloads: list[bytes]) -> dict[str, Any] | None:
+    """``topic``'s messages as columns (float arrays, NaN for null; a list for ``station``), or
+    None if the topic has no fast path or a message does not fit it."""
+    decoder = _DECODERS.get(topic)
+    if decoder is None:
+        return None
+    try:
+        values = decoder.decode(b"[" + b",".join(payloads) + b"]")
+    except (msgspec.DecodeError, msgspec.ValidationError):
+        return None
+    if len(values) != len(payloads):  # a payload that was itself a comma-separated list
+        return None
+    names = _TYPES[topic].__struct_fields__
+    cols = (
+        list(zip(*(msgspec.structs.astuple(v) for v in values), strict=True))
+        if values
+        else [() for _ in names]
+    )
+    out: dict[str, Any] = {}
+    for name, col in zip(names, cols, strict=True):
+        if name in _TEXT:
+            out[name] = list(col)
+            continue
+        # msgspec refuses numbers out of float range: these are finite or null; fromiter is
+        # the quick conversion, and a None in the column makes it raise (cheaper than a scan)
+        try:
+            out[name] = np.fromiter(col, dtype=float, count=len(col))
+        except TypeError:
+            nan_for_null = (math.nan if v is None else v for v in col)
+            out[name] = np.fromiter(nan_for_null, dtype=float, count=len(col))
+    return out
