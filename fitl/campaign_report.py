@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import plotly.colors
 import plotly.graph_objects as go
 import plotly.io as pio
 from plotly.subplots import make_subplots
@@ -102,9 +103,10 @@ def direction_figure(frame: pd.DataFrame) -> go.Figure:
     flown = frame.dropna(subset=["max_crosstrack_m"])
     speeds = sorted(flown["wind_mps"].unique())
     as_lines = len(speeds) <= MAX_SPEED_LINES
+    palette = plotly.colors.qualitative.Plotly  # one colour per speed, the same in every panel
     for row, (column, how, title) in enumerate(panels, start=1):
         if as_lines:
-            for speed in speeds:
+            for k, speed in enumerate(speeds):
                 at_speed = flown[flown["wind_mps"] == speed]
                 by_dir = at_speed.groupby("wind_from_deg")[column].agg(how).reset_index()
                 fig.add_trace(
@@ -112,6 +114,7 @@ def direction_figure(frame: pd.DataFrame) -> go.Figure:
                         x=by_dir["wind_from_deg"],
                         y=by_dir[column],
                         mode="lines+markers",
+                        line={"color": palette[k % len(palette)]},
                         name=f"{speed:g} m/s",
                         legendgroup=f"{speed:g}",
                         showlegend=row == 1,
@@ -143,6 +146,7 @@ def direction_figure(frame: pd.DataFrame) -> go.Figure:
         if column != "max_crosstrack_m":
             fig.add_hline(y=0.0, line={"color": "#d62728", "dash": "dot"}, row=row, col=1)
         fig.update_yaxes(title_text="m", row=row, col=1)
+    fig.update_xaxes(tick0=0, dtick=45)
     fig.update_xaxes(title_text="wind from (degrees)", row=len(panels), col=1)
     fig.update_layout(height=900, template="plotly_white", title="By wind direction")
     return fig
