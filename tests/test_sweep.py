@@ -3,6 +3,7 @@ resume, the results folder. The slow tests fly real JSBSim flights of a 3.3 km r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -180,6 +181,37 @@ def test_ctrl_c_writes_the_finished_cases_and_raises(tmp_path: Path) -> None:
     assert "Interrupted: 2 of 4 cases" in (tmp_path / "report.html").read_text()
 
 
+def test_a_monte_carlo_sweep_draws_the_same_cases_for_the_same_seed(tmp_path: Path) -> None:
+    from fitl.condition_flags import override_validation
+
+    base = parse_scenario(DOC)
+
+    def cases(seed: int, folder: str) -> list[str]:
+        s = override_validation(base, wind=((2.0, 14.0), (0.0, 360.0)), seeds=(seed,), samples=6)
+        run = run_campaign(CaseJob(s, _job({}).waypoints_m), tmp_path / folder, workers=2,
+                           runner=quick_runner)  # fmt: skip
+        return run.rows["case"].tolist()
+
+    first, again, other = cases(3, "a"), cases(3, "b"), cases(4, "c")
+    assert len(first) == len(set(first)) == 6
+    assert first == again and first != other
+    speeds = [float(c.split("=")[1].split("@")[0]) for c in first]
+    assert all(2.0 <= v <= 14.0 for v in speeds)
+
+
+def test_the_envelope_page_shows_names_and_reasons_as_text(tmp_path: Path) -> None:
+    job = _job({"wind_mps": [0, 50]})
+    hostile = "<script>alert(1)</script> & <b>co</b>"
+    job = CaseJob(dataclasses.replace(job.scenario, name=hostile), job.waypoints_m)
+    run_campaign(job, tmp_path, workers=1, runner=quick_runner)
+    page = (tmp_path / "report.html").read_text()
+    body = page.split("<body>", 1)[1].split("<script", 1)[0]  # the page before the plots
+    assert "&lt;script&gt;alert(1)&lt;/script&gt; &amp; &lt;b&gt;co&lt;/b&gt;" in body
+    assert "<b>co</b>" not in page and "alert(1)</script>" not in page
+    table = page.rsplit("</script>", 1)[1]  # the cases, after the plots
+    assert "no headway into it" in table and "&lt;b&gt;" not in table  # the reason, as text
+
+
 rows_strategy = st.lists(
     st.tuples(
         st.sampled_from(["pass", "fail", "not_flyable"]),
@@ -249,8 +281,6 @@ FOUR_CASES = {"wind_mps": [0.0, 10.0], "wind_from_deg": [90.0, 270.0]}
 
 
 def _four_case_scenario(path: Path):
-    import dataclasses
-
     from scenarios.model import Validation
 
     scenario = load_scenario(path)

@@ -145,3 +145,24 @@ def test_a_sweep_plans_once_and_names_what_cannot_fly(write_scenario, tmp_path) 
     (case,) = (out2 / "cases").iterdir()
     assert case.name == "wind=0@270,seed=0,aircraft=c172x"
     assert {p.name for p in case.iterdir()} == {"flight.mcap", "check.json", "report.html"}
+
+
+@pytest.mark.slow
+def test_fly_takes_turbulence_and_run_every_condition(write_scenario, tmp_path) -> None:
+    from logs import read_log
+
+    path = write_scenario(SWEEP_TOML)
+    out = tmp_path / "run"
+    proc = fitl("run", str(path), "-o", str(out), "--wind", "5@90", "--turbulence", "light",
+                "--seed", "7", "--aircraft", "c172x", cwd=tmp_path)  # fmt: skip
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode in (0, 1), err
+    sim = read_log(out / "flight.mcap").scenario["sim"]  # what was flown, as logged
+    assert (sim["wind_mps"], sim["wind_from_deg"], sim["turbulence"], sim["seed"]) == (
+        5.0, 90.0, "light", 7,
+    )  # fmt: skip
+    proc = fitl("fly", str(path), "--route", str(out / "route.geojson"), "-o",
+                str(tmp_path / "f.mcap"), "--turbulence", "moderate", cwd=tmp_path)  # fmt: skip
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert read_log(tmp_path / "f.mcap").scenario["sim"]["turbulence"] == "moderate"
