@@ -204,6 +204,9 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
                 f"{flight}: not found; a flight that did not finish left {left[-1]}"
                 " (its finished chunks read back: check that file)"
             )
+    from logs.logfile import open_mcap
+
+    open_mcap(args.flight).close()  # a missing or non-MCAP file before the reader loads
     if args.scenario is None and args.fix_topic is None:
         from logs import LogError, read_log
         from logs.errors import LogLimitError
@@ -229,9 +232,9 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    log = load_flight_arg(args)  # a file that is no log is refused before the checks load
     from logs import check_log
 
-    log = load_flight_arg(args)
     report = check_log(log)
     if args.json:
         say(json.dumps(report.to_dict(), indent=2))
@@ -242,8 +245,6 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from logs import check_log, write_report_html
-
     flight = Path(args.flight)
     out = output_file(args.output, flight.with_suffix(".html"))
     inputs = {"flight log": flight}
@@ -252,7 +253,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 
         inputs["scenario file"] = resolve_scenario(args.scenario)
     refuse_inputs([out], inputs)
-    log = load_flight_arg(args)
+    log = load_flight_arg(args)  # a file that is no log is refused before the report loads
+    from logs import check_log, write_report_html
+
     write_report_html(log, check_log(log), out)
     say(f"report: {out}")
     return EXIT_OK

@@ -48,8 +48,9 @@ from scenarios.link import link_at, station_name
 
 from . import schemas
 from .errors import LogError, LogLimitError
+from .logfile import open_mcap
 from .mcapscan import MAX_MESSAGES
-from .reader import MCAP_MAGIC, TIME_INDEX, FlightLog, read_log
+from .reader import TIME_INDEX, FlightLog, read_log
 
 # schema names that carry latitude/longitude/altitude, as the encodings spell them
 POSITION_SCHEMAS = frozenset(
@@ -113,29 +114,13 @@ def _is_position(schema: Schema) -> bool:
     return schema.name in POSITION_SCHEMAS
 
 
-def _open(path: Path) -> Any:
-    try:
-        stream = open(path, "rb")  # noqa: SIM115 (the caller closes it)
-    except FileNotFoundError:
-        raise LogError(f"{path}: file not found") from None
-    except IsADirectoryError:
-        raise LogError(f"{path}: is a directory, not a flight log") from None
-    except OSError as e:
-        raise LogError(f"{path}: cannot read: {e.strerror}") from None
-    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-        stream.close()
-        raise LogError(f"{path}: not an MCAP file (bad magic bytes)")
-    stream.seek(0)
-    return stream
-
-
 def _scan(path: Path) -> tuple[dict[str, _Topic], bool]:
     """Every message of every topic, raw (log time ns, bytes), and whether the file is whole."""
     schemas_by_id: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     topics: dict[str, _Topic] = {}
     complete = False
-    with _open(path) as stream:
+    with open_mcap(path) as stream:
         size = stream.seek(0, 2)
         stream.seek(0)
         reader = StreamReader(stream, validate_crcs=True, record_size_limit=max(size, 1))

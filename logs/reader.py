@@ -28,9 +28,9 @@ from scenarios import Scenario, ScenarioError, parse_scenario
 
 from . import fastdecode, mcapscan, schemas
 from .errors import LogError
+from .logfile import open_mcap
 from .mcapscan import Damage
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
 
 _NUMERIC_STATE = tuple(f for f in schemas.STATE_FIELDS if f != "waypoint")
@@ -99,17 +99,7 @@ def read_log(path: str | Path) -> FlightLog:
     """Read the MCAP flight log at ``path``; raises :class:`LogError` if it is not one."""
     path = Path(path)
     label = str(path)
-    try:
-        stream = open(path, "rb")  # noqa: SIM115 (closed below; the map reads from it)
-    except FileNotFoundError:
-        raise LogError(f"{label}: file not found") from None
-    except IsADirectoryError:
-        raise LogError(f"{label}: is a directory, not a flight log") from None
-    except OSError as e:
-        raise LogError(f"{label}: cannot read: {e.strerror}") from None
-    with stream:
-        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise LogError(f"{label}: not an MCAP file (bad magic bytes)")
+    with open_mcap(path, label) as stream:
         try:
             data = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
         except (OSError, ValueError) as e:

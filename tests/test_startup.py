@@ -63,6 +63,15 @@ def test_help_and_version_load_not_even_numpy() -> None:
     assert (codes, loaded_by) == ([0, 0, 0], {})
 
 
+def test_a_log_that_is_not_mcap_is_refused_before_numpy(tmp_path: Path) -> None:
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"not an MCAP file\n")
+    argvs = [["check", str(garbage)], ["check", str(tmp_path / "missing.mcap")]]
+    argvs += [["report", str(garbage), "-o", str(tmp_path / "r.html")]]
+    codes, loaded_by = _run(argvs, HEAVY + GEOMETRY)
+    assert (codes, loaded_by) == ([2, 2, 2], {})
+
+
 def test_check_refusals_and_listing_load_no_planner_report_or_simulator(
     short_log: Path, write_scenario
 ) -> None:

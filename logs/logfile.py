@@ -1,0 +1,34 @@
+"""Opening a flight log: what needs no decoding (the file is there, readable, and MCAP).
+
+Standard library only, so that a command refuses a missing or non-MCAP file before it loads
+the reader's numpy and pandas (``fitl check GARBAGE`` answers at once); the reader and the
+foreign-log adapter open their files through it, so the messages are the same.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import BinaryIO
+
+from .errors import LogError
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def open_mcap(path: str | Path, label: str | None = None) -> BinaryIO:
+    """``path`` opened for reading at its start; :class:`LogError` ``LABEL: what is wrong``
+    (``label`` defaults to the path) if it is missing, unreadable or not MCAP."""
+    label = str(path) if label is None else label
+    try:
+        stream = open(path, "rb")  # noqa: SIM115 (the caller closes it)
+    except FileNotFoundError:
+        raise LogError(f"{label}: file not found") from None
+    except IsADirectoryError:
+        raise LogError(f"{label}: is a directory, not a flight log") from None
+    except OSError as e:
+        raise LogError(f"{label}: cannot read: {e.strerror}") from None
+    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        stream.close()
+        raise LogError(f"{label}: not an MCAP file (bad magic bytes)")
+    stream.seek(0)
+    return stream
