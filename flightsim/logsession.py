@@ -16,6 +16,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -230,25 +231,32 @@ class LogSession:
 
 
 class _ParentGone(Exception):
-    """The flight process died without a word (``kill -9``): the writer finalizes and exits."""
+    """The flight process died before the writer started: nothing to finalize."""
 
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
+PARENT_GONE_GRACE_S = 10.0  # after the parent's death, time to finalize the log, then exit
+
+
 def _die_with_parent(parent_pid: int) -> None:
     """Make this (forked) process end when ``parent_pid`` does, however that one dies.
 
-    Linux delivers SIGTERM to us when the parent exits (prctl PR_SET_PDEATHSIG); elsewhere,
-    and as a second net, the pipe to the parent reaches EOF once the parent's end is closed
-    (see :func:`_serve`). A SIGTERM sent to the whole process group while the parent lives is
-    the parent's to handle: it then tells us to finalize.
+    The pipe to the parent reaches EOF when the parent dies (its end is closed here, see
+    :func:`_serve`): the writer then finalizes the log and exits. As a second net, should
+    something else hold the pipe open, Linux delivers SIGTERM when the parent exits (prctl
+    PR_SET_PDEATHSIG), and the writer exits at the latest :data:`PARENT_GONE_GRACE_S` later.
+    The handler raises nothing, so it cannot tear the finalization. A SIGTERM sent to the
+    whole process group while the parent lives is the parent's to handle: it then tells us to
+    finalize.
     """
 
     def on_term(signum: int, frame: object) -> None:
         if os.getppid() != parent_pid:
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the finalization must run
-            raise _ParentGone
+            timer = threading.Timer(PARENT_GONE_GRACE_S, os._exit, args=(1,))
+            timer.daemon = True  # a writer done before it does not wait for it
+            timer.start()
 
     signal.signal(signal.SIGTERM, on_term)
     if sys.platform.startswith("linux"):
@@ -295,8 +303,7 @@ def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: L
             else:
                 session.abort(msg[1])
                 return
-    except (EOFError, _ParentGone):
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    except EOFError:
         session.abort(RuntimeError("the flight process went away"))
     except BaseException as e:
         with contextlib.suppress(Exception):  # the error to report is the first one

@@ -693,6 +693,56 @@ def test_kill_9_of_the_flight_leaves_no_process_and_frees_the_pipes_at_once(
     proc.communicate(timeout=10)  # EOF on both pipes: nobody else holds them
     assert time.monotonic() - t0 < 3.0
     _wait_for(lambda: not any(_alive(pid) for pid in writers), timeout_s=5.0)
+    # the writer finalized what it had under the final name (nothing, if it had not started)
+    folder = tmp_path if command == "fly" else tmp_path / "out"
+    assert not list(folder.glob("*.tmp"))
+    if delay_s > 0:
+        from logs import read_log
+
+        log = read_log(folder / ("f.mcap" if command == "fly" else "flight.mcap"))
+        assert "the flight process went away" in log.events.message.iloc[-1]
+
+
+# a flight process that dies at once, while a process it forked keeps its end of the log
+# writer's pipe open: the pipe never reaches EOF, only the parent-death signal can end the writer
+ORPHANED_WRITER = """
+import os, sys, time, tomllib
+import numpy as np
+from flightsim.logsession import ChildLog, LogSession
+from scenarios import parse_scenario
+from tests.conftest import FLYABLE_TOML
+
+scenario = parse_scenario(tomllib.loads(FLYABLE_TOML))
+waypoints = np.array([scenario.mission.start, scenario.mission.goal])
+log = ChildLog(LogSession(sys.argv[1], scenario, waypoints))
+holder = os.fork()
+if holder == 0:
+    time.sleep(120)
+    os._exit(0)
+print(log._proc.pid, holder, flush=True)
+os._exit(0)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_the_writer_ends_with_its_parent_even_when_its_pipe_stays_open(tmp_path: Path) -> None:
+    from flightsim.logsession import PARENT_GONE_GRACE_S
+
+    repo = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", ORPHANED_WRITER, str(tmp_path / "f.mcap")],
+        cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    writer, holder = (int(v) for v in proc.stdout.readline().split())
+    try:
+        assert _alive(holder)  # the pipe is held open all along
+        _wait_for(lambda: not _alive(writer), timeout_s=PARENT_GONE_GRACE_S + 10)
+        assert _alive(holder)
+    finally:
+        os.kill(holder, signal.SIGKILL)
+        proc.wait(timeout=10)
+        proc.stdout.close()
 
 
 def _one_line(stderr: bytes) -> str:
