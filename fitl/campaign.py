@@ -744,19 +744,22 @@ def run_campaign(
     done = {k: v for k, v in done.items() if k in wanted}
     todo = [c for c in cases if c.id not in done]
     failed = sum(row["verdict"] != Verdict.PASS.value for row in done.values())
-    resumed, t0_s = len(done), time.monotonic()
+    # the ETA is the engine's pace: resumed and not-flyable cases take no time
+    flown, t0_s = 0, time.monotonic()
 
     def record(case: Case, outcome: CaseOutcome) -> None:
-        nonlocal failed
+        nonlocal failed, flown
         if outcome.files:
             _write_case_files(out_dir, case, outcome.files)
         journal.append(outcome.row)
         done[case.id] = outcome.row
         failed += outcome.row["verdict"] != Verdict.PASS.value
+        if outcome.row["verdict"] != Verdict.NOT_FLYABLE.value:
+            flown += 1
         if progress is not None:
-            flown = len(done) - resumed
-            eta_s = (time.monotonic() - t0_s) / flown * (len(cases) - len(done))
-            progress(CampaignProgress(len(done), len(cases), failed, eta_s))
+            left = len(cases) - len(done)
+            eta_s = (time.monotonic() - t0_s) / flown * left if flown else None
+            progress(CampaignProgress(len(done), len(cases), failed, eta_s if left else 0.0))
 
     if progress is not None:
         progress(CampaignProgress(len(done), len(cases), failed, None))
@@ -775,6 +778,7 @@ def run_campaign(
             record(case, outcome)
         else:
             flyable.append(case)
+    t0_s = time.monotonic()  # the engine starts here
     interrupted = False
     try:
         if engine is Engine.RAY:
