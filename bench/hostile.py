@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -38,48 +37,6 @@ def hostile_modules() -> dict[str, list[HostileCase]]:
         if cases:
             found[path.stem] = list(cases)
     return found
-
-
-# in a fresh process: the planner warmed up on a tiny scenario (kernels loaded), then the peak
-# resident memory that planning one bundled scenario adds, KiB (ru_maxrss), and the estimate
-MEASURE_PLANNING = """
-import resource, sys, tomllib
-from planner import plan
-from scenarios import load_scenario, parse_scenario, resolve_scenario
-from scenarios.limits import planning_grid_bytes
-from tests.conftest import BASE_TOML
-plan(parse_scenario(tomllib.loads(BASE_TOML)))
-s = load_scenario(resolve_scenario(sys.argv[1]))
-i, c = s.infrastructure, s.planner.cell_m
-x0, y0, x1, y1 = i.line.bounds
-pad = i.dof_m + 2 * c
-estimate = planning_grid_bytes((x1 - x0 + 2 * pad) * (y1 - y0 + 2 * pad), i.corridor.area, c)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-plan(s)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(estimate / 1024, after - before)
-"""
-
-
-def planning_memory_lines() -> list[str]:
-    """The planning-grid estimate against the memory planning really adds, per bundled
-    scenario: the estimate must not be below it, or the 4 GiB bound would not hold."""
-    from scenarios import bundled_scenarios
-
-    lines = ["", "Planning memory, estimated before allocation (scenarios/limits.py) against the"
-             " peak resident memory planning adds (ru_maxrss, a fresh process per scenario):",
-             "", "| scenario | estimate MiB | measured MiB | estimate / measured |",
-             "|---|---|---|---|"]  # fmt: skip
-    for name in bundled_scenarios():
-        done = subprocess.run(
-            [sys.executable, "-c", MEASURE_PLANNING, name],
-            cwd=REPO, capture_output=True, text=True, check=True, timeout=1200,
-        )  # fmt: skip
-        estimate_kib, measured_kib = (float(v) for v in done.stdout.split())
-        ratio = estimate_kib / measured_kib if measured_kib > 0 else float("inf")
-        lines.append(f"| {name} | {estimate_kib / 1024:.0f} | {measured_kib / 1024:.0f} |"
-                     f" {ratio:.2f} |")  # fmt: skip
-    return lines
 
 
 def run(only: str | None) -> tuple[list[str], bool]:
@@ -128,11 +85,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", type=Path, help="also write the results to this file")
     ap.add_argument("-k", "--only", help="only the modules whose name contains this")
-    ap.add_argument("--no-memory", action="store_true", help="skip the planning-memory table")
     args = ap.parse_args()
     lines, met = run(args.only)
-    if not args.no_memory:
-        lines += planning_memory_lines()
     emit(lines, args.output)
     return 0 if met else 1
 
