@@ -369,6 +369,8 @@ def _die_with_parent() -> None:
 
 def _worker_main(conn: Connection, runner: Runner, job: CaseJob, case: Case) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the campaign's to handle
+    for signum in (signal.SIGTERM, signal.SIGHUP):  # not the command's "stop as Ctrl-C"
+        signal.signal(signum, signal.SIG_DFL)  # handlers, inherited by the fork: just end
     _die_with_parent()
     conn.send(_guarded(runner, job, case))
     conn.close()

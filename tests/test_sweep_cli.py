@@ -88,7 +88,10 @@ def _group_alive(pgid: int) -> bool:
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_the_finished_cases_and_a_rerun_resumes(write_scenario, tmp_path) -> None:
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_keeps_the_finished_cases_and_a_rerun_resumes(
+    write_scenario, tmp_path, signum: int, code: int
+) -> None:
     path = write_scenario(SWEEP_TOML)
     out = tmp_path / "out"
     args = ["sweep", str(path), "-o", str(out), "--wind", "0:7@90", "--workers", "1"]
@@ -97,10 +100,10 @@ def test_ctrl_c_keeps_the_finished_cases_and_a_rerun_resumes(write_scenario, tmp
     while _journal_lines(out) < 2 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.1)
     assert proc.poll() is None, proc.communicate()
-    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C at a terminal does: the whole group
+    os.killpg(proc.pid, signum)  # what Ctrl-C at a terminal does: the whole group
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+    assert proc.returncode == code, err
+    assert "interrupted; the finished cases are in" in err and "Traceback" not in err
     time.sleep(0.5)
     assert not _group_alive(proc.pid), "a worker outlived the interrupted sweep"
     summary = json.loads((out / "summary.json").read_text())
