@@ -40,7 +40,10 @@ TURN_S = 15.0  # ... after which the aircraft is on the new leg:
 TURN_CROSSTRACK_M = 60.0  # this close to it
 TURN_HEADING_DEG = 20.0  # and heading along it this well
 TURN_OVERSHOOT_M = 30.0  # nor swinging further past it on the way (the c172x: about 8 m)
-TURN_STALL_MARGIN = 1.15  # airspeed over the stall speed in a turn at the bank limit
+# the CL_MAX estimate is crude (it puts the c172x's stall at 27 m/s; its POH says 24): refuse only
+# a turn it says must stall, and let the hold and the turn flown below decide the rest (the c172x
+# flies SPEC.md's example mission, 30 m/s with a 30-degree bank, clean)
+TURN_STALL_MARGIN = 1.0
 SPEED_TOL_MPS = 2.5  # airspeed held within this of the mission's at the end of the hold
 ALTITUDE_TOL_M = 10.0  # and the altitude within this
 FULL_THROTTLE = 0.97  # a trim at or above this leaves nothing for a climb or a turn

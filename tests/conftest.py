@@ -34,8 +34,8 @@ goal = [10.048, 49.9985]
 model = "c172x"
 """
 
-# BASE_TOML as JSBSim can fly it: the pre-flight envelope check refuses the c172x at the default
-# 30 m/s (a 30-degree banked turn needs about 34 m/s)
+# BASE_TOML at 40 m/s: a shorter flight, and well inside the c172x's envelope (its estimated
+# stall in a 30-degree bank is 29 m/s; the default 30 m/s flies, but with little margin)
 FLYABLE_TOML = BASE_TOML.replace(
     "goal = [10.048, 49.9985]\n", "goal = [10.048, 49.9985]\nairspeed_mps = 40\n"
 )

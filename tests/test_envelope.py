@@ -31,6 +31,14 @@ def test_a_light_aircraft_at_its_cruise_is_flyable_with_its_trim() -> None:
     assert gains.tecs.max_climb_mps == pytest.approx(env.max_climb_mps)
 
 
+@pytest.mark.parametrize("model", ["c172x", "c172p", "J3Cub"])
+def test_spec_examples_mission_is_flyable_by_light_aircraft(model: str) -> None:
+    # SPEC.md's example scenario: c172x at 30 m/s (the default airspeed), a 30-degree bank limit
+    env = check_envelope(at(30.0), model)
+    assert env.flyable, env.reason
+    assert env.stall_speed_mps < 30.0
+
+
 @pytest.mark.parametrize(
     "model, airspeed_mps, reason",
     [

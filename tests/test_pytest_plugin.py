@@ -28,7 +28,7 @@ for _package in (scenarios, planner, logs, flightsim, fitl):
     for _name in _package.__all__:
         getattr(_package, _name)
 
-# 40 m/s: c172x's banked turns need more than the default 30 (flightsim's envelope check)
+# 40 m/s: shorter flights, well inside the c172x's envelope
 FAST = BASE_TOML.replace("[mission]\n", "[mission]\nairspeed_mps = 40\n")
 TWO_WINDS = FAST + "\n[validation]\nwind_mps = [0.0, 4.0]\nwind_from_deg = [270.0]\n"
 START, GOAL = (10.002, 49.9985), (10.048, 49.9985)

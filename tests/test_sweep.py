@@ -38,7 +38,7 @@ from scenarios import load_scenario, parse_scenario
 
 from .conftest import BASE_TOML
 
-# conftest's BASE_TOML (a 3.3 km route) at an airspeed the c172x holds in a banked turn
+# conftest's BASE_TOML (a 3.3 km route) at 40 m/s, well inside the c172x's envelope
 SWEEP_TOML = BASE_TOML.replace("[aircraft]", "airspeed_mps = 40\n\n[aircraft]")
 # ... with a video buffer a calm flight (82 s, 82 MB) fits in and a 10 m/s headwind (from the
 # east: the route flies east) overflows: ~110 s of video at 1 MB/s
