@@ -187,26 +187,39 @@ CHILD = textwrap.dedent(
 )
 
 
-def _spawn(path: Path) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(
-        [sys.executable, "-c", CHILD, str(path)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        cwd=ROOT,
-    )
-    assert proc.stdout is not None
-    line = proc.stdout.readline()
-    assert line.strip() == "ready", proc.stderr.read() if proc.stderr else ""
-    return proc
+@pytest.fixture
+def spawn():
+    """spawn(path) -> a writer child that has written 30 s of flight; every child is killed at
+    teardown, so a test that fails or times out leaves no process behind."""
+    children: list[subprocess.Popen] = []
+
+    def start(path: Path) -> subprocess.Popen:
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        proc = subprocess.Popen(
+            [sys.executable, "-c", CHILD, str(path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=ROOT,
+        )
+        children.append(proc)
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert line.strip() == "ready", proc.stderr.read() if proc.stderr else ""
+        return proc
+
+    yield start
+    for proc in children:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate()
 
 
 @pytest.mark.slow
-def test_sigint_leaves_a_complete_log(tmp_path):
+def test_sigint_leaves_a_complete_log(tmp_path, spawn):
     path = tmp_path / "f.mcap"
-    proc = _spawn(path)
+    proc = spawn(path)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert "KeyboardInterrupt" in err  # the interrupt still reaches the caller
@@ -219,9 +232,9 @@ def test_sigint_leaves_a_complete_log(tmp_path):
 
 
 @pytest.mark.slow
-def test_sigkill_leaves_a_readable_truncated_tmp(tmp_path):
+def test_sigkill_leaves_a_readable_truncated_tmp(tmp_path, spawn):
     path = tmp_path / "f.mcap"
-    proc = _spawn(path)
+    proc = spawn(path)
     proc.kill()
     proc.communicate(timeout=60)
     assert not path.exists()
