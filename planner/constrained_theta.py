@@ -1,51 +1,58 @@
-"""The seed's angle-constrained Theta* (seed report, "Angle-Constrained Theta*" and
-"Degenerate Cases during Constrained Expansion").
+"""The angle-constrained any-angle search: a best-first search over exact headings that is
+complete for its lattice (after LIAN, Yakovlev & Andreychuk, "Any-Angle Pathfinding for
+Multiple Agents Based on SIPP Algorithm" / "Grid-Based Angle-Constrained Path Planning",
+KI 2015, with the leg lengths of the seed's problem and its storage bound).
 
-Basic Theta* (Nash et al., "Theta*: Any-Angle Path Planning on Grids", JAIR 2010) with:
+Lattice. Vertices are the centres of free cells; the start's and the goal's cells hold the
+exact start and goal points instead. An edge joins vertex u to vertex v when
+``r_lo <= |v - u| <= r_hi`` (the annulus: ``r_lo`` is the min leg, at least
+``MIN_INNER_CELLS``; ``r_hi`` is ``max(r_lo, MIN_OUTER_CELLS) + ANNULUS_WIDTH_CELLS``), every
+cell centre in the annulus a candidate (the lattice's resolution), and the segment u-v is
+usable (the world's exact test: it touches no blocked cell's closed square). The goal is also
+joined from any vertex within ``r_hi`` of it, however near (the last leg is exempt from the
+min leg). A lattice route is a chain of edges whose heading changes at each
+inner vertex are at most ``max_turn`` and whose contiguous hole stretch (carried exactly
+along each edge, reset in covered cells) never exceeds the budget.
 
-- grandparent check: the shortcut parent(c) -> n is taken only if the heading change at
-  parent(c), between grandparent->parent and parent->n, is within ``max_turn``;
-- parent check: otherwise fall back to the A* step c -> n, if the turn at c is within limit;
-- min-leg check, on non-collinear steps only: a leg that now ends in a turn must be at least
-  ``min_leg`` long (the seed's Theorem: grandparent, parent, current are never collinear,
-  so only the newest leg needs checking);
-- unit-step backtracking: a node none of whose neighbours can be reached is a dead end; the
-  shortcut that led to it is rescinded (blocked for good) and the neighbour that took part in
-  the triangle inequality (the node whose expansion produced it) is reopened, so it can try
-  the detour through itself;
-- coverage holes: a path entering a hole switches the search to an inner open list seeded
-  with the entry node, which explores the hole exhaustively before any node outside it; the
-  exits it finds are merged into the main open list afterwards. Entry and exit nodes are
-  forced parents: no shortcut joins nodes on different sides of a hole boundary. The hole
-  stretch is carried along exactly (the length inside hole cells of every leg, reset in
-  covered cells) and a move that would make it longer than ``max_hole_run`` is refused.
+State (``_Label``). A label is one way of reaching a vertex: its cell, its exact incoming
+heading (the vector from its parent vertex: LIAN's parent-in-the-state), cost g, hole stretch
+at the vertex, parent label. Labels are grouped by key = (cell, incoming direction), where a
+direction is the primitive integer vector of the edge (edges touching the start or the goal
+point, whose directions are not lattice directions, get a key of their own each).
 
-Where the seed is ambiguous, and what this module does:
+Successors. Every annulus candidate within the turn limit of the incoming heading (any at the
+start: its heading is free), whose segment is usable and whose hole stretch stays within the
+budget; and the goal when near enough. Each edge is at least the min leg, so the leg ending
+at any inner vertex is long enough to turn: the leg so far never binds and is not a label
+field (two labels of one key have equally long last legs as far as any constraint can tell).
 
-1. One parent per cell. The seed keeps Theta*'s single parent per cell; with a turn limit
-   that closes a cell reached at the wrong heading and makes the search fail in narrow
-   places, which the seed answers with backtracking described only for one greedy path. Here
-   the closed list is keyed by (cell, heading sector) with ``HEADING_BINS`` sectors, so a
-   cell may hold one parent per incoming heading sector, and both the shortcut (path 2) and
-   the A* step (path 1) are kept when they land in different sectors (the seed tries path 1
-   only when path 2 fails). A straight run of A* steps carries its total length (``leg``),
-   so the min-leg check sees the whole straight leg, not its last cell.
-2. "Backtrack to the neighbour that took part in the triangle inequality": read as the node
-   whose expansion generated the dead end (Theta*'s A* predecessor). A node is reopened at
-   most ``MAX_REOPEN`` times so the search terminates.
-3. The seed's distance-based rollback inside holes ("go back the distance to the nearest
-   boundary") is subsumed by 2 and by refusing a move as soon as the stretch would exceed
-   the bound; it is not implemented separately.
-4. "Exhaustive" inner exploration: every node inside the hole reachable from the entry within
-   the storage bound is expanded (closed list rules as usual), in f-order.
-5. The rescinded segments are (parent node, cell) pairs; a rescinded shortcut is never
-   retried, the A* step through the reopened node still is.
-6. Ring steps. Path 1 steps go to the 8 neighbours, 45 deg apart: with a turn limit under
-   22.5 deg a node whose incoming heading lies between grid directions has no legal path-1
-   step, and the search cannot turn there (measured: 5 of 12 Milan strips solved with 16
-   sectors and no ring). A node whose straight leg is already ``min_leg`` long also steps to
-   the cells on a ring one min-leg out (at least 4 cells) within the turn limit, i.e. it
-   turns by any angle the ring resolves.
+Pruning. A new label is dropped only when a label of the same key has cost <= its cost and
+hole stretch <= its stretch (dominance); an open label the new one dominates is dropped.
+Labels whose cell has no obstacle-free path to the goal at all (``_distance_field``) are not
+made. Open labels leave in order of f = g + h, ties to the larger g, where h is the
+16-connected path length to the goal round the obstacles (``_distance_field.distance_to``,
+never below the straight line).
+
+What is proved. Future feasibility and cost of a label depend only on its key's vertex and
+heading and on its hole stretch, monotonically (a smaller stretch allows every continuation a
+larger one allows). So a dominated label's every completion is matched by the dominating
+label's, and dropping it loses no lattice route; no label is dropped for any other reason,
+and the search is finite (per key, the Pareto set of (g, stretch) is finite: cycles only
+raise g). Hence: if a lattice route exists, one is found (up to ``MAX_EXPANSIONS``, reported
+when hit). Not proved: optimality. h over-estimates the obstacle-free any-angle distance by
+at most ~2.7 % in open space (the 16-neighbour grid's worst direction), so the route is
+expected within about that of the lattice's shortest, not guaranteed (bench/planner.py
+measures it against an exhaustive A*); and nothing about routes off the lattice (vertices
+off cell centres, legs longer than ``r_hi`` that are not chains of annulus edges): the
+benchmark's reference, with a wider annulus, measures that gap.
+
+The seed's devices, and why they are gone. Unit-step backtracking with rescinded shortcuts
+(the seed's single greedy path) is subsumed: no label is ever closed for good except by
+dominance, so a dead end simply leaves the search to the best open label elsewhere
+(``dead_ends`` counts such labels: the backtracking that happens). Forced entry and exit
+parents at hole boundaries are subsumed by carrying the exact stretch in every label: a leg
+across a boundary is measured, not forbidden. The inner open list that explored a hole first
+is gone with them.
 """
 
 from __future__ import annotations
@@ -57,35 +64,125 @@ import numpy as np
 from numba import njit
 
 from . import _search_common as sc
-from ._kernels import (
-    NEIGHBOURS,
-    STRAIGHT_RAD,
-    heading_bin,
-    hole_run,
-    hole_run_fast,
-    segment_clear,
-    segment_clear_fast,
-    turn_rad,
-)
+from ._distance_field import distance_to
+from ._kernels import hole_run_fast, segment_clear_fast
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
 
-MAX_REOPEN = 3
-HEADING_BINS = 16
-MAX_EXPANSIONS = 20_000_000  # a bound on the run time, far above any corridor's cell count
+# The annulus's outer radius is at least this (cells): below 4 cells a ring resolves headings
+# more coarsely than 15 deg, and a 20 deg turn limit then leaves nearly no turn to take.
+MIN_OUTER_CELLS = 4.0
+# ... and its inner radius at least this: legs of one or two cells resolve headings by 27-45
+# deg, too coarse to turn within most limits, and multiply the labels of a short min leg.
+MIN_INNER_CELLS = 2.0
+ANNULUS_WIDTH_CELLS = 1.5
+MAX_EXPANSIONS = 20_000_000  # a bound on the run time, far above any corridor's lattice
+
+
+def annulus_radii(constraints: Constraints, world: RasterWorld) -> tuple[float, float]:
+    """(r_lo, r_hi) in cells: the shortest and the longest edge of the lattice."""
+    r_lo = max(MIN_INNER_CELLS, constraints.min_leg_m / world.cell_m)
+    return r_lo, max(r_lo, MIN_OUTER_CELLS) + ANNULUS_WIDTH_CELLS
+
+
+def annulus_offsets(r_lo: float, r_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """(offsets, direction ids): cell offsets whose centre-to-centre distance could lie in
+    [r_lo, r_hi] when one end is an exact start or goal point (up to sqrt 2 / 2 cell from its
+    centre), and the index of each offset's primitive direction among all of them."""
+    slack = math.sqrt(2.0)
+    n = math.ceil(r_hi + slack)
+    r = np.arange(-n, n + 1)
+    dx, dy = (a.ravel() for a in np.meshgrid(r, r))
+    d = np.hypot(dx, dy)
+    keep = (d >= max(0.5, r_lo - slack)) & (d <= r_hi + slack)
+    dx, dy = dx[keep], dy[keep]
+    order = np.argsort(np.arctan2(dy, dx), kind="stable")
+    dx, dy = dx[order], dy[order]
+    div = np.gcd(dx, dy)
+    prim = np.column_stack([dx // div, dy // div])
+    _, dir_id = np.unique(prim, axis=0, return_inverse=True)
+    offsets = np.ascontiguousarray(np.column_stack([dx, dy]).astype(np.int64))
+    return offsets, np.ascontiguousarray(dir_id.ravel().astype(np.int64))
+
+
+# The label store (a _Label record a row): int fields, float fields, state.
+CELL, PARENT, NEXT = 0, 1, 2  # lab_i columns; NEXT: the next label of the same key
+G, RUN, HX, HY = 0, 1, 2, 3  # lab_f columns; (HX, HY): incoming heading, parent to vertex
+OPEN, CLOSED, DOMINATED = 0, 1, 2  # lab_state
+END_FULL = 3  # the label store is full: the caller retries with a larger one
 
 
 @njit(cache=True)
-def _h(flat, nx, s_cell, g_cell, sx, sy, gx, gy):
-    x, y = sc.cell_pos(flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-    return math.hypot(gx - x, gy - y)
+def _edge(free, hole, clear, uniform, ax, ay, bx, by, run0, budget):
+    """(refusal, stretch at b): refusal -1 when the segment a-b is usable and keeps the hole
+    stretch (``run0`` at a) within ``budget``, else the REJ_ counter that refused it."""
+    if not segment_clear_fast(free, clear, ax, ay, bx, by):
+        return sc.REJ_BLOCKED, 0.0
+    worst, run = hole_run_fast(hole, uniform, ax, ay, bx, by, run0)
+    if worst > budget:
+        return sc.REJ_STORAGE, 0.0
+    return -1, run
 
 
 @njit(cache=True)
-def _search(  # one loop, kept together so numba compiles it as one unit
+def _first(head, key):
+    """The newest label of ``key``, -1 if none (dict.get would type as an optional)."""
+    if key in head:
+        return head[key]
+    return np.int64(-1)
+
+
+@njit(cache=True)
+def _dominated(head, key, lab_i, lab_f, lab_state, g, run):
+    """Does a label of ``key`` have cost <= g and stretch <= run?"""
+    m = _first(head, key)
+    while m >= 0:
+        if lab_state[m] != DOMINATED and lab_f[m, G] <= g + 1e-9 and lab_f[m, RUN] <= run + 1e-9:
+            return True
+        m = lab_i[m, NEXT]
+    return False
+
+
+@njit(cache=True)
+def _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, cell, parent, g, run, hx, hy, h):
+    """Store a label (open labels of ``key`` it dominates are dropped; key -1: the goal, no
+    key) and queue it at f = g + h, ties to the larger g. Returns the store's new size."""
+    m = _first(head, key) if key >= 0 else np.int64(-1)
+    while m >= 0:
+        if lab_state[m] == OPEN and g <= lab_f[m, G] and run <= lab_f[m, RUN]:
+            lab_state[m] = DOMINATED
+        m = lab_i[m, NEXT]
+    new = np.int64(n_lab)
+    lab_i[new, CELL] = cell
+    lab_i[new, PARENT] = parent
+    lab_i[new, NEXT] = -1
+    if key >= 0:
+        lab_i[new, NEXT] = _first(head, key)
+        head[key] = new
+    lab_f[new, G] = g
+    lab_f[new, RUN] = run
+    lab_f[new, HX] = hx
+    lab_f[new, HY] = hy
+    lab_state[new] = OPEN
+    heapq.heappush(heap, (g + h, -g, new))
+    return n_lab + 1
+
+
+@njit(cache=True)
+def _within_turn(hx, hy, vx, vy, cos_max):
+    """Is the heading change from (hx, hy) to (vx, vy) at most the limit? (0, 0): free."""
+    hn = math.hypot(hx, hy)
+    if hn == 0.0:
+        return True
+    return hx * vx + hy * vy >= (cos_max - 1e-12) * hn * math.hypot(vx, vy)
+
+
+@njit(cache=True)
+def _search(  # one compiled unit: numba compiles the loop and its helpers together
     free,
     hole,
     clear,
     uniform,
+    to_goal,
     sx,
     sy,
     gx,
@@ -93,254 +190,117 @@ def _search(  # one loop, kept together so numba compiles it as one unit
     s_cell,
     g_cell,
     max_turn,
-    min_leg,
+    r_lo,
+    r_hi,
     budget,
-    ring,
-    parent,
+    offsets,
+    dir_id,
+    lab_i,
+    lab_f,
+    lab_state,
+    path,
     rej,
 ):
-    # parent, rej (out): the search tree (-1: root or unreached), the rejection counters;
-    # only scalars come back (see _search_common)
-    n_bins = HEADING_BINS
+    """(end, path length, expansions, dead ends, labels stored). Out: ``path`` the route's
+    cells, start first; ``rej`` refused edges by constraint; ``lab_*`` the label store. Only
+    scalars come back (see _search_common). Grid units throughout."""
     ny, nx = free.shape
-    hole_flat = hole.ravel()
-    cid, flat_of = sc.compact_ids(free)
-    n_cells = flat_of.size
-    n_states = n_cells * n_bins
-    if parent.size != n_states or rej.size != sc.N_REJ:
-        raise ValueError("parent must hold one entry a state, rej one a rejection counter")
-    parent[:] = -1
+    n_off = offsets.shape[0]
+    n_dir = 0
+    for k in range(n_off):
+        n_dir = max(n_dir, dir_id[k] + 1)
+    keys_per_cell = n_dir + 2 * n_off  # lattice directions, then edges from/to an exact point
+    cap = lab_state.size
     rej[:] = 0
-    g = np.full(n_states, np.inf)
-    local = np.full(n_states, -1, np.int64)
-    run = np.zeros(n_states)
-    leg = np.zeros(n_states)  # length of the straight leg ending at the state
-    closed = np.zeros(n_states, np.uint8)
-    reopened = np.zeros(n_states, np.uint8)
-    rescinded = {np.int64(-1)}
-
-    start = np.int64(cid[s_cell]) * n_bins
-    g[start] = 0.0
-    main = [(0.0, np.int64(0))]
-    main.pop()
-    inner = [(0.0, np.int64(0))]
-    inner.pop()
-    exits = [np.int64(0)]
-    exits.pop()
-    heapq.heappush(main, (_h(s_cell, nx, s_cell, g_cell, sx, sy, gx, gy), np.int64(start)))
-    in_inner = False
+    head = {np.int64(-1): np.int64(-1)}  # key -> the newest label of that key
+    heap = [(0.0, 0.0, np.int64(0))]
+    heap.pop()
+    cos_max = math.cos(max_turn)
+    n_lab = _push(heap, head, -1, lab_i, lab_f, lab_state, 0, s_cell, -1, 0.0, 0.0, 0.0, 0.0,
+                  math.hypot(gx - sx, gy - sy))  # fmt: skip
     expansions = 0
-    backtracks = 0
+    dead_ends = 0
     found = -1
     end = sc.END_EXHAUSTED
-
-    while True:
-        if in_inner:
-            if len(inner) == 0:
-                for e in exits:
-                    if closed[e] == 0:
-                        fe = g[e] + _h(flat_of[e // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
-                        heapq.heappush(main, (fe, e))
-                exits.clear()
-                in_inner = False
-                continue
-            f, s = heapq.heappop(inner)
-        else:
-            if len(main) == 0:
-                break
-            f, s = heapq.heappop(main)
-        if closed[s] != 0:
+    while len(heap) > 0:
+        _, _, lab = heapq.heappop(heap)
+        if lab_state[lab] != OPEN:
             continue
-        c_flat = flat_of[s // n_bins]
-        hs = _h(c_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-        if f > g[s] + hs + 1e-9:
-            continue  # a stale entry: s was reached more cheaply since
-        p = parent[s]
-        if in_inner and hole_flat[c_flat] == 0:
-            exits.append(s)  # an exit of the hole: it waits for the main open list
-            continue
-        if c_flat == g_cell:
-            found = s
+        c = lab_i[lab, CELL]
+        if c == g_cell:
+            found = lab
             end = sc.END_FOUND
             break
-        if (
-            not in_inner
-            and hole_flat[c_flat] != 0
-            and p >= 0
-            and hole_flat[flat_of[p // n_bins]] == 0
-        ):
-            in_inner = True  # s entered a hole: explore it from this entry alone
-            heapq.heappush(inner, (f, s))
-            continue
-        closed[s] = 1
+        lab_state[lab] = CLOSED
         expansions += 1
         if expansions > MAX_EXPANSIONS:
             end = sc.END_CAPPED
             break
-
-        cx, cy = sc.cell_pos(c_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-        ix = c_flat % nx
-        iy = c_flat // nx
-        has_p = p >= 0
-        px = py = 0.0
-        p_flat = -1
-        if has_p:
-            p_flat = flat_of[p // n_bins]
-            px, py = sc.cell_pos(p_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-        heap = inner if in_inner else main
-        n_valid = 0
-        for k in range(8):
-            jx = ix + NEIGHBOURS[k, 0]
-            jy = iy + NEIGHBOURS[k, 1]
-            if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
-                rej[sc.REJ_BLOCKED] += 1
+        if n_lab + n_off + 1 > cap:
+            end = END_FULL
+            break
+        cx, cy = sc.cell_pos(c, nx, s_cell, g_cell, sx, sy, gx, gy)
+        hx = lab_f[lab, HX]
+        hy = lab_f[lab, HY]
+        g = lab_f[lab, G]
+        run0 = lab_f[lab, RUN]
+        usable = 0
+        # the goal from any vertex near enough (the last leg is exempt from the min leg);
+        # the annulus candidates after it, the goal's cell among them skipped
+        for k in range(-1, n_off):
+            if k < 0:
+                n = g_cell
+                key = np.int64(-1)
+            else:
+                jx = c % nx + offsets[k, 0]
+                jy = c // nx + offsets[k, 1]
+                if jx < 0 or jy < 0 or jx >= nx or jy >= ny or free[jy, jx] == 0:
+                    continue
+                n = jy * nx + jx
+                if n == g_cell or to_goal[jy, jx] == np.inf:
+                    continue  # the goal: taken first, at any distance; inf: cut off from it
+                exact = c in (s_cell, g_cell) or n == s_cell
+                key = n * keys_per_cell + (n_dir + (k if c == s_cell else n_off + k) if exact
+                                           else dir_id[k])  # fmt: skip
+            qx, qy = sc.cell_pos(n, nx, s_cell, g_cell, sx, sy, gx, gy)
+            vx = qx - cx
+            vy = qy - cy
+            d = math.hypot(vx, vy)
+            if d > r_hi or (k >= 0 and d < r_lo) or d == 0.0:
                 continue
-            n_flat = jy * nx + jx
-            cn = cid[n_flat]
-            if cn < 0:
-                rej[sc.REJ_BLOCKED] += 1
+            if not _within_turn(hx, hy, vx, vy, cos_max):
+                rej[sc.REJ_TURN] += 1
                 continue
-            qx, qy = sc.cell_pos(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-            any_ok = False
-            # path 1: the A* step c -> n, with the turn at c (tried first: when c lies on the
-            # parent's line the two are the same leg, and c as parent keeps more turns open)
-            why = -1
-            straight1 = True
-            if has_p:
-                tr = turn_rad(px, py, cx, cy, qx, qy)
-                straight1 = tr <= STRAIGHT_RAD
-                if tr > max_turn:
-                    why = sc.REJ_TURN
-                elif not straight1 and leg[s] < min_leg:
-                    why = sc.REJ_LEG
-            if why < 0 and not segment_clear(free, cx, cy, qx, qy):
-                why = sc.REJ_BLOCKED
-            if why < 0:
-                worst, run_end = hole_run(hole, cx, cy, qx, qy, run[s])
-                if worst > budget:
-                    why = sc.REJ_STORAGE
-                else:
-                    any_ok = True
-                    t = cn * n_bins + heading_bin(cx, cy, qx, qy, n_bins)
-                    if closed[t] == 0:
-                        d = math.hypot(qx - cx, qy - cy)
-                        gn = g[s] + d
-                        if gn < g[t] - 1e-12:
-                            g[t] = gn
-                            parent[t] = s
-                            local[t] = s
-                            run[t] = run_end
-                            leg[t] = leg[s] + d if straight1 else d
-                            hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-                            heapq.heappush(heap, (gn + hn, t))
-            # path 2: the shortcut p -> n, if the turn at p (from its own parent) allows it;
-            # not when path 1 took the same straight leg, and never across a hole boundary
-            # (entry and exit nodes of a hole are forced parents)
-            ok2 = (
-                has_p
-                and p_flat != n_flat
-                and not (why < 0 and straight1)
-                and hole_flat[p_flat] == hole_flat[c_flat]
-                and hole_flat[c_flat] == hole_flat[n_flat]
-                and (p * n_cells + cn) not in rescinded
-            )
-            straight2 = True
-            pp = parent[p] if has_p else -1
-            if ok2 and pp >= 0:
-                bx, by = sc.cell_pos(flat_of[pp // n_bins], nx, s_cell, g_cell, sx, sy, gx, gy)
-                tr = turn_rad(bx, by, px, py, qx, qy)
-                straight2 = tr <= STRAIGHT_RAD
-                ok2 = tr <= max_turn and (straight2 or leg[p] >= min_leg)
-            if ok2:
-                ok2 = segment_clear_fast(free, clear, px, py, qx, qy)
-            if ok2:
-                worst, run_end = hole_run_fast(hole, uniform, px, py, qx, qy, run[p])
-                ok2 = worst <= budget
-            if ok2:
-                any_ok = True
-                t = cn * n_bins + heading_bin(px, py, qx, qy, n_bins)
-                if closed[t] == 0:
-                    d = math.hypot(qx - px, qy - py)
-                    gn = g[p] + d
-                    if gn < g[t] - 1e-12:
-                        g[t] = gn
-                        parent[t] = p
-                        local[t] = s
-                        run[t] = run_end
-                        leg[t] = leg[p] + d if straight2 else d
-                        hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-                        heapq.heappush(heap, (gn + hn, t))
-            if why >= 0 and not any_ok:
+            if key >= 0 and _dominated(head, key, lab_i, lab_f, lab_state, g + d, 0.0):
+                continue  # dominated even with no stretch at all: the edge cannot help
+            why, run = _edge(free, hole, clear, uniform, cx, cy, qx, qy, run0, budget)
+            if why >= 0:
                 rej[why] += 1
-            if not any_ok:
                 continue
-            n_valid += 1
-        # ring steps (ambiguity 6): turn at c by any angle the ring resolves, not only toward
-        # the 8 grid directions
-        if has_p and c_flat != s_cell and (leg[s] >= min_leg or min_leg <= 0.0):
-            h_in = math.atan2(cy - py, cx - px)
-            for k in range(ring.shape[0]):
-                jx = ix + ring[k, 0]
-                jy = iy + ring[k, 1]
-                if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
-                    continue
-                n_flat = jy * nx + jx
-                cn = cid[n_flat]
-                if cn < 0:
-                    continue
-                qx, qy = sc.cell_pos(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-                dh = math.atan2(qy - cy, qx - cx) - h_in
-                dh = abs((dh + math.pi) % (2.0 * math.pi) - math.pi)
-                if dh > max_turn or dh <= STRAIGHT_RAD:
-                    continue
-                t = cn * n_bins + heading_bin(cx, cy, qx, qy, n_bins)
-                if closed[t] != 0:
-                    continue
-                d = math.hypot(qx - cx, qy - cy)
-                gn = g[s] + d
-                if gn >= g[t] - 1e-12:
-                    continue
-                if not segment_clear_fast(free, clear, cx, cy, qx, qy):
-                    continue
-                worst, run_end = hole_run_fast(hole, uniform, cx, cy, qx, qy, run[s])
-                if worst > budget:
-                    continue
-                n_valid += 1
-                g[t] = gn
-                parent[t] = s
-                local[t] = s
-                run[t] = run_end
-                leg[t] = d
-                hn = _h(n_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
-                heapq.heappush(heap, (gn + hn, t))
-        if n_valid == 0 and has_p:
-            # a dead end: rescind the shortcut that led here, retry through the A* neighbour
-            backtracks += 1
-            rescinded.add(p * n_cells + s // n_bins)
-            lo = local[s]
-            if lo >= 0 and lo != p and reopened[lo] < MAX_REOPEN:
-                reopened[lo] += 1
-                closed[lo] = 0
-                flo = flat_of[lo // n_bins]
-                heapq.heappush(heap, (g[lo] + _h(flo, nx, s_cell, g_cell, sx, sy, gx, gy), lo))
+            usable += 1
+            if key >= 0 and _dominated(head, key, lab_i, lab_f, lab_state, g + d, run):
+                continue
+            h = 0.0 if k < 0 else max(math.hypot(gx - qx, gy - qy), to_goal[n // nx, n % nx])
+            n_lab = _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, n, lab, g + d, run,
+                          vx, vy, h)  # fmt: skip
+        if usable == 0:
+            dead_ends += 1
 
-    return end, found, expansions, backtracks
-
-
-def ring_radius_cells(constraints: Constraints, world: RasterWorld) -> int:
-    """Ring steps reach one min-leg out (at least 4 cells, for an angular step <= 14 deg)."""
-    return int(min(32, max(4, math.ceil(constraints.min_leg_m / world.cell_m - 1e-9))))
-
-
-def ring_offsets(radius: int) -> np.ndarray:
-    """Cell offsets at distance in [radius, radius + 1) (empty for radius 0)."""
-    if radius <= 0:
-        return np.zeros((0, 2), dtype=np.int64)
-    r = np.arange(-radius - 1, radius + 2)
-    dx, dy = np.meshgrid(r, r)
-    d = np.hypot(dx, dy)
-    keep = (d >= radius) & (d < radius + 1)
-    return np.ascontiguousarray(np.column_stack([dx[keep], dy[keep]]).astype(np.int64))
+    n_path = 0
+    if found >= 0:
+        st = found
+        while st >= 0:
+            n_path += 1
+            st = lab_i[st, PARENT]
+        if n_path > path.size:
+            return sc.END_CAPPED, 0, expansions, dead_ends, n_lab
+        st = found
+        i = n_path - 1
+        while st >= 0:
+            path[i] = lab_i[st, CELL]
+            i -= 1
+            st = lab_i[st, PARENT]
+    return end, n_path, expansions, dead_ends, n_lab
 
 
 def search(
@@ -360,34 +320,51 @@ def search(
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
-    parent = sc.parent_buffer(world.free_u8, HEADING_BINS)
+    to_goal = distance_to(world, goal_m)
+    r_lo, r_hi = annulus_radii(constraints, world)
+    offsets, dir_id = annulus_offsets(r_lo, r_hi)
+    n_free = int(np.count_nonzero(world.free))
+    cap = max(4096, 2 * n_free)
     rej = np.zeros(sc.N_REJ, np.int64)
-    end, found, expansions, backtracks = _search(
-        world.free_u8,
-        world.hole_u8,
-        world.clearance,
-        world.hole_uniform,
-        sx,
-        sy,
-        gx,
-        gy,
-        s_cell,
-        g_cell,
-        math.radians(constraints.max_turn_deg) + 1e-12,
-        constraints.min_leg_m / world.cell_m - 1e-9,
-        sc.budget_grid(world, constraints.max_hole_run_m),
-        ring_offsets(ring_radius_cells(constraints, world)),
-        parent,
-        rej,
-    )
-    if end == sc.END_FOUND:
-        pts = sc.route_points(
-            world.free_u8, parent, found, HEADING_BINS, s_cell, g_cell, sx, sy, gx, gy
+    path = np.empty(n_free + 2, np.int64)
+    while True:
+        lab_i = np.empty((cap, 3), np.int64)
+        lab_f = np.empty((cap, 4))
+        lab_state = np.empty(cap, np.uint8)
+        end, n_path, expansions, dead_ends, _ = _search(
+            world.free_u8,
+            world.hole_u8,
+            world.clearance,
+            world.hole_uniform,
+            to_goal,
+            sx,
+            sy,
+            gx,
+            gy,
+            s_cell,
+            g_cell,
+            math.radians(constraints.max_turn_deg) + 1e-12,
+            r_lo - 1e-9,
+            r_hi,
+            sc.budget_grid(world, constraints.max_hole_run_m),
+            offsets,
+            dir_id,
+            lab_i,
+            lab_f,
+            lab_state,
+            path,
+            rej,
         )
-        if len(pts) == 1:  # start and goal share a cell
-            pts = np.array([[sx, sy], [gx, gy]])
+        if end != END_FULL:
+            break
+        cap *= 4
+    if end == sc.END_FOUND:
+        nx = world.shape[1]
+        pts = np.array(
+            [sc.cell_pos(int(c), nx, s_cell, g_cell, sx, sy, gx, gy) for c in path[:n_path]]
+        )
         pts_m = sc.path_to_metres(world, pts, start_m, goal_m)
-        return SearchOutcome(True, pts_m, expansions, backtracks=backtracks)
+        return SearchOutcome(True, pts_m, expansions, backtracks=dead_ends)
     lead = "expansion cap reached; " if end == sc.END_CAPPED else ""
     if end == sc.END_EXHAUSTED and relax:
         why = _binding_constraint(world, start_m, goal_m, constraints)
@@ -397,7 +374,7 @@ def search(
         False,
         np.empty((0, 2)),
         expansions,
-        backtracks=backtracks,
+        backtracks=dead_ends,
         reason=f"{lead}{why} (search closed after {expansions} expansions)",
     )
 

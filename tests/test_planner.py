@@ -48,12 +48,15 @@ def test_every_algorithm_is_registered() -> None:
     assert set(ALGORITHMS) == set(Algorithm)
 
 
-def test_concave_obstacle_forces_backtracking_and_is_rounded() -> None:
+def test_concave_obstacle_is_rounded() -> None:
+    # the seed's greedy search ran into the U's pocket and had to backtrack; the heuristic
+    # (path length to the goal round the obstacles) never leads into it
     s = scenario(CONCAVE)
     r = plan(s, Algorithm.CONSTRAINED_THETA)
     assert r.status is PlanStatus.FOUND
     assert verify_route(s, r.waypoints_m) == []
-    assert r.backtracks > 0  # the pocket of the U is a dead end the search had to leave
+    x, y = r.waypoints_m.T
+    assert not ((x > 1400) & (x < 1650) & (y > 140) & (y < 210)).any()  # not in the pocket
     np.testing.assert_allclose(r.waypoints_m[0], s.mission.start)
     np.testing.assert_allclose(r.waypoints_m[-1], s.mission.goal)
 
@@ -89,6 +92,7 @@ def test_unreachable_goal_is_no_route_with_a_reason(algorithm: Algorithm) -> Non
     assert "unreachable" in r.reason and "\n" not in r.reason
 
 
+@pytest.mark.slow  # an exhausted search of every (cell, heading, stretch) label, 3 times
 def test_storage_bound_closes_the_search_when_no_lane_exists() -> None:
     # the hole spans the whole corridor height once the lane stations are gone
     text = hole_case(1000, 2000).split('\n[[base_station]]\nname = "lane0"')[0]
