@@ -1,12 +1,18 @@
-"""The seed's planner benchmark on public MovingAI maps (seed report, "Performance Benchmarking").
+"""The planner benchmark on public MovingAI maps (seed report, "Performance Benchmarking"),
+against an exhaustive reference.
 
-30 strips of 650 x 105 cells (1950 m x 315 m at 3 m cells) cut from Milan_1_1024 (an
-OpenStreetMap street map), start and goal at least 1500 m apart and connected on the grid,
-turn limit 20 deg, min leg 15 m; the same on random512-20-0 (512 x 105 strips, 1200 m apart:
-the map is 512 cells wide). Per algorithm: success (a route that passes the independent grid
-verifier), relative length (length / straight start-goal distance), time. Also the seed's
-other figures: constrained-theta's slowdown against theta and bruteforce's iteration count,
-with and without two coverage holes on the way.
+Sets (3 m cells, turn limit 20 deg, min leg 15 m, the strict no-touch rule): 30 strips of
+650 x 105 cells of Milan_1_1024 (an OpenStreetMap street map), start and goal >= 1500 m
+apart and connected on the grid (and the strips among them whose straight line is blocked);
+30 windows of 500 x 105 cells of random512-20-0 (20 % random obstacles), start and goal
+>= 400 cells apart in one 4-connected free component. Per algorithm: routes the independent
+grid verifier accepts, out of the tasks the reference proves feasible; invalid routes
+returned; length against the reference's shortest; median time. The reference
+(``_reference``) is an A* over (cell centre, exact heading) with every leg from the min leg
+to REFERENCE_REACH times the planner's inner radius, so its lattice holds the planner's: a
+task it finds infeasible has no route on the planner's lattice either. Also: success against
+other turn and leg limits, two coverage holes on the way, and the bundled scenarios' plan
+time and length.
 
     python bench/planner.py [--maps DIR] [--strips 30] [--out bench/results/planner.md]
 
@@ -17,6 +23,7 @@ Times are single-core wall times on a shared machine; compare ratios within one 
 from __future__ import annotations
 
 import argparse
+import heapq
 import json
 import math
 import os
@@ -27,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 # Run as a script, this file's folder heads sys.path and its name would shadow the package.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
@@ -41,6 +49,99 @@ from planner.world import Constraints, RasterWorld  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 CELL_M = 3.0
 CONSTRAINTS = Constraints(max_turn_deg=20.0, min_leg_m=15.0)
+# The reference's longest leg, in min legs: its lattice holds every leg of the planner's.
+REFERENCE_REACH = 1.5
+REFERENCE_MAX_POPS = 30_000_000
+
+
+@njit(cache=True)
+def _reference(free, sx, sy, gx, gy, offsets, prim, dirs, cos_max, r_lo, r_hi, max_pops):
+    """Exhaustive A* over (cell centre, exact incoming direction): every leg from r_lo to r_hi
+    cells (all cell centres in that annulus), any turn up to the limit, exact line of sight
+    (closed squares); the straight-line heuristic is consistent, so the first goal taken out
+    is the shortest. Returns (shortest length in cells or inf, pops, capped)."""
+    ny, nx = free.shape
+    n_off = offsets.shape[0]
+    s = int(sy) * nx + int(sx)
+    goal = int(gy) * nx + int(gx)
+    n_keys = 0
+    for k in range(n_off):
+        n_keys = max(n_keys, prim[k] + 2)  # a slot per primitive direction, then "no heading"
+    best = np.full(nx * ny * n_keys, np.inf)
+    best[np.int64(s) * n_keys + n_keys - 1] = 0.0
+    heap = [(math.hypot(gx - sx, gy - sy), 0.0, np.int64(s) * n_keys + n_keys - 1)]
+    pops = 0
+    while len(heap) > 0:
+        _, d, key = heapq.heappop(heap)
+        if d > best[key]:
+            continue
+        c = key // n_keys
+        slot = key % n_keys
+        if c == goal:
+            return d, pops, False
+        pops += 1
+        if pops > max_pops:
+            return np.inf, pops, True
+        cx = c % nx + 0.5
+        cy = c // nx + 0.5
+        hx = hy = 0.0
+        if slot < n_keys - 1:
+            hx = float(dirs[slot, 0])
+            hy = float(dirs[slot, 1])
+        for k in range(n_off):
+            jx = c % nx + offsets[k, 0]
+            jy = c // nx + offsets[k, 1]
+            if jx < 0 or jy < 0 or jx >= nx or jy >= ny or free[jy, jx] == 0:
+                continue
+            n = jy * nx + jx
+            vx = float(offsets[k, 0])
+            vy = float(offsets[k, 1])
+            ln = math.hypot(vx, vy)
+            if ln < r_lo and n != goal:
+                continue
+            hn = math.hypot(hx, hy)
+            if hn > 0 and hx * vx + hy * vy < (cos_max - 1e-12) * hn * ln:
+                continue
+            nkey = np.int64(n) * n_keys + prim[k]
+            nd = d + ln
+            if best[nkey] <= nd:
+                continue
+            if not segment_clear(free, cx, cy, cx + vx, cy + vy):
+                continue
+            best[nkey] = nd
+            f = nd + math.hypot(gx - (cx + vx), gy - (cy + vy))
+            heapq.heappush(heap, (f, nd, nkey))
+    return np.inf, pops, False
+
+
+def reference_length_m(case: Case, constraints: Constraints = CONSTRAINTS) -> tuple[float, bool]:
+    """(the reference's shortest route length in metres or inf, whether it hit its cap)."""
+    r_lo = max(1.0, constraints.min_leg_m / CELL_M)
+    r_hi = REFERENCE_REACH * max(r_lo, 4.0)
+    n = math.ceil(r_hi)
+    r = np.arange(-n, n + 1)
+    dx, dy = (a.ravel() for a in np.meshgrid(r, r))
+    d = np.hypot(dx, dy)
+    keep = (d > 0) & (d <= r_hi)  # short legs too: the last leg (into the goal) is exempt
+    dx, dy = dx[keep], dy[keep]
+    div = np.gcd(dx, dy)
+    dirs, prim = np.unique(np.column_stack([dx // div, dy // div]), axis=0, return_inverse=True)
+    offsets = np.ascontiguousarray(np.column_stack([dx, dy]).astype(np.int64))
+    length, _, capped = _reference(
+        case.world.free_u8,
+        case.start[0] / CELL_M,
+        case.start[1] / CELL_M,
+        case.goal[0] / CELL_M,
+        case.goal[1] / CELL_M,
+        offsets,
+        np.ascontiguousarray(prim.ravel().astype(np.int64)),
+        np.ascontiguousarray(dirs.astype(np.int64)),
+        math.cos(math.radians(constraints.max_turn_deg)),
+        r_lo - 1e-9,
+        r_hi,
+        REFERENCE_MAX_POPS,
+    )
+    return length * CELL_M, bool(capped)
 
 
 @dataclass(frozen=True)
@@ -101,7 +202,7 @@ def cut_cases(
 def run(algo: str, case: Case, constraints: Constraints = CONSTRAINTS) -> dict:
     t0 = time.perf_counter()
     if algo == "constrained-theta":
-        out = constrained_theta.search(case.world, case.start, case.goal, constraints)
+        out = constrained_theta.search(case.world, case.start, case.goal, constraints, relax=False)
     elif algo == "bruteforce":
         out = bruteforce.search(case.world, case.start, case.goal, constraints)
     else:
@@ -217,6 +318,94 @@ def table(title: str, groups: dict[str, list[dict]]) -> list[str]:
     return [*lines, ""]
 
 
+def solved_table(
+    title: str, groups: dict[str, list[dict]], ref: list[tuple[float, bool]]
+) -> list[str]:
+    """Per algorithm: valid routes among the reference-feasible tasks, invalid ones, mean
+    length over the reference's shortest (tasks both solved), median time."""
+    feasible = [math.isfinite(length) for length, _ in ref]
+    n_feasible = sum(feasible)
+    capped = sum(c for _, c in ref)
+    ref_times = [r["ref_time_s"] for r in groups["reference"]]
+    lines = [
+        f"### {title}",
+        "",
+        f"reference: {n_feasible}/{len(ref)} feasible"
+        + (f" ({capped} capped, counted infeasible)" if capped else "")
+        + f"; median reference time {statistics.median(ref_times):.2f} s",
+        "",
+        "| algorithm | valid on reference-feasible | valid, all tasks | invalid returned | "
+        "length / reference | median time s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for algo, recs in groups.items():
+        if algo == "reference":
+            continue
+        ok = [r["valid"] and f for r, f in zip(recs, feasible, strict=True)]
+        ratios = [
+            r["length_m"] / length
+            for r, (length, _), f in zip(recs, ref, feasible, strict=True)
+            if r["valid"] and f
+        ]
+        share = f"{100 * sum(ok) / n_feasible:.0f}%" if n_feasible else "n/a"
+        lines.append(
+            f"| {algo} | {sum(ok)}/{n_feasible} ({share}) | {sum(r['valid'] for r in recs)}/"
+            f"{len(recs)} | {sum(1 for r in recs if r['found'] and not r['valid'])} | "
+            f"{statistics.fmean(ratios) if ratios else float('nan'):.4f} | "
+            f"{statistics.median(r['time_s'] for r in recs):.3f} |"
+        )
+    return [*lines, ""]
+
+
+def run_set(name: str, cases: list[Case], raw: dict) -> tuple[dict[str, list[dict]], list]:
+    groups: dict[str, list[dict]] = {a: [] for a in [*ALGOS, "reference"]}
+    ref = []
+    for k, case in enumerate(cases):
+        t0 = time.perf_counter()
+        length, capped = reference_length_m(case)
+        ref.append((length, capped))
+        groups["reference"].append({"ref_time_s": time.perf_counter() - t0})
+        for algo in ALGOS:
+            rec = run(algo, case)
+            rec.update(map=name, strip=k, x0=case.x0, y0=case.y0, reference_m=length)
+            rec.update(straight_clear=case.straight_clear, distance_m=case.distance_m)
+            groups[algo].append(rec)
+            raw.setdefault(name, []).append(rec)
+        print(
+            f"{name} {k}: reference {length:.0f} m, "
+            + ", ".join(
+                f"{a}={outcome(groups[a][-1])} {groups[a][-1]['time_s']:.2f}s" for a in ALGOS
+            ),
+            file=sys.stderr,
+        )
+    return groups, ref
+
+
+def scenario_rows() -> list[str]:
+    """The bundled scenarios: constrained-theta's plan time (best of 3) and length."""
+    from planner import plan, verify_route
+    from scenarios import load_scenario
+    from scenarios.catalog import resolve_scenario
+    from scenarios.model import Algorithm
+
+    lines = [
+        "### bundled scenarios (constrained-theta, fitl's default planner)",
+        "",
+        "| scenario | length m | plan time s (best of 3) | expansions | waypoints | verifier |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in ("powerline", "pipeline", "rail", "holes"):
+        s = load_scenario(resolve_scenario(name))
+        results = [plan(s, Algorithm.CONSTRAINED_THETA) for _ in range(3)]
+        r = results[-1]
+        problems = verify_route(s, r.waypoints_m) if r.found else ["no route"]
+        lines.append(
+            f"| {name} | {r.length_m:.1f} | {min(x.plan_time_s for x in results):.3f} | "
+            f"{r.expansions} | {len(r.waypoints_m)} | {'ok' if not problems else 'FAIL'} |"
+        )
+    return [*lines, ""]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--maps", help="folder of MovingAI .map files")
@@ -241,92 +430,81 @@ def main(argv: list[str] | None = None) -> int:
     )
     for algo in ALGOS:
         run(algo, warm)
+    reference_length_m(warm)
 
-    configs = [("Milan_1_1024", 650, 105, 1500.0), ("random512-20-0", 512, 105, 1200.0)]
     report = [
         "# Planner benchmark (bench/planner.py)",
         "",
         f"turn limit {CONSTRAINTS.max_turn_deg:g} deg, min leg {CONSTRAINTS.min_leg_m:g} m, "
-        f"{CELL_M:g} m cells, {args.strips} strips per map, seed {args.seed}. "
-        "Success = a route the independent grid verifier accepts (turn, leg, no blocked "
-        "cell touched, corners included). theta ignores the turn and leg limits (baseline).",
+        f"{CELL_M:g} m cells, {args.strips} tasks per set, seed {args.seed}. Valid = a route "
+        "the independent grid verifier accepts (turn, leg, no blocked cell touched, corners "
+        "included). theta ignores the turn and leg limits (the baseline). The reference is "
+        f"an exhaustive A* over (cell, exact heading) with legs up to {REFERENCE_REACH:g}x "
+        "the planner's inner radius (bench/planner.py, `_reference`). constrained-theta runs "
+        "with relax=False (no re-plans to name the binding constraint). Times are one core "
+        "of a shared machine: compare ratios within this run.",
         "",
     ]
     raw: dict[str, list[dict]] = {}
-    for name, w, h, min_m in configs:
-        free = read_map(mdir / f"{name}.map")
-        cases = cut_cases(free, name, args.strips, w, h, min_m / CELL_M, args.seed)
-        groups: dict[str, list[dict]] = {a: [] for a in ALGOS}
-        blocked_groups: dict[str, list[dict]] = {a: [] for a in ALGOS}
-        for k, case in enumerate(cases):
-            for algo in ALGOS:
-                rec = run(algo, case)
-                rec.update(
-                    map=name,
-                    strip=k,
-                    x0=case.x0,
-                    y0=case.y0,
-                    straight_clear=case.straight_clear,
-                    distance_m=case.distance_m,
-                )
-                groups[algo].append(rec)
-                if not case.straight_clear:
-                    blocked_groups[algo].append(rec)
-                raw.setdefault(name, []).append(rec)
-            print(
-                f"{name} strip {k}: "
-                + ", ".join(
-                    f"{a}={outcome(groups[a][-1])} {groups[a][-1]['time_s']:.2f}s" for a in ALGOS
-                ),
-                file=sys.stderr,
-            )
-        report += table(f"{name}: {w} x {h} strips, start-goal >= {min_m:g} m", groups)
-        nb = len(blocked_groups[ALGOS[0]])
-        report += table(
-            f"{name}: the {nb} strips whose straight start-goal line is blocked", blocked_groups
-        )
-        ct = [r["time_s"] for r in groups["constrained-theta"]]
-        th = [r["time_s"] for r in groups["theta"]]
-        ratios = [a / b for a, b in zip(ct, th, strict=True) if b > 0]
-        report.append(
-            f"constrained-theta / theta time, median over strips: "
-            f"{statistics.median(ratios):.2f}x (seed: 2-3x)"
-        )
-        rl = [
-            (c["length_m"] / t["length_m"])
-            for c, t in zip(groups["constrained-theta"], groups["theta"], strict=True)
-            if c["valid"] and t["found"]
-        ]
-        if rl:
-            report.append(
-                f"constrained-theta length / theta length (theta ~ the any-angle "
-                f"optimum without a turn limit), mean: {statistics.fmean(rl):.3f}"
-            )
-        report.append("")
-
-    # where the turn limit bites: random512-20-0 under other limits
-    free = read_map(mdir / "random512-20-0.map")
-    cases = cut_cases(free, "random512-20-0", args.strips, 512, 105, 400.0, args.seed)
+    milan = read_map(mdir / "Milan_1_1024.map")
+    cases = cut_cases(milan, "Milan_1_1024", args.strips, 650, 105, 1500.0 / CELL_M, args.seed)
+    groups, ref = run_set("Milan_1_1024", cases, raw)
+    report += solved_table("Milan_1_1024: 650 x 105 strips, start-goal >= 1500 m", groups, ref)
+    blocked = [i for i, c in enumerate(cases) if not c.straight_clear]
+    report += solved_table(
+        f"Milan_1_1024: the {len(blocked)} strips whose straight start-goal line is blocked",
+        {a: [recs[i] for i in blocked] for a, recs in groups.items()},
+        [ref[i] for i in blocked],
+    )
+    ratios = [
+        c["time_s"] / t["time_s"]
+        for c, t in zip(groups["constrained-theta"], groups["theta"], strict=True)
+        if t["time_s"] > 0
+    ]
+    med_ct = statistics.median(r["time_s"] for r in groups["constrained-theta"])
     report += [
-        "### random512-20-0: success against the turn and leg limits",
+        f"constrained-theta / theta time on the Milan strips, median of per-task ratios: "
+        f"{statistics.median(ratios):.2f}x (target <= 3x; the seed reports 2-3x). "
+        f"Median constrained-theta time {1000 * med_ct:.0f} ms a task; LIAN (C++, Yakovlev "
+        "& Andreychuk) is reported at ~1 ms a Milan task.",
         "",
-        "| max turn deg | min leg m | constrained-theta | bruteforce | "
+    ]
+
+    rnd = read_map(mdir / "random512-20-0.map")
+    rcases = cut_cases(rnd, "random512-20-0", args.strips, 500, 105, 400.0, args.seed)
+    groups, ref = run_set("random512-20-0", rcases, raw)
+    report += solved_table(
+        "random512-20-0: 500 x 105 windows, start-goal >= 400 cells, one 4-connected component",
+        groups,
+        ref,
+    )
+
+    report += [
+        "### random512-20-0 windows: tasks solved against the turn and leg limits",
+        "",
+        "| max turn deg | min leg m | reference feasible | constrained-theta valid | "
         "constrained-theta median s |",
         "|---|---|---|---|---|",
     ]
     for turn, leg in ((20.0, 0.0), (30.0, 15.0), (30.0, 0.0), (45.0, 15.0)):
         cons = Constraints(max_turn_deg=turn, min_leg_m=leg)
-        got = {a: [run(a, c, cons) for c in cases] for a in ALGOS[1:]}
-        cells = [f"{sum(r['valid'] for r in got[a])}/{len(cases)}" for a in ALGOS[1:]]
-        med = statistics.median(r["time_s"] for r in got["constrained-theta"])
-        report.append(f"| {turn:g} | {leg:g} | {' | '.join(cells)} | {med:.3f} |")
+        refs = [reference_length_m(c, cons) for c in rcases]
+        got = [run("constrained-theta", c, cons) for c in rcases]
+        feasible = [math.isfinite(length) for length, _ in refs]
+        both = sum(r["valid"] and f for r, f in zip(got, feasible, strict=True))
+        capped = sum(c for _, c in refs)
+        med = statistics.median(r["time_s"] for r in got)
+        report.append(
+            f"| {turn:g} | {leg:g} | {sum(feasible)}/{len(rcases)}"
+            + (f" ({capped} capped)" if capped else "")
+            + f" | {both}/{sum(feasible)} (all: {sum(r['valid'] for r in got)}) | {med:.3f} |"
+        )
     report.append("")
 
-    free = read_map(mdir / "Milan_1_1024.map")
-    cases = cut_cases(free, "Milan_1_1024", args.strips, 650, 105, 500, args.seed + 1)
+    cases = cut_cases(milan, "Milan_1_1024", args.strips, 650, 105, 500, args.seed + 1)
     rng = np.random.default_rng(args.seed)
     hole_cons = Constraints(max_turn_deg=20.0, min_leg_m=15.0, max_hole_run_m=20 * CELL_M)
-    hgroups: dict[str, list[dict]] = {a: [] for a in ("theta", "constrained-theta", "bruteforce")}
+    hgroups: dict[str, list[dict]] = {a: [] for a in ALGOS}
     for case in cases:
         hc = with_two_holes(case, 15, rng)
         for algo in hgroups:
@@ -339,7 +517,7 @@ def main(argv: list[str] | None = None) -> int:
         "obstacles, hole stretch <= 20 cells (theta ignores the holes)",
         hgroups,
     )
-    report.append("")
+    report += scenario_rows()
     Path(args.out).write_text("\n".join(report), encoding="utf-8")
     for recs in raw.values():
         for r in recs:
