@@ -1,4 +1,4 @@
-"""The search's heuristic: path length to the goal through free cells, ignoring the turn,
+"""The search's heuristic: path length to the goal between vertices, ignoring the turn,
 leg and storage constraints.
 
 A Dijkstra over cell centres with 16 moves (the 8 neighbours and the 8 knight's moves), each
@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from ._kernels import segment_clear
+from ._kernels import segment_usable
 from .world import XY, RasterWorld
 
 SIXTEEN_CONNECTED_EXCESS = 1.0 / math.cos(math.atan(0.5) / 2.0)
@@ -29,10 +29,24 @@ MOVES = np.array(
 )  # fmt: skip
 
 
+def geometry(world: RasterWorld) -> tuple:
+    """The arrays of the exact segment test (``_kernels.segment_usable``), vertex raster first."""
+    return (
+        world.vertex_u8,
+        world.passable_u8,
+        world.passable_clearance,
+        world.far_u8,
+        world.far_clearance,
+        world.zone_edges,
+        float(world.clearance_cells),
+    )
+
+
 @njit(cache=True)
-def _field(free, moves, px, py, p_cell, out):
+def _field(geo, moves, px, py, p_cell, out):
     """out[flat]: 16-connected path length (grid units) from (px, py) in cell ``p_cell``."""
-    ny, nx = free.shape
+    vertex, passable, passable_clear, far, far_clear, edges, clearance = geo
+    ny, nx = vertex.shape
     out[:] = np.inf
     heap = [(0.0, np.int64(0))]
     heap.pop()
@@ -49,7 +63,7 @@ def _field(free, moves, px, py, p_cell, out):
         for k in range(moves.shape[0]):
             jx = ix + moves[k, 0]
             jy = iy + moves[k, 1]
-            if jx < 0 or jy < 0 or jx >= nx or jy >= ny or free[jy, jx] == 0:
+            if jx < 0 or jy < 0 or jx >= nx or jy >= ny or vertex[jy, jx] == 0:
                 continue
             n = jy * nx + jx
             bx = jx + 0.5
@@ -57,8 +71,9 @@ def _field(free, moves, px, py, p_cell, out):
             dn = d + math.hypot(bx - ax, by - ay)
             if dn >= out[n]:
                 continue
-            if k % 2 == 1 and not segment_clear(free, ax, ay, bx, by):
-                continue  # a move along a grid axis stays inside the two free cells
+            if not segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
+                                  ax, ay, bx, by):  # fmt: skip
+                continue
             out[n] = dn
             heapq.heappush(heap, (dn, n))
 
@@ -69,5 +84,5 @@ def distance_to(world: RasterWorld, point_m: XY) -> NDArray[np.float64]:
     px, py = world.to_grid(*point_m)
     ix, iy = math.floor(px), math.floor(py)
     out = np.empty(world.free.size)
-    _field(world.free_u8, MOVES, px, py, iy * world.shape[1] + ix, out)
+    _field(geometry(world), MOVES, px, py, iy * world.shape[1] + ix, out)
     return out.reshape(world.free.shape)

@@ -284,3 +284,62 @@ def hole_run_fast(
             best = max(best, b)
         t = t_next
     return best, run
+
+
+@njit(cache=True)
+def _point_segment_distance(px, py, ax, ay, bx, by) -> float:
+    ux = bx - ax
+    uy = by - ay
+    uu = ux * ux + uy * uy
+    t = 0.0 if uu == 0.0 else min(1.0, max(0.0, ((px - ax) * ux + (py - ay) * uy) / uu))
+    return math.hypot(px - ax - t * ux, py - ay - t * uy)
+
+
+@njit(cache=True)
+def segment_distance(ax, ay, bx, by, cx, cy, dx, dy) -> float:
+    """Distance between the closed segments a-b and c-d (0 when they meet)."""
+    d1x = bx - ax
+    d1y = by - ay
+    d2x = dx - cx
+    d2y = dy - cy
+    den = d1x * d2y - d1y * d2x
+    if den != 0.0:
+        t = ((cx - ax) * d2y - (cy - ay) * d2x) / den
+        u = ((cx - ax) * d1y - (cy - ay) * d1x) / den
+        if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
+            return 0.0
+    return min(
+        _point_segment_distance(ax, ay, cx, cy, dx, dy),
+        _point_segment_distance(bx, by, cx, cy, dx, dy),
+        _point_segment_distance(cx, cy, ax, ay, bx, by),
+        _point_segment_distance(dx, dy, ax, ay, bx, by),
+    )
+
+
+@njit(cache=True)
+def segment_usable(passable, passable_clear, far, far_clear, edges, clearance, ax, ay, bx, by):
+    """The exact searches' segment test: a-b crosses only passable cells, and its distance
+    to every zone edge exceeds ``clearance`` (and TOUCH_EPS: touching is not allowed).
+
+    Both ends are vertices (outside every zone), so a segment that meets no zone edge stays
+    outside every zone: the edges decide. Only a segment touching a cell near a zone is
+    tested against the edges; the others are clear by construction of ``far``.
+    """
+    if not segment_clear_fast(passable, passable_clear, ax, ay, bx, by):
+        return False
+    if edges.shape[0] == 0 or segment_clear_fast(far, far_clear, ax, ay, bx, by):
+        return True
+    limit = max(clearance, TOUCH_EPS)
+    xmin = min(ax, bx) - limit
+    xmax = max(ax, bx) + limit
+    ymin = min(ay, by) - limit
+    ymax = max(ay, by) + limit
+    for k in range(edges.shape[0]):
+        ex0, ey0, ex1, ey1 = edges[k, 0], edges[k, 1], edges[k, 2], edges[k, 3]
+        if max(ex0, ex1) < xmin or min(ex0, ex1) > xmax:
+            continue
+        if max(ey0, ey1) < ymin or min(ey0, ey1) > ymax:
+            continue
+        if segment_distance(ax, ay, bx, by, ex0, ey0, ex1, ey1) <= limit:
+            return False
+    return True

@@ -64,8 +64,8 @@ import numpy as np
 from numba import njit
 
 from . import _search_common as sc
-from ._distance_field import distance_to
-from ._kernels import hole_run_fast, segment_clear_fast
+from ._distance_field import distance_to, geometry
+from ._kernels import hole_run_fast, segment_usable
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
 
 # The annulus's outer radius is at least this (cells): below 4 cells a ring resolves headings
@@ -112,10 +112,12 @@ END_FULL = 3  # the label store is full: the caller retries with a larger one
 
 
 @njit(cache=True)
-def _edge(free, hole, clear, uniform, ax, ay, bx, by, run0, budget):
+def _edge(geo, hole, uniform, ax, ay, bx, by, run0, budget):
     """(refusal, stretch at b): refusal -1 when the segment a-b is usable and keeps the hole
     stretch (``run0`` at a) within ``budget``, else the REJ_ counter that refused it."""
-    if not segment_clear_fast(free, clear, ax, ay, bx, by):
+    _, passable, passable_clear, far, far_clear, edges, clearance = geo
+    if not segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
+                          ax, ay, bx, by):  # fmt: skip
         return sc.REJ_BLOCKED, 0.0
     worst, run = hole_run_fast(hole, uniform, ax, ay, bx, by, run0)
     if worst > budget:
@@ -178,9 +180,8 @@ def _within_turn(hx, hy, vx, vy, cos_max):
 
 @njit(cache=True)
 def _search(  # one compiled unit: numba compiles the loop and its helpers together
-    free,
+    geo,
     hole,
-    clear,
     uniform,
     to_goal,
     sx,
@@ -204,7 +205,8 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
     """(end, path length, expansions, dead ends, labels stored). Out: ``path`` the route's
     cells, start first; ``rej`` refused edges by constraint; ``lab_*`` the label store. Only
     scalars come back (see _search_common). Grid units throughout."""
-    ny, nx = free.shape
+    vertex = geo[0]
+    ny, nx = vertex.shape
     n_off = offsets.shape[0]
     n_dir = 0
     for k in range(n_off):
@@ -254,7 +256,7 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
             else:
                 jx = c % nx + offsets[k, 0]
                 jy = c // nx + offsets[k, 1]
-                if jx < 0 or jy < 0 or jx >= nx or jy >= ny or free[jy, jx] == 0:
+                if jx < 0 or jy < 0 or jx >= nx or jy >= ny or vertex[jy, jx] == 0:
                     continue
                 n = jy * nx + jx
                 if n == g_cell or to_goal[jy, jx] == np.inf:
@@ -273,7 +275,7 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
                 continue
             if key >= 0 and _dominated(head, key, lab_i, lab_f, lab_state, g + d, 0.0):
                 continue  # dominated even with no stretch at all: the edge cannot help
-            why, run = _edge(free, hole, clear, uniform, cx, cy, qx, qy, run0, budget)
+            why, run = _edge(geo, hole, uniform, cx, cy, qx, qy, run0, budget)
             if why >= 0:
                 rej[why] += 1
                 continue
@@ -317,13 +319,13 @@ def search(
     that closed the search (at most two more searches).
     """
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
-    why = sc.unreachable_reason(world, s_cell, g_cell)
+    to_goal = distance_to(world, goal_m)
+    why = _unreachable(world, s_cell, g_cell, to_goal)
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
-    to_goal = distance_to(world, goal_m)
     r_lo, r_hi = annulus_radii(constraints, world)
     offsets, dir_id = annulus_offsets(r_lo, r_hi)
-    n_free = int(np.count_nonzero(world.free))
+    n_free = int(np.count_nonzero(world.vertex_u8))
     cap = max(4096, 2 * n_free)
     rej = np.zeros(sc.N_REJ, np.int64)
     path = np.empty(n_free + 2, np.int64)
@@ -332,9 +334,8 @@ def search(
         lab_f = np.empty((cap, 4))
         lab_state = np.empty(cap, np.uint8)
         end, n_path, expansions, dead_ends, _ = _search(
-            world.free_u8,
+            geometry(world),
             world.hole_u8,
-            world.clearance,
             world.hole_uniform,
             to_goal,
             sx,
@@ -377,6 +378,23 @@ def search(
         backtracks=dead_ends,
         reason=f"{lead}{why} (search closed after {expansions} expansions)",
     )
+
+
+def _unreachable(world: RasterWorld, s_cell: int, g_cell: int, to_goal: np.ndarray) -> str | None:
+    """A one-line reason when no obstacle-free path joins start and goal, else None."""
+    vertex = world.vertex_u8.ravel()
+    for cell, which in ((s_cell, "start"), (g_cell, "goal")):
+        if not vertex[cell]:
+            return (
+                f"the {which}'s cell is blocked (outside the corridor band or too near a "
+                "no-fly zone)"
+            )
+    if not np.isfinite(to_goal.ravel()[s_cell]):
+        return (
+            "the goal is unreachable: no path through the corridor avoids the no-fly zones "
+            "(corridor edges and no-fly zones separate start and goal)"
+        )
+    return None
 
 
 def _binding_constraint(

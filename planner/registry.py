@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from scenarios.model import Algorithm, Scenario
@@ -46,20 +47,35 @@ class PlanResult:
     algorithm: Algorithm
     reason: str = ""
     backtracks: int = 0
+    # the route's exact distance to the nearest no-fly zone (None: no zone), metres
+    clearance_m: float | None = None
 
     @property
     def found(self) -> bool:
         return self.status is PlanStatus.FOUND
 
 
+def achieved_clearance_m(scenario: Scenario, waypoints_m: NDArray[np.float64]) -> float | None:
+    """The route's exact distance to the nearest no-fly zone; None when there is none."""
+    if not scenario.no_fly or len(waypoints_m) < 2:
+        return None
+    route = shapely.LineString(waypoints_m)
+    return min(float(route.distance(z.polygon)) for z in scenario.no_fly)
+
+
 def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
-    """Plan ``scenario`` with ``algorithm`` (default: the scenario's ``planner.algorithm``)."""
+    """Plan ``scenario`` with ``algorithm`` (default: the scenario's ``planner.algorithm``).
+
+    First with a flight margin inside the corridor edges and ``planner.clearance_m`` from the
+    no-fly zones; if that fails, with neither (the whole band, touching forbidden only).
+    """
     algo = algorithm or scenario.planner.algorithm
     t0 = time.perf_counter()
     search = ALGORITHMS[algo]
     args = (scenario.mission.start, scenario.mission.goal, scenario_constraints(scenario))
-    # first with a flight margin inside the corridor edges, then (if that fails) without
-    out = search(scenario_world(scenario, flight_margin_m(scenario)), *args)
+    out = search(
+        scenario_world(scenario, flight_margin_m(scenario), scenario.planner.clearance_m), *args
+    )
     if not out.found:
         out = search(scenario_world(scenario), *args)
     elapsed = time.perf_counter() - t0
@@ -84,4 +100,5 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
         plan_time_s=elapsed,
         algorithm=algo,
         backtracks=out.backtracks,
+        clearance_m=achieved_clearance_m(scenario, out.waypoints_m),
     )

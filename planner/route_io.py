@@ -72,6 +72,8 @@ def route_to_geojson(scenario: Scenario, result: PlanResult) -> dict[str, Any]:
             "expansions": int(result.expansions),
             "iterations": int(result.iterations),
             "backtracks": int(result.backtracks),
+            # the route's exact distance to the nearest no-fly zone (null: no zone)
+            "clearance_m": None if result.clearance_m is None else round(result.clearance_m, 2),
         },
     )
 

@@ -23,7 +23,7 @@ from numba import njit
 from scenarios.coverage import hole_mask
 from scenarios.model import Scenario
 
-from .world import Constraints, RasterWorld
+from .world import Constraints, ExactZones, RasterWorld
 
 # The planner's hole-stretch budget is d_zero minus this many cells (raster vs true boundary).
 HOLE_MARGIN_CELLS = 2.0
@@ -32,6 +32,8 @@ HOLE_MARGIN_CELLS = 2.0
 # route exists the planner falls back to the whole band.
 FLIGHT_MARGIN_FRACTION = 0.1
 FLIGHT_MARGIN_MAX_M = 50.0
+# A vertex at most this far from a zone touches it (floating error errs on "touching").
+CENTRE_TOUCH_M = 1e-6
 
 
 def flight_margin_m(scenario: Scenario) -> float:
@@ -64,10 +66,24 @@ def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
     return d
 
 
-def scenario_world(scenario: Scenario, margin_m: float = 0.0) -> RasterWorld:
-    """The raster a search plans on, at ``scenario.planner.cell_m``.
+def _zone_edges(polygon: shapely.Polygon) -> np.ndarray:
+    """Every ring's edges, (x1, y1, x2, y2) in metres."""
+    rings = [polygon.exterior, *polygon.interiors]
+    parts = []
+    for ring in rings:
+        xy = np.asarray(ring.coords)[:, :2]
+        parts.append(np.column_stack([xy[:-1], xy[1:]]))
+    return np.vstack(parts)
 
-    ``margin_m``: keep cells this much further inside both corridor edges.
+
+def scenario_world(
+    scenario: Scenario, margin_m: float = 0.0, clearance_m: float = 0.0
+) -> RasterWorld:
+    """The raster a search plans on, at ``scenario.planner.cell_m``, with the no-fly zones
+    also kept exact (:class:`planner.world.ExactZones`).
+
+    ``margin_m``: keep cells this much further inside both corridor edges. ``clearance_m``:
+    keep route vertices and segments more than this from every no-fly zone (exact searches).
     """
     infra = scenario.infrastructure
     cell = scenario.planner.cell_m
@@ -88,17 +104,23 @@ def scenario_world(scenario: Scenario, margin_m: float = 0.0) -> RasterWorld:
         infra.dof_m + 2 * cell,
     )
     half_diag = cell * math.sqrt(0.5)
-    free = (dist - half_diag >= infra.row_m + margin_m) & (
+    band = (dist - half_diag >= infra.row_m + margin_m) & (
         dist + half_diag <= infra.dof_m - margin_m
     )
+    free = band.copy()  # also clear of the zones, whole squares
+    vertex = band.copy()  # centres clear of the zones by more than the clearance
+    near = np.zeros_like(band)  # squares within the clearance of a zone
+    edges = [np.zeros((0, 4))]
     for zone in scenario.no_fly:
         minx, miny, maxx, maxy = zone.polygon.bounds
-        i0 = max(0, int((minx - x0) / cell) - 1)
-        i1 = min(nx - 1, int((maxx - x0) / cell) + 1)
-        j0 = max(0, int((miny - y0) / cell) - 1)
-        j1 = min(ny - 1, int((maxy - y0) / cell) + 1)
+        reach = clearance_m + cell
+        i0 = max(0, int((minx - reach - x0) / cell) - 1)
+        i1 = min(nx - 1, int((maxx + reach - x0) / cell) + 1)
+        j0 = max(0, int((miny - reach - y0) / cell) - 1)
+        j1 = min(ny - 1, int((maxy + reach - y0) / cell) + 1)
         if i0 > i1 or j0 > j1:
             continue  # the zone lies wholly off the planning grid: nothing to block
+        edges.append(_zone_edges(zone.polygon))
         jj, ii = np.mgrid[j0 : j1 + 1, i0 : i1 + 1]
         boxes = shapely.box(
             x0 + ii * cell, y0 + jj * cell, x0 + (ii + 1) * cell, y0 + (jj + 1) * cell
@@ -106,13 +128,26 @@ def scenario_world(scenario: Scenario, margin_m: float = 0.0) -> RasterWorld:
         # intersects() includes boundary contact: a square touching the zone is blocked
         hit = shapely.intersects(boxes, zone.polygon)
         free[jj[hit], ii[hit]] = False
+        within = shapely.distance(boxes, zone.polygon) <= clearance_m
+        near[jj[within], ii[within]] = True
+        centres = shapely.points(x0 + (ii + 0.5) * cell, y0 + (jj + 0.5) * cell)
+        clear = shapely.distance(centres, zone.polygon) > max(clearance_m, CENTRE_TOUCH_M)
+        vertex[jj[~clear], ii[~clear]] = False
     for x, y in (scenario.mission.start, scenario.mission.goal):
         i, j = math.floor((x - x0) / cell), math.floor((y - y0) / cell)
         if 0 <= i < nx and 0 <= j < ny:
-            free[j, i] = True
+            free[j, i] = vertex[j, i] = band[j, i] = True
+    grid_edges = (np.vstack(edges) - np.array([x0, y0, x0, y0])) / cell
+    exact = ExactZones(
+        vertex=vertex,
+        passable=band,
+        edges=np.ascontiguousarray(grid_edges),
+        near=near,
+        clearance_cells=clearance_m / cell,
+    )
 
     hole = np.zeros_like(free)
-    jj, ii = np.nonzero(free)
+    jj, ii = np.nonzero(band)  # every cell a segment may cross
     if jj.size:
         cx = x0 + (ii + 0.5) * cell
         cy = y0 + (jj + 0.5) * cell
@@ -120,7 +155,7 @@ def scenario_world(scenario: Scenario, margin_m: float = 0.0) -> RasterWorld:
         for ox, oy in ((0.0, 0.0), (-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)):
             h |= np.asarray(hole_mask(scenario, cx + ox * cell, cy + oy * cell), dtype=bool)
         hole[jj, ii] = h
-    return RasterWorld(free=free, hole=hole, cell_m=cell, origin_m=(x0, y0))
+    return RasterWorld(free=free, hole=hole, cell_m=cell, origin_m=(x0, y0), exact=exact)
 
 
 def scenario_constraints(scenario: Scenario) -> Constraints:

@@ -47,19 +47,52 @@ class Constraints:
 
 
 @dataclass(frozen=True)
+class ExactZones:
+    """No-fly polygons kept exact, for the searches that test segments against them.
+
+    ``vertex[iy, ix]``: the cell's centre may be a route vertex (in the band, and farther than
+    ``clearance_cells`` from every zone, and outside them); ``passable[iy, ix]``: a segment may
+    cross the cell as far as the corridor goes (zones aside); ``edges``: every zone ring's
+    edges, (x1, y1, x2, y2) in grid units; ``near[iy, ix]``: the cell's closed square lies
+    within ``clearance_cells`` of a zone (only segments touching such a cell are tested
+    against ``edges``).
+    """
+
+    vertex: NDArray[np.bool_]
+    passable: NDArray[np.bool_]
+    edges: NDArray[np.float64]
+    near: NDArray[np.bool_]
+    clearance_cells: float = 0.0
+
+    def __post_init__(self) -> None:
+        shape = self.vertex.shape
+        if not (self.passable.shape == self.near.shape == shape):
+            raise PlannerError("vertex, passable and near must have the same shape")
+        if self.edges.ndim != 2 or self.edges.shape[1] != 4:
+            raise PlannerError("edges must be an (n, 4) array")
+        if not (math.isfinite(self.clearance_cells) and self.clearance_cells >= 0):
+            raise PlannerError(f"clearance_cells must be >= 0, got {self.clearance_cells}")
+
+
+@dataclass(frozen=True)
 class RasterWorld:
-    """``free[iy, ix]``: navigable; ``hole[iy, ix]``: coverage hole (both bool, same shape)."""
+    """``free[iy, ix]``: navigable (the whole closed square clear of everything: a segment
+    touching only free cells is valid); ``hole[iy, ix]``: coverage hole (both bool, same
+    shape); ``exact``: the no-fly zones kept as polygons (None: ``free`` says it all)."""
 
     free: NDArray[np.bool_]
     hole: NDArray[np.bool_]
     cell_m: float
     origin_m: XY = (0.0, 0.0)
+    exact: ExactZones | None = None
 
     def __post_init__(self) -> None:
         if self.free.ndim != 2 or self.free.shape != self.hole.shape:
             raise PlannerError("free and hole must be 2-D arrays of the same shape")
         if not (math.isfinite(self.cell_m) and self.cell_m > 0):
             raise PlannerError(f"cell_m must be > 0, got {self.cell_m}")
+        if self.exact is not None and self.exact.vertex.shape != self.free.shape:
+            raise PlannerError("exact zones must have the world's shape")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -77,6 +110,43 @@ class RasterWorld:
     def clearance(self) -> NDArray[np.uint8]:
         """Chessboard distance to the nearest blocked cell (for skipping line-of-sight work)."""
         return _kernels.chebyshev_clearance(self.free_u8)
+
+    @cached_property
+    def vertex_u8(self) -> NDArray[np.uint8]:
+        """Cells whose centre may be a vertex of the exact searches."""
+        v = self.free if self.exact is None else self.exact.vertex
+        return np.ascontiguousarray(v, dtype=np.uint8)
+
+    @cached_property
+    def passable_u8(self) -> NDArray[np.uint8]:
+        """Cells an exact search's segment may cross (zones tested on their own)."""
+        v = self.free if self.exact is None else self.exact.passable
+        return np.ascontiguousarray(v, dtype=np.uint8)
+
+    @cached_property
+    def passable_clearance(self) -> NDArray[np.uint8]:
+        return _kernels.chebyshev_clearance(self.passable_u8)
+
+    @cached_property
+    def zone_edges(self) -> NDArray[np.float64]:
+        if self.exact is None:
+            return np.zeros((0, 4))
+        return np.ascontiguousarray(self.exact.edges, dtype=np.float64)
+
+    @cached_property
+    def far_u8(self) -> NDArray[np.uint8]:
+        """Cells whose closed square is beyond the clearance of every zone."""
+        if self.exact is None:
+            return np.ones_like(self.free_u8)
+        return np.ascontiguousarray(~self.exact.near, dtype=np.uint8)
+
+    @cached_property
+    def far_clearance(self) -> NDArray[np.uint8]:
+        return _kernels.chebyshev_clearance(self.far_u8)
+
+    @property
+    def clearance_cells(self) -> float:
+        return 0.0 if self.exact is None else self.exact.clearance_cells
 
     @cached_property
     def hole_uniform(self) -> NDArray[np.uint8]:
@@ -117,7 +187,9 @@ class RasterWorld:
 
     def with_free(self, free: NDArray[np.bool_]) -> RasterWorld:
         """The same world with another free mask (the brute-force baseline blocks cells)."""
-        return RasterWorld(free=free, hole=self.hole, cell_m=self.cell_m, origin_m=self.origin_m)
+        return RasterWorld(
+            free=free, hole=self.hole, cell_m=self.cell_m, origin_m=self.origin_m, exact=None
+        )
 
 
 @dataclass(frozen=True)

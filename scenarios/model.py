@@ -267,11 +267,17 @@ class Storage:
 
 @dataclass(frozen=True)
 class PlannerSettings:
+    """``clearance_m``: the planner first keeps routes this far from every no-fly zone (the
+    autopilot's largest deviation at a fly-by turn, bench/results/flight.txt: 18 m in a
+    10 m/s wind), then, if no such route exists, plans with no clearance."""
+
     algorithm: Algorithm = Algorithm.CONSTRAINED_THETA
     cell_m: float = 10.0
+    clearance_m: float = 20.0
 
     def __post_init__(self) -> None:
         _positive(self.cell_m, "cell_m")
+        _non_negative(self.clearance_m, "clearance_m")
 
 
 @dataclass(frozen=True)

@@ -166,3 +166,41 @@ def test_a_no_fly_zone_off_the_planning_grid_is_ignored() -> None:
     r = plan(s, Algorithm.CONSTRAINED_THETA)
     assert r.status is PlanStatus.FOUND
     assert verify_route(s, r.waypoints_m) == []
+
+
+# Two zones across the corridor leave a 4 m gap at y in [173.3, 177.3], under half a 10 m cell
+# and off the cell grid: every cell of the gap touches a zone.
+NARROW_GAP = """
+[[no_fly]]
+name = "south"
+polygon = [[1500, -400], [1520, -400], [1520, 173.3], [1500, 173.3]]
+
+[[no_fly]]
+name = "north"
+polygon = [[1500, 177.3], [1520, 177.3], [1520, 400], [1500, 400]]
+
+[[base_station]]
+name = "all"
+position = [1500, 0]
+max_range_m = 5000
+"""
+
+
+def test_a_passage_narrower_than_a_cell_is_flown_through() -> None:
+    # counterexample: the world blocked every cell touching a zone, so the gap disappeared
+    s = scenario(HEAD.format(name="gap", sx=100, sy=175.3, gx=2900, gy=175.3) + NARROW_GAP)
+    r = plan(s, Algorithm.CONSTRAINED_THETA)
+    assert r.status is PlanStatus.FOUND, r.reason
+    assert verify_route(s, r.waypoints_m) == []
+    # no clearance fits in a 4 m gap: the fallback plans touching-forbidden only, and says so
+    assert r.clearance_m is not None and 0 < r.clearance_m < 2.0
+    props = route_to_geojson(s, r)["features"][0]["properties"]
+    assert props["clearance_m"] == round(r.clearance_m, 2)
+
+
+def test_the_route_keeps_the_clearance_where_there_is_room() -> None:
+    s = scenario(CONCAVE)
+    assert s.planner.clearance_m == 20.0
+    r = plan(s, Algorithm.CONSTRAINED_THETA)
+    assert r.status is PlanStatus.FOUND
+    assert r.clearance_m is not None and r.clearance_m > s.planner.clearance_m

@@ -107,3 +107,16 @@ def test_fast_hole_run_agrees_with_the_exact_walk(seed, blobs, run0, ax, ay, bx,
     fast = hole_run_fast(hole, uniform_radius(hole), ax, ay, bx, by, run0)
     exact = hole_run(hole, ax, ay, bx, by, run0)
     np.testing.assert_allclose(fast, exact, atol=1e-7)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(-5.0, 5.0, allow_nan=False), min_size=8, max_size=8))
+def test_segment_distance_is_shapelys(xy) -> None:
+    from shapely.geometry import LineString
+
+    from planner._kernels import segment_distance
+
+    a = LineString([xy[0:2], xy[2:4]])
+    b = LineString([xy[4:6], xy[6:8]])
+    assume(a.length > 1e-6 and b.length > 1e-6)
+    assert abs(segment_distance(*xy) - a.distance(b)) < 1e-9
