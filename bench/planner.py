@@ -412,7 +412,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--strips", type=int, default=30)
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "planner.md"))
+    ap.add_argument(
+        "--scenarios-only",
+        action="store_true",
+        help="print the bundled scenarios' table alone (run it under PYTHONPATH=an older "
+        "checkout to compare that planner with this one)",
+    )
     args = ap.parse_args(argv)
+    if args.scenarios_only:
+        print("\n".join(scenario_rows()))
+        return 0
     mdir = maps_dir(args.maps)
     if not mdir.is_dir():
         print(f"{mdir}: no such folder (use --maps or FITL_BENCHMARKS)", file=sys.stderr)
