@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 from logs.checks import METRIC_KEYS, CheckReport, ViolationKind
 from scenarios.model import Scenario, Turbulence, Validation
 
-from .conditions import Condition, conditions
+from .conditions import Condition, case_ids, conditions
 from .errors import UsageError
 from .outputs import atomic_output, write_json
 
@@ -124,10 +124,7 @@ class Case:
 
     index: int
     condition: Condition
-
-    @property
-    def id(self) -> str:
-        return self.condition.case_id()
+    id: str  # fitl.conditions.case_ids: the plugin names the same case the same way
 
 
 @dataclass(frozen=True)
@@ -202,7 +199,10 @@ class SweepResult:
 
 def campaign_cases(scenario: Scenario) -> list[Case]:
     """The cases of ``scenario.validation`` in the table's fixed order."""
-    return [Case(i, c) for i, c in enumerate(conditions(scenario))]
+    table = conditions(scenario)
+    return [
+        Case(i, c, name) for i, (c, name) in enumerate(zip(table, case_ids(table), strict=True))
+    ]
 
 
 def wind_reason(scenario: Scenario, condition: Condition) -> str:

@@ -19,6 +19,7 @@ import dataclasses
 import itertools
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +78,26 @@ class Condition:
         )
         aircraft = dataclasses.replace(scenario.aircraft, model=self.aircraft)
         return dataclasses.replace(scenario, sim=sim, aircraft=aircraft)
+
+
+def case_ids(cases: Sequence[Condition]) -> list[str]:
+    """The id of each case of one table, as ``fitl sweep`` (its ``cases/ID/`` folders, its rows)
+    and the pytest plugin (``SCENARIO::ID``) both name them: the aircraft only when more than
+    one model flies, and ``,n=2``, ``,n=3`` ... after a Monte Carlo draw that rounded to an
+    earlier case (so every id is unique and stays a plain file name and URL path)."""
+    with_aircraft = len({c.aircraft for c in cases}) > 1
+    seen: set[str] = set()
+    ids = []
+    for case in cases:
+        base = case.case_id(with_aircraft=with_aircraft)
+        name = base
+        for n in itertools.count(2):
+            if name not in seen:
+                break
+            name = f"{base},n={n}"
+        seen.add(name)
+        ids.append(name)
+    return ids
 
 
 def _safe(text: str) -> str:

@@ -135,7 +135,7 @@ class ScenarioFile(pytest.File):
 
     def collect(self) -> Iterator[FlightItem]:
         from fitl import api
-        from fitl.conditions import conditions
+        from fitl.conditions import case_ids, conditions
         from scenarios.errors import FitlError
 
         try:
@@ -144,15 +144,7 @@ class ScenarioFile(pytest.File):
             raise self.CollectError(f"fitl: {e}") from None
         self._planned: PlanResult | None = None
         cases = conditions(self.scenario)
-        with_aircraft = len({case.aircraft for case in cases}) > 1
-        seen: set[str] = set()
-        for case in cases:
-            name = case.case_id(with_aircraft=with_aircraft)
-            for n in itertools.count(2):  # Monte Carlo draws may round to the same case
-                if name not in seen:
-                    break
-                name = f"{case.case_id(with_aircraft=with_aircraft)}#{n}"
-            seen.add(name)
+        for case, name in zip(cases, case_ids(cases), strict=True):
             item = FlightItem.from_parent(self, name=name, condition=case)
             item.add_marker(
                 pytest.mark.fitl(

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fitl.conditions import Condition, conditions
+from fitl.conditions import Condition, case_ids, conditions
 from scenarios import parse_scenario
 from scenarios.model import Scenario, Turbulence, Validation
 
@@ -112,3 +112,12 @@ def test_the_case_count_matches_the_expansion() -> None:
         s = _scenario(**table)
         assert len(conditions(s)) == s.validation.case_count
     assert Validation(samples=4, turbulence=(Turbulence.NONE, Turbulence.LIGHT)).case_count == 8
+
+
+def test_case_ids_name_the_aircraft_only_when_several_fly_and_are_unique() -> None:
+    one = conditions(_scenario(wind_mps=[0, 5]))
+    assert case_ids(one) == ["wind=0@270,seed=0", "wind=5@270,seed=0"]
+    two = conditions(_scenario(aircraft=["J3Cub"]))
+    assert case_ids(two) == ["wind=0@270,seed=0,aircraft=c172x", "wind=0@270,seed=0,aircraft=J3Cub"]
+    same = [Condition("c172x", 5.0, 90.0, Turbulence.NONE, 3)] * 3
+    assert case_ids(same) == ["wind=5@90,seed=3", "wind=5@90,seed=3,n=2", "wind=5@90,seed=3,n=3"]

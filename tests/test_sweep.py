@@ -294,10 +294,10 @@ def test_a_headwind_overflows_the_buffer_and_keeps_its_evidence(small_buffer, tm
     path, route = small_buffer
     result = sweep(_four_case_scenario(path), route, out_dir=tmp_path, workers=2)
     rows = result.rows.set_index("case")
-    headwind = rows.loc["wind=10@90,seed=0,aircraft=c172x"]
+    headwind = rows.loc["wind=10@90,seed=0"]
     assert headwind["verdict"] == "fail" and headwind["violations_storage_overflow"] == 1
     assert headwind["first_violation"] == "storage_overflow"
-    assert headwind["duration_s"] > rows.loc["wind=0@90,seed=0,aircraft=c172x", "duration_s"]
+    assert headwind["duration_s"] > rows.loc["wind=0@90,seed=0", "duration_s"]
     assert (rows.drop(index=headwind.name)["verdict"] == "pass").all()
     case_dir = tmp_path / "cases" / headwind.name
     kept = sorted(p.name for p in case_dir.iterdir())
@@ -312,7 +312,7 @@ def test_a_headwind_overflows_the_buffer_and_keeps_its_evidence(small_buffer, tm
     assert parquet["case"].tolist() == csv["case"].tolist()
     np.testing.assert_allclose(parquet["duration_s"], csv["duration_s"])
     page = (tmp_path / "report.html").read_text()
-    assert 'href="cases/wind%3D10%4090%2Cseed%3D0%2Caircraft%3Dc172x/report.html"' in page
+    assert 'href="cases/wind%3D10%4090%2Cseed%3D0/report.html"' in page
     assert "<script" in page and "https://" not in page.split("<body>")[1].split("<script")[0]
 
 

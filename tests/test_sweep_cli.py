@@ -146,7 +146,7 @@ def test_a_sweep_plans_once_and_names_what_cannot_fly(write_scenario, tmp_path) 
     output, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     (case,) = (out2 / "cases").iterdir()
-    assert case.name == "wind=0@270,seed=0,aircraft=c172x"
+    assert case.name == "wind=0@270,seed=0"
     assert {p.name for p in case.iterdir()} == {"flight.mcap", "check.json", "report.html"}
 
 
