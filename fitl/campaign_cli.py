@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from .api import check_aircraft
-from .campaign import CampaignProgress, Engine, SweepResult, ray_available, sweep
+from .campaign import CASES_DIR, CampaignProgress, Engine, SweepResult, ray_available, sweep
 from .commands import _aircraft_dir, _load, plan_to_file
 from .condition_flags import override_validation
 from .errors import UsageError
@@ -50,9 +50,10 @@ def summary_lines(result: SweepResult) -> list[str]:
         worst = s["worst"].get(metric)
         if worst:
             lines.append(f"worst {metric}: {worst['value']:.1f} ({worst['case']})")
+    cases = ", cases/" if (result.out_dir / CASES_DIR).is_dir() else ""  # none kept: no folder
     lines.append(
-        f"outputs: {result.out_dir}/ (results.csv, results.parquet, summary.json, report.html,"
-        " cases/)"
+        f"outputs: {result.out_dir}/ (results.csv, results.parquet, summary.json, report.html"
+        f"{cases})"
     )
     return lines
 
@@ -73,7 +74,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         samples=args.samples,
     )
     aircraft_dir = _aircraft_dir(scenario, path)
-    for model in (scenario.aircraft.model, *scenario.validation.aircraft):
+    for model in args.aircraft or ():  # the scenario's own models are checked by the loader
         check_aircraft(model, aircraft_dir, "--aircraft")
     out_dir = output_dir(args.output, default_run_dir(f"{scenario.name}-sweep"))
     if args.route is not None:

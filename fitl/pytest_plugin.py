@@ -195,13 +195,16 @@ class FlightItem(pytest.Item):
         from scenarios.errors import FitlError
 
         scenario = self.scenario_file.scenario
+        problem = ""
         try:
             api.check_aircraft(self.condition.aircraft, scenario.aircraft.aircraft_dir)
             route = self.scenario_file.route_path()
             if route is not None:
                 self.route = api.route_waypoints(scenario, route)
         except FitlError as e:
-            pytest.fail(f"fitl: {e}", pytrace=False)
+            problem = str(e)
+        if problem:  # outside the except: pytest would show the FitlError again, chained
+            pytest.fail(f"fitl: {problem}", pytrace=False)
 
     def runtest(self) -> None:
         from fitl import api

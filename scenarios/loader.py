@@ -790,12 +790,14 @@ def check_aircraft_available(
             except ScenarioError as e:
                 raise ScenarioError(f"{where}: {e}") from None
     names = available_aircraft(aircraft_dir)
-    if scenario.aircraft.model not in names:
-        shown = ", ".join(names) if names else "none (is jsbsim installed?)"
-        raise ScenarioError(
-            f"{label}: aircraft.model: unknown JSBSim aircraft {scenario.aircraft.model!r}; "
-            f"available: {shown}"
-        )
+    wanted = [("aircraft.model", scenario.aircraft.model)]
+    wanted += [("validation.aircraft", model) for model in scenario.validation.aircraft]
+    for field_path, model in wanted:
+        if model not in names:
+            shown = ", ".join(names) if names else "none (is jsbsim installed?)"
+            raise ScenarioError(
+                f"{label}: {field_path}: unknown JSBSim aircraft {model!r}; available: {shown}"
+            )
 
 
 # -- back to plain data --------------------------------------------------------------------------

@@ -353,3 +353,10 @@ def test_arbitrary_text_files_only_raise_scenario_error(tmp_path_factory, text: 
     path.write_text(text, encoding="utf-8")
     with contextlib.suppress(ScenarioError):
         load_scenario(path)
+
+
+def test_an_unknown_validation_aircraft_is_refused_naming_its_field(write_scenario) -> None:
+    path = write_scenario(BASE_TOML + '\n[validation]\naircraft = ["J3Cub", "nosuch"]\n')
+    message = r"s\.toml: validation\.aircraft: unknown JSBSim aircraft 'nosuch'"
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(path)

@@ -137,6 +137,7 @@ def test_a_sweep_plans_once_and_names_what_cannot_fly(write_scenario, tmp_path) 
     assert rows.at[45.0, "duration_s"] == ""  # not flown: no metric
     assert rows.at[0.0, "verdict"] == "pass"
     assert not (out / "cases").exists()
+    assert "report.html)" in output and "cases/" not in output  # no folder listed that is not there
 
     # the same route again, from the file, every case kept
     out2 = tmp_path / "out2"
@@ -145,6 +146,7 @@ def test_a_sweep_plans_once_and_names_what_cannot_fly(write_scenario, tmp_path) 
                 "--keep-all", cwd=tmp_path)  # fmt: skip
     output, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
+    assert "report.html, cases/)" in output
     (case,) = (out2 / "cases").iterdir()
     assert case.name == "wind=0@270,seed=0"
     assert {p.name for p in case.iterdir()} == {"flight.mcap", "check.json", "report.html"}
