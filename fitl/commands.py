@@ -164,6 +164,7 @@ def fly_to_file(
     wind: Wind | None = None,
     seed: int | None = None,
 ) -> FlightOutcome:
+    from flightsim.errors import EnvelopeError
     from flightsim.loop import fly
 
     if aircraft is not None:
@@ -180,6 +181,10 @@ def fly_to_file(
             progress=progress,
             aircraft_dir=_aircraft_dir(scenario, path),
         )
+    except EnvelopeError as e:  # say which input chose the aircraft that cannot fly the mission
+        raise EnvelopeError(
+            f"{path}: {'--aircraft' if aircraft else 'aircraft.model'}: {e}"
+        ) from None
     finally:
         progress.close()
     for warning in outcome.warnings:

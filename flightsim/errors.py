@@ -9,3 +9,8 @@ class FlightError(FitlError):
     Expected outcomes of a flight (loss of control, a time limit) are not errors: they are
     :class:`flightsim.loop.FlightOutcome` values. The command line turns this into exit code 2.
     """
+
+
+class EnvelopeError(FlightError):
+    """The pre-flight envelope check refused the aircraft for this mission (its message is the
+    check's one-line reason); the command line names the scenario file and field with it."""

@@ -32,7 +32,7 @@ from scenarios.model import Scenario
 
 from .autopilot import Autopilot, AutopilotGains, Trim
 from .envelope import Envelope, envelope_and_simulator
-from .errors import FlightError
+from .errors import EnvelopeError, FlightError
 from .guidance import check_waypoints
 from .limits import ControlLimits, loss_of_control
 from .logsession import ChildLog, Event, LogSession, open_log, sample_row
@@ -351,7 +351,7 @@ def fly(
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
     envelope, checked = envelope_and_simulator(flown, None, aircraft_dir, float(wp[0, 2]))
     if not envelope.flyable or checked is None:
-        raise FlightError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")
+        raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")
     gains = envelope.gains()
     limits = ControlLimits.for_flight(gains, flown)
     sim, ap = _start(flown, wp, envelope, gains, checked)

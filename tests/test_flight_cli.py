@@ -100,8 +100,17 @@ def test_fitl_fly_refuses_an_aircraft_that_cannot_fly_the_mission(tmp_path: Path
     out = tmp_path / "f.mcap"
     done = fitl("fly", str(scenario), "--route", str(route), "-o", str(out), cwd=tmp_path)
     assert done.returncode == 2
-    assert done.stderr.startswith("fitl fly: aircraft 'c172x': too slow at 12 m/s")
+    # the file and the field that chose the aircraft, then the check's reason
+    assert done.stderr.startswith(
+        f"fitl fly: {scenario}: aircraft.model: aircraft 'c172x': too slow at 12 m/s"
+    )
     assert len(done.stderr.strip().splitlines()) == 1 and not out.exists()
+    done = fitl("fly", str(scenario), "--route", str(route), "-o", str(out), "--aircraft", "ball",
+                cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.startswith(
+        f"fitl fly: {scenario}: --aircraft: aircraft 'ball': not an aircraft"
+    )
 
 
 @pytest.mark.slow
