@@ -32,10 +32,15 @@ CLI_WITH_TRACED_SEARCH = textwrap.dedent(
     from scenarios import Algorithm
 
     inner = planner.ALGORITHMS[Algorithm.CONSTRAINED_THETA]
+    REPEATS = 200
 
     def traced(*args, **kwargs):
         print("search: start", file=sys.stderr, flush=True)
         try:
+            # the search again and again, so that the signal meets it running however fast it
+            # is (the powerline search takes a fraction of a second)
+            for _ in range(REPEATS - 1):
+                inner(*args, **kwargs)
             return inner(*args, **kwargs)
         except KeyboardInterrupt:
             print("search: interrupted", file=sys.stderr, flush=True)
@@ -45,7 +50,7 @@ CLI_WITH_TRACED_SEARCH = textwrap.dedent(
     runpy.run_module("fitl.cli", run_name="__main__", alter_sys=True)
     """
 )
-# The powerline search kernel runs >= 1 s on this machine; the signal lands well inside it.
+# The traced search runs the powerline search 200 times (> 30 s); the signal lands inside it.
 SIGNAL_DELAY_S = 0.3
 CHILD_TIMEOUT_S = 300.0
 
