@@ -204,7 +204,10 @@ def segment_clear_fast(
             t += (r - 0.01) / m
         else:
             t_next = min(1.0, t + 2.0 / m)
-            if not segment_clear(free, x, y, ax + t_next * dx, ay + t_next * dy):
+            # the last piece ends at b itself: a + 1.0 * (b - a) can round past b, and b within
+            # TOUCH_EPS of a cell edge must touch that cell as in segment_clear
+            ex, ey = (bx, by) if t_next >= 1.0 else (ax + t_next * dx, ay + t_next * dy)
+            if not segment_clear(free, x, y, ex, ey):
                 return False
             t = t_next
     return True

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, box
 
@@ -66,6 +66,8 @@ def test_turn_angle_is_the_heading_change() -> None:
     bx=st.floats(0, 60),
     by=st.floats(0, 40),
 )
+# b within TOUCH_EPS of the raster's edge: a + 1.0 * (b - a) rounded past it (hypothesis found it)
+@example(seed=0, density=0.0, ax=2.0, ay=9.0, bx=1e-9, by=1.0)
 def test_fast_line_of_sight_agrees_with_the_exact_sweep(seed, density, ax, ay, bx, by) -> None:
     rng = np.random.default_rng(seed)
     free = (rng.random((40, 60)) >= density).astype(np.uint8)
