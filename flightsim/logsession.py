@@ -291,7 +291,11 @@ def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: L
     except BaseException as e:
         conn.send(("error", e))
         return
-    conn.send(("ok", None))
+    try:
+        conn.send(("ok", None))
+    except (BrokenPipeError, ConnectionResetError):  # the parent died while the log opened
+        session.abort(RuntimeError("the flight process went away"))
+        return
     try:
         while True:
             msg = conn.recv()

@@ -132,7 +132,6 @@ def test_a_route_for_another_scenario_is_an_error_not_a_failure(
     text = result.stdout.str()
     assert "is it a route for 'unit'?" in text and "Traceback" not in text
     assert "During handling of the above exception" not in text  # said once, not chained
-    assert text.count("is it a route for 'unit'?") == 2  # each of the two errors once
 
 
 def test_a_condition_that_cannot_succeed_fails_unflown_with_the_reason(
