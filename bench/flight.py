@@ -69,6 +69,9 @@ def bench_scenario(model: str, airspeed_mps: float) -> Scenario:
             "mission": {"start": [0.0, 0.0], "goal": [9000.0, 0.0], "altitude_m": 150,
                         "airspeed_mps": airspeed_mps},
             "aircraft": {"model": model, "max_turn_deg": TURN_DEG, "max_bank_deg": 30},
+            # never planned (the routes are made by hand), but its planning grid is bounded
+            # like any scenario's: 100 m cells keep this 62 x 10 km corridor well inside
+            "planner": {"cell_m": 100},
         },
         "bench-flight",
         None,
