@@ -250,11 +250,7 @@ def _base_row(case: Case, verdict: Verdict, reason: str) -> Row:
     row: Row = dict.fromkeys(COLUMNS)
     row.update(
         case=case.id,
-        aircraft=c.aircraft,
-        wind_mps=c.wind_mps,
-        wind_from_deg=c.wind_from_deg,
-        turbulence=c.turbulence.value,
-        seed=c.seed,
+        **c.fields(),
         verdict=verdict.value,
         reason=reason,
         flight_end="",

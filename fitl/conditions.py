@@ -51,6 +51,17 @@ class Condition:
         if self.seed < 0:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
 
+    def fields(self) -> dict[str, str | float | int]:
+        """The conditions as plain values (turbulence by name), as the sweep's rows and the
+        pytest plugin's markers carry them."""
+        return {
+            "aircraft": self.aircraft,
+            "wind_mps": self.wind_mps,
+            "wind_from_deg": self.wind_from_deg,
+            "turbulence": self.turbulence.value,
+            "seed": self.seed,
+        }
+
     @property
     def wind(self) -> str:
         """``SPEED@FROM_DEG`` as the command line writes it (``10@270``)."""

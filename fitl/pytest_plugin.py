@@ -147,15 +147,7 @@ class ScenarioFile(pytest.File):
         for case, name in zip(cases, case_ids(cases), strict=True):
             item = FlightItem.from_parent(self, name=name, condition=case)
             item.add_marker(
-                pytest.mark.fitl(
-                    scenario=self.scenario.name,
-                    aircraft=case.aircraft,
-                    wind=case.wind,
-                    wind_mps=case.wind_mps,
-                    wind_from_deg=case.wind_from_deg,
-                    turbulence=case.turbulence.value,
-                    seed=case.seed,
-                )
+                pytest.mark.fitl(scenario=self.scenario.name, wind=case.wind, **case.fields())
             )
             yield item
 

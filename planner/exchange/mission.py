@@ -10,8 +10,10 @@ fitl reads or writes have names here, any other number is kept as it was read an
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 from ..errors import RouteError
 
@@ -130,6 +132,21 @@ class MissionItem:
     # itself (not a MAVLink command), k for the k-th mission item saved in it
     complex_type: str = ""
     sub: int = 0
+
+    @classmethod
+    def from_values(
+        cls,
+        seq: int,
+        where: str,
+        command: int,
+        frame: int,
+        values: Sequence[float | None],
+        **more: Any,
+    ) -> MissionItem:
+        """The item from MAVLink's seven values (param1-4, lat, lon, alt), as both the .plan
+        and the WPL format store them."""
+        p1, p2, p3, p4, lat, lon, alt = values
+        return cls(seq, where, command, frame, (p1, p2, p3, p4), lat, lon, alt, **more)
 
     def __post_init__(self) -> None:
         if self.frame not in GLOBAL_FRAMES:

@@ -140,18 +140,8 @@ def _read_item(
         unresolved = mode == QgcAltitudeMode.CALC_ABOVE_TERRAIN and p[6] is None
     except ValueError as e:
         raise RouteError(f"{source}: {where}: {e}") from None
-    return MissionItem(
-        seq=seq,
-        where=source,
-        command=command,
-        frame=frame,
-        params=(p[0], p[1], p[2], p[3]),
-        lat_deg=p[4],
-        lon_deg=p[5],
-        alt_m=p[6],
-        terrain_alt=unresolved,
-        sub=sub,
-        complex_type=complex_type,
+    return MissionItem.from_values(
+        seq, source, command, frame, p, terrain_alt=unresolved, sub=sub, complex_type=complex_type
     )
 
 

@@ -64,16 +64,7 @@ def read_wpl(text: str, source: str) -> Mission:
         if seq != expected_seq:
             raise RouteError(f"{where}: INDEX is {seq}, expected {expected_seq} (items in order)")
         expected_seq += 1
-        item = MissionItem(
-            seq=seq,
-            where=where,
-            command=command,
-            frame=frame,
-            params=(values[0], values[1], values[2], values[3]),
-            lat_deg=values[4],
-            lon_deg=values[5],
-            alt_m=values[6],
-        )
+        item = MissionItem.from_values(seq, where, command, frame, values)
         if seq == 0:
             home = _home(item)
         else:
