@@ -55,7 +55,7 @@ from scenarios.model import Scenario, Turbulence, Validation
 
 from .conditions import Condition, case_ids, conditions
 from .errors import UsageError
-from .outputs import atomic_output, write_json
+from .outputs import atomic_output, locked_dir, write_json
 
 JOURNAL = "journal.jsonl"
 CASES_DIR = "cases"
@@ -832,20 +832,45 @@ def sweep(
 
     No feasible route is an outcome: ``SweepResult.no_route`` says why and nothing is flown.
     Rerunning into the same ``out_dir`` resumes. Ctrl-C writes the finished cases, then raises
-    KeyboardInterrupt.
+    KeyboardInterrupt. ``out_dir`` is locked while the sweep runs: a second sweep into it
+    (which would interleave two journals) raises :class:`UsageError` at once.
     """
     out = Path(out_dir)
     chosen = Engine(engine)
     if chosen is Engine.RAY and not ray_available():
         raise UsageError("--engine ray: Ray is not installed; pip install 'fitl[ray]'")
-    if waypoints_m is None:
-        route, why, geojson = plan_route(scenario)
-        if route is None:
-            return SweepResult(rows_frame([]), {"ok": False, "no_route": why}, out, no_route=why)
-        write_json(out / "route.geojson", geojson)
-    else:
-        route = np.asarray(waypoints_m, dtype=float)
-    job = CaseJob(scenario, route, aircraft_dir, keep_all)
+    out.mkdir(parents=True, exist_ok=True)
+    with locked_dir(out, "out_dir"):
+        if waypoints_m is None:
+            route, why, geojson = plan_route(scenario)
+            if route is None:
+                return SweepResult(
+                    rows_frame([]), {"ok": False, "no_route": why}, out, no_route=why
+                )
+            write_json(out / "route.geojson", geojson)
+        else:
+            route = np.asarray(waypoints_m, dtype=float)
+        return sweep_locked(
+            scenario, route, out, engine=chosen, workers=workers, address=address,
+            keep_all=keep_all, aircraft_dir=aircraft_dir, progress=progress,
+        )  # fmt: skip
+
+
+def sweep_locked(
+    scenario: Scenario,
+    waypoints_m: ArrayLike,
+    out_dir: Path,
+    *,
+    engine: Engine = Engine.LOCAL,
+    workers: int | None = None,
+    address: str | None = None,
+    keep_all: bool = False,
+    aircraft_dir: Path | None = None,
+    progress: Callable[[CampaignProgress], Any] | None = None,
+) -> SweepResult:
+    """:func:`sweep` of a given route into ``out_dir``, which the caller has locked
+    (:func:`fitl.outputs.locked_dir`) or made new for this sweep alone."""
+    job = CaseJob(scenario, np.asarray(waypoints_m, dtype=float), aircraft_dir, keep_all)
     return run_campaign(
-        job, out, engine=chosen, workers=workers, address=address, progress=progress
+        job, out_dir, engine=engine, workers=workers, address=address, progress=progress
     )

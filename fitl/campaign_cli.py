@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from scenarios.model import Scenario
 
 from .api import check_aircraft
-from .campaign import CASES_DIR, CampaignProgress, Engine, SweepResult, ray_available, sweep
+from .campaign import CASES_DIR, CampaignProgress, Engine, SweepResult, ray_available, sweep_locked
 from .commands import _aircraft_dir, _load, plan_to_file
 from .condition_flags import override_validation
 from .errors import UsageError
 from .exits import EXIT_FINDING, EXIT_OK
-from .outputs import default_run_dir, output_dir
+from .outputs import run_dir
 from .terminal import Progress, say
 
 
@@ -76,7 +79,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     aircraft_dir = _aircraft_dir(scenario, path)
     for model in args.aircraft or ():  # the scenario's own models are checked by the loader
         check_aircraft(model, aircraft_dir, "--aircraft")
-    out_dir = output_dir(args.output, default_run_dir(f"{scenario.name}-sweep"))
+    # -o is locked while the sweep writes there (two sweeps would interleave one journal);
+    # without it the sweep has a new folder of its own
+    with run_dir(args.output, f"{scenario.name}-sweep") as out_dir:
+        return _sweep_into(out_dir, scenario, args, engine, aircraft_dir)
+
+
+def _sweep_into(
+    out_dir: Path,
+    scenario: Scenario,
+    args: argparse.Namespace,
+    engine: Engine,
+    aircraft_dir: Path | None,
+) -> int:
     if args.route is not None:
         from .route_input import route_for_flight
 
@@ -89,10 +104,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             return EXIT_FINDING
     bar = _Bar()
     try:
-        result = sweep(
+        result = sweep_locked(
             scenario,
             waypoints,
-            out_dir=out_dir,
+            out_dir,
             engine=engine,
             workers=args.workers,
             address=args.address,

@@ -171,3 +171,23 @@ def test_fly_takes_turbulence_and_run_every_condition(write_scenario, tmp_path) 
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     assert read_log(tmp_path / "f.mcap").scenario["sim"]["turbulence"] == "moderate"
+
+
+def test_a_sweep_into_a_folder_another_run_holds_refuses_before_any_work(
+    write_scenario, tmp_path: Path, capsys
+) -> None:
+    from fitl.campaign import sweep
+    from fitl.errors import UsageError
+    from fitl.outputs import locked_dir
+    from scenarios import load_scenario
+
+    path = write_scenario(SWEEP_TOML)
+    out = tmp_path / "out"
+    out.mkdir()
+    with locked_dir(out):  # another sweep writing its journal there
+        assert run_main(["sweep", str(path), "-o", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and f"-o: {out} is in use by another fitl run" in err
+        with pytest.raises(UsageError, match=r"out_dir: .* is in use by another fitl run"):
+            sweep(load_scenario(path), out_dir=out)
+    assert sorted(p.name for p in out.iterdir()) == []  # nothing planned, nothing flown
