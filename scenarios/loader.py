@@ -29,6 +29,7 @@ from shapely.geometry import LineString, MultiPolygon, Point, Polygon, shape
 from shapely.ops import linemerge
 from shapely.validation import explain_validity
 
+from .aircraft_xml import AircraftFileError, aircraft_files
 from .errors import ScenarioError
 from .frame import geometry_local_to_lonlat, geometry_lonlat_to_local, lonlat_to_local
 from .limits import (
@@ -782,12 +783,16 @@ def check_aircraft_available(
                 raise ScenarioError(f"{where}: {e.reason}") from None
         if not aircraft_dir.is_dir():
             raise ScenarioError(f"{where}: folder not found: {written}")
-        xml = aircraft_dir / scenario.aircraft.model / f"{scenario.aircraft.model}.xml"
-        if xml.exists():  # else a shipped model of that name, or unknown (below)
-            shown = f"{written}/{scenario.aircraft.model}/{xml.name}"
+        for model in dict.fromkeys((scenario.aircraft.model, *scenario.validation.aircraft)):
+            xml = aircraft_dir / model / f"{model}.xml"
+            if not xml.exists():  # a shipped model of that name, or unknown (below)
+                continue
             try:
-                read_bounded(xml, shown, MAX_AIRCRAFT_XML_BYTES)
-            except ScenarioError as e:
+                if allow_outside_paths:
+                    read_bounded(xml, f"{written}/{model}/{xml.name}", MAX_AIRCRAFT_XML_BYTES)
+                else:
+                    aircraft_files(xml, aircraft_dir, jsbsim_root_dir(), written)
+            except (ScenarioError, AircraftFileError) as e:
                 raise ScenarioError(f"{where}: {e}") from None
     names = available_aircraft(aircraft_dir)
     wanted = [("aircraft.model", scenario.aircraft.model)]

@@ -369,6 +369,87 @@ SCENARIO_CASES = [
 ]
 
 
+def _own_aircraft(
+    extra: str = "", files: dict[str, str | bytes] | None = None, link=None, fifo: str = ""
+):
+    """validate BASE_TOML flying ``mine``: the shipped c172x copied into ``planes/mine/``,
+    with ``extra`` XML added to it, ``files`` (relative to planes/mine/) beside it and
+    ``link`` = (name, target) a symlink there, ``fifo`` a named pipe there."""
+
+    def setup(work: Path, base: Path) -> list[str]:
+        from scenarios.loader import jsbsim_root_dir
+
+        root = jsbsim_root_dir()
+        assert root is not None
+        text = (root / "aircraft" / "c172x" / "c172x.xml").read_text(encoding="utf-8")
+        folder = work / "planes" / "mine"
+        folder.mkdir(parents=True)
+        (folder / "mine.xml").write_text(
+            text.replace("</fdm_config>", f"{extra}\n</fdm_config>"), encoding="utf-8"
+        )
+        for name, content in (files or {}).items():
+            _write(f"planes/mine/{name}", content)(work)
+        if link is not None:
+            (folder / link[0]).parent.mkdir(parents=True, exist_ok=True)
+            (folder / link[0]).symlink_to(link[1])
+        if fifo:
+            (folder / fifo).parent.mkdir(parents=True, exist_ok=True)
+            os.mkfifo(folder / fifo)
+        (work.parent / f"{work.name}-outside.xml").write_text("<system/>", encoding="utf-8")
+        _scenario(
+            work, BASE_TOML.replace('model = "c172x"', 'model = "mine"\naircraft_dir = "planes"')
+        )
+        return ["validate", "s.toml"]
+
+    return setup
+
+
+SCENARIO_CASES += [
+    case(
+        "aircraft-xml-absolute",
+        2,
+        r'planes/mine/mine\.xml: <system file="/dev/zero">: an absolute path',
+        _own_aircraft('<system file="/dev/zero"/>'),
+    ),
+    case(
+        "aircraft-xml-dotdot",
+        2,
+        r'planes/mine/mine\.xml: <system file="\.\./\.\./\.\./.*-outside">: outside the',
+        lambda w, b: _own_aircraft(f'<system file="../../../{w.name}-outside"/>')(w, b),
+    ),
+    case(
+        "aircraft-xml-symlink-out",
+        2,
+        r'planes/mine/mine\.xml: <system file="evil">: outside the aircraft\'s folder',
+        _own_aircraft('<system file="evil"/>', link=("Systems/evil.xml", "/etc/hostname")),
+    ),
+    case(
+        "aircraft-xml-nested",
+        2,
+        r'planes/mine/Systems/a\.xml: <channel file="/etc/passwd">: an absolute path',
+        _own_aircraft(
+            '<system file="a"/>',
+            {"Systems/a.xml": '<system name="a"><channel file="/etc/passwd"/></system>'},
+        ),
+    ),
+    case(
+        "aircraft-xml-fifo",
+        2,
+        r"planes/mine/Systems/f\.xml: is not a regular file",
+        _own_aircraft('<system file="f"/>', fifo="Systems/f.xml"),
+    ),
+    case(
+        "aircraft-xml-own-files",
+        0,
+        "",
+        _own_aircraft(
+            '<system file="a"/>',
+            {"Systems/a.xml": '<system name="a"><channel name="c"/></system>'},
+        ),
+    ),
+]
+
+
 def _allowed_outside(work: Path, base: Path) -> list[str]:
     _outside_file(work)
     _scenario(work, BASE_TOML.replace(LINE, f'file = "../{work.name}-outside.geojson"'))
