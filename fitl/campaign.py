@@ -850,27 +850,7 @@ def sweep(
             write_json(out / "route.geojson", geojson)
         else:
             route = np.asarray(waypoints_m, dtype=float)
-        return sweep_locked(
-            scenario, route, out, engine=chosen, workers=workers, address=address,
-            keep_all=keep_all, aircraft_dir=aircraft_dir, progress=progress,
-        )  # fmt: skip
-
-
-def sweep_locked(
-    scenario: Scenario,
-    waypoints_m: ArrayLike,
-    out_dir: Path,
-    *,
-    engine: Engine = Engine.LOCAL,
-    workers: int | None = None,
-    address: str | None = None,
-    keep_all: bool = False,
-    aircraft_dir: Path | None = None,
-    progress: Callable[[CampaignProgress], Any] | None = None,
-) -> SweepResult:
-    """:func:`sweep` of a given route into ``out_dir``, which the caller has locked
-    (:func:`fitl.outputs.locked_dir`) or made new for this sweep alone."""
-    job = CaseJob(scenario, np.asarray(waypoints_m, dtype=float), aircraft_dir, keep_all)
-    return run_campaign(
-        job, out_dir, engine=engine, workers=workers, address=address, progress=progress
-    )
+        job = CaseJob(scenario, route, aircraft_dir, keep_all)
+        return run_campaign(
+            job, out, engine=chosen, workers=workers, address=address, progress=progress
+        )

@@ -6,10 +6,20 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from scenarios.model import Scenario
 
 from .api import check_aircraft
-from .campaign import CASES_DIR, CampaignProgress, Engine, SweepResult, ray_available, sweep_locked
+from .campaign import (
+    CASES_DIR,
+    CampaignProgress,
+    CaseJob,
+    Engine,
+    SweepResult,
+    ray_available,
+    run_campaign,
+)
 from .commands import _aircraft_dir, _load, plan_to_file
 from .condition_flags import override_validation
 from .errors import UsageError
@@ -104,16 +114,9 @@ def _sweep_into(
             return EXIT_FINDING
     bar = _Bar()
     try:
-        result = sweep_locked(
-            scenario,
-            waypoints,
-            out_dir,
-            engine=engine,
-            workers=args.workers,
-            address=args.address,
-            keep_all=args.keep_all,
-            aircraft_dir=aircraft_dir,
-            progress=bar,
+        job = CaseJob(scenario, np.asarray(waypoints, dtype=float), aircraft_dir, args.keep_all)
+        result = run_campaign(
+            job, out_dir, engine=engine, workers=args.workers, address=args.address, progress=bar
         )
     except KeyboardInterrupt:
         bar.close()
