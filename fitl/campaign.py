@@ -311,6 +311,7 @@ def report_row(case: Case, flown: Scenario, report: CheckReport, flight_end: str
 def fly_case(job: CaseJob, case: Case) -> CaseOutcome:
     """Fly and check one case in a private temporary folder (where the worker runs); keep the
     log and reports of a failing case (of every case with ``job.keep_all``)."""
+    from flightsim.errors import EnvelopeError
     from flightsim.loop import fly
     from logs import check_log, read_log, write_report_html
 
@@ -319,9 +320,12 @@ def fly_case(job: CaseJob, case: Case) -> CaseOutcome:
     with tempfile.TemporaryDirectory(prefix="fitl-case-") as tmp:
         folder = Path(tmp)
         mcap = folder / "flight.mcap"
-        outcome = fly(
-            flown, job.waypoints_m, mcap, aircraft_dir=job.aircraft_dir, log_in_child=False
-        )
+        try:
+            outcome = fly(
+                flown, job.waypoints_m, mcap, aircraft_dir=job.aircraft_dir, log_in_child=False
+            )
+        except EnvelopeError as e:  # refused for this case's own conditions: its fuel in its wind
+            return unflown_outcome(case, Verdict.NOT_FLYABLE, str(e))
         log = read_log(mcap)
         report = check_log(log)
         row = report_row(case, flown, report, outcome.end.value)

@@ -50,9 +50,19 @@ FULL_THROTTLE = 0.97  # a trim at or above this leaves nothing for a climb or a 
 MIN_CLIMB_MPS = 0.5  # a climb rate the excess thrust must at least allow
 MAX_WING_LOADING_NPM2 = 10_000.0  # heavier per wing area than any fixed-wing (a B747: ~7,500)
 MIN_WING_AREA_M2 = 0.1
+# the hold's guess at level-flight thrust where JSBSim's trim failed: the drag of a light
+# aircraft's cruise, W / (L/D) (Raymer, "Aircraft Design", fig. 3.6: L/D 10-15 for props); the
+# thrust of an untrimmed start is a transient (a spooling turboprop's, the pc7's at 45 m/s, is
+# a third of its level thrust, and TECS scaled from it climbed at 0.5 m/s)
+GUESS_L_OVER_D = 10.0
 CL_MAX = 1.5  # a clean wing's maximum lift coefficient (Raymer, "Aircraft Design", sec. 12.4)
 ALPHA_MARGIN_DEG = 3.0  # a trim this close to the stall angle of attack is too slow
 HOLD_ROUTE_M = 100_000.0  # the last leg of the hold (it never reaches its end)
+# a route is refused that would use more than this of the time until a tank the engines draw
+# from runs dry (an operator lands with fuel left: the usual UAV planning reserve is 20-30 %;
+# the climbs and turns burn more than the level hold the endurance is measured in)
+FUEL_USE_FRACTION = 0.8
+FUEL_DRAIN_KGPS = 1e-6  # a tank draining slower than this is not feeding an engine
 
 
 @dataclass(frozen=True)
@@ -61,7 +71,9 @@ class Envelope:
     without the model's name). The trim figures are those of the level hold (NaN where the check
     stopped before it): throttle, pitch and angle of attack, elevator, the climb and sink rates
     the autopilot may use (a margin inside what the thrust allows), and the estimated clean
-    stall speed, ``sqrt(2 W / (rho S CL_max))``."""
+    stall speed, ``sqrt(2 W / (rho S CL_max))``. ``endurance_s``: how long until the first
+    of the tanks the hold drew fuel from (``endurance_tank``) runs dry at the hold's rate
+    (inf where no tank drains)."""
 
     model: str
     airspeed_mps: float
@@ -77,6 +89,8 @@ class Envelope:
     stall_speed_mps: float = math.nan
     figures: AircraftFigures | None = None
     jsbsim_trimmed: bool = False
+    endurance_s: float = math.inf
+    endurance_tank: int = -1
 
     def __post_init__(self) -> None:
         if self.flyable == bool(self.reason):
@@ -87,6 +101,16 @@ class Envelope:
         if self.figures is None:
             raise FlightError(f"aircraft {self.model!r}: {self.reason}")
         return AutopilotGains.for_aircraft(self.figures, self.stall_speed_mps)
+
+    def fuel_shortfall(self, duration_s: float) -> str:
+        """Why a flight of about ``duration_s`` seconds is refused for its fuel, or ""."""
+        if duration_s <= FUEL_USE_FRACTION * self.endurance_s:
+            return ""
+        return (
+            f"not enough fuel: its tank {self.endurance_tank} runs dry after about"
+            f" {self.endurance_s:.0f} s at {self.airspeed_mps:g} m/s, and the route takes about"
+            f" {duration_s:.0f} s (at most {FUEL_USE_FRACTION:.0%} of the fuel is planned)"
+        )
 
     def trim(self) -> Trim:
         """The hold's trim, for a start JSBSim could not trim."""
@@ -210,8 +234,9 @@ def _hold(
     stall_mps = stall_speed_mps(airframe)
     # the thrust at full and idle is not known yet: in proportion to the throttle, until
     # the probes measure it
-    full_n = thrust_n / max(trim.throttle, 0.2)
-    figures = AircraftFigures(airframe, v, full_n, 0.0, thrust_n)
+    level_n = thrust_n if sim.trimmed else airframe.weight_n / GUESS_L_OVER_D
+    full_n = level_n / max(trim.throttle, 0.2)
+    figures = AircraftFigures(airframe, v, full_n, 0.0, level_n)
     gains = AutopilotGains.for_aircraft(figures, stall_mps)
     turn = math.radians(TURN_DEG)
     bank = math.radians(scenario.aircraft.max_bank_deg)
@@ -237,6 +262,8 @@ def _hold(
     n_probe = round(PROBE_S / dt_s)
     n_settle = round(SETTLE_S / dt_s)
     rows = []
+    fuel_kg: tuple[float, ...] = ()
+    drain_kgps: list[float] = []
     since: float | None = None
     end = None
     first_side = 0.0  # the side of the new leg the turn starts from (+1 right, -1 left)
@@ -259,6 +286,12 @@ def _hold(
             overshoot_m = max(overshoot_m, -first_side * ap.crosstrack_m)
         throttle = ap.throttle if k < n_turned else 1.0 if k < n_turned + n_probe else 0.0
         sim.command(ap.aileron, ap.elevator, ap.rudder, throttle)
+        if k == n_hold - n_settle:
+            fuel_kg = sim.fuel_kg()
+        elif k == n_hold:
+            drain_kgps = [(a - b) / (n_settle * dt_s) for a, b in zip(fuel_kg, sim.fuel_kg(),
+                                                                      strict=True)]  # fmt: skip
+            fuel_kg = sim.fuel_kg()
         if n_hold - n_settle <= k < n_hold:
             rows.append((s.airspeed_mps, s.alt_m, ap.throttle, s.pitch_rad, s.alpha_rad,
                          ap.elevator, sim.thrust_n()))  # fmt: skip
@@ -296,11 +329,19 @@ def _hold(
     if flown.max_climb_mps < MIN_CLIMB_MPS:
         return _refuse(model, v, h, f"cannot climb at {v:g} m/s at {h:g} m (at most"
                        f" {flown.max_climb_mps:.2f} m/s with its thrust)")  # fmt: skip
+    # the first feeding tank to run dry stops the engines it feeds
+    endurance_s, endurance_tank = min(
+        ((kg / rate, i) for i, (kg, rate) in enumerate(zip(fuel_kg, drain_kgps, strict=True))
+         if rate > FUEL_DRAIN_KGPS),
+        default=(math.inf, -1),
+    )  # fmt: skip
     return Envelope(
         model,
         v,
         h,
         flyable=True,
+        endurance_s=endurance_s,
+        endurance_tank=endurance_tank,
         trim_throttle=float(thr),
         trim_pitch_deg=math.degrees(pitch),
         trim_alpha_deg=alpha_deg,

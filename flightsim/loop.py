@@ -352,6 +352,13 @@ def fly(
     envelope, checked = envelope_and_simulator(flown, None, aircraft_dir, float(wp[0, 2]))
     if not envelope.flyable or checked is None:
         raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")
+    sim_cfg = flown.sim
+    duration_s = expected_duration_s(
+        wp[:, :2], flown.mission.airspeed_mps, sim_cfg.wind_mps, sim_cfg.wind_from_deg
+    )
+    short_of_fuel = envelope.fuel_shortfall(duration_s)
+    if short_of_fuel:  # a route longer than the fuel is refused, not flown into the ground
+        raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {short_of_fuel}")
     gains = envelope.gains()
     limits = ControlLimits.for_flight(gains, flown)
     sim, ap = _start(flown, wp, envelope, gains, checked)

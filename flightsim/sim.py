@@ -30,6 +30,7 @@ _log = logging.getLogger(__name__)
 
 FT_M = 0.3048  # international foot, metres
 LBF_N = 4.4482216152605  # pound-force, newtons
+LB_KG = 0.45359237  # avoirdupois pound, kilograms
 SLUGFT2_KGM2 = 1.3558179483314  # slug square foot, kilogram square metres
 SLUGFT3_KGM3 = 515.378818  # slug per cubic foot, kilograms per cubic metre
 
@@ -318,6 +319,10 @@ class Simulator:
         self._thrust_nodes = [
             pm.get_node(f"propulsion/engine[{i}]/thrust-lbs", True) for i in range(self.engines)
         ]
+        tank = "propulsion/tank[{}]/contents-lbs"
+        self._tank_nodes = []
+        while pm.hasNode(tank.format(len(self._tank_nodes))):
+            self._tank_nodes.append(pm.get_node(tank.format(len(self._tank_nodes)), False))
         self.trimmed = False
 
     def __getitem__(self, prop: Prop | str) -> float:
@@ -430,6 +435,10 @@ class Simulator:
     def thrust_n(self) -> float:
         """The engines' thrust together, newtons."""
         return sum(n.get_double_value() for n in self._thrust_nodes) * LBF_N
+
+    def fuel_kg(self) -> tuple[float, ...]:
+        """What each of the model's tanks holds, kilograms (tank 0 first)."""
+        return tuple(n.get_double_value() * LB_KG for n in self._tank_nodes)
 
     def command(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
         """Set the normalised surface commands ([-1, 1]) and throttle ([0, 1]), engine 0 and

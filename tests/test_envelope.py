@@ -7,8 +7,10 @@ import math
 
 import pytest
 
-from flightsim import check_envelope
+from flightsim import check_envelope, fly
 from flightsim.envelope import Envelope
+from flightsim.errors import EnvelopeError
+from planner import plan
 from scenarios import load_scenario, resolve_scenario
 
 POWERLINE = load_scenario(resolve_scenario("powerline"))  # 40 m/s at 150 m
@@ -69,3 +71,37 @@ def test_an_envelope_has_a_reason_exactly_when_refused() -> None:
         Envelope("c172x", 40.0, 150.0, flyable=False)
     with pytest.raises(ValueError):
         Envelope("c172x", 40.0, 150.0, flyable=True, reason="no")
+
+
+def test_an_untrimmed_turboprop_holds_its_altitude_in_the_check() -> None:
+    # JSBSim cannot trim the pc7; its turbine is still spooling at the start, and TECS scaled
+    # from that transient thrust let it sink 20 m and climb back at 0.5 m/s (refused: "it
+    # settles at 45.3 m/s, -16 m off the altitude, throttle 0.65")
+    west = dataclasses.replace(at(45.0), origin=(10.0, 50.0))
+    env = check_envelope(west, "pc7")
+    assert env.flyable, env.reason
+    assert not env.jsbsim_trimmed  # the case this is about
+    assert env.max_climb_mps > 2.0
+
+
+def test_fuel_a_route_needs_beyond_the_reserve_is_refused() -> None:
+    env = dataclasses.replace(check_envelope(POWERLINE), endurance_s=1000.0, endurance_tank=1)
+    assert env.fuel_shortfall(800.0) == ""
+    why = env.fuel_shortfall(801.0)
+    assert why.startswith("not enough fuel: its tank 1 runs dry after about 1000 s at 40 m/s")
+    assert "the route takes about 801 s" in why
+
+
+def test_the_check_measures_how_long_the_fuel_lasts() -> None:
+    # the c172x draws from both wing tanks: hours; the pc7's engine feeds from tank 0 alone,
+    # half its fuel (82 kg of PT6A fuel at about 0.1 kg/s)
+    assert check_envelope(POWERLINE).endurance_s > 5 * 3600
+    pc7 = check_envelope(at(45.0), "pc7")
+    assert pc7.endurance_tank == 0 and 600.0 < pc7.endurance_s < 1000.0
+
+
+def test_a_route_longer_than_the_fuel_is_refused_before_flight(tmp_path) -> None:
+    route = plan(POWERLINE).waypoints_m  # about 40 km: 880 s at 45 m/s
+    with pytest.raises(EnvelopeError, match="aircraft 'pc7': not enough fuel: its tank 0"):
+        fly(at(45.0), route, tmp_path / "f.mcap", aircraft_model="pc7")
+    assert not list(tmp_path.iterdir())  # nothing half-written
