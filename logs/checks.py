@@ -42,7 +42,6 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-import pandas as pd
 import shapely
 from numpy.typing import NDArray
 
@@ -54,9 +53,10 @@ from scenarios.runs import runs
 
 from . import evidence
 from .chainage import chainage_m, chainage_span_m, km_span_text
+from .columns import Columns
 from .plannedroute import planned_route
 from .reader import FlightLog
-from .schemas import EventLevel
+from .schemas import EVENTS, LINK, STATE, EventLevel
 
 GROUND_ALT_M = 0.0
 STALL_FRACTION = 0.5
@@ -203,7 +203,7 @@ class Track:
     x_m: Floats
     y_m: Floats
     alt_m: Floats
-    state: pd.DataFrame
+    state: Columns  # every /aircraft/state field, for the checks that read more than these
     _separation: dict[int, Floats] = field(default_factory=dict, repr=False, compare=False)
 
     @cached_property
@@ -225,12 +225,12 @@ class Track:
 
     @staticmethod
     def from_log(log: FlightLog) -> Track:
-        state = log.state
+        state = log.table(STATE.name)
         return Track(
-            t_s=state["t_s"].to_numpy(dtype=float),
-            x_m=state["x_m"].to_numpy(dtype=float),
-            y_m=state["y_m"].to_numpy(dtype=float),
-            alt_m=state["alt_m"].to_numpy(dtype=float),
+            t_s=_floats(state["t_s"]),
+            x_m=_floats(state["x_m"]),
+            y_m=_floats(state["y_m"]),
+            alt_m=_floats(state["alt_m"]),
             state=state,
         )
 
@@ -239,6 +239,10 @@ class Track:
             return math.nan, math.nan
         lon, lat = local_to_lonlat(self.x_m[i], self.y_m[i], origin)
         return float(lon), float(lat)
+
+
+def _floats(values: Any) -> Floats:
+    return np.asarray(values, dtype=float)
 
 
 def separation_m(scenario: Scenario, x_m: Floats, y_m: Floats) -> Floats:
@@ -378,30 +382,26 @@ def _where_at(track: Track, scenario: Scenario, t_s: float) -> tuple[float, floa
     return track.lonlat(i, scenario.origin)
 
 
-def loss_of_control_event_times(events: pd.DataFrame) -> Floats:
+def loss_of_control_event_times(events: Columns) -> Floats:
     """Times (s) of ``/events`` messages that report a loss of control."""
-    if events.empty:
+    if len(events) == 0:
         return np.empty(0)
-    hit = (events["level"].to_numpy() >= int(EventLevel.FATAL)) | events["message"].str.contains(
-        LOSS_OF_CONTROL_TEXT
-    ).to_numpy(dtype=bool)
-    return events["t_s"].to_numpy(dtype=float)[hit]
+    said = [LOSS_OF_CONTROL_TEXT.search(m) is not None for m in events["message"].tolist()]
+    hit = (np.asarray(events["level"]) >= int(EventLevel.FATAL)) | np.array(said, dtype=bool)
+    return _floats(events["t_s"])[hit]
 
 
-def check_loss_of_control(
-    track: Track, events: pd.DataFrame, scenario: Scenario
-) -> list[Violation]:
+def check_loss_of_control(track: Track, events: Columns, scenario: Scenario) -> list[Violation]:
     """Diverged, hit the ground, too slow, upset or reported (see the module docstring)."""
     st = track.state
     n = len(track.t_s)
     if n == 0:
         return []
-    core = st[["x_m", "y_m", "alt_m"]].to_numpy(dtype=float)
-    diverged = ~np.isfinite(core).all(axis=1)
+    diverged = ~(np.isfinite(track.x_m) & np.isfinite(track.y_m) & np.isfinite(track.alt_m))
     alt = track.alt_m
-    airspeed = st["airspeed_mps"].to_numpy(dtype=float)
-    roll = np.abs(st["roll_deg"].to_numpy(dtype=float))
-    pitch = np.abs(st["pitch_deg"].to_numpy(dtype=float))
+    airspeed = _floats(st["airspeed_mps"])
+    roll = np.abs(_floats(st["roll_deg"]))
+    pitch = np.abs(_floats(st["pitch_deg"]))
     stall_mps = STALL_FRACTION * scenario.mission.airspeed_mps
     roll_limit = scenario.aircraft.max_bank_deg + UPSET_ROLL_MARGIN_DEG
     with np.errstate(invalid="ignore"):
@@ -537,7 +537,7 @@ def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[V
         out.append(_evidence(track, scenario, t0, t1, None, None, d.what))
     period = 1.0 / scenario.sim.log_rate_hz
     for topic in log.evidence_topics:
-        times = log.frame(topic).index.to_numpy(dtype=float)
+        times = log.table(topic).log_time_s
         if len(times) < 2:
             what = "no messages" if len(times) == 0 else "a single message"
             out.append(_evidence(track, scenario, *span, None, None, f"{topic}: {what}"))
@@ -552,7 +552,7 @@ def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[V
             limit = evidence.GAP_PERIODS * period
             t0, t1 = g.t_start_s, g.t_end_s
             out.append(_evidence(track, scenario, t0, t1, g.longest_s, limit, detail))
-    state_log_t = log.state.index.to_numpy(dtype=float)
+    state_log_t = log.table(STATE.name).log_time_s
     with np.errstate(invalid="ignore"):
         off = ~(np.abs(track.t_s - state_log_t) <= period)
     for a, b in runs(off):
@@ -567,7 +567,7 @@ def _span(log: FlightLog) -> tuple[float, float]:
     """The log-time span (s) the required topics cover together."""
     firsts, lasts = [], []
     for topic in log.evidence_topics:
-        index = log.frame(topic).index
+        index = log.table(topic).log_time_s
         if len(index):
             firsts.append(float(index[0]))
             lasts.append(float(index[-1]))
@@ -592,11 +592,11 @@ def _evidence(
 def _link_disagreement(log: FlightLog, track: Track, link: LinkRecomputed) -> list[Violation]:
     """The logged ``/link`` against the link recomputed from the track, at the ``/link``
     samples: SNR to 0.1 dB, buffer and lost video to 1 MB (only where the position is known)."""
-    logged = log.link
-    if logged.empty or len(track.t_s) == 0:
+    logged = log.table(LINK.name)
+    if len(logged) == 0 or len(track.t_s) == 0:
         return []
     scenario = log.scenario_model
-    t = logged["t_s"].to_numpy(dtype=float)
+    t = _floats(logged["t_s"])
     if len(t) == len(track.t_s) and np.array_equal(t, track.t_s):
         snr, buf, drop, known = link.snr_db, link.buffer_mb, link.dropped_mb, link.known
     else:  # another writer's rates: the track interpolated to the /link times
@@ -614,7 +614,7 @@ def _link_disagreement(log: FlightLog, track: Track, link: LinkRecomputed) -> li
     )
     out = []
     for name, unit, expected, disagrees, tol in checks:
-        got = logged[name].to_numpy(dtype=float)
+        got = _floats(logged[name])
         bad = disagrees(got, expected) & known
         for a, b in runs(bad):
             diff = np.abs(got[a : b + 1] - expected[a : b + 1])
@@ -645,9 +645,7 @@ def metrics(track: Track, link: LinkRecomputed, scenario: Scenario) -> dict[str,
     x, y = track.x_m[finite], track.y_m[finite]
     t = track.t_s[np.isfinite(track.t_s)]
     buffer, dropped = link.buffer_mb, link.dropped_mb
-    crosstrack = (
-        track.state["crosstrack_m"].to_numpy(dtype=float) if len(track.t_s) else np.empty(0)
-    )
+    crosstrack = _floats(track.state["crosstrack_m"]) if len(track.t_s) else np.empty(0)
     return {
         "duration_s": float(t.max() - t.min()) if len(t) else 0.0,
         "distance_m": float(np.hypot(np.diff(x), np.diff(y)).sum()),  # horizontal path
@@ -678,12 +676,12 @@ def _with_chainage(found: list[Violation], track: Track, scenario: Scenario) -> 
     return out
 
 
-def _events(events: pd.DataFrame, track: Track, scenario: Scenario) -> tuple[dict[str, Any], ...]:
+def _events(events: Columns, track: Track, scenario: Scenario) -> tuple[dict[str, Any], ...]:
     """``/events`` as plain data, each placed on the line: the chainage of the last known
     position at or before it (the first one for an event before any), None without one."""
-    if events.empty:
+    if len(events) == 0:
         return ()
-    t = events["t_s"].to_numpy(dtype=float)
+    t = _floats(events["t_s"])
     along = np.full(len(t), np.nan)
     known = np.flatnonzero(np.isfinite(track.x_m) & np.isfinite(track.y_m))
     if len(known):
@@ -691,6 +689,7 @@ def _events(events: pd.DataFrame, track: Track, scenario: Scenario) -> tuple[dic
         i = known[np.clip(j, 0, len(known) - 1)]
         along = chainage_m(scenario.infrastructure.line, track.x_m[i], track.y_m[i])
     levels = {int(lv): lv.name.lower() for lv in EventLevel}
+    levels_logged, messages = events["level"].tolist(), events["message"].tolist()
     return tuple(
         {
             "t_s": float(ti),
@@ -698,7 +697,7 @@ def _events(events: pd.DataFrame, track: Track, scenario: Scenario) -> tuple[dic
             "message": str(msg),
             "chainage_m": _json_number(a),
         }
-        for ti, lv, msg, a in zip(t, events["level"], events["message"], along, strict=True)
+        for ti, lv, msg, a in zip(t, levels_logged, messages, along, strict=True)
     )
 
 
@@ -706,6 +705,7 @@ def check_log(log: FlightLog) -> CheckReport:
     """Run every check on ``log`` (geometry from its own ``/scenario``); sorted by start time."""
     scenario = log.scenario_model
     track = Track.from_log(log)
+    events = log.table(EVENTS.name)
     link = recompute_link(track, scenario)
     route = planned_route(log.route, scenario.origin, str(log.path))
     route_alt = (
@@ -718,7 +718,7 @@ def check_log(log: FlightLog) -> CheckReport:
         *check_dof(track, scenario),
         *check_no_fly(track, scenario),
         *check_storage_overflow(link, track, scenario),
-        *check_loss_of_control(track, log.events, scenario),
+        *check_loss_of_control(track, events, scenario),
         *check_incomplete(track, scenario),
         *check_altitude(track, route_alt, scenario),
         *check_evidence(log, track, link),
@@ -729,5 +729,5 @@ def check_log(log: FlightLog) -> CheckReport:
         tuple(found),
         metrics(track, link, scenario),
         truncated=log.truncated,
-        events=_events(log.events, track, scenario),
+        events=_events(events, track, scenario),
     )

@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from mcap.decoder import DecoderFactory
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
@@ -47,10 +46,11 @@ from scenarios.frame import lonlat_to_local
 from scenarios.link import link_at, station_name
 
 from . import schemas
+from .columns import Columns
 from .errors import LogError, LogLimitError
 from .logfile import open_mcap
 from .mcapscan import MAX_MESSAGES
-from .reader import TIME_INDEX, FlightLog, read_log
+from .reader import FlightLog, read_log
 
 # schema names that carry latitude/longitude/altitude, as the encodings spell them
 POSITION_SCHEMAS = frozenset(
@@ -256,48 +256,46 @@ def _motion(t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarr
     return np.hypot(vx, vy), np.degrees(np.arctan2(vx, vy)) % 360.0
 
 
-def _frames(scenario: Scenario, t_s: np.ndarray, fix: np.ndarray) -> dict[str, pd.DataFrame]:
-    index = pd.Index(t_s, name=TIME_INDEX)
+def _tables(scenario: Scenario, t_s: np.ndarray, fix: np.ndarray) -> dict[str, Columns]:
     lat, lon, alt = fix[:, 0], fix[:, 1], fix[:, 2]
     x, y = lonlat_to_local(lon, lat, scenario.origin)
     speed, heading = _motion(t_s, x, y)
     unknown = np.full(len(t_s), np.nan)
-    state = pd.DataFrame(
-        {
-            "t_s": t_s,
-            "x_m": x,
-            "y_m": y,
-            "alt_m": alt,
-            "airspeed_mps": unknown,
-            "groundspeed_mps": speed,
-            "roll_deg": unknown,
-            "pitch_deg": unknown,
-            "heading_deg": heading,
-            "throttle": unknown,
-            "waypoint": pd.array([pd.NA] * len(t_s), dtype="Int64"),
-            "crosstrack_m": unknown,
-        },
-        index=index,
-    )
+    state = {
+        "t_s": t_s,
+        "x_m": x,
+        "y_m": y,
+        "alt_m": alt,
+        "airspeed_mps": unknown,
+        "groundspeed_mps": speed,
+        "roll_deg": unknown,
+        "pitch_deg": unknown,
+        "heading_deg": heading,
+        "throttle": unknown,
+        "waypoint": unknown,
+        "crosstrack_m": unknown,
+    }
     budget = link_at(scenario, x, y, alt)
     storage = scenario.storage
     buffer = integrate(t_s, budget.rate_mbps, storage.capacity_mb, storage.video_mbps)
     names = [station_name(scenario, i) for i in range(len(scenario.base_stations))]
-    link = pd.DataFrame(
-        {
-            "t_s": t_s,
-            "station": [names[i] if i >= 0 else None for i in budget.station_index.tolist()],
-            "distance_m": budget.distance_m,
-            "pathloss_db": budget.pathloss_db,
-            "snr_db": budget.snr_db,
-            "rate_mbps": budget.rate_mbps,
-            "buffer_mb": buffer.buffer_mb,
-            "dropped_mb": buffer.dropped_mb,
-        },
-        index=index,
-    )
-    fix_frame = pd.DataFrame({"latitude": lat, "longitude": lon, "altitude": alt}, index=index)
-    return {schemas.STATE.name: state, schemas.LINK.name: link, schemas.FIX.name: fix_frame}
+    stations = [names[i] if i >= 0 else None for i in budget.station_index.tolist()]
+    link = {
+        "t_s": t_s,
+        "station": np.array(stations, dtype=object),
+        "distance_m": budget.distance_m,
+        "pathloss_db": budget.pathloss_db,
+        "snr_db": budget.snr_db,
+        "rate_mbps": budget.rate_mbps,
+        "buffer_mb": buffer.buffer_mb,
+        "dropped_mb": buffer.dropped_mb,
+    }
+    fix_columns = {"latitude": lat, "longitude": lon, "altitude": alt}
+    return {
+        schemas.STATE.name: Columns(t_s, state),
+        schemas.LINK.name: Columns(t_s, link),
+        schemas.FIX.name: Columns(t_s, fix_columns),
+    }
 
 
 def read_foreign_log(
@@ -341,14 +339,14 @@ def _foreign(
         route_fc = json.loads(geojson) if isinstance(geojson, str) else None
     except ValueError:
         route_fc = None  # a foreign /route is for display only: a bad one is not drawn
-    frames = _frames(model, t_s, fix)
+    tables = _tables(model, t_s, fix)
     log = FlightLog(
         path=path,
         scenario=data,
         scenario_model=model,
         # the positions also under their own topic, the only evidence: state and link are
         # made from them, so a gap is one finding, named as the user's log names it
-        frames={**frames, topic.channel.topic: frames[schemas.FIX.name]},
+        tables={**tables, topic.channel.topic: tables[schemas.FIX.name]},
         route=route_fc if isinstance(route_fc, dict) else None,
         truncated=not complete,
         evidence_topics=(topic.channel.topic,),

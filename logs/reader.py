@@ -1,4 +1,4 @@
-"""Read a flight log (any MCAP written to SPEC.md "Flight log") into pandas frames.
+"""Read a flight log (any MCAP written to SPEC.md "Flight log") into numpy columns per topic.
 
 Liberal in what it reads, because the checker must work on logs fitl did not write: zstd,
 lz4 or uncompressed chunks (or none), ints where floats are expected, extra fields, extra
@@ -10,48 +10,44 @@ all (no MCAP magic, no ``/scenario``, a scenario that does not validate, no
 ``/aircraft/state``) is a :class:`LogError`, and so is a message of ``/aircraft/state`` or
 ``/link`` without every field of the "Flight log" table, or with something other than a number
 where a number belongs: checking it would be a guess.
+
+The checks take the columns (:class:`~logs.columns.Columns`); ``FlightLog.frames`` makes the
+pandas frames of the same columns on first use, so a check never imports pandas.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import mmap
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from scenarios import Scenario, ScenarioError, parse_scenario
 
 from . import fastdecode, mcapscan, schemas
+from .columns import EVENT_FIELDS, Columns
 from .errors import LogError
 from .logfile import open_mcap
 from .mcapscan import Damage
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
 
-_NUMERIC_STATE = tuple(f for f in schemas.STATE_FIELDS if f != "waypoint")
-_NUMERIC_LINK = tuple(f for f in schemas.LINK_FIELDS if f != "station")
-
-# Fields that may be JSON null. /link: no station in range (SPEC.md "station (name or null)")
-# leaves no distance, path loss or SNR. /aircraft/state: every value but the time, as
-# fitl.AircraftState declares: a simulation that diverged is logged as nulls, and that is a
-# loss_of_control to report, not a broken log.
-_NULLABLE = {
-    schemas.STATE.name: frozenset(schemas.STATE_FIELDS) - {"t_s"},
-    schemas.LINK.name: frozenset({"station", "distance_m", "pathloss_db", "snr_db"}),
-}
 _REQUIRED_FIELDS = {
     schemas.STATE.name: schemas.STATE_FIELDS,
     schemas.LINK.name: schemas.LINK_FIELDS,
 }
-_STRING_FIELDS = frozenset({"station"})
 _SPEC_TOPICS = {topic.name: topic.schema for topic in schemas.TOPICS}
 # the topics that must cover the whole flight (SPEC.md "Check report": evidence)
 EVIDENCE_TOPICS = (schemas.FIX.name, schemas.STATE.name, schemas.LINK.name)
+_INT64_MAX = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -59,21 +55,35 @@ class FlightLog:
     """One flight log, read.
 
     ``scenario``: the logged ``/scenario`` dict, as written. ``scenario_model``: the same,
-    parsed and validated. ``frames``: topic -> DataFrame indexed by log time in seconds
-    (``log_time_s``), columns as SPEC.md names the fields. ``route``: the ``/route`` GeoJSON
-    FeatureCollection, or None. ``truncated``: the file ended before its footer (a crash),
-    or a record was unreadable; everything before that point is here.
+    parsed and validated. ``tables``: topic -> :class:`~logs.columns.Columns` (log time in
+    seconds, one array per field as SPEC.md names them); :meth:`table` gives one, and
+    ``frames`` the same as pandas DataFrames indexed by log time (``log_time_s``). ``route``:
+    the ``/route`` GeoJSON FeatureCollection, or None. ``truncated``: the file ended before its
+    footer (a crash), or a record was unreadable; everything before that point is here.
     """
 
     path: Path
     scenario: dict[str, Any]
     scenario_model: Scenario
-    frames: dict[str, pd.DataFrame]
+    tables: Mapping[str, Columns]
     route: dict[str, Any] | None = None
     truncated: bool = False
     skipped_topics: tuple[str, ...] = field(default=())
     damage: tuple[Damage, ...] = ()
     evidence_topics: tuple[str, ...] = EVIDENCE_TOPICS
+
+    def table(self, topic: str) -> Columns:
+        """The columns of ``topic``; no rows, with the SPEC.md fields, if it is absent."""
+        found = self.tables.get(topic)
+        return Columns.empty(topic) if found is None else found
+
+    @cached_property
+    def frames(self) -> dict[str, pd.DataFrame]:
+        """topic -> DataFrame indexed by log time in seconds (``log_time_s``), columns as
+        SPEC.md names the fields (made on first use: pandas is loaded only then)."""
+        from .frames import to_frame
+
+        return {topic: to_frame(topic, table) for topic, table in self.tables.items()}
 
     @property
     def events(self) -> pd.DataFrame:
@@ -92,7 +102,9 @@ class FlightLog:
         """The frame of ``topic``; an empty frame with the SPEC.md columns if it is absent."""
         if topic in self.frames:
             return self.frames[topic]
-        return _typed_frame(topic, [], [])
+        from .frames import typed_frame
+
+        return typed_frame(topic, [], [])
 
 
 def read_log(path: str | Path) -> FlightLog:
@@ -127,15 +139,13 @@ def read_log(path: str | Path) -> FlightLog:
     if route_msgs:
         route = _geojson(route_msgs[-1][1], label)
 
-    frames = {
-        topic: _typed_frame(topic, times, columns) for topic, (times, columns) in fast.items()
-    }
+    tables = {topic: Columns(_seconds(times), columns) for topic, (times, columns) in fast.items()}
     for topic, msgs in raw.items():
         if topic in _REQUIRED_FIELDS:
             _require_fields(label, topic, msgs)
         bodies = [m[1] if isinstance(m[1], dict) else {"value": m[1]} for m in msgs]
-        frames[topic] = _typed_frame(topic, [m[0] for m in msgs], bodies, label)
-    if schemas.STATE.name not in frames:
+        tables[topic] = _json_columns(label, topic, _seconds([m[0] for m in msgs]), bodies)
+    if schemas.STATE.name not in tables:
         raise LogError(
             f"{label}: no /aircraft/state messages{lost}: a flight log needs /scenario and"
             ' /aircraft/state (SPEC.md "Flight log")'
@@ -144,7 +154,7 @@ def read_log(path: str | Path) -> FlightLog:
         path=path,
         scenario=scenario,
         scenario_model=model,
-        frames=frames,
+        tables=tables,
         route=route,
         truncated=not scanned.complete,
         skipped_topics=tuple(sorted(t for t in scanned.topics if t not in _SPEC_TOPICS)),
@@ -217,7 +227,7 @@ def _decode_json(payloads: list[bytes]) -> list[Any]:
     return values
 
 
-def _at(time_s: float) -> str:
+def at_text(time_s: float) -> str:
     return f"(message at log time {time_s:.3f} s)"
 
 
@@ -227,57 +237,10 @@ def _require_fields(label: str, topic: str, msgs: list[tuple[int, Any]]) -> None
     for t_ns, body in msgs:
         if not isinstance(body, dict):
             what = "not valid JSON" if body is _BAD else "not a JSON object"
-            raise LogError(f"{label}: {topic}: {what} {_at(t_ns / 1e9)}")
+            raise LogError(f"{label}: {topic}: {what} {at_text(t_ns / 1e9)}")
         if not need <= body.keys():
             missing = ", ".join(f for f in _REQUIRED_FIELDS[topic] if f not in body)
-            raise LogError(f"{label}: {topic}: field {missing} missing {_at(t_ns / 1e9)}")
-
-
-def _require_types(label: str, topic: str, frame: pd.DataFrame) -> None:
-    """Numbers (ints or floats, not booleans) where SPEC.md has numbers, a name where it has
-    one, null only where allowed; else LogError. Runs on the columns as decoded, before any
-    coercion."""
-    nullable = _NULLABLE[topic]
-    for name in _REQUIRED_FIELDS[topic]:
-        is_name = name in _STRING_FIELDS
-        bad = _first_bad(frame[name], is_name, name in nullable)
-        if bad is None:
-            continue
-        i, got = bad
-        what = ("a name" if is_name else "a number") + (" or null" if name in nullable else "")
-        raise LogError(f"{label}: {topic}: {name} must be {what}, got {got} {_at(frame.index[i])}")
-
-
-def _first_bad(col: pd.Series, is_name: bool, nullable: bool) -> tuple[int, str] | None:
-    """(position, the value as JSON) of the first value that does not fit, or None."""
-    kind = col.dtype.kind
-    if not is_name:  # a numeric dtype settles a whole column at once, as it nearly always does
-        if kind in "iu" or (kind == "f" and nullable):
-            return None
-        if kind == "f":  # null (or a foreign writer's NaN) where a number must be
-            bad = np.flatnonzero(~np.isfinite(col.to_numpy()))
-            return (int(bad[0]), "null") if len(bad) else None
-    fits = _is_name if is_name else _is_number
-    for i, v in enumerate(col.tolist()):
-        if not (fits(v) or (nullable and _is_null(v))):
-            text = "null" if _is_null(v) else json.dumps(v)
-            return i, text if len(text) <= 40 else text[:37] + "..."
-    return None
-
-
-def _is_number(value: Any) -> bool:
-    if isinstance(value, float):
-        return math.isfinite(value)
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_null(value: Any) -> bool:
-    # Python's json reads a foreign writer's NaN; the checks take it for the null it stands for
-    return value is None or (isinstance(value, float) and not math.isfinite(value))
-
-
-def _is_name(value: Any) -> bool:
-    return isinstance(value, str)
+            raise LogError(f"{label}: {topic}: field {missing} missing {at_text(t_ns / 1e9)}")
 
 
 def _geojson(message: Any, label: str) -> dict[str, Any] | None:
@@ -291,47 +254,38 @@ def _geojson(message: Any, label: str) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-def _typed_frame(
-    topic: str, times_ns: list[int], bodies: list[dict[str, Any]] | dict[str, Any], label: str = ""
-) -> pd.DataFrame:
-    """A frame indexed by log time (s), with SPEC.md columns typed and present, of ``bodies``:
-    one JSON object per message (the required topics' columns are checked, LogError, before
-    they are coerced) or columns already typed (:mod:`logs.fastdecode`)."""
+def _seconds(times_ns: list[int]) -> np.ndarray:
     # uint64: MCAP's log time, which a hostile log may push to 2^64 - 1 ns
-    index = pd.Index(np.asarray(times_ns, dtype=np.uint64) / 1e9, name=TIME_INDEX)
-    if isinstance(bodies, dict):
-        frame = pd.DataFrame(bodies, index=index)
-    else:
-        frame = (
-            pd.DataFrame.from_records(bodies, index=index) if bodies else pd.DataFrame(index=index)
-        )
-        if bodies and topic in _REQUIRED_FIELDS:
-            _require_types(label, topic, frame)
-    if topic == schemas.STATE.name:
-        _numeric(frame, _NUMERIC_STATE)
-        waypoint = pd.to_numeric(
-            frame.get("waypoint", pd.Series(index=index, dtype=float)), errors="coerce"
-        )
-        # an index is whole: a foreign 1.5 is no waypoint (and would not cast)
-        frame["waypoint"] = waypoint.where(waypoint == np.floor(waypoint)).astype("Int64")
-    elif topic == schemas.LINK.name:
-        _numeric(frame, _NUMERIC_LINK)
-        station = frame.get("station", pd.Series(index=index, dtype=object))
-        frame["station"] = station.astype(object).where(station.notna(), None)
-    elif topic == schemas.FIX.name:
-        _numeric(frame, schemas.FIX_FIELDS)
-    elif topic == schemas.EVENTS.name:
-        level = pd.to_numeric(frame.get("level", pd.Series(index=index)), errors="coerce")
-        frame["level"] = level.fillna(0).astype(int)
-        for name in ("message", "name"):
-            frame[name] = frame.get(name, pd.Series("", index=index)).fillna("").astype(str)
-        frame["t_s"] = index.to_numpy()
-    return frame
+    return np.asarray(times_ns, dtype=np.uint64) / 1e9
 
 
-def _numeric(frame: pd.DataFrame, columns: tuple[str, ...]) -> None:
-    for col in columns:
-        if col in frame:
-            frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
-        else:
-            frame[col] = np.nan
+def _json_columns(
+    label: str, topic: str, log_time_s: np.ndarray, bodies: list[dict[str, Any]]
+) -> Columns:
+    """The columns of messages decoded one by one: plain ``/events`` (what fitl writes) here,
+    anything else through :mod:`logs.frames` (pandas), which checks and coerces the values."""
+    if topic == schemas.EVENTS.name:
+        plain = _plain_events(log_time_s, bodies)
+        if plain is not None:
+            return plain
+    from .frames import from_frame, typed_frame
+
+    return from_frame(typed_frame(topic, log_time_s, bodies, check=label), bodies)
+
+
+def _plain_events(log_time_s: np.ndarray, bodies: list[dict[str, Any]]) -> Columns | None:
+    """``/events`` whose ``level`` is an int and ``message``/``name`` strings (each may be
+    absent: 0 and ""), as columns; None for anything else, which the pandas path coerces."""
+    defaults = {"level": 0, "message": "", "name": ""}
+    values: dict[str, list[Any]] = {name: [] for name in EVENT_FIELDS}
+    for body in bodies:
+        for name, default in defaults.items():
+            v = body.get(name, default)
+            if type(v) is not type(default) or (name == "level" and abs(v) > _INT64_MAX):
+                return None
+            values[name].append(v)
+    fields: dict[str, np.ndarray] = {"level": np.array(values["level"], dtype=np.int64)}
+    for name in ("message", "name"):
+        fields[name] = np.array(values[name], dtype=object)
+    fields["t_s"] = log_time_s
+    return Columns(log_time_s, fields, tuple(bodies))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -22,6 +21,7 @@ from logs.checks import (
     check_row,
     check_storage_overflow,
 )
+from logs.columns import Columns
 from scenarios import Scenario, parse_scenario
 from scenarios.frame import local_to_lonlat
 from scenarios.runs import runs
@@ -43,17 +43,11 @@ def track_of(y: list[float]) -> Track:
     n = len(y)
     t = np.arange(n) / 10.0
     x = np.linspace(0.0, 1000.0, n)
-    state = pd.DataFrame(
-        {
-            "t_s": t,
-            "x_m": x,
-            "y_m": y,
-            "alt_m": 150.0,
-            "airspeed_mps": 30.0,
-            "roll_deg": 0.0,
-            "pitch_deg": 0.0,
-            "crosstrack_m": 0.0,
-        }
+    level = {"alt_m": 150.0, "airspeed_mps": 30.0, "roll_deg": 0.0, "pitch_deg": 0.0}
+    state = Columns(
+        t,
+        {"t_s": t, "x_m": x, "y_m": np.asarray(y, dtype=float), "crosstrack_m": np.zeros(n)}
+        | {name: np.full(n, value) for name, value in level.items()},
     )
     return Track(t_s=t, x_m=x, y_m=np.asarray(y, dtype=float), alt_m=np.full(n, 150.0), state=state)
 
@@ -148,7 +142,7 @@ def track_through(xy: list[tuple[float, float]]) -> Track:
     n = len(xy)
     t = np.arange(n) / 10.0
     x, y = (np.array(c, dtype=float) for c in zip(*xy, strict=True))
-    state = pd.DataFrame({"t_s": t, "x_m": x, "y_m": y, "alt_m": 150.0})
+    state = Columns(t, {"t_s": t, "x_m": x, "y_m": y, "alt_m": np.full(n, 150.0)})
     return Track(t_s=t, x_m=x, y_m=y, alt_m=np.full(n, 150.0), state=state)
 
 
@@ -197,8 +191,8 @@ def test_the_goal_radius_is_three_seconds_of_airspeed_and_at_least_30_m():
 
 def test_slow_flight_is_named_for_the_airspeed_criterion():
     track = track_of([100.0] * 20)
-    track.state.loc[5:9, "airspeed_mps"] = 14.0  # mission airspeed: the default
+    track.state["airspeed_mps"][5:10] = 14.0  # mission airspeed: the default
     half = SCENARIO.mission.airspeed_mps / 2
-    (v,) = check_loss_of_control(track, pd.DataFrame(), SCENARIO)
+    (v,) = check_loss_of_control(track, Columns.empty("/events"), SCENARIO)
     assert v.detail == "airspeed below 50% of the mission airspeed" and "stall" not in v.detail
     assert (v.worst, v.limit) == (14.0, half)

@@ -441,14 +441,14 @@ finite_or_null = st.none() | st.integers(-(10**6), 10**6) | st.floats(-1e6, 1e6)
 @settings(max_examples=60, deadline=None)
 def test_the_fast_decoding_reads_what_the_json_one_reads(bodies):
     from logs import fastdecode
-    from logs.reader import _typed_frame
+    from logs.frames import typed_frame
 
     payloads = [json.dumps(b).encode() for b in bodies]
     times = list(range(len(bodies)))
     columns = fastdecode.columns(schemas.STATE.name, payloads)
     assert columns is not None
-    fast = _typed_frame(schemas.STATE.name, times, columns)
-    slow = _typed_frame(schemas.STATE.name, times, [json.loads(p) for p in payloads])
+    fast = typed_frame(schemas.STATE.name, times, columns)
+    slow = typed_frame(schemas.STATE.name, times, [json.loads(p) for p in payloads], check="t")
     fast = fast.drop(columns=["separation_m"])
     assert sorted(fast.columns) == sorted(slow.columns)
     for name in fast.columns:

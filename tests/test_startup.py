@@ -91,6 +91,32 @@ def test_check_refusals_and_listing_load_no_planner_report_or_simulator(
     assert codes[2:] == [2, 2, 2, 2, 0]
 
 
+def test_check_of_a_flight_log_does_not_load_pandas(short_log: Path) -> None:
+    """The checks read numpy columns; pandas (a third of a second to import) is only for
+    ``FlightLog.frames``. The log has /events, so their path is covered too."""
+    from logs import read_log
+
+    log = read_log(short_log)
+    assert len(log.table("/events")) == 2 and len(log.table("/aircraft/state")) > 500
+    argvs = [["check", "--json", str(short_log)], ["check", str(short_log)]]
+    codes, loaded_by = _run(argvs, ("pandas",))
+    assert (codes, loaded_by) == ([1, 1], {})  # a minute of flight: incomplete
+
+
+def test_a_log_reads_into_pandas_frames_on_first_use(short_log: Path) -> None:
+    from logs import read_log
+
+    log = read_log(short_log)
+    state = log.frames["/aircraft/state"]
+    assert state.index.name == "log_time_s" and list(state.index) == list(
+        log.table("/aircraft/state").log_time_s
+    )
+    assert (
+        state["waypoint"].dtype == "Int64"
+        and log.events["message"].tolist()[0] == "start of flight"
+    )
+
+
 @pytest.mark.parametrize("package", ["scenarios", "logs", "flightsim"])
 def test_every_lazily_exported_name_resolves_to_its_submodules_object(package: str) -> None:
     import importlib
