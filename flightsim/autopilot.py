@@ -205,9 +205,15 @@ class Autopilot:
             self._route = WaypointSequencer(wp, self.max_bank_rad, gains.turn_lead_s)
         except ValueError as e:
             raise FlightError(f"route: {e}") from None
-        self._alt_m = [float(h) for h in wp[:, 2]]
-        self._leg_m = [float(d) for d in np.hypot(*np.diff(wp[:, :2], axis=0).T)]
-        self._alt_dem_m = self._alt_m[0]
+        # per leg, fixed for the flight: (altitude at its start, its climb over it, length,
+        # and the route's slope, the altitude gained per metre along it)
+        alt_m = [float(h) for h in wp[:, 2]]
+        leg_m = [float(d) for d in np.hypot(*np.diff(wp[:, :2], axis=0).T)]
+        self._legs = [
+            (alt_m[i], alt_m[i + 1] - alt_m[i], leg_m[i], (alt_m[i + 1] - alt_m[i]) / leg_m[i])
+            for i in range(len(leg_m))
+        ]
+        self._alt_dem_m = alt_m[0]
         self._l1 = L1Guidance(gains.l1)
         self._roll = RollController(gains.roll, trim.aileron)
         self._pitch = PitchController(gains.pitch, trim.elevator)
@@ -217,28 +223,31 @@ class Autopilot:
         self._reached = False
 
     def update(self, s: NavState, dt_s: float) -> None:
-        a, b = self._route.segment()
-        self._l1.update(s.x_m, s.y_m, s.vx_mps, s.vy_mps, a, b)
-        gs = math.hypot(s.vx_mps, s.vy_mps)
-        self._reached = self._route.update(self._l1.along_track_m, gs)
-        if self._reached and not self._route.done:
-            a, b = self._route.segment()
-            self._l1.update(s.x_m, s.y_m, s.vx_mps, s.vy_mps, a, b)
+        route, l1 = self._route, self._l1
+        x, y, vx, vy = s.x_m, s.y_m, s.vx_mps, s.vy_mps
+        a, b = route.segment()
+        l1.update(x, y, vx, vy, a, b)
+        self._reached = route.update(l1.along_track_m, math.hypot(vx, vy))
+        if self._reached and not route.done:
+            a, b = route.segment()
+            l1.update(x, y, vx, vy, a, b)
         # coordinated turn: tan(phi) = a_lat / g
-        roll_dem = math.atan2(self._l1.lateral_accel_mps2, G_MPS2)
+        roll_dem = math.atan2(l1.lateral_accel_mps2, G_MPS2)
         self._roll_dem_rad = max(-self.max_bank_rad, min(self.max_bank_rad, roll_dem))
-        along_m = self._l1.along_track_m
-        self._alt_dem_m = self._leg_altitude_m(along_m)
-        i = self._route.leg
-        on_leg = 0.0 <= along_m <= self._leg_m[i]
-        (ax, ay), (bx, by) = self._route.segment()
+        # the altitude demand: the route's, linear along the active leg, held at its ends
+        along_m = l1.along_track_m
+        alt0_m, climb_m, leg_m, slope = self._legs[route.leg]
+        self._alt_dem_m = alt0_m + min(max(along_m / leg_m, 0.0), 1.0) * climb_m
         # the route's own climb rate where the demand ramps: its slope times the ground speed
         # along the leg (the altitude error loop only trims what this leaves)
-        slope = (self._alt_m[i + 1] - self._alt_m[i]) / self._leg_m[i]
-        v_along = (s.vx_mps * (bx - ax) + s.vy_mps * (by - ay)) / self._leg_m[i]
-        self._energy.update(
+        if 0.0 <= along_m <= leg_m:
+            climb_ff_mps = slope * ((vx * (b[0] - a[0]) + vy * (b[1] - a[1])) / leg_m)
+        else:
+            climb_ff_mps = 0.0
+        energy = self._energy
+        energy.update(
             self._alt_dem_m,
-            slope * v_along if on_leg else 0.0,
+            climb_ff_mps,
             s.alt_m,
             s.climb_mps,
             self.airspeed_mps,
@@ -247,14 +256,8 @@ class Autopilot:
             dt_s,
         )
         self._roll.update(self._roll_dem_rad, s.roll_rad, s.p_radps, dt_s)
-        self._pitch.update(self._energy.pitch_dem_rad, s.pitch_rad, s.q_radps, dt_s)
+        self._pitch.update(energy.pitch_dem_rad, s.pitch_rad, s.q_radps, dt_s)
         self._yaw.update(s.r_radps, s.beta_rad, s.roll_rad, s.airspeed_mps)
-
-    def _leg_altitude_m(self, along_m: float) -> float:
-        """The route's altitude at ``along_m`` along the active leg (held at the leg's ends)."""
-        i = self._route.leg
-        frac = min(max(along_m / self._leg_m[i], 0.0), 1.0)
-        return self._alt_m[i] + frac * (self._alt_m[i + 1] - self._alt_m[i])
 
     @property
     def altitude_dem_m(self) -> float:

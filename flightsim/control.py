@@ -53,14 +53,15 @@ class PID:
 
     def update(self, error: float, rate: float, dt_s: float) -> float:
         g = self.gains
-        unsat = self.bias + g.kp * error + self._integral - g.kd * rate
+        p = self.bias + g.kp * error  # (bias + kp e) + integral - kd rate, in that order
+        d = g.kd * rate
+        unsat = p + self._integral - d
         saturated_up = unsat >= self.out_max and error > 0
         saturated_down = unsat <= self.out_min and error < 0
         if not (saturated_up or saturated_down):
             self._integral = clamp(self._integral + g.ki * error * dt_s, -g.i_limit, g.i_limit)
-        self._output = clamp(
-            self.bias + g.kp * error + self._integral - g.kd * rate, self.out_min, self.out_max
-        )
+            unsat = p + self._integral - d
+        self._output = clamp(unsat, self.out_min, self.out_max)
         return self._output
 
     @property

@@ -49,9 +49,14 @@ class L1Guidance:
 
     def __init__(self, params: L1Params) -> None:
         self.params = params
+        self._k = 4.0 * params.damping**2
         self._lat_accel_mps2 = 0.0
         self._crosstrack_m = 0.0
         self._along_m = 0.0
+        # the leg's unit direction, kept while the caller passes the same end points: the loop
+        # runs at the guidance rate and a leg lasts minutes
+        self._leg: tuple[tuple[float, float], tuple[float, float]] | None = None
+        self._tx = self._ty = 0.0
 
     def update(
         self,
@@ -64,9 +69,13 @@ class L1Guidance:
     ) -> None:
         """One guidance step for the leg ``a -> b`` at position (x, y) with ground velocity
         (vx, vy). Stateless apart from its outputs, so ``dt`` is not needed."""
-        tx, ty = b[0] - a[0], b[1] - a[1]
-        length = math.hypot(tx, ty)
-        tx, ty = tx / length, ty / length
+        leg = self._leg
+        if leg is None or leg[0] is not a or leg[1] is not b:
+            tx, ty = b[0] - a[0], b[1] - a[1]
+            length = math.hypot(tx, ty)
+            self._tx, self._ty = tx / length, ty / length
+            self._leg = (a, b)
+        tx, ty = self._tx, self._ty
         rx, ry = x_m - a[0], y_m - a[1]
         along = rx * tx + ry * ty
         cross = rx * ty - ry * tx  # right of track is positive
@@ -84,9 +93,8 @@ class L1Guidance:
             eta2 = math.atan2(v_cross, v_along)
             eta = eta1 + eta2
         eta = max(-math.pi / 2, min(math.pi / 2, eta))
-        k = 4.0 * self.params.damping**2
         # steer against the error: right of track or heading right of it -> accelerate left
-        self._lat_accel_mps2 = -k * v * v / l1 * math.sin(eta)
+        self._lat_accel_mps2 = -self._k * v * v / l1 * math.sin(eta)
         self._crosstrack_m = cross
         self._along_m = along
 
@@ -118,8 +126,23 @@ def fly_by_distance_m(turn_rad: float, groundspeed_mps: float, max_bank_rad: flo
     """How far before a waypoint a fly-by turn starts, metres: the tangent length
     ``R * tan(dpsi / 2)`` of the coordinated-turn circle ``R = V^2 / (g tan(phi_max))``
     (the geometry of a fly-by waypoint, RTCA DO-236 / ARINC 424 fly-by transitions)."""
-    radius = groundspeed_mps**2 / (G_MPS2 * math.tan(max_bank_rad))
-    return radius * math.tan(min(turn_rad, math.radians(120.0)) / 2.0)
+    return _fly_by_m(groundspeed_mps, _g_tan(max_bank_rad), _tan_half_turn(turn_rad))
+
+
+def _g_tan(bank_rad: float) -> float:
+    """``g tan(phi)``, m/s^2: a coordinated turn's centripetal acceleration at bank phi."""
+    return G_MPS2 * math.tan(bank_rad)
+
+
+def _tan_half_turn(turn_rad: float) -> float:
+    """``tan(dpsi / 2)`` of a fly-by turn, the turn capped at 120 deg (sharper ones are not
+    flown by)."""
+    return math.tan(min(turn_rad, math.radians(120.0)) / 2.0)
+
+
+def _fly_by_m(groundspeed_mps: float, g_tan_bank_mps2: float, tan_half_turn: float) -> float:
+    """:func:`fly_by_distance_m` from its per-route factors (the sequencer precomputes them)."""
+    return groundspeed_mps**2 / g_tan_bank_mps2 * tan_half_turn
 
 
 def check_waypoints(waypoints_m: ArrayLike) -> NDArray[np.float64]:
@@ -152,9 +175,12 @@ class WaypointSequencer:
         self._turn = [0.0] + [
             turn_angle_rad(wp[i - 1], wp[i], wp[i + 1]) for i in range(1, len(wp) - 1)
         ]
-        self._max_bank_rad = max_bank_rad
         self._lead_s = lead_s
         self._length = [math.dist(a, b) for a, b in zip(self._wp, self._wp[1:], strict=False)]
+        # fixed per route: the fly-by distance's factors at each waypoint
+        self._g_tan_bank_mps2 = _g_tan(max_bank_rad)
+        self._tan_half = [_tan_half_turn(turn) for turn in self._turn]
+        self._last_leg = len(self._wp) - 2
         self._leg = 0
         self._done = False
 
@@ -178,17 +204,18 @@ class WaypointSequencer:
     def update(self, along_m: float, groundspeed_mps: float) -> bool:
         """Advance with the along-track distance on the active leg; True if a waypoint was
         reached (the leg changed or the route ended) in this call."""
-        remaining = self._length[self._leg] - along_m
-        if self._leg + 1 == len(self._wp) - 1:
+        leg = self._leg
+        remaining = self._length[leg] - along_m
+        if leg == self._last_leg:
             if remaining <= 0.0:
                 self._done = True
                 return True
             return False
         switch = (
-            fly_by_distance_m(self._turn[self._leg + 1], groundspeed_mps, self._max_bank_rad)
-            + self._lead_s * groundspeed_mps * self._turn[self._leg + 1] / math.pi
+            _fly_by_m(groundspeed_mps, self._g_tan_bank_mps2, self._tan_half[leg + 1])
+            + self._lead_s * groundspeed_mps * self._turn[leg + 1] / math.pi
         )
         if remaining <= switch:
-            self._leg += 1
+            self._leg = leg + 1
             return True
         return False
