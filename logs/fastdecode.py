@@ -11,7 +11,7 @@ where.
 
 from __future__ import annotations
 
-import math
+from operator import attrgetter
 from typing import Any
 
 import msgspec
@@ -69,7 +69,7 @@ _TEXT = frozenset({"station"})
 
 
 def columns(topic: str, payloads: list[bytes]) -> dict[str, Any] | None:
-    """``topic``'s messages as columns (float arrays, NaN for null; a list for ``station``), or
+    """``topic``'s messages as columns (float arrays, NaN for null; objects for ``station``), or
     None if the topic has no fast path or a message does not fit it."""
     decoder = _DECODERS.get(topic)
     if decoder is None:
@@ -80,22 +80,16 @@ def columns(topic: str, payloads: list[bytes]) -> dict[str, Any] | None:
         return None
     if len(values) != len(payloads):  # a payload that was itself a comma-separated list
         return None
-    names = _TYPES[topic].__struct_fields__
-    cols = (
-        list(zip(*(msgspec.structs.astuple(v) for v in values), strict=True))
-        if values
-        else [() for _ in names]
-    )
     out: dict[str, Any] = {}
-    for name, col in zip(names, cols, strict=True):
+    for name in _TYPES[topic].__struct_fields__:
+        col = list(map(attrgetter(name), values))  # one C loop per field, no tuple per message
         if name in _TEXT:
-            out[name] = list(col)
+            out[name] = np.array(col, dtype=object)
             continue
         # msgspec refuses numbers out of float range: these are finite or null; fromiter is
         # the quick conversion, and a None in the column makes it raise (cheaper than a scan)
         try:
             out[name] = np.fromiter(col, dtype=float, count=len(col))
         except TypeError:
-            nan_for_null = (math.nan if v is None else v for v in col)
-            out[name] = np.fromiter(nan_for_null, dtype=float, count=len(col))
+            out[name] = np.array(col, dtype=float)  # numpy's float of None is NaN
     return out
