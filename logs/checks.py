@@ -661,6 +661,8 @@ def metrics(track: Track, link: LinkRecomputed, scenario: Scenario) -> dict[str,
 def _with_chainage(found: list[Violation], track: Track, scenario: Scenario) -> list[Violation]:
     """Each violation with its chainage: of its worst point, and the span of the track samples
     from its start to its end (its worst point alone when none of them has a position)."""
+    if not found:  # a clean log: the whole track's chainage is a tenth of its check
+        return []
     line = scenario.infrastructure.line
     along = chainage_m(line, track.x_m, track.y_m)
     out = []
