@@ -30,7 +30,15 @@ def tmerc_proj_string(origin_lonlat: LonLat) -> str:
 
 @lru_cache(maxsize=32)
 def _transformer(origin_lonlat: LonLat) -> Transformer:
-    return Transformer.from_crs("EPSG:4326", tmerc_proj_string(origin_lonlat), always_xy=True)
+    """WGS84 lon/lat (degrees) -> the local frame: the very pipeline PROJ's
+    ``Transformer.from_crs("EPSG:4326", tmerc_proj_string(origin), always_xy=True)`` builds
+    (degrees to radians, then tmerc on the same ellipsoid: no datum step), given as a pipeline
+    so that PROJ skips its CRS database lookup (25 ms, on every command that reads a
+    scenario); tests/test_startup.py holds the two to the same steps and results."""
+    return Transformer.from_pipeline(
+        "+proj=pipeline +step +proj=unitconvert +xy_in=deg +xy_out=rad"
+        f" +step {tmerc_proj_string(origin_lonlat)}"
+    )
 
 
 @lru_cache(maxsize=32)

@@ -117,6 +117,27 @@ def test_a_log_reads_into_pandas_frames_on_first_use(short_log: Path) -> None:
     )
 
 
+def test_the_local_frame_is_the_pipeline_proj_builds_from_the_crs() -> None:
+    """scenarios.frame gives PROJ the pipeline itself (no CRS database lookup): the same
+    steps and, to the bit, the same coordinates both ways as ``from_crs``."""
+    import numpy as np
+    from pyproj import Transformer
+
+    from scenarios.frame import _transformer, lonlat_to_local, tmerc_proj_string
+
+    rng = np.random.default_rng(12)
+    for origin in ((77.45, 12.8), (10.0, 50.0), (-70.6, -33.4), (179.9, 64.1)):
+        slow = Transformer.from_crs("EPSG:4326", tmerc_proj_string(origin), always_xy=True)
+        steps = [step.split()[0] for step in slow.definition.split("step ")[1:]]
+        assert steps == ["proj=unitconvert", "proj=tmerc"]  # what the pipeline spells out
+        lon = origin[0] + rng.uniform(-1.0, 1.0, 1000)
+        lat = np.clip(origin[1] + rng.uniform(-1.0, 1.0, 1000), -89.0, 89.0)
+        x, y = lonlat_to_local(lon, lat, origin)
+        assert (np.array(slow.transform(lon, lat)) == np.array([x, y])).all()
+        back = np.array(slow.transform(x, y, direction="INVERSE"))
+        assert (back == np.array(_transformer(origin).transform(x, y, direction="INVERSE"))).all()
+
+
 @pytest.mark.parametrize("package", ["scenarios", "logs", "flightsim"])
 def test_every_lazily_exported_name_resolves_to_its_submodules_object(package: str) -> None:
     import importlib
