@@ -16,6 +16,18 @@ from numpy.typing import ArrayLike, NDArray
 BITS_PER_BYTE = 8.0
 
 
+def fill_mb(buffer_mb: float, net_mb: float, capacity_mb: float) -> tuple[float, float]:
+    """(level, lost) in MB after ``net_mb`` flows into a buffer at ``buffer_mb`` in one step of
+    constant flow (negative: it drains): the level clamped to [0, capacity_mb], and what rose
+    above the capacity (0 if nothing). Exact: a constant flow moves the level monotonically,
+    so it meets at most one bound."""
+    level = buffer_mb + net_mb
+    excess = level - capacity_mb
+    if excess > 0:
+        return capacity_mb, excess
+    return max(level, 0.0), 0.0
+
+
 class VideoBuffer:
     """A buffer stepped by ``step(rate_mbps, dt_s)``, exact for a rate constant over the step.
 
@@ -44,13 +56,9 @@ class VideoBuffer:
             raise ValueError(f"dt_s must be a finite number >= 0, got {dt_s}")
         # positive: the camera outpaces the link and the buffer fills
         net_mb = (self._video_mbps - rate_mbps) / BITS_PER_BYTE * dt_s
-        level = self._buffer_mb + net_mb
-        excess = level - self._capacity_mb
-        if excess > 0:
-            self._dropped_mb += excess
-            level = self._capacity_mb
-        self._overflowing = excess > 0
-        self._buffer_mb = max(level, 0.0)
+        self._buffer_mb, lost_mb = fill_mb(self._buffer_mb, net_mb, self._capacity_mb)
+        self._dropped_mb += lost_mb
+        self._overflowing = lost_mb > 0
         self._peak_mb = max(self._peak_mb, self._buffer_mb)
 
     @property
@@ -117,11 +125,23 @@ def integrate(
     rate = np.asarray(rate_mbps, dtype=float).reshape(-1)
     if t.shape != rate.shape:
         raise ValueError(f"t_s and rate_mbps differ in length: {t.size} != {rate.size}")
-    buf = VideoBuffer(capacity_mb, video_mbps)
-    level, dropped = np.zeros(t.size), np.zeros(t.size)
-    # the recursion clamps at both bounds every step, so it does not vectorize; stepping with
-    # Python floats rather than numpy scalars keeps the loop cheap
-    for i, (r, dt) in enumerate(zip(rate[:-1].tolist(), np.diff(t).tolist(), strict=True), 1):
-        buf.step(r, dt)
-        level[i], dropped[i] = buf.buffer_mb, buf.dropped_mb
-    return BufferTrace(buffer_mb=level, dropped_mb=dropped)
+    VideoBuffer(capacity_mb, video_mbps)  # the same checks of its arguments
+    dt = np.diff(t)
+    bad_rate, bad_dt = (~(np.isfinite(v) & (v >= 0)) for v in (rate[:-1], dt))
+    first = np.flatnonzero(bad_rate | bad_dt)[:1]
+    if len(first):  # what VideoBuffer.step refuses at that step, the rate checked first
+        i = int(first[0])
+        name, value = ("rate_mbps", rate[i]) if bad_rate[i] else ("dt_s", dt[i])
+        raise ValueError(f"{name} must be a finite number >= 0, got {float(value)}")
+    # VideoBuffer.step's arithmetic, in the same order (so to the bit), on Python floats: the
+    # recursion clamps at both bounds every step, so it does not vectorize, and a method call
+    # and two numpy stores per sample were two thirds of its time
+    net = ((video_mbps - rate[:-1]) / BITS_PER_BYTE * dt).tolist()
+    capacity = float(capacity_mb)
+    levels, drops = [0.0] * t.size, [0.0] * t.size
+    level = lost = 0.0
+    for i, net_mb in enumerate(net, 1):
+        level, excess = fill_mb(level, net_mb, capacity)
+        lost += excess
+        levels[i], drops[i] = level, lost
+    return BufferTrace(buffer_mb=np.array(levels), dropped_mb=np.array(drops))
