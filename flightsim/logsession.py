@@ -102,47 +102,39 @@ class _Recorder:
             separation = shapely.distance(self._line, points)
         link = link_at(self.scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
         video = self.scenario.storage.video_mbps
+        names = [station_name(self.scenario, k) for k in range(len(self.scenario.base_stations))]
         log = self.log
-        for i in range(len(a)):
-            ti = float(t[i])
-            self._write_events(ti)
+        buffer = self.buffer
+        # per sample below: Python floats from lists (a numpy scalar per field would cost more
+        # than the message it goes into); the state's angles in degrees as the log has them
+        deg = np.degrees(a[:, 6:9])
+        deg[:, 2] %= 360.0
+        for ti, lat_i, lon_i, alt_i, x_i, y_i, ok, row, (roll, pitch, heading), leg_i, cross_i, \
+                sep_i, k, d_m, loss_db, snr, rate in zip(
+            t.tolist(), lat.tolist(), lon.tolist(), alt.tolist(), x.tolist(), y.tolist(),
+            finite.tolist(), a.tolist(), deg.tolist(), leg.tolist(), cross.tolist(),
+            separation.tolist(), link.station_index.tolist(), link.distance_m.tolist(),
+            link.pathloss_db.tolist(), link.snr_db.tolist(), link.rate_mbps.tolist(),
+            strict=True,
+        ):  # fmt: skip
+            if self.events:
+                self._write_events(ti)
             if self._last_t_s is not None:
-                self.buffer.step(self._last_rate, ti - self._last_t_s)
-            rate = float(link.rate_mbps[i])
-            if finite[i]:
+                buffer.step(self._last_rate, ti - self._last_t_s)
+            if ok:
                 if self._last_xy is not None:
-                    self.distance_m += math.hypot(x[i] - self._last_xy[0], y[i] - self._last_xy[1])
-                self._last_xy = (float(x[i]), float(y[i]))
+                    self.distance_m += math.hypot(x_i - self._last_xy[0], y_i - self._last_xy[1])
+                self._last_xy = (x_i, y_i)
             self._radio_events(ti, rate, video)
-            log.write_fix(ti, float(lat[i]), float(lon[i]), float(alt[i]))
-            row = a[i]
-            log.write_state(
-                ti,
-                float(x[i]),
-                float(y[i]),
-                float(alt[i]),
-                float(row[4]),
-                float(row[5]),
-                math.degrees(row[6]),
-                math.degrees(row[7]),
-                math.degrees(row[8]) % 360.0,
-                float(row[9]),
-                int(leg[i]) + 1,
-                float(cross[i]),
-                float(separation[i]),
-            )
-            k = int(link.station_index[i])
-            has = k >= 0
-            log.write_link(
-                ti,
-                station_name(self.scenario, k),
-                float(link.distance_m[i]) if has else None,
-                float(link.pathloss_db[i]) if has else None,
-                float(link.snr_db[i]) if has else None,
-                rate,
-                self.buffer.buffer_mb,
-                self.buffer.dropped_mb,
-            )
+            log.write_fix(ti, lat_i, lon_i, alt_i)
+            log.write_state(ti, x_i, y_i, alt_i, row[4], row[5], roll, pitch, heading, row[9],
+                            leg_i + 1, cross_i, sep_i)  # fmt: skip
+            if k >= 0:
+                log.write_link(ti, names[k], d_m, loss_db, snr, rate, buffer.buffer_mb,
+                               buffer.dropped_mb)  # fmt: skip
+            else:
+                log.write_link(ti, None, None, None, None, rate, buffer.buffer_mb,
+                               buffer.dropped_mb)  # fmt: skip
             self._last_t_s = ti
             self._last_rate = rate
         self._write_events(math.inf)

@@ -8,8 +8,9 @@ a reader never sees a half-written file under the final name. Chunks are also cl
 loss) leaves a ``.tmp`` whose finished chunks read back (:func:`logs.reader.read_log` flags it
 ``truncated``).
 
-The flight loop calls this at 10-50 Hz: a message is one ``json.dumps`` of a small dict, with no
-per-message schema validation.
+The flight loop calls this at 10-50 Hz, three messages a sample: the fixed-shape ones (fix,
+state, link) are one ``%``-format each (:class:`_Template`), byte for byte what ``json.dumps``
+writes, with no per-message schema validation; the rest are ``json.dumps`` of a small dict.
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ import contextlib
 import json
 import math
 import os
+import re
 import signal
 import threading
+from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
 from types import FrameType, TracebackType
@@ -81,6 +84,85 @@ def _encode(message: dict[str, Any]) -> bytes:
 # one encoder for every message: json.dumps with options builds a new one per call
 _ENCODER = json.JSONEncoder(separators=(",", ":"), check_circular=False)
 
+# what str() makes of a Python int or a finite float (its repr, which is also json's text of it),
+# or the null a template's caller puts for None
+_NUMBER_TEXT = r"(?:-?[0-9][-+.0-9e]*|null)"
+_STRING_TEXT = r'(?:null|"[^"\\]*(?:\\.[^"\\]*)*")'  # a JSON string, as json encodes one
+
+
+class _Template:
+    """A message of fixed shape as one ``%``-format: the bytes ``json.dumps`` (compact
+    separators) writes for its dict, at a fraction of the cost.
+
+    Made by :meth:`of` from the function that builds the message's dict, so the two cannot
+    drift apart. ``kinds``: per value, ``"number"`` (``str()`` of an int or a finite float is
+    json's text of it) or ``"string"`` (the caller passes it JSON-encoded, :func:`_json_text`).
+    A caller passes ``"null"`` for a None it means. A value whose text is not that (NaN, an
+    infinity, None, any other type) fails the pattern and :meth:`render` returns None: the
+    caller then takes the dict path, which writes nulls for what JSON cannot hold."""
+
+    def __init__(self, format: str, kinds: tuple[str, ...]) -> None:
+        literals = format.split("%s")
+        if len(literals) != len(kinds) + 1:
+            raise ValueError("one kind per %s")
+        slots = {"number": _NUMBER_TEXT, "string": _STRING_TEXT}
+        pattern = re.escape(literals[0].replace("%%", "%"))
+        for kind, literal in zip(kinds, literals[1:], strict=True):
+            pattern += slots[kind] + re.escape(literal.replace("%%", "%"))
+        self.format = format
+        self._pattern = re.compile(pattern)
+
+    @classmethod
+    def of(cls, message: Callable[..., dict[str, Any]], kinds: tuple[str, ...]) -> _Template:
+        """The template of ``message(*values)``: its JSON with a marker string per value."""
+        marks = [f"\x00{i}\x00" for i in range(len(kinds))]
+        text = _ENCODER.encode(message(*marks)).replace("%", "%%")
+        for mark in marks:
+            text = text.replace(_json_text(mark), "%s")
+        return cls(text, kinds)
+
+    def render(self, values: tuple[Any, ...]) -> bytes | None:
+        text = self.format % values
+        return text.encode() if self._pattern.fullmatch(text) else None
+
+
+def _json_text(value: str | None) -> str:
+    """A string value's JSON text, as the encoder writes it (``null`` for None)."""
+    return "null" if value is None else json.encoder.encode_basestring_ascii(value)
+
+
+def _null(value: Any) -> Any:
+    """A nullable number for a :class:`_Template`: ``null`` for None."""
+    return "null" if value is None else value
+
+
+def _fix_message(sec: Any, nsec: Any, lat_deg: Any, lon_deg: Any, alt_m: Any) -> dict[str, Any]:
+    return {
+        "timestamp": {"sec": sec, "nsec": nsec},
+        "frame_id": "aircraft",
+        "latitude": lat_deg,
+        "longitude": lon_deg,
+        "altitude": alt_m,
+        "position_covariance": [0.0] * 9,
+        "position_covariance_type": 0,  # UNKNOWN: the simulator's truth, no estimate
+    }
+
+
+def _fields_message(fields: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
+    """The dict builder of a message whose values are ``fields``, in that order."""
+    return lambda *values: dict(zip(fields, values, strict=True))
+
+
+_STATE_MESSAGE_FIELDS = (*schemas.STATE_FIELDS, "separation_m")
+_state_message = _fields_message(_STATE_MESSAGE_FIELDS)
+_link_message = _fields_message(schemas.LINK_FIELDS)
+_FIX_TEMPLATE = _Template.of(_fix_message, ("number",) * 5)
+_STATE_TEMPLATE = _Template.of(_state_message, ("number",) * len(_STATE_MESSAGE_FIELDS))
+_LINK_TEMPLATE = _Template.of(
+    _link_message,
+    tuple("string" if name == "station" else "number" for name in schemas.LINK_FIELDS),
+)
+
 
 class FlightLogWriter:
     """Write one flight to ``path`` (SPEC.md "Flight log"); use as a context manager.
@@ -105,6 +187,7 @@ class FlightLogWriter:
         self._stream: IO[bytes] | None = None
         self._mcap: Writer | None = None
         self._channels: dict[str, int] = {}
+        self._fix_id = self._state_id = self._link_id = -1  # the 10 Hz channels, once open
         self._sequence: dict[int, int] = {}
         self._last_ns = 0
         self._next_flush_ns = _ns(FLUSH_EVERY_S)
@@ -132,6 +215,9 @@ class FlightLogWriter:
         self._mcap.start(profile="", library=WRITER_NAME)
         for topic in schemas.TOPICS:
             self._channels[topic.name] = self._register(topic)
+        self._fix_id = self._channels[schemas.FIX.name]
+        self._state_id = self._channels[schemas.STATE.name]
+        self._link_id = self._channels[schemas.LINK.name]
         return self
 
     def _register(self, topic: Topic) -> int:
@@ -190,26 +276,14 @@ class FlightLogWriter:
     # -- messages ----------------------------------------------------------------------------
 
     def _write(self, topic: str, log_time_ns: int, message: dict[str, Any]) -> None:
+        self._put(self._channels.get(topic, -1), log_time_ns, _encode(message))
+
+    def _put(self, channel_id: int, log_time_ns: int, data: bytes) -> None:
+        """One encoded message on a channel: every message's way into the file."""
         if self._mcap is None or self._closed:
             raise LogError(f"{self.path}: the log is not open (use FlightLogWriter as `with`)")
-        self._add(self._channels[topic], log_time_ns, message)
-        self._maybe_flush(log_time_ns)
-
-    def _maybe_flush(self, log_time_ns: int) -> None:
-        if log_time_ns >= self._next_flush_ns:
-            assert self._mcap is not None
-            self._guard.hold()
-            try:
-                self._mcap.flush()
-            finally:
-                self._guard.done()
-            self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
-
-    def _add(self, channel_id: int, log_time_ns: int, message: dict[str, Any]) -> None:
-        assert self._mcap is not None
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
-        data = _encode(message)
         self._guard.hold()
         try:
             self._mcap.add_message(channel_id, log_time_ns, data, log_time_ns, seq)
@@ -217,6 +291,17 @@ class FlightLogWriter:
             self._guard.done()
         if log_time_ns > self._last_ns:
             self._last_ns = log_time_ns
+        if log_time_ns >= self._next_flush_ns:
+            self._flush(log_time_ns)
+
+    def _flush(self, log_time_ns: int) -> None:
+        assert self._mcap is not None
+        self._guard.hold()
+        try:
+            self._mcap.flush()
+        finally:
+            self._guard.done()
+        self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
 
     def write_scenario(self, scenario_dict: dict[str, Any]) -> None:
         """``/scenario`` at t = 0: the resolved scenario, ``Scenario.to_dict()``; one the reader
@@ -235,19 +320,9 @@ class FlightLogWriter:
     def write_fix(self, t_s: float, lat_deg: float, lon_deg: float, alt_m: float) -> None:
         """``/aircraft/fix``: WGS84 position for Foxglove's Map panel; altitude above MSL."""
         ns = _ns(t_s)
-        self._write(
-            schemas.FIX.name,
-            ns,
-            {
-                "timestamp": _stamp(ns),
-                "frame_id": "aircraft",
-                "latitude": lat_deg,
-                "longitude": lon_deg,
-                "altitude": alt_m,
-                "position_covariance": [0.0] * 9,
-                "position_covariance_type": 0,  # UNKNOWN: the simulator's truth, no estimate
-            },
-        )
+        sec, nsec = divmod(ns, 1_000_000_000)
+        values = (sec, nsec, lat_deg, lon_deg, alt_m)
+        self._put(self._fix_id, ns, _FIX_TEMPLATE.render(values) or _encode(_fix_message(*values)))
 
     def write_state(
         self,
@@ -271,25 +346,10 @@ class FlightLogWriter:
         Plot panel, which cannot compute a distance to the line; the checker recomputes it and
         never reads this field.
         """
-        self._write(
-            schemas.STATE.name,
-            _ns(t_s),
-            {
-                "t_s": t_s,
-                "x_m": x_m,
-                "y_m": y_m,
-                "alt_m": alt_m,
-                "airspeed_mps": airspeed_mps,
-                "groundspeed_mps": groundspeed_mps,
-                "roll_deg": roll_deg,
-                "pitch_deg": pitch_deg,
-                "heading_deg": heading_deg,
-                "throttle": throttle,
-                "waypoint": waypoint,
-                "crosstrack_m": crosstrack_m,
-                "separation_m": separation_m,
-            },
-        )
+        values = (t_s, x_m, y_m, alt_m, airspeed_mps, groundspeed_mps, roll_deg, pitch_deg,
+                  heading_deg, throttle, waypoint, crosstrack_m, separation_m)  # fmt: skip
+        data = _STATE_TEMPLATE.render((*values[:-1], _null(separation_m)))
+        self._put(self._state_id, _ns(t_s), data or _encode(_state_message(*values)))
 
     def write_link(
         self,
@@ -303,20 +363,11 @@ class FlightLogWriter:
         dropped_mb: float,
     ) -> None:
         """``/link``: serving station (None: none in range), link budget, buffer state."""
-        self._write(
-            schemas.LINK.name,
-            _ns(t_s),
-            {
-                "t_s": t_s,
-                "station": station,
-                "distance_m": distance_m,
-                "pathloss_db": pathloss_db,
-                "snr_db": snr_db,
-                "rate_mbps": rate_mbps,
-                "buffer_mb": buffer_mb,
-                "dropped_mb": dropped_mb,
-            },
-        )
+        values = (t_s, station, distance_m, pathloss_db, snr_db, rate_mbps, buffer_mb, dropped_mb)
+        data = _LINK_TEMPLATE.render((t_s, _json_text(station), _null(distance_m),
+                                      _null(pathloss_db), _null(snr_db), rate_mbps, buffer_mb,
+                                      dropped_mb))  # fmt: skip
+        self._put(self._link_id, _ns(t_s), data or _encode(_link_message(*values)))
 
     def write_event(self, t_s: float, level: EventLevel, message: str) -> None:
         """``/events`` (foxglove.Log). A loss of control should say "loss of control" in

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import math
 
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from logs import FlightLogWriter, read_log
+from logs.schemas import LINK_FIELDS, STATE_FIELDS
 from scenarios import load_scenario, resolve_scenario
 
 
@@ -33,3 +37,62 @@ def test_state_separation_is_the_callers_and_written_at_once(tmp_path) -> None:
         "/aircraft/state",
         "/aircraft/state",
     ]
+
+
+_NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(10**20), max_value=10**20),
+    st.sampled_from([0.0, -0.0, 1e16, 1e-7, 123456789.0, 0.1, -1e300]),
+)
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    states=st.lists(
+        st.tuples(*[_NUMBERS] * 11, st.one_of(st.none(), _NUMBERS)), min_size=1, max_size=20
+    ),
+    links=st.lists(
+        st.tuples(
+            st.one_of(st.none(), st.text(max_size=12)),
+            *[st.one_of(st.none(), _NUMBERS)] * 3,
+            *[_NUMBERS] * 3,
+        ),
+        min_size=1,
+        max_size=20,
+    ),
+    fixes=st.lists(st.tuples(*[_NUMBERS] * 3), min_size=1, max_size=20),
+)
+def test_messages_are_what_json_dumps_writes_of_their_fields(
+    tmp_path, states: list, links: list, fixes: list
+) -> None:
+    # the writer formats its 10 Hz messages itself: byte for byte json.dumps's, non-finite
+    # numbers as null, whatever the values
+    path = tmp_path / "j.mcap"
+    expected = []
+    with FlightLogWriter(path) as log:
+        for i, values in enumerate(states):
+            log.write_state(float(i), *values)
+            expected.append(
+                dict(zip((*STATE_FIELDS, "separation_m"), (float(i), *values), strict=True))
+            )
+        for i, values in enumerate(links):
+            log.write_link(float(i), *values)
+            expected.append(dict(zip(LINK_FIELDS, (float(i), *values), strict=True)))
+        for i, (lat, lon, alt) in enumerate(fixes):
+            log.write_fix(float(i), lat, lon, alt)
+            stamp = {"sec": i, "nsec": 0}
+            expected.append({"timestamp": stamp, "frame_id": "aircraft", "latitude": lat,
+                             "longitude": lon, "altitude": alt,
+                             "position_covariance": [0.0] * 9,
+                             "position_covariance_type": 0})  # fmt: skip
+    with open(path, "rb") as f:
+        got = [m.data for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+
+    def finite(v):
+        if isinstance(v, dict):
+            return {k: finite(x) for k, x in v.items()}
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    assert got == [json.dumps(finite(e), separators=(",", ":")).encode() for e in expected]
