@@ -9,7 +9,10 @@ robin (one run of each per round), so a change in the machine's load touches eve
 alike; the medians' differences from the baseline are the figures that matter.
 
 Then where ``fitl check``'s time goes: each third-party package it imports, timed alone in a
-fresh interpreter (median), and the in-process read and check of the same log.
+fresh interpreter (median; pandas too, which it no longer imports: ``FlightLog.frames`` loads
+it on first use), and the in-process read and check of the same log. The machine's load
+average is recorded before and after: on a shared machine every figure grows with it, the
+ratios to ``python -c pass`` much less.
 """
 
 from __future__ import annotations
@@ -33,9 +36,10 @@ from bench._common import best_time_s, emit  # noqa: E402
 HELP_ABOVE_S = 0.3
 REFUSAL_S = 0.5
 CHECK_S = 1.0
-# what `fitl check` imports beyond the standard library, each timed alone
-CHECK_IMPORTS = ("numpy", "pandas", "shapely", "pyproj", "mcap.stream_reader", "zstandard")
-HEAVY = ("numba", "plotly", "jsbsim")  # what `fitl check` must not import
+# what `fitl check` imports beyond the standard library, each timed alone; and pandas, which
+# it must not import (the checks read numpy columns)
+CHECK_IMPORTS = ("numpy", "shapely", "pyproj", "msgspec", "mcap.records", "zstandard", "pandas")
+HEAVY = ("numba", "plotly", "jsbsim", "pandas")  # what none of these commands may import
 
 
 def _fitl() -> list[str]:
@@ -87,6 +91,7 @@ def _verdict(value_s: float, target_s: float, what: str) -> str:
 
 
 def run(rounds: int) -> list[str]:
+    load_before = os.getloadavg()[0]
     fitl = _fitl()
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "flight.mcap"
@@ -114,7 +119,8 @@ def run(rounds: int) -> list[str]:
         from logs import check_log, read_log
 
         read_s = best_time_s(lambda: read_log(log), 3)
-        check_s = best_time_s(lambda: check_log(read_log(log)), 3) - read_s
+        flight = read_log(log)
+        check_s = best_time_s(lambda: check_log(flight), 3)
 
     base = medians["python -c pass"]
     refusal = max(medians["fitl run BAD.toml"], medians["fitl check GARBAGE.mcap"])
@@ -125,19 +131,22 @@ def run(rounds: int) -> list[str]:
     }
     lines = [
         f"# bench/startup.py  python {platform.python_version()}  {platform.machine()}"
-        f"  {os.cpu_count()} cpus (shared; load {os.getloadavg()[0]:.1f});"
-        f" median of {rounds} rounds",
+        f"  {os.cpu_count()} cpus (shared; load average {load_before:.1f} before,"
+        f" {os.getloadavg()[0]:.1f} after); median of {rounds} rounds",
         f"# 1h.mcap: a synthetic one-hour 10 Hz flight on powerline ({samples} samples)",
-        f"{'command':<26}{'median':>8}  {'above python':>12}  verdict",
+        f"{'command':<26}{'median':>8}  {'above python':>12}  {'x python':>8}  verdict",
     ]
     for name, median in medians.items():
-        row = f"{name:<26}{median:7.3f}s  {median - base:+11.3f}s  {verdicts.get(name, '')}"
+        row = (
+            f"{name:<26}{median:7.3f}s  {median - base:+11.3f}s  {median / base:7.1f}x"
+            f"  {verdicts.get(name, '')}"
+        )
         lines.append(row.rstrip())
     found = "; ".join(f"{name}: {', '.join(mods) or 'none'}" for name, mods in heavy.items())
     lines += [
         f"# {', '.join(HEAVY)} imported by each command (none wanted): {found}",
         "# what `fitl check` imports, each alone in a fresh python, median above python -c pass"
-        " (they overlap: numpy is inside pandas and shapely)",
+        " (they overlap: numpy is inside shapely and pandas)",
     ]
     lines += [f"import {module:<22}{median - base:+7.3f}s" for module, median in imports.items()]
     lines.append(f"in process: read_log {read_s:.3f} s, check_log {check_s:.3f} s (best of 3)")
