@@ -463,3 +463,34 @@ def test_what_the_fast_decoding_refuses_is_left_to_the_json_one():
         assert fastdecode.columns(schemas.LINK.name, [json.dumps(bad).encode()]) is None
     assert fastdecode.columns(schemas.LINK.name, [b'{"t_s": NaN}']) is None
     assert fastdecode.columns(schemas.LINK.name, [json.dumps(good).encode()]) is not None
+
+
+def test_the_frames_of_the_columns_are_those_of_the_json_path(tmp_path, scenario, flight):
+    """``FlightLog.frames`` is made from the numpy columns the checks read; every column of it
+    is what decoding each message with ``json`` and typing it as SPEC.md says gives (the
+    reader's JSON path, which pandas users had before the columns)."""
+    import pandas as pd
+    from mcap.reader import make_reader
+
+    from logs.frames import typed_frame
+
+    path = tmp_path / "flight.mcap"
+    write_flight(path, scenario, flight)
+    log = read_log(path)
+    bodies: dict[str, list[tuple[int, dict]]] = {}
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            bodies.setdefault(channel.topic, []).append(
+                (message.log_time, json.loads(message.data))
+            )
+    compared = 0
+    for topic, frame in log.frames.items():
+        msgs = sorted(bodies[topic], key=lambda m: m[0])
+        t_s = np.array([m[0] for m in msgs], dtype=np.uint64) / 1e9
+        slow = typed_frame(topic, t_s, [m[1] for m in msgs], check=str(path))
+        assert len(frame) == len(slow) > 1, topic
+        for name in frame.columns:
+            pd.testing.assert_series_equal(frame[name], slow[name], check_names=False)
+            compared += 1
+    assert set(log.frames) == {"/aircraft/fix", "/aircraft/state", "/link", "/events"}
+    assert compared >= 3 + 13 + 8 + 4  # fix, state (with separation_m), link, events
