@@ -123,10 +123,11 @@ class _Walk:
         """Walk the records in ``data[start:end]``; None, or why the walk had to stop there.
 
         The hot loop of the reader: a message's record header and fixed fields are one
-        unpack, and each channel's appends are looked up once per message."""
+        unpack, each channel's appends are looked up once per message, and the opcodes are
+        plain ints (comparing an int with an IntEnum member is several times slower)."""
         unpack_message, unpack_record = _RECORD_AND_MESSAGE.unpack_from, _RECORD.unpack_from
         sinks = self.sinks
-        message, head = Opcode.MESSAGE, _RECORD.size + _MESSAGE.size
+        message, head, shortest = int(Opcode.MESSAGE), _RECORD.size + _MESSAGE.size, _MESSAGE.size
         count, orphans = 0, 0
         pos = start
         problem = None
@@ -143,7 +144,7 @@ class _Walk:
                 problem = f"{where}: the record at byte {pos} runs past the end ({length} bytes)"
                 break
             if op == message:
-                if length < _MESSAGE.size:
+                if length < shortest:
                     problem = f"{where}: the message at byte {pos} is too short"
                     break
                 count += 1
@@ -151,9 +152,10 @@ class _Walk:
                 if sink is None:
                     orphans += 1
                 else:
-                    sink[0](log_time)
-                    if sink[1] is not None:
-                        sink[1](bytes(data[pos + head : nxt]))
+                    add_time, add_payload = sink
+                    add_time(log_time)
+                    if add_payload is not None:
+                        add_payload(data[pos + head : nxt])  # bytes: a slice of bytes or mmap
             elif op == Opcode.CHANNEL:
                 self.channel(Channel.read(_stream(data, pos + 9, nxt)))
             elif op == Opcode.SCHEMA:
