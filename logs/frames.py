@@ -3,8 +3,8 @@
 pandas is imported here only: ``fitl check`` of a log the fast decoder takes never loads it.
 A frame is indexed by log time in seconds (``log_time_s``), with SPEC.md's columns typed and
 present. The reader's JSON path (messages :mod:`logs.fastdecode` does not take, ``/events``
-that are not plain) goes through :func:`checked_frame`, which names the field and the log time
-of the first value that does not fit SPEC.md.
+that are not plain) goes through :func:`typed_frame` with ``check``, which names the field
+and the log time of the first value that does not fit SPEC.md.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 from . import schemas
 from .columns import Columns
 from .errors import LogError
-from .reader import TIME_INDEX, at_text
+from .reader import REQUIRED_FIELDS, TIME_INDEX, at_text
 
 _NUMERIC_STATE = tuple(f for f in schemas.STATE_FIELDS if f != "waypoint")
 _NUMERIC_LINK = tuple(f for f in schemas.LINK_FIELDS if f != "station")
@@ -32,10 +32,6 @@ _NUMERIC_LINK = tuple(f for f in schemas.LINK_FIELDS if f != "station")
 _NULLABLE = {
     schemas.STATE.name: frozenset(schemas.STATE_FIELDS) - {"t_s"},
     schemas.LINK.name: frozenset({"station", "distance_m", "pathloss_db", "snr_db"}),
-}
-REQUIRED_FIELDS = {
-    schemas.STATE.name: schemas.STATE_FIELDS,
-    schemas.LINK.name: schemas.LINK_FIELDS,
 }
 _STRING_FIELDS = frozenset({"station"})
 

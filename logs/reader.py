@@ -40,7 +40,8 @@ if TYPE_CHECKING:
 
 TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
 
-_REQUIRED_FIELDS = {
+# the topics whose messages must each hold every SPEC.md field (else LogError)
+REQUIRED_FIELDS = {
     schemas.STATE.name: schemas.STATE_FIELDS,
     schemas.LINK.name: schemas.LINK_FIELDS,
 }
@@ -141,7 +142,7 @@ def read_log(path: str | Path) -> FlightLog:
 
     tables = {topic: Columns(_seconds(times), columns) for topic, (times, columns) in fast.items()}
     for topic, msgs in raw.items():
-        if topic in _REQUIRED_FIELDS:
+        if topic in REQUIRED_FIELDS:
             _require_fields(label, topic, msgs)
         bodies = [m[1] if isinstance(m[1], dict) else {"value": m[1]} for m in msgs]
         tables[topic] = _json_columns(label, topic, _seconds([m[0] for m in msgs]), bodies)
@@ -196,7 +197,7 @@ def _spec_topics(
             continue
         decoded = _decode_json(payloads)
         # an undecodable message of a topic the checker needs stays in, to be refused there
-        keep_bad = topic in _REQUIRED_FIELDS or topic == schemas.SCENARIO.name
+        keep_bad = topic in REQUIRED_FIELDS or topic == schemas.SCENARIO.name
         pairs = zip(times, decoded, strict=True)
         raw[topic] = [(t, body) for t, body in pairs if keep_bad or body is not _BAD]
     return raw, fast
@@ -233,13 +234,13 @@ def at_text(time_s: float) -> str:
 
 def _require_fields(label: str, topic: str, msgs: list[tuple[int, Any]]) -> None:
     """Every message of ``topic`` is a JSON object with every SPEC.md field, or LogError."""
-    need = frozenset(_REQUIRED_FIELDS[topic])
+    need = frozenset(REQUIRED_FIELDS[topic])
     for t_ns, body in msgs:
         if not isinstance(body, dict):
             what = "not valid JSON" if body is _BAD else "not a JSON object"
             raise LogError(f"{label}: {topic}: {what} {at_text(t_ns / 1e9)}")
         if not need <= body.keys():
-            missing = ", ".join(f for f in _REQUIRED_FIELDS[topic] if f not in body)
+            missing = ", ".join(f for f in REQUIRED_FIELDS[topic] if f not in body)
             raise LogError(f"{label}: {topic}: field {missing} missing {at_text(t_ns / 1e9)}")
 
 

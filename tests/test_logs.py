@@ -494,3 +494,22 @@ def test_the_frames_of_the_columns_are_those_of_the_json_path(tmp_path, scenario
             compared += 1
     assert set(log.frames) == {"/aircraft/fix", "/aircraft/state", "/link", "/events"}
     assert compared >= 3 + 13 + 8 + 4  # fix, state (with separation_m), link, events
+
+
+def test_events_that_are_not_plain_take_the_pandas_path_and_read_alike():
+    """fitl's own /events (int level, string texts) become columns without pandas; a foreign
+    writer's float or string level, or a null text, goes through pandas' coercion, and both
+    give the checks the same columns."""
+    from logs.reader import _json_columns, _plain_events
+
+    t = np.array([1.0, 2.0, 3.0])
+    plain = [{"level": 5, "message": "engine out"}, {"level": 2, "name": "x"}, {}]
+    foreign = [{"level": 5.0, "message": "engine out"}, {"level": "2", "name": "x"},
+               {"message": None}]  # fmt: skip
+    assert _plain_events(t, plain) is not None
+    assert _plain_events(t, foreign) is None  # the fallback fires
+    a, b = (_json_columns("log", "/events", t, bodies) for bodies in (plain, foreign))
+    assert a["level"].tolist() == b["level"].tolist() == [5, 2, 0]
+    assert a["message"].tolist() == b["message"].tolist() == ["engine out", "", ""]
+    assert a["name"].tolist() == b["name"].tolist() == ["", "x", ""]
+    assert a["t_s"].tolist() == b["t_s"].tolist() == t.tolist()
