@@ -306,6 +306,11 @@ class Autopilot:
         return self._energy.pitch_dem_rad
 
     @property
+    def commands(self) -> tuple[float, float, float, float]:
+        """(aileron, elevator, rudder, throttle) to hold until the next update."""
+        return self._roll.aileron, self._pitch.elevator, self._yaw.rudder, self._energy.throttle
+
+    @property
     def aileron(self) -> float:
         return self._roll.aileron
 

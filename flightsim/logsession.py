@@ -322,10 +322,9 @@ class ChildLog:
         self._proc.start()
         child.close()
         self._broken = False
-        status, value = self._recv()
-        if status == "error":
-            self._proc.join()
-            raise value
+        # the child opens the log while the flight starts (its "ok" or error is read at the
+        # first batch, or at the end): opening takes a few tens of milliseconds
+        self._opened = False
 
     def _recv(self) -> tuple[str, Any]:
         try:
@@ -333,10 +332,22 @@ class ChildLog:
         except EOFError:
             return "error", FlightError("the log writer process died")
 
+    def _check_open(self, *, wait: bool) -> None:
+        """Raise the child's error if opening the log failed; ``wait``: for its answer."""
+        if self._opened or not (wait or self._conn.poll()):
+            return
+        status, value = self._recv()
+        self._opened = True  # the answer is in
+        if status == "error":
+            self._broken = True
+            self._proc.join()
+            raise value
+
     def open(self) -> None:
-        pass  # opened by the child before the constructor returns
+        pass  # the child opens it as it starts
 
     def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
+        self._check_open(wait=False)
         if not self._broken:
             try:
                 self._conn.send(("write", samples, events))
@@ -344,6 +355,7 @@ class ChildLog:
                 self._broken = True  # the child failed; finish() will say why
 
     def finish(self, t_end_s: float, level: EventLevel, outcome: str) -> tuple[float, float, float]:
+        self._check_open(wait=True)
         if not self._broken:
             with contextlib.suppress(OSError):
                 self._conn.send(("finish", t_end_s, level, outcome))

@@ -30,7 +30,7 @@ from scenarios.errors import ScenarioError
 from scenarios.frame import local_to_lonlat
 from scenarios.model import Scenario
 
-from .autopilot import Autopilot, AutopilotGains, Trim
+from .autopilot import Autopilot, AutopilotGains, NavState, Trim
 from .envelope import Envelope, envelope_and_simulator
 from .errors import EnvelopeError, FlightError
 from .guidance import check_waypoints
@@ -193,6 +193,7 @@ class _Flight:
         self.rate_hz = sim.rate_hz
         self.log_rate_hz = flown.sim.log_rate_hz
         self.steps_per_guidance = max(1, round(sim.rate_hz / ap.gains.guidance_hz))
+        self.guidance_dt_s = self.steps_per_guidance / self.rate_hz
         self.frame = LocalLinearization(flown.origin)
         self.goal = len(wp) - 1
         # the checker's test of a complete flight (its `incomplete` rule), horizontal metres
@@ -246,9 +247,12 @@ class _Flight:
         why, self.stall_since_s = loss_of_control(s, t_s, self.limits, self.stall_since_s)
         if why is None:
             return False
+        self._end_lost(why, t_s)
+        return True
+
+    def _end_lost(self, why: str, t_s: float) -> None:
         self.end, self.reason = FlightEnd.LOSS_OF_CONTROL, why
         self.events.append((t_s, EventLevel.ERROR, f"loss of control: {why}"))
-        return True
 
     def _along_route_m(self) -> float:
         done_m = self.leg_start_m[self.ap.leg] + max(0.0, self.ap.along_track_m)
@@ -258,14 +262,37 @@ class _Flight:
         """One guidance update at ``step``: True if the flight ends there."""
         s = self.s = self.sim.state()
         t_s = step / self.rate_hz
-        if self._lost_control(s, t_s):
+        why, self.stall_since_s = loss_of_control(s, t_s, self.limits, self.stall_since_s)
+        if why is not None:
+            self._end_lost(why, t_s)
             return True
         ap = self.ap
         nav = self.frame.nav_state(s)
-        ap.update(nav, self.steps_per_guidance / self.rate_hz)
-        reached = ap.reached_waypoint
-        if reached is not None:
-            self.events.append((t_s, EventLevel.INFO, f"waypoint {reached} reached"))
+        ap.update(nav, self.guidance_dt_s)
+        if ap.waypoint_reached and self._reached(ap, nav, t_s):
+            return True
+        if t_s >= self.time_limit_s:
+            self.end = FlightEnd.TIME_LIMIT
+            self.reason = (
+                f"time limit {self.time_limit_s:.0f} s ({TIME_LIMIT_FACTOR:g} times the expected "
+                f"duration in this wind): the goal was not reached "
+                f"({self._along_route_m() / 1000:.2f} of {self.route_m / 1000:.2f} km along "
+                "the route)"
+            )
+            self.warnings.append(f"flight unfinished: {self.reason}")
+            return True
+        self.sim.command(*ap.commands)
+        if self.progress is not None:
+            now = time.perf_counter()
+            if now >= self.next_progress_wall_s:
+                self.next_progress_wall_s = now + PROGRESS_EVERY_S
+                self.progress(self._along_route_m() / self.route_m)
+        return False
+
+    def _reached(self, ap: Autopilot, nav: NavState, t_s: float) -> bool:
+        """The update at ``t_s`` reached a waypoint: its event; True if the route ends there
+        (the route is only ever done on such an update)."""
+        self.events.append((t_s, EventLevel.INFO, f"waypoint {ap.reached_waypoint} reached"))
         if ap.route_done:
             gap_m = math.hypot(nav.x_m - self.goal_xy[0], nav.y_m - self.goal_xy[1])
             if gap_m <= self.goal_radius_m:
@@ -279,22 +306,6 @@ class _Flight:
                 )
                 self.warnings.append(f"goal missed: {self.reason}")
             return True
-        if t_s >= self.time_limit_s:
-            self.end = FlightEnd.TIME_LIMIT
-            self.reason = (
-                f"time limit {self.time_limit_s:.0f} s ({TIME_LIMIT_FACTOR:g} times the expected "
-                f"duration in this wind): the goal was not reached "
-                f"({self._along_route_m() / 1000:.2f} of {self.route_m / 1000:.2f} km along "
-                "the route)"
-            )
-            self.warnings.append(f"flight unfinished: {self.reason}")
-            return True
-        self.sim.command(ap.aileron, ap.elevator, ap.rudder, ap.throttle)
-        if self.progress is not None:
-            now = time.perf_counter()
-            if now >= self.next_progress_wall_s:
-                self.next_progress_wall_s = now + PROGRESS_EVERY_S
-                self.progress(self._along_route_m() / self.route_m)
         return False
 
     def _sample(self, step: int, guided: bool) -> bool:

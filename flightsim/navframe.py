@@ -9,6 +9,7 @@ from scenarios.frame import lonlat_to_local
 from .autopilot import NavState
 from .sim import AircraftState
 
+_new_tuple = tuple.__new__
 _WGS84_A_M = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
 
@@ -75,5 +76,7 @@ class LocalLinearization:
         """What the autopilot sees of JSBSim state ``s``: local position and velocity, climb
         rate up, and the air data and attitude as they are."""
         x, y, vx, vy = self.nav(s)
-        return NavState(x, y, vx, vy, s.alt_m, -s.v_down_mps, s.airspeed_mps, s.roll_rad,
-                        s.pitch_rad, s.p_radps, s.q_radps, s.r_radps, s.beta_rad)  # fmt: skip
+        # tuple.__new__ directly, as Simulator.state does: this runs at the guidance rate
+        return _new_tuple(NavState, (x, y, vx, vy, s.alt_m, -s.v_down_mps, s.airspeed_mps,
+                                     s.roll_rad, s.pitch_rad, s.p_radps, s.q_radps, s.r_radps,
+                                     s.beta_rad))  # fmt: skip

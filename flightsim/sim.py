@@ -213,6 +213,8 @@ class AircraftState(NamedTuple):
     on_ground: bool
 
 
+_new_tuple = tuple.__new__
+
 _STATE_PROPS = (
     Prop.SIM_TIME_S,
     Prop.LAT_RAD,
@@ -397,25 +399,29 @@ class Simulator:
         t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta, wow = [
             get() for get in self._getters
         ]
-        return AircraftState(
-            t,
-            lat,
-            lon,
-            alt * FT_M,
-            agl * FT_M,
-            vt * FT_M,
-            vn * FT_M,
-            ve * FT_M,
-            vd * FT_M,
-            phi,
-            theta,
-            psi,
-            p,
-            q,
-            r,
-            alpha,
-            beta,
-            wow > 0.5,
+        # tuple.__new__ directly: a NamedTuple's own __new__ is a Python function (10 Hz)
+        return _new_tuple(
+            AircraftState,
+            (
+                t,
+                lat,
+                lon,
+                alt * FT_M,
+                agl * FT_M,
+                vt * FT_M,
+                vn * FT_M,
+                ve * FT_M,
+                vd * FT_M,
+                phi,
+                theta,
+                psi,
+                p,
+                q,
+                r,
+                alpha,
+                beta,
+                wow > 0.5,
+            ),
         )
 
     def airframe(self) -> Airframe:
