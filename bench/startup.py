@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import shutil
 import statistics
 import subprocess
@@ -48,23 +49,36 @@ def _fitl() -> list[str]:
     return [found] if found else [sys.executable, "-m", "fitl"]
 
 
-def _run_s(argv: list[str], expect: int) -> float:
-    t0 = time.perf_counter()
+def _cpu_children_s() -> float:
+    used = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return used.ru_utime + used.ru_stime
+
+
+def _run_s(argv: list[str], expect: int) -> tuple[float, float]:
+    """(wall, cpu) seconds of one run: cpu (user + system, the system's own accounting of the
+    finished child) waits less on a busy machine's other processes than the wall clock."""
+    cpu0, t0 = _cpu_children_s(), time.perf_counter()
     done = subprocess.run(argv, capture_output=True, timeout=120)
-    elapsed = time.perf_counter() - t0
+    elapsed, cpu = time.perf_counter() - t0, _cpu_children_s() - cpu0
     if done.returncode != expect:
         raise SystemExit(f"{argv}: exit {done.returncode}, expected {expect}: {done.stderr!r}")
-    return elapsed
+    return elapsed, cpu
 
 
-def _medians_s(commands: dict[str, tuple[list[str], int]], rounds: int) -> dict[str, float]:
-    times: dict[str, list[float]] = {name: [] for name in commands}
+def _medians_s(
+    commands: dict[str, tuple[list[str], int]], rounds: int
+) -> dict[str, tuple[float, float]]:
+    """Each command's median (wall, cpu) seconds over ``rounds`` round-robin runs."""
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in commands}
     for argv, expect in commands.values():  # warm-up: file caches, numba's on-disk cache
         _run_s(argv, expect)
     for _ in range(rounds):
         for name, (argv, expect) in commands.items():
             times[name].append(_run_s(argv, expect))
-    return {name: statistics.median(t) for name, t in times.items()}
+    return {
+        name: (statistics.median(w for w, _ in t), statistics.median(c for _, c in t))
+        for name, t in times.items()
+    }
 
 
 def _one_hour_log(path: Path) -> int:
@@ -107,15 +121,19 @@ def run(rounds: int) -> list[str]:
             "fitl check GARBAGE.mcap": ([*fitl, "check", str(garbage)], 2),
             "fitl check 1h.mcap": ([*fitl, "check", str(log)], 0),
         }
-        medians = _medians_s(commands, rounds)
+        timed = _medians_s(commands, rounds)
+        medians = {name: wall for name, (wall, _) in timed.items()}
         heavy = {
             name: _heavy_imported(argv[len(fitl) :])
             for name, (argv, _) in commands.items()
             if name.startswith("fitl")
         }
-        imports = _medians_s(
-            {m: ([sys.executable, "-c", f"import {m}"], 0) for m in CHECK_IMPORTS}, rounds
-        )
+        imports = {
+            m: wall
+            for m, (wall, _) in _medians_s(
+                {m: ([sys.executable, "-c", f"import {m}"], 0) for m in CHECK_IMPORTS}, rounds
+            ).items()
+        }
         from logs import check_log, read_log
 
         read_s = best_time_s(lambda: read_log(log), 3)
@@ -134,12 +152,14 @@ def run(rounds: int) -> list[str]:
         f"  {os.cpu_count()} cpus (shared; load average {load_before:.1f} before,"
         f" {os.getloadavg()[0]:.1f} after); median of {rounds} rounds",
         f"# 1h.mcap: a synthetic one-hour 10 Hz flight on powerline ({samples} samples)",
-        f"{'command':<26}{'median':>8}  {'above python':>12}  {'x python':>8}  verdict",
+        "# median wall seconds, above python -c pass, and its ratio; median cpu seconds"
+        " (user + system of the child)",
+        f"{'command':<26}{'median':>8}  {'above python':>12}  {'x python':>8}  {'cpu':>7}  verdict",
     ]
     for name, median in medians.items():
         row = (
             f"{name:<26}{median:7.3f}s  {median - base:+11.3f}s  {median / base:7.1f}x"
-            f"  {verdicts.get(name, '')}"
+            f"  {timed[name][1]:6.3f}s  {verdicts.get(name, '')}"
         )
         lines.append(row.rstrip())
     found = "; ".join(f"{name}: {', '.join(mods) or 'none'}" for name, mods in heavy.items())
