@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -48,7 +47,7 @@ class Columns:
                 raise ValueError(f"Columns: {name} has {len(values)} values, not {n}")
         if self.records is not None and len(self.records) != n:
             raise ValueError(f"Columns: {len(self.records)} records for {n} log times")
-        object.__setattr__(self, "fields", MappingProxyType(dict(self.fields)))
+        object.__setattr__(self, "fields", dict(self.fields))  # the caller's dict is not held
 
     def __len__(self) -> int:
         return len(self.log_time_s)

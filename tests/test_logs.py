@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import re
 import signal
 import subprocess
@@ -493,6 +494,8 @@ def test_the_frames_of_the_columns_are_those_of_the_json_path(tmp_path, scenario
             pd.testing.assert_series_equal(frame[name], slow[name], check_names=False)
             compared += 1
     assert set(log.frames) == {"/aircraft/fix", "/aircraft/state", "/link", "/events"}
+    again = pickle.loads(pickle.dumps(log))  # a log crosses processes as it did with frames
+    assert again.table("/link")["station"].tolist() == log.table("/link")["station"].tolist()
     assert compared >= 3 + 13 + 8 + 4  # fix, state (with separation_m), link, events
 
 
