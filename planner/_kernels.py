@@ -25,13 +25,24 @@ STRAIGHT_RAD = 1e-9
 
 
 @njit(cache=True)
+def _y_at(x: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """The segment a-b's y at ``x``; exactly an end's y at that end's x. Interpolated there, it
+    could round across TOUCH_EPS differently on a-b and on a piece of it ending at b, so the
+    fast line of sight and the exact sweep disagreed (hypothesis found it)."""
+    if x == ax:
+        return ay
+    if x == bx:
+        return by
+    return ay + (x - ax) / (bx - ax) * (by - ay)
+
+
+@njit(cache=True)
 def segment_clear(free: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
     """True if the segment a-b touches only free cells (closed squares; corners count)."""
     ny, nx = free.shape
     xmin = min(ax, bx)
     xmax = max(ax, bx)
     dx = bx - ax
-    dy = by - ay
     i0 = math.ceil(xmin - TOUCH_EPS) - 1
     i1 = math.floor(xmax + TOUCH_EPS)
     for i in range(i0, i1 + 1):
@@ -45,8 +56,8 @@ def segment_clear(free: np.ndarray, ax: float, ay: float, bx: float, by: float) 
             ylo = min(ay, by)
             yhi = max(ay, by)
         else:
-            ya = ay + (lo - ax) / dx * dy
-            yb = ay + (hi - ax) / dx * dy
+            ya = _y_at(lo, ax, ay, bx, by)
+            yb = _y_at(hi, ax, ay, bx, by)
             ylo = min(ya, yb)
             yhi = max(ya, yb)
         j0 = math.ceil(ylo - TOUCH_EPS) - 1

@@ -68,6 +68,8 @@ def test_turn_angle_is_the_heading_change() -> None:
 )
 # b within TOUCH_EPS of the raster's edge: a + 1.0 * (b - a) rounded past it (hypothesis found it)
 @example(seed=0, density=0.0, ax=2.0, ay=9.0, bx=1e-9, by=1.0)
+# b within TOUCH_EPS of the raster's edge: y interpolated at b's column rounded across it
+@example(seed=0, density=0.0, ax=9.0, ay=2.0, bx=1.0, by=1e-9)
 def test_fast_line_of_sight_agrees_with_the_exact_sweep(seed, density, ax, ay, bx, by) -> None:
     rng = np.random.default_rng(seed)
     free = (rng.random((40, 60)) >= density).astype(np.uint8)
