@@ -10,11 +10,15 @@ from hypothesis import settings
 
 pytest_plugins = ["pytester"]  # the pytest plugin is tested the way pytest tests its own
 
-# CI gates a landing: there the property tests draw the same examples every run, so a red CI
-# is a reproducible finding, never luck. Locally they keep exploring new examples.
-settings.register_profile("ci", derandomize=True, deadline=None)
-if os.environ.get("CI"):
-    settings.load_profile("ci")
+# Property tests take their number of examples from the profile, not from their decorators
+# (a test fixes its own only where its sample is the point):
+# - "dev", the default: 20 examples each, new ones every run, so that `pytest -m "not slow"`
+#   stays quick and still explores over many runs;
+# - "ci" (`--hypothesis-profile=ci`, as .ci/run passes it, or CI set in the environment): 200
+#   examples each, the same ones every run, so a red CI is a reproducible finding, never luck.
+settings.register_profile("dev", max_examples=20, deadline=None)
+settings.register_profile("ci", max_examples=200, derandomize=True, deadline=None)
+settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 # A 3.6 km east-west line in Germany; start and goal ~167 m south of it, inside [50, 300] m.
 BASE_TOML = """\

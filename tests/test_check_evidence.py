@@ -194,7 +194,7 @@ def naive_gaps(times: list[float], span: tuple[float, float], period: float) -> 
 
 
 @given(st.lists(st.floats(0, 100, allow_nan=False), max_size=60))
-@settings(max_examples=100, deadline=None)
+@settings(deadline=None)
 def test_gaps_are_the_stretches_without_a_message(raw):
     times = sorted(raw)
     span = (0.0, 100.0)

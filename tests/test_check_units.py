@@ -72,7 +72,7 @@ separations = st.lists(st.floats(-400, 400, allow_nan=False), min_size=1, max_si
 
 
 @given(separations)
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 def test_row_and_dof_match_a_sample_by_sample_reading(y):
     track = track_of(y)
     sep = [abs(v) for v in y]  # the line runs along the x axis, far past both ends
@@ -92,7 +92,7 @@ def test_row_and_dof_match_a_sample_by_sample_reading(y):
 
 
 @given(st.lists(st.just(0.0) | st.floats(0.01, 5), min_size=1, max_size=300))
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 def test_overflow_runs_add_up_to_all_video_lost(increments):
     dropped = np.cumsum(increments)
     n = len(dropped)
@@ -147,7 +147,7 @@ def track_through(xy: list[tuple[float, float]]) -> Track:
 
 
 @given(st.lists(points, min_size=1, max_size=200))
-@settings(max_examples=80, deadline=None)
+@settings(deadline=None)
 def test_incomplete_iff_no_sample_comes_within_the_goal_radius(xy):
     found = check_incomplete(track_through(xy), SCENARIO)
     to_goal = [math.dist(p, GOAL) for p in xy]

@@ -94,7 +94,7 @@ offsets = st.lists(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 @given(origin=origins, offsets=offsets, fmt=st.sampled_from(["plan", "wpl"]))
 def test_geojson_to_mission_and_back_keeps_every_waypoint(
     unit, tmp_path_factory, origin, offsets, fmt
@@ -499,7 +499,7 @@ loiters = st.tuples(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 @given(loiter=loiters)
 def test_a_loiter_is_flown_as_its_circles(unit, loiter) -> None:
     dlon, dlat, radius, turns = loiter

@@ -349,7 +349,7 @@ def test_an_interrupted_flight_leaves_a_finalized_log(
     dy=st.floats(-1500, 1500),
     track=st.floats(0, 2 * math.pi),
 )
-@settings(max_examples=30, deadline=None)
+@settings(deadline=None)
 def test_the_guidance_frame_matches_the_exact_projection(dx: float, dy: float, track: float):
     origin = (77.45, 12.8)
     frame = loop.LocalLinearization(origin)
@@ -441,7 +441,7 @@ def test_the_flight_ends_where_the_checker_sees_loss_of_control(
     mission_mps=st.floats(10.0, 150.0),
     max_bank_deg=st.floats(5.0, 60.0),
 )
-@settings(max_examples=200, deadline=None)
+@settings(deadline=None)
 def test_the_flight_is_at_least_as_strict_as_the_checker(
     scenario: Scenario,
     gains: AutopilotGains,

@@ -297,7 +297,7 @@ radios = st.sampled_from(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 @given(
     stations,
     radios,

@@ -327,14 +327,14 @@ def _replace(data, path, value):
 
 
 @pytest.mark.slow  # a fuzz run of 300 documents
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.dictionaries(st.sampled_from(KEYS), values, max_size=8))
 def test_arbitrary_documents_only_raise_scenario_error(data) -> None:
     with contextlib.suppress(ScenarioError):
         parse_scenario(data, "fuzz.toml")
 
 
-@settings(max_examples=300, deadline=None)
+@settings(deadline=None)
 @given(st.data())
 def test_mutated_valid_documents_only_raise_scenario_error(data) -> None:
     paths = list(_leaves(BASE))
@@ -346,7 +346,7 @@ def test_mutated_valid_documents_only_raise_scenario_error(data) -> None:
         assert str(e).startswith("fuzz.toml")
 
 
-@settings(max_examples=100, deadline=None)
+@settings(deadline=None)
 @given(st.text(max_size=300))
 def test_arbitrary_text_files_only_raise_scenario_error(tmp_path_factory, text: str) -> None:
     path = tmp_path_factory.mktemp("fuzz") / "s.toml"

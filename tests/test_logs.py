@@ -391,9 +391,7 @@ def small_log_bytes(tmp_path_factory, scenario):
 
 
 @given(cut=st.integers(min_value=0, max_value=10**9))
-@settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+@settings(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 def test_any_cut_reads_a_prefix_or_is_a_log_error(tmp_path, small_log_bytes, cut):
     data, t_s = small_log_bytes
     cut %= len(data) + 1
@@ -409,9 +407,7 @@ def test_any_cut_reads_a_prefix_or_is_a_log_error(tmp_path, small_log_bytes, cut
 
 @example(where=81, byte=128)  # once an OverflowError from inside mcap
 @given(where=st.integers(min_value=0, max_value=10**9), byte=st.integers(0, 255))
-@settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+@settings(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 def test_a_corrupted_byte_never_raises_anything_but_a_log_error(
     tmp_path, small_log_bytes, where, byte
 ):
@@ -439,7 +435,7 @@ finite_or_null = st.none() | st.integers(-(10**6), 10**6) | st.floats(-1e6, 1e6)
         max_size=30,
     )
 )
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 def test_the_fast_decoding_reads_what_the_json_one_reads(bodies):
     from logs import fastdecode
     from logs.frames import typed_frame

@@ -46,9 +46,7 @@ _NUMBERS = st.one_of(
 )
 
 
-@settings(
-    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+@settings(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     states=st.lists(
         st.tuples(*[_NUMBERS] * 11, st.one_of(st.none(), _NUMBERS)), min_size=1, max_size=20

@@ -20,7 +20,7 @@ from planner._kernels import (
 coords = st.floats(0.0, 12.0, allow_nan=False)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(deadline=None)
 @given(
     x0=st.integers(0, 8),
     y0=st.integers(0, 8),
@@ -57,7 +57,7 @@ def test_turn_angle_is_the_heading_change() -> None:
     assert turn_rad(0, 0, 1, 1, 3, 3) == 0.0
 
 
-@settings(max_examples=300, deadline=None)
+@settings(deadline=None)
 @given(
     seed=st.integers(0, 2**31),
     density=st.floats(0.0, 0.08),
@@ -87,7 +87,7 @@ def test_clearance_is_the_chessboard_distance_to_the_nearest_blocked_cell() -> N
     np.testing.assert_array_equal(c, np.minimum(to_block, to_edge))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(deadline=None)
 @given(
     seed=st.integers(0, 2**31),
     blobs=st.integers(0, 6),
@@ -113,7 +113,7 @@ def test_fast_hole_run_agrees_with_the_exact_walk(seed, blobs, run0, ax, ay, bx,
     np.testing.assert_allclose(fast, exact, atol=1e-7)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(deadline=None)
 @given(st.lists(st.floats(-5.0, 5.0, allow_nan=False), min_size=8, max_size=8))
 def test_segment_distance_is_shapelys(xy) -> None:
     from shapely.geometry import LineString

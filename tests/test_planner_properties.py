@@ -22,7 +22,7 @@ from scenarios.model import Algorithm
 
 NY, NX = 20, 48
 CELL_M = 3.0
-SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 # Most drawn worlds leave a route under every constraint set (the obstacles are thin, the
 # holes short): fewer found routes than this means the property was checked on next to none.
 MIN_FOUND_SHARE = 0.5
@@ -138,7 +138,7 @@ def test_theta_and_astar_share_reachability_and_theta_is_no_longer(case) -> None
 
 
 @settings(
-    SETTINGS, derandomize=True
+    SETTINGS, max_examples=25, derandomize=True
 )  # a fixed sample: a completeness gap is a finding, not a flake
 @given(worlds())
 def test_constrained_theta_solves_what_bruteforce_solves(case) -> None:
@@ -212,14 +212,14 @@ def scenarios(draw):
             "min_leg_m": draw(st.sampled_from([0.0, 40.0, 100.0])),
         },
         "storage": {"capacity_mb": draw(st.sampled_from([20.0, 200.0, 2000.0])), "video_mbps": 8.0},
-        "planner": {"cell_m": 10.0},
+        "planner": {"cell_m": 20.0},
         "no_fly": [{"name": z, "polygon": poly} for z, poly in zones],
         "base_station": stations,
     }
     return parse_scenario(data, "prop.toml")
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
 def test_scenario_routes_pass_the_verifier(s) -> None:
     for algo in (Algorithm.CONSTRAINED_THETA, Algorithm.THETA):

@@ -34,7 +34,7 @@ def _write_route(path: Path, local_xy: np.ndarray, alts: list[float] | None) -> 
 XY = np.array([[0.0, 0.0], [800.0, 100.0], [1600.0, -50.0]])
 
 
-@settings(max_examples=30, deadline=None)
+@settings(deadline=None)
 @given(alts=st.lists(st.floats(1.0, 5000.0), min_size=3, max_size=3))
 def test_route_altitudes_survive_reading(tmp_path_factory, alts: list[float]) -> None:
     path = _write_route(tmp_path_factory.mktemp("r") / "route.geojson", XY, alts)

@@ -224,7 +224,7 @@ rows_strategy = st.lists(
 )
 
 
-@settings(max_examples=40, deadline=None)
+@settings(deadline=None)
 @given(rows_strategy)
 def test_the_summary_names_the_worst_case_of_each_metric(draws: list) -> None:
     cases = campaign_cases(parse_scenario({**DOC, "validation": {"seeds": list(range(20))}}))

@@ -87,7 +87,7 @@ def test_grid_verifier_refuses_a_leg_that_clips_a_corner() -> None:
 coords = st.floats(0.0, 6.0, allow_nan=False).map(lambda v: round(v * 4) / 4)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(deadline=None)
 @given(
     cells=st.lists(st.booleans(), min_size=36, max_size=36),
     ax=coords,
