@@ -111,15 +111,15 @@ def test_outputs_are_refused_before_any_work(tmp_path: Path) -> None:
     assert afile.read_text(encoding="utf-8") == ""
 
 
-def test_a_route_for_another_scenario_is_refused(tmp_path: Path) -> None:
+def test_a_route_for_another_scenario_is_refused(tmp_path: Path, capsys) -> None:
     route = tmp_path / "r.geojson"
     line = {"type": "LineString", "coordinates": [[10.0, 50.0, 150.0], [10.1, 50.0, 150.0]]}
     feature = {"type": "Feature", "properties": {}, "geometry": line}
     route.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
     out = tmp_path / "f.mcap"
-    result = fitl("fly", "powerline", "--route", str(route), "-o", str(out))
-    assert result.returncode == 2, result.stderr
-    assert "scenario's start" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert main(["fly", "powerline", "--route", str(route), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "scenario's start" in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
 
 

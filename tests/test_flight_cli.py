@@ -1,4 +1,5 @@
-"""`fitl fly` and `fitl run` end to end, as a user runs them (a real process)."""
+"""`fitl fly` and `fitl run` end to end, as a user runs them (a real process; a refusal in
+this one)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from fitl.cli import main
 from logs import ViolationKind, check_log, read_log
 from scenarios.frame import local_to_lonlat
 
@@ -95,22 +97,23 @@ def test_the_log_records_the_overrides_flown(tmp_path: Path) -> None:
     assert (flown.sim.wind_mps, flown.sim.wind_from_deg, flown.sim.seed) == (8.0, 90.0, 7)
 
 
-def test_fitl_fly_refuses_an_aircraft_that_cannot_fly_the_mission(tmp_path: Path) -> None:
+def test_fitl_fly_refuses_an_aircraft_that_cannot_fly_the_mission(tmp_path: Path, capsys) -> None:
+    # in this process: the refusal's message is the point (tests/hostile.py runs refusals in a
+    # real one, for the traceback and leftovers)
     scenario, route = write_case(tmp_path, 12.0)  # far below the c172x's stall speed
     out = tmp_path / "f.mcap"
-    done = fitl("fly", str(scenario), "--route", str(route), "-o", str(out), cwd=tmp_path)
-    assert done.returncode == 2
+    assert main(["fly", str(scenario), "--route", str(route), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
     # the file and the field that chose the aircraft, then the check's reason
-    assert done.stderr.startswith(
+    assert err.startswith(
         f"fitl fly: {scenario}: aircraft.model: aircraft 'c172x': too slow at 12 m/s"
     )
-    assert len(done.stderr.strip().splitlines()) == 1 and not out.exists()
-    done = fitl("fly", str(scenario), "--route", str(route), "-o", str(out), "--aircraft", "ball",
-                cwd=tmp_path)  # fmt: skip
-    assert done.returncode == 2
-    assert done.stderr.startswith(
-        f"fitl fly: {scenario}: --aircraft: aircraft 'ball': not an aircraft"
-    )
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+    argv = ["fly", str(scenario), "--route", str(route), "-o", str(out), "--aircraft", "ball"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"fitl fly: {scenario}: --aircraft: aircraft 'ball': not an aircraft")
+    assert not out.exists()
 
 
 @pytest.mark.slow
