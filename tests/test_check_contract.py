@@ -263,12 +263,15 @@ def test_a_clean_foreign_log_has_no_violations(tmp_path):
     assert m["max_crosstrack_m"] == 0.0
 
 
-def planted_log(path: Path) -> Path:
+@pytest.fixture(scope="module")
+def planted(tmp_path_factory) -> Path:
+    """The planted log, written once for the tests that only read it."""
+    path = tmp_path_factory.mktemp("planted") / "bad.mcap"
     return write_foreign_log(path, planted_track(), scenario=PLANTED_SCENARIO)
 
 
-def test_every_planted_violation_is_found_once(tmp_path):
-    report = check_log(read_log(planted_log(tmp_path / "bad.mcap")))
+def test_every_planted_violation_is_found_once(planted):
+    report = check_log(read_log(planted))
     assert not report.ok
     found = [(v.kind.value, v.t_start_s, v.t_end_s, v.worst, v.limit) for v in report.violations]
     assert len(found) == len(EXPECTED)
@@ -277,8 +280,8 @@ def test_every_planted_violation_is_found_once(tmp_path):
         assert got[1:] == pytest.approx(want[1:], abs=1e-6), got
 
 
-def test_worst_is_placed_where_it_happened(tmp_path):
-    report = check_log(read_log(planted_log(tmp_path / "bad.mcap")))
+def test_worst_is_placed_where_it_happened(planted):
+    report = check_log(read_log(planted))
     dof = next(v for v in report.violations if v.kind.value == "dof")
     lon, lat = TO_LONLAT.transform(100 + 8 * 42.0, 400.0)
     assert (dof.lon, dof.lat) == pytest.approx((lon, lat), abs=1e-7)
@@ -288,8 +291,8 @@ def test_worst_is_placed_where_it_happened(tmp_path):
     assert (zone.lon, zone.lat) == pytest.approx((lon, lat), abs=1e-7)
 
 
-def test_the_json_report_follows_spec(tmp_path, capsys):
-    path = planted_log(tmp_path / "bad.mcap")
+def test_the_json_report_follows_spec(tmp_path, planted, capsys):
+    path = planted
     assert main(["check", str(path), "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
     assert report["ok"] is False
@@ -442,8 +445,8 @@ def test_a_log_with_an_invalid_scenario_is_bad_input(tmp_path, capsys, monkeypat
 
 
 @pytest.mark.parametrize("keep", [0.5, 0.95])
-def test_a_truncated_foreign_log_checks_what_it_has(tmp_path, capsys, keep):
-    full = planted_log(tmp_path / "bad.mcap")
+def test_a_truncated_foreign_log_checks_what_it_has(tmp_path, planted, capsys, keep):
+    full = planted
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(full.read_bytes()[: int(full.stat().st_size * keep)])
     log = read_log(cut)
@@ -498,7 +501,7 @@ def test_a_log_of_the_first_100_s_is_incomplete(tmp_path, capsys):
     assert (v["lon"], v["lat"]) == pytest.approx((lon, lat), abs=1e-7)
 
 
-def test_optional_scenario_fields_given_as_null_are_not_set(tmp_path, capsys):
+def test_optional_scenario_fields_given_as_null_are_not_set(tmp_path, planted, capsys):
     # another tool writes every optional field it leaves unset as JSON null
     nulls = {
         **PLANTED_SCENARIO,
@@ -508,7 +511,7 @@ def test_optional_scenario_fields_given_as_null_are_not_set(tmp_path, capsys):
                           "beamwidth_deg": None}],
         "planner": None,
     }  # fmt: skip
-    ours = check_log(read_log(planted_log(tmp_path / "ours.mcap")))
+    ours = check_log(read_log(planted))
     path = write_foreign_log(tmp_path / "nulls.mcap", planted_track(), scenario=nulls)
     theirs = check_log(read_log(path))
     assert theirs.to_dict() == ours.to_dict()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,12 +30,18 @@ def overflowing_log(tmp_path_factory):
     return read_log(path)
 
 
-def test_the_page_is_self_contained_and_shows_the_violations(tmp_path, overflowing_log):
+@pytest.fixture(scope="module")
+def overflowing_page(tmp_path_factory, overflowing_log) -> tuple[Path, str]:
+    """The overflowing log's page, written once (the plots take a second): (path, text)."""
+    out = tmp_path_factory.mktemp("report-page") / "r.html"
+    write_report_html(overflowing_log, check_log(overflowing_log), out)
+    return out, out.read_text(encoding="utf-8")
+
+
+def test_the_page_is_self_contained_and_shows_the_violations(overflowing_log, overflowing_page):
     report = check_log(overflowing_log)
     assert [v.kind.value for v in report.violations] == ["storage_overflow"]
-    out = tmp_path / "r.html"
-    write_report_html(overflowing_log, report, out)
-    page = out.read_text(encoding="utf-8")
+    out, page = overflowing_page
     # no network: no external script, stylesheet, image or font
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)\s*=\s*[\"']?(https?:)?//", page)
     assert not re.search(r"@import|url\(\s*[\"']?https?://", page)
@@ -52,7 +59,7 @@ def test_the_page_is_self_contained_and_shows_the_violations(tmp_path, overflowi
         "buffer %",
     ):
         assert legend in page
-    assert not (tmp_path / "r.html.tmp").exists()
+    assert not out.with_name("r.html.tmp").exists()
 
 
 @pytest.mark.slow
@@ -181,11 +188,9 @@ def test_every_string_from_the_scenario_is_text_not_markup(tmp_path):
     assert page.count(html.escape(HOSTILE, quote=True)) == page.count("example.org")
 
 
-def test_a_click_on_a_violation_zooms_to_it(tmp_path, overflowing_log):
-    from logs.report import report_html
-
+def test_a_click_on_a_violation_zooms_to_it(overflowing_log, overflowing_page):
     report = check_log(overflowing_log)
-    page = report_html(overflowing_log, report)
+    _, page = overflowing_page
     (v,) = report.violations
     line = re.search(r"<button type='button' data-zoom=\"([^\"]+)\">([^<]+)</button>", page)
     assert line is not None
