@@ -4,11 +4,13 @@ Refused, with the reason in one line: a model JSBSim cannot load or start, somet
 not an aircraft (no wing to speak of), an aircraft without an engine (a glider: fitl flies
 powered aircraft), an engine that gives no thrust, and an aircraft that cannot hold the
 mission airspeed level at the mission altitude with its own autopilot (out of throttle, near
-the stall, or unable to climb), nor turn at the bank limit without stalling, nor turn at all.
+the stall, or unable to climb), nor turn at the bank limit without stalling, nor follow the
+route's sharpest turns (off the last leg after them, or banking far past the limit on the way).
 JSBSim's own trim fails for many shipped models that fly well, so the check does not trust it
-alone: it flies the aircraft straight and level for :data:`HOLD_S` seconds in calm air, reads
-the trim off the last :data:`SETTLE_S` of it, flies a :data:`TURN_DEG` turn, then measures the
-engines' thrust at full and at idle throttle (:data:`PROBE_S` each, the autopilot flying).
+alone: it flies the aircraft straight and level for :data:`HOLD_S` seconds in the scenario's
+wind, reads the trim (and how fast each tank drains) off the last :data:`SETTLE_S` of it, flies
+the :data:`TURNS` at ``aircraft.max_turn_deg`` and ``min_leg_m`` apart downwind, then measures
+the engines' thrust at full and at idle throttle (:data:`PROBE_S` each, the autopilot flying).
 
 The outcome is a value (:class:`Envelope`), never an exception: a sweep asks about every
 aircraft before it flies any, and :func:`flightsim.fly` refuses what it says is not flyable.
@@ -35,11 +37,18 @@ SPOOL_S = 1.0  # seconds an engine gets to run up before it is taken to give no 
 PROBE_S = 4.0  # seconds at full, then at idle throttle, for each to reach its thrust
 HOLD_S = 20.0  # seconds of level flight at the mission airspeed and altitude
 SETTLE_S = 5.0  # the last seconds of the hold: the trim is their average
-TURN_DEG = 45.0  # then a fly-by turn this sharp ...
-TURN_S = 15.0  # ... after which the aircraft is on the new leg:
+# then the route's sharpest turns: aircraft.max_turn_deg each, aircraft.min_leg_m apart (the
+# planner's limits), two one way and two back (a bend taken in two turns, and a reversal), flown
+# downwind in the scenario's wind (its widest turns) ...
+TURNS = (1, 1, -1, -1)
+TURN_S = 15.0  # ... after the last of which the aircraft is on the last leg:
 TURN_CROSSTRACK_M = 60.0  # this close to it
 TURN_HEADING_DEG = 20.0  # and heading along it this well
-TURN_OVERSHOOT_M = 30.0  # nor swinging further past it on the way (the c172x: about 8 m)
+# nor banking further than this past aircraft.max_bank_deg on the way: an aircraft whose roll
+# the autopilot cannot stop there (the Short_S23 at 40 m/s: 45 degrees; every model that flies
+# powerline clean stays within 7) swings through the route's turns and ends 300 m off it
+BANK_OVERSHOOT_DEG = 10.0
+MIN_TURN_LEG_M = 50.0  # the legs between the turns where min_leg_m is shorter (or 0)
 # the CL_MAX estimate is crude (it puts the c172x's stall at 27 m/s; its POH says 24): refuse only
 # a turn it says must stall, and let the hold and the turn flown below decide the rest (the c172x
 # flies SPEC.md's example mission, 30 m/s with a 30-degree bank, clean)
@@ -175,8 +184,10 @@ def envelope_and_simulator(
         return replace(refused, reason=_one_line(str(e), model)), None
     try:
         lon0, lat0 = scenario.origin
-        start = InitialState(lat0, lon0, h, v, 0.0)
-        sim.start(start, Environment())
+        wind = Environment(scenario.sim.wind_mps, scenario.sim.wind_from_deg)
+        downwind_deg = (wind.wind_from_deg + 180.0) % 360.0 if wind.wind_mps > 0 else 0.0
+        start = InitialState(lat0, lon0, h, v, downwind_deg)
+        sim.start(start, wind)
         airframe = sim.airframe()
         why = _not_an_aircraft(airframe)
         if why:
@@ -207,7 +218,7 @@ def envelope_and_simulator(
                 " propeller is past its speed)"
             )
             return replace(refused, reason=no_thrust), sim
-        return _hold(sim, scenario, model, airframe, thrust_n, start, trim), sim
+        return _hold(sim, scenario, model, airframe, thrust_n, start, trim, wind), sim
     except FlightError as e:  # e.g. an aircraft whose systems need FlightGear's properties
         return replace(refused, reason=_one_line(str(e), model)), sim
 
@@ -225,6 +236,7 @@ def _hold(
     thrust_n: float,
     start: InitialState,
     trim: Trim,
+    wind: Environment,
 ) -> Envelope:
     """Fly straight and level for HOLD_S seconds from ``trim`` (thrust ``thrust_n`` there),
     turn, then hold on at full and at idle throttle for PROBE_S each (the autopilot on the
@@ -238,18 +250,21 @@ def _hold(
     full_n = level_n / max(trim.throttle, 0.2)
     figures = AircraftFigures(airframe, v, full_n, 0.0, level_n)
     gains = AutopilotGains.for_aircraft(figures, stall_mps)
-    turn = math.radians(TURN_DEG)
+    turn_deg = scenario.aircraft.max_turn_deg
+    turn = math.radians(turn_deg)
     bank = math.radians(scenario.aircraft.max_bank_deg)
-    # the turn starts HOLD_S into the hold (the sequencer's switch distance before it)
-    lead_m = fly_by_distance_m(turn, v, bank) + gains.turn_lead_s * v * turn / math.pi
+    gs = v + wind.wind_mps  # downwind
+    # the first turn starts HOLD_S into the hold (the sequencer's switch distance before it)
+    lead_m = fly_by_distance_m(turn, gs, bank) + gains.turn_lead_s * gs * turn / math.pi
+    leg_m = max(scenario.aircraft.min_leg_m, MIN_TURN_LEG_M)
     frame = LocalLinearization(scenario.origin)
     # an untrimmed start may be off its heading already: the hold flies on along its track
     x0, y0, vx, vy = frame.nav(sim.state())
     track = math.atan2(vx, vy)  # compass, from north
-    legs = (0.0, v * HOLD_S + lead_m, HOLD_ROUTE_M)
-    headings = (track, track, track + turn)
+    legs = (v * HOLD_S + lead_m, *[leg_m] * (len(TURNS) - 1), HOLD_ROUTE_M)
+    headings = np.cumsum((track, *(side * turn for side in TURNS)))
     points = [(x0, y0)]
-    for length, heading in zip(legs[1:], headings[1:], strict=True):
+    for length, heading in zip(legs, headings, strict=True):
         points.append((points[-1][0] + length * math.sin(heading),
                        points[-1][1] + length * math.cos(heading)))  # fmt: skip
     route = np.array([[x, y, h] for x, y in points])
@@ -258,7 +273,7 @@ def _hold(
     per_update = max(1, round(sim.rate_hz / gains.guidance_hz))
     dt_s = per_update / sim.rate_hz
     n_hold = round(HOLD_S / dt_s)
-    n_turned = n_hold + round(TURN_S / dt_s)
+    n_turned = n_hold + round(((len(TURNS) - 1) * leg_m / gs + TURN_S) / dt_s)
     n_probe = round(PROBE_S / dt_s)
     n_settle = round(SETTLE_S / dt_s)
     rows = []
@@ -266,8 +281,7 @@ def _hold(
     drain_kgps: list[float] = []
     since: float | None = None
     end = None
-    first_side = 0.0  # the side of the new leg the turn starts from (+1 right, -1 left)
-    overshoot_m = 0.0  # how far past the new leg it swings, on the other side
+    peak_bank_deg = 0.0  # the steepest bank in the turns
     for k in range(n_turned + 2 * n_probe + 1):
         s = sim.state()
         why, since = loss_of_control(s, k * dt_s, limits, since)
@@ -281,9 +295,8 @@ def _hold(
             idle_n = sim.thrust_n()
             break
         ap.update(frame.nav_state(s), dt_s)
-        if n_hold <= k < n_turned and ap.leg == 1:
-            first_side = first_side or math.copysign(1.0, ap.crosstrack_m)
-            overshoot_m = max(overshoot_m, -first_side * ap.crosstrack_m)
+        if n_hold <= k < n_turned:
+            peak_bank_deg = max(peak_bank_deg, abs(math.degrees(s.roll_rad)))
         throttle = ap.throttle if k < n_turned else 1.0 if k < n_turned + n_probe else 0.0
         sim.command(ap.aileron, ap.elevator, ap.rudder, throttle)
         if k == n_hold - n_settle:
@@ -310,16 +323,23 @@ def _hold(
     turned, leg, crosstrack_m = end
     end_track = math.atan2(turned.vx_mps, turned.vy_mps)
     heading_off_deg = abs(
-        math.degrees((end_track - track - turn + math.pi) % (2 * math.pi) - math.pi)
+        math.degrees((end_track - headings[-1] + math.pi) % (2 * math.pi) - math.pi)
     )
     off_m = abs(crosstrack_m)
-    if leg != 1 or off_m > TURN_CROSSTRACK_M or heading_off_deg > TURN_HEADING_DEG:
-        return _refuse(model, v, h, f"cannot turn: {TURN_S:g} s into a {TURN_DEG:g}-degree turn"
-                       f" it is {off_m:.0f} m off the new leg, heading"
-                       f" {heading_off_deg:.0f} deg off it")  # fmt: skip
-    if overshoot_m > TURN_OVERSHOOT_M:
-        swing = f"it swings {overshoot_m:.0f} m past the new leg (limit {TURN_OVERSHOOT_M:g})"
-        return _refuse(model, v, h, f"cannot hold a {TURN_DEG:g}-degree turn: {swing}")
+    turns = f"the route's {turn_deg:g}-degree turns {leg_m:g} m apart"
+    if leg != len(TURNS) or off_m > TURN_CROSSTRACK_M or heading_off_deg > TURN_HEADING_DEG:
+        return _refuse(model, v, h, f"cannot turn: {TURN_S:g} s after {turns} it is {off_m:.0f} m"
+                       f" off the last leg, heading {heading_off_deg:.0f} deg off it")  # fmt: skip
+    bank_limit_deg = scenario.aircraft.max_bank_deg
+    if peak_bank_deg > bank_limit_deg + BANK_OVERSHOOT_DEG:
+        in_wind = f" in a {wind.wind_mps:g} m/s wind" if wind.wind_mps > 0 else ""
+        rolls = (
+            f"it rolls to {peak_bank_deg:.0f} degrees, {peak_bank_deg - bank_limit_deg:.0f} past"
+            f" its {bank_limit_deg:g}-degree bank limit (at most {BANK_OVERSHOOT_DEG:g})"
+        )
+        return _refuse(
+            model, v, h, f"cannot hold its bank in {turns} at {v:g} m/s{in_wind}: {rolls}"
+        )
     if not (math.isfinite(full_n) and math.isfinite(idle_n)):
         return _refuse(model, v, h, "its engine's thrust is not a number in JSBSim")
     figures = replace(

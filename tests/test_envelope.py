@@ -49,8 +49,12 @@ def test_spec_examples_mission_is_flyable_by_light_aircraft(model: str) -> None:
         ("c172x", 12.0, "too slow at 12 m/s: a 30-degree banked turn needs at least"),
         ("c172x", 150.0, "its engine gives no thrust at 150 m/s"),
         ("c172x", 70.0, "cannot hold 70 m/s level at 150 m"),  # it tops out near 65
-        ("Camel", 40.0, "cannot turn"),  # its model does not answer the ailerons
-        ("Boeing314", 50.0, "cannot hold a 45-degree turn: it swings"),  # a slow roller
+        ("Camel", 40.0, "cannot turn: 15 s after the route's 30-degree turns 200 m apart"),
+        ("Boeing314", 50.0, "cannot turn: 15 s after"),  # a slow roller, far off the last leg
+        # it swings through the route's turns (flown: 340 m off powerline at 40 m/s, 230 m in
+        # a 10 m/s wind); faster, it does not settle on the last leg of the check's turns
+        ("Short_S23", 40.0, "cannot hold its bank in the route's 30-degree turns 200 m apart"),
+        ("Short_S23", 50.0, "cannot turn: 15 s after"),
         ("no-such-plane", 40.0, "JSBSim cannot load it"),
     ],
 )
@@ -105,3 +109,28 @@ def test_a_route_longer_than_the_fuel_is_refused_before_flight(tmp_path) -> None
     with pytest.raises(EnvelopeError, match="aircraft 'pc7': not enough fuel: its tank 0"):
         fly(at(45.0), route, tmp_path / "f.mcap", aircraft_model="pc7")
     assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+def in_wind(scenario, wind_mps: float):
+    return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, wind_mps=wind_mps))
+
+
+@pytest.mark.parametrize(
+    "model, airspeed_mps",
+    [("c172x", 30.0), ("c172x", 40.0), ("c172p", 40.0), ("c172r", 40.0), ("c182", 40.0),
+     ("pa28", 40.0), ("J3Cub", 40.0), ("DHC6", 50.0), ("T37", 50.0), ("t6texan2", 50.0)],
+)  # fmt: skip
+@pytest.mark.parametrize("wind_mps", [0.0, 10.0])
+def test_what_flies_powerline_clean_passes_the_turns_in_its_wind(
+    model: str, airspeed_mps: float, wind_mps: float
+) -> None:
+    # every model the models table of bench/results/flight.txt shows flying powerline clean
+    env = check_envelope(in_wind(at(airspeed_mps), wind_mps), model)
+    assert env.flyable, env.reason
+
+
+def test_the_check_flies_the_scenarios_own_turns() -> None:
+    # the Short_S23 swings through 30-degree turns (refused above), not through 5-degree ones
+    gentle = dataclasses.replace(POWERLINE.aircraft, max_turn_deg=5.0)
+    env = check_envelope(dataclasses.replace(POWERLINE, aircraft=gentle), "Short_S23")
+    assert env.flyable, env.reason
