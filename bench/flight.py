@@ -19,21 +19,27 @@ bench/logs.py would shadow the logs package). Several minutes on a light machine
   flight and its log; no process start-up) against bare JSBSim stepping the same aircraft for
   the same simulated seconds with output directives disabled, best of SPEED_RUNS each,
   interleaved, as a ratio in one run (target <= 1.25); then the same on one core (`taskset -c
-  0`, target <= 1.5). The load average is printed beside the figures.
+  0`, target <= 1.5). The load average is printed beside the figures; so are CPU-time ratios
+  (the flight process's, and with the log writer's child), which a loaded machine inflates
+  less than wall time, and where the flight's CPU goes: JSBSim's steps (timed in SPEED_SPLIT_RUNS
+  more flights, the envelope check's included) and the rest, Python.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import os
 import platform
+import resource
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +48,7 @@ from shapely.geometry import LineString, Point
 
 from bench._common import bare_simulator, emit
 from flightsim import FlightEnd, FlightError, check_envelope, fly, loop
+from flightsim.sim import Simulator
 from logs import check_log, read_log
 from planner import PlanStatus, plan
 from scenarios import bundled_scenarios, load_scenario, parse_scenario, resolve_scenario
@@ -51,6 +58,7 @@ from scenarios.model import Scenario
 TURN_DEG = 30.0
 LEG_M = 1500.0
 SPEED_RUNS = 5  # a shared 2-core machine: the best of a few runs is the machine's own speed
+SPEED_SPLIT_RUNS = 3  # flights with JSBSim's steps timed (apart: the timing costs a little)
 CANDIDATE_MPS = (45.0, 50.0, 55.0, 60.0)  # above 60 m/s a 60-300 m corridor is no place to fly
 CROSSTRACK_TARGET_M = 25.0
 CLIMB_M = 500.0
@@ -317,32 +325,87 @@ def default_route(scenario: Scenario) -> np.ndarray:
     return result.waypoints_m
 
 
+def _children_cpu_s() -> float:
+    """CPU seconds of this process's ended children (the log writer, once joined)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+@contextlib.contextmanager
+def _jsbsim_cpu_s() -> Iterator[list[float]]:
+    """CPU seconds spent in ``Simulator.run`` (JSBSim's own steps) while the block runs."""
+    spent = [0.0]
+    run = Simulator.run
+
+    def timed(self: Simulator, steps: int) -> None:
+        c0 = time.process_time()
+        try:
+            run(self, steps)
+        finally:
+            spent[0] += time.process_time() - c0
+
+    Simulator.run = timed  # type: ignore[method-assign]
+    try:
+        yield spent
+    finally:
+        Simulator.run = run  # type: ignore[method-assign]
+
+
+def _runs(values: list[float]) -> str:
+    return ", ".join(f"{v:.2f}" for v in values)
+
+
 def speed(out: list[str], tmp: Path) -> None:
     scenario = load_scenario(resolve_scenario(None))
     route = default_route(scenario)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     load0 = os.getloadavg()[0]
     walls: list[float] = []
+    cpus: list[float] = []
+    child_cpus: list[float] = []
     bares: list[float] = []
+    bare_cpus: list[float] = []
     for _ in range(SPEED_RUNS):
+        c0, k0 = time.process_time(), _children_cpu_s()
         outcome = fly(scenario, route, tmp / "default.mcap")
+        cpus.append(time.process_time() - c0)
+        child_cpus.append(_children_cpu_s() - k0)
         walls.append(outcome.wall_time_s)
         steps = round(outcome.duration_s * scenario.sim.rate_hz)
         sim = bare_simulator(scenario)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sim.run(steps)
         bares.append(time.perf_counter() - t0)
+        bare_cpus.append(time.process_time() - c0)
+    split: list[tuple[float, float]] = []
+    for _ in range(SPEED_SPLIT_RUNS):
+        with _jsbsim_cpu_s() as jsbsim_s:
+            c0 = time.process_time()
+            fly(scenario, route, tmp / "default.mcap")
+            split.append((time.process_time() - c0, jsbsim_s[0]))
     bare_s, best = min(bares), min(walls)
+    bare_cpu = min(bare_cpus)
+    cpu, child_cpu = min(cpus), min(child_cpus)
+    total_cpu = min(c + k for c, k in zip(cpus, child_cpus, strict=True))
+    split_cpu, jsbsim_cpu = min(split, key=lambda cs: cs[0])
     mode = "log in a child process" if loop.LOG_IN_CHILD else "log in-process"
     target = 1.25 if cores and cores > 1 else 1.5
     out.append(f"  on {cores} core(s), {mode}: {outcome.duration_s:.0f} s simulated, "
                f"{outcome.distance_m / 1000:.2f} km, {outcome.end.value}; load average "
                f"{load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end")  # fmt: skip
-    out.append(f"    bare JSBSim, same steps: {bare_s:.2f} s (runs "
-               f"{', '.join(f'{v:.2f}' for v in bares)})")  # fmt: skip
-    out.append(f"    flight: {best:.2f} s (runs {', '.join(f'{v:.2f}' for v in walls)}): ratio to "
-               f"bare JSBSim {best / bare_s:.2f} (target <= {target:g})  "
+    out.append(f"    bare JSBSim, same steps: {bare_s:.2f} s (runs {_runs(bares)})")
+    out.append(f"    flight: {best:.2f} s (runs {_runs(walls)}): ratio to bare JSBSim "
+               f"{best / bare_s:.2f} (target <= {target:g})  "
                f"{verdict(best / bare_s <= target)}")  # fmt: skip
+    out.append(f"    CPU time, best of {SPEED_RUNS}: bare {bare_cpu:.2f} s; flight process "
+               f"{cpu:.2f} s = {cpu / bare_cpu:.2f}x"
+               + (f"; with the log writer child's {child_cpu:.2f} s, {total_cpu:.2f} s = "
+                  f"{total_cpu / bare_cpu:.2f}x" if loop.LOG_IN_CHILD else ""))  # fmt: skip
+    out.append(f"    where the flight process's CPU goes (best of {SPEED_SPLIT_RUNS} more): "
+               f"{split_cpu:.2f} s = JSBSim's steps {jsbsim_cpu:.2f} s "
+               f"({jsbsim_cpu / bare_cpu:.2f}x bare: the flight's manoeuvres and the envelope "
+               f"check's ~45 s) + the rest, Python, {split_cpu - jsbsim_cpu:.2f} s "
+               f"({(split_cpu - jsbsim_cpu) / bare_cpu:.2f}x bare)")  # fmt: skip
 
 
 def speed_parts(out: list[str], tmp: Path) -> None:

@@ -72,7 +72,9 @@ def loss_of_control(
 
     Angles are compared in degrees, converted as the log converts them, so that a logged
     sample the checker flags is flagged here too, to the last bit."""
-    if not all(map(math.isfinite, s)):
+    # one sum instead of a test per field: a NaN or an infinity anywhere makes it non-finite
+    # (and so would finite values past 1e307, which only a diverged simulation reaches)
+    if not math.isfinite(sum(s)):
         return "the simulation diverged (non-finite state)", stall_since_s
     if s.on_ground or min(s.agl_m, s.alt_m - loc_check.GROUND_ALT_M) < GROUND_AGL_M:
         return f"hit the ground (altitude {s.alt_m:.1f} m)", stall_since_s
