@@ -48,6 +48,7 @@ from shapely.geometry import LineString, Point
 
 from bench._common import bare_simulator, emit
 from flightsim import FlightEnd, FlightError, check_envelope, fly, loop
+from flightsim.errors import EnvelopeError
 from flightsim.sim import Simulator
 from logs import check_log, read_log
 from planner import PlanStatus, plan
@@ -220,9 +221,12 @@ def choose_airspeed(scenario: Scenario, model: str) -> tuple[float | None, str]:
 def fly_and_judge(
     scenario: Scenario, route: np.ndarray, path: Path, model: str, wind: tuple[float, float]
 ) -> tuple[str, float, float]:
-    """(verdict words, max cross-track m, max altitude error m) of one flight."""
+    """(verdict words, max cross-track m, max altitude error m) of one flight; "refused (...)"
+    where fly() refuses it before flight for this route or wind (its fuel, its turns)."""
     try:
         outcome = fly(scenario, route, path, aircraft_model=model, wind=wind)
+    except EnvelopeError as e:
+        return f"refused ({str(e).removeprefix(f'aircraft {model!r}: ')})", math.nan, math.nan
     except FlightError as e:
         return f"refused in flight ({e})", math.nan, math.nan
     log = read_log(path)
@@ -270,8 +274,12 @@ def models(out: list[str], tmp: Path) -> tuple[bool, dict[str, float]]:
                 flyable[model] = v
             for wind in winds:
                 words, xt, _ = fly_and_judge(flown, routes[name], tmp / "m.mcap", model, wind)
-                counts["clean" if words == "clean" else "fails"] += 1
                 label = f"{name} {v:g} m/s wind {wind[0]:g}"
+                if words.startswith("refused"):
+                    counts["refused"] += 1
+                    cells.append(f"{label}: {words}")
+                    continue
+                counts["clean" if words == "clean" else "fails"] += 1
                 cells.append(f"{label}: {words}, xt {xt:.1f}")
                 if name == "powerline":
                     good = words == "clean" and xt <= CROSSTRACK_TARGET_M
@@ -299,8 +307,11 @@ def vertical(out: list[str], tmp: Path, flyable: dict[str, float]) -> bool:
         path = tmp / "climb.mcap"
         try:
             outcome = fly(sc, route, path)
+        except EnvelopeError as e:  # refused before flight (its fuel): not a failure to fly it
+            out.append(f"  {model} {v:g} m/s: refused ({e})")
+            continue
         except FlightError as e:
-            out.append(f"  {model} {v:g} m/s: refused ({e})  FAIL")
+            out.append(f"  {model} {v:g} m/s: refused in flight ({e})  FAIL")
             ok = False
             continue
         st = read_log(path).frames["/aircraft/state"]

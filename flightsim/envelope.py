@@ -286,7 +286,14 @@ def _hold(
         s = sim.state()
         why, since = loss_of_control(s, k * dt_s, limits, since)
         if why is not None:
-            return _refuse(model, v, h, f"cannot hold {v:g} m/s level at {h:g} m: {why}")
+            where = (
+                f"level at {h:g} m"
+                if k < n_hold
+                else "in the route's turns"
+                if k < n_turned
+                else "at full or idle throttle"
+            )
+            return _refuse(model, v, h, f"cannot hold {v:g} m/s {where}: {why}")
         if k == n_turned:
             end = (frame.nav_state(s), ap.leg, ap.crosstrack_m)
         elif k == n_turned + n_probe:

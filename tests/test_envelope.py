@@ -134,3 +134,11 @@ def test_the_check_flies_the_scenarios_own_turns() -> None:
     gentle = dataclasses.replace(POWERLINE.aircraft, max_turn_deg=5.0)
     env = check_envelope(dataclasses.replace(POWERLINE, aircraft=gentle), "Short_S23")
     assert env.flyable, env.reason
+
+
+def test_a_stall_in_the_turns_is_said_to_be_in_the_turns() -> None:
+    # the DHC6 holds 45 m/s level, and in calm air through the turns; downwind in a 10 m/s
+    # wind its turns stall (angle of attack past 18 degrees for a second)
+    assert check_envelope(at(45.0), "DHC6").flyable
+    env = check_envelope(in_wind(at(45.0), 10.0), "DHC6")
+    assert env.reason.startswith("cannot hold 45 m/s in the route's turns: stalled"), env.reason
