@@ -126,15 +126,18 @@ def test_every_returned_route_passes_the_verifier() -> None:
 def test_theta_and_astar_share_reachability_and_theta_is_no_longer(case) -> None:
     """One kernel, shortcut on or off: the same cells are reachable, the shortcut only ever
     replaces a two-leg path by a straight one (triangle inequality), and an 8-connected path
-    is never shorter than the straight line."""
+    is never shorter than the straight line.
+
+    Not a property: a clear start-goal segment does not make Theta*'s path straight. The
+    shortcut tests the line of sight to a node's parent only, and the goal's predecessor may
+    have been given a parent other than the start by an obstacle beside the start-goal line
+    (hypothesis found such a world: three nearly collinear waypoints)."""
     world, start, goal, _ = case
     a = astar.search(world, start, goal)
     t = theta.search(world, start, goal)
     assert a.found == t.found
     if a.found:
         assert math.dist(start, goal) - 1e-9 <= t.length_m <= a.length_m + 1e-9
-        if world.segment_clear(start, goal):  # the shortcut reaches back to the start
-            assert len(t.waypoints_m) == 2, t.waypoints_m
 
 
 @settings(
