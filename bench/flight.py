@@ -344,8 +344,9 @@ def _children_cpu_s() -> float:
 
 @contextlib.contextmanager
 def _jsbsim_cpu_s() -> Iterator[list[float]]:
-    """CPU seconds spent in ``Simulator.run`` (JSBSim's own steps) while the block runs."""
-    spent = [0.0]
+    """[CPU seconds spent in ``Simulator.run`` (JSBSim's own steps), steps run] while the
+    block runs."""
+    spent = [0.0, 0.0]
     run = Simulator.run
 
     def timed(self: Simulator, steps: int) -> None:
@@ -354,6 +355,7 @@ def _jsbsim_cpu_s() -> Iterator[list[float]]:
             run(self, steps)
         finally:
             spent[0] += time.process_time() - c0
+            spent[1] += steps
 
     Simulator.run = timed  # type: ignore[method-assign]
     try:
@@ -415,16 +417,19 @@ def speed(out: list[str], tmp: Path) -> None:
     out.append(f"    where the flight process's CPU goes (best of {SPEED_SPLIT_RUNS} more): "
                f"{split_cpu:.2f} s = JSBSim's steps {jsbsim_cpu:.2f} s "
                f"({jsbsim_cpu / bare_cpu:.2f}x bare: the flight's manoeuvres and the envelope "
-               f"check's ~45 s) + the rest, Python, {split_cpu - jsbsim_cpu:.2f} s "
+               f"check's steps) + the rest, Python, {split_cpu - jsbsim_cpu:.2f} s "
                f"({(split_cpu - jsbsim_cpu) / bare_cpu:.2f}x bare)")  # fmt: skip
 
 
 def speed_parts(out: list[str], tmp: Path) -> None:
     scenario = load_scenario(resolve_scenario(None))
+    with _jsbsim_cpu_s() as jsbsim:
+        check_envelope(scenario)
     out.append("")
     out.append(f"speed: default scenario ({scenario.name}, {scenario.aircraft.model}, "
                f"{scenario.sim.rate_hz:g} Hz), best of {SPEED_RUNS} interleaved runs; fly()'s wall "
-               "time includes its envelope check (about 45 s simulated)")  # fmt: skip
+               f"time includes its envelope check ({jsbsim[1] / scenario.sim.rate_hz:.0f} s "
+               "simulated)")  # fmt: skip
     speed(out, tmp)
     taskset = shutil.which("taskset")
     if taskset is None:
