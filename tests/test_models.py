@@ -1,0 +1,45 @@
+"""Shipped fixed-wing models on the default scenario: what issue 13's models table measures,
+held by real JSBSim flights (a second or two each)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from fitl.campaign import Case, CaseJob, Verdict, fly_case
+from fitl.conditions import Condition
+from flightsim import FlightEnd, fly
+from logs import check_log, read_log
+from planner import plan
+from scenarios import load_scenario, resolve_scenario
+from scenarios.model import Turbulence
+
+POWERLINE = load_scenario(resolve_scenario("powerline"))
+ROUTE = plan(POWERLINE).waypoints_m
+
+
+def at(airspeed_mps: float):
+    return dataclasses.replace(
+        POWERLINE, mission=dataclasses.replace(POWERLINE.mission, airspeed_mps=airspeed_mps)
+    )
+
+
+def test_a_fast_trainer_holds_powerline_in_a_crosswind(tmp_path) -> None:
+    # the t6texan2 at 50 m/s, 60 m/s over the ground downwind: with the fly-by turn begun 2 s
+    # of flight per 180 degrees early it ran 33 m off the route (issue 13's target: 25)
+    path = tmp_path / "t6.mcap"
+    outcome = fly(at(50.0), ROUTE, path, aircraft_model="t6texan2", wind=(10.0, 270.0))
+    log = read_log(path)
+    assert outcome.end is FlightEnd.GOAL_REACHED
+    assert check_log(log).ok
+    crosstrack_m = np.abs(log.frames["/aircraft/state"].crosstrack_m.to_numpy())
+    assert np.nanmax(crosstrack_m) <= 25.0
+
+
+def test_a_sweep_case_the_fuel_cannot_fly_is_not_flyable() -> None:
+    # the pc7 passes the envelope check, but its engine's one tank runs dry before the route ends
+    case = Case(0, Condition("pc7", 0.0, 270.0, Turbulence.NONE, 0), "aircraft=pc7")
+    row = fly_case(CaseJob(at(45.0), ROUTE), case).row
+    assert row["verdict"] == Verdict.NOT_FLYABLE.value
+    assert "not enough fuel: its tank 0 runs dry" in row["reason"]
