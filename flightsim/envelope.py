@@ -9,7 +9,7 @@ route's sharpest turns (off the last leg after them, or banking far past the lim
 JSBSim's own trim fails for many shipped models that fly well, so the check does not trust it
 alone: it flies the aircraft straight and level for :data:`HOLD_S` seconds in the scenario's
 wind, reads the trim (and how fast each tank drains) off the last :data:`SETTLE_S` of it, flies
-the :data:`TURNS` at ``aircraft.max_turn_deg`` and ``min_leg_m`` apart downwind, then measures
+the :data:`TURNS` at ``aircraft.max_turn_deg`` and ``min_leg_m`` apart upwind, then measures
 the engines' thrust at full and at idle throttle (:data:`PROBE_S` each, the autopilot flying).
 
 The outcome is a value (:class:`Envelope`), never an exception: a sweep asks about every
@@ -39,7 +39,9 @@ HOLD_S = 20.0  # seconds of level flight at the mission airspeed and altitude
 SETTLE_S = 5.0  # the last seconds of the hold: the trim is their average
 # then the route's sharpest turns: aircraft.max_turn_deg each, aircraft.min_leg_m apart (the
 # planner's limits), two one way and two back (a bend taken in two turns, and a reversal), flown
-# downwind in the scenario's wind (its widest turns) ...
+# upwind in the scenario's wind (the turns come quickest over the ground there: downwind the
+# Short_S23 at 40 m/s in a 10 m/s wind passed them and flown ran 230 m off powerline, and the
+# DHC6 at 45 m/s stalled in them but flies powerline clean in that wind) ...
 TURNS = (1, 1, -1, -1)
 TURN_S = 15.0  # ... after the last of which the aircraft is on the last leg:
 TURN_CROSSTRACK_M = 60.0  # this close to it
@@ -185,8 +187,8 @@ def envelope_and_simulator(
     try:
         lon0, lat0 = scenario.origin
         wind = Environment(scenario.sim.wind_mps, scenario.sim.wind_from_deg)
-        downwind_deg = (wind.wind_from_deg + 180.0) % 360.0 if wind.wind_mps > 0 else 0.0
-        start = InitialState(lat0, lon0, h, v, downwind_deg)
+        upwind_deg = wind.wind_from_deg % 360.0 if wind.wind_mps > 0 else 0.0
+        start = InitialState(lat0, lon0, h, v, upwind_deg)
         sim.start(start, wind)
         airframe = sim.airframe()
         why = _not_an_aircraft(airframe)
@@ -253,7 +255,9 @@ def _hold(
     turn_deg = scenario.aircraft.max_turn_deg
     turn = math.radians(turn_deg)
     bank = math.radians(scenario.aircraft.max_bank_deg)
-    gs = v + wind.wind_mps  # downwind
+    # upwind; a wind of half the airspeed or more gets no longer to make the turns (a wind at
+    # the airspeed would never reach them)
+    gs = max(v - wind.wind_mps, 0.5 * v)
     # the first turn starts HOLD_S into the hold (the sequencer's switch distance before it)
     lead_m = fly_by_distance_m(turn, gs, bank) + gains.turn_lead_s * gs * turn / math.pi
     leg_m = max(scenario.aircraft.min_leg_m, MIN_TURN_LEG_M)

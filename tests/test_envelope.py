@@ -137,8 +137,15 @@ def test_the_check_flies_the_scenarios_own_turns() -> None:
 
 
 def test_a_stall_in_the_turns_is_said_to_be_in_the_turns() -> None:
-    # the DHC6 holds 45 m/s level, and in calm air through the turns; downwind in a 10 m/s
-    # wind its turns stall (angle of attack past 18 degrees for a second)
-    assert check_envelope(at(45.0), "DHC6").flyable
-    env = check_envelope(in_wind(at(45.0), 10.0), "DHC6")
-    assert env.reason.startswith("cannot hold 45 m/s in the route's turns: stalled"), env.reason
+    # the Submarine_Scout (an airship) holds 27 m/s level, and falls below 0.8 of its stall speed
+    # in the turns
+    env = check_envelope(at(27.0), "Submarine_Scout")
+    assert env.reason.startswith("cannot hold 27 m/s in the route's turns: stalled"), env.reason
+
+
+def test_the_turns_are_flown_into_the_wind() -> None:
+    # upwind they come quickest over the ground: the Short_S23 at 40 m/s in a 10 m/s wind is
+    # refused (flown, it ran 230 m off powerline); the DHC6 at 45 m/s is not (it flies it
+    # clean, 10 m; downwind the check stalled it)
+    assert "cannot turn" in check_envelope(in_wind(at(40.0), 10.0), "Short_S23").reason
+    assert check_envelope(in_wind(at(45.0), 10.0), "DHC6").flyable
