@@ -159,7 +159,7 @@ def scenarios(draw):
     heading = 0.0
     for _ in range(n - 1):
         heading += draw(st.floats(-25, 25))
-        length = draw(st.floats(600, 1200))
+        length = draw(st.floats(400, 800))
         x, y = pts[-1]
         pts.append(
             (
