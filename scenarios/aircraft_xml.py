@@ -21,7 +21,7 @@ import xml.etree.ElementTree as ET
 from collections import deque
 from pathlib import Path, PurePath
 
-from .limits import MAX_AIRCRAFT_XML_BYTES, InputTooLarge, read_bounded
+from .limits import MAX_AIRCRAFT_XML_BYTES, InputFileError, read_bounded
 
 MAX_AIRCRAFT_FILES = 256  # files one aircraft may pull in (the shipped ones use at most ~20)
 OUTSIDE_HINT = "a scenario's aircraft may use only files in its folder and jsbsim's own"
@@ -79,7 +79,7 @@ def aircraft_files(
             continue  # jsbsim's own data: trusted, and not ours to read
         try:
             root = ET.fromstring(read_bounded(path, label, MAX_AIRCRAFT_XML_BYTES))
-        except InputTooLarge as e:
+        except InputFileError as e:
             raise AircraftFileError(str(e)) from None
         except ET.ParseError as e:
             raise AircraftFileError(f"{label}: not valid XML ({e})") from None

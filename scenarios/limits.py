@@ -30,8 +30,9 @@ BYTES_PER_BOX_CELL = 24
 BYTES_PER_FREE_CELL = 16 * (5 * 8 + 2) + 8 + 5 * 24
 
 
-class InputTooLarge(ScenarioError):
-    """An input file past its bound, or not a regular file (FIFO, device, folder)."""
+class InputFileError(ScenarioError):
+    """An input file that cannot be read as one: missing, unreadable, past its bound, or not a
+    regular file (FIFO, device, folder)."""
 
 
 def planning_grid_bytes(box_area_m2: float, corridor_area_m2: float, cell_m: float) -> float:
@@ -58,23 +59,23 @@ def read_bounded(path: Path, shown: str, max_bytes: int) -> bytes:
     try:
         info = os.stat(path)
     except FileNotFoundError:
-        raise InputTooLarge(f"{shown}: file not found") from None
+        raise InputFileError(f"{shown}: file not found") from None
     except OSError as e:
-        raise InputTooLarge(f"{shown}: cannot read: {e.strerror}") from None
+        raise InputFileError(f"{shown}: cannot read: {e.strerror}") from None
     if stat.S_ISDIR(info.st_mode):
-        raise InputTooLarge(f"{shown}: is a directory, not a file")
+        raise InputFileError(f"{shown}: is a directory, not a file")
     if not stat.S_ISREG(info.st_mode):
-        raise InputTooLarge(f"{shown}: is not a regular file")
+        raise InputFileError(f"{shown}: is not a regular file")
     if info.st_size > max_bytes:
         size, limit = format_bytes(info.st_size), format_bytes(max_bytes)
-        raise InputTooLarge(f"{shown}: is {size}, more than the {limit} allowed")
+        raise InputFileError(f"{shown}: is {size}, more than the {limit} allowed")
     try:
         with open(path, "rb") as f:
             data = f.read(max_bytes + 1)  # the file may have grown since stat
     except OSError as e:
-        raise InputTooLarge(f"{shown}: cannot read: {e.strerror}") from None
+        raise InputFileError(f"{shown}: cannot read: {e.strerror}") from None
     if len(data) > max_bytes:
-        raise InputTooLarge(f"{shown}: is more than the {format_bytes(max_bytes)} allowed")
+        raise InputFileError(f"{shown}: is more than the {format_bytes(max_bytes)} allowed")
     return data
 
 
