@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -120,12 +119,10 @@ def _sweep_into(
         )
     except KeyboardInterrupt:
         bar.close()
-        print(
-            f"fitl sweep: interrupted; the finished cases are in {out_dir}/ (rerun the same"
-            " command to fly the rest)",
-            file=sys.stderr,
-        )
-        raise
+        # fitl.cli says it, once, after what stopped the sweep (Ctrl-C, SIGTERM...)
+        raise KeyboardInterrupt(
+            f"the finished cases are in {out_dir}/ (rerun the same command to fly the rest)"
+        ) from None
     bar.close()
     for line in summary_lines(result):
         say(line)

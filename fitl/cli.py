@@ -302,8 +302,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     raise
                 print(f"{command}: {_os_error_line(e)}", file=sys.stderr)
                 return EXIT_BAD_INPUT
-        except KeyboardInterrupt:
-            print(f"{command}: {stops.message()}", file=sys.stderr)
+        except KeyboardInterrupt as e:  # its args, if any: what the command kept, one line
+            detail = "; ".join(str(a) for a in e.args)
+            print(f"{command}: {stops.message()}{'; ' if detail else ''}{detail}", file=sys.stderr)
             return exit_for_signal(stops.signum)
         except BrokenPipeError:  # `fitl check x.mcap | head`
             return EXIT_OK

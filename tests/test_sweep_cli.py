@@ -103,7 +103,11 @@ def test_ctrl_c_keeps_the_finished_cases_and_a_rerun_resumes(
     os.killpg(proc.pid, signum)  # what Ctrl-C at a terminal does: the whole group
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
-    assert "interrupted; the finished cases are in" in err and "Traceback" not in err
+    said = "interrupted" if signum == signal.SIGINT else "stopped by SIGTERM"
+    assert err.splitlines() == [
+        f"fitl sweep: {said}; the finished cases are in {out}/ (rerun the same command to fly"
+        " the rest)"
+    ], err
     time.sleep(0.5)
     assert not _group_alive(proc.pid), "a worker outlived the interrupted sweep"
     summary = json.loads((out / "summary.json").read_text())
