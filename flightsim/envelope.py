@@ -277,7 +277,15 @@ def _hold(
     per_update = max(1, round(sim.rate_hz / gains.guidance_hz))
     dt_s = per_update / sim.rate_hz
     n_hold = round(HOLD_S / dt_s)
+    # the turns are judged TURN_S after the time they take at ``gs``, or, where the wind is
+    # so strong that the aircraft is not on the last leg by then (a 25 m/s wind slows a
+    # 40 m/s c172x to 15 m/s upwind), TURN_S after it gets there; never later than at a
+    # quarter of the airspeed twice over
     n_turned = n_hold + round(((len(TURNS) - 1) * leg_m / gs + TURN_S) / dt_s)
+    slowest_mps = max(v - wind.wind_mps, 0.25 * v)
+    n_latest = n_hold + round((2 * (len(TURNS) - 1) * leg_m / slowest_mps + TURN_S) / dt_s)
+    n_after = round(TURN_S / dt_s)
+    last_leg_k: int | None = None
     n_probe = round(PROBE_S / dt_s)
     n_settle = round(SETTLE_S / dt_s)
     rows = []
@@ -286,7 +294,7 @@ def _hold(
     since: float | None = None
     end = None
     peak_bank_deg = 0.0  # the steepest bank in the turns
-    for k in range(n_turned + 2 * n_probe + 1):
+    for k in range(max(n_turned, n_latest) + n_after + 2 * n_probe + 1):
         s = sim.state()
         why, since = loss_of_control(s, k * dt_s, limits, since)
         if why is not None:
@@ -298,14 +306,19 @@ def _hold(
                 else "at full or idle throttle"
             )
             return _refuse(model, v, h, f"cannot hold {v:g} m/s {where}: {why}")
-        if k == n_turned:
-            end = (frame.nav_state(s), ap.leg, ap.crosstrack_m)
+        if k == n_turned and last_leg_k is None and k < n_latest:
+            n_turned += 1  # not on the last leg yet: the wind holds it back
+        elif k == n_turned:
+            end = (frame.nav_state(s), ap.leg, ap.crosstrack_m, k - n_hold)
         elif k == n_turned + n_probe:
             full_n = sim.thrust_n()
         elif k == n_turned + 2 * n_probe:
             idle_n = sim.thrust_n()
             break
         ap.update(frame.nav_state(s), dt_s)
+        if last_leg_k is None and ap.leg >= len(TURNS):
+            last_leg_k = k
+            n_turned = max(n_turned, k + n_after)
         if n_hold <= k < n_turned:
             peak_bank_deg = max(peak_bank_deg, abs(math.degrees(s.roll_rad)))
         throttle = ap.throttle if k < n_turned else 1.0 if k < n_turned + n_probe else 0.0
@@ -331,14 +344,17 @@ def _hold(
     alpha_deg = math.degrees(alpha)
     if alpha_deg > gains.alpha_stall_deg - ALPHA_MARGIN_DEG:
         return _refuse(model, v, h, f"{hold}: angle of attack {alpha_deg:.0f} deg, near the stall")
-    turned, leg, crosstrack_m = end
+    turned, leg, crosstrack_m, turning_k = end
     end_track = math.atan2(turned.vx_mps, turned.vy_mps)
     heading_off_deg = abs(
         math.degrees((end_track - headings[-1] + math.pi) % (2 * math.pi) - math.pi)
     )
     off_m = abs(crosstrack_m)
     turns = f"the route's {turn_deg:g}-degree turns {leg_m:g} m apart"
-    if leg != len(TURNS) or off_m > TURN_CROSSTRACK_M or heading_off_deg > TURN_HEADING_DEG:
+    if leg != len(TURNS):
+        return _refuse(model, v, h, f"cannot turn: {turning_k * dt_s:.0f} s into {turns} it"
+                       f" has not reached the last of them")  # fmt: skip
+    if off_m > TURN_CROSSTRACK_M or heading_off_deg > TURN_HEADING_DEG:
         return _refuse(model, v, h, f"cannot turn: {TURN_S:g} s after {turns} it is {off_m:.0f} m"
                        f" off the last leg, heading {heading_off_deg:.0f} deg off it")  # fmt: skip
     bank_limit_deg = scenario.aircraft.max_bank_deg

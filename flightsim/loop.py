@@ -360,6 +360,12 @@ def fly(
     except ValueError as e:
         raise FlightError(f"route: {e}") from None
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
+    wind_mps, airspeed_mps = flown.sim.wind_mps, flown.mission.airspeed_mps
+    if wind_mps >= airspeed_mps:  # before the envelope check, which would blame the aircraft
+        raise FlightError(
+            f"wind: {wind_mps:g} m/s is at or above the mission airspeed {airspeed_mps:g} m/s:"
+            " no headway into it"
+        )
     envelope, checked = envelope_and_simulator(flown, None, aircraft_dir, float(wp[0, 2]))
     if not envelope.flyable or checked is None:
         raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")

@@ -9,7 +9,7 @@ import pytest
 
 from flightsim import check_envelope, fly
 from flightsim.envelope import Envelope
-from flightsim.errors import EnvelopeError
+from flightsim.errors import EnvelopeError, FlightError
 from planner import plan
 from scenarios import load_scenario, resolve_scenario
 
@@ -149,3 +149,35 @@ def test_the_turns_are_flown_into_the_wind() -> None:
     # clean, 10 m; downwind the check stalled it)
     assert "cannot turn" in check_envelope(in_wind(at(40.0), 10.0), "Short_S23").reason
     assert check_envelope(in_wind(at(45.0), 10.0), "DHC6").flyable
+
+
+@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
+def test_a_strong_wind_that_slows_the_turns_is_waited_for_not_refused(from_deg: float) -> None:
+    # upwind a 25 m/s wind leaves the 40 m/s c172x 15 m/s over the ground: the turns take it
+    # longer than the check's time at half the airspeed, and it was refused as "0 m off the last
+    # leg, heading 31 deg off it" (still on the leg before); flown, it reaches the goal (below)
+    strong = dataclasses.replace(
+        POWERLINE, sim=dataclasses.replace(POWERLINE.sim, wind_mps=25.0, wind_from_deg=from_deg)
+    )
+    env = check_envelope(strong)
+    assert env.flyable, env.reason
+
+
+@pytest.mark.slow
+def test_the_c172x_accepted_in_a_25_mps_wind_flies_powerline(tmp_path) -> None:
+    from flightsim import FlightEnd
+
+    result = plan(POWERLINE)
+    out = fly(POWERLINE, result.waypoints_m, tmp_path / "f.mcap", wind=(25.0, 45.0))
+    assert out.end is FlightEnd.GOAL_REACHED, out.reason
+
+
+@pytest.mark.parametrize("wind_mps", [40.0, 45.0])
+def test_a_wind_at_or_above_the_airspeed_is_refused_as_the_wind_not_the_aircraft(
+    tmp_path, wind_mps: float
+) -> None:
+    m = POWERLINE.mission
+    route = [[*m.start, m.altitude_m], [*m.goal, m.altitude_m]]
+    with pytest.raises(FlightError, match=r"^wind: .* at or above the mission airspeed 40 m/s"):
+        fly(POWERLINE, route, tmp_path / "f.mcap", wind=(wind_mps, 0.0))
+    assert not list(tmp_path.iterdir())
