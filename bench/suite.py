@@ -9,6 +9,8 @@ each expensive mechanism:
 - ``subprocess``: child processes started with :mod:`subprocess` (the CLI run as a user runs
   it: a fresh interpreter and its imports each time), from start to reaped;
 - ``flight``: :func:`flightsim.loop.fly` (a real JSBSim flight, its log written);
+- ``envelope``: :func:`flightsim.envelope.envelope_and_simulator` outside a flight (the check
+  before flight: JSBSim holds, turns and climbs; :func:`flightsim.check_envelope` calls it);
 - ``jsbsim load``: :class:`flightsim.sim.Simulator` construction outside a flight (a model load);
 - ``plan``: :func:`planner.plan` (rasterize and search);
 - ``report``: :func:`logs.report.report_html` (the plotly page);
@@ -69,6 +71,7 @@ def _timed(kind: str, fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _instrument() -> None:
+    import flightsim.envelope
     import flightsim.loop
     import flightsim.sim
     import logs.report
@@ -77,6 +80,9 @@ def _instrument() -> None:
 
     # every later `from x import y` (the test modules import after configure) gets the wrapper
     flightsim.loop.fly = _timed("flight", flightsim.loop.fly)  # type: ignore[assignment]
+    # check_envelope looks it up in its module; a flight's own check is the flight's
+    envelope = flightsim.envelope.envelope_and_simulator
+    flightsim.envelope.envelope_and_simulator = _timed("envelope", envelope)  # type: ignore[assignment]
     sim = flightsim.sim.Simulator
     sim.__init__ = _timed("jsbsim load", sim.__init__)  # type: ignore[method-assign]
     timed_plan = _timed("plan", planner.registry.plan)
@@ -126,7 +132,7 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 # -- the bench ----------------------------------------------------------------------------------
 
-KINDS = ("subprocess", "flight", "jsbsim load", "plan", "report")
+KINDS = ("subprocess", "flight", "envelope", "jsbsim load", "plan", "report")
 
 
 def classify(test: dict[str, Any]) -> str:
@@ -198,6 +204,15 @@ def run(extra: list[str]) -> list[str]:
     slowest = sorted(tests, key=lambda t: -sum(t.get(p, 0.0) for p in phases))[:15]
     for t in slowest:
         lines.append(f"  {sum(t.get(p, 0.0) for p in phases):5.2f} s  {classify(t):<11} {t['id']}")
+    by_file: dict[str, float] = defaultdict(float)
+    count: dict[str, int] = defaultdict(int)
+    for t in tests:
+        name = t["id"].split("::")[0]
+        by_file[name] += sum(t.get(p, 0.0) for p in phases)
+        count[name] += 1
+    lines += ["", "slowest test files (their tests' setup + call + teardown):"]
+    for name, s in sorted(by_file.items(), key=lambda kv: -kv[1])[:10]:
+        lines.append(f"  {s:5.1f} s  {count[name]:>3} tests  {name}")
     lines += ["", "slowest test modules to import and collect:"]
     for module, s in sorted(data["modules"].items(), key=lambda kv: -kv[1])[:8]:
         lines.append(f"  {s:5.2f} s  {module}")
@@ -208,21 +223,23 @@ def run(extra: list[str]) -> list[str]:
 WARM_UP = ["tests/test_planner_kernels.py", "tests/test_planner.py", "tests/test_verify.py"]
 
 
-def _timed_suite(tree: Path, extra: list[str]) -> tuple[float, float]:
-    """(wall s, CPU s of pytest and every process it waited for) of one quiet run in ``tree``."""
+def _timed_suite(tree: Path, extra: list[str]) -> tuple[float, float, str]:
+    """(wall s, CPU s of pytest and every process it waited for, pytest's tally) of one quiet
+    run in ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}  # that tree's packages, not the install's
     before = os.times()
     t0 = time.perf_counter()
     done = subprocess.run([*PYTEST, *extra], cwd=tree, env=env, capture_output=True)
     wall_s = time.perf_counter() - t0
     after = os.times()
-    if done.returncode != 0:
+    if done.returncode not in (0, 1):  # 1: some tests failed, still a whole run to time
         sys.stderr.write(done.stdout.decode(errors="replace")[-3000:])
-        raise SystemExit(f"bench.suite: the suite failed in {tree} (exit {done.returncode})")
+        raise SystemExit(f"bench.suite: the suite did not run in {tree} (exit {done.returncode})")
     cpu_s = (after.children_user - before.children_user) + (
         after.children_system - before.children_system
     )
-    return wall_s, cpu_s
+    tally = done.stdout.decode(errors="replace").strip().splitlines()[-1].split(" in ")[0]
+    return wall_s, cpu_s, tally.strip("= ")
 
 
 def versus(rev: str, rounds: int, extra: list[str]) -> list[str]:
@@ -242,7 +259,7 @@ def versus(rev: str, rounds: int, extra: list[str]) -> list[str]:
             for tree in trees.values():  # compile caches written, not timed
                 subprocess.run([*PYTEST, *WARM_UP], cwd=tree, capture_output=True,
                                env={**os.environ, "PYTHONPATH": str(tree)})  # fmt: skip
-            times: dict[str, list[tuple[float, float]]] = {name: [] for name in trees}
+            times: dict[str, list[tuple[float, float, str]]] = {name: [] for name in trees}
             load_before = _load()
             for _ in range(rounds):
                 for name, tree in trees.items():
@@ -260,7 +277,8 @@ def versus(rev: str, rounds: int, extra: list[str]) -> list[str]:
         f"  {'':<12} {'wall s':>7} {'CPU s':>7}",
     ]
     for name in trees:
-        lines.append(f"  {name:<12} {median(name, 0):>7.1f} {median(name, 1):>7.1f}")
+        tally = times[name][-1][2]
+        lines.append(f"  {name:<12} {median(name, 0):>7.1f} {median(name, 1):>7.1f}  {tally}")
     lines.append(
         f"  here / {rev}: wall {median('here', 0) / median(rev, 0):.2f}x, "
         f"CPU {median('here', 1) / median(rev, 1):.2f}x"
