@@ -1,7 +1,8 @@
 """Violation checks over a read flight log (SPEC.md "Check report").
 
-Each check is a pure function of the log's frames and the scenario parsed from the log's own
-``/scenario`` (never a file on disk), vectorized with numpy and shapely 2's array functions.
+Each check is a pure function of the log's frames and the scenario it is checked against
+(``FlightLog.scenario_model``: the log's own ``/scenario``, or one the user gave; positions are
+taken into its frame through WGS84), vectorized with numpy and shapely 2's array functions.
 A check returns one :class:`Violation` per contiguous run of logged samples in violation:
 ``t_start_s``/``t_end_s`` are its first and last sample, ``worst`` the most extreme value in it
 and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
@@ -225,6 +226,24 @@ class Track:
 
     @staticmethod
     def from_log(log: FlightLog) -> Track:
+        """The track in the local frame of ``log.scenario_model``, the scenario it is checked
+        against: positions logged in the frame of another (``log.own_scenario``, when
+        ``fitl check --scenario`` gave one about another origin) are taken through WGS84."""
+        written = Track.as_logged(log)
+        own = log.own_scenario
+        if own is None or own.origin == log.scenario_model.origin:
+            return written
+        finite = np.isfinite(written.x_m) & np.isfinite(written.y_m)
+        lon, lat = local_to_lonlat(written.x_m, written.y_m, own.origin)
+        x, y = lonlat_to_local(lon, lat, log.scenario_model.origin)
+        # PROJ maps a NaN (a diverged state) to inf: it stays the NaN it was
+        x_m, y_m = np.where(finite, x, np.nan), np.where(finite, y, np.nan)
+        return Track(written.t_s, x_m, y_m, written.alt_m, written.state)
+
+    @staticmethod
+    def as_logged(log: FlightLog) -> Track:
+        """The track as ``/aircraft/state`` logged it: in the local frame of the log's own
+        ``/scenario`` (``log.own_scenario`` when another replaced it)."""
         state = log.table(STATE.name)
         return Track(
             t_s=_floats(state["t_s"]),
@@ -525,8 +544,10 @@ def check_altitude(track: Track, route_alt_m: Floats, scenario: Scenario) -> lis
 def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[Violation]:
     """Whether the log covers the flight (SPEC.md ``evidence``): what the reader found damaged
     (a cut, a failed CRC, a broken summary), required topics with gaps, too few samples or a
-    ``t_s`` off its log time, and a logged ``/link`` that disagrees with the recomputation."""
-    scenario = log.scenario_model
+    ``t_s`` off its log time, and a logged ``/link`` that disagrees with the recomputation.
+    ``track`` and ``link``: as logged, and recomputed for the log's own ``/scenario`` (the one
+    its ``/link`` was written for, whichever scenario the flight is checked against)."""
+    scenario = log.own_scenario or log.scenario_model
     span = _span(log)
     out = []
     if log.truncated and not log.damage:  # a FlightLog from an adapter that only knows this
@@ -559,7 +580,7 @@ def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[V
         detail = f"/aircraft/state: t_s differs from its message's log time by over {period:g} s"
         t0, t1 = float(state_log_t[a]), float(state_log_t[b])
         out.append(_evidence(track, scenario, t0, t1, None, period, detail))
-    out += _link_disagreement(log, track, link)
+    out += _link_disagreement(log, track, link, scenario)
     return out
 
 
@@ -589,13 +610,15 @@ def _evidence(
     )
 
 
-def _link_disagreement(log: FlightLog, track: Track, link: LinkRecomputed) -> list[Violation]:
-    """The logged ``/link`` against the link recomputed from the track, at the ``/link``
-    samples: SNR to 0.1 dB, buffer and lost video to 1 MB (only where the position is known)."""
+def _link_disagreement(
+    log: FlightLog, track: Track, link: LinkRecomputed, scenario: Scenario
+) -> list[Violation]:
+    """The logged ``/link`` against the link recomputed from the track for ``scenario`` (the
+    track in its frame), at the ``/link`` samples: SNR to 0.1 dB, buffer and lost video to
+    1 MB (only where the position is known)."""
     logged = log.table(LINK.name)
     if len(logged) == 0 or len(track.t_s) == 0:
         return []
-    scenario = log.scenario_model
     t = _floats(logged["t_s"])
     if len(t) == len(track.t_s) and np.array_equal(t, track.t_s):
         snr, buf, drop, known = link.snr_db, link.buffer_mb, link.dropped_mb, link.known
@@ -704,11 +727,17 @@ def _events(events: Columns, track: Track, scenario: Scenario) -> tuple[dict[str
 
 
 def check_log(log: FlightLog) -> CheckReport:
-    """Run every check on ``log`` (geometry from its own ``/scenario``); sorted by start time."""
+    """Run every check on ``log`` (geometry from ``log.scenario_model``: its own ``/scenario``
+    unless another replaced it); sorted by start time."""
     scenario = log.scenario_model
     track = Track.from_log(log)
     events = log.table(EVENTS.name)
     link = recompute_link(track, scenario)
+    if log.own_scenario is None:
+        logged_track, logged_link = track, link
+    else:  # the logged /link is evidence of the flight its own /scenario describes
+        logged_track = Track.as_logged(log)
+        logged_link = recompute_link(logged_track, log.own_scenario)
     route = planned_route(log.route, scenario.origin, str(log.path))
     route_alt = (
         route.altitude_at_m(track.points, scenario.mission.altitude_m)
@@ -723,7 +752,7 @@ def check_log(log: FlightLog) -> CheckReport:
         *check_loss_of_control(track, events, scenario),
         *check_incomplete(track, scenario),
         *check_altitude(track, route_alt, scenario),
-        *check_evidence(log, track, link),
+        *check_evidence(log, logged_track, logged_link),
     ]
     found.sort(key=lambda v: (v.t_start_s, v.kind.value))
     found = _with_chainage(found, track, scenario)

@@ -390,7 +390,10 @@ def load_flight(
                 return LoadedFlight(log, ())
             # everything else stays, the damage the reader found first of all
             replaced = dataclasses.replace(
-                log, scenario=scenario.to_dict(), scenario_model=scenario
+                log,
+                scenario=scenario.to_dict(),
+                scenario_model=scenario,
+                own_scenario=log.scenario_model,
             )
             return LoadedFlight(replaced, (instead,))
     else:

@@ -61,6 +61,9 @@ class FlightLog:
     ``frames`` the same as pandas DataFrames indexed by log time (``log_time_s``). ``route``:
     the ``/route`` GeoJSON FeatureCollection, or None. ``truncated``: the file ended before its
     footer (a crash), or a record was unreadable; everything before that point is here.
+    ``own_scenario``: the log's own ``/scenario``, parsed, when ``scenario_model`` is another
+    the user gave (``fitl check --scenario``), else None: ``/aircraft/state`` positions are in
+    its local frame, and the logged ``/link`` was computed for it.
     """
 
     path: Path
@@ -72,6 +75,7 @@ class FlightLog:
     skipped_topics: tuple[str, ...] = field(default=())
     damage: tuple[Damage, ...] = ()
     evidence_topics: tuple[str, ...] = EVIDENCE_TOPICS
+    own_scenario: Scenario | None = None
 
     def table(self, topic: str) -> Columns:
         """The columns of ``topic``; no rows, with the SPEC.md fields, if it is absent."""

@@ -20,7 +20,7 @@ from fitl.cli import main
 from logs import ViolationKind, check_log, read_log
 from logs.foreign import load_flight, read_foreign_log
 from logs.synthetic import synthetic_flight, write_flight
-from scenarios import load_scenario, resolve_scenario
+from scenarios import load_scenario, parse_scenario, resolve_scenario
 
 EPOCH_NS = 1_765_000_000 * 10**9  # a real recorder logs wall-clock time, not time from t0
 
@@ -274,3 +274,44 @@ def test_a_bad_position_is_one_line_naming_topic_and_time(tmp_path, holes, capsy
     err = capsys.readouterr().err
     assert message in err and "/gps" in err and f"{(EPOCH_NS + 7 * 500_000_000) / 1e9:.3f}" in err
     assert err.count("\n") == 1 and not out.exists()
+
+
+def test_a_scenario_about_another_origin_checks_the_flight_as_its_own_does(holes, fitl_log):
+    # the same world, its local frame centred ~15 km away: /aircraft/state's x/y, in the log's
+    # own frame, must be taken through WGS84, or every position is off by the shift
+    scenario, _ = holes
+    data = scenario.to_dict()
+    lon0, lat0 = scenario.origin
+    data["origin"] = [lon0 + 0.15, lat0 + 0.1]
+    shifted = parse_scenario(data, "shifted")
+    moved = shifted.infrastructure.line.coords[0][0] - scenario.infrastructure.line.coords[0][0]
+    assert abs(moved) > 10_000.0  # the frames differ: the test can fail
+    ours = check_log(read_log(fitl_log))
+    theirs = check_log(load_flight(fitl_log, shifted).log)
+    assert {ViolationKind.ROW, ViolationKind.STORAGE_OVERFLOW} <= {v.kind for v in ours.violations}
+    assert _signature(theirs) == _signature(ours)
+    for a, b in zip(ours.violations, theirs.violations, strict=True):
+        assert b.worst == pytest.approx(a.worst, abs=0.02)  # m or MB: projection scale, ~cm
+        # along a 53 km line the frames' scales differ by a few ppm
+        assert b.chainage_from_m == pytest.approx(a.chainage_from_m, rel=1e-5, abs=0.05)
+        assert b.chainage_to_m == pytest.approx(a.chainage_to_m, rel=1e-5, abs=0.05)
+        if a.kind is not ViolationKind.ROW:  # (40 m all along: the worst place is a tie)
+            assert (b.lon, b.lat) == pytest.approx((a.lon, a.lat), abs=1e-6), a.kind
+    for key in ("duration_s", "min_separation_m", "max_separation_m", "max_buffer_mb"):
+        assert theirs.metrics[key] == pytest.approx(ours.metrics[key], abs=0.02), key
+    assert theirs.metrics["distance_m"] == pytest.approx(ours.metrics["distance_m"], rel=1e-5)
+
+
+def test_a_far_away_scenario_puts_the_violations_where_the_flight_was(holes, fitl_log):
+    _, f = holes
+    far = load_scenario(resolve_scenario("powerline"))  # Bengaluru, not the holes' line
+    report = check_log(load_flight(fitl_log, far).log)
+    kinds = {v.kind for v in report.violations}
+    assert ViolationKind.DOF in kinds and ViolationKind.INCOMPLETE in kinds
+    # the logged /link agrees with the log's own /scenario, whatever it is checked against
+    assert ViolationKind.EVIDENCE not in kinds
+    for v in report.violations:
+        assert f.lon_deg.min() - 1e-6 <= v.lon <= f.lon_deg.max() + 1e-6, v
+        assert f.lat_deg.min() - 1e-6 <= v.lat <= f.lat_deg.max() + 1e-6, v
+    end = next(v for v in report.violations if v.kind is ViolationKind.INCOMPLETE)
+    assert (end.lon, end.lat) == pytest.approx((f.lon_deg[-1], f.lat_deg[-1]), abs=1e-7)
