@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fitl.cli import main
-from flightsim import FlightEnd, fly
+from flightsim import FlightEnd, fly, loop
 from logs import ViolationKind, check_log, read_log
 from scenarios import parse_scenario
 from scenarios.model import Scenario
@@ -32,11 +32,14 @@ def scenario() -> Scenario:
 
 
 @pytest.mark.slow
-def test_a_flight_cut_by_the_time_limit_is_incomplete(scenario, tmp_path: Path, capsys):
-    path = tmp_path / "headwind.mcap"
-    # 45 m/s from the east against 40 m/s eastbound: the aircraft is blown backwards and the
-    # time limit (twice the expected duration in that wind) ends the flight short of the goal
-    outcome = fly(scenario, ROUTE, path, wind=(45.0, 90.0))
+def test_a_flight_cut_by_the_time_limit_is_incomplete(
+    scenario, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
+):
+    path = tmp_path / "cut.mcap"
+    # the time limit at half the expected duration ends the flight half way (a wind that
+    # would hold it back that long is refused before flight: no headway into it)
+    monkeypatch.setattr(loop, "TIME_LIMIT_FACTOR", 0.5)
+    outcome = fly(scenario, ROUTE, path)
     assert outcome.end is FlightEnd.TIME_LIMIT
     log = read_log(path)
     report = check_log(log)
