@@ -258,16 +258,16 @@ def test_the_expected_duration_follows_the_wind_triangle() -> None:
 def test_a_flight_that_cannot_reach_the_goal_hits_the_time_limit(
     scenario: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    # a 45 m/s headwind on a 40 m/s aircraft: it flies backwards until the time limit, here
-    # 1.5 times the expected duration (shorter than the default, and named as it is set); the
-    # wind leaves no ground speed, so the leg is expected at MIN_PROGRESS_FRACTION of airspeed
-    monkeypatch.setattr(loop, "TIME_LIMIT_FACTOR", 1.5)
+    # the limit set at half the expected duration (a wind at or above the airspeed, which would
+    # never get there, is refused before flight): the flight is cut halfway, and the reason
+    # names the limit as it is set
+    monkeypatch.setattr(loop, "TIME_LIMIT_FACTOR", 0.5)
     path = tmp_path / "t.mcap"
-    outcome = fly(scenario, ROUTE[:2], path, wind=(45.0, 90.0))
+    outcome = fly(scenario, ROUTE[:2], path)
     assert outcome.end is FlightEnd.TIME_LIMIT
-    expected_s = 1200 / (loop.MIN_PROGRESS_FRACTION * 40)
-    assert outcome.duration_s == pytest.approx(1.5 * expected_s, abs=0.2)
-    assert f"time limit {1.5 * expected_s:.0f} s (1.5 times the expected duration" in outcome.reason
+    expected_s = loop.expected_duration_s(np.asarray(ROUTE[:2], dtype=float), 40.0, 0.0, 0.0)
+    assert outcome.duration_s == pytest.approx(0.5 * expected_s, abs=0.2)
+    assert f"time limit {0.5 * expected_s:.0f} s (0.5 times the expected duration" in outcome.reason
     # an unfinished flight is a warning, in the log and for the caller, not routine news
     last = read_log(path).events.iloc[-1]
     assert last.message.startswith("end of flight: time_limit")
