@@ -15,7 +15,8 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
 - ``storage_overflow``: megabytes of video dropped during the run, from the logged cumulative
   ``/link.dropped_mb`` (the checker trusts the logged link state and does not re-simulate the
   buffer); a sample is in violation when ``dropped_mb`` grew since the previous sample.
-  Limit ``capacity_mb``; the place is where the loss began.
+  Limit ``capacity_mb``; the place (lon/lat, ``chainage_m``) is the sample that lost the most
+  (the first of equals), the span (``chainage_from_m``/``_to_m``) the whole run.
 - ``loss_of_control``: samples whose state is non-finite (the simulation diverged), at or below
   the ground (``alt_m <= GROUND_ALT_M``; no terrain yet, the ground is mean sea level), stalled
   (``airspeed_mps`` below ``STALL_FRACTION`` of the mission airspeed) or upset (``|roll|`` more
@@ -373,13 +374,19 @@ def check_storage_overflow(
     link: LinkRecomputed, track: Track, scenario: Scenario
 ) -> list[Violation]:
     """Video lost to a full buffer, from the recomputed cumulative ``dropped_mb`` (never the
-    logged one); worst = the megabytes lost during the run, where the loss began."""
+    logged one); worst = the megabytes lost during the run, placed at the sample that lost
+    the most (the first of equals)."""
     dropped = link.dropped_mb
     before = np.concatenate([[0.0], dropped[:-1]])
     mask = dropped - before > DROP_EPS_MB
+    lost = dropped - before
     out = []
     for a, b in runs(mask):
-        lon, lat = track.lonlat(a, scenario.origin)
+        # worst is the run's total, reached at its end; its place is where the most was lost
+        # (equal to DROP_EPS_MB: a cumulative counter's differences carry float noise)
+        seg = lost[a : b + 1]
+        i = a + int(np.flatnonzero(seg >= seg.max() - DROP_EPS_MB)[0])
+        lon, lat = track.lonlat(i, scenario.origin)
         out.append(
             Violation(
                 ViolationKind.STORAGE_OVERFLOW,

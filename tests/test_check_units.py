@@ -106,6 +106,24 @@ def test_overflow_runs_add_up_to_all_video_lost(increments):
     assert all(e < s for e, s in zip(ends, starts[1:], strict=False))  # separate runs
 
 
+@given(st.lists(st.just(0.0) | st.floats(0.01, 5), min_size=1, max_size=300))
+@settings(deadline=None)
+def test_overflow_is_placed_where_the_most_video_was_lost(increments):
+    # SPEC.md: lon/lat are where the worst was; the worst (MB lost in the run) accrues over the
+    # whole run, so the place is the sample that lost the most, the first of equals
+    n = len(increments)
+    full = np.full(n, 100.0)
+    link = LinkRecomputed(full, full, full, np.cumsum(increments), np.ones(n, dtype=bool))
+    track = track_of([100.0] * n)
+    found = check_storage_overflow(link, track, SCENARIO)
+    runs_found = naive_runs([d > 1e-9 for d in increments])
+    assert len(found) == len(runs_found)
+    for v, (a, b) in zip(found, runs_found, strict=True):
+        most = max(increments[a : b + 1])
+        i = next(k for k in range(a, b + 1) if increments[k] >= most - 1e-9)
+        assert (v.lon, v.lat) == pytest.approx(track.lonlat(i, SCENARIO.origin), abs=1e-9)
+
+
 def test_report_verdict_json_and_summary():
     v = Violation(ViolationKind.ROW, 1.0, 2.5, 41.0, 50.0, 10.0, 50.0)
     bad = CheckReport((v,), {"duration_s": 3.0, "min_separation_m": math.nan})
