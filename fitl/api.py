@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .arguments import as_callable, as_enum, as_int, as_path, as_str, as_wind
 from .errors import UsageError
 
 if TYPE_CHECKING:
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from scenarios.model import Algorithm, Scenario, Turbulence
 
 PathLike = str | os.PathLike[str]
+SCENARIO_EXPECTED = "a Scenario, a scenario file or the name of a bundled scenario"
 
 
 class Metrics(Mapping[str, "float | None"]):
@@ -146,7 +148,7 @@ def load_scenario(scenario: PathLike) -> Scenario:
     from scenarios import load_scenario as load
     from scenarios import resolve_scenario
 
-    path = resolve_scenario(scenario)
+    path = resolve_scenario(as_path(scenario, "scenario", SCENARIO_EXPECTED))
     loaded = load(path)
     aircraft_dir = loaded.aircraft.aircraft_dir
     if aircraft_dir is None or Path(aircraft_dir).is_absolute():
@@ -157,7 +159,9 @@ def load_scenario(scenario: PathLike) -> Scenario:
     )
 
 
-def _scenario(scenario: Scenario | PathLike) -> Scenario:
+def as_scenario(scenario: Scenario | PathLike) -> Scenario:
+    """What every public function taking a scenario takes: a :class:`Scenario`, a scenario
+    file or a bundled scenario's name (:func:`load_scenario`)."""
     from scenarios.model import Scenario
 
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
@@ -181,13 +185,11 @@ def plan(
     from planner import plan as plan_route
     from scenarios.model import Algorithm
 
-    sc = _scenario(scenario)
-    if isinstance(algorithm, str):
-        try:
-            algorithm = Algorithm(algorithm)
-        except ValueError:
-            names = ", ".join(a.value for a in Algorithm)
-            raise UsageError(f"algorithm: unknown {algorithm!r}; one of: {names}") from None
+    sc = as_scenario(scenario)
+    if algorithm is not None:
+        algorithm = as_enum(algorithm, Algorithm, "algorithm")
+    if out is not None:
+        out = as_path(out, "out")
     result = plan_route(sc, algorithm)
     if result.found:
         problems = verify_route(sc, result.waypoints_m)
@@ -222,9 +224,15 @@ def route_waypoints(
         label = str(route)
         waypoints = read_route(Path(route), scenario)
     else:
-        waypoints = np.asarray(route, dtype=float)
+        expected = f"{label}: expected an (n x 2) or (n x 3) array of waypoints in metres"
+        try:
+            waypoints = np.asarray(route, dtype=float)
+        except (TypeError, ValueError):
+            raise UsageError(f"{expected}, got {type(route).__name__}") from None
         if waypoints.ndim != 2 or waypoints.shape[0] < 2 or waypoints.shape[1] not in (2, 3):
-            raise UsageError(f"{label}: expected an (n x 2) or (n x 3) array of waypoints")
+            raise UsageError(f"{expected}, got shape {waypoints.shape}")
+        if not np.isfinite(waypoints).all():
+            raise UsageError(f"{label}: every waypoint coordinate must be finite")
     check_route_endpoints(scenario, waypoints, label)
     return waypoints
 
@@ -258,23 +266,6 @@ def check_aircraft(model: str, aircraft_dir: PathLike | None, flag: str = "aircr
         )
 
 
-def _wind(wind: str | tuple[float, float] | None) -> tuple[float, float] | None:
-    import argparse
-
-    from .wind import parse_wind
-
-    if wind is None:
-        return None
-    if isinstance(wind, str):
-        try:
-            parsed = parse_wind(wind)
-        except argparse.ArgumentTypeError as e:
-            raise UsageError(f"wind: {e}") from None
-        return parsed.speed_mps, parsed.from_deg
-    speed_mps, from_deg = wind
-    return float(speed_mps), float(from_deg)
-
-
 def _turbulence(scenario: Scenario, turbulence: Turbulence | str | None) -> Scenario:
     from scenarios.model import Turbulence
 
@@ -282,12 +273,7 @@ def _turbulence(scenario: Scenario, turbulence: Turbulence | str | None) -> Scen
 
     if turbulence is None:
         return scenario
-    try:
-        severity = Turbulence(turbulence)
-    except ValueError:
-        names = ", ".join(t.value for t in Turbulence)
-        raise UsageError(f"turbulence: unknown {turbulence!r}; one of: {names}") from None
-    return with_turbulence(scenario, severity)
+    return with_turbulence(scenario, as_enum(turbulence, Turbulence, "turbulence"))
 
 
 def fly(
@@ -312,14 +298,20 @@ def fly(
     are in the result; bad input raises :class:`fitl.FitlError` before anything is flown.
     """
     from flightsim.loop import fly as fly_route
+    from scenarios.options import MAX_SEED
 
-    wind_override = _wind(wind)  # every option is checked before JSBSim loads
-    sc = _turbulence(_scenario(scenario), turbulence)
+    # every argument is checked before JSBSim loads
+    wind_override = None if wind is None else as_wind(wind)
+    if seed is not None:
+        seed = as_int(seed, "seed", 0, MAX_SEED)
+    if progress is not None:
+        progress = as_callable(progress, "progress")
+    out = as_path(out, "out")
+    sc = _turbulence(as_scenario(scenario), turbulence)
     if aircraft is not None:
-        check_aircraft(aircraft, sc.aircraft.aircraft_dir)
+        check_aircraft(as_str(aircraft, "aircraft"), sc.aircraft.aircraft_dir)
     waypoints = route_waypoints(sc, route)
     aircraft_dir = sc.aircraft.aircraft_dir
-    out = Path(out)
     outcome = fly_route(
         sc,
         waypoints,
@@ -338,7 +330,7 @@ def check(log: PathLike) -> CheckResult:
     :class:`fitl.LogError` if it is not a readable fitl log."""
     from logs import check_log, read_log
 
-    path = Path(log)
+    path = as_path(log, "log")
     return CheckResult(path, check_log(read_log(path)))
 
 
@@ -347,8 +339,8 @@ def report(log: PathLike, out: PathLike | None = None) -> Path:
     returns its path. Raises :class:`fitl.LogError` if the log is not readable."""
     from logs import check_log, read_log, write_report_html
 
-    path = Path(log)
-    html = Path(out) if out is not None else path.with_suffix(".html")
+    path = as_path(log, "log")
+    html = as_path(out, "out") if out is not None else path.with_suffix(".html")
     flight_log = read_log(path)
     write_report_html(flight_log, check_log(flight_log), html)
     return html

@@ -53,6 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 from logs.checks import METRIC_KEYS, CheckReport, ViolationKind
 from scenarios.model import Scenario, Turbulence, Validation
 
+from .arguments import as_bool, as_callable, as_enum, as_int, as_path, as_str
 from .conditions import Condition, case_ids, conditions
 from .errors import UsageError
 from .outputs import atomic_output, locked_dir, write_json
@@ -632,6 +633,12 @@ class Journal:
             f.flush()
 
 
+def refuse_other_campaign(out_dir: Path, scenario: Scenario, waypoints_m: ArrayLike) -> None:
+    """:class:`UsageError` if ``out_dir``'s journal holds another scenario's or route's cases:
+    asked before anything (the route) is written there."""
+    Journal(out_dir / JOURNAL, fingerprint(scenario, waypoints_m)).load()
+
+
 def rows_frame(rows: list[Row]) -> pd.DataFrame:
     """The results table: :data:`COLUMNS` in order, integers nullable, text never null."""
     frame = pd.DataFrame(rows, columns=list(COLUMNS))
@@ -816,15 +823,15 @@ def plan_route(scenario: Scenario) -> tuple[NDArray[np.float64] | None, str, dic
 
 
 def sweep(
-    scenario: Scenario,
-    waypoints_m: ArrayLike | None = None,
+    scenario: Scenario | str | os.PathLike[str],
+    waypoints_m: ArrayLike | str | os.PathLike[str] | None = None,
     *,
     out_dir: str | Path,
     engine: Engine | str = Engine.LOCAL,
     workers: int | None = None,
     address: str | None = None,
     keep_all: bool = False,
-    aircraft_dir: Path | None = None,
+    aircraft_dir: str | os.PathLike[str] | None = None,
     progress: Callable[[CampaignProgress], Any] | None = None,
 ) -> SweepResult:
     """Fly a route under every condition of ``scenario.validation`` and write the results
@@ -839,22 +846,37 @@ def sweep(
     KeyboardInterrupt. ``out_dir`` is locked while the sweep runs: a second sweep into it
     (which would interleave two journals) raises :class:`UsageError` at once.
     """
-    out = Path(out_dir)
-    chosen = Engine(engine)
+    from .api import as_scenario, route_waypoints
+
+    sc = as_scenario(scenario)
+    out = as_path(out_dir, "out_dir")
+    chosen = as_enum(engine, Engine, "engine")
+    if workers is not None:
+        workers = as_int(workers, "workers", 1)
+    if address is not None:
+        address = as_str(address, "address")
+    keep_all = as_bool(keep_all, "keep_all")
+    if progress is not None:
+        progress = as_callable(progress, "progress")
+    if aircraft_dir is None:  # the scenario's own (load_scenario makes it absolute)
+        aircraft_dir = sc.aircraft.aircraft_dir
+    folder = None if aircraft_dir is None else as_path(aircraft_dir, "aircraft_dir")
+    given = None if waypoints_m is None else route_waypoints(sc, waypoints_m, "waypoints_m")
     if chosen is Engine.RAY and not ray_available():
         raise UsageError("--engine ray: Ray is not installed; pip install 'fitl[ray]'")
     out.mkdir(parents=True, exist_ok=True)
     with locked_dir(out, "out_dir"):
-        if waypoints_m is None:
-            route, why, geojson = plan_route(scenario)
+        if given is None:
+            route, why, geojson = plan_route(sc)
             if route is None:
                 return SweepResult(
                     rows_frame([]), {"ok": False, "no_route": why}, out, no_route=why
                 )
+            refuse_other_campaign(out, sc, route)  # before the route is written there
             write_json(out / "route.geojson", geojson)
         else:
-            route = np.asarray(waypoints_m, dtype=float)
-        job = CaseJob(scenario, route, aircraft_dir, keep_all)
+            route = given
+        job = CaseJob(sc, route, folder, keep_all)
         return run_campaign(
             job, out, engine=chosen, workers=workers, address=address, progress=progress
         )

@@ -17,9 +17,10 @@ from .campaign import (
     Engine,
     SweepResult,
     ray_available,
+    refuse_other_campaign,
     run_campaign,
 )
-from .commands import _aircraft_dir, _load, plan_to_file
+from .commands import _aircraft_dir, _load, plan_verified, write_route
 from .condition_flags import override_validation
 from .errors import UsageError
 from .exits import EXIT_FINDING, EXIT_OK
@@ -101,6 +102,7 @@ def _sweep_into(
     engine: Engine,
     aircraft_dir: Path | None,
 ) -> int:
+    planned = None
     if args.route is not None:
         from .route_input import route_for_flight
 
@@ -108,9 +110,13 @@ def _sweep_into(
             scenario, args.route, skip_unsupported=args.skip_unsupported
         )
     else:
-        ok, waypoints = plan_to_file(scenario, None, out_dir / "route.geojson")
-        if not ok or waypoints is None:
+        planned = plan_verified(scenario, None)
+        if planned is None:
             return EXIT_FINDING
+        waypoints = planned.waypoints_m
+    refuse_other_campaign(out_dir, scenario, waypoints)  # before anything is written there
+    if planned is not None:
+        write_route(scenario, planned, out_dir / "route.geojson")
     bar = _Bar()
     try:
         job = CaseJob(scenario, np.asarray(waypoints, dtype=float), aircraft_dir, args.keep_all)

@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 
     from flightsim.loop import FlightOutcome
     from logs import FlightLog
+    from planner.registry import PlanResult
     from scenarios import Scenario
 
 # -- loading -------------------------------------------------------------------------------------
@@ -112,7 +113,16 @@ def plan_to_file(
     scenario: Scenario, algorithm_name: str | None, out: Path
 ) -> tuple[bool, np.ndarray | None]:
     """Plan, verify, write the route GeoJSON. Returns (ok, waypoints_m or None)."""
-    from planner import PlanStatus, plan, route_to_geojson, verify_route
+    result = plan_verified(scenario, algorithm_name)
+    if result is None:
+        return False, None
+    write_route(scenario, result, out)
+    return True, result.waypoints_m
+
+
+def plan_verified(scenario: Scenario, algorithm_name: str | None) -> PlanResult | None:
+    """A found route that meets every constraint, or None (and why, on stderr)."""
+    from planner import PlanStatus, plan, verify_route
     from scenarios import Algorithm
 
     algorithm = Algorithm(algorithm_name) if algorithm_name else None
@@ -122,7 +132,7 @@ def plan_to_file(
     name = result.algorithm.value
     if result.status is not PlanStatus.FOUND:
         print(f"{scenario.name}: no feasible route ({name}): {result.reason}", file=sys.stderr)
-        return False, None
+        return None
     problems = verify_route(scenario, result.waypoints_m)
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
@@ -131,13 +141,19 @@ def plan_to_file(
             f" {problems[0].message}{more}",
             file=sys.stderr,
         )
-        return False, None
+        return None
+    return result
+
+
+def write_route(scenario: Scenario, result: PlanResult, out: Path) -> None:
+    from planner import route_to_geojson
+
     write_json(out, route_to_geojson(scenario, result))
     say(
         f"route: {out} ({len(result.waypoints_m)} waypoints, {result.length_m / 1000:.2f} km,"
-        f" {name}, {result.expansions} expansions, {result.plan_time_s:.2f} s)"
+        f" {result.algorithm.value}, {result.expansions} expansions,"
+        f" {result.plan_time_s:.2f} s)"
     )
-    return True, result.waypoints_m
 
 
 def cmd_fly(args: argparse.Namespace) -> int:

@@ -26,15 +26,20 @@ def parse_wind(text: str) -> Wind:
         raise argparse.ArgumentTypeError(
             f"expected SPEED@FROM_DEG in m/s and degrees, e.g. 10@270, got {text!r}"
         ) from None
-    if not (math.isfinite(wind.speed_mps) and 0 <= wind.speed_mps <= MAX_WIND_MPS):
-        raise argparse.ArgumentTypeError(
-            f"speed must be between 0 and {MAX_WIND_MPS:g} m/s, got {text!r}"
-        )
-    if not 0 <= wind.from_deg <= 360:
-        raise argparse.ArgumentTypeError(
-            f"direction must be a compass bearing in [0, 360] degrees, got {text!r}"
-        )
+    problem = wind_problem(wind)
+    if problem:
+        raise argparse.ArgumentTypeError(f"{problem}, got {text!r}")
     return wind
+
+
+def wind_problem(wind: Wind) -> str:
+    """What is wrong with ``wind`` ("" if nothing): its speed in [0, MAX_WIND_MPS] m/s, its
+    direction a compass bearing in [0, 360] degrees."""
+    if not (math.isfinite(wind.speed_mps) and 0 <= wind.speed_mps <= MAX_WIND_MPS):
+        return f"speed must be between 0 and {MAX_WIND_MPS:g} m/s"
+    if not 0 <= wind.from_deg <= 360:
+        return "direction must be a compass bearing in [0, 360] degrees"
+    return ""
 
 
 def parse_int(text: str, low: int, high: int | None = None) -> int:

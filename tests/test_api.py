@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import fitl
 from fitl.api import Metrics
@@ -98,6 +100,119 @@ def test_a_bad_option_is_a_one_line_fitl_error_and_writes_nothing(
         fitl.fly(scenario, _straight(scenario), out, **options)
     assert "\n" not in str(caught.value)
     assert list(tmp_path.glob("flight*")) == []
+
+
+def _bad_calls(unit: Path, out: Path) -> list[tuple[str, object, str]]:
+    """(what, a call with one bad argument, the start of its message)."""
+    line = [(100.0, -150.0), (3400.0, -150.0)]
+    flight = out / "flight.mcap"
+    return [
+        ("fly wind tuple", lambda: fitl.fly(unit, line, flight, wind=(10,)), "wind: expected"),
+        ("fly wind text", lambda: fitl.fly(unit, line, flight, wind=("5", 90)), "wind: expected"),
+        ("fly wind nan", lambda: fitl.fly(unit, line, flight, wind=(5, float("nan"))), "wind:"),
+        ("fly wind fast", lambda: fitl.fly(unit, line, flight, wind=(500, 90)), "wind: speed"),
+        ("fly seed", lambda: fitl.fly(unit, line, flight, seed=1.5), "seed: expected an int"),
+        ("fly seed -1", lambda: fitl.fly(unit, line, flight, seed=-1), "seed: expected an int"),
+        ("fly seed bool", lambda: fitl.fly(unit, line, flight, seed=True), "seed: expected"),
+        ("fly turbulence", lambda: fitl.fly(unit, line, flight, turbulence=3), "turbulence:"),
+        ("fly aircraft", lambda: fitl.fly(unit, line, flight, aircraft=7), "aircraft: expected"),
+        ("fly progress", lambda: fitl.fly(unit, line, flight, progress=1), "progress: expected"),
+        ("fly out", lambda: fitl.fly(unit, line, 42), "out: expected a path"),
+        ("fly route", lambda: fitl.fly(unit, 3.0, flight), "route: expected an (n x 2)"),
+        ("fly route nan", lambda: fitl.fly(unit, [(0, 0), (1, float("nan"))], flight), "route:"),
+        ("fly route junk", lambda: fitl.fly(unit, [(0, "a")], flight), "route: expected"),
+        ("fly scenario", lambda: fitl.fly(1.5, line, flight), "scenario: expected a Scenario"),
+        ("check int", lambda: fitl.check(123), "log: expected a path"),
+        ("check None", lambda: fitl.check(None), "log: expected a path"),
+        ("report int", lambda: fitl.report(123), "log: expected a path"),
+        ("report out", lambda: fitl.report(flight, out=3), "out: expected a path"),
+        ("load int", lambda: fitl.load_scenario(5), "scenario: expected a Scenario"),
+        ("plan algorithm", lambda: fitl.plan(unit, 3), "algorithm: unknown 3"),
+        ("plan out", lambda: fitl.plan(unit, out=[1]), "out: expected a path"),
+        ("sweep engine", lambda: fitl.sweep(unit, out_dir=out / "s", engine="gpu"), "engine:"),
+        ("sweep workers", lambda: fitl.sweep(unit, out_dir=out / "s", workers=0), "workers:"),
+        ("sweep keep_all", lambda: fitl.sweep(unit, out_dir=out / "s", keep_all=1), "keep_all:"),
+        ("sweep out_dir", lambda: fitl.sweep(unit, out_dir=5), "out_dir: expected a path"),
+        ("sweep route", lambda: fitl.sweep(unit, [[1, 2, 3, 4]], out_dir=out / "s"), "waypoints_m"),
+        ("sweep scenario", lambda: fitl.sweep(None, out_dir=out / "s"), "scenario: expected"),
+    ]
+
+
+def test_every_bad_argument_of_the_api_is_a_one_line_fitl_error_and_writes_nothing(
+    unit: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    for what, call, message in _bad_calls(unit, out):
+        with pytest.raises(fitl.FitlError) as caught:
+            call()  # type: ignore[operator]
+        text = str(caught.value)
+        assert text.startswith(message) and "\n" not in text, (what, text)
+        assert list(out.iterdir()) == [], what
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.one_of(
+        st.none(),
+        st.booleans(),
+        st.integers(),
+        st.floats(),
+        st.text(max_size=8),
+        st.lists(st.one_of(st.floats(), st.integers(), st.text(max_size=3)), max_size=3),
+        st.tuples(st.floats(), st.floats()),
+    )
+)
+def test_any_wind_value_is_taken_in_range_or_refused_as_a_fitl_error(value: object) -> None:
+    from fitl.arguments import as_wind
+
+    try:
+        speed_mps, from_deg = as_wind(value)
+    except fitl.FitlError as e:
+        assert str(e).startswith("wind: ") and "\n" not in str(e)
+        return
+    assert 0 <= speed_mps <= 100 and 0 <= from_deg <= 360
+
+
+def test_every_function_taking_a_scenario_takes_a_path_or_a_bundled_name(
+    monkeypatch, tmp_path: Path
+) -> None:
+    """One helper (fitl.api.as_scenario) for all: fed a file path, a bundled name and a loaded
+    Scenario, each function sees the same scenario."""
+    import fitl.api
+    import fitl.campaign
+    from scenarios import resolve_scenario
+
+    path = ROOT / "examples" / "flyability" / "corridor.toml"
+    corridor, powerline = fitl.load_scenario(path), fitl.load_scenario("powerline")
+    givens = [
+        (str(path), corridor),
+        (path, corridor),
+        (corridor, corridor),
+        ("powerline", powerline),
+        (str(resolve_scenario("powerline")), powerline),
+    ]
+    seen = []
+    real = fitl.api.as_scenario
+
+    def spy(scenario):
+        seen.append(real(scenario).to_dict())
+        raise fitl.UsageError("stop here")
+
+    monkeypatch.setattr(fitl.api, "as_scenario", spy)
+    expected = []
+    calls = (
+        (fitl.plan, (), {}),
+        (fitl.fly, ([(0, 0), (1, 1)], tmp_path / "f.mcap"), {}),
+        (fitl.sweep, (), {"out_dir": tmp_path / "s"}),
+    )
+    for arg, scenario in givens:
+        for function, rest, options in calls:
+            with pytest.raises(fitl.UsageError, match="stop here"):
+                function(arg, *rest, **options)
+            expected.append(scenario.to_dict())
+    assert seen == expected and corridor.name != powerline.name
+    assert not (tmp_path / "s").exists() and not (tmp_path / "f.mcap").exists()
 
 
 def test_a_route_for_another_scenario_is_refused(unit: Path, tmp_path: Path) -> None:

@@ -195,3 +195,44 @@ def test_a_sweep_into_a_folder_another_run_holds_refuses_before_any_work(
         with pytest.raises(UsageError, match=r"out_dir: .* is in use by another fitl run"):
             sweep(load_scenario(path), out_dir=out)
     assert sorted(p.name for p in out.iterdir()) == []  # nothing planned, nothing flown
+
+
+def _folder_of_another_sweep(out: Path) -> str:
+    """A results folder whose journal holds a case of another campaign, and its route."""
+    out.mkdir()
+    row = {"case": "w00-d000", "verdict": "pass"}
+    (out / "journal.jsonl").write_text(json.dumps({"campaign": "0" * 64, "row": row}) + "\n")
+    route = '{"type": "FeatureCollection", "features": []}\n'
+    (out / "route.geojson").write_text(route)
+    return route
+
+
+def test_a_sweep_refused_for_another_sweeps_folder_writes_nothing_there(
+    write_scenario, tmp_path: Path, capsys
+) -> None:
+    path = write_scenario(SWEEP_TOML)
+    out = tmp_path / "out"
+    route = _folder_of_another_sweep(out)
+    assert run_main(["sweep", str(path), "-o", str(out), "--wind", "0@0"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "", "nothing said written (no `route: ...` line)"
+    assert captured.err.strip().splitlines() == [
+        f"fitl sweep: -o: {out} holds a sweep of another scenario or route; give another"
+        " folder (or delete it)"
+    ]
+    assert (out / "route.geojson").read_text() == route
+    assert sorted(p.name for p in out.iterdir()) == ["journal.jsonl", "route.geojson"]
+
+
+def test_the_api_sweep_refused_for_another_sweeps_folder_writes_nothing_there(
+    write_scenario, tmp_path: Path
+) -> None:
+    import fitl
+
+    path = write_scenario(SWEEP_TOML)
+    out = tmp_path / "out"
+    route = _folder_of_another_sweep(out)
+    with pytest.raises(fitl.UsageError, match="holds a sweep of another scenario or route"):
+        fitl.sweep(path, out_dir=out)
+    assert (out / "route.geojson").read_text() == route
+    assert sorted(p.name for p in out.iterdir()) == ["journal.jsonl", "route.geojson"]
