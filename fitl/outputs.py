@@ -61,10 +61,22 @@ def default_run_dir(scenario_name: str, now: time.struct_time | None = None) -> 
 
 
 def output_file(arg: Path | None, default: Path, flag: str = "-o") -> Path:
-    """Where a command writes its one file; refused up front, before any work, if unusable."""
+    """Where a command writes its one file; refused up front, before any work, if unusable.
+
+    A file given with ``-o`` must be in an existing folder, as ``cp`` and ``curl -o`` want it:
+    a typo in a folder name is an error, not a new folder. (The default lies beside an input:
+    if its folder is missing, so is the input, and reading it says so.)"""
     path = arg or default
     if path.is_dir():
         raise UsageError(f"{flag}: {path} is a directory; give a file name")
+    if arg is not None and not path.parent.exists():
+        raise UsageError(f"{flag}: folder not found: {path.parent}")
+    _check_parents(path, flag)
+    return path
+
+
+def _check_parents(path: Path, flag: str) -> None:
+    """The nearest existing folder above ``path`` is a folder this process may write in."""
     for parent in path.parents:
         if parent.exists():
             if not parent.is_dir():
@@ -72,7 +84,6 @@ def output_file(arg: Path | None, default: Path, flag: str = "-o") -> Path:
             if not os.access(parent, os.W_OK):
                 raise UsageError(f"{flag}: cannot write in {parent}")
             break
-    return path
 
 
 def refuse_inputs(outputs: list[Path], inputs: dict[str, Path], flag: str = "-o") -> None:
@@ -177,5 +188,5 @@ def output_dir(arg: Path | None, default: Path, flag: str = "-o") -> Path:
     path = arg or default
     if path.exists() and not path.is_dir():
         raise UsageError(f"{flag}: {path} exists and is not a folder")
-    output_file(path / "probe", path / "probe", flag)  # the same checks on its parents
+    _check_parents(path / "probe", flag)  # a folder is made with its parents, if missing
     return path

@@ -127,3 +127,37 @@ def test_version(capsys) -> None:
     with pytest.raises(SystemExit) as info:
         main(["--version"])
     assert info.value.code == 0 and capsys.readouterr().out.startswith("fitl ")
+
+
+def test_a_file_output_in_a_missing_folder_is_refused_and_no_folder_made(
+    write_scenario, tmp_path: Path, capsys
+) -> None:
+    """-o FILE (plan, fly, report, export) wants its folder to exist, as cp and curl -o do;
+    -o DIR (run, sweep) is made with its parents."""
+    scenario = write_scenario()
+    route = tmp_path / "r.geojson"
+    assert main(["plan", str(scenario), "-o", str(route)]) == 0
+    log = tmp_path / "f.mcap"
+    log.write_bytes(b"")
+    missing = tmp_path / "no" / "such"
+    commands = {
+        "plan": ["plan", str(scenario)],
+        "fly": ["fly", str(scenario), "--route", str(route)],
+        "report": ["report", str(log)],
+        "export": ["export", str(route), "--scenario", str(scenario), "--format", "plan"],
+    }
+    capsys.readouterr()
+    for name, args in commands.items():
+        assert main([*args, "-o", str(missing / "out.x")]) == 2, name
+        captured = capsys.readouterr()
+        assert captured.err == f"fitl {name}: -o: folder not found: {missing}\n", name
+        assert captured.out == "" and not (tmp_path / "no").exists(), name
+
+
+def test_a_folder_output_is_made_with_its_parents(tmp_path: Path) -> None:
+    from fitl.outputs import run_dir
+
+    with run_dir(tmp_path / "a" / "b", "unit") as folder:
+        assert folder == tmp_path / "a" / "b" and folder.is_dir()
+        (folder / "route.geojson").write_text("{}")
+    assert (tmp_path / "a" / "b" / "route.geojson").is_file()
