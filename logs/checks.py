@@ -26,6 +26,15 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
   control" in its text). ``detail`` says which; ``worst``/``limit`` are those of the gravest
   cause present (ground: lowest altitude / 0; stall: lowest airspeed / stall airspeed; upset:
   largest angle / its limit; divergence and events: null / null).
+- ``evidence`` (:func:`check_evidence`): the log does not cover the flight. ``worst``/``limit``
+  per cause: a gap, a topic with no messages or one: the longest stretch without a message
+  (s) / two log periods; a ``t_s`` off its log time: the largest difference (s) / one period;
+  a logged ``/link`` that disagrees: the largest difference / 0.1 dB or 1 MB (null / that
+  bound where every sample of the run has a null on one side: no number to subtract); a
+  chunk that cannot be read at all: the seconds of log time it held / 0. Null / null where
+  the file does not say what is lost: a file cut short (the rest of the flight is unknown), a
+  failed data-section or summary CRC, a broken index or statistics record, a chunk read in
+  part.
 - ``incomplete``: the flight never reached the mission goal: no sample came within
   :func:`goal_radius_m` of ``mission.goal`` (a time limit, a crash, a log cut short). Judged from
   the track alone, because a foreign log's ``/events`` are free text. One violation at the last
@@ -562,13 +571,18 @@ def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[V
     for d in log.damage:
         t0 = span[0] if d.t_start_s is None else d.t_start_s
         t1 = span[1] if d.t_end_s is None else max(d.t_end_s, t0)
-        out.append(_evidence(track, scenario, t0, t1, None, None, d.what))
+        limit = None if d.lost_s is None else 0.0  # no second of the log may be lost
+        out.append(_evidence(track, scenario, t0, t1, d.lost_s, limit, d.what))
     period = 1.0 / scenario.sim.log_rate_hz
     for topic in log.evidence_topics:
         times = log.table(topic).log_time_s
         if len(times) < 2:
             what = "no messages" if len(times) == 0 else "a single message"
-            out.append(_evidence(track, scenario, *span, None, None, f"{topic}: {what}"))
+            # worst: the longest stretch of the span the topic leaves without a message
+            uncovered = float(np.diff(np.concatenate([[span[0]], times, [span[1]]])).max())
+            limit = evidence.GAP_PERIODS * period
+            detail = f"{topic}: {what}"
+            out.append(_evidence(track, scenario, *span, uncovered, limit, detail))
             continue
         for g in evidence.gaps(times, span, period):
             how = (
@@ -581,12 +595,14 @@ def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[V
             t0, t1 = g.t_start_s, g.t_end_s
             out.append(_evidence(track, scenario, t0, t1, g.longest_s, limit, detail))
     state_log_t = log.table(STATE.name).log_time_s
+    lag = np.abs(track.t_s - state_log_t)
     with np.errstate(invalid="ignore"):
-        off = ~(np.abs(track.t_s - state_log_t) <= period)
+        off = ~(lag <= period)
     for a, b in runs(off):
         detail = f"/aircraft/state: t_s differs from its message's log time by over {period:g} s"
         t0, t1 = float(state_log_t[a]), float(state_log_t[b])
-        out.append(_evidence(track, scenario, t0, t1, None, period, detail))
+        worst = _nan_stat(np.max, lag[a : b + 1])  # None: t_s null (NaN) all through the run
+        out.append(_evidence(track, scenario, t0, t1, worst, period, detail))
     out += _link_disagreement(log, track, link, scenario)
     return out
 

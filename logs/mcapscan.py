@@ -48,11 +48,14 @@ _FOOTER_FIELDS_BYTES = 8 + 8  # summary_start, summary_offset_start: inside the 
 @dataclass(frozen=True)
 class Damage:
     """A part of the file that could not be read whole: ``what`` says what and where (bytes);
-    ``t_start_s``/``t_end_s`` the log times it costs, None where the file does not say."""
+    ``t_start_s``/``t_end_s`` the log times it costs, None where the file does not say.
+    ``lost_s``: the seconds of log time whose messages are all lost (a chunk that could not be
+    read at all), None where that is not known (a cut file's rest, a chunk read in part)."""
 
     what: str
     t_start_s: float | None = None
     t_end_s: float | None = None
+    lost_s: float | None = None
 
 
 @dataclass
@@ -184,10 +187,12 @@ class _Walk:
         try:
             inner = _decompress(chunk)
         except _BadChunk as e:
-            self.damage.append(Damage(f"the chunk at byte {pos} {e}: {times}", *lost))
+            what = f"the chunk at byte {pos} {e}: {times}"
+            self.damage.append(Damage(what, *lost, max(lost[1] - lost[0], 0.0)))
             return
         if chunk.uncompressed_crc != 0 and zlib.crc32(inner) != chunk.uncompressed_crc:
-            self.damage.append(Damage(f"the chunk at byte {pos} fails its CRC: {times}", *lost))
+            what = f"the chunk at byte {pos} fails its CRC: {times}"
+            self.damage.append(Damage(what, *lost, max(lost[1] - lost[0], 0.0)))
             return
         problem = self.records(inner, 0, len(inner), f"the chunk at byte {pos}")
         if problem:

@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 
 from fitl.cli import main
 from logs import LayerKind, ViolationKind, check_log, map_layers, read_log
+from logs.columns import Columns
 from logs.evidence import GAP_PERIODS, MERGE_PERIODS, gaps
 from logs.plannedroute import ROUTE_KIND
 from logs.synthetic import SyntheticFlight, synthetic_flight, write_flight
@@ -75,6 +76,9 @@ def test_a_topic_that_stops_early_has_a_gap_at_its_end(tmp_path, scenario, fligh
     write_flight(path, scenario, flight, keep=lambda t, i: t != "/link" or i <= 600)
     (detail,) = evidence(path)
     assert detail == "/link: a gap of 40.0 s between t=60.0 and 100.0 s"
+    (v,) = check_log(read_log(path)).violations
+    # worst: the gap (s); limit: two log periods (10 Hz)
+    assert (v.worst, v.limit) == (pytest.approx(40.0), pytest.approx(GAP_PERIODS * 0.1))
 
 
 def test_a_single_state_sample_is_not_a_flight(tmp_path, scenario, flight):
@@ -83,6 +87,9 @@ def test_a_single_state_sample_is_not_a_flight(tmp_path, scenario, flight):
     report = check_log(read_log(path))
     details = [v.detail for v in report.violations if v.kind is ViolationKind.EVIDENCE]
     assert "/aircraft/state: a single message" in details
+    (one,) = [v for v in report.violations if v.detail == "/aircraft/state: a single message"]
+    # the one message at t=0 leaves the rest of the 100 s span uncovered
+    assert (one.worst, one.limit) == (pytest.approx(100.0), pytest.approx(GAP_PERIODS * 0.1))
     assert main(["check", str(path)]) == 1
 
 
@@ -91,6 +98,8 @@ def test_a_missing_link_is_evidence_lost_and_storage_is_still_judged(tmp_path, s
     write_flight(path, scenario, flight, keep=lambda t, i: t != "/link")
     assert evidence(path) == ["/link: no messages"]
     report = check_log(read_log(path))
+    (v,) = report.violations
+    assert (v.worst, v.limit) == (pytest.approx(100.0), pytest.approx(GAP_PERIODS * 0.1))
     assert report.metrics["max_buffer_mb"] == pytest.approx(flight.buffer_mb.max())
 
 
@@ -123,6 +132,7 @@ def test_a_logged_link_that_disagrees_with_the_recomputation(
     v = check_log(read_log(path)).violations[0]
     assert (v.t_start_s, v.t_end_s) == (40.0, 45.0)
     assert v.worst == pytest.approx(abs(by), abs=1e-9)
+    assert v.limit == (0.1 if field == "snr_db" else 1.0)  # dB, MB: SPEC.md's tolerances
 
 
 def test_storage_is_judged_from_the_physics_not_the_logged_counter(tmp_path, scenario, flight):
@@ -221,4 +231,23 @@ def test_damage_is_found_where_it_is(tmp_path, scenario, flight):
     start, end = index.message_start_time / 1e9, index.message_end_time / 1e9
     assert f"the chunk at byte {index.chunk_start_offset} " in chunk
     assert f"log time {start:.1f}-{end:.1f} s lost" in chunk
-    assert not math.isnan(check_log(read_log(bad)).violations[0].lon)
+    report = check_log(read_log(bad))
+    assert not math.isnan(report.violations[0].lon)
+    (lost,) = [v for v in report.violations if v.detail == chunk]
+    assert (lost.worst, lost.limit) == (pytest.approx(end - start), 0.0)  # the seconds lost
+    (crc,) = [v for v in report.violations if "the data section fails its CRC" in v.detail]
+    assert (crc.worst, crc.limit) == (None, None)  # which seconds that costs, it does not say
+
+
+def test_a_state_time_off_its_log_time_gives_how_far_off(tmp_path, scenario, flight):
+    path = tmp_path / "f.mcap"
+    write_flight(path, scenario, flight)
+    log = read_log(path)
+    state = log.table("/aircraft/state")
+    t_s = state["t_s"].copy()
+    t_s[300:351] += np.linspace(0.5, 2.0, 51)  # 30-35 s: up to 2 s ahead of its log time
+    moved = Columns(state.log_time_s, {**state.fields, "t_s": t_s})
+    report = check_log(dataclasses.replace(log, tables={**log.tables, "/aircraft/state": moved}))
+    (v,) = [v for v in report.violations if v.detail.startswith("/aircraft/state: t_s differs")]
+    assert (v.t_start_s, v.t_end_s) == (pytest.approx(30.0), pytest.approx(35.0))
+    assert (v.worst, v.limit) == (pytest.approx(2.0), pytest.approx(0.1))  # s, one log period
