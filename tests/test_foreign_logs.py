@@ -315,3 +315,29 @@ def test_a_far_away_scenario_puts_the_violations_where_the_flight_was(holes, fit
         assert f.lat_deg.min() - 1e-6 <= v.lat <= f.lat_deg.max() + 1e-6, v
     end = next(v for v in report.violations if v.kind is ViolationKind.INCOMPLETE)
     assert (end.lon, end.lat) == pytest.approx((f.lon_deg[-1], f.lat_deg[-1]), abs=1e-7)
+
+
+def test_the_cli_checks_a_real_flight_against_its_scenario_moved_to_another_origin(
+    tmp_path, clean_flight, capsys
+):
+    # the review's repro: the flown scenario's file with only an origin added, ~11 km off
+    text = (clean_flight / "scenario.toml").read_text(encoding="utf-8")
+    assert "origin" not in text
+    moved = tmp_path / "moved.toml"
+    moved.write_text(
+        text.replace('crs = "EPSG:4326"\n', 'crs = "EPSG:4326"\norigin = [10.1, 50.08]\n'),
+        encoding="utf-8",
+    )
+    flight = str(clean_flight / "flight.mcap")
+    assert main(["check", flight, "--json"]) == 0
+    own = json.loads(capsys.readouterr().out)
+    assert main(["check", flight, "--scenario", str(moved), "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert "not the log's /scenario" in err
+    theirs = json.loads(out)
+    assert theirs["violations"] == own["violations"] == []
+    for key in ("min_separation_m", "max_separation_m", "max_buffer_mb", "dropped_mb"):
+        assert theirs["metrics"][key] == pytest.approx(own["metrics"][key], abs=0.01), key
+    page = tmp_path / "moved.html"
+    assert main(["report", flight, "--scenario", str(moved), "-o", str(page)]) == 0
+    assert "OK: no violations" in page.read_text(encoding="utf-8")
