@@ -71,10 +71,14 @@ def test_fitl_report_writes_beside_the_log_by_default(tmp_path, overflowing_log,
 
 
 @pytest.mark.slow
-def test_an_unwritable_report_is_a_log_error(tmp_path, overflowing_log, capsys):
+def test_a_report_into_a_missing_folder_is_refused_before_any_work(
+    tmp_path, overflowing_log, capsys
+):
     target = tmp_path / "missing-dir" / "r.html"
     assert main(["report", str(overflowing_log.path), "-o", str(target)]) == 2
-    assert "cannot write" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err == f"fitl report: -o: folder not found: {target.parent}\n"
+    assert not target.parent.exists()
 
 
 def test_a_log_without_samples_is_bad_input(tmp_path, capsys):
