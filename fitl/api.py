@@ -19,7 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .arguments import as_callable, as_enum, as_int, as_path, as_str, as_wind
+from .arguments import (
+    as_callable,
+    as_enum,
+    as_int,
+    as_output_file,
+    as_path,
+    as_str,
+    as_wind,
+)
 from .errors import UsageError
 
 if TYPE_CHECKING:
@@ -189,7 +197,7 @@ def plan(
     if algorithm is not None:
         algorithm = as_enum(algorithm, Algorithm, "algorithm")
     if out is not None:
-        out = as_path(out, "out")
+        out = as_output_file(out, "out")
     result = plan_route(sc, algorithm)
     if result.found:
         problems = verify_route(sc, result.waypoints_m)
@@ -306,7 +314,7 @@ def fly(
         seed = as_int(seed, "seed", 0, MAX_SEED)
     if progress is not None:
         progress = as_callable(progress, "progress")
-    out = as_path(out, "out")
+    out = as_output_file(out, "out")
     sc = _turbulence(as_scenario(scenario), turbulence)
     if aircraft is not None:
         check_aircraft(as_str(aircraft, "aircraft"), sc.aircraft.aircraft_dir)
@@ -340,7 +348,7 @@ def report(log: PathLike, out: PathLike | None = None) -> Path:
     from logs import check_log, read_log, write_report_html
 
     path = as_path(log, "log")
-    html = as_path(out, "out") if out is not None else path.with_suffix(".html")
+    html = as_output_file(out, "out") if out is not None else path.with_suffix(".html")
     flight_log = read_log(path)
     write_report_html(flight_log, check_log(flight_log), html)
     return html

@@ -34,6 +34,15 @@ def as_path(value: object, name: str, what: str = "a path (str or os.PathLike)")
     return path
 
 
+def as_output_file(value: object, name: str) -> Path:
+    """A file to write: a path (:func:`as_path`) that is not a folder, in a folder that exists
+    and may be written (the command line's ``-o FILE`` rule: nothing is created on the way)."""
+    from .outputs import output_file
+
+    path = as_path(value, name)
+    return output_file(path, path, name)
+
+
 def as_enum(value: object, enum: type[E], name: str) -> E:
     """A member of ``enum``, or its value (``"light"`` for ``Turbulence.LIGHT``)."""
     if isinstance(value, enum):

@@ -135,6 +135,10 @@ def _bad_calls(unit: Path, out: Path) -> list[tuple[str, object, str]]:
         ("sweep out_dir", lambda: fitl.sweep(unit, out_dir=5), "out_dir: expected a path"),
         ("sweep route", lambda: fitl.sweep(unit, [[1, 2, 3, 4]], out_dir=out / "s"), "waypoints_m"),
         ("sweep scenario", lambda: fitl.sweep(None, out_dir=out / "s"), "scenario: expected"),
+        # a file into a folder that does not exist is refused, as the command line's -o FILE
+        ("fly out nowhere", lambda: fitl.fly(unit, line, out / "no" / "f.mcap"), "out: folder not"),
+        ("plan out nowhere", lambda: fitl.plan(unit, out=out / "no" / "r.geojson"), "out: folder"),
+        ("report out nowhere", lambda: fitl.report(flight, out=out / "no" / "r.html"), "out: fol"),
     ]
 
 
