@@ -208,14 +208,12 @@ def campaign_cases(scenario: Scenario) -> list[Case]:
 
 def wind_reason(scenario: Scenario, condition: Condition) -> str:
     """Why ``condition``'s wind cannot be flown ("" when it may): a wind at or above the
-    mission airspeed leaves a leg into it with no ground speed."""
-    airspeed_mps = scenario.mission.airspeed_mps
-    if condition.wind_mps >= airspeed_mps:
-        return (
-            f"wind {condition.wind_mps:g} m/s is at or above the mission airspeed"
-            f" {airspeed_mps:g} m/s: no headway into it"
-        )
-    return ""
+    mission airspeed leaves a leg into it with no ground speed (the rule :func:`flightsim.fly`
+    refuses by)."""
+    from flightsim.loop import headway_problem
+
+    no_headway = headway_problem(scenario.mission.airspeed_mps, condition.wind_mps)
+    return f"wind {no_headway}" if no_headway else ""
 
 
 def aircraft_reason(job: CaseJob, model: str) -> str:

@@ -55,6 +55,17 @@ LOG_IN_CHILD = (
 )
 
 
+def headway_problem(airspeed_mps: float, wind_mps: float) -> str:
+    """Why a wind of ``wind_mps`` cannot be flown at ``airspeed_mps`` ("" when it can), as the
+    clause after the word "wind": at or above the airspeed a leg into it has no ground speed."""
+    if wind_mps >= airspeed_mps:
+        return (
+            f"{wind_mps:g} m/s is at or above the mission airspeed {airspeed_mps:g} m/s:"
+            " no headway into it"
+        )
+    return ""
+
+
 def expected_duration_s(
     waypoints_m: NDArray[np.float64], airspeed_mps: float, wind_mps: float, wind_from_deg: float
 ) -> float:
@@ -360,12 +371,10 @@ def fly(
     except ValueError as e:
         raise FlightError(f"route: {e}") from None
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
-    wind_mps, airspeed_mps = flown.sim.wind_mps, flown.mission.airspeed_mps
-    if wind_mps >= airspeed_mps:  # before the envelope check, which would blame the aircraft
-        raise FlightError(
-            f"wind: {wind_mps:g} m/s is at or above the mission airspeed {airspeed_mps:g} m/s:"
-            " no headway into it"
-        )
+    # before the envelope check, which would blame the aircraft
+    no_headway = headway_problem(flown.mission.airspeed_mps, flown.sim.wind_mps)
+    if no_headway:
+        raise FlightError(f"wind: {no_headway}")
     envelope, checked = envelope_and_simulator(flown, None, aircraft_dir, float(wp[0, 2]))
     if not envelope.flyable or checked is None:
         raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")
