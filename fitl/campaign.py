@@ -50,6 +50,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
+from flightsim.processes import held_signals, release_signals
 from logs.checks import METRIC_KEYS, CheckReport, ViolationKind
 from scenarios.model import Scenario, Turbulence, Validation
 
@@ -370,6 +371,7 @@ def _worker_main(conn: Connection, runner: Runner, job: CaseJob, case: Case) -> 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the campaign's to handle
     for signum in (signal.SIGTERM, signal.SIGHUP):  # not the command's "stop as Ctrl-C"
         signal.signal(signum, signal.SIG_DFL)  # handlers, inherited by the fork: just end
+    release_signals()  # forked with them held (run_local): none of the parent's handlers ran
     _die_with_parent()
     conn.send(_guarded(runner, job, case))
     conn.close()
@@ -423,7 +425,8 @@ def run_local(
                 process = ctx.Process(
                     target=_worker_main, args=(send, runner, job, case), name=f"fitl-{case.id}"
                 )
-                process.start()
+                with held_signals():
+                    process.start()
                 send.close()
                 now = time.monotonic()
                 running.append(_Running(case, process, recv, now, timeout_s(job, case)))

@@ -33,6 +33,7 @@ from scenarios.link import link_at, station_name
 from scenarios.model import Scenario
 
 from .errors import FlightError
+from .processes import held_signals, release_signals
 from .sim import AircraftState
 
 
@@ -273,6 +274,7 @@ def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: L
     # the flight handles Ctrl-C, SIGTERM and SIGHUP sent to the process group and says so
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    release_signals()  # forked with them held (ChildLog), so no handler of the flight's ran here
     parent_end.close()  # else our own copy of it would keep the pipe open after the parent dies
     _detach_stdio()
     try:
@@ -319,7 +321,8 @@ class ChildLog:
         self._proc = ctx.Process(
             target=_serve, args=(child, self._conn, os.getpid(), session), daemon=True
         )
-        self._proc.start()
+        with held_signals():
+            self._proc.start()
         child.close()
         self._broken = False
         # the child opens the log while the flight starts (its "ok" or error is read at the
@@ -350,14 +353,15 @@ class ChildLog:
         self._check_open(wait=False)
         if not self._broken:
             try:
-                self._conn.send(("write", samples, events))
+                with held_signals():  # a Ctrl-C mid-message would leave the child garbage
+                    self._conn.send(("write", samples, events))
             except OSError:
                 self._broken = True  # the child failed; finish() will say why
 
     def finish(self, t_end_s: float, level: EventLevel, outcome: str) -> tuple[float, float, float]:
         self._check_open(wait=True)
         if not self._broken:
-            with contextlib.suppress(OSError):
+            with contextlib.suppress(OSError), held_signals():
                 self._conn.send(("finish", t_end_s, level, outcome))
         status, value = self._recv()
         self._proc.join()
@@ -367,9 +371,10 @@ class ChildLog:
 
     def abort(self, exc: BaseException) -> None:
         try:
-            self._conn.send(("abort", exc))
+            with held_signals():
+                self._conn.send(("abort", exc))
         except Exception:  # unpicklable or a closed pipe: still finalize the log
-            with contextlib.suppress(OSError):
+            with contextlib.suppress(OSError), held_signals():
                 self._conn.send(("abort", RuntimeError(f"{type(exc).__name__}: {exc}")))
         self._proc.join(timeout=60)
 

@@ -19,8 +19,9 @@ import numpy as np
 import pytest
 from numba.core import types
 
-from planner import _best_first, astar, constrained_theta, theta
+from planner import _best_first, astar, constrained_theta, plan, theta
 from planner.world import Constraints, RasterWorld
+from scenarios import load_scenario, resolve_scenario
 
 # The real CLI, with the registry's constrained-theta entry wrapped to say when the search
 # starts and whether the KeyboardInterrupt came out of it: the signal then provably landed
@@ -69,11 +70,14 @@ SMALL_CONSTRAINTS = Constraints(max_turn_deg=30.0, min_leg_m=20.0, max_hole_run_
 
 @pytest.mark.slow
 def test_ctrl_c_during_the_search_exits_130_and_writes_nothing(tmp_path: Path) -> None:
-    # Compile (or load) the kernel here first, so that the child loads it from numba's cache
-    # and the signal meets the kernel running, not numba compiling it.
+    # Compile (or load) the kernel here first, for the very world the child plans, so that the
+    # child loads it from numba's cache and the signal meets the kernel running, not numba
+    # compiling it (a KeyboardInterrupt inside llvmlite's compile is swallowed as "Exception
+    # ignored in ObjectRef.__del__": a fresh clone's CI run saw exit 0 that way).
     assert constrained_theta.search(
         small_world(), SMALL_START_M, SMALL_GOAL_M, SMALL_CONSTRAINTS
     ).found
+    assert plan(load_scenario(resolve_scenario("powerline"))).found
     out = tmp_path / "route.geojson"
     child = subprocess.Popen(
         [sys.executable, "-X", "faulthandler", "-c", CLI_WITH_TRACED_SEARCH, "plan", "powerline",
