@@ -1,5 +1,9 @@
 """The streaming flight-log writer: MCAP, JSON messages, jsonschema schemas, zstd chunks.
 
+The MCAP records are written by the Foxglove SDK's writer (``foxglove-sdk``: Rust, ~10x
+cheaper per message than the ``mcap`` package's pure-Python one), through an explicit
+:class:`foxglove.Context` per log (no global state, no server, no threads).
+
 A flight can end any way (goal, crash, exception, Ctrl-C); the log must stay a valid MCAP
 file in every case, so the writer is a context manager that always finalizes, and it writes to
 ``PATH.PID.tmp`` (unique per process: concurrent flights never share one) and renames on close:
@@ -28,7 +32,8 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import IO, Any
 
-from mcap.writer import CompressionType, Writer
+from foxglove import Channel, Context, Schema, open_mcap
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions, MCAPWriter
 
 from scenarios import ScenarioError, parse_scenario
 
@@ -44,9 +49,9 @@ WRITER_NAME = "fitl"
 class Compression(Enum):
     """Chunk compression; SPEC.md allows zstd or lz4 (none is for tests and other writers)."""
 
-    ZSTD = CompressionType.ZSTD
-    LZ4 = CompressionType.LZ4
-    NONE = CompressionType.NONE
+    ZSTD = MCAPCompression.Zstd
+    LZ4 = MCAPCompression.Lz4
+    NONE = None
 
 
 def _ns(t_s: float) -> int:
@@ -164,6 +169,59 @@ _LINK_TEMPLATE = _Template.of(
 )
 
 
+_Log = Callable[[bytes, int], None]  # a channel's log(data, log_time_ns)
+
+
+def _not_open(data: bytes, log_time_ns: int) -> None:
+    raise AssertionError("unreachable: _put refuses a log that is not open")
+
+
+class _AppendOnlyFile:
+    """The file under the SDK's writer (``disable_seeking``: it only appends, and asks where it
+    is). An OSError (a full disk) is kept, not raised into the SDK, which would log it to
+    stderr and carry on; :meth:`FlightLogWriter._call` raises it once the SDK returns. What
+    is written after one is dropped: the file is lost by then."""
+
+    def __init__(self, file: IO[bytes]) -> None:
+        self._file = file
+        self._position = 0
+        self.error: OSError | None = None
+
+    def write(self, data: bytes) -> int:
+        if self.error is None:
+            try:
+                self._file.write(data)
+            except OSError as e:
+                self.error = e
+        self._position += len(data)
+        return len(data)
+
+    def flush(self) -> None:
+        if self.error is None:
+            try:
+                self._file.flush()
+            except OSError as e:
+                self.error = e
+
+    def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
+        # with disable_seeking the SDK only asks the position: seek(0, SEEK_CUR), or seeks to
+        # where it already is
+        if (offset, whence) not in ((0, os.SEEK_CUR), (self._position, os.SEEK_SET)):
+            raise OSError(f"an append-only log cannot seek to {offset} ({whence})")
+        return self._position
+
+    def tell(self) -> int:
+        return self._position
+
+    def close(self) -> None:
+        try:
+            self._file.close()  # flushes what is buffered: a full disk shows here too
+        except OSError as e:
+            self.error = self.error or e
+        if self.error is not None:
+            raise self.error
+
+
 class FlightLogWriter:
     """Write one flight to ``path`` (SPEC.md "Flight log"); use as a context manager.
 
@@ -184,11 +242,11 @@ class FlightLogWriter:
         self.tmp_path = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
         self._compression = compression
         self._chunk_size = chunk_size_bytes
-        self._stream: IO[bytes] | None = None
-        self._mcap: Writer | None = None
-        self._channels: dict[str, int] = {}
-        self._fix_id = self._state_id = self._link_id = -1  # the 10 Hz channels, once open
-        self._sequence: dict[int, int] = {}
+        self._file: _AppendOnlyFile | None = None
+        self._mcap: MCAPWriter | None = None
+        self._context: Context | None = None
+        self._channels: dict[str, _Log] = {}  # topic -> its channel's log(data, log_time_ns)
+        self._fix = self._state = self._link = _not_open  # the 10 Hz channels, once open
         self._last_ns = 0
         self._next_flush_ns = _ns(FLUSH_EVERY_S)
         self._closed = False
@@ -200,51 +258,75 @@ class FlightLogWriter:
         if self._mcap is not None:
             return self
         try:
-            self._stream = open(self.tmp_path, "wb")  # noqa: SIM115 (closed in close())
+            self._file = _AppendOnlyFile(open(self.tmp_path, "wb"))  # noqa: SIM115 (closed in close())
         except OSError as e:
             raise LogError(f"{self.tmp_path}: cannot write: {e.strerror}") from None
-        # the data-section CRC (off by default in mcap) makes any flipped bit outside the
-        # chunks' contents detectable too: a checker must never pass a damaged log
-        self._mcap = Writer(
-            self._stream,
-            chunk_size=self._chunk_size,
+        # the data-section and summary CRCs make any flipped bit outside the chunks' contents
+        # detectable too: a checker must never pass a damaged log. One thread: compressing a
+        # chunk is not worth a thread beside the flight (and a forked log child must not
+        # inherit one).
+        options = MCAPWriteOptions(
             compression=self._compression.value,
-            enable_data_crcs=True,
+            profile="",
+            chunk_size=self._chunk_size,
+            disable_seeking=True,
+            calculate_chunk_crcs=True,
+            calculate_data_section_crc=True,
+            calculate_summary_section_crc=True,
+            compression_threads=0,
         )
+        context = self._context = Context()  # held: the channels close with it
         self._guard = _InterruptGuard()
-        self._mcap.start(profile="", library=WRITER_NAME)
+        self._mcap = self._call(open_mcap, self._file, context=context, writer_options=options)
         for topic in schemas.TOPICS:
-            self._channels[topic.name] = self._register(topic)
-        self._fix_id = self._channels[schemas.FIX.name]
-        self._state_id = self._channels[schemas.STATE.name]
-        self._link_id = self._channels[schemas.LINK.name]
+            self._channels[topic.name] = self._channel(topic, context)
+        self._fix = self._channels[schemas.FIX.name]
+        self._state = self._channels[schemas.STATE.name]
+        self._link = self._channels[schemas.LINK.name]
         return self
 
-    def _register(self, topic: Topic) -> int:
-        assert self._mcap is not None
-        schema_id = self._mcap.register_schema(
+    @staticmethod
+    def _channel(topic: Topic, context: Context) -> _Log:
+        schema = Schema(
             name=topic.schema,
             encoding=schemas.SCHEMA_ENCODING,
             data=schemas.schema_bytes(topic.schema),
         )
-        channel_id = self._mcap.register_channel(
-            topic=topic.name, message_encoding=schemas.MESSAGE_ENCODING, schema_id=schema_id
+        channel = Channel(
+            topic.name, schema=schema, message_encoding=schemas.MESSAGE_ENCODING, context=context
         )
-        self._sequence[channel_id] = 0
-        return channel_id
+        # the SDK records a channel (and its schema) in the file with the channel's first
+        # message; the sequence numbers are the SDK's (1, 2, ... per channel); publish_time
+        # is the log time
+        return channel.base.log
+
+    def _call(self, backend: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """``backend(*args, **kwargs)``, a call into the SDK's writer, whole: a Ctrl-C waits
+        for it (the SDK calls back into :class:`_AppendOnlyFile`'s Python, where one would
+        land and tear a record); a file error inside it is raised once it returns."""
+        guard = self._guard
+        guard.hold()
+        try:
+            result = backend(*args, **kwargs)
+        finally:
+            guard.done()
+        assert self._file is not None
+        if self._file.error is not None:
+            raise self._file.error
+        return result
 
     def close(self) -> None:
         """Finalize the MCAP (summary, footer) and rename ``PATH.PID.tmp`` to ``PATH``."""
-        if self._closed or self._mcap is None or self._stream is None:
+        if self._closed or self._mcap is None or self._file is None:
             return
         guard = self._guard
         guard.hold()
         try:
             self._closed = True
             try:
-                self._mcap.finish()
+                self._call(self._mcap.close)
             finally:
-                self._stream.close()
+                self._file.close()
             os.replace(self.tmp_path, self.path)
         finally:
             guard.restore()  # the handler goes first: a held Ctrl-C then raises as usual
@@ -276,32 +358,26 @@ class FlightLogWriter:
     # -- messages ----------------------------------------------------------------------------
 
     def _write(self, topic: str, log_time_ns: int, message: dict[str, Any]) -> None:
-        self._put(self._channels.get(topic, -1), log_time_ns, _encode(message))
+        self._put(self._channels.get(topic, _not_open), log_time_ns, _encode(message))
 
-    def _put(self, channel_id: int, log_time_ns: int, data: bytes) -> None:
-        """One encoded message on a channel: every message's way into the file."""
-        if self._mcap is None or self._closed:
+    def _put(self, log: _Log, log_time_ns: int, data: bytes) -> None:
+        """One encoded message on a channel: every message's way into the file (the hot path:
+        :meth:`_call`'s work, inline)."""
+        if self._closed or self._mcap is None:
             raise LogError(f"{self.path}: the log is not open (use FlightLogWriter as `with`)")
-        seq = self._sequence[channel_id]
-        self._sequence[channel_id] = seq + 1
-        self._guard.hold()
+        guard = self._guard
+        guard.hold()
         try:
-            self._mcap.add_message(channel_id, log_time_ns, data, log_time_ns, seq)
+            log(data, log_time_ns)
         finally:
-            self._guard.done()
+            guard.done()
+        if self._file.error is not None:  # type: ignore[union-attr]
+            raise self._file.error  # type: ignore[union-attr]
         if log_time_ns > self._last_ns:
             self._last_ns = log_time_ns
         if log_time_ns >= self._next_flush_ns:
-            self._flush(log_time_ns)
-
-    def _flush(self, log_time_ns: int) -> None:
-        assert self._mcap is not None
-        self._guard.hold()
-        try:
-            self._mcap.flush()
-        finally:
-            self._guard.done()
-        self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
+            self._call(self._mcap.flush)  # ends the chunk: what a hard crash can lose
+            self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
 
     def write_scenario(self, scenario_dict: dict[str, Any]) -> None:
         """``/scenario`` at t = 0: the resolved scenario, ``Scenario.to_dict()``; one the reader
@@ -322,7 +398,7 @@ class FlightLogWriter:
         ns = _ns(t_s)
         sec, nsec = divmod(ns, 1_000_000_000)
         values = (sec, nsec, lat_deg, lon_deg, alt_m)
-        self._put(self._fix_id, ns, _FIX_TEMPLATE.render(values) or _encode(_fix_message(*values)))
+        self._put(self._fix, ns, _FIX_TEMPLATE.render(values) or _encode(_fix_message(*values)))
 
     def write_state(
         self,
@@ -349,7 +425,7 @@ class FlightLogWriter:
         values = (t_s, x_m, y_m, alt_m, airspeed_mps, groundspeed_mps, roll_deg, pitch_deg,
                   heading_deg, throttle, waypoint, crosstrack_m, separation_m)  # fmt: skip
         data = _STATE_TEMPLATE.render((*values[:-1], _null(separation_m)))
-        self._put(self._state_id, _ns(t_s), data or _encode(_state_message(*values)))
+        self._put(self._state, _ns(t_s), data or _encode(_state_message(*values)))
 
     def write_link(
         self,
@@ -367,7 +443,7 @@ class FlightLogWriter:
         data = _LINK_TEMPLATE.render((t_s, _json_text(station), _null(distance_m),
                                       _null(pathloss_db), _null(snr_db), rate_mbps, buffer_mb,
                                       dropped_mb))  # fmt: skip
-        self._put(self._link_id, _ns(t_s), data or _encode(_link_message(*values)))
+        self._put(self._link, _ns(t_s), data or _encode(_link_message(*values)))
 
     def write_event(self, t_s: float, level: EventLevel, message: str) -> None:
         """``/events`` (foxglove.Log). A loss of control should say "loss of control" in

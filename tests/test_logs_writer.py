@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-from logs import FlightLogWriter, read_log
+from logs import Compression, FlightLogWriter, read_log
 from logs.schemas import LINK_FIELDS, STATE_FIELDS
 from scenarios import load_scenario, resolve_scenario
 
@@ -94,3 +96,22 @@ def test_messages_are_what_json_dumps_writes_of_their_fields(
         return None if isinstance(v, float) and not math.isfinite(v) else v
 
     assert got == [json.dumps(finite(e), separators=(",", ":")).encode() for e in expected]
+
+
+def test_a_full_disk_is_the_writers_oserror_and_nothing_on_stderr(tmp_path, capfd, caplog) -> None:
+    # /dev/full fails every write with ENOSPC. A chunk ends inside a message's write (small
+    # uncompressed chunks, well within the first forced chunk end): the SDK must not meet the
+    # error there, where it would log it and go on; the writer raises it, and the final name
+    # never appears
+    scenario = load_scenario(resolve_scenario(None))
+    writer = FlightLogWriter(tmp_path / "f.mcap", compression=Compression.NONE,
+                             chunk_size_bytes=4096)  # fmt: skip
+    writer.tmp_path.symlink_to("/dev/full")
+    with pytest.raises(OSError) as raised, writer as log:
+        log.write_scenario(scenario.to_dict())
+        for i in range(1000):
+            log.write_link(i * 0.001, None, None, None, None, 0.0, 0.0, 0.0)
+    assert raised.value.errno == errno.ENOSPC
+    assert not (tmp_path / "f.mcap").exists()
+    assert capfd.readouterr().err == ""
+    assert [r.getMessage() for r in caplog.records] == []  # the SDK logs through `logging`
