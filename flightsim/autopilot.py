@@ -221,23 +221,34 @@ class Autopilot:
         self._yaw = YawDamper(gains.yaw_rate_gain_s, gains.sideslip_gain, trim.rudder)
         self._roll_dem_rad = 0.0
         self._reached = False
+        self._segment = self._route.segment()  # the active leg's end points, until it switches
+        self._commands = (
+            self._roll.aileron,
+            self._pitch.elevator,
+            self._yaw.rudder,
+            self._energy.throttle,
+        )
 
     def update(self, s: NavState, dt_s: float) -> None:
         route, l1 = self._route, self._l1
         x, y, vx, vy = s.x_m, s.y_m, s.vx_mps, s.vy_mps
-        a, b = route.segment()
+        a, b = self._segment
         l1.update(x, y, vx, vy, a, b)
         self._reached = route.update(l1.along_track_m, math.hypot(vx, vy))
         if self._reached and not route.done:
-            a, b = route.segment()
+            a, b = self._segment = route.segment()
             l1.update(x, y, vx, vy, a, b)
-        # coordinated turn: tan(phi) = a_lat / g
+        # coordinated turn: tan(phi) = a_lat / g (the clamps written out: 10 Hz)
         roll_dem = math.atan2(l1.lateral_accel_mps2, G_MPS2)
-        self._roll_dem_rad = max(-self.max_bank_rad, min(self.max_bank_rad, roll_dem))
+        bank = self.max_bank_rad
+        roll_dem = roll_dem if roll_dem < bank else bank
+        self._roll_dem_rad = roll_dem = roll_dem if roll_dem > -bank else -bank
         # the altitude demand: the route's, linear along the active leg, held at its ends
         along_m = l1.along_track_m
         alt0_m, climb_m, leg_m, slope = self._legs[route.leg]
-        self._alt_dem_m = alt0_m + min(max(along_m / leg_m, 0.0), 1.0) * climb_m
+        f = along_m / leg_m
+        f = 0.0 if f < 0.0 else f
+        self._alt_dem_m = alt0_m + (1.0 if f > 1.0 else f) * climb_m
         # the route's own climb rate where the demand ramps: its slope times the ground speed
         # along the leg (the altitude error loop only trims what this leaves)
         if 0.0 <= along_m <= leg_m:
@@ -255,9 +266,14 @@ class Autopilot:
             s.roll_rad,
             dt_s,
         )
-        self._roll.update(self._roll_dem_rad, s.roll_rad, s.p_radps, dt_s)
-        self._pitch.update(energy.pitch_dem_rad, s.pitch_rad, s.q_radps, dt_s)
-        self._yaw.update(s.r_radps, s.beta_rad, s.roll_rad, s.airspeed_mps)
+        roll = s.roll_rad
+        # the getters read these: one tuple built here, not a chain of properties per read
+        self._commands = (
+            self._roll.update(roll_dem, roll, s.p_radps, dt_s),
+            self._pitch.update(energy.pitch_dem_rad, s.pitch_rad, s.q_radps, dt_s),
+            self._yaw.update(s.r_radps, s.beta_rad, roll, s.airspeed_mps),
+            energy.throttle,
+        )
 
     @property
     def altitude_dem_m(self) -> float:
@@ -308,20 +324,20 @@ class Autopilot:
     @property
     def commands(self) -> tuple[float, float, float, float]:
         """(aileron, elevator, rudder, throttle) to hold until the next update."""
-        return self._roll.aileron, self._pitch.elevator, self._yaw.rudder, self._energy.throttle
+        return self._commands
 
     @property
     def aileron(self) -> float:
-        return self._roll.aileron
+        return self._commands[0]
 
     @property
     def elevator(self) -> float:
-        return self._pitch.elevator
+        return self._commands[1]
 
     @property
     def rudder(self) -> float:
-        return self._yaw.rudder
+        return self._commands[2]
 
     @property
     def throttle(self) -> float:
-        return self._energy.throttle
+        return self._commands[3]

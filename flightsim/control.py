@@ -52,17 +52,20 @@ class PID:
         self._output = clamp(bias, out_min, out_max)
 
     def update(self, error: float, rate: float, dt_s: float) -> float:
+        # clamp() written out, here and in the laws below: they run at the guidance rate, and
+        # a call costs more than the comparison
         g = self.gains
         p = self.bias + g.kp * error  # (bias + kp e) + integral - kd rate, in that order
         d = g.kd * rate
+        lo, hi = self.out_min, self.out_max
         unsat = p + self._integral - d
-        saturated_up = unsat >= self.out_max and error > 0
-        saturated_down = unsat <= self.out_min and error < 0
-        if not (saturated_up or saturated_down):
-            self._integral = clamp(self._integral + g.ki * error * dt_s, -g.i_limit, g.i_limit)
-            unsat = p + self._integral - d
-        self._output = clamp(unsat, self.out_min, self.out_max)
-        return self._output
+        if not ((unsat >= hi and error > 0) or (unsat <= lo and error < 0)):
+            i = self._integral + g.ki * error * dt_s
+            limit = g.i_limit
+            self._integral = i = -limit if i < -limit else limit if i > limit else i
+            unsat = p + i - d
+        self._output = out = lo if unsat < lo else hi if unsat > hi else unsat
+        return out
 
     @property
     def output(self) -> float:
@@ -75,8 +78,9 @@ class RollController:
     def __init__(self, gains: PIDGains, trim: float = 0.0) -> None:
         self._pid = PID(gains, -1.0, 1.0, trim)
 
-    def update(self, roll_dem_rad: float, roll_rad: float, p_radps: float, dt_s: float) -> None:
-        self._pid.update(roll_dem_rad - roll_rad, p_radps, dt_s)
+    def update(self, roll_dem_rad: float, roll_rad: float, p_radps: float, dt_s: float) -> float:
+        """The aileron to hold (as :attr:`aileron` gives it after)."""
+        return self._pid.update(roll_dem_rad - roll_rad, p_radps, dt_s)
 
     @property
     def aileron(self) -> float:
@@ -92,8 +96,9 @@ class PitchController:
     def __init__(self, gains: PIDGains, trim: float = 0.0) -> None:
         self._pid = PID(gains, -1.0, 1.0, -trim)
 
-    def update(self, pitch_dem_rad: float, pitch_rad: float, q_radps: float, dt_s: float) -> None:
-        self._pid.update(pitch_dem_rad - pitch_rad, q_radps, dt_s)
+    def update(self, pitch_dem_rad: float, pitch_rad: float, q_radps: float, dt_s: float) -> float:
+        """The elevator to hold (as :attr:`elevator` gives it after)."""
+        return -self._pid.update(pitch_dem_rad - pitch_rad, q_radps, dt_s)
 
     @property
     def elevator(self) -> float:
@@ -113,10 +118,15 @@ class YawDamper:
         self.trim = trim
         self._rudder = clamp(trim, -1.0, 1.0)
 
-    def update(self, r_radps: float, beta_rad: float, roll_rad: float, airspeed_mps: float) -> None:
-        r_turn = G_MPS2 * math.tan(clamp(roll_rad, -1.2, 1.2)) / max(airspeed_mps, 1.0)
+    def update(
+        self, r_radps: float, beta_rad: float, roll_rad: float, airspeed_mps: float
+    ) -> float:
+        """The rudder to hold (as :attr:`rudder` gives it after)."""
+        roll = -1.2 if roll_rad < -1.2 else 1.2 if roll_rad > 1.2 else roll_rad
+        r_turn = G_MPS2 * math.tan(roll) / (1.0 if airspeed_mps < 1.0 else airspeed_mps)
         u = self.trim + self.k_r_s * (r_radps - r_turn) - self.k_beta * beta_rad
-        self._rudder = clamp(u, -1.0, 1.0)
+        self._rudder = rudder = -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
+        return rudder
 
     @property
     def rudder(self) -> float:
@@ -208,22 +218,23 @@ class TotalEnergyController:
         dt_s: float,
     ) -> None:
         g = self.gains
-        v = max(airspeed_mps, 1.0)
+        v = 1.0 if airspeed_mps < 1.0 else airspeed_mps
+        vdot = self._vdot
         if self._v_prev is not None:
             raw = (airspeed_mps - self._v_prev) / dt_s
-            self._vdot += (raw - self._vdot) * min(1.0, dt_s / g.vdot_filter_s)
+            k = dt_s / g.vdot_filter_s
+            self._vdot = vdot = vdot + (raw - vdot) * (k if k < 1.0 else 1.0)
         self._v_prev = airspeed_mps
-        hdot_dem = clamp(
-            climb_ff_mps + g.h_to_climb_per_s * (alt_dem_m - alt_m),
-            -g.max_sink_mps,
-            g.max_climb_mps,
-        )
-        vdot_dem = clamp(
-            g.v_to_accel_per_s * (speed_dem_mps - airspeed_mps), -g.max_accel_mps2, g.max_accel_mps2
-        )
+        hdot_dem = climb_ff_mps + g.h_to_climb_per_s * (alt_dem_m - alt_m)
+        lo, hi = -g.max_sink_mps, g.max_climb_mps
+        hdot_dem = lo if hdot_dem < lo else hi if hdot_dem > hi else hdot_dem
+        speed_err = speed_dem_mps - airspeed_mps
+        vdot_dem = g.v_to_accel_per_s * speed_err
+        hi = g.max_accel_mps2
+        vdot_dem = -hi if vdot_dem < -hi else hi if vdot_dem > hi else vdot_dem
         self._climb_dem_mps = hdot_dem
         gamma_dem, gamma = hdot_dem / v, climb_mps / v
-        acc_dem, acc = vdot_dem / G_MPS2, self._vdot / G_MPS2
+        acc_dem, acc = vdot_dem / G_MPS2, vdot / G_MPS2
         total_dem, total_err = gamma_dem + acc_dem, (gamma_dem - gamma) + (acc_dem - acc)
         # throttle: trim + feed-forward of the demanded energy rate + PI on its error
         thr_unsat = (
@@ -233,20 +244,19 @@ class TotalEnergyController:
         )
         # out of throttle and short of speed, or at idle and over it: the engine cannot
         # close the energy gap, so pitch must not spend speed on height
-        speed_err = speed_dem_mps - airspeed_mps
         saturated = (thr_unsat >= 1.0 and speed_err > SPEED_SLACK_MPS) or (
             thr_unsat <= 0.0 and speed_err < -SPEED_SLACK_MPS
         )
         if not ((thr_unsat >= 1.0 and total_err > 0) or (thr_unsat <= 0.0 and total_err < 0)):
-            self._i_total = clamp(
-                self._i_total + g.throttle_per_gamma * g.ki_total * total_err * dt_s, -1.0, 1.0
-            )
-        self._thr = clamp(thr_unsat, 0.0, 1.0)
+            i = self._i_total + g.throttle_per_gamma * g.ki_total * total_err * dt_s
+            self._i_total = -1.0 if i < -1.0 else 1.0 if i > 1.0 else i
+        self._thr = 0.0 if thr_unsat < 0.0 else 1.0 if thr_unsat > 1.0 else thr_unsat
         # pitch: the balance; with the throttle at a limit and the speed off, airspeed alone
         speed_weight = 2.0 if saturated else 1.0
         balance_dem = (2.0 - speed_weight) * gamma_dem - speed_weight * acc_dem
         balance_err = balance_dem - ((2.0 - speed_weight) * gamma - speed_weight * acc)
-        bank_comp = g.bank_to_pitch * (1.0 / max(math.cos(roll_rad), 0.5) - 1.0)
+        cos_roll = math.cos(roll_rad)
+        bank_comp = g.bank_to_pitch * (1.0 / (0.5 if cos_roll < 0.5 else cos_roll) - 1.0)
         pitch_unsat = (
             self._pitch_trim
             + balance_dem
@@ -254,14 +264,11 @@ class TotalEnergyController:
             + self._i_balance
             + bank_comp
         )
-        if not (
-            (pitch_unsat >= self._pitch_hi and balance_err > 0)
-            or (pitch_unsat <= self._pitch_lo and balance_err < 0)
-        ):
-            self._i_balance = clamp(
-                self._i_balance + g.ki_balance * balance_err * dt_s, -self._pitch_hi, self._pitch_hi
-            )
-        self._pitch_dem_rad = clamp(pitch_unsat, self._pitch_lo, self._pitch_hi)
+        lo, hi = self._pitch_lo, self._pitch_hi
+        if not ((pitch_unsat >= hi and balance_err > 0) or (pitch_unsat <= lo and balance_err < 0)):
+            i = self._i_balance + g.ki_balance * balance_err * dt_s
+            self._i_balance = -hi if i < -hi else hi if i > hi else i
+        self._pitch_dem_rad = lo if pitch_unsat < lo else hi if pitch_unsat > hi else pitch_unsat
 
     @property
     def pitch_dem_rad(self) -> float:

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 G_MPS2 = 9.80665  # standard gravity
+_HALF_PI = math.pi / 2
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,9 @@ class L1Guidance:
     def __init__(self, params: L1Params) -> None:
         self.params = params
         self._k = 4.0 * params.damping**2
+        # l1_distance_m's factors, fixed per loop (the product first, as it forms them)
+        self._damping_period_s = params.damping * params.period_s
+        self._min_l1_m = params.min_l1_m
         self._lat_accel_mps2 = 0.0
         self._crosstrack_m = 0.0
         self._along_m = 0.0
@@ -82,17 +86,21 @@ class L1Guidance:
         v = math.hypot(vx_mps, vy_mps)
         v_along = vx_mps * tx + vy_mps * ty
         v_cross = vx_mps * ty - vy_mps * tx
-        l1 = l1_distance_m(self.params, v)
+        # l1_distance_m, and the clips below, written out: this runs at the guidance rate
+        l1 = self._damping_period_s * v / math.pi
+        if self._min_l1_m > l1:
+            l1 = self._min_l1_m
         dist_a = math.hypot(rx, ry)
         if dist_a > l1 and along < -0.7071 * dist_a:
             # far behind A: head for A first (ArduPilot's capture case); eta is the angle of the
             # velocity to the line of sight to A, right-positive like the track case
             eta = math.atan2(rx * vy_mps - ry * vx_mps, -rx * vx_mps - ry * vy_mps)
         else:
-            eta1 = math.asin(max(-0.7071, min(0.7071, cross / l1)))
-            eta2 = math.atan2(v_cross, v_along)
-            eta = eta1 + eta2
-        eta = max(-math.pi / 2, min(math.pi / 2, eta))
+            e = cross / l1
+            e = e if e < 0.7071 else 0.7071
+            eta = math.asin(e if e > -0.7071 else -0.7071) + math.atan2(v_cross, v_along)
+        eta = eta if eta < _HALF_PI else _HALF_PI
+        eta = eta if eta > -_HALF_PI else -_HALF_PI
         # steer against the error: right of track or heading right of it -> accelerate left
         self._lat_accel_mps2 = -self._k * v * v / l1 * math.sin(eta)
         self._crosstrack_m = cross

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from logs import checks as loc_check
 from scenarios.model import Scenario
@@ -14,6 +15,7 @@ from .sim import AircraftState
 
 GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear contact is caught too)
 STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
+_GROUND_ALT_M = loc_check.GROUND_ALT_M  # (a module lookup fewer: loss_of_control runs at 10 Hz)
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,11 @@ class ControlLimits:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
+
+    @cached_property
+    def alpha_stall_rad(self) -> float:
+        """``alpha_stall_deg`` in radians (converted once, not per state)."""
+        return math.radians(self.alpha_stall_deg)
 
     @classmethod
     def for_flight(cls, gains: AutopilotGains, scenario: Scenario) -> ControlLimits:
@@ -76,7 +83,7 @@ def loss_of_control(
     # (and so would finite values past 1e307, which only a diverged simulation reaches)
     if not math.isfinite(sum(s)):
         return "the simulation diverged (non-finite state)", stall_since_s
-    if s.on_ground or min(s.agl_m, s.alt_m - loc_check.GROUND_ALT_M) < GROUND_AGL_M:
+    if s.on_ground or s.agl_m < GROUND_AGL_M or s.alt_m - _GROUND_ALT_M < GROUND_AGL_M:
         return f"hit the ground (altitude {s.alt_m:.1f} m)", stall_since_s
     roll_deg = math.degrees(s.roll_rad)
     if abs(roll_deg) > limits.max_roll_deg:
@@ -92,7 +99,7 @@ def loss_of_control(
             f"{limits.min_airspeed_mps:.2f} m/s ({limits.min_airspeed_source})"
         )
         return why, stall_since_s
-    if s.alpha_rad > math.radians(limits.alpha_stall_deg):
+    if s.alpha_rad > limits.alpha_stall_rad:
         since = t_s if stall_since_s is None else stall_since_s
         if t_s - since >= STALL_ALPHA_HOLD_S:
             return (

@@ -229,25 +229,27 @@ class _Flight:
     def run(self, log: LogSession | ChildLog) -> float:
         """Fly until the flight ends, handing ``log`` full batches; the end time, seconds.
         The last batch is left in ``samples`` and ``events``."""
-        sim = self.sim
+        # bound once: the loop turns at the guidance rate
+        sim_run, guide, sample = self.sim.run, self._guide, self._sample
+        per_guidance, rate_hz, log_rate_hz = self.steps_per_guidance, self.rate_hz, self.log_rate_hz
         step = next_guidance = next_log = log_k = 0
         guided_step = -1  # the step of the last guidance update, whose state ``self.s`` holds
         while True:
             if step == next_guidance:
                 guided_step = step
-                if self._guide(step):
+                if guide(step):
                     break
-                next_guidance += self.steps_per_guidance
+                next_guidance += per_guidance
             if step == next_log:
-                if self._sample(step, step == guided_step):
+                if sample(step, step == guided_step):
                     break
                 log_k += 1
-                next_log = round(log_k * self.rate_hz / self.log_rate_hz)
+                next_log = round(log_k * rate_hz / log_rate_hz)
                 if len(self.samples) >= LOG_BATCH:
                     log.write(self.samples, self.events)
                     self.samples, self.events = [], []
-            n = min(next_guidance, next_log) - step
-            sim.run(n)
+            n = (next_guidance if next_guidance < next_log else next_log) - step
+            sim_run(n)
             step += n
         # the last sample is where the flight ended
         t_end_s = step / self.rate_hz

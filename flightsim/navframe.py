@@ -57,26 +57,28 @@ class LocalLinearization:
 
     def nav(self, s: AircraftState) -> tuple[float, float, float, float]:
         """(x_m, y_m, vx_mps, vy_mps) in the local frame from a JSBSim state."""
-        lon = math.degrees(s.lon_rad)
-        lat = math.degrees(s.lat_rad)
-        if abs(lon - self._ref[0]) > self.refresh_deg or abs(lat - self._ref[1]) > self.refresh_deg:
-            self._refresh(lon, lat)
-        j00, j01, j10, j11 = self._j
-        dlon, dlat = lon - self._ref[0], lat - self._ref[1]
-        lon_rate = s.v_east_mps * self._deg_per_m[0]
-        lat_rate = s.v_north_mps * self._deg_per_m[1]
-        return (
-            self._x0 + j00 * dlon + j01 * dlat,
-            self._y0 + j10 * dlon + j11 * dlat,
-            j00 * lon_rate + j01 * lat_rate,
-            j10 * lon_rate + j11 * lat_rate,
-        )
+        x, y, vx, vy = self.nav_state(s)[:4]
+        return x, y, vx, vy
 
     def nav_state(self, s: AircraftState) -> NavState:
         """What the autopilot sees of JSBSim state ``s``: local position and velocity, climb
         rate up, and the air data and attitude as they are."""
-        x, y, vx, vy = self.nav(s)
+        lon = math.degrees(s.lon_rad)
+        lat = math.degrees(s.lat_rad)
+        ref_lon, ref_lat = self._ref
+        if abs(lon - ref_lon) > self.refresh_deg or abs(lat - ref_lat) > self.refresh_deg:
+            self._refresh(lon, lat)
+            ref_lon, ref_lat = self._ref
+        j00, j01, j10, j11 = self._j
+        dlon, dlat = lon - ref_lon, lat - ref_lat
+        east_deg_per_m, north_deg_per_m = self._deg_per_m
+        lon_rate = s.v_east_mps * east_deg_per_m
+        lat_rate = s.v_north_mps * north_deg_per_m
         # tuple.__new__ directly, as Simulator.state does: this runs at the guidance rate
-        return _new_tuple(NavState, (x, y, vx, vy, s.alt_m, -s.v_down_mps, s.airspeed_mps,
+        return _new_tuple(NavState, (self._x0 + j00 * dlon + j01 * dlat,
+                                     self._y0 + j10 * dlon + j11 * dlat,
+                                     j00 * lon_rate + j01 * lat_rate,
+                                     j10 * lon_rate + j11 * lat_rate,
+                                     s.alt_m, -s.v_down_mps, s.airspeed_mps,
                                      s.roll_rad, s.pitch_rad, s.p_radps, s.q_radps, s.r_radps,
                                      s.beta_rad))  # fmt: skip

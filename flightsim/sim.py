@@ -454,8 +454,9 @@ class Simulator:
         e.set_double_value(elevator)
         r.set_double_value(rudder)
         t.set_double_value(throttle)
-        for i in range(1, self._engines):
-            self._fdm[f"{Prop.THROTTLE}[{i}]"] = throttle
+        if self._engines > 1:
+            for i in range(1, self._engines):
+                self._fdm[f"{Prop.THROTTLE}[{i}]"] = throttle
 
     def controls(self) -> tuple[float, float, float, float]:
         """The current (aileron, elevator, rudder, throttle) commands, e.g. the trim result."""
