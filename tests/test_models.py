@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from fitl.campaign import Case, CaseJob, Verdict, fly_case
 from fitl.conditions import Condition
@@ -13,23 +14,31 @@ from flightsim import FlightEnd, fly
 from logs import check_log, read_log
 from planner import plan
 from scenarios import load_scenario, resolve_scenario
-from scenarios.model import Turbulence
-
-POWERLINE = load_scenario(resolve_scenario("powerline"))
-ROUTE = plan(POWERLINE).waypoints_m
+from scenarios.model import Scenario, Turbulence
 
 
-def at(airspeed_mps: float):
+@pytest.fixture(scope="module")
+def powerline() -> Scenario:
+    return load_scenario(resolve_scenario("powerline"))
+
+
+@pytest.fixture(scope="module")
+def route(powerline: Scenario) -> np.ndarray:
+    """powerline's planned route (planned here, not at import: collection stays quick)."""
+    return plan(powerline).waypoints_m
+
+
+def at(scenario: Scenario, airspeed_mps: float) -> Scenario:
     return dataclasses.replace(
-        POWERLINE, mission=dataclasses.replace(POWERLINE.mission, airspeed_mps=airspeed_mps)
+        scenario, mission=dataclasses.replace(scenario.mission, airspeed_mps=airspeed_mps)
     )
 
 
-def test_a_fast_trainer_holds_powerline_in_a_crosswind(tmp_path) -> None:
+def test_a_fast_trainer_holds_powerline_in_a_crosswind(tmp_path, powerline, route) -> None:
     # the t6texan2 at 50 m/s, 60 m/s over the ground downwind: with the fly-by turn begun 2 s
     # of flight per 180 degrees early it ran 33 m off the route (issue 13's target: 25)
     path = tmp_path / "t6.mcap"
-    outcome = fly(at(50.0), ROUTE, path, aircraft_model="t6texan2", wind=(10.0, 270.0))
+    outcome = fly(at(powerline, 50.0), route, path, aircraft_model="t6texan2", wind=(10.0, 270.0))
     log = read_log(path)
     assert outcome.end is FlightEnd.GOAL_REACHED
     assert check_log(log).ok
@@ -37,9 +46,9 @@ def test_a_fast_trainer_holds_powerline_in_a_crosswind(tmp_path) -> None:
     assert np.nanmax(crosstrack_m) <= 25.0
 
 
-def test_a_sweep_case_the_fuel_cannot_fly_is_not_flyable() -> None:
+def test_a_sweep_case_the_fuel_cannot_fly_is_not_flyable(powerline, route) -> None:
     # the pc7 passes the envelope check, but its engine's one tank runs dry before the route ends
     case = Case(0, Condition("pc7", 0.0, 270.0, Turbulence.NONE, 0), "aircraft=pc7")
-    row = fly_case(CaseJob(at(45.0), ROUTE), case).row
+    row = fly_case(CaseJob(at(powerline, 45.0), route), case).row
     assert row["verdict"] == Verdict.NOT_FLYABLE.value
     assert "not enough fuel: its tank 0 runs dry" in row["reason"]
