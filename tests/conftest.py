@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from hypothesis import settings
+
+from scenarios.model import Scenario
 
 pytest_plugins = ["pytester"]  # the pytest plugin is tested the way pytest tests its own
 
@@ -67,3 +71,43 @@ def clean_flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from .hostile import make_clean_flight
 
     return make_clean_flight(tmp_path_factory.mktemp("clean-flight"))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def envelope_checks_run_once() -> Iterator[None]:
+    """Each distinct :func:`flightsim.check_envelope` runs once in this process (20 s and more of
+    JSBSim flying each, 0.1-2 s of wall time; the suite asks many of them more than once: the
+    same aircraft and mission in several tests, and every campaign's check of each aircraft).
+    The check is deterministic, and its Envelope frozen, so a repeat gets the first answer.
+
+    Keyed by all of check_envelope's inputs, the scenario's ``[validation]`` table set aside:
+    the check never reads it (a campaign applies each condition to the scenario before it
+    flies), and the sweep tests differ in little else. :func:`flightsim.fly` is untouched: it
+    imports the check by name, flies the very simulator the check loaded, and every flight is
+    checked afresh."""
+    import flightsim.envelope as envelope
+    import flightsim.loop  # noqa: F401  (first: fly() must bind the real check, not this one)
+    from scenarios.model import Validation
+
+    checked = envelope.envelope_and_simulator
+    answers: dict[tuple[object, ...], envelope.Envelope] = {}
+
+    def check_once(
+        scenario: Scenario,
+        aircraft_model: str | None,
+        aircraft_dir: Path | None,
+        altitude_m: float | None,
+    ) -> tuple[envelope.Envelope, None]:
+        key = (
+            dataclasses.replace(scenario, validation=Validation()),
+            aircraft_model,
+            aircraft_dir,
+            altitude_m,
+        )
+        if key not in answers:
+            answers[key] = checked(scenario, aircraft_model, aircraft_dir, altitude_m)[0]
+        return answers[key], None  # check_envelope, the one caller left, takes the envelope
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(envelope, "envelope_and_simulator", check_once)
+        yield
