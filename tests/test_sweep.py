@@ -34,7 +34,7 @@ from fitl.campaign import (
 )
 from fitl.errors import UsageError
 from planner import plan
-from scenarios import load_scenario, parse_scenario
+from scenarios import Scenario, load_scenario, parse_scenario
 
 from .conftest import BASE_TOML
 
@@ -186,13 +186,14 @@ def test_a_monte_carlo_sweep_draws_the_same_cases_for_the_same_seed(tmp_path: Pa
 
     base = parse_scenario(DOC)
 
-    def cases(seed: int, folder: str) -> list[str]:
-        s = override_validation(base, wind=((2.0, 14.0), (0.0, 360.0)), seeds=(seed,), samples=6)
-        run = run_campaign(CaseJob(s, _job({}).waypoints_m), tmp_path / folder, workers=2,
-                           runner=quick_runner)  # fmt: skip
-        return run.rows["case"].tolist()
+    def drawn(seed: int) -> Scenario:
+        return override_validation(base, wind=((2.0, 14.0), (0.0, 360.0)), seeds=(seed,), samples=6)
 
-    first, again, other = cases(3, "a"), cases(3, "b"), cases(4, "c")
+    # the cases a campaign flies, and those drawn again from the same and from another seed
+    run = run_campaign(CaseJob(drawn(3), _job({}).waypoints_m), tmp_path, workers=2,
+                       runner=quick_runner)  # fmt: skip
+    first = run.rows["case"].tolist()
+    again, other = ([c.id for c in campaign_cases(drawn(seed))] for seed in (3, 4))
     assert len(first) == len(set(first)) == 6
     assert first == again and first != other
     speeds = [float(c.split("=")[1].split("@")[0]) for c in first]
