@@ -65,15 +65,15 @@ RATE_HZ = 10
 N = 2001  # t = 0 .. 200 s
 
 
-def clean_track() -> dict[str, np.ndarray]:
-    t = np.arange(N) / RATE_HZ
+def clean_track(n: int = N) -> dict[str, np.ndarray]:
+    t = np.arange(n) / RATE_HZ
     return {
         "t": t,
         "x": 100 + 8 * t,  # east along the line at 8 m/s, 250 m north of it
-        "y": np.full(N, 250.0),
-        "alt": np.full(N, 150.0),
-        "roll": np.zeros(N),
-        "airspeed": np.full(N, 8.0),
+        "y": np.full(n, 250.0),
+        "alt": np.full(n, 150.0),
+        "roll": np.zeros(n),
+        "airspeed": np.full(n, 8.0),
     }
 
 
@@ -381,7 +381,8 @@ BROKEN = {  # what is wrong -> (skip, edit, what the error must name)
 @pytest.mark.parametrize("case", BROKEN, ids=list(BROKEN))
 def test_a_broken_log_is_bad_input_naming_topic_and_field(tmp_path, capsys, case):
     skip, edit, names = BROKEN[case]
-    path = write_foreign_log(tmp_path / "broken.mcap", clean_track(), skip=skip, edit=edit)
+    # the first 10 s: every message of the topic is broken, so a short log is as broken
+    path = write_foreign_log(tmp_path / "broken.mcap", clean_track(101), skip=skip, edit=edit)
     with pytest.raises(LogError) as info:
         read_log(path)
     for name in names:
