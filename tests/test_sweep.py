@@ -81,7 +81,9 @@ def misbehaving_runner(job: CaseJob, case: Case) -> CaseOutcome:
 
 
 def short_timeout(job: CaseJob, case: Case) -> float:
-    return 1.5
+    # the hanging case is stopped after a second; the others have all the time a loaded machine
+    # may take to start their workers
+    return 1.0 if case.condition.wind_mps == 10 else 60.0
 
 
 # -- fast: the scheduler, resume and the summary -------------------------------------------------
@@ -98,7 +100,7 @@ def test_a_dead_hung_or_raising_worker_fails_its_own_case_only(tmp_path: Path) -
     assert [by_wind[w]["verdict"] for w in (0, 20)] == ["pass", "pass"]
     assert by_wind[5]["verdict"] == "error" and "SIGKILL" in by_wind[5]["reason"]
     hung = by_wind[10]
-    assert hung["verdict"] == "error" and "did not finish within 2 s" in hung["reason"]
+    assert hung["verdict"] == "error" and "did not finish within 1 s" in hung["reason"]
     assert by_wind[15]["verdict"] == "error" and "JSBSim said no" in by_wind[15]["reason"]
     # the raising case keeps its traceback
     error_txt = tmp_path / by_wind[15]["report"]
