@@ -126,10 +126,9 @@ def verify_route(scenario: Scenario, waypoints_m: ArrayLike) -> list[RouteViolat
                 )
             )
         if not outer.covers(leg):
-            far = max(
-                float(infra.line.distance(Point(p)))
-                for p in np.linspace(pts[i], pts[i + 1], max(2, int(seg_len[i] / 1.0) + 2))
-            )
+            # every metre of the leg at once (a Point each in Python: 0.4 s for a 45 km leg)
+            samples = np.linspace(pts[i], pts[i + 1], max(2, int(seg_len[i] / 1.0) + 2))
+            far = float(shapely.distance(infra.line, shapely.points(samples)).max())
             out.append(
                 RouteViolation(
                     Constraint.CORRIDOR,

@@ -63,6 +63,10 @@ def test_corridor_both_edges_and_no_fly() -> None:
     assert (Constraint.CORRIDOR, 0) in kinds(near)
     far = verify_route(S, [(100, 175), (800, 310), (2900, 175)])  # over dof_m = 300
     assert (Constraint.CORRIDOR, 0) in kinds(far)
+    # how far: the worst of the leg's points, its end 310 m north of the line
+    assert "leg 0 (0-713 m along the route) goes 310.0 m from the line; dof_m is 300" in [
+        x.message for x in far
+    ]
     through = verify_route(U, [(100, 175), (2900, 175)])  # the U-shaped zone's pocket wall
     assert (Constraint.NO_FLY, 0) in kinds(through)
     assert "u-block" in next(x.message for x in through if x.constraint is Constraint.NO_FLY)
