@@ -20,6 +20,11 @@ from planner._kernels import (
 coords = st.floats(0.0, 12.0, allow_nan=False)
 
 
+def on_grid_line(a: float, b: float) -> bool:
+    """Both ends of a coordinate within 1e-9 of the same integer (a grid line, in cells)."""
+    return round(a) == round(b) and abs(a - round(a)) <= 1e-9 and abs(b - round(b)) <= 1e-9
+
+
 @settings(deadline=None)
 @given(
     x0=st.integers(0, 8),
@@ -35,7 +40,9 @@ coords = st.floats(0.0, 12.0, allow_nan=False)
 def test_hole_run_is_the_length_inside_one_hole_block(x0, y0, w, h, ax, ay, bx, by, run0) -> None:
     # a segment lying on a grid line is on the boundary of two cells: the kernel takes cells
     # half-open ([i, i + 1)), shapely closed, so the two agree only off that measure-zero case
-    assume(not (ax == bx and ax.is_integer()) and not (ay == by and ay.is_integer()))
+    # (and off its neighbours within rounding: hypothesis found y from 5e-324 to 0, which the
+    # test's probe 1e-7 before the end sees at y = 0, on the block's edge)
+    assume(not on_grid_line(ax, bx) and not on_grid_line(ay, by))
     hole = np.zeros((12, 12), dtype=np.uint8)
     hole[y0 : y0 + h, x0 : x0 + w] = 1
     seg = LineString([(ax, ay), (bx, by)])
