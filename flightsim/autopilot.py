@@ -233,18 +233,19 @@ class Autopilot:
         route, l1 = self._route, self._l1
         x, y, vx, vy = s.x_m, s.y_m, s.vx_mps, s.vy_mps
         a, b = self._segment
-        l1.update(x, y, vx, vy, a, b)
-        self._reached = route.update(l1.along_track_m, math.hypot(vx, vy))
+        lat_accel_mps2 = l1.update(x, y, vx, vy, a, b)
+        along_m = l1.along_track_m
+        self._reached = route.update(along_m, math.hypot(vx, vy))
         if self._reached and not route.done:
             a, b = self._segment = route.segment()
-            l1.update(x, y, vx, vy, a, b)
+            lat_accel_mps2 = l1.update(x, y, vx, vy, a, b)
+            along_m = l1.along_track_m
         # coordinated turn: tan(phi) = a_lat / g (the clamps written out: 10 Hz)
-        roll_dem = math.atan2(l1.lateral_accel_mps2, G_MPS2)
+        roll_dem = math.atan2(lat_accel_mps2, G_MPS2)
         bank = self.max_bank_rad
         roll_dem = roll_dem if roll_dem < bank else bank
         self._roll_dem_rad = roll_dem = roll_dem if roll_dem > -bank else -bank
         # the altitude demand: the route's, linear along the active leg, held at its ends
-        along_m = l1.along_track_m
         alt0_m, climb_m, leg_m, slope = self._legs[route.leg]
         f = along_m / leg_m
         f = 0.0 if f < 0.0 else f

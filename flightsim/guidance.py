@@ -70,9 +70,10 @@ class L1Guidance:
         vy_mps: float,
         a: tuple[float, float],
         b: tuple[float, float],
-    ) -> None:
+    ) -> float:
         """One guidance step for the leg ``a -> b`` at position (x, y) with ground velocity
-        (vx, vy). Stateless apart from its outputs, so ``dt`` is not needed."""
+        (vx, vy): the lateral acceleration demand (as :attr:`lateral_accel_mps2` gives it
+        after). Stateless apart from its outputs, so ``dt`` is not needed."""
         leg = self._leg
         if leg is None or leg[0] is not a or leg[1] is not b:
             tx, ty = b[0] - a[0], b[1] - a[1]
@@ -102,9 +103,10 @@ class L1Guidance:
         eta = eta if eta < _HALF_PI else _HALF_PI
         eta = eta if eta > -_HALF_PI else -_HALF_PI
         # steer against the error: right of track or heading right of it -> accelerate left
-        self._lat_accel_mps2 = -self._k * v * v / l1 * math.sin(eta)
+        self._lat_accel_mps2 = lat_accel = -self._k * v * v / l1 * math.sin(eta)
         self._crosstrack_m = cross
         self._along_m = along
+        return lat_accel
 
     @property
     def lateral_accel_mps2(self) -> float:

@@ -230,7 +230,7 @@ class _Flight:
         """Fly until the flight ends, handing ``log`` full batches; the end time, seconds.
         The last batch is left in ``samples`` and ``events``."""
         # bound once: the loop turns at the guidance rate
-        sim_run, guide, sample = self.sim.run, self._guide, self._sample
+        sim_run, guide, ap = self.sim.run, self._guide, self.ap
         per_guidance, rate_hz, log_rate_hz = self.steps_per_guidance, self.rate_hz, self.log_rate_hz
         step = next_guidance = next_log = log_k = 0
         guided_step = -1  # the step of the last guidance update, whose state ``self.s`` holds
@@ -241,7 +241,9 @@ class _Flight:
                     break
                 next_guidance += per_guidance
             if step == next_log:
-                if sample(step, step == guided_step):
+                if step == guided_step:  # the update has just read the state (and judged it)
+                    self.samples.append(sample_row(step / rate_hz, self.s, ap.throttle, ap.leg))
+                elif self._sample_between(step):
                     break
                 log_k += 1
                 next_log = round(log_k * rate_hz / log_rate_hz)
@@ -321,20 +323,15 @@ class _Flight:
             return True
         return False
 
-    def _sample(self, step: int, guided: bool) -> bool:
-        """A log sample at ``step`` (``guided``: a guidance update has just read the state):
-        True if the flight ends there."""
+    def _sample_between(self, step: int) -> bool:
+        """A log sample at ``step``, between guidance updates: True if the flight ends there.
+        The checker will see it, so it is held to the same limits (else a log rate above the
+        guidance rate could log an upset the flight never noticed)."""
         t_s = step / self.rate_hz
-        if guided:
-            s = self.s
-        else:
-            # a sample between guidance updates: the checker will see it, so it is held to the
-            # same limits (else a log rate above the guidance rate could log an upset the
-            # flight never noticed)
-            s = self.sim.state()
-            if self._lost_control(s, t_s):
-                self.s = s
-                return True
+        s = self.sim.state()
+        if self._lost_control(s, t_s):
+            self.s = s
+            return True
         self.samples.append(sample_row(t_s, s, self.ap.throttle, self.ap.leg))
         return False
 

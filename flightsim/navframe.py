@@ -48,11 +48,13 @@ class LocalLinearization:
         lat = math.radians(lat_deg)
         m, n = meridian_radii_m(lat, 0.0)
         self._deg_per_m = (math.degrees(1.0 / (n * math.cos(lat))), math.degrees(1.0 / m))
+        # Python floats, not numpy scalars: every position and velocity guidance computes
+        # is made with these, and numpy's scalar arithmetic costs ten times a float's
         self._j = (
-            (x[1] - x[0]) / h,
-            (x[2] - x[0]) / h,
-            (y[1] - y[0]) / h,
-            (y[2] - y[0]) / h,
+            float((x[1] - x[0]) / h),
+            float((x[2] - x[0]) / h),
+            float((y[1] - y[0]) / h),
+            float((y[2] - y[0]) / h),
         )
 
     def nav(self, s: AircraftState) -> tuple[float, float, float, float]:

@@ -316,6 +316,7 @@ class Simulator:
             pm.get_node(str(p), True)
             for p in (Prop.AILERON, Prop.ELEVATOR, Prop.RUDDER, Prop.THROTTLE)
         ]
+        self._setters = tuple(n.set_double_value for n in self._cmd_nodes)
         self.engines = self._fdm.get_propulsion().get_num_engines()
         self._engines = max(1, self.engines)
         self._thrust_nodes = [
@@ -399,6 +400,7 @@ class Simulator:
         t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta, wow = [
             get() for get in self._getters
         ]
+        ft = FT_M
         # tuple.__new__ directly: a NamedTuple's own __new__ is a Python function (10 Hz)
         return _new_tuple(
             AircraftState,
@@ -406,12 +408,12 @@ class Simulator:
                 t,
                 lat,
                 lon,
-                alt * FT_M,
-                agl * FT_M,
-                vt * FT_M,
-                vn * FT_M,
-                ve * FT_M,
-                vd * FT_M,
+                alt * ft,
+                agl * ft,
+                vt * ft,
+                vn * ft,
+                ve * ft,
+                vd * ft,
                 phi,
                 theta,
                 psi,
@@ -449,11 +451,11 @@ class Simulator:
     def command(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
         """Set the normalised surface commands ([-1, 1]) and throttle ([0, 1]), engine 0 and
         (through the per-engine array) every engine."""
-        a, e, r, t = self._cmd_nodes
-        a.set_double_value(aileron)
-        e.set_double_value(elevator)
-        r.set_double_value(rudder)
-        t.set_double_value(throttle)
+        a, e, r, t = self._setters
+        a(aileron)
+        e(elevator)
+        r(rudder)
+        t(throttle)
         if self._engines > 1:
             for i in range(1, self._engines):
                 self._fdm[f"{Prop.THROTTLE}[{i}]"] = throttle
