@@ -4,13 +4,35 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from hypothesis import settings
 
-from scenarios.model import Scenario
+
+def _rewrite_the_tests_asserts_only() -> None:
+    """pytest rewrites the asserts of every module of every distribution with a pytest11 entry
+    point: hypothesis, xdist, and fitl's own (all of scenarios, planner, logs, flightsim and
+    fitl), some 160 modules. With PYTHONDONTWRITEBYTECODE set (as on this machine) it cannot
+    cache them, so each run parsed, rewrote and compiled them all again: 0.8 s of CPU before
+    the first test. Their asserts gain nothing from it; the tests' own (test_*.py, conftest.py)
+    are still rewritten. pytest has no public switch for this, hence its hook's own set of
+    marked names, left alone should a later pytest not have it."""
+    for finder in sys.meta_path:
+        marked = getattr(finder, "_must_rewrite", None)
+        if type(finder).__name__ == "AssertionRewritingHook" and isinstance(marked, set):
+            marked.clear()
+            cache = getattr(finder, "_marked_for_rewrite_cache", None)
+            if isinstance(cache, dict):
+                cache.clear()
+
+
+_rewrite_the_tests_asserts_only()  # before hypothesis and the stages are imported
+
+from hypothesis import settings  # noqa: E402
+
+from scenarios.model import Scenario  # noqa: E402
 
 pytest_plugins = ["pytester"]  # the pytest plugin is tested the way pytest tests its own
 
