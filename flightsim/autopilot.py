@@ -221,7 +221,10 @@ class Autopilot:
         self._yaw = YawDamper(gains.yaw_rate_gain_s, gains.sideslip_gain, trim.rudder)
         self._roll_dem_rad = 0.0
         self._reached = False
-        self._segment = self._route.segment()  # the active leg's end points, until it switches
+        # the active leg, its end points and its altitude figures, kept until it switches
+        self._leg = self._route.leg
+        self._segment = self._route.segment()
+        self._leg_altitudes = self._legs[self._leg]
         self._commands = (
             self._roll.aileron,
             self._pitch.elevator,
@@ -229,14 +232,18 @@ class Autopilot:
             self._energy.throttle,
         )
 
-    def update(self, s: NavState, dt_s: float) -> None:
+    def update(self, s: NavState, dt_s: float) -> tuple[float, float, float, float]:
+        """One step from ``s``: the commands to hold until the next (as :attr:`commands`)."""
         route, l1 = self._route, self._l1
-        x, y, vx, vy = s.x_m, s.y_m, s.vx_mps, s.vy_mps
+        # unpacked at once: a NamedTuple's field is a descriptor lookup each time it is read
+        x, y, vx, vy, alt_m, climb_mps, airspeed_mps, roll, pitch, p, q, r, beta = s
         a, b = self._segment
         lat_accel_mps2 = l1.update(x, y, vx, vy, a, b)
         along_m = l1.along_track_m
         self._reached = route.update(along_m, math.hypot(vx, vy))
         if self._reached and not route.done:
+            self._leg = route.leg
+            self._leg_altitudes = self._legs[self._leg]
             a, b = self._segment = route.segment()
             lat_accel_mps2 = l1.update(x, y, vx, vy, a, b)
             along_m = l1.along_track_m
@@ -246,7 +253,7 @@ class Autopilot:
         roll_dem = roll_dem if roll_dem < bank else bank
         self._roll_dem_rad = roll_dem = roll_dem if roll_dem > -bank else -bank
         # the altitude demand: the route's, linear along the active leg, held at its ends
-        alt0_m, climb_m, leg_m, slope = self._legs[route.leg]
+        alt0_m, climb_m, leg_m, slope = self._leg_altitudes
         f = along_m / leg_m
         f = 0.0 if f < 0.0 else f
         self._alt_dem_m = alt0_m + (1.0 if f > 1.0 else f) * climb_m
@@ -257,24 +264,24 @@ class Autopilot:
         else:
             climb_ff_mps = 0.0
         energy = self._energy
-        energy.update(
+        pitch_dem_rad = energy.update(
             self._alt_dem_m,
             climb_ff_mps,
-            s.alt_m,
-            s.climb_mps,
+            alt_m,
+            climb_mps,
             self.airspeed_mps,
-            s.airspeed_mps,
-            s.roll_rad,
+            airspeed_mps,
+            roll,
             dt_s,
         )
-        roll = s.roll_rad
         # the getters read these: one tuple built here, not a chain of properties per read
-        self._commands = (
-            self._roll.update(roll_dem, roll, s.p_radps, dt_s),
-            self._pitch.update(energy.pitch_dem_rad, s.pitch_rad, s.q_radps, dt_s),
-            self._yaw.update(s.r_radps, s.beta_rad, roll, s.airspeed_mps),
+        self._commands = commands = (
+            self._roll.update(roll_dem, roll, p, dt_s),
+            self._pitch.update(pitch_dem_rad, pitch, q, dt_s),
+            self._yaw.update(r, beta, roll, airspeed_mps),
             energy.throttle,
         )
+        return commands
 
     @property
     def altitude_dem_m(self) -> float:
@@ -293,12 +300,12 @@ class Autopilot:
             return None
         # a switch makes the reached waypoint the new leg's start; the route's end does not
         # switch, so the goal is the active leg's end
-        return self._route.leg + 1 if self._route.done else self._route.leg
+        return self._leg + 1 if self._route.done else self._leg
 
     @property
     def leg(self) -> int:
         """Index of the active leg, from waypoint ``leg`` to ``leg + 1``."""
-        return self._route.leg
+        return self._leg
 
     @property
     def route_done(self) -> bool:

@@ -216,7 +216,8 @@ class TotalEnergyController:
         airspeed_mps: float,
         roll_rad: float,
         dt_s: float,
-    ) -> None:
+    ) -> float:
+        """One step; the pitch demand, rad (as :attr:`pitch_dem_rad` gives it after)."""
         g = self.gains
         v = 1.0 if airspeed_mps < 1.0 else airspeed_mps
         vdot = self._vdot
@@ -268,7 +269,9 @@ class TotalEnergyController:
         if not ((pitch_unsat >= hi and balance_err > 0) or (pitch_unsat <= lo and balance_err < 0)):
             i = self._i_balance + g.ki_balance * balance_err * dt_s
             self._i_balance = -hi if i < -hi else hi if i > hi else i
-        self._pitch_dem_rad = lo if pitch_unsat < lo else hi if pitch_unsat > hi else pitch_unsat
+        dem = lo if pitch_unsat < lo else hi if pitch_unsat > hi else pitch_unsat
+        self._pitch_dem_rad = dem
+        return dem
 
     @property
     def pitch_dem_rad(self) -> float:

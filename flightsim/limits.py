@@ -4,8 +4,7 @@ the test of one state against them. Shared by the flight loop and the envelope c
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
+from dataclasses import dataclass, field
 
 from logs import checks as loc_check
 from scenarios.model import Scenario
@@ -35,17 +34,16 @@ class ControlLimits:
     # for the reason text: what falling below min_airspeed_mps is, and what sets that limit
     slow_word: str = "stalled"
     min_airspeed_source: str = ""
+    # alpha_stall_deg in radians, converted once (a field: loss_of_control reads it at 10 Hz,
+    # and a property or cached_property is a slow attribute there)
+    alpha_stall_rad: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("min_airspeed_mps", "max_roll_deg", "max_pitch_deg", "alpha_stall_deg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
-
-    @cached_property
-    def alpha_stall_rad(self) -> float:
-        """``alpha_stall_deg`` in radians (converted once, not per state)."""
-        return math.radians(self.alpha_stall_deg)
+        object.__setattr__(self, "alpha_stall_rad", math.radians(self.alpha_stall_deg))
 
     @classmethod
     def for_flight(cls, gains: AutopilotGains, scenario: Scenario) -> ControlLimits:
@@ -83,27 +81,30 @@ def loss_of_control(
     # (and so would finite values past 1e307, which only a diverged simulation reaches)
     if not math.isfinite(sum(s)):
         return "the simulation diverged (non-finite state)", stall_since_s
-    if s.on_ground or s.agl_m < GROUND_AGL_M or s.alt_m - _GROUND_ALT_M < GROUND_AGL_M:
-        return f"hit the ground (altitude {s.alt_m:.1f} m)", stall_since_s
-    roll_deg = math.degrees(s.roll_rad)
+    # unpacked at once: a NamedTuple's field is a descriptor lookup each time it is read
+    (_, _, _, alt_m, agl_m, airspeed_mps, _, _, _, roll_rad, pitch_rad, _, _, _, _, alpha_rad, _,
+     on_ground) = s  # fmt: skip
+    if on_ground or agl_m < GROUND_AGL_M or alt_m - _GROUND_ALT_M < GROUND_AGL_M:
+        return f"hit the ground (altitude {alt_m:.1f} m)", stall_since_s
+    roll_deg = math.degrees(roll_rad)
     if abs(roll_deg) > limits.max_roll_deg:
         why = f"upset: bank {roll_deg:.0f} deg beyond {limits.max_roll_deg:.0f} deg"
         return why, stall_since_s
-    pitch_deg = math.degrees(s.pitch_rad)
+    pitch_deg = math.degrees(pitch_rad)
     if abs(pitch_deg) > limits.max_pitch_deg:
         why = f"upset: pitch {pitch_deg:.0f} deg beyond {limits.max_pitch_deg:.0f} deg"
         return why, stall_since_s
-    if s.airspeed_mps < limits.min_airspeed_mps:
+    if airspeed_mps < limits.min_airspeed_mps:
         why = (
-            f"{limits.slow_word}: airspeed {s.airspeed_mps:.2f} m/s below "
+            f"{limits.slow_word}: airspeed {airspeed_mps:.2f} m/s below "
             f"{limits.min_airspeed_mps:.2f} m/s ({limits.min_airspeed_source})"
         )
         return why, stall_since_s
-    if s.alpha_rad > limits.alpha_stall_rad:
+    if alpha_rad > limits.alpha_stall_rad:
         since = t_s if stall_since_s is None else stall_since_s
         if t_s - since >= STALL_ALPHA_HOLD_S:
             return (
-                f"stalled: angle of attack {math.degrees(s.alpha_rad):.0f} deg beyond "
+                f"stalled: angle of attack {math.degrees(alpha_rad):.0f} deg beyond "
                 f"{limits.alpha_stall_deg:.0f} deg",
                 since,
             )

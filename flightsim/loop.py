@@ -283,7 +283,7 @@ class _Flight:
             return True
         ap = self.ap
         nav = self.frame.nav_state(s)
-        ap.update(nav, self.guidance_dt_s)
+        commands = ap.update(nav, self.guidance_dt_s)
         if ap.waypoint_reached and self._reached(ap, nav, t_s):
             return True
         if t_s >= self.time_limit_s:
@@ -296,7 +296,7 @@ class _Flight:
             )
             self.warnings.append(f"flight unfinished: {self.reason}")
             return True
-        self.sim.command(*ap.commands)
+        self.sim.command(*commands)
         if self.progress is not None:
             now = time.perf_counter()
             if now >= self.next_progress_wall_s:

@@ -65,8 +65,11 @@ class LocalLinearization:
     def nav_state(self, s: AircraftState) -> NavState:
         """What the autopilot sees of JSBSim state ``s``: local position and velocity, climb
         rate up, and the air data and attitude as they are."""
-        lon = math.degrees(s.lon_rad)
-        lat = math.degrees(s.lat_rad)
+        # unpacked at once: a NamedTuple's field is a descriptor lookup each time it is read
+        (_, lat_rad, lon_rad, alt_m, _, airspeed_mps, v_north_mps, v_east_mps, v_down_mps,
+         roll_rad, pitch_rad, _, p_radps, q_radps, r_radps, _, beta_rad, _) = s  # fmt: skip
+        lon = math.degrees(lon_rad)
+        lat = math.degrees(lat_rad)
         ref_lon, ref_lat = self._ref
         if abs(lon - ref_lon) > self.refresh_deg or abs(lat - ref_lat) > self.refresh_deg:
             self._refresh(lon, lat)
@@ -74,13 +77,12 @@ class LocalLinearization:
         j00, j01, j10, j11 = self._j
         dlon, dlat = lon - ref_lon, lat - ref_lat
         east_deg_per_m, north_deg_per_m = self._deg_per_m
-        lon_rate = s.v_east_mps * east_deg_per_m
-        lat_rate = s.v_north_mps * north_deg_per_m
+        lon_rate = v_east_mps * east_deg_per_m
+        lat_rate = v_north_mps * north_deg_per_m
         # tuple.__new__ directly, as Simulator.state does: this runs at the guidance rate
         return _new_tuple(NavState, (self._x0 + j00 * dlon + j01 * dlat,
                                      self._y0 + j10 * dlon + j11 * dlat,
                                      j00 * lon_rate + j01 * lat_rate,
                                      j10 * lon_rate + j11 * lat_rate,
-                                     s.alt_m, -s.v_down_mps, s.airspeed_mps,
-                                     s.roll_rad, s.pitch_rad, s.p_radps, s.q_radps, s.r_radps,
-                                     s.beta_rad))  # fmt: skip
+                                     alt_m, -v_down_mps, airspeed_mps, roll_rad, pitch_rad,
+                                     p_radps, q_radps, r_radps, beta_rad))  # fmt: skip
