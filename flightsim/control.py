@@ -205,6 +205,9 @@ class TotalEnergyController:
         self._climb_dem_mps = 0.0
         self._thr = clamp(throttle_trim, 0.0, 1.0)
         self._pitch_dem_rad = clamp(pitch_trim_rad, self._pitch_lo, self._pitch_hi)
+        # fixed per flight, formed as update's expressions form them (left to right)
+        self._sink_limit_mps = -gains.max_sink_mps
+        self._ki_throttle = gains.throttle_per_gamma * gains.ki_total
 
     def update(
         self,
@@ -227,7 +230,7 @@ class TotalEnergyController:
             self._vdot = vdot = vdot + (raw - vdot) * (k if k < 1.0 else 1.0)
         self._v_prev = airspeed_mps
         hdot_dem = climb_ff_mps + g.h_to_climb_per_s * (alt_dem_m - alt_m)
-        lo, hi = -g.max_sink_mps, g.max_climb_mps
+        lo, hi = self._sink_limit_mps, g.max_climb_mps
         hdot_dem = lo if hdot_dem < lo else hi if hdot_dem > hi else hdot_dem
         speed_err = speed_dem_mps - airspeed_mps
         vdot_dem = g.v_to_accel_per_s * speed_err
@@ -249,13 +252,14 @@ class TotalEnergyController:
             thr_unsat <= 0.0 and speed_err < -SPEED_SLACK_MPS
         )
         if not ((thr_unsat >= 1.0 and total_err > 0) or (thr_unsat <= 0.0 and total_err < 0)):
-            i = self._i_total + g.throttle_per_gamma * g.ki_total * total_err * dt_s
+            i = self._i_total + self._ki_throttle * total_err * dt_s
             self._i_total = -1.0 if i < -1.0 else 1.0 if i > 1.0 else i
         self._thr = 0.0 if thr_unsat < 0.0 else 1.0 if thr_unsat > 1.0 else thr_unsat
         # pitch: the balance; with the throttle at a limit and the speed off, airspeed alone
         speed_weight = 2.0 if saturated else 1.0
-        balance_dem = (2.0 - speed_weight) * gamma_dem - speed_weight * acc_dem
-        balance_err = balance_dem - ((2.0 - speed_weight) * gamma - speed_weight * acc)
+        height_weight = 2.0 - speed_weight
+        balance_dem = height_weight * gamma_dem - speed_weight * acc_dem
+        balance_err = balance_dem - (height_weight * gamma - speed_weight * acc)
         cos_roll = math.cos(roll_rad)
         bank_comp = g.bank_to_pitch * (1.0 / (0.5 if cos_roll < 0.5 else cos_roll) - 1.0)
         pitch_unsat = (
