@@ -51,16 +51,20 @@ def test_validate_prints_coverage_and_holes_for_the_default(capsys) -> None:
     assert "hole" in out and "covered" in out
 
 
-def test_bad_scenario_is_exit_2_one_line_no_traceback(tmp_path: Path) -> None:
+# in-process (main() is where an error becomes its exit code and one line: an exception past it
+# fails the test); test_unknown_subcommand_is_exit_2 runs the real command's entry point
+
+
+def test_bad_scenario_is_exit_2_one_line_no_traceback(tmp_path: Path, capsys) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text(BASE_TOML.replace("row_m = 50", "row_m = 400"), encoding="utf-8")
-    result = fitl("validate", str(bad))
-    assert result.returncode == 2
-    assert "Traceback" not in result.stderr
-    lines = result.stderr.strip().splitlines()
+    assert main(["validate", str(bad)]) == 2
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
     assert len(lines) == 1
     assert str(bad) in lines[0] and "infrastructure.row_m" in lines[0]
-    assert result.stdout == ""
+    assert out == ""
 
 
 def test_unknown_scenario_name_is_bad_input(capsys) -> None:
@@ -69,11 +73,14 @@ def test_unknown_scenario_name_is_bad_input(capsys) -> None:
     assert "no-such-scenario" in err and "powerline" in err
 
 
-def test_bad_wind_is_exit_2_one_line(tmp_path: Path) -> None:
-    result = fitl("fly", "powerline", "--route", "r.geojson", "--wind", "fast", cwd=tmp_path)
-    assert result.returncode == 2
-    assert "--wind" in result.stderr and len(result.stderr.strip().splitlines()) == 1
-    assert "Traceback" not in result.stderr
+def test_bad_wind_is_exit_2_one_line(tmp_path: Path, capsys) -> None:
+    route = str(tmp_path / "r.geojson")
+    with pytest.raises(SystemExit) as stop:  # the parser's refusal, as the command exits
+        main(["fly", "powerline", "--route", route, "--wind", "fast"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--wind" in err and len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
 
 
 def test_unknown_subcommand_is_exit_2() -> None:
