@@ -8,6 +8,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 
@@ -83,6 +84,18 @@ def write_scenario(tmp_path: Path):
         return path
 
     return write
+
+
+@pytest.fixture(scope="session")
+def powerline_waypoints_m() -> np.ndarray:
+    """The bundled powerline scenario's planned route (its waypoints, m), planned once: the
+    planner takes half a second over its 40 km. Read only."""
+    from planner import plan
+    from scenarios import load_scenario, resolve_scenario
+
+    waypoints_m = plan(load_scenario(resolve_scenario("powerline"))).waypoints_m.copy()
+    waypoints_m.flags.writeable = False
+    return waypoints_m
 
 
 @pytest.fixture(scope="session")

@@ -104,8 +104,10 @@ def test_the_check_measures_how_long_the_fuel_lasts() -> None:
     assert pc7.endurance_tank == 0 and 600.0 < pc7.endurance_s < 1000.0
 
 
-def test_a_route_longer_than_the_fuel_is_refused_before_flight(tmp_path) -> None:
-    route = plan(POWERLINE).waypoints_m  # about 40 km: 880 s at 45 m/s
+def test_a_route_longer_than_the_fuel_is_refused_before_flight(
+    tmp_path, powerline_waypoints_m
+) -> None:
+    route = powerline_waypoints_m  # POWERLINE's, about 40 km: 880 s at 45 m/s
     with pytest.raises(EnvelopeError, match="aircraft 'pc7': not enough fuel: its tank 0"):
         fly(at(45.0), route, tmp_path / "f.mcap", aircraft_model="pc7")
     assert not list(tmp_path.iterdir())  # nothing half-written

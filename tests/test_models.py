@@ -12,7 +12,6 @@ from fitl.campaign import Case, CaseJob, Verdict, fly_case
 from fitl.conditions import Condition
 from flightsim import FlightEnd, fly
 from logs import check_log, read_log
-from planner import plan
 from scenarios import load_scenario, resolve_scenario
 from scenarios.model import Scenario, Turbulence
 
@@ -23,9 +22,9 @@ def powerline() -> Scenario:
 
 
 @pytest.fixture(scope="module")
-def route(powerline: Scenario) -> np.ndarray:
-    """powerline's planned route (planned here, not at import: collection stays quick)."""
-    return plan(powerline).waypoints_m
+def route(powerline_waypoints_m: np.ndarray) -> np.ndarray:
+    """powerline's planned route (conftest plans it once, not at import)."""
+    return powerline_waypoints_m
 
 
 def at(scenario: Scenario, airspeed_mps: float) -> Scenario:
