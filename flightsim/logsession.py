@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from shapely.geometry import LineString
 
 from logs import EventLevel, FlightLogWriter, map_layers
+from logs.writer import Samples
 from scenarios.buffer import VideoBuffer
 from scenarios.frame import lonlat_to_local
 from scenarios.link import link_at, station_name
@@ -104,61 +105,78 @@ class _Recorder:
         link = link_at(self.scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
         video = self.scenario.storage.video_mbps
         names = [station_name(self.scenario, k) for k in range(len(self.scenario.base_stations))]
-        log = self.log
         buffer = self.buffer
-        # per sample below: Python floats from lists (a numpy scalar per field would cost more
-        # than the message it goes into); the state's angles in degrees as the log has them
-        deg = np.degrees(a[:, 6:9])
-        deg[:, 2] %= 360.0
-        for ti, lat_i, lon_i, alt_i, x_i, y_i, ok, row, (roll, pitch, heading), leg_i, cross_i, \
-                sep_i, k, d_m, loss_db, snr, rate in zip(
-            t.tolist(), lat.tolist(), lon.tolist(), alt.tolist(), x.tolist(), y.tolist(),
-            finite.tolist(), a.tolist(), deg.tolist(), leg.tolist(), cross.tolist(),
-            separation.tolist(), link.station_index.tolist(), link.distance_m.tolist(),
-            link.pathloss_db.tolist(), link.snr_db.tolist(), link.rate_mbps.tolist(),
-            strict=True,
+        buffer_mb: list[float] = []
+        dropped_mb: list[float] = []
+        # per sample: the buffer, the track's length and the radio's events (each written
+        # just before the sample it happens at, after the loop's events up to then)
+        radio: list[tuple[int, Event]] = []
+        for i, (ti, x_i, y_i, ok, rate) in enumerate(
+            zip(t.tolist(), x.tolist(), y.tolist(), finite.tolist(), link.rate_mbps.tolist(),
+                strict=True)
         ):  # fmt: skip
-            if self.events:
-                self._write_events(ti)
             if self._last_t_s is not None:
                 buffer.step(self._last_rate, ti - self._last_t_s)
             if ok:
                 if self._last_xy is not None:
                     self.distance_m += math.hypot(x_i - self._last_xy[0], y_i - self._last_xy[1])
                 self._last_xy = (x_i, y_i)
-            self._radio_events(ti, rate, video)
-            log.write_fix(ti, lat_i, lon_i, alt_i)
-            log.write_state(ti, x_i, y_i, alt_i, row[4], row[5], roll, pitch, heading, row[9],
-                            leg_i + 1, cross_i, sep_i)  # fmt: skip
-            if k >= 0:
-                log.write_link(ti, names[k], d_m, loss_db, snr, rate, buffer.buffer_mb,
-                               buffer.dropped_mb)  # fmt: skip
-            else:
-                log.write_link(ti, None, None, None, None, rate, buffer.buffer_mb,
-                               buffer.dropped_mb)  # fmt: skip
+            happened = self._radio_events(ti, rate, video)
+            if happened:
+                radio += [(i, event) for event in happened]
+            buffer_mb.append(buffer.buffer_mb)
+            dropped_mb.append(buffer.dropped_mb)
             self._last_t_s = ti
             self._last_rate = rate
-        self._write_events(math.inf)
+        deg = np.degrees(a[:, 6:9])  # the state's angles in degrees, as the log has them
+        deg[:, 2] %= 360.0
+        k = link.station_index
+        samples = Samples(
+            t_s=t, lat_deg=lat, lon_deg=lon, alt_m=alt, x_m=x, y_m=y, airspeed_mps=a[:, 4],
+            groundspeed_mps=a[:, 5], roll_deg=deg[:, 0], pitch_deg=deg[:, 1],
+            heading_deg=deg[:, 2], throttle=a[:, 9], waypoint=leg + 1, crosstrack_m=cross,
+            separation_m=separation, station=[names[j] if j >= 0 else None for j in k.tolist()],
+            distance_m=link.distance_m, pathloss_db=link.pathloss_db, snr_db=link.snr_db,
+            rate_mbps=link.rate_mbps, buffer_mb=np.array(buffer_mb),
+            dropped_mb=np.array(dropped_mb),
+        )  # fmt: skip
+        # the loop's events go before the first sample at or after their time
+        before = np.searchsorted(t, [t_s for t_s, _, _ in self.events], side="left").tolist()
+        in_order = sorted(
+            [(i, 0, j, e) for j, (i, e) in enumerate(zip(before, self.events, strict=True))]
+            + [(i, 1, j, e) for j, (i, e) in enumerate(radio)]
+        )
+        self.events = []
+        start = 0
+        for i, _, _, (t_s, level, message) in in_order:
+            if i > start:
+                self.log.write_samples(samples, start, i)
+                start = i
+            self.log.write_event(t_s, level, message)
+        self.log.write_samples(samples, start)
 
-    def _radio_events(self, t_s: float, rate: float, video: float) -> None:
+    def _radio_events(self, t_s: float, rate: float, video: float) -> list[Event]:
+        """The events at sample time ``t_s``: coverage lost or regained, overflow start/end."""
+        events: list[Event] = []
         covered = rate >= video
         if self._covered is not None and covered != self._covered:
             if covered:
                 msg = f"coverage regained: link {rate:.1f} Mbit/s carries the video"
-                self.log.write_event(t_s, EventLevel.INFO, msg)
+                events.append((t_s, EventLevel.INFO, msg))
             else:
                 msg = f"coverage lost: link {rate:.1f} Mbit/s below video {video:g} Mbit/s"
-                self.log.write_event(t_s, EventLevel.WARNING, msg)
+                events.append((t_s, EventLevel.WARNING, msg))
         self._covered = covered
         if self.buffer.overflowing != self._overflowing:
             self._overflowing = self.buffer.overflowing
             if self._overflowing:
                 lost = self.buffer.dropped_mb
                 msg = f"buffer overflow start: buffer full, video lost ({lost:.1f} MB so far)"
-                self.log.write_event(t_s, EventLevel.ERROR, msg)
+                events.append((t_s, EventLevel.ERROR, msg))
             else:
                 msg = f"buffer overflow end: {self.buffer.dropped_mb:.1f} MB of video lost"
-                self.log.write_event(t_s, EventLevel.WARNING, msg)
+                events.append((t_s, EventLevel.WARNING, msg))
+        return events
 
     def _write_events(self, until_s: float) -> None:
         keep = []

@@ -25,7 +25,7 @@ from scenarios.link import link_at, station_name
 
 from .layers import map_layers
 from .schemas import FIX, LINK, STATE, EventLevel
-from .writer import Compression, FlightLogWriter
+from .writer import Compression, FlightLogWriter, Samples
 
 Floats = NDArray[np.float64]
 
@@ -127,9 +127,6 @@ def write_flight(
     ``keep(topic, i)``: False leaves sample ``i`` of ``topic`` out (a damaged log, for tests).
     """
 
-    def kept(topic: str, i: int) -> bool:
-        return keep is None or keep(topic, i)
-
     speed = scenario.mission.airspeed_mps
     # for Foxglove's plots only, as the flight's recorder writes it: the checker recomputes it
     separation = shapely.distance(
@@ -145,29 +142,54 @@ def write_flight(
         log.write_scenario(resolved)
         log.write_route(map_layers(scenario, flight.route_m) if layers is None else layers)
         log.write_event(0.0, EventLevel.INFO, "start of flight")
-        cols = zip(
-            flight.t_s.tolist(),
-            flight.x_m.tolist(),
-            flight.y_m.tolist(),
-            flight.alt_m.tolist(),
-            flight.heading_deg.tolist(),
-            flight.lon_deg.tolist(),
-            flight.lat_deg.tolist(),
-            flight.station,
-            flight.distance_m.tolist(),
-            flight.pathloss_db.tolist(),
-            flight.snr_db.tolist(),
-            flight.rate_mbps.tolist(),
-            flight.buffer_mb.tolist(),
-            flight.dropped_mb.tolist(),
-            separation.tolist(),
-            strict=True,
-        )
-        for i, (t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop, sep) in enumerate(cols):
-            if kept(FIX.name, i):
-                log.write_fix(t, lat, lon, alt)
-            if kept(STATE.name, i):
-                log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0, sep)
-            if kept(LINK.name, i):
-                log.write_link(t, st, _opt(d), _opt(pl), _opt(snr), rate, b, drop)
+        if keep is None:  # the whole flight in one batch, as the flight loop hands them over
+            n = len(flight)
+            log.write_samples(Samples(
+                t_s=flight.t_s, lat_deg=flight.lat_deg, lon_deg=flight.lon_deg,
+                alt_m=flight.alt_m, x_m=flight.x_m, y_m=flight.y_m,
+                airspeed_mps=np.full(n, speed), groundspeed_mps=np.full(n, speed),
+                roll_deg=np.zeros(n), pitch_deg=np.zeros(n), heading_deg=flight.heading_deg,
+                throttle=np.full(n, 0.6), waypoint=np.ones(n, dtype=np.int64),
+                crosstrack_m=np.zeros(n), separation_m=separation, station=flight.station,
+                distance_m=flight.distance_m, pathloss_db=flight.pathloss_db,
+                snr_db=flight.snr_db, rate_mbps=flight.rate_mbps, buffer_mb=flight.buffer_mb,
+                dropped_mb=flight.dropped_mb,
+            ))  # fmt: skip
+        else:
+            _write_kept(log, flight, speed, separation, keep)
         log.write_event(float(flight.t_s[-1]), EventLevel.INFO, "end of flight")
+
+
+def _write_kept(
+    log: FlightLogWriter,
+    flight: SyntheticFlight,
+    speed: float,
+    separation: Floats,
+    keep: Callable[[str, int], bool],
+) -> None:
+    """The samples message by message, those ``keep`` keeps (the same messages as in bulk)."""
+    cols = zip(
+        flight.t_s.tolist(),
+        flight.x_m.tolist(),
+        flight.y_m.tolist(),
+        flight.alt_m.tolist(),
+        flight.heading_deg.tolist(),
+        flight.lon_deg.tolist(),
+        flight.lat_deg.tolist(),
+        flight.station,
+        flight.distance_m.tolist(),
+        flight.pathloss_db.tolist(),
+        flight.snr_db.tolist(),
+        flight.rate_mbps.tolist(),
+        flight.buffer_mb.tolist(),
+        flight.dropped_mb.tolist(),
+        separation.tolist(),
+        strict=True,
+    )
+    for i, (t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop, sep) in enumerate(cols):
+        if keep(FIX.name, i):
+            log.write_fix(t, lat, lon, alt)
+        if keep(STATE.name, i):
+            log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0, sep)
+        if keep(LINK.name, i):
+            log.write_link(t, st, _opt(d), _opt(pl), _opt(snr), rate, b, drop)

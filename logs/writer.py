@@ -12,9 +12,10 @@ a reader never sees a half-written file under the final name. Chunks are also cl
 loss) leaves a ``.tmp`` whose finished chunks read back (:func:`logs.reader.read_log` flags it
 ``truncated``).
 
-The flight loop calls this at 10-50 Hz, three messages a sample: the fixed-shape ones (fix,
-state, link) are one ``%``-format each (:class:`_Template`), byte for byte what ``json.dumps``
-writes, with no per-message schema validation; the rest are ``json.dumps`` of a small dict.
+The flight logs 10-50 samples a second, three messages each (fix, state, link): it hands
+them over in batches (:meth:`FlightLogWriter.write_samples`), which msgspec writes byte for
+byte as ``json.dumps`` would, with no per-message schema validation; every other message,
+and a sample with a value msgspec would write otherwise, is ``json.dumps`` of a small dict.
 """
 
 from __future__ import annotations
@@ -23,23 +24,28 @@ import contextlib
 import json
 import math
 import os
-import re
 import signal
 import threading
 from collections.abc import Callable
+from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from types import FrameType, TracebackType
 from typing import IO, Any
 
+import msgspec
+import numpy as np
 from foxglove import Channel, Context, Schema, open_mcap
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions, MCAPWriter
+from numpy.typing import NDArray
 
 from scenarios import ScenarioError, parse_scenario
 
 from . import schemas
 from .errors import LogError
 from .schemas import EventLevel, Topic
+
+Floats = NDArray[np.float64]
 
 FLUSH_EVERY_S = 5.0  # sim time between forced chunk ends: what a hard crash can lose at most
 CHUNK_SIZE_BYTES = 512 * 1024
@@ -89,68 +95,20 @@ def _encode(message: dict[str, Any]) -> bytes:
 # one encoder for every message: json.dumps with options builds a new one per call
 _ENCODER = json.JSONEncoder(separators=(",", ":"), check_circular=False)
 
-# what str() makes of a Python int or a finite float (its repr, which is also json's text of it),
-# or the null a template's caller puts for None
-_NUMBER_TEXT = r"(?:-?[0-9][-+.0-9e]*|null)"
-_STRING_TEXT = r'(?:null|"[^"\\]*(?:\\.[^"\\]*)*")'  # a JSON string, as json encodes one
-
-
-class _Template:
-    """A message of fixed shape as one ``%``-format: the bytes ``json.dumps`` (compact
-    separators) writes for its dict, at a fraction of the cost.
-
-    Made by :meth:`of` from the function that builds the message's dict, so the two cannot
-    drift apart. ``kinds``: per value, ``"number"`` (``str()`` of an int or a finite float is
-    json's text of it) or ``"string"`` (the caller passes it JSON-encoded, :func:`_json_text`).
-    A caller passes ``"null"`` for a None it means. A value whose text is not that (NaN, an
-    infinity, None, any other type) fails the pattern and :meth:`render` returns None: the
-    caller then takes the dict path, which writes nulls for what JSON cannot hold."""
-
-    def __init__(self, format: str, kinds: tuple[str, ...]) -> None:
-        literals = format.split("%s")
-        if len(literals) != len(kinds) + 1:
-            raise ValueError("one kind per %s")
-        slots = {"number": _NUMBER_TEXT, "string": _STRING_TEXT}
-        pattern = re.escape(literals[0].replace("%%", "%"))
-        for kind, literal in zip(kinds, literals[1:], strict=True):
-            pattern += slots[kind] + re.escape(literal.replace("%%", "%"))
-        self.format = format
-        self._pattern = re.compile(pattern)
-
-    @classmethod
-    def of(cls, message: Callable[..., dict[str, Any]], kinds: tuple[str, ...]) -> _Template:
-        """The template of ``message(*values)``: its JSON with a marker string per value."""
-        marks = [f"\x00{i}\x00" for i in range(len(kinds))]
-        text = _ENCODER.encode(message(*marks)).replace("%", "%%")
-        for mark in marks:
-            text = text.replace(_json_text(mark), "%s")
-        return cls(text, kinds)
-
-    def render(self, values: tuple[Any, ...]) -> bytes | None:
-        text = self.format % values
-        return text.encode() if self._pattern.fullmatch(text) else None
-
-
-def _json_text(value: str | None) -> str:
-    """A string value's JSON text, as the encoder writes it (``null`` for None)."""
-    return "null" if value is None else json.encoder.encode_basestring_ascii(value)
-
-
-def _null(value: Any) -> Any:
-    """A nullable number for a :class:`_Template`: ``null`` for None."""
-    return "null" if value is None else value
-
 
 def _fix_message(sec: Any, nsec: Any, lat_deg: Any, lon_deg: Any, alt_m: Any) -> dict[str, Any]:
     return {
         "timestamp": {"sec": sec, "nsec": nsec},
-        "frame_id": "aircraft",
+        "frame_id": FIX_FRAME_ID,
         "latitude": lat_deg,
         "longitude": lon_deg,
         "altitude": alt_m,
         "position_covariance": [0.0] * 9,
         "position_covariance_type": 0,  # UNKNOWN: the simulator's truth, no estimate
     }
+
+
+FIX_FRAME_ID = "aircraft"
 
 
 def _fields_message(fields: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
@@ -161,12 +119,96 @@ def _fields_message(fields: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
 _STATE_MESSAGE_FIELDS = (*schemas.STATE_FIELDS, "separation_m")
 _state_message = _fields_message(_STATE_MESSAGE_FIELDS)
 _link_message = _fields_message(schemas.LINK_FIELDS)
-_FIX_TEMPLATE = _Template.of(_fix_message, ("number",) * 5)
-_STATE_TEMPLATE = _Template.of(_state_message, ("number",) * len(_STATE_MESSAGE_FIELDS))
-_LINK_TEMPLATE = _Template.of(
-    _link_message,
-    tuple("string" if name == "station" else "number" for name in schemas.LINK_FIELDS),
-)
+
+# -- the per-sample messages in bulk (FlightLogWriter.write_samples) ------------------------
+#
+# msgspec writes these messages, from Structs whose fields are the dict builders' keys in
+# their order, byte for byte as json.dumps writes the dicts (tests/test_logs_writer.py) where
+# every float is zero, non-finite (null, as the dict path writes it) or of magnitude 1e-4 <=
+# |x| < 1e16: there both write Python's repr, the shortest digits that read back as the same
+# float, positionally (50 million random doubles agree); outside it json writes "1e-05" and
+# "1e+16" where msgspec writes "0.00001" and "1e16". A string is json's if it is ASCII without
+# DEL (msgspec writes other characters as they are, json escapes them). A sample with any other
+# value takes the dict path.
+_JSON = msgspec.json.Encoder()
+PLAIN_MIN, PLAIN_MAX = 1e-4, 1e16
+
+
+class _Stamp(msgspec.Struct):
+    sec: int
+    nsec: int
+
+
+class _Fix(msgspec.Struct):
+    timestamp: _Stamp
+    frame_id: str
+    latitude: float
+    longitude: float
+    altitude: float
+    position_covariance: list[float]
+    position_covariance_type: int
+
+
+_State = msgspec.defstruct("_State", [(name, Any) for name in _STATE_MESSAGE_FIELDS])
+_Link = msgspec.defstruct("_Link", [(name, Any) for name in schemas.LINK_FIELDS])
+_NO_COVARIANCE = [0.0] * 9
+# the float columns of a sample after t_s, in write_samples' order
+_SAMPLE_FLOATS = ("lat_deg", "lon_deg", "alt_m", "x_m", "y_m", "airspeed_mps", "groundspeed_mps",
+                  "roll_deg", "pitch_deg", "heading_deg", "throttle", "crosstrack_m",
+                  "separation_m", "distance_m", "pathloss_db", "snr_db", "rate_mbps", "buffer_mb",
+                  "dropped_mb")  # fmt: skip
+
+
+def _plain_rows(columns: list[Floats]) -> NDArray[np.bool_]:
+    """Per row of ``columns``: every value one msgspec writes as json does (see above)."""
+    a = np.abs(np.column_stack(columns))
+    with np.errstate(invalid="ignore"):
+        plain = (a == 0) | ((a >= PLAIN_MIN) & (a < PLAIN_MAX)) | ~np.isfinite(a)
+    return plain.all(axis=1)
+
+
+def _plain_string(value: str | None) -> bool:
+    return value is None or (value.isascii() and "\x7f" not in value)
+
+
+@dataclass(frozen=True)
+class Samples:
+    """The per-sample messages of a flight, as columns of length n (SPEC.md "Flight log"):
+    ``/aircraft/fix`` (``lat_deg, lon_deg, alt_m``), ``/aircraft/state`` (its fields and
+    ``separation_m``) and ``/link`` (its fields) of each sample; NaN is written as null.
+    ``station``: the serving station's name, None where there is none."""
+
+    t_s: Floats
+    lat_deg: Floats
+    lon_deg: Floats
+    alt_m: Floats
+    x_m: Floats
+    y_m: Floats
+    airspeed_mps: Floats
+    groundspeed_mps: Floats
+    roll_deg: Floats
+    pitch_deg: Floats
+    heading_deg: Floats
+    throttle: Floats
+    waypoint: NDArray[np.int64]
+    crosstrack_m: Floats
+    separation_m: Floats
+    station: list[str | None]
+    distance_m: Floats
+    pathloss_db: Floats
+    snr_db: Floats
+    rate_mbps: Floats
+    buffer_mb: Floats
+    dropped_mb: Floats
+
+    def __post_init__(self) -> None:
+        n = len(self.t_s)
+        for name, value in vars(self).items():
+            if len(value) != n:
+                raise LogError(f"Samples.{name}: {len(value)} values for {n} samples")
+
+    def __len__(self) -> int:
+        return len(self.t_s)
 
 
 _Log = Callable[[bytes, int], None]  # a channel's log(data, log_time_ns)
@@ -376,8 +418,13 @@ class FlightLogWriter:
         if log_time_ns > self._last_ns:
             self._last_ns = log_time_ns
         if log_time_ns >= self._next_flush_ns:
-            self._call(self._mcap.flush)  # ends the chunk: what a hard crash can lose
-            self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
+            self._flush(log_time_ns)
+
+    def _flush(self, log_time_ns: int) -> None:
+        """End the chunk: what a hard crash can lose."""
+        assert self._mcap is not None
+        self._call(self._mcap.flush)
+        self._next_flush_ns = log_time_ns + _ns(FLUSH_EVERY_S)
 
     def write_scenario(self, scenario_dict: dict[str, Any]) -> None:
         """``/scenario`` at t = 0: the resolved scenario, ``Scenario.to_dict()``; one the reader
@@ -398,7 +445,7 @@ class FlightLogWriter:
         ns = _ns(t_s)
         sec, nsec = divmod(ns, 1_000_000_000)
         values = (sec, nsec, lat_deg, lon_deg, alt_m)
-        self._put(self._fix, ns, _FIX_TEMPLATE.render(values) or _encode(_fix_message(*values)))
+        self._put(self._fix, ns, _encode(_fix_message(*values)))
 
     def write_state(
         self,
@@ -424,8 +471,7 @@ class FlightLogWriter:
         """
         values = (t_s, x_m, y_m, alt_m, airspeed_mps, groundspeed_mps, roll_deg, pitch_deg,
                   heading_deg, throttle, waypoint, crosstrack_m, separation_m)  # fmt: skip
-        data = _STATE_TEMPLATE.render((*values[:-1], _null(separation_m)))
-        self._put(self._state, _ns(t_s), data or _encode(_state_message(*values)))
+        self._put(self._state, _ns(t_s), _encode(_state_message(*values)))
 
     def write_link(
         self,
@@ -440,10 +486,57 @@ class FlightLogWriter:
     ) -> None:
         """``/link``: serving station (None: none in range), link budget, buffer state."""
         values = (t_s, station, distance_m, pathloss_db, snr_db, rate_mbps, buffer_mb, dropped_mb)
-        data = _LINK_TEMPLATE.render((t_s, _json_text(station), _null(distance_m),
-                                      _null(pathloss_db), _null(snr_db), rate_mbps, buffer_mb,
-                                      dropped_mb))  # fmt: skip
-        self._put(self._link, _ns(t_s), data or _encode(_link_message(*values)))
+        self._put(self._link, _ns(t_s), _encode(_link_message(*values)))
+
+    def write_samples(self, samples: Samples, start: int = 0, stop: int | None = None) -> None:
+        """``samples[start:stop]``, each as its ``/aircraft/fix``, ``/aircraft/state`` and
+        ``/link`` (what :meth:`write_fix`, :meth:`write_state` and :meth:`write_link` write),
+        in time order. A Ctrl-C waits for the batch (a few milliseconds a hundred samples)."""
+        if self._closed or self._mcap is None:
+            raise LogError(f"{self.path}: the log is not open (use FlightLogWriter as `with`)")
+        rows = slice(start, stop)
+        t = samples.t_s[rows]
+        if not len(t):
+            return
+        if not np.all(t >= 0.0):  # also catches NaN
+            bad = t[~(t >= 0.0)][0]
+            raise LogError(f"log time must be a finite number >= 0 s, got {bad}")
+        ns = np.round(t * 1e9).astype(np.int64)  # as _ns: round half to even
+        sec, nsec = np.divmod(ns, 1_000_000_000)
+        floats = [t] + [getattr(samples, name)[rows] for name in _SAMPLE_FLOATS]
+        plain = _plain_rows(floats) & np.array([_plain_string(s) for s in samples.station[rows]])
+        columns = [c.tolist() for c in (ns, sec, nsec, plain, *floats, samples.waypoint[rows])]
+        log_fix, log_state, log_link, file = self._fix, self._state, self._link, self._file
+        assert file is not None
+        guard = self._guard
+        guard.hold()
+        written_ns = self._last_ns
+        try:
+            for (t_ns, s, s_ns, fast, t_s, lat, lon, alt, x, y, air, ground, roll, pitch, heading,
+                 throttle, cross, sep, d_m, loss, snr, rate, buf, drop, waypoint), station in zip(
+                zip(*columns, strict=True), samples.station[rows], strict=True
+            ):  # fmt: skip
+                state = (t_s, x, y, alt, air, ground, roll, pitch, heading, throttle, waypoint,
+                         cross, sep)  # fmt: skip
+                link = (t_s, station, d_m, loss, snr, rate, buf, drop)
+                if fast:
+                    fix = _Fix(_Stamp(s, s_ns), FIX_FRAME_ID, lat, lon, alt, _NO_COVARIANCE, 0)
+                    log_fix(_JSON.encode(fix), t_ns)
+                    log_state(_JSON.encode(_State(*state)), t_ns)
+                    log_link(_JSON.encode(_Link(*link)), t_ns)
+                    if t_ns >= self._next_flush_ns:
+                        self._flush(t_ns)
+                else:
+                    self.write_fix(t_s, lat, lon, alt)
+                    self.write_state(*state)
+                    self.write_link(*link)
+                written_ns = t_ns
+        finally:
+            # before a held Ctrl-C raises: the log's closing event is timed by it
+            self._last_ns = max(self._last_ns, written_ns)
+            guard.done()
+        if file.error is not None:
+            raise file.error
 
     def write_event(self, t_s: float, level: EventLevel, message: str) -> None:
         """``/events`` (foxglove.Log). A loss of control should say "loss of control" in

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import json
 import math
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from logs import Compression, FlightLogWriter, read_log
+from logs import writer as writer_module
 from logs.schemas import LINK_FIELDS, STATE_FIELDS
+from logs.writer import Samples
 from scenarios import load_scenario, resolve_scenario
 
 
@@ -115,3 +119,83 @@ def test_a_full_disk_is_the_writers_oserror_and_nothing_on_stderr(tmp_path, capf
     assert not (tmp_path / "f.mcap").exists()
     assert capfd.readouterr().err == ""
     assert [r.getMessage() for r in caplog.records] == []  # the SDK logs through `logging`
+
+
+# floats where msgspec's text and json's part ways (1e-4, 1e16), the two zeros, non-finite
+_EDGE_FLOATS = [1e-4, 9.999999999999999e-05, 1e-5, -3.2e-05, 1e16, 9999999999999998.0, 1e300,
+                -0.0, 0.0, 5e-324, math.nan, math.inf, -math.inf, 150.00001, 0.1]  # fmt: skip
+_SAMPLE_FLOAT = st.one_of(st.floats(), st.sampled_from(_EDGE_FLOATS))
+_STATIONS = st.one_of(
+    st.none(), st.text(max_size=8), st.sampled_from(["tower-1", "Tøwer", "a\x7f"])
+)
+
+
+def _samples(rows: list[tuple], stations: list[str | None]) -> Samples:
+    cols = np.array([r[:-1] for r in rows], dtype=float).reshape(len(rows), -1)
+    names = [f.name for f in dataclasses.fields(Samples)]
+    floats = [n for n in names if n not in ("waypoint", "station")]
+    columns = dict(zip(floats, cols.T, strict=True))
+    columns["t_s"] = np.arange(len(rows)) * 0.1  # log times: increasing, >= 0
+    waypoint = np.array([r[-1] for r in rows], dtype=np.int64)
+    return Samples(**columns, waypoint=waypoint, station=stations)
+
+
+@settings(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    data=st.lists(
+        st.tuples(
+            st.tuples(*[_SAMPLE_FLOAT] * 20, st.integers(min_value=0, max_value=10**6)),
+            _STATIONS,
+        ),
+        min_size=1,
+        max_size=12,
+    ),
+    cut=st.integers(min_value=0, max_value=12),
+)
+def test_write_samples_writes_what_the_per_message_writes_do(tmp_path, data, cut) -> None:
+    # the batch path (msgspec, where it writes as json does) against the dict path, message
+    # by message, bytes, log times and order; also a batch written in two slices
+    samples = _samples([row for row, _ in data], [station for _, station in data])
+    batch, single = tmp_path / "batch.mcap", tmp_path / "single.mcap"
+    with FlightLogWriter(batch) as log:
+        log.write_samples(samples, 0, cut)
+        log.write_samples(samples, cut)
+    with FlightLogWriter(single) as log:
+        for i in range(len(samples)):
+            v = {f.name: getattr(samples, f.name)[i] for f in dataclasses.fields(Samples)}
+            t = float(v["t_s"])
+            log.write_fix(t, float(v["lat_deg"]), float(v["lon_deg"]), float(v["alt_m"]))
+            log.write_state(*(float(v[n]) if n != "waypoint" else int(v[n])
+                              for n in (*STATE_FIELDS, "separation_m")))  # fmt: skip
+            log.write_link(*(v[n] if n == "station" else float(v[n]) for n in LINK_FIELDS))
+    assert _messages(batch) == _messages(single)
+
+
+def _messages(path) -> list[tuple[str, int, int, bytes]]:
+    with open(path, "rb") as f:
+        return [(c.topic, m.log_time, m.publish_time, m.data)
+                for _, c, m in make_reader(f).iter_messages(log_time_order=False)]  # fmt: skip
+
+
+def test_write_samples_takes_the_dict_path_only_where_msgspec_would_differ(tmp_path) -> None:
+    # one row per reason, and a plain one: each message as json.dumps writes it, and the
+    # count of rows msgspec wrote (a row not plain would differ: its bytes prove the path)
+    rows = [(12.5,) * 20 + (3,)] * 6
+    stations: list[str | None] = ["tower-1", "tower-1", "Tøwer", "a\x7f", None, "tower-1"]
+    samples = _samples(rows, stations)
+    samples.x_m[1] = 3.2e-05  # json: 3.2e-05, msgspec: 0.000032
+    samples.pathloss_db[4] = 1e16  # json: 1e+16, msgspec: 1e16
+    samples.alt_m[5] = math.nan  # null both ways: plain
+    path = tmp_path / "s.mcap"
+    with FlightLogWriter(path) as log:
+        log.write_samples(samples)
+    states = [m for t, _, _, m in _messages(path) if t == "/aircraft/state"]
+    links = [m for t, _, _, m in _messages(path) if t == "/link"]
+    assert b'"x_m":3.2e-05' in states[1]
+    assert b'"pathloss_db":1e+16' in links[4]
+    assert b'"station":"T\\u00f8wer"' in links[2]
+    assert b'"station":"a\\u007f"' in links[3]  # json escapes DEL, msgspec would not
+    assert b'"alt_m":null' in states[5]
+    assert json.loads(states[0])["x_m"] == 12.5
+    plain = writer_module._plain_rows([samples.x_m, samples.pathloss_db, samples.alt_m])
+    assert plain.tolist() == [True, False, True, True, False, True]
