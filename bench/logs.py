@@ -128,7 +128,9 @@ def _recorder_input(flight: SyntheticFlight) -> list[list[tuple[float, ...]]]:
 
 
 def _record(path: Path, scenario: Scenario, flight: SyntheticFlight, batches: list) -> None:
-    session = LogSession(path, scenario, flight.route_m)
+    # the route 3 m north of the path flown: a cross-track as a real flight's (on the path
+    # itself it would be ~1e-12 m, which json writes as an exponent: the dict path)
+    session = LogSession(path, scenario, flight.route_m + np.array([0.0, 3.0]))
     session.open()
     for batch in batches:
         session.write(batch, [])

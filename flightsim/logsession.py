@@ -330,7 +330,8 @@ def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: L
 
 class ChildLog:
     """A :class:`LogSession` in a forked process, so that encoding and compressing the log
-    (about as costly as the JSBSim steps it records) runs beside the flight on a second core.
+    (about a tenth of the JSBSim steps it records, bench/logs.py) runs beside the flight on a
+    second core.
     The messages are the same as written in-process: the child only ever sees the batches."""
 
     def __init__(self, session: LogSession) -> None:
