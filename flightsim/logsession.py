@@ -26,8 +26,7 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import LineString
 
-from logs import EventLevel, FlightLogWriter, map_layers
-from logs.writer import Samples
+from logs import EventLevel, FlightLogWriter, Samples, map_layers
 from scenarios.buffer import VideoBuffer
 from scenarios.frame import lonlat_to_local
 from scenarios.link import link_at, station_name

@@ -17,6 +17,6 @@ _EXPORTS = {
     ".reader": ("FlightLog", "read_log"),
     ".report": ("write_report_html",),
     ".schemas": ("EventLevel", "foxglove_layout_path"),
-    ".writer": ("Compression", "FlightLogWriter"),
+    ".writer": ("Compression", "FlightLogWriter", "Samples"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

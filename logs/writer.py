@@ -35,7 +35,7 @@ from typing import IO, Any
 
 import msgspec
 import numpy as np
-from foxglove import Channel, Context, Schema, open_mcap
+from foxglove import Context, Schema, open_mcap
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions, MCAPWriter
 from numpy.typing import NDArray
 
@@ -334,13 +334,16 @@ class FlightLogWriter:
             encoding=schemas.SCHEMA_ENCODING,
             data=schemas.schema_bytes(topic.schema),
         )
-        channel = Channel(
-            topic.name, schema=schema, message_encoding=schemas.MESSAGE_ENCODING, context=context
+        # not foxglove.Channel: it also files every channel in a module-level registry (for
+        # foxglove.log by topic), which would keep each finished log's channels and schemas
+        # for the life of the process (a sweep worker flies hundreds)
+        channel = context._create_channel(
+            topic.name, message_encoding=schemas.MESSAGE_ENCODING, schema=schema
         )
         # the SDK records a channel (and its schema) in the file with the channel's first
         # message; the sequence numbers are the SDK's (1, 2, ... per channel); publish_time
         # is the log time
-        return channel.base.log
+        return channel.log
 
     def _call(self, backend: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         """``backend(*args, **kwargs)``, a call into the SDK's writer, whole: a Ctrl-C waits

@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 
 from logs import Compression, FlightLogWriter, read_log
 from logs import writer as writer_module
-from logs.schemas import LINK_FIELDS, STATE_FIELDS
+from logs.schemas import LINK_FIELDS, STATE_FIELDS, EventLevel
 from logs.writer import Samples
 from scenarios import load_scenario, resolve_scenario
 
@@ -199,3 +199,15 @@ def test_write_samples_takes_the_dict_path_only_where_msgspec_would_differ(tmp_p
     assert json.loads(states[0])["x_m"] == 12.5
     plain = writer_module._plain_rows([samples.x_m, samples.pathloss_db, samples.alt_m])
     assert plain.tolist() == [True, False, True, True, False, True]
+
+
+def test_a_finished_log_leaves_nothing_in_the_sdks_registry(tmp_path) -> None:
+    # foxglove.Channel files each channel, with its schema, in a module-level registry for
+    # the life of the process; a sweep worker writing hundreds of logs would keep them all
+    import foxglove.channel
+
+    before = len(foxglove.channel._channels_by_id)
+    for k in range(3):
+        with FlightLogWriter(tmp_path / f"{k}.mcap") as log:
+            log.write_event(0.0, EventLevel.INFO, "start")
+    assert len(foxglove.channel._channels_by_id) == before
