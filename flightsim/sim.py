@@ -319,6 +319,11 @@ class Simulator:
         self._setters = tuple(n.set_double_value for n in self._cmd_nodes)
         self.engines = self._fdm.get_propulsion().get_num_engines()
         self._engines = max(1, self.engines)
+        # the other engines' throttles (the FCS ties one per engine as it loads the model)
+        self._more_throttles = tuple(
+            pm.get_node(f"{Prop.THROTTLE}[{i}]", True).set_double_value
+            for i in range(1, self._engines)
+        )
         self._thrust_nodes = [
             pm.get_node(f"propulsion/engine[{i}]/thrust-lbs", True) for i in range(self.engines)
         ]
@@ -456,9 +461,8 @@ class Simulator:
         e(elevator)
         r(rudder)
         t(throttle)
-        if self._engines > 1:
-            for i in range(1, self._engines):
-                self._fdm[f"{Prop.THROTTLE}[{i}]"] = throttle
+        for more in self._more_throttles:
+            more(throttle)
 
     def controls(self) -> tuple[float, float, float, float]:
         """The current (aileron, elevator, rudder, throttle) commands, e.g. the trim result."""
