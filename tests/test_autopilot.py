@@ -39,7 +39,8 @@ from flightsim.guidance import (
     l1_distance_m,
     turn_angle_rad,
 )
-from flightsim.sim import Airframe
+from flightsim.navframe import LocalLinearization
+from flightsim.sim import AircraftState, Airframe
 
 # the c172x's figures at 45 m/s and 150 m (as JSBSim gives them), the reference aircraft
 C172X = AircraftFigures(
@@ -286,3 +287,22 @@ def test_yaw_damper_coordinates_the_turn() -> None:
     assert yaw.rudder < 0  # (JSBSim's positive rudder yaws left)
     yaw.update(0.0, 0.05, 0.0, 40.0)  # sideslip from the right: yaw right into it
     assert yaw.rudder < 0
+
+
+def test_guidance_computes_in_python_floats_and_update_returns_the_commands() -> None:
+    """A numpy scalar among guidance's inputs (the local frame's Jacobian once was four)
+    makes every operation downstream of it numpy's, ten times a float's: the frame hands the
+    autopilot floats, and the autopilot's commands are floats, the same as its getters'."""
+    frame = LocalLinearization((10.0, 50.0))
+    state = AircraftState(0.0, math.radians(50.001), math.radians(10.002), 150.0, 150.0,
+                          40.0, 30.0, 25.0, -0.5, 0.05, 0.02, 0.7, 0.0, 0.0, 0.0, 0.03, 0.0,
+                          False)  # fmt: skip
+    nav = frame.nav_state(state)
+    assert [type(v) for v in nav] == [float] * len(NavState._fields)
+    assert nav.climb_mps == 0.5 and nav.x_m > 0 and nav.y_m > 0  # east and north of the origin
+    ap = Autopilot(C172X_GAINS, [[0, 0, 150], [1000, 0, 150], [2000, 500, 150]], 40, 30, Trim())
+    trimmed = ap.commands
+    commands = ap.update(nav, 0.1)
+    assert [type(v) for v in commands] == [float] * 4
+    assert commands == ap.commands == (ap.aileron, ap.elevator, ap.rudder, ap.throttle)
+    assert commands != trimmed  # 18 m left of the first leg, climbing: the update acted
