@@ -697,8 +697,10 @@ def test_cases_are_many_and_named_uniquely() -> None:
 # -- processes that end ---------------------------------------------------------------------------
 
 # a 21 km line: a flight of ~700 s simulated, a few seconds of wall time, long enough to be hit
-LONG_TOML = FLYABLE_TOML.replace("[10.05, 50.0]", "[10.3, 50.0]").replace(
-    "goal = [10.048, 49.9985]", "goal = [10.298, 49.9985]"
+# a flight still in the air a second or two after its log writer starts (the tests stop it
+# 0.7 s in): 64 km, 1,600 s simulated (21 km, the flight of a first version, now ends in 0.7 s)
+LONG_TOML = FLYABLE_TOML.replace("[10.05, 50.0]", "[10.9, 50.0]").replace(
+    "goal = [10.048, 49.9985]", "goal = [10.898, 49.9985]"
 )
 
 
