@@ -5,6 +5,7 @@ source, so a stray import fails here, not in review."""
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,8 @@ ROOT = Path(__file__).resolve().parent.parent
 STAGES = ["scenarios", "planner", "logs", "flightsim", "fitl"]
 
 
-def _imported_top_levels(path: Path) -> set[str]:
+@functools.cache  # both tests read every source: parsed once
+def _imported_top_levels(path: Path) -> frozenset[str]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
     names = set()
     for node in ast.walk(tree):
@@ -21,7 +23,7 @@ def _imported_top_levels(path: Path) -> set[str]:
             names.update(alias.name.split(".")[0] for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names.add(node.module.split(".")[0])
-    return names
+    return frozenset(names)
 
 
 @pytest.mark.parametrize("stage", STAGES)
