@@ -119,7 +119,10 @@ def envelope_checks_run_once() -> Iterator[None]:
     the check never reads it (a campaign applies each condition to the scenario before it
     flies), and the sweep tests differ in little else. :func:`flightsim.fly` is untouched: it
     imports the check by name, flies the very simulator the check loaded, and every flight is
-    checked afresh."""
+    checked afresh. A run whose tests import nothing of flightsim does not load it here."""
+    if "flightsim" not in sys.modules:
+        yield
+        return
     import flightsim.envelope as envelope
     import flightsim.loop  # noqa: F401  (first: fly() must bind the real check, not this one)
     from scenarios.model import Validation
