@@ -52,6 +52,7 @@ _current: dict[str, float] = defaultdict(float)  # the running test's seconds pe
 _depth: dict[str, int] = defaultdict(int)  # re-entrancy: a flight builds a Simulator
 _tests: list[dict[str, Any]] = []
 _modules: dict[str, float] = {}
+_calls: dict[str, int] = defaultdict(int)  # per mechanism, over the whole run
 
 
 def _timed(kind: str, fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -59,6 +60,7 @@ def _timed(kind: str, fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         outer = all(d == 0 for d in _depth.values())
         _depth[kind] += 1
+        _calls[kind] += outer  # counted where it is charged: a flight's own check is the flight's
         t0 = time.perf_counter()
         try:
             return fn(*args, **kwargs)
@@ -83,6 +85,15 @@ def _instrument() -> None:
     # check_envelope looks it up in its module; a flight's own check is the flight's
     envelope = flightsim.envelope.envelope_and_simulator
     flightsim.envelope.envelope_and_simulator = _timed("envelope", envelope)  # type: ignore[assignment]
+    # ... which conftest's cache calls only for a check it has not seen: count what is asked
+    asked = flightsim.envelope.check_envelope
+
+    @functools.wraps(asked)
+    def counted(*args: Any, **kwargs: Any) -> Any:
+        _calls["envelope asked"] += 1
+        return asked(*args, **kwargs)
+
+    flightsim.envelope.check_envelope = counted  # type: ignore[assignment]
     sim = flightsim.sim.Simulator
     sim.__init__ = _timed("jsbsim load", sim.__init__)  # type: ignore[method-assign]
     timed_plan = _timed("plan", planner.registry.plan)
@@ -127,7 +138,8 @@ def pytest_runtest_logreport(report: pytest.TestReport) -> None:
 def pytest_unconfigure(config: pytest.Config) -> None:
     out = os.environ.get(RESULTS_ENV)
     if out:
-        Path(out).write_text(json.dumps({"tests": _tests, "modules": _modules}), encoding="utf-8")
+        data = {"tests": _tests, "modules": _modules, "calls": _calls}
+        Path(out).write_text(json.dumps(data), encoding="utf-8")
 
 
 # -- the bench ----------------------------------------------------------------------------------
@@ -168,7 +180,7 @@ def run(extra: list[str]) -> list[str]:
         collect_s = time.perf_counter() - t0
         load_after = _load()
 
-    tests = data["tests"]
+    tests, calls = data["tests"], data["calls"]
     by_kind: dict[str, list[float]] = defaultdict(list)
     setup_s = 0.0
     for t in tests:
@@ -197,6 +209,8 @@ def run(extra: list[str]) -> list[str]:
         "time inside each mechanism, over all tests and phases (setup included):",
         *(f"  {k:<12} {inside[k]:>6.1f} s" for k in KINDS),
         f"  ({launches} tests start a child process with subprocess)",
+        f"  envelope checks outside flights: {calls.get('envelope asked', 0)} asked,"
+        f" {calls.get('envelope', 0)} run (a repeat is answered by tests/conftest.py's cache)",
         "",
         "slowest tests (setup + call + teardown):",
     ]
