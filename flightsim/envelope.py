@@ -315,14 +315,14 @@ def _hold(
         elif k == n_turned + 2 * n_probe:
             idle_n = sim.thrust_n()
             break
-        ap.update(frame.nav_state(s), dt_s)
+        aileron, elevator, rudder, ap_throttle = ap.update(frame.nav_state(s), dt_s)
         if last_leg_k is None and ap.leg >= len(TURNS):
             last_leg_k = k
             n_turned = max(n_turned, k + n_after)
         if n_hold <= k < n_turned:
             peak_bank_deg = max(peak_bank_deg, abs(math.degrees(s.roll_rad)))
-        throttle = ap.throttle if k < n_turned else 1.0 if k < n_turned + n_probe else 0.0
-        sim.command(ap.aileron, ap.elevator, ap.rudder, throttle)
+        throttle = ap_throttle if k < n_turned else 1.0 if k < n_turned + n_probe else 0.0
+        sim.command(aileron, elevator, rudder, throttle)
         if k == n_hold - n_settle:
             fuel_kg = sim.fuel_kg()
         elif k == n_hold:
@@ -330,8 +330,8 @@ def _hold(
                                                                       strict=True)]  # fmt: skip
             fuel_kg = sim.fuel_kg()
         if n_hold - n_settle <= k < n_hold:
-            rows.append((s.airspeed_mps, s.alt_m, ap.throttle, s.pitch_rad, s.alpha_rad,
-                         ap.elevator, sim.thrust_n()))  # fmt: skip
+            rows.append((s.airspeed_mps, s.alt_m, ap_throttle, s.pitch_rad, s.alpha_rad,
+                         elevator, sim.thrust_n()))  # fmt: skip
         sim.run(per_update)
     assert end is not None
     speed, alt, thr, pitch, alpha, elev, thrust_level_n = np.mean(np.array(rows), axis=0)
