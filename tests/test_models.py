@@ -1,5 +1,5 @@
 """Shipped fixed-wing models on the default scenario: what issue 13's models table measures,
-held by real JSBSim flights (a second or two each)."""
+held by real JSBSim flights (the crosswind one flies the planned 40 km route: slow)."""
 
 from __future__ import annotations
 
@@ -33,6 +33,7 @@ def at(scenario: Scenario, airspeed_mps: float) -> Scenario:
     )
 
 
+@pytest.mark.slow
 def test_a_fast_trainer_holds_powerline_in_a_crosswind(tmp_path, powerline, route) -> None:
     # the t6texan2 at 50 m/s, 60 m/s over the ground downwind: with the fly-by turn begun 2 s
     # of flight per 180 degrees early it ran 33 m off the route (issue 13's target: 25)
@@ -45,9 +46,12 @@ def test_a_fast_trainer_holds_powerline_in_a_crosswind(tmp_path, powerline, rout
     assert np.nanmax(crosstrack_m) <= 25.0
 
 
-def test_a_sweep_case_the_fuel_cannot_fly_is_not_flyable(powerline, route) -> None:
+def test_a_sweep_case_the_fuel_cannot_fly_is_not_flyable(powerline) -> None:
     # the pc7 passes the envelope check, but its engine's one tank runs dry before the route ends
+    # (start to goal straight: 38 km, 850 s at 45 m/s; at most 80 % of its 810 s is planned)
+    m = powerline.mission
+    straight = np.array([[*m.start, m.altitude_m], [*m.goal, m.altitude_m]])
     case = Case(0, Condition("pc7", 0.0, 270.0, Turbulence.NONE, 0), "aircraft=pc7")
-    row = fly_case(CaseJob(at(powerline, 45.0), route), case).row
+    row = fly_case(CaseJob(at(powerline, 45.0), straight), case).row
     assert row["verdict"] == Verdict.NOT_FLYABLE.value
     assert "not enough fuel: its tank 0 runs dry" in row["reason"]
