@@ -104,10 +104,9 @@ def test_the_check_measures_how_long_the_fuel_lasts() -> None:
     assert pc7.endurance_tank == 0 and 600.0 < pc7.endurance_s < 1000.0
 
 
-def test_a_route_longer_than_the_fuel_is_refused_before_flight(
-    tmp_path, powerline_waypoints_m
-) -> None:
-    route = powerline_waypoints_m  # POWERLINE's, about 40 km: 880 s at 45 m/s
+def test_a_route_longer_than_the_fuel_is_refused_before_flight(tmp_path) -> None:
+    m = POWERLINE.mission  # start to goal straight: 38 km, 850 s at 45 m/s (not planned: slow)
+    route = [[*m.start, m.altitude_m], [*m.goal, m.altitude_m]]
     with pytest.raises(EnvelopeError, match="aircraft 'pc7': not enough fuel: its tank 0"):
         fly(at(45.0), route, tmp_path / "f.mcap", aircraft_model="pc7")
     assert not list(tmp_path.iterdir())  # nothing half-written
