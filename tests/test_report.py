@@ -23,10 +23,11 @@ from scenarios.frame import local_to_lonlat, lonlat_to_local
 
 @pytest.fixture(scope="module")
 def overflowing_log(tmp_path_factory):
-    # the bundled "holes" scenario: two short holes close together overflow the buffer
+    # the bundled "holes" scenario: two short holes close together overflow the buffer (logged
+    # at 2 Hz: its 1,330 s at 10 Hz took a second to write, read and check)
     scenario = load_scenario(resolve_scenario("holes"))
     path = tmp_path_factory.mktemp("report") / "flight.mcap"
-    write_flight(path, scenario, synthetic_flight(scenario))
+    write_flight(path, scenario, synthetic_flight(scenario, rate_hz=2.0))
     return read_log(path)
 
 
