@@ -203,10 +203,15 @@ class LogSession:
         self._rec = _Recorder(log, self._scenario, self._wp[:, :2])  # horizontal cross-track
 
     def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
-        assert self._rec is not None
-        self._rec.samples.extend(samples)
-        self._rec.events.extend(events)
-        self._rec.flush()
+        """Log a batch. The lists are emptied once the log has them (see ChildLog.write)."""
+        rec = self._rec
+        assert rec is not None
+        with held_signals():
+            rec.samples.extend(samples)
+            rec.events.extend(events)
+            samples.clear()
+            events.clear()
+        rec.flush()
 
     def finish(self, t_end_s: float, level: EventLevel, outcome: str) -> tuple[float, float, float]:
         """Write the closing event, ``outcome`` (how the flight ended, in words) at ``level``
@@ -368,11 +373,16 @@ class ChildLog:
         pass  # the child opens it as it starts
 
     def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
+        """Send a batch; the lists are emptied once it is sent. A stop signal held over the
+        send is raised right after it: the flight's error path then logs what it still holds,
+        and must not send this batch again (the child would see time run backwards)."""
         self._check_open(wait=False)
         if not self._broken:
             try:
                 with held_signals():  # a Ctrl-C mid-message would leave the child garbage
                     self._conn.send(("write", samples, events))
+                    samples.clear()
+                    events.clear()
             except OSError:
                 self._broken = True  # the child failed; finish() will say why
 

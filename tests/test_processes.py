@@ -43,3 +43,45 @@ def test_a_ctrl_c_is_held_while_another_thread_could_take_it() -> None:
         other.join()
     assert done == ["the whole message"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # its handler back
+
+
+@pytest.mark.parametrize("in_child", [True, False])
+def test_a_batch_is_logged_once_when_a_ctrl_c_lands_as_it_is_handed_over(
+    in_child: bool, tmp_path
+) -> None:
+    # the flight's error path logs what it still holds: a batch the log already took must not
+    # be in it (sent twice, the child saw time run backwards and closed the log on a ValueError)
+    import tomllib
+
+    import numpy as np
+
+    from flightsim.logsession import ChildLog, LogSession
+    from logs import EventLevel, read_log
+    from scenarios import parse_scenario
+    from tests.conftest import FLYABLE_TOML
+
+    scenario = parse_scenario(tomllib.loads(FLYABLE_TOML))
+    waypoints = np.array([[*scenario.mission.start, 300.0], [*scenario.mission.goal, 300.0]])
+    session = LogSession(tmp_path / "f.mcap", scenario, waypoints)
+    log: ChildLog | LogSession
+    if in_child:
+        log = ChildLog(session)
+    else:
+        log = session
+        session.open()
+    lat, lon = np.radians(scenario.origin[1]), np.radians(scenario.origin[0])
+    rows = [(0.1 * k, lat, lon, 300.0, 30.0, 30.0, 0.0, 0.0, 0.0, 0.5, 0.0) for k in range(50)]
+    samples, events = list(rows[:30]), [(1.0, EventLevel.INFO, "waypoint 1 reached")]
+    # the signal comes while the batch is handed over
+    with pytest.raises(KeyboardInterrupt), held_signals():
+        os.kill(os.getpid(), signal.SIGINT)
+        log.write(samples, events)
+    assert samples == [] and events == []  # taken: the error path has nothing to resend
+    samples.extend(rows[30:])
+    log.write(samples, events)  # what the flight still held
+    log.abort(KeyboardInterrupt())
+    flight = read_log(tmp_path / "f.mcap")
+    t = flight.frames["/aircraft/state"]["t_s"].to_numpy()
+    assert np.allclose(t, [row[0] for row in rows])
+    assert list(flight.events.message).count("waypoint 1 reached") == 1
+    assert "log closed early by KeyboardInterrupt" in flight.events.message.iloc[-1]
