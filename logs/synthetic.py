@@ -108,10 +108,6 @@ def synthetic_flight(
     )
 
 
-def _opt(v: float) -> float | None:
-    return None if not np.isfinite(v) else v
-
-
 def write_flight(
     path: str | Path,
     scenario: Scenario,
@@ -142,54 +138,46 @@ def write_flight(
         log.write_scenario(resolved)
         log.write_route(map_layers(scenario, flight.route_m) if layers is None else layers)
         log.write_event(0.0, EventLevel.INFO, "start of flight")
+        samples = _samples(flight, speed, separation)
         if keep is None:  # the whole flight in one batch, as the flight loop hands them over
-            n = len(flight)
-            log.write_samples(Samples(
-                t_s=flight.t_s, lat_deg=flight.lat_deg, lon_deg=flight.lon_deg,
-                alt_m=flight.alt_m, x_m=flight.x_m, y_m=flight.y_m,
-                airspeed_mps=np.full(n, speed), groundspeed_mps=np.full(n, speed),
-                roll_deg=np.zeros(n), pitch_deg=np.zeros(n), heading_deg=flight.heading_deg,
-                throttle=np.full(n, 0.6), waypoint=np.ones(n, dtype=np.int64),
-                crosstrack_m=np.zeros(n), separation_m=separation, station=flight.station,
-                distance_m=flight.distance_m, pathloss_db=flight.pathloss_db,
-                snr_db=flight.snr_db, rate_mbps=flight.rate_mbps, buffer_mb=flight.buffer_mb,
-                dropped_mb=flight.dropped_mb,
-            ))  # fmt: skip
+            log.write_samples(samples)
         else:
-            _write_kept(log, flight, speed, separation, keep)
+            _write_kept(log, samples, keep)
         log.write_event(float(flight.t_s[-1]), EventLevel.INFO, "end of flight")
 
 
-def _write_kept(
-    log: FlightLogWriter,
-    flight: SyntheticFlight,
-    speed: float,
-    separation: Floats,
-    keep: Callable[[str, int], bool],
-) -> None:
-    """The samples message by message, those ``keep`` keeps (the same messages as in bulk)."""
+def _samples(flight: SyntheticFlight, speed: float, separation: Floats) -> Samples:
+    """The flight's per-sample messages: level, wings level, on track, at ``speed``."""
+    n = len(flight)
+    return Samples(
+        t_s=flight.t_s, lat_deg=flight.lat_deg, lon_deg=flight.lon_deg, alt_m=flight.alt_m,
+        x_m=flight.x_m, y_m=flight.y_m, airspeed_mps=np.full(n, speed),
+        groundspeed_mps=np.full(n, speed), roll_deg=np.zeros(n), pitch_deg=np.zeros(n),
+        heading_deg=flight.heading_deg, throttle=np.full(n, 0.6),
+        waypoint=np.ones(n, dtype=np.int64), crosstrack_m=np.zeros(n), separation_m=separation,
+        station=flight.station, distance_m=flight.distance_m, pathloss_db=flight.pathloss_db,
+        snr_db=flight.snr_db, rate_mbps=flight.rate_mbps, buffer_mb=flight.buffer_mb,
+        dropped_mb=flight.dropped_mb,
+    )  # fmt: skip
+
+
+def _write_kept(log: FlightLogWriter, s: Samples, keep: Callable[[str, int], bool]) -> None:
+    """``s`` message by message, those ``keep`` keeps (NaN is written as null, as in bulk)."""
     cols = zip(
-        flight.t_s.tolist(),
-        flight.x_m.tolist(),
-        flight.y_m.tolist(),
-        flight.alt_m.tolist(),
-        flight.heading_deg.tolist(),
-        flight.lon_deg.tolist(),
-        flight.lat_deg.tolist(),
-        flight.station,
-        flight.distance_m.tolist(),
-        flight.pathloss_db.tolist(),
-        flight.snr_db.tolist(),
-        flight.rate_mbps.tolist(),
-        flight.buffer_mb.tolist(),
-        flight.dropped_mb.tolist(),
-        separation.tolist(),
+        *(c.tolist() for c in (s.t_s, s.lat_deg, s.lon_deg, s.alt_m, s.x_m, s.y_m,
+                               s.airspeed_mps, s.groundspeed_mps, s.roll_deg, s.pitch_deg,
+                               s.heading_deg, s.throttle, s.waypoint, s.crosstrack_m,
+                               s.separation_m)),
+        s.station,
+        *(c.tolist() for c in (s.distance_m, s.pathloss_db, s.snr_db, s.rate_mbps, s.buffer_mb,
+                               s.dropped_mb)),
         strict=True,
-    )
-    for i, (t, x, y, alt, hdg, lon, lat, st, d, pl, snr, rate, b, drop, sep) in enumerate(cols):
+    )  # fmt: skip
+    for i, (t, lat, lon, alt, *state, station, d, pl, snr, rate, b, drop) in enumerate(cols):
         if keep(FIX.name, i):
             log.write_fix(t, lat, lon, alt)
         if keep(STATE.name, i):
-            log.write_state(t, x, y, alt, speed, speed, 0.0, 0.0, hdg, 0.6, 1, 0.0, sep)
+            x, y, air, ground, roll, pitch, hdg, throttle, wp, cross, sep = state
+            log.write_state(t, x, y, alt, air, ground, roll, pitch, hdg, throttle, wp, cross, sep)
         if keep(LINK.name, i):
-            log.write_link(t, st, _opt(d), _opt(pl), _opt(snr), rate, b, drop)
+            log.write_link(t, station, d, pl, snr, rate, b, drop)
