@@ -81,7 +81,9 @@ class _Recorder:
 
     def flush(self) -> None:
         if not self.samples:
-            self._write_events(math.inf)
+            for t_s, level, message in self.events:
+                self.log.write_event(t_s, level, message)
+            self.events = []
             return
         a = np.array(self.samples)
         self.samples = []
@@ -176,15 +178,6 @@ class _Recorder:
                 msg = f"buffer overflow end: {self.buffer.dropped_mb:.1f} MB of video lost"
                 events.append((t_s, EventLevel.WARNING, msg))
         return events
-
-    def _write_events(self, until_s: float) -> None:
-        keep = []
-        for t_s, level, message in self.events:
-            if t_s <= until_s:
-                self.log.write_event(t_s, level, message)
-            else:
-                keep.append((t_s, level, message))
-        self.events = keep
 
 
 class LogSession:

@@ -44,8 +44,8 @@ MIN_PROGRESS_FRACTION = 0.1  # a leg into a wind at or above airspeed is still g
 LOG_BATCH = 200  # log samples per vectorized batch (20 s at 10 Hz)
 PROGRESS_EVERY_S = 0.25  # wall-clock spacing of progress callbacks
 # write the log in a forked process where there is fork and a second core to run it on
-# (logsession.ChildLog): encoding and chunking cost about a third of the JSBSim time they
-# record. On one core (taskset -c 0) the child would only compete with the flight.
+# (logsession.ChildLog): encoding and chunking cost about a tenth of the JSBSim time they
+# record (bench/logs.py). On one core (taskset -c 0) the child would only compete with the flight.
 LOG_IN_CHILD = (
     "fork" in multiprocessing.get_all_start_methods()
     and (
@@ -262,12 +262,9 @@ class _Flight:
         why, self.stall_since_s = loss_of_control(s, t_s, self.limits, self.stall_since_s)
         if why is None:
             return False
-        self._end_lost(why, t_s)
-        return True
-
-    def _end_lost(self, why: str, t_s: float) -> None:
         self.end, self.reason = FlightEnd.LOSS_OF_CONTROL, why
         self.events.append((t_s, EventLevel.ERROR, f"loss of control: {why}"))
+        return True
 
     def _along_route_m(self) -> float:
         done_m = self.leg_start_m[self.ap.leg] + max(0.0, self.ap.along_track_m)
@@ -277,9 +274,7 @@ class _Flight:
         """One guidance update at ``step``: True if the flight ends there."""
         s = self.s = self.sim.state()
         t_s = step / self.rate_hz
-        why, self.stall_since_s = loss_of_control(s, t_s, self.limits, self.stall_since_s)
-        if why is not None:
-            self._end_lost(why, t_s)
+        if self._lost_control(s, t_s):
             return True
         ap = self.ap
         nav = self.frame.nav_state(s)

@@ -1,8 +1,8 @@
 """The streaming flight-log writer: MCAP, JSON messages, jsonschema schemas, zstd chunks.
 
-The MCAP records are written by the Foxglove SDK's writer (``foxglove-sdk``: Rust, ~10x
-cheaper per message than the ``mcap`` package's pure-Python one), through an explicit
-:class:`foxglove.Context` per log (no global state, no server, no threads).
+The MCAP records are written by the Foxglove SDK's writer (``foxglove-sdk``: Rust, 2.6x
+cheaper per message than the ``mcap`` package's pure-Python one, bench/logs.py), through an
+explicit :class:`foxglove.Context` per log (no global state, no server, no threads).
 
 A flight can end any way (goal, crash, exception, Ctrl-C); the log must stay a valid MCAP
 file in every case, so the writer is a context manager that always finalizes, and it writes to
@@ -562,10 +562,11 @@ class FlightLogWriter:
 class _InterruptGuard:
     """Hold Ctrl-C while a record is half-written, then raise it once the record is whole.
 
-    A KeyboardInterrupt lands between any two bytecodes, and mcap's writer is pure Python: one
-    landing inside ``add_message`` or ``finish`` would leave a torn record and cost every
-    message after it. Outside a write, Ctrl-C behaves exactly as before (the previous handler
-    runs at once). Only the main thread may set signal handlers; elsewhere this does nothing.
+    A KeyboardInterrupt lands between any two bytecodes, and the SDK's writer calls back into
+    Python (:class:`_AppendOnlyFile`) as it writes: one landing there would leave a torn record
+    and cost every message after it. Outside a write, Ctrl-C behaves exactly as before (the
+    previous handler runs at once). Only the main thread may set signal handlers; elsewhere
+    this does nothing.
     """
 
     @classmethod
