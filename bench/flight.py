@@ -31,6 +31,7 @@ import argparse
 import contextlib
 import dataclasses
 import math
+import multiprocessing
 import os
 import platform
 import resource
@@ -41,13 +42,14 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import shapely
 from shapely.geometry import LineString, Point
 
 from bench._common import bare_simulator, emit
-from flightsim import FlightEnd, FlightError, check_envelope, fly, loop
+from flightsim import FlightEnd, FlightError, check_envelope, fly, logsession, loop
 from flightsim.errors import EnvelopeError
 from flightsim.sim import Simulator
 from logs import check_log, read_log
@@ -337,7 +339,10 @@ def default_route(scenario: Scenario) -> np.ndarray:
 
 
 def _children_cpu_s() -> float:
-    """CPU seconds of this process's ended children (the log writer, once joined)."""
+    """CPU seconds of this process's ended children (the log writer: fly() returns once the
+    log is closed, before the writer has exited, so it is waited for here)."""
+    for child in multiprocessing.active_children():
+        child.join()
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
 
@@ -362,6 +367,40 @@ def _jsbsim_cpu_s() -> Iterator[list[float]]:
         yield spent
     finally:
         Simulator.run = run  # type: ignore[method-assign]
+
+
+@contextlib.contextmanager
+def _wall_parts_s() -> Iterator[dict[str, float]]:
+    """Wall seconds of fly()'s parts while the block runs: the envelope check, handing the log
+    its batches (in a child: the sends; in-process: the writing itself) and the log's finish
+    (in a child: the wait for its last batch and its close)."""
+    spent = {"check": 0.0, "hand-off": 0.0, "finish": 0.0}
+    patched = [
+        (loop, "envelope_and_simulator", "check"),
+        (logsession.ChildLog, "write", "hand-off"),
+        (logsession.LogSession, "write", "hand-off"),
+        (logsession.ChildLog, "finish", "finish"),
+        (logsession.LogSession, "finish", "finish"),
+    ]
+    originals = [getattr(owner, name) for owner, name, _ in patched]
+
+    def timed(f: Any, part: str) -> Any:
+        def call(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                spent[part] += time.perf_counter() - t0
+
+        return call
+
+    for (owner, name, part), f in zip(patched, originals, strict=True):
+        setattr(owner, name, timed(f, part))
+    try:
+        yield spent
+    finally:
+        for (owner, name, _), f in zip(patched, originals, strict=True):
+            setattr(owner, name, f)
 
 
 def _runs(values: list[float]) -> str:
@@ -391,11 +430,14 @@ def speed(out: list[str], tmp: Path) -> None:
         bares.append(time.perf_counter() - t0)
         bare_cpus.append(time.process_time() - c0)
     split: list[tuple[float, float]] = []
+    parts: list[tuple[float, dict[str, float]]] = []
     for _ in range(SPEED_SPLIT_RUNS):
         with _jsbsim_cpu_s() as jsbsim_s:
             c0 = time.process_time()
             fly(scenario, route, tmp / "default.mcap")
             split.append((time.process_time() - c0, jsbsim_s[0]))
+        with _wall_parts_s() as spent:
+            parts.append((fly(scenario, route, tmp / "default.mcap").wall_time_s, spent))
     bare_s, best = min(bares), min(walls)
     bare_cpu = min(bare_cpus)
     cpu, child_cpu = min(cpus), min(child_cpus)
@@ -419,6 +461,16 @@ def speed(out: list[str], tmp: Path) -> None:
                f"({jsbsim_cpu / bare_cpu:.2f}x bare: the flight's manoeuvres and the envelope "
                f"check's steps) + the rest, Python, {split_cpu - jsbsim_cpu:.2f} s "
                f"({(split_cpu - jsbsim_cpu) / bare_cpu:.2f}x bare)")  # fmt: skip
+    wall, spent = min(parts, key=lambda ws: ws[0])
+    rest = wall - sum(spent.values())
+    handed = "the sends to the child" if loop.LOG_IN_CHILD else "writing it"
+    waited = "waiting for the child's last batch and close" if loop.LOG_IN_CHILD else "its close"
+    out.append(f"    where fly()'s wall time goes (best of {SPEED_SPLIT_RUNS} more, {wall:.2f} s): "
+               f"envelope check {spent['check']:.3f} s ({spent['check'] / bare_s:.3f}x bare), "
+               f"the log's batches ({handed}) {spent['hand-off']:.3f} s "
+               f"({spent['hand-off'] / bare_s:.3f}x), its finish ({waited}) "
+               f"{spent['finish']:.3f} s ({spent['finish'] / bare_s:.3f}x), the flight loop and "
+               f"its start {rest:.2f} s ({rest / bare_s:.2f}x)")  # fmt: skip
 
 
 def speed_parts(out: list[str], tmp: Path) -> None:

@@ -385,9 +385,12 @@ class ChildLog:
             with contextlib.suppress(OSError), held_signals():
                 self._conn.send(("finish", t_end_s, level, outcome))
         status, value = self._recv()
-        self._proc.join()
         if status == "error":
+            self._proc.join()
             raise value
+        # the log is closed and in place: what is left of the child is its exit, the kernel
+        # tearing down its copy of this process (5-10 ms here), which the flight need not
+        # wait for; multiprocessing reaps it (at its next start of a process, or at exit)
         return value
 
     def abort(self, exc: BaseException) -> None:

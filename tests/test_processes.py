@@ -85,3 +85,32 @@ def test_a_batch_is_logged_once_when_a_ctrl_c_lands_as_it_is_handed_over(
     assert np.allclose(t, [row[0] for row in rows])
     assert list(flight.events.message).count("waypoint 1 reached") == 1
     assert "log closed early by KeyboardInterrupt" in flight.events.message.iloc[-1]
+
+
+def test_the_log_is_whole_when_the_child_says_so_and_the_child_then_ends_by_itself(
+    tmp_path,
+) -> None:
+    # finish() returns on the child's answer, before the child has exited: the file must be
+    # complete by then, and the child must still end without being told to
+    import tomllib
+
+    import numpy as np
+
+    from flightsim.logsession import ChildLog, LogSession
+    from logs import EventLevel, read_log
+    from scenarios import parse_scenario
+    from tests.conftest import FLYABLE_TOML
+
+    scenario = parse_scenario(tomllib.loads(FLYABLE_TOML))
+    waypoints = np.array([[*scenario.mission.start, 300.0], [*scenario.mission.goal, 300.0]])
+    log = ChildLog(LogSession(tmp_path / "f.mcap", scenario, waypoints))
+    lat, lon = np.radians(scenario.origin[1]), np.radians(scenario.origin[0])
+    rows = [(0.1 * k, lat, lon, 300.0, 30.0, 30.0, 0.0, 0.0, 0.0, 0.5, 0.0) for k in range(50)]
+    log.write(rows, [])
+    log.finish(5.0, EventLevel.INFO, "goal_reached: test")
+    flight = read_log(tmp_path / "f.mcap")  # at once: no wait for the child
+    assert len(flight.frames["/aircraft/state"]) == 50
+    assert flight.events.message.iloc[-1].startswith("end of flight: goal_reached")
+    assert not list(tmp_path.glob("*.tmp"))
+    log._proc.join(timeout=30)
+    assert log._proc.exitcode == 0
