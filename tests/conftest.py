@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import gc
 import os
 import sys
 from collections.abc import Iterator
@@ -36,6 +37,33 @@ from hypothesis import settings  # noqa: E402
 from scenarios.model import Scenario  # noqa: E402
 
 pytest_plugins = ["pytester"]  # the pytest plugin is tested the way pytest tests its own
+
+
+def _freeze_what_lives_on() -> None:
+    """Collect the garbage, then move every object still alive out of the cyclic collector's
+    reach (:func:`gc.freeze`). The suite's heap is mostly modules, classes and functions
+    (numpy, pandas, plotly, numba, JSBSim's bindings, hypothesis: some 270,000 objects) that
+    live until the process ends, and each full collection walked them all again: 4 s of a
+    40 s quick run went to the collector, 3.6 s of it to those full collections. Frozen at
+    each module boundary (after the module's fixtures are torn down), the collector walks
+    only what the tests made since; nothing a test makes is frozen while it runs."""
+    gc.collect()
+    gc.freeze()
+
+
+def pytest_collectreport(report: pytest.CollectReport) -> None:
+    _freeze_what_lives_on()  # each test module's imports, as they are collected
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
+    try:
+        return (yield)
+    finally:
+        module = getattr(item, "module", None)
+        if nextitem is None or getattr(nextitem, "module", None) is not module:
+            _freeze_what_lives_on()  # what a module imported lazily (plotly on a first page)
+
 
 # Property tests take their number of examples from the profile, not from their decorators
 # (a test fixes its own only where its sample is the point):
