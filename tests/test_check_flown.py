@@ -52,6 +52,7 @@ def test_a_flight_cut_by_the_time_limit_is_incomplete(
     assert "incomplete" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_the_same_flight_in_calm_air_reaches_the_goal(scenario, tmp_path: Path):
     path = tmp_path / "calm.mcap"
     assert fly(scenario, ROUTE, path).end is FlightEnd.GOAL_REACHED

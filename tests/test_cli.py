@@ -11,11 +11,13 @@ from pathlib import Path
 import pytest
 
 from fitl.cli import main
+from fitl.commands import RUN_OUTPUTS
 from fitl.outputs import default_run_dir
 from fitl.wind import parse_wind
+from logs import read_log
 from scenarios import bundled_scenarios
 
-from .conftest import BASE_TOML
+from .conftest import BASE_TOML, FLYABLE_TOML
 
 
 def fitl(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -38,7 +40,12 @@ def test_scenarios_lists_every_bundled_scenario_with_a_description(capsys) -> No
     assert all(len(line.split(None, 1)) == 2 for line in lines)  # a description after the name
 
 
-@pytest.mark.parametrize("name", list(bundled_scenarios()))
+# one besides the default (validated below) in the quick subset: test_bundled_scenarios loads
+# and checks each of them without the command line
+@pytest.mark.parametrize(
+    "name",
+    [n if n == "holes" else pytest.param(n, marks=pytest.mark.slow) for n in bundled_scenarios()],
+)
 def test_validate_accepts_every_bundled_scenario_by_name(capsys, name: str) -> None:
     assert main(["validate", name]) == 0
     out = capsys.readouterr().out
@@ -159,6 +166,26 @@ def test_a_file_output_in_a_missing_folder_is_refused_and_no_folder_made(
         captured = capsys.readouterr()
         assert captured.err == f"fitl {name}: -o: folder not found: {missing}\n", name
         assert captured.out == "" and not (tmp_path / "no").exists(), name
+
+
+def test_run_plans_flies_checks_and_reports(write_scenario, tmp_path: Path, capsys) -> None:
+    """The whole pipeline once in the quick subset: `fitl run` (plan, fly, check, report) of
+    conftest's 3.3 km scenario at 40 m/s, in-process (a flight of about 85 s: a second of JSBSim
+    and plotly)."""
+    out = tmp_path / "run"
+    assert main(["run", str(write_scenario(FLYABLE_TOML)), "-o", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted(RUN_OUTPUTS)
+    assert f"outputs: {out}/" in capsys.readouterr().out
+    (planned,) = json.loads((out / "route.geojson").read_text(encoding="utf-8"))["features"]
+    log = read_log(out / "flight.mcap")
+    assert log.events.message.iloc[-1].startswith("end of flight: goal_reached")
+    flown = next(f for f in log.route["features"] if f["properties"]["kind"] == "route")
+    assert flown["geometry"]["coordinates"] == planned["geometry"]["coordinates"]
+    check = json.loads((out / "check.json").read_text(encoding="utf-8"))
+    assert check["ok"] is True and check["violations"] == []
+    assert check["metrics"]["distance_m"] > 3000.0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "OK: no violations" in page and "flown track" in page
 
 
 def test_a_folder_output_is_made_with_its_parents(tmp_path: Path) -> None:

@@ -1,4 +1,8 @@
-"""The pre-flight envelope check on real JSBSim models (a fraction of a second each)."""
+"""The pre-flight envelope check on real JSBSim models (a fraction of a second each).
+
+The quick subset (``-m "not slow"``) keeps one refusal of each kind and the c172x's passes;
+the other models' passes, and the refusals and waits that take a second or more of JSBSim
+(the Short_S23's, the pc7's untrimmed climb, the turns into the wind), are ``slow``."""
 
 from __future__ import annotations
 
@@ -12,6 +16,8 @@ from flightsim.envelope import Envelope
 from flightsim.errors import EnvelopeError, FlightError
 from planner import plan
 from scenarios import load_scenario, resolve_scenario
+
+SLOW = pytest.mark.slow
 
 POWERLINE = load_scenario(resolve_scenario("powerline"))  # 40 m/s at 150 m
 
@@ -33,7 +39,9 @@ def test_a_light_aircraft_at_its_cruise_is_flyable_with_its_trim() -> None:
     assert gains.tecs.max_climb_mps == pytest.approx(env.max_climb_mps)
 
 
-@pytest.mark.parametrize("model", ["c172x", "c172p", "J3Cub"])
+@pytest.mark.parametrize(
+    "model", ["c172x", pytest.param("c172p", marks=SLOW), pytest.param("J3Cub", marks=SLOW)]
+)
 def test_spec_examples_mission_is_flyable_by_light_aircraft(model: str) -> None:
     # SPEC.md's example scenario: c172x at 30 m/s (the default airspeed), a 30-degree bank limit
     env = check_envelope(at(30.0), model)
@@ -50,11 +58,17 @@ def test_spec_examples_mission_is_flyable_by_light_aircraft(model: str) -> None:
         ("c172x", 150.0, "its engine gives no thrust at 150 m/s"),
         ("c172x", 70.0, "cannot hold 70 m/s level at 150 m"),  # it tops out near 65
         ("Camel", 40.0, "cannot turn: 15 s after the route's 30-degree turns 200 m apart"),
-        ("Boeing314", 50.0, "cannot turn: 15 s after"),  # a slow roller, far off the last leg
+        # a slow roller, far off the last leg
+        pytest.param("Boeing314", 50.0, "cannot turn: 15 s after", marks=SLOW),
         # it swings through the route's turns (flown: 340 m off powerline at 40 m/s, 230 m in
         # a 10 m/s wind); faster, it does not settle on the last leg of the check's turns
-        ("Short_S23", 40.0, "cannot hold its bank in the route's 30-degree turns 200 m apart"),
-        ("Short_S23", 50.0, "cannot turn: 15 s after"),
+        pytest.param(
+            "Short_S23",
+            40.0,
+            "cannot hold its bank in the route's 30-degree turns 200 m apart",
+            marks=SLOW,  # 2 s of JSBSim
+        ),
+        pytest.param("Short_S23", 50.0, "cannot turn: 15 s after", marks=SLOW),
         ("no-such-plane", 40.0, "JSBSim cannot load it"),
     ],
 )
@@ -77,6 +91,7 @@ def test_an_envelope_has_a_reason_exactly_when_refused() -> None:
         Envelope("c172x", 40.0, 150.0, flyable=True, reason="no")
 
 
+@pytest.mark.slow
 def test_an_untrimmed_turboprop_holds_its_altitude_in_the_check() -> None:
     # JSBSim cannot trim the pc7; its turbine is still spooling at the start, and TECS scaled
     # from that transient thrust let it sink 20 m and climb back at 0.5 m/s (refused: "it
@@ -116,20 +131,26 @@ def in_wind(scenario, wind_mps: float):
     return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, wind_mps=wind_mps))
 
 
-@pytest.mark.parametrize(
-    "model, airspeed_mps",
-    [("c172x", 30.0), ("c172x", 40.0), ("c172p", 40.0), ("c172r", 40.0), ("c182", 40.0),
-     ("pa28", 40.0), ("J3Cub", 40.0), ("DHC6", 50.0), ("T37", 50.0), ("t6texan2", 50.0)],
-)  # fmt: skip
+# every model the models table of bench/results/flight.txt shows flying powerline clean: the
+# c172x in the quick subset, the others slow
+FLIES_POWERLINE_CLEAN = [("c172x", 30.0), ("c172x", 40.0)] + [
+    pytest.param(model, airspeed_mps, marks=SLOW)
+    for model, airspeed_mps in [("c172p", 40.0), ("c172r", 40.0), ("c182", 40.0), ("pa28", 40.0),
+                                ("J3Cub", 40.0), ("DHC6", 50.0), ("T37", 50.0),
+                                ("t6texan2", 50.0)]
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("model, airspeed_mps", FLIES_POWERLINE_CLEAN)
 @pytest.mark.parametrize("wind_mps", [0.0, 10.0])
 def test_what_flies_powerline_clean_passes_the_turns_in_its_wind(
     model: str, airspeed_mps: float, wind_mps: float
 ) -> None:
-    # every model the models table of bench/results/flight.txt shows flying powerline clean
     env = check_envelope(in_wind(at(airspeed_mps), wind_mps), model)
     assert env.flyable, env.reason
 
 
+@pytest.mark.slow
 def test_the_check_flies_the_scenarios_own_turns() -> None:
     # the Short_S23 swings through 30-degree turns (refused above), not through 5-degree ones
     gentle = dataclasses.replace(POWERLINE.aircraft, max_turn_deg=5.0)
@@ -144,6 +165,7 @@ def test_a_stall_in_the_turns_is_said_to_be_in_the_turns() -> None:
     assert env.reason.startswith("cannot hold 27 m/s in the route's turns: stalled"), env.reason
 
 
+@pytest.mark.slow
 def test_the_turns_are_flown_into_the_wind() -> None:
     # upwind they come quickest over the ground: the Short_S23 at 40 m/s in a 10 m/s wind is
     # refused (flown, it ran 230 m off powerline); the DHC6 at 45 m/s is not (it flies it
@@ -152,7 +174,9 @@ def test_the_turns_are_flown_into_the_wind() -> None:
     assert check_envelope(in_wind(at(45.0), 10.0), "DHC6").flyable
 
 
-@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
+@pytest.mark.parametrize(
+    "from_deg", [0.0, *(pytest.param(d, marks=SLOW) for d in (90.0, 180.0, 270.0))]
+)
 def test_a_strong_wind_that_slows_the_turns_is_waited_for_not_refused(from_deg: float) -> None:
     # upwind a 25 m/s wind leaves the 40 m/s c172x 15 m/s over the ground: the turns take it
     # longer than the check's time at half the airspeed, and it was refused as "0 m off the last

@@ -1,4 +1,9 @@
-"""Real JSBSim flights through fly(): tracking, events, the log, determinism, loss of control."""
+"""Real JSBSim flights through fly(): tracking, events, the log, determinism, loss of control.
+
+The quick subset keeps one flight of each kind (the module's clean flight and what reads it, a
+loss of control, a goal missed, an interrupted flight, each log mode once); the flights that
+repeat those with other inputs (a second aircraft, route altitudes, turbulence three times
+over, the other causes and log rate of a loss of control) are ``slow``."""
 
 from __future__ import annotations
 
@@ -40,6 +45,8 @@ SCENARIO = {
     "storage": {"capacity_mb": 6, "video_mbps": 8},
     "sim": {"rate_hz": 120, "log_rate_hz": 10},
 }  # fmt: skip
+SLOW = pytest.mark.slow
+
 ROUTE = np.array([[0.0, -150.0], [1200.0, -150.0], [1800.0, -250.0], [2400.0, -150.0],
                   [3200.0, -150.0]])  # fmt: skip
 
@@ -107,6 +114,7 @@ def route_altitude_m(route_xyz: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) ->
     )
 
 
+@pytest.mark.slow
 def test_a_route_with_altitudes_is_flown_at_them(scenario: Scenario, tmp_path: Path) -> None:
     route = np.column_stack([ROUTE, ROUTE_ALT_M])
     path = tmp_path / "climb.mcap"
@@ -185,6 +193,7 @@ def test_checker_reads_the_log(flown) -> None:
     assert kinds == {ViolationKind.STORAGE_OVERFLOW}
 
 
+@pytest.mark.slow
 def test_same_inputs_give_identical_messages(scenario: Scenario, tmp_path: Path) -> None:
     windy = dataclasses.replace(
         scenario, sim=dataclasses.replace(scenario.sim, turbulence=Turbulence.LIGHT, seed=7)
@@ -217,6 +226,7 @@ def test_airspeed_far_below_stall_is_loss_of_control(
     assert "stall" in outcome.reason
 
 
+@pytest.mark.slow
 def test_altitude_too_low_to_hold_is_loss_of_control(
     scenario: Scenario, tmp_path: Path, unchecked: None
 ) -> None:
@@ -316,6 +326,9 @@ def log_mode(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) ->
     return request.param
 
 
+# each log mode once in the quick subset: the child writes the module's clean flight
+# (LOG_IN_CHILD where there is fork and a second core), compared here with the inline writer's
+@pytest.mark.parametrize("log_mode", ["inline", pytest.param("child", marks=SLOW)], indirect=True)
 def test_the_log_is_the_same_wherever_it_is_written(
     scenario: Scenario, tmp_path: Path, log_mode: str, flown
 ) -> None:
@@ -324,6 +337,7 @@ def test_the_log_is_the_same_wherever_it_is_written(
     assert messages(path) == messages(flown[2])
 
 
+@pytest.mark.parametrize("log_mode", [pytest.param("inline", marks=SLOW), "child"], indirect=True)
 def test_an_interrupted_flight_leaves_a_finalized_log(
     scenario: Scenario, tmp_path: Path, log_mode: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -373,6 +387,7 @@ def test_the_guidance_frame_matches_the_exact_projection(dx: float, dy: float, t
     assert abs(off) < 0.01
 
 
+@pytest.mark.slow
 def test_the_j3cub_flies_the_same_route(scenario: Scenario, tmp_path: Path) -> None:
     mission = dataclasses.replace(scenario.mission, airspeed_mps=25.0)
     slow = dataclasses.replace(scenario, mission=mission)
@@ -402,7 +417,7 @@ def test_bad_overrides_are_a_flight_error(scenario: Scenario, tmp_path: Path) ->
     assert not any(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("log_rate_hz", [10.0, 40.0])
+@pytest.mark.parametrize("log_rate_hz", [pytest.param(10.0, marks=SLOW), 40.0])
 def test_the_flight_ends_where_the_checker_sees_loss_of_control(
     scenario: Scenario,
     tmp_path: Path,

@@ -158,6 +158,7 @@ def test_a_location_fix_log_checks_like_the_fitl_log_of_the_same_flight(
         assert theirs.metrics[key] == pytest.approx(ours.metrics[key], abs=1e-3), key
 
 
+@pytest.mark.slow
 def test_the_cli_checks_a_foreign_log_against_a_scenario_and_says_what_it_used(
     tmp_path, holes, capsys
 ):
@@ -317,6 +318,7 @@ def test_a_far_away_scenario_puts_the_violations_where_the_flight_was(holes, fit
     assert (end.lon, end.lat) == pytest.approx((f.lon_deg[-1], f.lat_deg[-1]), abs=1e-7)
 
 
+@pytest.mark.slow
 def test_the_cli_checks_a_real_flight_against_its_scenario_moved_to_another_origin(
     tmp_path, clean_flight, capsys
 ):

@@ -352,7 +352,7 @@ def synthetic_log(tmp_path_factory) -> bytes:
     return path.read_bytes()
 
 
-@pytest.mark.parametrize("how", ["cut", "flip"])
+@pytest.mark.parametrize("how", ["cut", pytest.param("flip", marks=pytest.mark.slow)])
 def test_every_cut_and_flip_is_an_evidence_finding(tmp_path, synthetic_log, how):
     n = N_CUTS if how == "cut" else N_FLIPS
     damage = cut if how == "cut" else flip

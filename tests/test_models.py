@@ -46,6 +46,7 @@ def test_a_fast_trainer_holds_powerline_in_a_crosswind(tmp_path, powerline, rout
     assert np.nanmax(crosstrack_m) <= 25.0
 
 
+@pytest.mark.slow
 def test_a_sweep_case_the_fuel_cannot_fly_is_not_flyable(powerline) -> None:
     # the pc7 passes the envelope check, but its engine's one tank runs dry before the route ends
     # (start to goal straight: 38 km, 850 s at 45 m/s; at most 80 % of its 810 s is planned)

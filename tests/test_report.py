@@ -119,6 +119,7 @@ def test_rate_has_its_own_axis_from_zero_and_sectors_show_their_beam(tmp_path):
     assert (bearing - b.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_an_incomplete_flight_is_reported(tmp_path):
     scenario = load_scenario(resolve_scenario("powerline"))
     path = tmp_path / "f.mcap"
@@ -165,6 +166,7 @@ def test_route_polygons_are_wound_as_rfc_7946_says():
 HOSTILE = '<a href="https://example.org">x</a>'
 
 
+@pytest.mark.slow
 def test_every_string_from_the_scenario_is_text_not_markup(tmp_path):
     scenario = load_scenario(resolve_scenario("rail"))  # base stations, sectors
     data = scenario.to_dict()

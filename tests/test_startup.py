@@ -72,6 +72,7 @@ def test_a_log_that_is_not_mcap_is_refused_before_numpy(tmp_path: Path) -> None:
     assert (codes, loaded_by) == ([2, 2, 2], {})
 
 
+@pytest.mark.slow
 def test_check_refusals_and_listing_load_no_planner_report_or_simulator(
     short_log: Path, write_scenario
 ) -> None:
@@ -91,6 +92,7 @@ def test_check_refusals_and_listing_load_no_planner_report_or_simulator(
     assert codes[2:] == [2, 2, 2, 2, 0]
 
 
+@pytest.mark.slow
 def test_check_of_a_flight_log_does_not_load_pandas(short_log: Path) -> None:
     """The checks read numpy columns; pandas (a third of a second to import) is only for
     ``FlightLog.frames``. The log has /events, so their path is covered too."""

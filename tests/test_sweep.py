@@ -1,5 +1,8 @@
 """Campaigns (fitl.campaign): cases, the local and Ray engines, crashing and hanging workers,
-resume, the results folder. The slow tests fly real JSBSim flights of a 3.3 km route."""
+resume, the results folder. The slow tests fly real JSBSim flights of a 3.3 km route, or run a
+campaign whose verdicts a cheaper test holds too (a hung worker waits out its timeout; the
+not-flyable verdicts are the envelope check's and the plugin's; the Monte Carlo draws are
+test_conditions'); the quick subset keeps a resumed, an interrupted and a refused campaign."""
 
 from __future__ import annotations
 
@@ -86,9 +89,10 @@ def short_timeout(job: CaseJob, case: Case) -> float:
     return 1.0 if case.condition.wind_mps == 10 else 60.0
 
 
-# -- fast: the scheduler, resume and the summary -------------------------------------------------
+# -- no flight: the scheduler, resume and the summary --------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_dead_hung_or_raising_worker_fails_its_own_case_only(tmp_path: Path) -> None:
     job = _job({"wind_mps": [0, 5, 10, 15, 20], "wind_from_deg": [90]})
     t0 = time.monotonic()
@@ -148,6 +152,7 @@ def test_a_folder_of_another_campaign_is_refused(tmp_path: Path) -> None:
         run_campaign(other, tmp_path, workers=1, runner=quick_runner)
 
 
+@pytest.mark.slow
 def test_a_wind_at_or_above_the_airspeed_is_not_flown(tmp_path: Path) -> None:
     job = _job({"wind_mps": [39.99, 40, 55], "wind_from_deg": [0]})  # airspeed 40 m/s
     result = run_campaign(job, tmp_path, workers=1, runner=quick_runner)
@@ -157,6 +162,7 @@ def test_a_wind_at_or_above_the_airspeed_is_not_flown(tmp_path: Path) -> None:
     assert "at or above the mission airspeed 40 m/s" in reason
 
 
+@pytest.mark.slow
 def test_an_aircraft_that_cannot_fly_the_mission_is_not_flown(tmp_path: Path) -> None:
     job = _job({"wind_mps": [0, 5], "aircraft": ["ball"]})  # JSBSim's ball has no wing
     result = run_campaign(job, tmp_path, workers=1, runner=quick_runner)
@@ -183,6 +189,7 @@ def test_ctrl_c_writes_the_finished_cases_and_raises(tmp_path: Path) -> None:
     assert "Interrupted: 2 of 4 cases" in (tmp_path / "report.html").read_text()
 
 
+@pytest.mark.slow
 def test_a_monte_carlo_sweep_draws_the_same_cases_for_the_same_seed(tmp_path: Path) -> None:
     from fitl.condition_flags import override_validation
 
