@@ -2,7 +2,8 @@
 
 The quick subset (``-m "not slow"``) keeps one refusal of each kind and the c172x's passes;
 the other models' passes, and the refusals and waits that take a second or more of JSBSim
-(the Short_S23's, the pc7's untrimmed climb, the turns into the wind), are ``slow``."""
+(the Short_S23's, the pc7's untrimmed climb and its fuel refused by fly(), the turns into the
+wind), are ``slow``."""
 
 from __future__ import annotations
 
@@ -119,6 +120,7 @@ def test_the_check_measures_how_long_the_fuel_lasts() -> None:
     assert pc7.endurance_tank == 0 and 600.0 < pc7.endurance_s < 1000.0
 
 
+@pytest.mark.slow  # a second pc7 check (fly() checks afresh); the shortfall's words are above
 def test_a_route_longer_than_the_fuel_is_refused_before_flight(tmp_path) -> None:
     m = POWERLINE.mission  # start to goal straight: 38 km, 850 s at 45 m/s (not planned: slow)
     route = [[*m.start, m.altitude_m], [*m.goal, m.altitude_m]]
