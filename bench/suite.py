@@ -16,6 +16,10 @@ each expensive mechanism:
 - ``report``: :func:`logs.report.report_html` (the plotly page);
 - ``hypothesis``: the rest of a property test's time (its examples).
 
+Apart from those, the time the cyclic garbage collector takes over the whole run (collection
+included), from :data:`gc.callbacks`: ``tests/conftest.py`` freezes what lives on at each module
+boundary so that it does not walk the imports' objects again and again.
+
 A test's time goes to the mechanism that took most of it (over half, else ``other``), and its
 setup phase (fixtures) is counted apart. Then a second child collects only, which gives the
 collection cost (importing every test module), and each module's import share. The first run
@@ -29,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import gc
 import json
 import os
 import subprocess
@@ -53,6 +58,18 @@ _depth: dict[str, int] = defaultdict(int)  # re-entrancy: a flight builds a Simu
 _tests: list[dict[str, Any]] = []
 _modules: dict[str, float] = {}
 _calls: dict[str, int] = defaultdict(int)  # per mechanism, over the whole run
+_collector = {"s": 0.0, "full_s": 0.0, "runs": 0, "started": 0.0}  # gc.callbacks' tally
+
+
+def _time_the_collector(phase: str, info: dict[str, int]) -> None:
+    if phase == "start":
+        _collector["started"] = time.perf_counter()
+        return
+    spent_s = time.perf_counter() - _collector["started"]
+    _collector["s"] += spent_s
+    _collector["runs"] += 1
+    if info["generation"] == 2:
+        _collector["full_s"] += spent_s
 
 
 def _timed(kind: str, fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -109,6 +126,7 @@ def _instrument() -> None:
 def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get(RESULTS_ENV):
         _instrument()
+        gc.callbacks.append(_time_the_collector)
 
 
 @pytest.hookimpl(wrapper=True)
@@ -138,7 +156,7 @@ def pytest_runtest_logreport(report: pytest.TestReport) -> None:
 def pytest_unconfigure(config: pytest.Config) -> None:
     out = os.environ.get(RESULTS_ENV)
     if out:
-        data = {"tests": _tests, "modules": _modules, "calls": _calls}
+        data = {"tests": _tests, "modules": _modules, "calls": _calls, "collector": _collector}
         Path(out).write_text(json.dumps(data), encoding="utf-8")
 
 
@@ -176,11 +194,15 @@ def run(extra: list[str]) -> list[str]:
             raise SystemExit(f"bench.suite: the suite failed (exit {done.returncode})")
         data = json.loads(out.read_text(encoding="utf-8"))
         t0 = time.perf_counter()
-        subprocess.run([*PYTEST, "--collect-only", *extra], cwd=root, capture_output=True)
+        listed = subprocess.run(
+            [*PYTEST, "--collect-only", *extra], cwd=root, capture_output=True, text=True
+        )
         collect_s = time.perf_counter() - t0
+        # "561/788 tests collected (227 deselected) in 3.1s": the quick subset of the whole
+        collected = listed.stdout.strip().splitlines()[-1].split(" in ")[0]
         load_after = _load()
 
-    tests, calls = data["tests"], data["calls"]
+    tests, calls, collector = data["tests"], data["calls"], data["collector"]
     by_kind: dict[str, list[float]] = defaultdict(list)
     setup_s = 0.0
     for t in tests:
@@ -193,7 +215,8 @@ def run(extra: list[str]) -> list[str]:
     lines = [
         f'pytest -m "not slow", one process ({len(tests)} tests): {wall_s:.1f} s wall '
         f"(target <= {TARGET_S:.0f} s); load average before {load_before}, after {load_after}",
-        f"  collection alone (a second child, --collect-only): {collect_s:.1f} s",
+        f"  collection alone (a second child, --collect-only): {collect_s:.1f} s ({collected};"
+        " the deselected carry the slow marker)",
         f"  tests' own time: {tests_s:.1f} s, of which fixtures' setup {setup_s:.1f} s",
         "",
         "each test's call charged to the mechanism that took over half of it:",
@@ -209,6 +232,8 @@ def run(extra: list[str]) -> list[str]:
         "time inside each mechanism, over all tests and phases (setup included):",
         *(f"  {k:<12} {inside[k]:>6.1f} s" for k in KINDS),
         f"  ({launches} tests start a child process with subprocess)",
+        f"  the garbage collector, over the whole run: {collector['s']:.1f} s in"
+        f" {collector['runs']} collections, {collector['full_s']:.1f} s of it in full ones",
         f"  envelope checks outside flights: {calls.get('envelope asked', 0)} asked,"
         f" {calls.get('envelope', 0)} run (a repeat is answered by tests/conftest.py's cache)",
         "",
