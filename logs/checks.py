@@ -73,6 +73,10 @@ GROUND_ALT_M = 0.0
 STALL_FRACTION = 0.5
 UPSET_ROLL_MARGIN_DEG = 30.0  # past the autopilot bank limit: no autopilot flies that
 UPSET_PITCH_DEG = 30.0
+# a logged x_m, y_m or alt_m beyond this (m) is not a place: a quarter of the way round the
+# Earth from the origin, where the local frame (transverse Mercator) has long stopped meaning
+# anything, or as high; the checker takes it as a diverged state
+POSITION_LIMIT_M = 1.0e7
 DROP_EPS_MB = 1e-9  # float noise in a cumulative counter is not lost video
 # SPEC.md "Check report": the goal is reached when a sample comes within
 # max(GOAL_RADIUS_S * airspeed_mps, GOAL_RADIUS_MIN_M) of it (fitl's flight loop ends on the
@@ -219,9 +223,13 @@ class Track:
 
     @cached_property
     def points(self) -> NDArray[np.object_]:
-        """The positions as shapely points (made once: shapely.points is the costly part)."""
-        with np.errstate(invalid="ignore"):
-            return shapely.points(self.x_m, self.y_m)
+        """The positions as shapely points (made once: shapely.points is the costly part);
+        None where the position is not known, which shapely's functions take as missing (a
+        NaN point makes GEOS raise in some of them)."""
+        known = np.isfinite(self.x_m) & np.isfinite(self.y_m)
+        out = np.full(len(self.x_m), None, dtype=object)
+        out[known] = shapely.points(self.x_m[known], self.y_m[known])
+        return out
 
     def separation_m(self, scenario: Scenario) -> Floats:
         """:func:`separation_m` of the track, computed once per infrastructure line."""
@@ -257,9 +265,9 @@ class Track:
         state = log.table(STATE.name)
         return Track(
             t_s=_floats(state["t_s"]),
-            x_m=_floats(state["x_m"]),
-            y_m=_floats(state["y_m"]),
-            alt_m=_floats(state["alt_m"]),
+            x_m=plausible_m(state["x_m"]),
+            y_m=plausible_m(state["y_m"]),
+            alt_m=plausible_m(state["alt_m"]),
             state=state,
         )
 
@@ -272,6 +280,15 @@ class Track:
 
 def _floats(values: Any) -> Floats:
     return np.asarray(values, dtype=float)
+
+
+def plausible_m(values: Any) -> Floats:
+    """A logged coordinate (m), NaN where it is not finite or farther than
+    :data:`POSITION_LIMIT_M` from the origin: no aircraft is there, the simulation (or the
+    writer) diverged, and geometry on such a number overflows."""
+    v = _floats(values)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.abs(v) <= POSITION_LIMIT_M, v, np.nan)
 
 
 def separation_m(scenario: Scenario, x_m: Floats, y_m: Floats) -> Floats:

@@ -18,6 +18,9 @@ Floats = NDArray[np.float64]
 Bools = NDArray[np.bool_]
 
 GAP_PERIODS = 2.0  # SPEC.md: a gap is longer than two log periods
+# log times are integer nanoseconds, read as float seconds: 45.1 - 44.9 s is 0.2000000000000028 s.
+# A microsecond is far above that rounding (~1e-12 s in a day-long log) and far below a period
+TIME_TOL_S = 1e-6
 MERGE_PERIODS = 10.0  # gaps closer than this many log periods are one stretch
 SNR_TOL_DB = 0.1  # SPEC.md: the logged SNR agrees with the link budget to 0.1 dB ...
 BUFFER_TOL_MB = 1.0  # ... and the logged buffer with the recomputed one to 1 MB
@@ -36,11 +39,12 @@ class Gap:
 
 def gaps(times_s: Floats, span: tuple[float, float], period_s: float) -> list[Gap]:
     """The stretches of ``span`` (s) where the sorted message times ``times_s`` leave more than
-    ``GAP_PERIODS * period_s`` without a message, the span's ends included."""
+    ``GAP_PERIODS * period_s`` (within :data:`TIME_TOL_S`) without a message, the span's ends
+    included."""
     t0, t1 = span
     edges = np.concatenate([[t0], np.asarray(times_s, dtype=float), [t1]])
     dt = np.diff(edges)
-    hit = np.flatnonzero(dt > GAP_PERIODS * period_s)
+    hit = np.flatnonzero(dt > GAP_PERIODS * period_s + TIME_TOL_S)
     out: list[Gap] = []
     for i in hit.tolist():
         a, b, d = float(edges[i]), float(edges[i + 1]), float(dt[i])

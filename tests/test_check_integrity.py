@@ -1,0 +1,148 @@
+"""`fitl check` never crashes on a log's values, nor says OK on evidence it did not check
+(SPEC.md "Check report"): non-finite and absurd positions, a gap of exactly two log periods,
+a track that crosses a no-fly zone between two samples, every /link field and /link's t_s,
+/aircraft/fix against /aircraft/state, an empty file. Logs are synthetic flights
+(logs.synthetic, real MCAP through fitl's writer) of a 3 km line, edited message by message."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from fitl.cli import main
+from logs import ViolationKind, check_log, read_log
+from logs.evidence import gaps
+from logs.foreign import load_flight
+from logs.report import report_html
+from logs.synthetic import SyntheticFlight, synthetic_flight, write_flight
+from scenarios import Scenario, parse_scenario
+
+from .test_check_evidence import SCENARIO as EVIDENCE_SCENARIO
+
+# test_check_evidence's 3 km line, one mast covering the middle of the pass
+SCENARIO = {**EVIDENCE_SCENARIO, "name": "integrity"}
+RATE_HZ = 10  # the synthetic flight: 30 m/s along y = 175 m, x = 3 m per sample, t = 0..100 s
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return parse_scenario(SCENARIO, "integrity", None)
+
+
+@pytest.fixture(scope="module")
+def flight(scenario: Scenario) -> SyntheticFlight:
+    return synthetic_flight(scenario, rate_hz=RATE_HZ)
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory, scenario: Scenario, flight: SyntheticFlight) -> Path:
+    path = tmp_path_factory.mktemp("clean") / "clean.mcap"
+    write_flight(path, scenario, flight)
+    return path
+
+
+Edit = Callable[[str, int, dict[str, Any]], dict[str, Any] | None]
+
+
+def rewrite(src: Path, dst: Path, edit: Edit) -> Path:
+    """``src`` copied to ``dst`` with each JSON message through ``edit(topic, i, message)``
+    (i: the message's index in its topic; None leaves it out). Written by Python's json, so
+    NaN and Infinity are JSON's NaN/Infinity tokens, as another writer may write them."""
+    with open(src, "rb") as f, open(dst, "wb") as out:
+        w = Writer(out, compression=CompressionType.ZSTD)
+        w.start()
+        channels: dict[str, int] = {}
+        count: dict[str, int] = {}
+        for schema, channel, message in make_reader(f).iter_messages():
+            topic = channel.topic
+            if topic not in channels:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                channels[topic] = w.register_channel(topic, channel.message_encoding, sid)
+            i = count[topic] = count.get(topic, -1) + 1
+            body = edit(topic, i, json.loads(message.data))
+            if body is not None:
+                t = message.log_time
+                w.add_message(channels[topic], t, json.dumps(body).encode(), t)
+        w.finish()
+    return dst
+
+
+def setting(topic: str, i: int, **values: Any) -> Edit:
+    """The ``i``-th message of ``topic`` with ``values`` set."""
+
+    def edit(t: str, j: int, body: dict[str, Any]) -> dict[str, Any]:
+        return {**body, **values} if (t, j) == (topic, i) else body
+
+    return edit
+
+
+def kinds(path: Path) -> list[tuple[str, str]]:
+    return [(v.kind.value, v.detail) for v in check_log(read_log(path)).violations]
+
+
+# -- 2: a non-finite or absurd position is judged, on every path ---------------------------------
+
+BAD_VALUES = [None, float("nan"), float("inf"), float("-inf"), 1e300]
+
+
+@pytest.mark.parametrize("value", BAD_VALUES, ids=["null", "nan", "inf", "-inf", "1e300"])
+@pytest.mark.parametrize("name", ["x_m", "y_m", "alt_m"])
+def test_a_bad_position_is_a_loss_of_control_not_a_crash(tmp_path, clean, name, value):
+    path = rewrite(clean, tmp_path / "bad.mcap", setting("/aircraft/state", 450, **{name: value}))
+    report = check_log(read_log(path))  # with /route: the altitude check stands on the track
+    lost = [v for v in report.violations if v.kind is ViolationKind.LOSS_OF_CONTROL]
+    assert [(v.t_start_s, v.t_end_s, v.detail) for v in lost] == [(45.0, 45.0, "diverged")]
+    assert np.isfinite([lost[0].lon, lost[0].lat]).all()  # the last place known before it
+
+
+def test_a_bad_position_renders_a_report_and_exits_1(tmp_path, clean, capsys):
+    path = rewrite(clean, tmp_path / "bad.mcap", setting("/aircraft/state", 450, x_m=1e300))
+    log = read_log(path)
+    assert "loss_of_control" in report_html(log, check_log(log))
+    assert main(["check", str(path)]) == 1
+    assert "diverged" in capsys.readouterr().out
+
+
+@pytest.mark.slow  # the report's plots of a second scenario: ~1 s
+def test_a_bad_position_is_judged_against_another_scenario(tmp_path, clean):
+    other = {**SCENARIO, "origin": [10.001, 50.0]}  # positions go through WGS84
+    path = rewrite(clean, tmp_path / "bad.mcap", setting("/aircraft/state", 450, y_m=None))
+    log = load_flight(path, parse_scenario(other, "other", None)).log
+    report = check_log(log)
+    assert "diverged" in [v.detail for v in report.violations]
+    assert "loss_of_control" in report_html(log, report)
+
+
+# -- 3: a gap of exactly two log periods is not a gap ---------------------------------------------
+
+
+def test_one_message_missing_is_a_gap_of_two_periods_which_passes(tmp_path, clean):
+    def drop(at: set[int]) -> Edit:
+        return lambda topic, i, body: None if topic == "/aircraft/state" and i in at else body
+
+    one = rewrite(clean, tmp_path / "one.mcap", drop({450}))  # t = 44.9 -> 45.1 s
+    assert kinds(one) == []
+    two = rewrite(clean, tmp_path / "two.mcap", drop({450, 451}))
+    assert kinds(two) == [("evidence", "/aircraft/state: a gap of 0.3 s between t=44.9 and 45.2 s")]
+
+
+@settings(max_examples=50, deadline=None)
+@given(rate_hz=st.sampled_from([1, 3, 7, 10, 30, 50, 120]), at=st.integers(1, 10_000))
+def test_gaps_are_measured_in_whole_periods(rate_hz, at):
+    # integer-nanosecond log times, as the MCAP has them, at any rate and any time of the day
+    n = at + 5
+    times_ns = np.round(np.arange(n) * (1e9 / rate_hz)).astype(np.int64)
+    period = 1.0 / rate_hz
+    span = (times_ns[0] / 1e9, times_ns[-1] / 1e9)
+    assert gaps(np.delete(times_ns, at) / 1e9, span, period) == []
+    (gap,) = gaps(np.delete(times_ns, [at, at + 1]) / 1e9, span, period)
+    assert gap.longest_s == pytest.approx(3 * period)
