@@ -56,7 +56,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from scenarios import Scenario
+from scenarios import NoFlyZone, Scenario
 from scenarios.buffer import integrate
 from scenarios.frame import local_to_lonlat, lonlat_to_local
 from scenarios.link import link_at
@@ -78,6 +78,7 @@ UPSET_PITCH_DEG = 30.0
 # anything, or as high; the checker takes it as a diverged state
 POSITION_LIMIT_M = 1.0e7
 DROP_EPS_MB = 1e-9  # float noise in a cumulative counter is not lost video
+CROSSING_POINTS = 65  # where the depth of a track segment through a no-fly zone is measured
 # SPEC.md "Check report": the goal is reached when a sample comes within
 # max(GOAL_RADIUS_S * airspeed_mps, GOAL_RADIUS_MIN_M) of it (fitl's flight loop ends on the
 # sample that passes the goal, metres from it)
@@ -350,16 +351,68 @@ def check_dof(track: Track, scenario: Scenario) -> list[Violation]:
 
 
 def check_no_fly(track: Track, scenario: Scenario) -> list[Violation]:
-    """Samples inside (or on the edge of) a no-fly zone; worst = deepest penetration, m."""
+    """Samples inside (or on the edge of) a no-fly zone, and the straight segments between two
+    consecutive samples outside it that enter it (a narrow zone flown through between two
+    fixes); worst = deepest penetration, m."""
     points = track.points
+    known = np.isfinite(track.x_m) & np.isfinite(track.y_m)
+    segments = np.flatnonzero(known[:-1] & known[1:])  # from sample i to i + 1
     out = []
     for zone in scenario.no_fly:
-        inside = shapely.intersects(zone.polygon, points) & np.isfinite(track.x_m)
-        if not inside.any():
-            continue
-        depth = np.where(inside, shapely.distance(zone.polygon.boundary, points), np.nan)
-        out += _violations(
-            ViolationKind.NO_FLY, track, scenario, inside, depth, np.nanargmax, 0.0, zone.name
+        inside = shapely.intersects(zone.polygon, points)  # a None point: False
+        if inside.any():
+            depth = np.where(inside, shapely.distance(zone.polygon.boundary, points), np.nan)
+            out += _violations(
+                ViolationKind.NO_FLY, track, scenario, inside, depth, np.nanargmax, 0.0, zone.name
+            )
+        out += _crossings(
+            track, scenario, zone, segments[~inside[segments] & ~inside[segments + 1]]
+        )
+    return out
+
+
+def _crossings(
+    track: Track, scenario: Scenario, zone: NoFlyZone, segments: NDArray[np.int64]
+) -> list[Violation]:
+    """The ``segments`` (their first samples' indices; both ends outside ``zone``) that enter
+    ``zone``: one violation per run of consecutive ones, from the sample before to the sample
+    after, at the deepest point of the track inside the zone (measured at
+    :data:`CROSSING_POINTS` points along each part inside)."""
+    x0, y0 = track.x_m[segments], track.y_m[segments]
+    x1, y1 = track.x_m[segments + 1], track.y_m[segments + 1]
+    # boxes first: only a segment whose bounding box meets the zone's is made a line
+    xmin, ymin, xmax, ymax = zone.polygon.bounds
+    near = (np.minimum(x0, x1) <= xmax) & (np.maximum(x0, x1) >= xmin)
+    near &= (np.minimum(y0, y1) <= ymax) & (np.maximum(y0, y1) >= ymin)
+    if not near.any():
+        return []
+    ends = np.stack([np.column_stack([x0, y0]), np.column_stack([x1, y1])], axis=1)[near]
+    lines = shapely.linestrings(ends)
+    entered = shapely.intersects(zone.polygon, lines)
+    if not entered.any():
+        return []
+    first = segments[near][entered]
+    pieces = shapely.intersection(zone.polygon, lines[entered])  # lines or, touching, points
+    length = shapely.length(pieces)
+    step = np.where(length > 0.0, length / (CROSSING_POINTS - 1), 1.0)  # 0: a touch, a point
+    coords, which = shapely.get_coordinates(shapely.segmentize(pieces, step), return_index=True)
+    depth = shapely.distance(zone.polygon.boundary, shapely.points(coords))
+    out = []
+    for a, b in runs(np.isin(np.arange(first[0], first[-1] + 1), first)):
+        in_run = (first[which] >= first[0] + a) & (first[which] <= first[0] + b)
+        k = int(np.flatnonzero(in_run)[np.argmax(depth[in_run])])
+        lon, lat = local_to_lonlat(coords[k, 0], coords[k, 1], scenario.origin)
+        out.append(
+            Violation(
+                ViolationKind.NO_FLY,
+                float(track.t_s[first[0] + a]),
+                float(track.t_s[first[0] + b + 1]),
+                float(depth[k]),
+                0.0,
+                float(lon),
+                float(lat),
+                f"{zone.name}, crossed between two samples",
+            )
         )
     return out
 

@@ -20,11 +20,14 @@ from mcap.writer import CompressionType, Writer
 
 from fitl.cli import main
 from logs import ViolationKind, check_log, read_log
+from logs.checks import Track, check_no_fly
+from logs.columns import Columns
 from logs.evidence import gaps
 from logs.foreign import load_flight
 from logs.report import report_html
 from logs.synthetic import SyntheticFlight, synthetic_flight, write_flight
 from scenarios import Scenario, parse_scenario
+from scenarios.frame import local_to_lonlat
 
 from .test_check_evidence import SCENARIO as EVIDENCE_SCENARIO
 
@@ -146,3 +149,65 @@ def test_gaps_are_measured_in_whole_periods(rate_hz, at):
     assert gaps(np.delete(times_ns, at) / 1e9, span, period) == []
     (gap,) = gaps(np.delete(times_ns, [at, at + 1]) / 1e9, span, period)
     assert gap.longest_s == pytest.approx(3 * period)
+
+
+# -- 7: a no-fly zone crossed between two samples -------------------------------------------------
+
+
+def strip(x_from_m: float, x_to_m: float) -> dict[str, Any]:
+    """A no-fly strip across the flight's y = 175 m, from x_from_m to x_to_m."""
+    ring = [[x_from_m, 100], [x_to_m, 100], [x_to_m, 250], [x_from_m, 250]]
+    return {"name": "strip", "polygon": ring}
+
+
+def track_of(flight: SyntheticFlight) -> Track:
+    fields = {"t_s": flight.t_s, "x_m": flight.x_m, "y_m": flight.y_m, "alt_m": flight.alt_m}
+    return Track(flight.t_s, flight.x_m, flight.y_m, flight.alt_m, Columns(flight.t_s, fields))
+
+
+@pytest.mark.parametrize(
+    ("rate_hz", "zone", "t_s", "worst_m"),
+    [
+        (10, (1501.0, 1502.5), (50.0, 50.1), 0.75),  # samples at x = 1500 and 1503 m
+        (1, (1505.0, 1513.0), (50.0, 51.0), 4.0),  # 1 Hz, as a GPS log: x = 1500 and 1530 m
+    ],
+)
+def test_a_zone_crossed_between_two_samples_is_a_violation(tmp_path, rate_hz, zone, t_s, worst_m):
+    s = parse_scenario({**SCENARIO, "no_fly": [strip(*zone)]}, "strip", None)
+    path = tmp_path / "strip.mcap"
+    write_flight(path, s, synthetic_flight(s, rate_hz=rate_hz))
+    report = check_log(read_log(path))
+    (v,) = report.violations
+    assert (v.kind, v.detail) == (ViolationKind.NO_FLY, "strip, crossed between two samples")
+    assert (v.t_start_s, v.t_end_s, v.limit) == (*t_s, 0.0)
+    assert v.worst == pytest.approx(worst_m, abs=0.01)  # the middle of the strip, ...
+    lon, lat = local_to_lonlat(sum(zone) / 2, 175.0, s.origin)  # ... placed there
+    assert (v.lon, v.lat) == (pytest.approx(float(lon)), pytest.approx(float(lat)))
+    assert main(["check", str(path)]) == 1
+
+
+def test_a_zone_with_samples_inside_keeps_its_one_violation(scenario, flight):
+    # the segments into and out of the zone enter it too: they add nothing to the samples' run
+    s = parse_scenario({**SCENARIO, "no_fly": [strip(1490.0, 1520.0)]}, "strip", None)
+    (v,) = check_no_fly(track_of(synthetic_flight(s)), s)
+    assert (v.t_start_s, v.t_end_s, v.detail) == (49.7, 50.6, "strip")  # x = 1491 .. 1518 m
+    assert v.worst == pytest.approx(14.0)  # at x = 1506 m
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    x_from_m=st.floats(300.0, 2700.0),
+    width_m=st.floats(0.01, 40.0),
+    rate_hz=st.sampled_from([0.5, 1.0, 2.0, 10.0]),
+)
+def test_a_track_through_a_zone_is_caught_at_any_log_rate(scenario, x_from_m, width_m, rate_hz):
+    s = parse_scenario({**SCENARIO, "no_fly": [strip(x_from_m, x_from_m + width_m)]}, "strip", None)
+    found = check_no_fly(track_of(synthetic_flight(s, rate_hz=rate_hz)), s)
+    assert len(found) == 1  # inside at samples, or crossed between two: once
+    (v,) = found
+    if v.detail == "strip":  # samples inside: their depth, as before
+        assert 0.0 <= v.worst <= width_m / 2 + 1e-6
+        assert x_from_m / 30.0 - 1e-9 <= v.t_start_s <= v.t_end_s <= (x_from_m + width_m) / 30.0
+    else:  # crossed: the strip's half width is the deepest point of the segment
+        assert v.worst == pytest.approx(width_m / 2, abs=width_m / 64 + 1e-6)
+        assert v.t_start_s < (x_from_m + width_m / 2) / 30.0 < v.t_end_s
