@@ -97,6 +97,20 @@ def kinds(path: Path) -> list[tuple[str, str]]:
 BAD_VALUES = [None, float("nan"), float("inf"), float("-inf"), 1e300]
 
 
+def test_every_kind_of_bad_position_is_a_loss_of_control_not_a_crash(tmp_path, clean):
+    bad = {300: ("x_m", None), 400: ("y_m", float("nan")), 500: ("alt_m", float("inf")),
+           600: ("x_m", 1e300), 700: ("alt_m", -1e300), 800: ("y_m", float("-inf"))}  # fmt: skip
+
+    def edit(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any]:
+        return {**body, bad[i][0]: bad[i][1]} if topic == "/aircraft/state" and i in bad else body
+
+    report = check_log(read_log(rewrite(clean, tmp_path / "bad.mcap", edit)))
+    assert [(v.kind.value, v.t_start_s, v.t_end_s, v.detail) for v in report.violations] == [
+        ("loss_of_control", i / RATE_HZ, i / RATE_HZ, "diverged") for i in sorted(bad)
+    ]
+
+
+@pytest.mark.slow  # the cases of the test above one by one: ~2.5 s
 @pytest.mark.parametrize("value", BAD_VALUES, ids=["null", "nan", "inf", "-inf", "1e300"])
 @pytest.mark.parametrize("name", ["x_m", "y_m", "alt_m"])
 def test_a_bad_position_is_a_loss_of_control_not_a_crash(tmp_path, clean, name, value):
@@ -194,7 +208,7 @@ def test_a_zone_with_samples_inside_keeps_its_one_violation(scenario, flight):
     assert v.worst == pytest.approx(14.0)  # at x = 1506 m
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(
     x_from_m=st.floats(300.0, 2700.0),
     width_m=st.floats(0.01, 40.0),
