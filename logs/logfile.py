@@ -7,6 +7,8 @@ foreign-log adapter open their files through it, so the messages are the same.
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 from typing import BinaryIO
 
@@ -20,6 +22,11 @@ def open_mcap(path: str | Path, label: str | None = None) -> BinaryIO:
     (``label`` defaults to the path) if it is missing, unreadable or not MCAP."""
     label = str(path) if label is None else label
     try:
+        # before it is opened: opening a FIFO waits for a writer, and the reader seeks
+        if not stat.S_ISREG(os.stat(path).st_mode) and not os.path.isdir(path):
+            raise LogError(
+                f"{label}: is not a regular file (a pipe or a device): give the log's own path"
+            )
         stream = open(path, "rb")  # noqa: SIM115 (the caller closes it)
     except FileNotFoundError:
         raise LogError(f"{label}: file not found") from None
