@@ -28,6 +28,7 @@ from logs import checks as loc_check
 from planner.route_io import with_altitudes
 from scenarios.errors import ScenarioError
 from scenarios.frame import local_to_lonlat
+from scenarios.link import height_range_problem
 from scenarios.model import Scenario
 
 from .autopilot import Autopilot, AutopilotGains, NavState, Trim
@@ -364,6 +365,9 @@ def fly(
         wp = check_waypoints(with_altitudes(waypoints_m, scenario.mission.altitude_m))
     except ValueError as e:
         raise FlightError(f"route: {e}") from None
+    out_of_range = height_range_problem(scenario.radio, wp[:, 2], "waypoint")
+    if out_of_range:  # the link budget along it would be a formula outside its validity
+        raise FlightError(f"route: {out_of_range}, which the scenario's radio uses")
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
     # before the envelope check, which would blame the aircraft
     no_headway = headway_problem(flown.mission.airspeed_mps, flown.sim.wind_mps)

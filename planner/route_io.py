@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from scenarios.frame import local_to_lonlat, lonlat_to_local
 from scenarios.limits import MAX_ROUTE_BYTES, MAX_ROUTE_WAYPOINTS, read_bounded
+from scenarios.link import height_range_problem
 from scenarios.model import MAX_ALTITUDE_M, Scenario
 
 from .errors import PlannerError, RouteError
@@ -151,11 +152,22 @@ def load_route(
         except RecursionError:
             raise RouteError(f"{path}: nested too deeply to be a route file") from None
         if not is_plan_document(doc):
-            return LoadedRoute(_geojson_waypoints(doc, path, scenario), RouteFormat.GEOJSON)
+            waypoints = _geojson_waypoints(doc, path, scenario)
+            _check_radio_heights(waypoints, scenario, path)
+            return LoadedRoute(waypoints, RouteFormat.GEOJSON)
         mission, kind = read_plan(doc, str(path)), RouteFormat.QGC_PLAN
     flown = mission_route(mission, scenario, skip_unsupported=skip_unsupported)
     _check_waypoint_count(len(flown.waypoints_m), path)
+    _check_radio_heights(flown.waypoints_m, scenario, path)
     return LoadedRoute(flown.waypoints_m, kind, flown.notes, flown.airspeed_mps)
+
+
+def _check_radio_heights(waypoints_m: NDArray[np.float64], scenario: Scenario, path: Path) -> None:
+    """A route the scenario's radio model cannot be evaluated along is bad input, as a mission
+    altitude outside its range is (SPEC.md "Link budget")."""
+    problem = height_range_problem(scenario.radio, waypoints_m[:, 2], "waypoint")
+    if problem:
+        raise RouteError(f"{path}: {problem}, which the scenario's radio uses")
 
 
 def _check_waypoint_count(n: int, path: Path) -> None:

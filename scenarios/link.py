@@ -28,6 +28,7 @@ FSPL_CONSTANT_DB = -27.55  # 20 log10(4 pi / c) with d in metres and f in MHz (I
 MIN_DISTANCE_M = 1.0  # the reference distance d0 of log-distance; the far-field models need d >= d0
 MIN_RMA_HEIGHT_M = 1.0  # keeps log10(h) finite if the aircraft sinks to the ground in flight
 NO_STATION = -1
+RMA_AV_HEIGHT_RANGE_M = (10.0, 300.0)  # TR 36.777 Annex B RMa-AV: 10 m < h <= 300 m
 
 # Points are processed in blocks so the temporaries of a planner-sized grid stay in cache.
 _BLOCK_POINTS = 1 << 16
@@ -61,6 +62,25 @@ def loss_law(radio: Radio, height_m: ArrayLike) -> tuple[float | FloatArray, flo
     h = np.maximum(height_m, MIN_RMA_HEIGHT_M)
     slope = np.maximum(23.9 - 1.8 * np.log10(h), 20.0)
     return slope, 20.0 * math.log10(40.0 * math.pi * (radio.frequency_mhz / 1000.0) / 3.0)
+
+
+def height_range_problem(radio: Radio, heights_m: ArrayLike, what: str = "point") -> str:
+    """Why aircraft heights (metres; above mean sea level, as there is no terrain yet) fall
+    outside ``radio.model``'s range, naming the first such one (``"point 3 at 350 m is ..."``,
+    ``what`` for "point"), or "" where the model takes any height. Only 3gpp-rma-av has a
+    range (:data:`RMA_AV_HEIGHT_RANGE_M`; SPEC.md "Link budget": outside it, bad input)."""
+    if radio.model is not RadioModel.RMA_AV:
+        return ""
+    lo, hi = RMA_AV_HEIGHT_RANGE_M
+    h = np.asarray(heights_m, dtype=float).reshape(-1)
+    outside = np.flatnonzero(~((h > lo) & (h <= hi)))
+    if outside.size == 0:
+        return ""
+    i = int(outside[0])
+    return (
+        f"{what} {i} at {h[i]:g} m is outside the 3gpp-rma-av model's range"
+        f" ({lo:g} < h <= {hi:g} m)"
+    )
 
 
 def noise_floor_dbm(bandwidth_hz: float, noise_figure_db: float) -> float:

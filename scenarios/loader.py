@@ -41,6 +41,7 @@ from .limits import (
     planning_grid_bytes,
     read_bounded,
 )
+from .link import RMA_AV_HEIGHT_RANGE_M, height_range_problem
 from .model import (
     Aircraft,
     BaseStation,
@@ -51,7 +52,6 @@ from .model import (
     NoFlyZone,
     PlannerSettings,
     Radio,
-    RadioModel,
     Scenario,
     SimSettings,
     Storage,
@@ -65,7 +65,6 @@ TOP_LEVEL_KEYS = frozenset(
 MAX_NUMBER = 1e9  # the magnitude of any real number in a scenario (the Earth is 4e7 m around)
 MAX_INTEGER = 2**63 - 1  # TOML's integers are 64-bit; tomllib reads any length
 LONLAT_DECIMALS = 10  # how scenario_to_dict writes degrees
-RMA_AV_HEIGHT_RANGE_M = (10.0, 300.0)  # TR 36.777 Annex B RMa-AV: 10 m < h <= 300 m
 
 
 class _Source:
@@ -672,14 +671,13 @@ def _check_cross_section(s: Scenario, src: _Source) -> None:
             f"{s.planner.cell_m:g} m cells cannot resolve a corridor {band_m:g} m wide "
             f"(dof_m - row_m); use at most {band_m / 2:g} m",
         )
-    if s.radio.model is RadioModel.RMA_AV:
+    if height_range_problem(s.radio, s.mission.altitude_m):
         lo, hi = RMA_AV_HEIGHT_RANGE_M
-        if not lo < s.mission.altitude_m <= hi:
-            raise src.error(
-                "mission.altitude_m",
-                f"{s.mission.altitude_m:g} m is outside the 3gpp-rma-av model's range "
-                f"({lo:g} < h <= {hi:g} m)",
-            )
+        raise src.error(
+            "mission.altitude_m",
+            f"{s.mission.altitude_m:g} m is outside the 3gpp-rma-av model's range "
+            f"({lo:g} < h <= {hi:g} m)",
+        )
 
 
 # -- files ---------------------------------------------------------------------------------------

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fitl.cli import main
+
+from .conftest import FLYABLE_TOML
 
 
 @pytest.mark.parametrize("command", ["check", "report"])
@@ -27,3 +31,48 @@ def test_a_log_that_is_a_pipe_fifo_or_device_is_refused_before_it_is_opened(
         os.close(read_end)
         os.close(write_end)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.mcap"]  # nothing written
+
+
+RMA_AV_TOML = FLYABLE_TOML + '\n[radio]\nmodel = "3gpp-rma-av"\n'
+
+
+def _route_file(path: Path, scenario, alt_m: list[float]) -> Path:
+    from scenarios.frame import local_to_lonlat
+
+    (x0, y0), (x1, y1) = scenario.mission.start, scenario.mission.goal
+    xs = np.linspace(x0, x1, len(alt_m))
+    ys = np.linspace(y0, y1, len(alt_m))
+    lon, lat = local_to_lonlat(xs, ys, scenario.origin)
+    coords = [[float(a), float(b), h] for a, b, h in zip(lon, lat, alt_m, strict=True)]
+    doc = {"type": "LineString", "coordinates": coords}
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    return path
+
+
+def test_a_route_above_the_radio_models_range_is_refused_as_its_mission_altitude_is(
+    write_scenario, tmp_path: Path, capsys
+) -> None:
+    # SPEC.md: 3gpp-rma-av holds for 10 < h <= 300 m, "else bad input"; the mission altitude
+    # was held to it, a route's own altitudes were flown with the formula outside its range
+    from flightsim import FlightError, fly
+    from planner.route_io import RouteError, load_route
+    from scenarios import load_scenario
+
+    path = write_scenario(RMA_AV_TOML)
+    scenario = load_scenario(path)
+    good = load_route(_route_file(tmp_path / "ok.geojson", scenario, [150.0, 300.0, 150.0]),
+                      scenario)  # fmt: skip
+    assert good.waypoints_m[:, 2].max() == 300.0  # the range's top is in it
+    high = _route_file(tmp_path / "high.geojson", scenario, [150.0, 350.0, 150.0])
+    with pytest.raises(RouteError, match=r"waypoint 1 at 350 m is outside the 3gpp-rma-av"):
+        load_route(high, scenario)
+    with pytest.raises(FlightError, match=r"waypoint 1 at 350 m is outside the 3gpp-rma-av"):
+        fly(scenario, good.waypoints_m + np.array([0.0, 0.0, 50.0]), tmp_path / "f.mcap")
+    out = tmp_path / "f.mcap"
+    assert main(["fly", str(path), "--route", str(high), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "high.geojson: waypoint 1 at 350 m" in err
+    assert not list(tmp_path.glob("f.mcap*"))  # refused before anything is written
+    # another radio model takes the same route
+    free = load_scenario(write_scenario(FLYABLE_TOML, name="free.toml"))
+    assert load_route(high, free).waypoints_m[1, 2] == 350.0
