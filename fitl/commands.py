@@ -80,8 +80,11 @@ def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
     import numpy as np
 
     from scenarios.coverage import corridor_coverage
+    from scenarios.frame import scale_error_at
+    from scenarios.loader import farthest_easting_m
 
     infra, mission, storage = scenario.infrastructure, scenario.mission, scenario.storage
+    reach_m = farthest_easting_m(scenario)
     about = f" — {scenario.description}" if scenario.description else ""
     start_goal_km = float(np.hypot(*np.subtract(mission.goal, mission.start))) / 1000
     no_fly_km2 = sum(z.polygon.area for z in scenario.no_fly) / 1e6
@@ -96,6 +99,9 @@ def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
         f"base stations   {len(scenario.base_stations)}, radio {scenario.radio.model.value}",
         f"storage         {storage.capacity_mb:g} MB at {storage.video_mbps:g} Mbit/s:"
         f" d_zero {scenario.d_zero_m / 1000:.2f} km",
+        f"local frame     centred at [{scenario.origin[0]:g}, {scenario.origin[1]:g}]; the"
+        f" scenario reaches {reach_m / 1000:.1f} km east or west of its meridian, where"
+        f" distances are stretched by {float(scale_error_at(reach_m)):.4%}",
         *corridor_coverage(scenario).summary_lines(),
     ]
 

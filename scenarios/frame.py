@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from pyproj import Proj, Transformer
 
 LonLat = tuple[float, float]
+EARTH_RADIUS_M = 6_371_008.8  # the IUGG mean radius (Moritz, "Geodetic Reference System 1980")
 
 
 def tmerc_proj_string(origin_lonlat: LonLat) -> str:
@@ -56,6 +57,19 @@ def meridian_convergence_deg(x_m: float, y_m: float, origin_lonlat: LonLat) -> f
     """
     lon, lat = local_to_lonlat(x_m, y_m, origin_lonlat)
     return float(_proj(origin_lonlat).get_factors(float(lon), float(lat)).meridian_convergence)
+
+
+def scale_error_at(x_m: ArrayLike) -> NDArray[np.float64]:
+    """How much the local frame stretches distances at easting ``x_m`` (metres from the origin's
+    meridian): its point scale factor less one (0 on the meridian, growing east and west of it;
+    the same in every direction, as the projection is conformal).
+
+    Spherical transverse Mercator, ``k = cosh(x / R)`` (Snyder, "Map Projections: A Working
+    Manual", USGS PP 1395, eqs. 8-2 and 8-7 combined: B = tanh(x / R), k = 1 / sqrt(1 - B^2)),
+    within a fraction of a percent of the ellipsoid's ``k - 1`` (PROJ's ``get_factors`` gives
+    that, but its first call costs 0.2 s, and every command reading a scenario would pay it).
+    """
+    return np.cosh(np.asarray(x_m, dtype=float) / EARTH_RADIUS_M) - 1.0
 
 
 def lonlat_to_local(

@@ -31,7 +31,12 @@ from shapely.validation import explain_validity
 
 from .aircraft_xml import AircraftFileError, aircraft_files
 from .errors import ScenarioError
-from .frame import geometry_local_to_lonlat, geometry_lonlat_to_local, lonlat_to_local
+from .frame import (
+    geometry_local_to_lonlat,
+    geometry_lonlat_to_local,
+    lonlat_to_local,
+    scale_error_at,
+)
 from .limits import (
     MAX_AIRCRAFT_XML_BYTES,
     MAX_GEOJSON_BYTES,
@@ -62,6 +67,10 @@ TOP_LEVEL_KEYS = frozenset(
     {"name", "description", "crs", "origin", "infrastructure", "mission", "aircraft",
      "no_fly", "base_station", "radio", "storage", "planner", "sim", "validation"}
 )  # fmt: skip
+# the local frame may stretch distances by at most this at the scenario's far edge: 1 % is a
+# corridor reaching ~900 km east or west of the origin's meridian; beyond it the origin is a
+# mistake (a swapped lon/lat, another site's), and ROW/DOF verdicts would shift with it
+MAX_FRAME_SCALE_ERROR = 0.01
 MAX_NUMBER = 1e9  # the magnitude of any real number in a scenario (the Earth is 4e7 m around)
 MAX_INTEGER = 2**63 - 1  # TOML's integers are 64-bit; tomllib reads any length
 LONLAT_DECIMALS = 10  # how scenario_to_dict writes degrees
@@ -639,7 +648,34 @@ def _origin(data: dict, crs: Crs, infra: dict, src: _Source) -> tuple[float, flo
     return lon, lat
 
 
+def farthest_easting_m(s: Scenario) -> float:
+    """How far east or west of the origin's meridian the scenario reaches, metres: its
+    corridor (the line's bounds padded by dof_m), base stations and no-fly zones."""
+    infra = s.infrastructure
+    min_x, _, max_x, _ = infra.line.bounds
+    reach = [abs(min_x - infra.dof_m), abs(max_x + infra.dof_m)]
+    reach += [abs(station.position[0]) for station in s.base_stations]
+    for zone in s.no_fly:
+        zone_min_x, _, zone_max_x, _ = zone.polygon.bounds
+        reach += [abs(zone_min_x), abs(zone_max_x)]
+    return max(reach)
+
+
+def _check_frame(s: Scenario, src: _Source) -> None:
+    reach_m = farthest_easting_m(s)
+    stretch = float(scale_error_at(reach_m))
+    if not stretch <= MAX_FRAME_SCALE_ERROR:
+        raise src.error(
+            "origin",
+            f"the local frame centred at {list(s.origin)} stretches distances by {stretch:.1%}"
+            f" where the scenario reaches, {reach_m / 1000:,.0f} km east or west of its meridian"
+            f" (at most {MAX_FRAME_SCALE_ERROR:.0%}: ROW and DOF distances would be off by as"
+            " much); put the origin on or near the corridor (the default is its first vertex)",
+        )
+
+
 def _check_cross_section(s: Scenario, src: _Source) -> None:
+    _check_frame(s, src)
     infra = s.infrastructure
     for key in ("start", "goal"):
         x, y = getattr(s.mission, key)

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 
 from fitl.cli import main
 
-from .conftest import FLYABLE_TOML
+from .conftest import BASE_TOML, FLYABLE_TOML
 
 
 @pytest.mark.parametrize("command", ["check", "report"])
@@ -76,3 +78,43 @@ def test_a_route_above_the_radio_models_range_is_refused_as_its_mission_altitude
     # another radio model takes the same route
     free = load_scenario(write_scenario(FLYABLE_TOML, name="free.toml"))
     assert load_route(high, free).waypoints_m[1, 2] == 350.0
+
+
+@given(
+    lat0=st.floats(-70, 70),
+    east_km=st.floats(-1000, 1000),
+    north_km=st.floats(-300, 300),
+)
+def test_the_frames_stretch_is_projs_scale_factor(
+    lat0: float, east_km: float, north_km: float
+) -> None:
+    from pyproj import Proj
+
+    from scenarios.frame import local_to_lonlat, scale_error_at, tmerc_proj_string
+
+    origin = (10.0, lat0)
+    lon, lat = local_to_lonlat(east_km * 1000, north_km * 1000, origin)
+    assume(abs(float(lat)) < 80)
+    factors = Proj(tmerc_proj_string(origin)).get_factors(float(lon), float(lat))
+    ellipsoid = factors.meridional_scale - 1.0
+    assert float(scale_error_at(east_km * 1000)) == pytest.approx(ellipsoid, rel=0.02, abs=1e-9)
+
+
+def test_an_origin_that_stretches_the_corridor_beyond_one_percent_is_refused(
+    write_scenario, capsys
+) -> None:
+    # the same corridor, its origin 2,000 km away: distances 5 % long, and a log checked
+    # against it failed (or passed) ROW where the near origin gave the other verdict
+    far = write_scenario(
+        BASE_TOML.replace('crs = "EPSG:4326"', 'crs = "EPSG:4326"\norigin = [40, 20]')
+    )
+    assert main(["validate", str(far)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ": origin: the local frame centred at [40.0, 20.0]" in err
+    assert "stretches distances by 5." in err
+    near = write_scenario(
+        BASE_TOML.replace('crs = "EPSG:4326"', 'crs = "EPSG:4326"\norigin = [11, 50]'), "near.toml"
+    )  # 70 km west of the origin's meridian: 0.006 %
+    assert main(["validate", str(near)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("local frame"))
+    assert "reaches 72." in line and "stretched by 0.006" in line
