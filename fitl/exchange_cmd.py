@@ -93,10 +93,19 @@ def cmd_export(args: argparse.Namespace) -> int:
     elif fmt is ExportFormat.KML:
         text = kml_text(flown, [(b, a, h) for a, b, h in lat_lon_alt])
     else:
+        xy = np.asarray(waypoints)[:, :2]
         doc = waypoints_to_geojson(
             flown,
             np.asarray(waypoints),
-            {"source": str(route), "airspeed_mps": flown.mission.airspeed_mps},
+            {
+                # SPEC.md's route properties: no search made this route, it was read
+                "algorithm": "imported",
+                "length_m": round(float(np.hypot(*np.diff(xy, axis=0).T).sum()), 3),
+                "plan_time_s": 0.0,
+                "expansions": 0,
+                "source": str(route),
+                "airspeed_mps": flown.mission.airspeed_mps,
+            },
         )
         text = json.dumps(doc, indent=2) + "\n"
     with atomic_output(out) as tmp:

@@ -118,3 +118,23 @@ def test_an_origin_that_stretches_the_corridor_beyond_one_percent_is_refused(
     assert main(["validate", str(near)]) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("local frame"))
     assert "reaches 72." in line and "stretched by 0.006" in line
+
+
+def test_a_route_exported_as_geojson_has_specs_route_properties(
+    write_scenario, tmp_path: Path, capsys
+) -> None:
+    # SPEC.md "Route file": its properties include scenario, algorithm, length_m,
+    # plan_time_s, expansions; an export from a ground station's file had none of the last four
+    from scenarios import load_scenario
+
+    path = write_scenario(FLYABLE_TOML)
+    scenario = load_scenario(path)
+    route = _route_file(tmp_path / "in.geojson", scenario, [150.0, 160.0, 150.0])
+    out = tmp_path / "out.geojson"
+    args = ["export", str(route), "--scenario", str(path), "--format", "geojson", "-o", str(out)]
+    assert main(args) == 0, capsys.readouterr().err
+    props = json.loads(out.read_text(encoding="utf-8"))["features"][0]["properties"]
+    assert {"scenario", "algorithm", "length_m", "plan_time_s", "expansions"} <= set(props)
+    assert props["algorithm"] == "imported" and props["expansions"] == 0
+    (x0, y0), (x1, y1) = scenario.mission.start, scenario.mission.goal
+    assert props["length_m"] == pytest.approx(np.hypot(x1 - x0, y1 - y0), abs=0.01)
