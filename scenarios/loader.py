@@ -628,6 +628,11 @@ def _origin(data: dict, crs: Crs, infra: dict, src: _Source) -> tuple[float, flo
     first_field = "line[0]"
     if isinstance(infra.get("line"), list) and infra["line"]:
         first = infra["line"][0]
+    elif "line" in infra:  # there, but not points: say so, not that it is missing
+        raise src.error(
+            "infrastructure.line",
+            f"must be a list of [lon, lat] points, got {_show(infra['line'])}",
+        )
     elif "file" in infra:
         first_field = "file"
         try:

@@ -138,3 +138,13 @@ def test_a_route_exported_as_geojson_has_specs_route_properties(
     assert props["algorithm"] == "imported" and props["expansions"] == 0
     (x0, y0), (x1, y1) = scenario.mission.start, scenario.mission.goal
     assert props["length_m"] == pytest.approx(np.hypot(x1 - x0, y1 - y0), abs=0.01)
+
+
+def test_a_line_of_the_wrong_type_is_named_as_such_not_as_missing(write_scenario) -> None:
+    from scenarios import ScenarioError, load_scenario
+
+    text = BASE_TOML.replace("line = [[10.0, 50.0], [10.05, 50.0]]", 'line = "abc"')
+    with pytest.raises(
+        ScenarioError, match=r"infrastructure\.line: must be a list of \[lon, lat\]"
+    ):
+        load_scenario(write_scenario(text))
