@@ -74,6 +74,9 @@ HOLD_ROUTE_M = 100_000.0  # the last leg of the hold (it never reaches its end)
 # the climbs and turns burn more than the level hold the endurance is measured in)
 FUEL_USE_FRACTION = 0.8
 FUEL_DRAIN_KGPS = 1e-6  # a tank draining slower than this is not feeding an engine
+# below this JSBSim rate a refusal says the rate may be the cause (the models are written for
+# 120 Hz, JSBSim's default; the c172x at 5 Hz rolled to 61 degrees in the hold)
+SOUND_RATE_HZ = 50.0
 
 
 @dataclass(frozen=True)
@@ -176,6 +179,24 @@ def envelope_and_simulator(
 ) -> tuple[Envelope, Simulator | None]:
     """:func:`check_envelope`, and the JSBSim model it loaded (None where it could not): the
     flight starts that one again rather than load the model twice."""
+    envelope, sim = _checked(scenario, aircraft_model, aircraft_dir, altitude_m)
+    rate_hz = scenario.sim.rate_hz
+    if not envelope.flyable and sim is not None and rate_hz < SOUND_RATE_HZ:
+        # the aircraft is blamed, but its model may only be integrated too coarsely
+        envelope = replace(
+            envelope,
+            reason=f"{envelope.reason} (at sim.rate_hz = {rate_hz:g} Hz: JSBSim's aircraft are"
+            f" integrated at {SOUND_RATE_HZ:g}-120 Hz, and may not fly below that)",
+        )
+    return envelope, sim
+
+
+def _checked(
+    scenario: Scenario,
+    aircraft_model: str | None,
+    aircraft_dir: Path | None,
+    altitude_m: float | None,
+) -> tuple[Envelope, Simulator | None]:
     model = aircraft_model or scenario.aircraft.model
     v = scenario.mission.airspeed_mps
     h = scenario.mission.altitude_m if altitude_m is None else altitude_m

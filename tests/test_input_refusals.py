@@ -148,3 +148,14 @@ def test_a_line_of_the_wrong_type_is_named_as_such_not_as_missing(write_scenario
         ScenarioError, match=r"infrastructure\.line: must be a list of \[lon, lat\]"
     ):
         load_scenario(write_scenario(text))
+
+
+def test_a_refusal_at_a_coarse_jsbsim_rate_says_the_rate_may_be_why(write_scenario) -> None:
+    from flightsim import check_envelope
+    from scenarios import load_scenario
+
+    coarse = load_scenario(write_scenario(FLYABLE_TOML + "\n[sim]\nrate_hz = 5\nlog_rate_hz = 5\n"))
+    envelope = check_envelope(coarse)
+    assert not envelope.flyable
+    assert envelope.reason.endswith("(at sim.rate_hz = 5 Hz: JSBSim's aircraft are integrated at"
+                                    " 50-120 Hz, and may not fly below that)")  # fmt: skip
