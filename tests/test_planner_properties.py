@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -222,6 +223,11 @@ def scenarios(draw):
     return parse_scenario(data, "prop.toml")
 
 
+# slow: usually under a second, but an unlucky draw costs 15-25 s (--hypothesis-seed=7: a
+# 1.2 km line whose storage constraint leaves no route, which constrained-theta proves only after
+# 130,000-180,000 expansions), and the dev profile draws new examples every run. The raster
+# worlds above hold the same properties in the quick subset.
+@pytest.mark.slow
 @settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
 def test_scenario_routes_pass_the_verifier(s) -> None:
