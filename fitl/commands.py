@@ -227,9 +227,14 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
     if not flight.exists():
         left = sorted(flight.parent.glob(f"{glob.escape(flight.name)}.*.tmp"))
         if left:  # a killed flight's log: it reads back up to its last finished chunk
+            empty = left[-1].stat().st_size == 0  # killed before its first chunk
             raise UsageError(
                 f"{flight}: not found; a flight that did not finish left {left[-1]}"
-                " (its finished chunks read back: check that file)"
+                + (
+                    ", which is empty: it logged nothing"
+                    if empty
+                    else " (its finished chunks read back: check that file)"
+                )
             )
     from logs.logfile import open_mcap
 

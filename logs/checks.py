@@ -11,7 +11,9 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
 - ``dof``: the largest separation (m); limit ``dof_m``.
 - ``no_fly``: the deepest penetration (m): the largest distance inside the zone's boundary;
   limit 0. A sample on the boundary is inside (a route must not touch a zone either).
-  One run per zone; ``detail`` names it.
+  One run per zone; ``detail`` names it. The straight track between two consecutive samples
+  outside a zone that enters it is a run too, from the one sample to the other (``detail``:
+  "ZONE, crossed between two samples"), worst at the deepest point of the segment.
 - ``storage_overflow``: megabytes of video dropped during the run, from the logged cumulative
   ``/link.dropped_mb`` (the checker trusts the logged link state and does not re-simulate the
   buffer); a sample is in violation when ``dropped_mb`` grew since the previous sample.
@@ -29,8 +31,11 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
 - ``evidence`` (:func:`check_evidence`): the log does not cover the flight. ``worst``/``limit``
   per cause: a gap, a topic with no messages or one: the longest stretch without a message
   (s) / two log periods; a ``t_s`` off its log time: the largest difference (s) / one period;
-  a logged ``/link`` that disagrees: the largest difference / 0.1 dB or 1 MB (null / that
-  bound where every sample of the run has a null on one side: no number to subtract); a
+  a logged ``/link`` that disagrees: the largest difference / 1 m (distance), 0.1 dB (path
+  loss, SNR), 1 % of the recomputed rate or 1 MB (null / that bound where every sample of the
+  run has a null on one side: no number to subtract; null / null for the station); an
+  ``/aircraft/fix`` off ``/aircraft/state``: the largest distance (m) / 1 m (null / null for a
+  fix that is not a place on Earth); a
   chunk that cannot be read at all: the seconds of log time it held / 0. Null / null where
   the file does not say what is lost: a file cut short (the rest of the flight is unknown), a
   failed data-section or summary CRC, a broken index or statistics record, a chunk read in
@@ -59,7 +64,7 @@ from numpy.typing import NDArray
 from scenarios import NoFlyZone, Scenario
 from scenarios.buffer import integrate
 from scenarios.frame import local_to_lonlat, lonlat_to_local
-from scenarios.link import link_at
+from scenarios.link import NO_STATION, LinkBudget, link_at, rate_mbps, station_name
 from scenarios.runs import runs
 
 from . import evidence
@@ -67,7 +72,7 @@ from .chainage import chainage_m, chainage_span_m, km_span_text
 from .columns import Columns
 from .plannedroute import planned_route
 from .reader import FlightLog
-from .schemas import EVENTS, LINK, STATE, EventLevel
+from .schemas import EVENTS, FIX, LINK, STATE, EventLevel
 
 GROUND_ALT_M = 0.0
 STALL_FRACTION = 0.5
@@ -201,6 +206,10 @@ METRIC_KEYS = (
 
 def _fmt(value: float | None) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:.1f}"
+
+
+def _degrees(value: float) -> str:
+    return f"{value:.6g}" if math.isfinite(value) else "null"
 
 
 def _json_number(value: float | None) -> float | None:
@@ -422,13 +431,16 @@ class LinkRecomputed:
     """The link budget and buffer at each track sample, recomputed from the track and the
     scenario with SPEC.md's formulas (``scenarios.link``, ``scenarios.buffer``): what the
     checker judges storage by. Where the position is unknown (a diverged state) there is no
-    link (rate 0, SNR NaN); ``known`` marks the samples before the first such one."""
+    link (rate 0, SNR NaN); ``known`` marks the samples before the first such one.
+    ``budget``: the whole link budget (station, distance, path loss), which the evidence check
+    holds the logged ``/link`` to; None when made without it."""
 
     snr_db: Floats
     rate_mbps: Floats
     buffer_mb: Floats
     dropped_mb: Floats
     known: Bools
+    budget: LinkBudget | None = None
 
 
 def recompute_link(track: Track, scenario: Scenario) -> LinkRecomputed:
@@ -446,7 +458,17 @@ def recompute_link(track: Track, scenario: Scenario) -> LinkRecomputed:
     # a log whose t_s steps back (an evidence finding) must not step the buffer backwards
     t = np.maximum.accumulate(np.nan_to_num(track.t_s, nan=0.0)) if len(track.t_s) else track.t_s
     buf = integrate(t, rate, scenario.storage.capacity_mb, scenario.storage.video_mbps)
-    return LinkRecomputed(snr, rate, buf.buffer_mb, buf.dropped_mb, np.cumprod(finite) > 0)
+    known = np.cumprod(finite) > 0
+    return LinkRecomputed(snr, rate, buf.buffer_mb, buf.dropped_mb, known, _known(budget, finite))
+
+
+def _known(budget: LinkBudget, finite: Bools) -> LinkBudget:
+    """``budget`` with no station where the position it was computed at is not ``finite``."""
+    return LinkBudget(
+        np.where(finite, budget.station_index, NO_STATION),
+        *(np.where(finite, v, nan) for v, nan in ((budget.distance_m, np.nan),
+          (budget.pathloss_db, np.nan), (budget.snr_db, np.nan), (budget.rate_mbps, 0.0)))
+    )  # fmt: skip
 
 
 def check_storage_overflow(
@@ -664,16 +686,62 @@ def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[V
             limit = evidence.GAP_PERIODS * period
             t0, t1 = g.t_start_s, g.t_end_s
             out.append(_evidence(track, scenario, t0, t1, g.longest_s, limit, detail))
-    state_log_t = log.table(STATE.name).log_time_s
-    lag = np.abs(track.t_s - state_log_t)
-    with np.errstate(invalid="ignore"):
-        off = ~(lag <= period)
-    for a, b in runs(off):
-        detail = f"/aircraft/state: t_s differs from its message's log time by over {period:g} s"
-        t0, t1 = float(state_log_t[a]), float(state_log_t[b])
-        worst = _nan_stat(np.max, lag[a : b + 1])  # None: t_s null (NaN) all through the run
-        out.append(_evidence(track, scenario, t0, t1, worst, period, detail))
+    for topic in (STATE.name, LINK.name):
+        table = log.table(topic)
+        lag = np.abs(_floats(table["t_s"]) - table.log_time_s)
+        with np.errstate(invalid="ignore"):
+            off = ~(lag <= period + evidence.TIME_TOL_S)
+        for a, b in runs(off):
+            detail = f"{topic}: t_s differs from its message's log time by over {period:g} s"
+            t0, t1 = float(table.log_time_s[a]), float(table.log_time_s[b])
+            worst = _nan_stat(np.max, lag[a : b + 1])  # None: t_s null (NaN) all through the run
+            out.append(_evidence(track, scenario, t0, t1, worst, period, detail))
     out += _link_disagreement(log, track, link, scenario)
+    out += _fix_disagreement(log, track, scenario)
+    return out
+
+
+def _fix_disagreement(log: FlightLog, track: Track, scenario: Scenario) -> list[Violation]:
+    """``/aircraft/fix`` that is not a place on Earth (latitude outside [-90, 90], longitude
+    outside [-180, 180], null), or, in a log with its own ``/aircraft/state``, more than
+    :data:`~logs.evidence.FIX_TOL_M` from the state's position (``scenario``'s frame) at its
+    log time: the same sample's, or the track interpolated between the two around it. A log
+    made from positions alone (``logs.foreign``) has no other track to hold its fixes to."""
+    fix = log.table(FIX.name)
+    if len(fix) == 0:
+        return []
+    t = fix.log_time_s
+    lat, lon = _floats(fix["latitude"]), _floats(fix["longitude"])
+    with np.errstate(invalid="ignore"):
+        on_earth = (np.abs(lat) <= 90.0) & (np.abs(lon) <= 180.0)  # NaN: False
+    unknown = np.zeros(len(t), dtype=bool)  # where the state has no position either
+    off_m = np.full(len(t), np.nan)
+    state_t = log.table(STATE.name).log_time_s
+    if STATE.name in log.evidence_topics and len(state_t):
+        j = np.clip(np.searchsorted(state_t, t), 0, len(state_t) - 1)
+        same = state_t[j] == t
+        x, y = (np.where(same, v[j], np.interp(t, state_t, v)) for v in (track.x_m, track.y_m))
+        unknown = ~(np.isfinite(x) & np.isfinite(y))
+        fx, fy = lonlat_to_local(np.where(on_earth, lon, 0.0), np.where(on_earth, lat, 0.0),
+                                 scenario.origin)  # fmt: skip
+        during = (t >= state_t[0]) & (t <= state_t[-1])
+        off_m = np.where(on_earth & during & ~unknown, np.hypot(fx - x, fy - y), np.nan)
+    out = []
+    for a, b in runs(~on_earth & ~unknown):  # a diverged state logs no fix either: no news
+        detail = (
+            f"/aircraft/fix: latitude {_degrees(lat[a])}, longitude {_degrees(lon[a])} is not"
+            f" a place on Earth at t={t[a]:.1f} s"
+        )
+        out.append(_evidence(track, scenario, float(t[a]), float(t[b]), None, None, detail))
+    with np.errstate(invalid="ignore"):
+        apart = off_m > evidence.FIX_TOL_M
+    for a, b in runs(apart):
+        i = a + int(np.nanargmax(off_m[a : b + 1]))
+        detail = (
+            f"/aircraft/fix is {off_m[i]:.1f} m from /aircraft/state's position at t={t[i]:.1f} s"
+        )
+        worst, limit = float(off_m[i]), evidence.FIX_TOL_M
+        out.append(_evidence(track, scenario, float(t[a]), float(t[b]), worst, limit, detail))
     return out
 
 
@@ -707,31 +775,49 @@ def _link_disagreement(
     log: FlightLog, track: Track, link: LinkRecomputed, scenario: Scenario
 ) -> list[Violation]:
     """The logged ``/link`` against the link recomputed from the track for ``scenario`` (the
-    track in its frame), at the ``/link`` samples: SNR to 0.1 dB, buffer and lost video to
-    1 MB (only where the position is known)."""
+    track in its frame), at the ``/link`` samples: the station chosen, distance to 1 m, path
+    loss and SNR to 0.1 dB, rate to 1 % (of the rates of an SNR within 0.1 dB), buffer and
+    lost video to 1 MB (only where the position is known)."""
     logged = log.table(LINK.name)
     if len(logged) == 0 or len(track.t_s) == 0:
         return []
     t = _floats(logged["t_s"])
-    if len(t) == len(track.t_s) and np.array_equal(t, track.t_s):
-        snr, buf, drop, known = link.snr_db, link.buffer_mb, link.dropped_mb, link.known
+    same_times = len(t) == len(track.t_s) and np.array_equal(t, track.t_s)
+    if same_times and link.budget is not None:
+        budget, buf, drop, known = link.budget, link.buffer_mb, link.dropped_mb, link.known
+        x, y, alt = track.x_m, track.y_m, track.alt_m
     else:  # another writer's rates: the track interpolated to the /link times
         x, y, alt = (np.interp(t, track.t_s, v) for v in (track.x_m, track.y_m, track.alt_m))
         finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(alt)
         budget = link_at(scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
-        snr = np.where(finite, budget.snr_db, np.nan)
+        budget = _known(budget, finite)
         buf, drop = (np.interp(t, track.t_s, v) for v in (link.buffer_mb, link.dropped_mb))
         first_unknown = track.t_s[~link.known][:1]
         known = finite & (t < first_unknown[0] if len(first_unknown) else True)
+        # beyond the track's ends interp holds its end: no position to recompute from (a
+        # state that starts late or stops early is a gap)
+        known &= (t >= track.t_s[0]) & (t <= track.t_s[-1])
+    snr = budget.snr_db
+    radio = scenario.radio
+    with np.errstate(invalid="ignore"):  # no station: NaN, rate 0
+        low = np.where(np.isfinite(snr), rate_mbps(radio, snr - evidence.SNR_TOL_DB), 0.0)
+        high = np.where(np.isfinite(snr), rate_mbps(radio, snr + evidence.SNR_TOL_DB), 0.0)
+    differ = evidence.disagrees
     checks = (
-        ("snr_db", "dB", snr, evidence.snr_disagrees, evidence.SNR_TOL_DB),
-        ("buffer_mb", "MB", buf, evidence.buffer_disagrees, evidence.BUFFER_TOL_MB),
-        ("dropped_mb", "MB", drop, evidence.buffer_disagrees, evidence.BUFFER_TOL_MB),
+        ("distance_m", "m", budget.distance_m, differ, evidence.DISTANCE_TOL_M),
+        ("pathloss_db", "dB", budget.pathloss_db, differ, evidence.PATHLOSS_TOL_DB),
+        ("snr_db", "dB", snr, differ, evidence.SNR_TOL_DB),
+        ("rate_mbps", "Mbit/s", budget.rate_mbps, None, evidence.RATE_TOL),
+        ("buffer_mb", "MB", buf, differ, evidence.BUFFER_TOL_MB),
+        ("dropped_mb", "MB", drop, differ, evidence.BUFFER_TOL_MB),
     )
-    out = []
-    for name, unit, expected, disagrees, tol in checks:
+    out = _station_disagreement(logged, t, (x, y, alt), budget, known, track, scenario)
+    for name, unit, expected, disagrees, limit in checks:
         got = _floats(logged[name])
-        bad = disagrees(got, expected) & known
+        if disagrees is None:
+            bad = evidence.rate_disagrees(got, low, high) & known
+        else:
+            bad = disagrees(got, expected, limit) & known
         for a, b in runs(bad):
             diff = np.abs(got[a : b + 1] - expected[a : b + 1])
             worst = float(np.nanmax(diff)) if np.isfinite(diff).any() else None
@@ -741,7 +827,49 @@ def _link_disagreement(
                 f" track: logged {_fmt(got[i])}, recomputed {_fmt(expected[i])} {unit}"
                 f" at t={t[i]:.1f} s"
             )
-            out.append(_evidence(track, scenario, float(t[a]), float(t[b]), worst, tol, detail))
+            if disagrees is None:  # the rate's tolerance is a fraction of it: in Mbit/s there
+                limit = float(evidence.RATE_TOL * expected[i])
+            out.append(_evidence(track, scenario, float(t[a]), float(t[b]), worst, limit, detail))
+    return out
+
+
+def _station_disagreement(
+    logged: Columns,
+    t: Floats,
+    xyz_m: tuple[Floats, Floats, Floats],
+    budget: LinkBudget,
+    known: Bools,
+    track: Track,
+    scenario: Scenario,
+) -> list[Violation]:
+    """The logged ``/link`` station against the best one (SPEC.md: the highest rate, ties the
+    highest SNR). Another station of the scenario passes where it ties within the tolerances
+    (its rate within the best's band, its SNR within 0.1 dB of the best's)."""
+    names = np.array(
+        [station_name(scenario, k) for k in range(len(scenario.base_stations))] + [None],
+        dtype=object,
+    )
+    expected = names[budget.station_index]  # index -1: the None at the end
+    got = np.asarray(logged["station"], dtype=object)
+    bad = (got != expected) & known
+    for station in scenario.base_stations:
+        tie = np.flatnonzero(bad & (got == station.name))
+        if not len(tie):
+            continue
+        alone = replace(scenario, base_stations=(station,))
+        its = link_at(alone, *(v[tie] for v in xyz_m))
+        best_snr, best_rate = budget.snr_db[tie], budget.rate_mbps[tie]
+        with np.errstate(invalid="ignore"):
+            ok = (its.station_index == 0) & (its.snr_db >= best_snr - evidence.SNR_TOL_DB)
+            ok &= its.rate_mbps >= best_rate * (1.0 - evidence.RATE_TOL) - evidence.RATE_TOL_MBPS
+        bad[tie[ok]] = False
+    out = []
+    for a, b in runs(bad):
+        detail = (
+            f"/link station is {got[a]!r}, where the link budget recomputed from the track"
+            f" chooses {expected[a]!r} at t={t[a]:.1f} s"
+        )
+        out.append(_evidence(track, scenario, float(t[a]), float(t[b]), None, None, detail))
     return out
 
 

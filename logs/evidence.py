@@ -24,6 +24,12 @@ TIME_TOL_S = 1e-6
 MERGE_PERIODS = 10.0  # gaps closer than this many log periods are one stretch
 SNR_TOL_DB = 0.1  # SPEC.md: the logged SNR agrees with the link budget to 0.1 dB ...
 BUFFER_TOL_MB = 1.0  # ... and the logged buffer with the recomputed one to 1 MB
+# the link budget's other numbers, to what any correct writer's float arithmetic meets
+DISTANCE_TOL_M = 1.0
+PATHLOSS_TOL_DB = 0.1
+RATE_TOL = 0.01  # of the rate, beyond the rates of an SNR within SNR_TOL_DB
+RATE_TOL_MBPS = 1e-6  # a rate of 0 is 0
+FIX_TOL_M = 1.0  # /aircraft/fix against /aircraft/state, horizontal
 
 
 @dataclass(frozen=True)
@@ -59,9 +65,26 @@ def gaps(times_s: Floats, span: tuple[float, float], period_s: float) -> list[Ga
 def snr_disagrees(logged_db: Floats, recomputed_db: Floats) -> Bools:
     """Where the logged SNR (NaN = null: no station) and the recomputed one differ by more than
     :data:`SNR_TOL_DB`, or only one of them has a station."""
-    a, b = np.asarray(logged_db, dtype=float), np.asarray(recomputed_db, dtype=float)
+    return disagrees(logged_db, recomputed_db, SNR_TOL_DB)
+
+
+def disagrees(logged: Floats, recomputed: Floats, tol: float) -> Bools:
+    """Where a logged value (NaN = null: not known) and the recomputed one differ by more than
+    ``tol``, or only one of them is known."""
+    a, b = np.asarray(logged, dtype=float), np.asarray(recomputed, dtype=float)
     with np.errstate(invalid="ignore"):
-        return (np.isfinite(a) != np.isfinite(b)) | (np.abs(a - b) > SNR_TOL_DB)
+        return (np.isfinite(a) != np.isfinite(b)) | (np.abs(a - b) > tol)
+
+
+def rate_disagrees(logged_mbps: Floats, low_mbps: Floats, high_mbps: Floats) -> Bools:
+    """Where the logged rate is outside [``low_mbps``, ``high_mbps``] (the rates of the SNRs
+    within :data:`SNR_TOL_DB` of the recomputed one) widened by :data:`RATE_TOL` and
+    :data:`RATE_TOL_MBPS`; a null logged rate disagrees (SPEC.md: 0 without a link)."""
+    a = np.asarray(logged_mbps, dtype=float)
+    lo = np.asarray(low_mbps, dtype=float) * (1.0 - RATE_TOL) - RATE_TOL_MBPS
+    hi = np.asarray(high_mbps, dtype=float) * (1.0 + RATE_TOL) + RATE_TOL_MBPS
+    with np.errstate(invalid="ignore"):
+        return ~((a >= lo) & (a <= hi))
 
 
 def buffer_disagrees(logged_mb: Floats, recomputed_mb: Floats) -> Bools:

@@ -34,8 +34,11 @@ def open_mcap(path: str | Path, label: str | None = None) -> BinaryIO:
         raise LogError(f"{label}: is a directory, not a flight log") from None
     except OSError as e:
         raise LogError(f"{label}: cannot read: {e.strerror}") from None
-    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+    head = stream.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
         stream.close()
+        if not head:  # a flight killed before its first chunk, or a file truncated to nothing
+            raise LogError(f"{label}: the file is empty (0 bytes): nothing was logged")
         raise LogError(f"{label}: not an MCAP file (bad magic bytes)")
     stream.seek(0)
     return stream

@@ -6,6 +6,7 @@ a track that crosses a no-fly zone between two samples, every /link field and /l
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -19,11 +20,12 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from fitl.cli import main
-from logs import ViolationKind, check_log, read_log
+from logs import LogError, ViolationKind, check_log, read_log
 from logs.checks import Track, check_no_fly
 from logs.columns import Columns
 from logs.evidence import gaps
 from logs.foreign import load_flight
+from logs.logfile import open_mcap
 from logs.report import report_html
 from logs.synthetic import SyntheticFlight, synthetic_flight, write_flight
 from scenarios import Scenario, parse_scenario
@@ -225,3 +227,182 @@ def test_a_track_through_a_zone_is_caught_at_any_log_rate(scenario, x_from_m, wi
     else:  # crossed: the strip's half width is the deepest point of the segment
         assert v.worst == pytest.approx(width_m / 2, abs=width_m / 64 + 1e-6)
         assert v.t_start_s < (x_from_m + width_m / 2) / 30.0 < v.t_end_s
+
+
+# -- 8: every /link field is held to the link budget, and its t_s to its log time --------------
+
+IN_RANGE = slice(400, 600)  # t = 40..60 s: within the mast's 1 km
+
+
+def linked(flight: SyntheticFlight, **changes: Callable[[np.ndarray], np.ndarray]) -> Any:
+    return dataclasses.replace(
+        flight, **{name: change(getattr(flight, name).copy()) for name, change in changes.items()}
+    )
+
+
+def plus(at: slice, delta: float) -> Callable[[np.ndarray], np.ndarray]:
+    def change(values: np.ndarray) -> np.ndarray:
+        values[at] += delta
+        return values
+
+    return change
+
+
+def set_to(at: slice, value: float) -> Callable[[np.ndarray], np.ndarray]:
+    def change(values: np.ndarray) -> np.ndarray:
+        values[at] = value
+        return values
+
+    return change
+
+
+@pytest.mark.parametrize(
+    ("name", "change", "expected"),
+    [
+        ("distance_m", plus(IN_RANGE, 500.0), "/link distance_m disagrees"),
+        ("pathloss_db", plus(IN_RANGE, 10.0), "/link pathloss_db disagrees"),
+        ("rate_mbps", set_to(IN_RANGE, 0.0), "/link rate_mbps disagrees"),
+        ("rate_mbps", lambda r: r * 1.02, "/link rate_mbps disagrees"),  # 2 %, where > 0
+    ],
+)
+def test_a_tampered_link_field_is_evidence(tmp_path, scenario, flight, name, change, expected):
+    path = tmp_path / "tampered.mcap"
+    write_flight(path, scenario, linked(flight, **{name: change}))
+    (v,) = check_log(read_log(path)).violations
+    assert v.kind is ViolationKind.EVIDENCE and v.detail.startswith(expected)
+    rated = np.flatnonzero(flight.rate_mbps > 0) / RATE_HZ  # the mast's reach: within 40..60 s
+    assert rated[0] <= v.t_start_s <= v.t_end_s <= rated[-1] + 1e-9
+
+
+def test_a_link_field_within_its_tolerance_passes(tmp_path, scenario, flight):
+    path = tmp_path / "close.mcap"
+    nudged = linked(
+        flight,
+        distance_m=plus(IN_RANGE, 0.9),
+        pathloss_db=plus(IN_RANGE, 0.09),
+        rate_mbps=lambda r: r * 1.009,
+    )
+    write_flight(path, scenario, nudged)
+    assert kinds(path) == []
+
+
+def test_a_station_the_budget_would_not_choose_is_evidence(tmp_path, scenario, flight):
+    renamed = [("other" if s is not None else None) for s in flight.station]
+    path = tmp_path / "renamed.mcap"
+    write_flight(path, scenario, dataclasses.replace(flight, station=renamed))
+    found = kinds(path)
+    assert found[0] == (
+        "evidence",
+        "/link station is 'other', where the link budget recomputed from the track chooses"
+        f" 'mast' at t={np.flatnonzero(flight.snr_db == flight.snr_db)[0] / RATE_HZ:.1f} s",
+    )
+    assert found[1:] == []
+
+
+def test_a_station_that_ties_with_the_best_passes(tmp_path, scenario, flight):
+    # two masts in the same place: either is the best one, whichever a writer picks
+    twin = {**SCENARIO["base_station"][0], "name": "twin"}
+    s = parse_scenario({**SCENARIO, "base_station": [*SCENARIO["base_station"], twin]}, "t", None)
+    named = [("twin" if n is not None else None) for n in synthetic_flight(s).station]
+    assert "twin" in named
+    path = tmp_path / "twin.mcap"
+    write_flight(path, s, dataclasses.replace(synthetic_flight(s), station=named))
+    assert kinds(path) == []
+
+
+def test_link_content_from_later_is_evidence(tmp_path, clean):
+    # each /link message's content (t_s too) taken from 0.3 s later, as lg3_link_shifted.mcap
+    with open(clean, "rb") as f:
+        links = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/link"])]
+
+    def shifted(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any]:
+        return links[min(i + 3, len(links) - 1)] if topic == "/link" else body
+
+    found = kinds(rewrite(clean, tmp_path / "shifted.mcap", shifted))
+    assert ("evidence", "/link: t_s differs from its message's log time by over 0.1 s") in found
+
+
+# -- 9: /aircraft/fix agrees with /aircraft/state ------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("values", "expected"),
+    [
+        ({"latitude": "+0.002"}, "/aircraft/fix is 222.5 m from /aircraft/state's position"),
+        ({"latitude": float("nan")}, "/aircraft/fix: latitude null, longitude 10.0"),
+        ({"latitude": 200.0}, "/aircraft/fix: latitude 200, longitude 10.0"),
+        ({"longitude": -180.5}, "/aircraft/fix: latitude 50.0016, longitude -180.5 is not"),
+    ],
+)
+def test_a_fix_off_the_state_or_off_the_earth_is_evidence(tmp_path, clean, values, expected):
+    def edit(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any]:
+        if (topic, i) != ("/aircraft/fix", 450):
+            return body
+        shifted = {k: body[k] + float(v) for k, v in values.items() if isinstance(v, str)}
+        return {**body, **values, **shifted}
+
+    path = rewrite(clean, tmp_path / "fix.mcap", edit)
+    (v,) = check_log(read_log(path)).violations
+    assert v.kind is ViolationKind.EVIDENCE and v.detail.startswith(expected), v.detail
+    assert (v.t_start_s, v.t_end_s) == (45.0, 45.0)
+
+
+def test_a_fix_between_two_states_is_held_to_the_track_between_them(tmp_path, clean):
+    # a fix at 45.05 s, where no state is: 1.5 m along the track from both neighbours
+    with open(clean, "rb") as f:
+        fixes = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(["/aircraft/fix"])]
+    mid = {k: (fixes[450][k] + fixes[451][k]) / 2 for k in ("latitude", "longitude")}
+    path = tmp_path / "between.mcap"
+    with open(clean, "rb") as f, open(path, "wb") as out:
+        w = Writer(out, compression=CompressionType.ZSTD)
+        w.start()
+        ids: dict[str, int] = {}
+        for schema, channel, m in make_reader(f).iter_messages():
+            if channel.topic not in ids:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                ids[channel.topic] = w.register_channel(channel.topic, "json", sid)
+            w.add_message(ids[channel.topic], m.log_time, m.data, m.log_time)
+            if channel.topic == "/aircraft/fix" and m.log_time == 45_000_000_000:
+                for shift_m, name in ((0.0, "on"), (5.0, "off")):
+                    body = {**fixes[450], **mid, "latitude": mid["latitude"] + shift_m / 111_200}
+                    at = 45_050_000_000 + (name == "off")
+                    w.add_message(ids[channel.topic], at, json.dumps(body).encode(), at)
+        w.finish()
+    (v,) = check_log(read_log(path)).violations
+    assert v.detail.startswith("/aircraft/fix is 5.0 m from /aircraft/state's position at t=45.1")
+
+
+def test_a_positions_only_log_holds_its_fixes_to_the_earth_alone(tmp_path, clean):
+    # without /aircraft/state (logs.foreign) the fixes are the track: a shifted one is a place
+    def edit(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any] | None:
+        if topic in ("/aircraft/state", "/link"):
+            return None
+        return {**body, "latitude": body["latitude"] + 2e-6} if topic == "/aircraft/fix" else body
+
+    log = load_flight(rewrite(clean, tmp_path / "fixes.mcap", edit)).log
+    assert check_log(log).ok
+    on_the_moon = dataclasses.replace(
+        log.tables["/aircraft/fix"], fields={**log.tables["/aircraft/fix"].fields}
+    )
+    on_the_moon.fields["latitude"][450] = 95.0  # (the adapter refuses such a file: LogError)
+    tables = {**log.tables, "/aircraft/fix": on_the_moon}
+    found = check_log(dataclasses.replace(log, tables=tables)).violations
+    assert "/aircraft/fix: latitude 95, longitude 10.0188 is not a place on Earth at t=45.0 s" in [
+        v.detail for v in found
+    ]
+
+
+# -- an empty file ------------------------------------------------------------------------------
+
+
+def test_an_empty_file_says_it_is_empty_and_no_hint_points_at_it(tmp_path, capsys):
+    empty = tmp_path / "grp.mcap.4242.tmp"  # a flight killed before its first chunk
+    empty.write_bytes(b"")
+    with pytest.raises(LogError, match=r"grp\.mcap\.4242\.tmp: the file is empty \(0 bytes\)"):
+        open_mcap(empty).close()
+    assert main(["check", str(empty)]) == 2
+    assert "the file is empty (0 bytes): nothing was logged" in capsys.readouterr().err
+    assert main(["check", str(tmp_path / "grp.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert "grp.mcap.4242.tmp, which is empty: it logged nothing" in err
+    assert "read back" not in err
