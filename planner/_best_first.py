@@ -16,17 +16,23 @@ from numba import njit
 
 from . import _search_common as sc
 from ._kernels import NEIGHBOURS, segment_clear, segment_clear_fast
+from ._stoppable import run_stoppable
 from .world import XY, RasterWorld, SearchOutcome, grid_endpoints
 
 
 @njit(inline="always")
-def best_first(free, clear, sx, sy, gx, gy, s_cell, g_cell, any_angle, parent):
-    """(found state, expansions); ``found`` is -1 when the open list runs dry.
+def best_first(
+    free, clear, sx, sy, gx, gy, s_cell, g_cell, any_angle, max_expansions, parent, stop
+):
+    """(end, found state, expansions, closest); ``found`` is -1 unless ``end`` is END_FOUND;
+    ``closest``: the least straight-line distance to the goal of an expanded cell.
 
     Grid units throughout; the heuristic is the Euclidean distance to the goal (admissible for
     both: no octile or any-angle path is shorter than the straight line). ``clear`` is the
     clearance raster of ``segment_clear_fast``, read only when ``any_angle``. ``parent`` (out):
-    the search tree, -1 at the root; only scalars come back (see _search_common).
+    the search tree, -1 at the root; only scalars come back (see _search_common). The search
+    gives up (END_CAPPED) after ``max_expansions``, and stops (END_STOPPED) once ``stop[0]``
+    is set (see _stoppable).
     """
     ny, nx = free.shape
     cid, flat_of = sc.compact_ids(free)
@@ -43,6 +49,8 @@ def best_first(free, clear, sx, sy, gx, gy, s_cell, g_cell, any_angle, parent):
     heapq.heappush(heap, (math.hypot(gx - sx, gy - sy), np.int64(s)))
     expansions = 0
     found = -1
+    end = sc.END_EXHAUSTED
+    closest = math.inf
     while len(heap) > 0:
         _, c = heapq.heappop(heap)
         if closed[c]:
@@ -50,10 +58,16 @@ def best_first(free, clear, sx, sy, gx, gy, s_cell, g_cell, any_angle, parent):
         c_flat = flat_of[c]
         if c_flat == g_cell:
             found = c
+            end = sc.END_FOUND
+            break
+        halt = sc.halted(stop, expansions, max_expansions)
+        if halt >= 0:
+            end = halt
             break
         closed[c] = 1
         expansions += 1
         cx, cy = sc.cell_pos(c_flat, nx, s_cell, g_cell, sx, sy, gx, gy)
+        closest = min(closest, math.hypot(gx - cx, gy - cy))
         p = parent[c] if any_angle else np.int64(-1)  # no parent, no shortcut: A*
         px = py = 0.0
         if p >= 0:
@@ -82,22 +96,33 @@ def best_first(free, clear, sx, sy, gx, gy, s_cell, g_cell, any_angle, parent):
                 g[m] = gn
                 parent[m] = par
                 heapq.heappush(heap, (gn + math.hypot(gx - qx, gy - qy), m))
-    return found, expansions
+    return end, found, expansions, closest
 
 
 # One compiled loop each, any_angle a constant in it: a flag read per expansion cost A* ~30 %.
-@njit(cache=True)
-def _astar(free, clear, sx, sy, gx, gy, s_cell, g_cell, parent):
-    return best_first(free, clear, sx, sy, gx, gy, s_cell, g_cell, False, parent)
+@njit(cache=True, nogil=True)
+def _astar(free, clear, sx, sy, gx, gy, s_cell, g_cell, max_expansions, parent, stop):
+    return best_first(
+        free, clear, sx, sy, gx, gy, s_cell, g_cell, False, max_expansions, parent, stop
+    )
 
 
-@njit(cache=True)
-def _theta(free, clear, sx, sy, gx, gy, s_cell, g_cell, parent):
-    return best_first(free, clear, sx, sy, gx, gy, s_cell, g_cell, True, parent)
+@njit(cache=True, nogil=True)
+def _theta(free, clear, sx, sy, gx, gy, s_cell, g_cell, max_expansions, parent, stop):
+    return best_first(
+        free, clear, sx, sy, gx, gy, s_cell, g_cell, True, max_expansions, parent, stop
+    )
 
 
-def search(world: RasterWorld, start_m: XY, goal_m: XY, any_angle: bool) -> SearchOutcome:
-    """Theta* when ``any_angle``, else A*; obstacles only (no turn, leg or storage limit)."""
+def search(
+    world: RasterWorld, start_m: XY, goal_m: XY, any_angle: bool, max_moves: int | None
+) -> SearchOutcome:
+    """Theta* when ``any_angle``, else A*; obstacles only (no turn, leg or storage limit).
+
+    Gives up after ``max_moves`` (None: the world's ``move_budget``)."""
+    if max_moves is None:
+        max_moves = sc.move_budget(world)
+    per = sc.MOVES_PER_GRID_EXPANSION
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
@@ -107,10 +132,20 @@ def search(world: RasterWorld, start_m: XY, goal_m: XY, any_angle: bool) -> Sear
     clear = world.clearance if any_angle else free
     parent = sc.parent_buffer(free)
     kernel = _theta if any_angle else _astar
-    found, expansions = kernel(free, clear, sx, sy, gx, gy, s_cell, g_cell, parent)
+    end, found, expansions, closest = run_stoppable(
+        kernel, free, clear, sx, sy, gx, gy, s_cell, g_cell, max_moves // per, parent
+    )
+    moves = expansions * per
+    if end == sc.END_CAPPED:
+        why = sc.gave_up_reason(max_moves, expansions, closest * world.cell_m)
+        return SearchOutcome(
+            False, np.empty((0, 2)), expansions, reason=why, gave_up=True, moves=moves
+        )
     if found < 0:
-        return SearchOutcome(False, np.empty((0, 2)), expansions, reason="no path")
+        return SearchOutcome(False, np.empty((0, 2)), expansions, reason="no path", moves=moves)
     pts = sc.route_points(free, parent, found, 1, s_cell, g_cell, sx, sy, gx, gy)
     if len(pts) == 1:
         pts = np.array([[sx, sy], [gx, gy]])
-    return SearchOutcome(True, sc.path_to_metres(world, pts, start_m, goal_m), expansions)
+    return SearchOutcome(
+        True, sc.path_to_metres(world, pts, start_m, goal_m), expansions, moves=moves
+    )

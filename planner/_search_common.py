@@ -35,7 +35,30 @@ N_REJ = 4
 # Search end states.
 END_FOUND = 0
 END_EXHAUSTED = 1  # open list empty
-END_CAPPED = 2  # expansion cap reached
+END_CAPPED = 2  # expansion budget spent: the search gave up (nothing proved)
+END_STOPPED = 3  # stop[0] was set (a signal, see _stoppable): the result is discarded
+
+# The plan's budget, in moves (a move: one successor a search examines; an A* or Theta*
+# expansion examines 8, a constrained-theta expansion one a cell of its annulus, 125 to 700,
+# each costing about the same): this many per free cell of the plan's first world, and at
+# least MIN_BUDGET_MOVES. Every search a plan runs (the fallback world's, the searches that
+# name the binding constraint, each brute-force Theta* run) draws from one budget. Calibrated
+# on bench/planner.py's machine: a 4 km corridor whose lattice has no route gives up in ~20 s,
+# and no bundled scenario comes within a tenth of it (rail's brute force, the costliest plan,
+# spends 40 M moves of its 1 G).
+BUDGET_MOVES_PER_CELL = 5000
+MIN_BUDGET_MOVES = 20_000_000
+MOVES_PER_GRID_EXPANSION = 8  # A* and Theta*: the 8 neighbours
+
+
+@njit(cache=True, nogil=True)
+def halted(stop: np.ndarray, expansions: int, max_expansions: int) -> int:
+    """END_STOPPED or END_CAPPED when a search must end before its next expansion, else -1."""
+    if stop[0] != 0:
+        return END_STOPPED
+    if expansions >= max_expansions:
+        return END_CAPPED
+    return -1
 
 
 @njit(cache=True)
@@ -162,6 +185,22 @@ def path_to_metres(
     pts[0] = start_m
     pts[-1] = goal_m
     return simplify_collinear(pts)
+
+
+def move_budget(world: RasterWorld) -> int:
+    """The moves one plan on ``world`` may spend before it gives up."""
+    n_free = int(np.count_nonzero(world.free))
+    return max(MIN_BUDGET_MOVES, BUDGET_MOVES_PER_CELL * n_free)
+
+
+def gave_up_reason(budget_moves: int, expansions: int, closest_m: float) -> str:
+    """Why a search ended without an answer: the budget, and how near the goal it got."""
+    return (
+        f"the search gave up: it spent its budget of {budget_moves / 1e6:.3g} M moves (the plan"
+        f" gets {BUDGET_MOVES_PER_CELL} a free cell, at least {MIN_BUDGET_MOVES / 1e6:g} M) in"
+        f" {expansions} expansions, the nearest {closest_m / 1000:.2f} km from the goal; no"
+        " route was found and none is ruled out"
+    )
 
 
 def budget_grid(world: RasterWorld, metres: float) -> float:

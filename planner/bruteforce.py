@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from . import theta
 from ._kernels import STRAIGHT_RAD, turn_rad
-from ._search_common import grid_reachable
+from ._search_common import grid_reachable, move_budget
 from .world import XY, Constraints, RasterWorld, SearchOutcome
 
 DEFAULT_MAX_ITERATIONS = 200
@@ -152,24 +152,46 @@ def search(
     constraints: Constraints,
     *,
     max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    max_moves: int | None = None,
 ) -> SearchOutcome:
-    """Theta*, check, block, re-plan, until a route meets ``constraints``."""
+    """Theta*, check, block, re-plan, until a route meets ``constraints``; all the Theta* runs
+    together give up after ``max_moves`` (None: the world's ``move_budget``)."""
+    if max_moves is None:
+        max_moves = move_budget(world)
     free = world.free.copy()
     keep = {world.cell_of(*start_m), world.cell_of(*goal_m)}
     expansions = 0
+    moves = 0
     last = "no failure"
     for iteration in range(1, max_iterations + 1):
         w = world.with_free(free)
-        out = theta.search(w, start_m, goal_m)
+        out = theta.search(w, start_m, goal_m, max_moves=max_moves - moves)
         expansions += out.expansions
+        moves += out.moves
+        if out.gave_up:
+            reason = (
+                f"{out.reason} (in Theta* run {iteration}, {expansions} expansions over all"
+                f" runs; last failure: {last})"
+            )
+            return SearchOutcome(
+                False,
+                np.empty((0, 2)),
+                expansions,
+                iteration,
+                reason=reason,
+                gave_up=True,
+                moves=moves,
+            )
         if not out.found:
             reason = out.reason if iteration == 1 else f"after blocking for {last}: {out.reason}"
-            return SearchOutcome(False, np.empty((0, 2)), expansions, iteration, reason=reason)
+            return SearchOutcome(
+                False, np.empty((0, 2)), expansions, iteration, reason=reason, moves=moves
+            )
         pts = out.waypoints_m
         for _ in range(MAX_REPAIRS):
             failure = first_failure(w, pts, constraints)
             if failure is None:
-                return SearchOutcome(True, pts, expansions, iteration)
+                return SearchOutcome(True, pts, expansions, iteration, moves=moves)
             kind, index, cells = failure
             last = f"the {kind.value} constraint at waypoint {index}"
             repaired = (
@@ -195,6 +217,7 @@ def search(
                 expansions,
                 iteration,
                 reason=f"{last} fails and blocking more cells there would cut start from goal",
+                moves=moves,
             )
         for ix, iy in cells:
             free[iy, ix] = False
@@ -204,4 +227,5 @@ def search(
         expansions,
         max_iterations,
         reason=f"gave up after {max_iterations} iterations; last failure: {last}",
+        moves=moves,
     )

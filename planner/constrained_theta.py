@@ -38,10 +38,11 @@ heading and on its hole stretch, monotonically (a smaller stretch allows every c
 larger one allows). So a dominated label's every completion is matched by the dominating
 label's, and dropping it loses no lattice route; no label is dropped for any other reason,
 and the search is finite (per key, the Pareto set of (g, stretch) is finite: cycles only
-raise g). Hence: if a lattice route exists, one is found (up to ``MAX_EXPANSIONS``, reported
-when hit). Not proved: optimality. h over-estimates the obstacle-free any-angle distance by
-at most ~2.7 % in open space (the 16-neighbour grid's worst direction), so the route is
-expected within about that of the lattice's shortest, not guaranteed (bench/planner.py
+raise g). Hence: if a lattice route exists, one is found (within the plan's expansion budget,
+``_search_common.move_budget``; a search that spends it gives up and says so).
+Not proved: optimality. h over-estimates the obstacle-free any-angle distance by at most
+~2.7 % in open space (the 16-neighbour grid's worst direction), so the route is expected
+within about that of the lattice's shortest, not guaranteed (bench/planner.py
 measures it against an exhaustive A*); and nothing about routes off the lattice (vertices
 off cell centres, legs longer than ``r_hi`` that are not chains of annulus edges): the
 benchmark's reference, with a wider annulus, measures that gap.
@@ -66,6 +67,7 @@ from numba import njit
 from . import _search_common as sc
 from ._distance_field import distance_to, geometry
 from ._kernels import hole_run_fast, segment_usable
+from ._stoppable import run_stoppable
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
 
 # The annulus's outer radius is at least this (cells): below 4 cells a ring resolves headings
@@ -75,7 +77,6 @@ MIN_OUTER_CELLS = 4.0
 # deg, too coarse to turn within most limits, and multiply the labels of a short min leg.
 MIN_INNER_CELLS = 2.0
 ANNULUS_WIDTH_CELLS = 1.5
-MAX_EXPANSIONS = 20_000_000  # a bound on the run time, far above any corridor's lattice
 
 
 def annulus_radii(constraints: Constraints, world: RasterWorld) -> tuple[float, float]:
@@ -108,10 +109,22 @@ def annulus_offsets(r_lo: float, r_hi: float) -> tuple[np.ndarray, np.ndarray]:
 CELL, PARENT, NEXT = 0, 1, 2  # lab_i columns; NEXT: the next label of the same key
 G, RUN, HX, HY = 0, 1, 2, 3  # lab_f columns; (HX, HY): incoming heading, parent to vertex
 OPEN, CLOSED, DOMINATED = 0, 1, 2  # lab_state
-END_FULL = 3  # the label store is full: the caller retries with a larger one
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def _grown(lab_i, lab_f, lab_state):
+    """The label store, twice as large, its labels kept."""
+    n = lab_state.size
+    big_i = np.empty((2 * n, lab_i.shape[1]), lab_i.dtype)
+    big_f = np.empty((2 * n, lab_f.shape[1]), lab_f.dtype)
+    big_state = np.empty(2 * n, lab_state.dtype)
+    big_i[:n] = lab_i
+    big_f[:n] = lab_f
+    big_state[:n] = lab_state
+    return big_i, big_f, big_state
+
+
+@njit(cache=True, nogil=True)
 def _edge(geo, hole, uniform, ax, ay, bx, by, run0, budget):
     """(refusal, stretch at b): refusal -1 when the segment a-b is usable and keeps the hole
     stretch (``run0`` at a) within ``budget``, else the REJ_ counter that refused it."""
@@ -125,7 +138,7 @@ def _edge(geo, hole, uniform, ax, ay, bx, by, run0, budget):
     return -1, run
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _first(head, key):
     """The newest label of ``key``, -1 if none (dict.get would type as an optional)."""
     if key in head:
@@ -133,7 +146,7 @@ def _first(head, key):
     return np.int64(-1)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dominated(head, key, lab_i, lab_f, lab_state, g, run):
     """Does a label of ``key`` have cost <= g and stretch <= run?"""
     m = _first(head, key)
@@ -144,7 +157,7 @@ def _dominated(head, key, lab_i, lab_f, lab_state, g, run):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, cell, parent, g, run, hx, hy, h):
     """Store a label (open labels of ``key`` it dominates are dropped; key -1: the goal, no
     key) and queue it at f = g + h, ties to the larger g. Returns the store's new size."""
@@ -169,7 +182,7 @@ def _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, cell, parent, g, run,
     return n_lab + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _within_turn(hx, hy, vx, vy, cos_max):
     """Is the heading change from (hx, hy) to (vx, vy) at most the limit? (0, 0): free."""
     hn = math.hypot(hx, hy)
@@ -178,7 +191,7 @@ def _within_turn(hx, hy, vx, vy, cos_max):
     return hx * vx + hy * vy >= (cos_max - 1e-12) * hn * math.hypot(vx, vy)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _search(  # one compiled unit: numba compiles the loop and its helpers together
     geo,
     hole,
@@ -196,15 +209,18 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
     budget,
     offsets,
     dir_id,
-    lab_i,
-    lab_f,
-    lab_state,
+    store_size,
+    max_expansions,
     path,
     rej,
+    stop,
 ):
-    """(end, path length, expansions, dead ends, labels stored). Out: ``path`` the route's
-    cells, start first; ``rej`` refused edges by constraint; ``lab_*`` the label store. Only
-    scalars come back (see _search_common). Grid units throughout."""
+    """(end, path length, expansions, dead ends, labels stored, closest). Out: ``path`` the
+    route's cells, start first; ``rej`` refused edges by constraint. Only scalars come back
+    (see _search_common). Grid units throughout. The label store starts at ``store_size``
+    labels and doubles when full. The search gives up (END_CAPPED) after ``max_expansions``
+    and stops (END_STOPPED) once ``stop[0]`` is set (see _stoppable); ``closest``: the least
+    obstacle-free path length to the goal of an expanded label."""
     vertex = geo[0]
     ny, nx = vertex.shape
     n_off = offsets.shape[0]
@@ -212,7 +228,9 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
     for k in range(n_off):
         n_dir = max(n_dir, dir_id[k] + 1)
     keys_per_cell = n_dir + 2 * n_off  # lattice directions, then edges from/to an exact point
-    cap = lab_state.size
+    lab_i = np.empty((store_size, 3), np.int64)
+    lab_f = np.empty((store_size, 4))
+    lab_state = np.empty(store_size, np.uint8)
     rej[:] = 0
     head = {np.int64(-1): np.int64(-1)}  # key -> the newest label of that key
     heap = [(0.0, 0.0, np.int64(0))]
@@ -224,6 +242,7 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
     dead_ends = 0
     found = -1
     end = sc.END_EXHAUSTED
+    closest = math.inf
     while len(heap) > 0:
         _, _, lab = heapq.heappop(heap)
         if lab_state[lab] != OPEN:
@@ -233,14 +252,15 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
             found = lab
             end = sc.END_FOUND
             break
+        halt = sc.halted(stop, expansions, max_expansions)
+        if halt >= 0:
+            end = halt
+            break
         lab_state[lab] = CLOSED
         expansions += 1
-        if expansions > MAX_EXPANSIONS:
-            end = sc.END_CAPPED
-            break
-        if n_lab + n_off + 1 > cap:
-            end = END_FULL
-            break
+        if n_lab + n_off + 1 > lab_state.size:
+            lab_i, lab_f, lab_state = _grown(lab_i, lab_f, lab_state)
+        closest = min(closest, to_goal[c // nx, c % nx])
         cx, cy = sc.cell_pos(c, nx, s_cell, g_cell, sx, sy, gx, gy)
         hx = lab_f[lab, HX]
         hy = lab_f[lab, HY]
@@ -295,14 +315,14 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
             n_path += 1
             st = lab_i[st, PARENT]
         if n_path > path.size:
-            return sc.END_CAPPED, 0, expansions, dead_ends, n_lab
+            return sc.END_CAPPED, 0, expansions, dead_ends, n_lab, closest
         st = found
         i = n_path - 1
         while st >= 0:
             path[i] = lab_i[st, CELL]
             i -= 1
             st = lab_i[st, PARENT]
-    return end, n_path, expansions, dead_ends, n_lab
+    return end, n_path, expansions, dead_ends, n_lab, closest
 
 
 def search(
@@ -312,12 +332,17 @@ def search(
     constraints: Constraints,
     *,
     relax: bool = True,
+    max_moves: int | None = None,
 ) -> SearchOutcome:
     """Plan from ``start_m`` to ``goal_m`` (metres) on ``world`` under ``constraints``.
 
     On failure, ``relax`` re-plans with one bound lifted at a time to name the constraint
-    that closed the search (at most two more searches).
+    that closed the search (at most two more searches). All of them together give up after
+    ``max_moves`` (None: the world's ``move_budget``); an expansion is one move a candidate
+    successor (the annulus's cells and the goal).
     """
+    if max_moves is None:
+        max_moves = sc.move_budget(world)
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
     to_goal = distance_to(world, goal_m)
     why = _unreachable(world, s_cell, g_cell, to_goal)
@@ -325,50 +350,54 @@ def search(
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
     r_lo, r_hi = annulus_radii(constraints, world)
     offsets, dir_id = annulus_offsets(r_lo, r_hi)
+    per = len(offsets) + 1
     n_free = int(np.count_nonzero(world.vertex_u8))
-    cap = max(4096, 2 * n_free)
     rej = np.zeros(sc.N_REJ, np.int64)
     path = np.empty(n_free + 2, np.int64)
-    while True:
-        lab_i = np.empty((cap, 3), np.int64)
-        lab_f = np.empty((cap, 4))
-        lab_state = np.empty(cap, np.uint8)
-        end, n_path, expansions, dead_ends, _ = _search(
-            geometry(world),
-            world.hole_u8,
-            world.hole_uniform,
-            to_goal,
-            sx,
-            sy,
-            gx,
-            gy,
-            s_cell,
-            g_cell,
-            math.radians(constraints.max_turn_deg) + 1e-12,
-            r_lo - 1e-9,
-            r_hi,
-            sc.budget_grid(world, constraints.max_hole_run_m),
-            offsets,
-            dir_id,
-            lab_i,
-            lab_f,
-            lab_state,
-            path,
-            rej,
-        )
-        if end != END_FULL:
-            break
-        cap *= 4
+    end, n_path, expansions, dead_ends, _, closest = run_stoppable(
+        _search,
+        geometry(world),
+        world.hole_u8,
+        world.hole_uniform,
+        to_goal,
+        sx,
+        sy,
+        gx,
+        gy,
+        s_cell,
+        g_cell,
+        math.radians(constraints.max_turn_deg) + 1e-12,
+        r_lo - 1e-9,
+        r_hi,
+        sc.budget_grid(world, constraints.max_hole_run_m),
+        offsets,
+        dir_id,
+        max(4096, 2 * n_free),
+        max_moves // per,
+        path,
+        rej,
+    )
+    moves = expansions * per
     if end == sc.END_FOUND:
         nx = world.shape[1]
         pts = np.array(
             [sc.cell_pos(int(c), nx, s_cell, g_cell, sx, sy, gx, gy) for c in path[:n_path]]
         )
         pts_m = sc.path_to_metres(world, pts, start_m, goal_m)
-        return SearchOutcome(True, pts_m, expansions, backtracks=dead_ends)
-    lead = "expansion cap reached; " if end == sc.END_CAPPED else ""
-    if end == sc.END_EXHAUSTED and relax:
-        why = _binding_constraint(world, start_m, goal_m, constraints)
+        return SearchOutcome(True, pts_m, expansions, backtracks=dead_ends, moves=moves)
+    if end == sc.END_CAPPED:
+        return SearchOutcome(
+            False,
+            np.empty((0, 2)),
+            expansions,
+            backtracks=dead_ends,
+            reason=sc.gave_up_reason(max_moves, expansions, closest * world.cell_m),
+            gave_up=True,
+            moves=moves,
+        )
+    if relax:
+        why, diagnosis = _binding_constraint(world, start_m, goal_m, constraints, max_moves - moves)
+        moves += diagnosis
     else:
         why = sc.closed_by(rej)
     return SearchOutcome(
@@ -376,7 +405,8 @@ def search(
         np.empty((0, 2)),
         expansions,
         backtracks=dead_ends,
-        reason=f"{lead}{why} (search closed after {expansions} expansions)",
+        reason=f"{why} (search closed after {expansions} expansions)",
+        moves=moves,
     )
 
 
@@ -398,25 +428,46 @@ def _unreachable(world: RasterWorld, s_cell: int, g_cell: int, to_goal: np.ndarr
 
 
 def _binding_constraint(
-    world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints
-) -> str:
-    """Which constraint closed the search: re-plan with one bound lifted at a time."""
+    world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints, max_moves: int
+) -> tuple[str, int]:
+    """(which constraint closed the search, moves spent finding out): re-plan with one
+    bound lifted at a time, within ``max_moves`` in all."""
+    spent = 0
 
-    def solvable(c: Constraints) -> bool:
-        return search(world, start_m, goal_m, c, relax=False).found
+    def solvable(c: Constraints) -> bool | None:
+        """Does a route exist without the lifted bound? None: the budget ran out first."""
+        nonlocal spent
+        out = search(world, start_m, goal_m, c, relax=False, max_moves=max(0, max_moves - spent))
+        spent += out.moves
+        return None if out.gave_up else out.found
 
     turn, leg, budget = constraints.max_turn_deg, constraints.min_leg_m, constraints.max_hole_run_m
-    if not math.isinf(budget) and solvable(Constraints(turn, leg, math.inf)):
-        return (
-            f"the storage constraint closed the search: no route keeps every coverage-hole "
-            f"stretch <= {budget:.0f} m (d_zero less a raster margin); one exists without it"
-        )
-    if leg > 0 and solvable(Constraints(turn, 0.0, budget)):
-        return (
-            f"the min-leg constraint closed the search: no route keeps every leg that ends in "
-            f"a turn >= {leg:g} m (one exists without that bound)"
-        )
+    if not math.isinf(budget):
+        without_storage = solvable(Constraints(turn, leg, math.inf))
+        if without_storage is None:
+            return _undiagnosed("storage"), spent
+        if without_storage:
+            return (
+                f"the storage constraint closed the search: no route keeps every coverage-hole "
+                f"stretch <= {budget:.0f} m (d_zero less a raster margin); one exists without it"
+            ), spent
+    if leg > 0:
+        without_leg = solvable(Constraints(turn, 0.0, budget))
+        if without_leg is None:
+            return _undiagnosed("min-leg"), spent
+        if without_leg:
+            return (
+                f"the min-leg constraint closed the search: no route keeps every leg that ends "
+                f"in a turn >= {leg:g} m (one exists without that bound)"
+            ), spent
     return (
         f"the turn constraint closed the search: no route keeps every turn <= {turn:g} deg "
         f"with legs >= {leg:g} m inside the free cells"
+    ), spent
+
+
+def _undiagnosed(bound: str) -> str:
+    return (
+        "no route meets every constraint (the search closed); which one binds is unknown: "
+        f"the expansion budget ran out re-planning without the {bound} bound"
     )

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from typing import Protocol
 
 import numpy as np
 import shapely
@@ -14,10 +14,22 @@ from numpy.typing import NDArray
 from scenarios.model import Algorithm, Scenario
 
 from . import astar, bruteforce, constrained_theta, theta
+from ._search_common import move_budget
 from .scenario_world import flight_margin_m, scenario_constraints, scenario_world
 from .world import XY, Constraints, RasterWorld, SearchOutcome
 
-Search = Callable[[RasterWorld, XY, XY, Constraints], SearchOutcome]
+
+class Search(Protocol):
+    def __call__(
+        self,
+        world: RasterWorld,
+        start_m: XY,
+        goal_m: XY,
+        constraints: Constraints,
+        *,
+        max_moves: int | None = None,
+    ) -> SearchOutcome: ...
+
 
 # Algorithm -> search(world, start_m, goal_m, constraints). astar and theta ignore the turn,
 # leg and storage constraints (they are the seed's unconstrained baselines).
@@ -31,7 +43,8 @@ ALGORITHMS: dict[Algorithm, Search] = {
 
 class PlanStatus(Enum):
     FOUND = "found"
-    NO_ROUTE = "no_route"
+    NO_ROUTE = "no_route"  # the search closed: no route meets the constraints on its lattice
+    GAVE_UP = "gave_up"  # the expansion budget ran out: no route found, none ruled out
 
 
 @dataclass(frozen=True)
@@ -67,21 +80,23 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
     """Plan ``scenario`` with ``algorithm`` (default: the scenario's ``planner.algorithm``).
 
     First with a flight margin inside the corridor edges and ``planner.clearance_m`` from the
-    no-fly zones; if that fails, with neither (the whole band, touching forbidden only).
+    no-fly zones; if that fails, with neither (the whole band, touching forbidden only). Both
+    searches together spend at most the move budget of the first world
+    (``_search_common.move_budget``); when it runs out the plan gives up (GAVE_UP).
     """
     algo = algorithm or scenario.planner.algorithm
     t0 = time.perf_counter()
     search = ALGORITHMS[algo]
     args = (scenario.mission.start, scenario.mission.goal, scenario_constraints(scenario))
-    out = search(
-        scenario_world(scenario, flight_margin_m(scenario), scenario.planner.clearance_m), *args
-    )
-    if not out.found:
-        out = search(scenario_world(scenario), *args)
+    world = scenario_world(scenario, flight_margin_m(scenario), scenario.planner.clearance_m)
+    budget = move_budget(world)
+    out = search(world, *args, max_moves=budget)
+    if not out.found and not out.gave_up:
+        out = search(scenario_world(scenario), *args, max_moves=budget - out.moves)
     elapsed = time.perf_counter() - t0
     if not out.found:
         return PlanResult(
-            status=PlanStatus.NO_ROUTE,
+            status=PlanStatus.GAVE_UP if out.gave_up else PlanStatus.NO_ROUTE,
             waypoints_m=np.empty((0, 2)),
             length_m=0.0,
             expansions=out.expansions,

@@ -11,7 +11,12 @@ from .world import XY, Constraints, RasterWorld, SearchOutcome
 
 
 def search(
-    world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints | None = None
+    world: RasterWorld,
+    start_m: XY,
+    goal_m: XY,
+    constraints: Constraints | None = None,
+    *,
+    max_moves: int | None = None,
 ) -> SearchOutcome:
     """Shortest any-angle path on free cells; ``constraints`` is ignored (the baseline)."""
-    return _best_first.search(world, start_m, goal_m, any_angle=True)
+    return _best_first.search(world, start_m, goal_m, True, max_moves)

@@ -203,6 +203,11 @@ class SearchOutcome:
     iterations: int = 1
     backtracks: int = 0
     reason: str = ""
+    # the expansion budget ran out: nothing was found and nothing was proved
+    gave_up: bool = False
+    # every move (successor examined) this outcome cost, the plan's budget's unit; it counts
+    # the searches that named the binding constraint too
+    moves: int = 0
 
     @property
     def length_m(self) -> float:
