@@ -72,7 +72,7 @@ from .chainage import chainage_m, chainage_span_m, km_span_text
 from .columns import Columns
 from .plannedroute import planned_route
 from .reader import FlightLog
-from .schemas import EVENTS, FIX, LINK, STATE, EventLevel
+from .schemas import EVENTS, FIX, LINK, STATE, STATE_FIELDS, EventLevel
 
 GROUND_ALT_M = 0.0
 STALL_FRACTION = 0.5
@@ -208,8 +208,9 @@ def _fmt(value: float | None) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:.1f}"
 
 
-def _degrees(value: float) -> str:
-    return f"{value:.6g}" if math.isfinite(value) else "null"
+def _number(value: float) -> str:
+    """A logged number as the user reads it: 6 digits, "inf", "null" for NaN (a JSON null)."""
+    return "null" if math.isnan(value) else f"{value:.6g}"
 
 
 def _json_number(value: float | None) -> float | None:
@@ -698,6 +699,30 @@ def check_evidence(log: FlightLog, track: Track, link: LinkRecomputed) -> list[V
             out.append(_evidence(track, scenario, t0, t1, worst, period, detail))
     out += _link_disagreement(log, track, link, scenario)
     out += _fix_disagreement(log, track, scenario)
+    if STATE.name in log.evidence_topics:  # (a positions-only log's state is made, not logged)
+        out += _missing_state_values(log, track, scenario)
+    return out
+
+
+def _missing_state_values(log: FlightLog, track: Track, scenario: Scenario) -> list[Violation]:
+    """``/aircraft/state`` values other than the position and ``t_s`` (which have their own
+    findings) that are null, not finite or beyond :data:`POSITION_LIMIT_M` in magnitude where
+    the position is known: the log does not say what the aircraft did there. A diverged
+    sample (no position) is a loss of control instead."""
+    state = log.table(STATE.name)
+    known = np.isfinite(track.x_m) & np.isfinite(track.y_m) & np.isfinite(track.alt_m)
+    out = []
+    for name in STATE_FIELDS:
+        if name in ("t_s", "x_m", "y_m", "alt_m"):
+            continue
+        missing = np.isnan(plausible_m(state[name])) & known
+        for a, b in runs(missing):
+            detail = (
+                f"/aircraft/state: {name} is null or not a number a flight gives"
+                f" ({_number(_floats(state[name])[a])}) at t={track.t_s[a]:.1f} s"
+            )
+            t0, t1 = float(state.log_time_s[a]), float(state.log_time_s[b])
+            out.append(_evidence(track, scenario, t0, t1, None, None, detail))
     return out
 
 
@@ -712,8 +737,10 @@ def _fix_disagreement(log: FlightLog, track: Track, scenario: Scenario) -> list[
         return []
     t = fix.log_time_s
     lat, lon = _floats(fix["latitude"]), _floats(fix["longitude"])
+    alt = _floats(fix["altitude"])
     with np.errstate(invalid="ignore"):
         on_earth = (np.abs(lat) <= 90.0) & (np.abs(lon) <= 180.0)  # NaN: False
+        on_earth &= np.abs(alt) <= POSITION_LIMIT_M
     unknown = np.zeros(len(t), dtype=bool)  # where the state has no position either
     off_m = np.full(len(t), np.nan)
     state_t = log.table(STATE.name).log_time_s
@@ -729,8 +756,8 @@ def _fix_disagreement(log: FlightLog, track: Track, scenario: Scenario) -> list[
     out = []
     for a, b in runs(~on_earth & ~unknown):  # a diverged state logs no fix either: no news
         detail = (
-            f"/aircraft/fix: latitude {_degrees(lat[a])}, longitude {_degrees(lon[a])} is not"
-            f" a place on Earth at t={t[a]:.1f} s"
+            f"/aircraft/fix: latitude {_number(lat[a])}, longitude {_number(lon[a])},"
+            f" altitude {_number(alt[a])} is not a place on Earth at t={t[a]:.1f} s"
         )
         out.append(_evidence(track, scenario, float(t[a]), float(t[b]), None, None, detail))
     with np.errstate(invalid="ignore"):

@@ -70,10 +70,10 @@ def snr_disagrees(logged_db: Floats, recomputed_db: Floats) -> Bools:
 
 def disagrees(logged: Floats, recomputed: Floats, tol: float) -> Bools:
     """Where a logged value (NaN = null: not known) and the recomputed one differ by more than
-    ``tol``, or only one of them is known."""
+    ``tol``, or only one of them is known (an infinite one is known, and wrong)."""
     a, b = np.asarray(logged, dtype=float), np.asarray(recomputed, dtype=float)
     with np.errstate(invalid="ignore"):
-        return (np.isfinite(a) != np.isfinite(b)) | (np.abs(a - b) > tol)
+        return (np.isnan(a) != np.isnan(b)) | (np.abs(a - b) > tol)
 
 
 def rate_disagrees(logged_mbps: Floats, low_mbps: Floats, high_mbps: Floats) -> Bools:

@@ -82,8 +82,10 @@ def typed_frame(
         waypoint = pd.to_numeric(
             frame.get("waypoint", pd.Series(index=index, dtype=float)), errors="coerce"
         )
-        # an index is whole: a foreign 1.5 is no waypoint (and would not cast)
-        frame["waypoint"] = waypoint.where(waypoint == np.floor(waypoint)).astype("Int64")
+        # an index is whole and fits an int: a foreign 1.5, an Infinity or a 1e300 is no
+        # waypoint (and would not cast)
+        whole = (waypoint == np.floor(waypoint)) & (waypoint.abs() <= 2**53)
+        frame["waypoint"] = waypoint.where(whole).astype("Int64")
     elif topic == schemas.LINK.name:
         _numeric(frame, _NUMERIC_LINK)
         station = frame.get("station", pd.Series(index=index, dtype=object))

@@ -416,8 +416,11 @@ ROWS_OF_KIND = {
 def _line(
     fig: go.Figure, row: str, t: np.ndarray, y: np.ndarray, name: str, colour: str, **line: Any
 ) -> None:
-    """``y`` against ``t`` on ``row``, decimated to its extremes; nothing if it is all NaN."""
+    """``y`` against ``t`` on ``row``, decimated to its extremes; nothing if it is all NaN. A
+    value beyond float32 (the plot's type: a log's 1e300, Infinity) is a gap, as NaN is."""
     y = np.asarray(y, dtype=float)
+    with np.errstate(invalid="ignore"):
+        y = np.where(np.abs(y) <= np.finfo(np.float32).max, y, np.nan)
     if not np.isfinite(y).any():
         return
     k = _minmax_indices(y, MAX_TIME_POINTS)

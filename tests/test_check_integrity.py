@@ -124,9 +124,17 @@ def test_a_bad_position_is_a_loss_of_control_not_a_crash(tmp_path, clean, name, 
 
 
 def test_a_bad_position_renders_a_report_and_exits_1(tmp_path, clean, capsys):
-    path = rewrite(clean, tmp_path / "bad.mcap", setting("/aircraft/state", 450, x_m=1e300))
+    def edit(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any]:
+        if topic != "/aircraft/state":
+            return body
+        return {**body, "x_m": 1e300} if i == 450 else {**body, "airspeed_mps": 1e300}
+
+    path = rewrite(
+        clean, tmp_path / "bad.mcap", lambda t, i, b: edit(t, i, b) if i in (450, 600) else b
+    )
     log = read_log(path)
-    assert "loss_of_control" in report_html(log, check_log(log))
+    page = report_html(log, check_log(log))  # the plots: 1e300 is past float32
+    assert "loss_of_control" in page and "airspeed_mps is null or not a number" in page
     assert main(["check", str(path)]) == 1
     assert "diverged" in capsys.readouterr().out
 
@@ -139,6 +147,53 @@ def test_a_bad_position_is_judged_against_another_scenario(tmp_path, clean):
     report = check_log(log)
     assert "diverged" in [v.detail for v in report.violations]
     assert "loss_of_control" in report_html(log, report)
+
+
+STATE_VALUES = ["airspeed_mps", "groundspeed_mps", "roll_deg", "pitch_deg", "heading_deg",
+                "throttle", "waypoint", "crosstrack_m"]  # fmt: skip
+
+
+def test_a_bad_state_value_is_judged_not_a_crash(tmp_path, clean):
+    # each at its own sample: a null, NaN, Infinity or 1e300 where a flight gives a number
+    bad = dict(zip(range(100, 900, 100), STATE_VALUES, strict=False))
+    values = [None, float("nan"), float("inf"), float("-inf"), 1e300, -1e300, None, 1e300]
+
+    def edit(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any]:
+        if topic != "/aircraft/state" or i not in bad:
+            return body
+        return {**body, bad[i]: values[i // 100 - 1]}
+
+    report = check_log(read_log(rewrite(clean, tmp_path / "bad.mcap", edit)))
+    judged = {round(v.t_start_s * RATE_HZ) for v in report.violations}
+    assert judged == set(bad), report.violations
+
+
+@pytest.mark.slow  # 48 logs: ~8 s
+@pytest.mark.parametrize("value", [None, float("nan"), float("inf"), float("-inf"), 1e300, -1e300])
+@pytest.mark.parametrize("name", STATE_VALUES)
+def test_each_bad_state_value_is_judged(tmp_path, clean, name, value):
+    path = rewrite(clean, tmp_path / "bad.mcap", setting("/aircraft/state", 450, **{name: value}))
+    found = check_log(read_log(path)).violations
+    assert {(v.t_start_s, v.t_end_s) for v in found} == {(45.0, 45.0)}
+    missing = [v.detail for v in found if v.kind is ViolationKind.EVIDENCE]
+    assert [d.split(" (")[0] for d in missing] == [
+        f"/aircraft/state: {name} is null or not a number a flight gives"
+    ]
+    # and what the value says, if it says anything: a stall (-inf m/s), an upset (1e300 deg)
+    assert {v.kind for v in found} - {ViolationKind.EVIDENCE} <= {ViolationKind.LOSS_OF_CONTROL}
+
+
+def test_an_infinite_link_value_where_there_is_no_station_is_evidence(tmp_path, clean):
+    # t = 0, 1, 2 s: outside the mast's reach, where SPEC.md has null
+    at = {0: "distance_m", 10: "pathloss_db", 20: "snr_db"}
+
+    def edit(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any]:
+        return {**body, at[i]: float("inf")} if topic == "/link" and i in at else body
+
+    found = check_log(read_log(rewrite(clean, tmp_path / "inf.mcap", edit))).violations
+    assert [(v.t_start_s, v.detail.split(" disagrees")[0]) for v in found] == [
+        (i / RATE_HZ, f"/link {name}") for i, name in at.items()
+    ]
 
 
 # -- 3: a gap of exactly two log periods is not a gap ---------------------------------------------
@@ -331,7 +386,10 @@ def test_link_content_from_later_is_evidence(tmp_path, clean):
         ({"latitude": "+0.002"}, "/aircraft/fix is 222.5 m from /aircraft/state's position"),
         ({"latitude": float("nan")}, "/aircraft/fix: latitude null, longitude 10.0"),
         ({"latitude": 200.0}, "/aircraft/fix: latitude 200, longitude 10.0"),
-        ({"longitude": -180.5}, "/aircraft/fix: latitude 50.0016, longitude -180.5 is not"),
+        (
+            {"longitude": -180.5},
+            "/aircraft/fix: latitude 50.0016, longitude -180.5, altitude 150 is not",
+        ),
     ],
 )
 def test_a_fix_off_the_state_or_off_the_earth_is_evidence(tmp_path, clean, values, expected):
@@ -387,9 +445,10 @@ def test_a_positions_only_log_holds_its_fixes_to_the_earth_alone(tmp_path, clean
     on_the_moon.fields["latitude"][450] = 95.0  # (the adapter refuses such a file: LogError)
     tables = {**log.tables, "/aircraft/fix": on_the_moon}
     found = check_log(dataclasses.replace(log, tables=tables)).violations
-    assert "/aircraft/fix: latitude 95, longitude 10.0188 is not a place on Earth at t=45.0 s" in [
-        v.detail for v in found
-    ]
+    assert (
+        "/aircraft/fix: latitude 95, longitude 10.0188, altitude 150 is not a place on Earth at"
+        " t=45.0 s"
+    ) in [v.detail for v in found]
 
 
 # -- an empty file ------------------------------------------------------------------------------
