@@ -454,22 +454,24 @@ def recompute_link(track: Track, scenario: Scenario) -> LinkRecomputed:
         np.where(finite, track.y_m, 0.0),
         np.where(finite, track.alt_m, scenario.mission.altitude_m),
     )
-    rate = np.where(finite, budget.rate_mbps, 0.0)
-    snr = np.where(finite, budget.snr_db, np.nan)
+    budget = _known(budget, finite)
+    rate, snr = budget.rate_mbps, budget.snr_db
     # a log whose t_s steps back (an evidence finding) must not step the buffer backwards
     t = np.maximum.accumulate(np.nan_to_num(track.t_s, nan=0.0)) if len(track.t_s) else track.t_s
     buf = integrate(t, rate, scenario.storage.capacity_mb, scenario.storage.video_mbps)
     known = np.cumprod(finite) > 0
-    return LinkRecomputed(snr, rate, buf.buffer_mb, buf.dropped_mb, known, _known(budget, finite))
+    return LinkRecomputed(snr, rate, buf.buffer_mb, buf.dropped_mb, known, budget)
 
 
 def _known(budget: LinkBudget, finite: Bools) -> LinkBudget:
     """``budget`` with no station where the position it was computed at is not ``finite``."""
     return LinkBudget(
-        np.where(finite, budget.station_index, NO_STATION),
-        *(np.where(finite, v, nan) for v, nan in ((budget.distance_m, np.nan),
-          (budget.pathloss_db, np.nan), (budget.snr_db, np.nan), (budget.rate_mbps, 0.0)))
-    )  # fmt: skip
+        station_index=np.where(finite, budget.station_index, NO_STATION),
+        distance_m=np.where(finite, budget.distance_m, np.nan),
+        pathloss_db=np.where(finite, budget.pathloss_db, np.nan),
+        snr_db=np.where(finite, budget.snr_db, np.nan),
+        rate_mbps=np.where(finite, budget.rate_mbps, 0.0),
+    )
 
 
 def check_storage_overflow(
