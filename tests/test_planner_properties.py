@@ -223,10 +223,10 @@ def scenarios(draw):
     return parse_scenario(data, "prop.toml")
 
 
-# slow: usually under a second, but an unlucky draw costs 15-25 s (--hypothesis-seed=7: a
-# 1.2 km line whose storage constraint leaves no route, which constrained-theta proves only after
-# 130,000-180,000 expansions), and the dev profile draws new examples every run. The raster
-# worlds above hold the same properties in the quick subset.
+# slow: usually under a second, but an unlucky draw costs far more (--hypothesis-seed=7: a
+# 1.2 km line whose storage constraint leaves no route, which constrained-theta proved only after
+# 130,000-180,000 expansions, 15-25 s; 8 s under the planner's move budget), and the dev profile
+# draws new examples every run. The raster worlds above hold the same properties quick.
 @pytest.mark.slow
 @settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
