@@ -44,7 +44,7 @@ ALGORITHMS: dict[Algorithm, Search] = {
 class PlanStatus(Enum):
     FOUND = "found"
     NO_ROUTE = "no_route"  # the search closed: no route meets the constraints on its lattice
-    GAVE_UP = "gave_up"  # the expansion budget ran out: no route found, none ruled out
+    GAVE_UP = "gave_up"  # the move budget ran out: no route found, none ruled out
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,10 @@ class PlanResult:
     backtracks: int = 0
     # the route's exact distance to the nearest no-fly zone (None: no zone), metres
     clearance_m: float | None = None
+    # the search work the plan spent, every search of it, and its budget (moves: successors
+    # examined; _search_common.move_budget); GAVE_UP when spent reaches the budget
+    moves: int = 0
+    budget_moves: int = 0
 
     @property
     def found(self) -> bool:
@@ -91,8 +95,10 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
     world = scenario_world(scenario, flight_margin_m(scenario), scenario.planner.clearance_m)
     budget = move_budget(world)
     out = search(world, *args, max_moves=budget)
+    moves = out.moves
     if not out.found and not out.gave_up:
-        out = search(scenario_world(scenario), *args, max_moves=budget - out.moves)
+        out = search(scenario_world(scenario), *args, max_moves=budget - moves)
+        moves += out.moves
     elapsed = time.perf_counter() - t0
     if not out.found:
         return PlanResult(
@@ -105,6 +111,8 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
             algorithm=algo,
             reason=out.reason,
             backtracks=out.backtracks,
+            moves=moves,
+            budget_moves=budget,
         )
     return PlanResult(
         status=PlanStatus.FOUND,
@@ -116,4 +124,6 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
         algorithm=algo,
         backtracks=out.backtracks,
         clearance_m=achieved_clearance_m(scenario, out.waypoints_m),
+        moves=moves,
+        budget_moves=budget,
     )

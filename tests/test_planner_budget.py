@@ -128,14 +128,19 @@ def test_brute_force_runs_share_one_budget() -> None:
 
 def test_a_plan_that_spends_its_budget_is_gave_up_and_skips_the_fallback(monkeypatch) -> None:
     s = scenario(hole_case(1000, 2000))
+    first_world = scenario_world(s, flight_margin_m(s), s.planner.clearance_m)
+    per = moves_per_expansion(s, first_world)
+    found = plan(s, Algorithm.CONSTRAINED_THETA)
+    assert found.found and found.moves == found.expansions * per <= found.budget_moves
     # a budget of 2 moves a cell: the search on the first world spends it
     monkeypatch.setattr(_search_common, "BUDGET_MOVES_PER_CELL", 2)
     monkeypatch.setattr(_search_common, "MIN_BUDGET_MOVES", 0)
     r = plan(s, Algorithm.CONSTRAINED_THETA)
     assert r.status is PlanStatus.GAVE_UP and not r.found
     assert "the search gave up" in r.reason
-    n_free = int(np.count_nonzero(scenario_world(s).free))
-    assert r.expansions <= 2 * n_free  # one search's worth: no fallback after giving up
+    assert r.budget_moves == 2 * int(np.count_nonzero(first_world.free))
+    # one search's worth: no fallback after giving up
+    assert r.moves == r.expansions * per <= r.budget_moves < r.moves + per
 
 
 def test_the_budget_scales_with_the_world() -> None:
