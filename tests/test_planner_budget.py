@@ -20,9 +20,9 @@ from scenarios.model import Algorithm, Scenario
 
 from .planner_cases import HEAD, hole_case
 
-# The reviewer's lb3.toml: a 4 km corridor whose 200 m legs and 30 deg turns cannot weave round
-# a 1.1 km coverage hole in the 240 m bands; its lattice has no route, and exhausting it took
-# more than 10 minutes before the budget.
+# The reviewer's lb3.toml: a 4 km corridor whose 200 m legs and 30 deg turns must weave round
+# a 1.1 km coverage hole in the 240 m bands; before the budget, its search found no route in
+# more than 10 minutes (a lattice of ~530 headings a cell).
 LB3 = """\
 name = "lb"
 crs = "EPSG:4326"

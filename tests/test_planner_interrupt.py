@@ -156,8 +156,8 @@ def test_search_kernels_return_no_array(module, kernel) -> None:
 
 
 # (signal, algorithm, scenario, repeats): one long search each. The reviewer's 4 km corridor
-# searches one constrained-theta lattice for ~10 s before it gives up (minutes before the
-# budget); brute force on the powerline re-plans with Theta* for minutes; the baselines'
+# searches one constrained-theta lattice for 5-10 s before it gives up (over 10 minutes before
+# the budget); brute force on the powerline re-plans with Theta* for minutes; the baselines'
 # powerline search takes a second or two and runs again and again.
 LONG_SEARCHES = [
     ("SIGINT", "constrained-theta", "lb3.toml", 1),
