@@ -816,7 +816,7 @@ def plan_route(scenario: Scenario) -> tuple[NDArray[np.float64] | None, str, dic
 
     result = plan(scenario)
     if result.status is not PlanStatus.FOUND:
-        return None, f"no feasible route ({result.algorithm.value}): {result.reason}", {}
+        return None, f"{result.headline}: {result.reason}", {}
     problems = verify_route(scenario, result.waypoints_m)
     if problems:
         return None, f"the planned route breaks the constraints: {problems[0].message}", {}

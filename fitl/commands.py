@@ -137,7 +137,7 @@ def plan_verified(scenario: Scenario, algorithm_name: str | None) -> PlanResult 
     result = plan(scenario, algorithm)
     name = result.algorithm.value
     if result.status is not PlanStatus.FOUND:
-        print(f"{scenario.name}: no feasible route ({name}): {result.reason}", file=sys.stderr)
+        print(f"{scenario.name}: {result.headline}: {result.reason}", file=sys.stderr)
         return None
     problems = verify_route(scenario, result.waypoints_m)
     if problems:

@@ -209,10 +209,7 @@ class FlightItem(pytest.Item):
         if self.route is None:
             planned = self.scenario_file.planned()
             if not planned.found:
-                raise FlyabilityFailure(
-                    f"{scenario.name}: no feasible route ({planned.algorithm.value}):"
-                    f" {planned.reason}"
-                )
+                raise FlyabilityFailure(f"{scenario.name}: {planned.headline}: {planned.reason}")
             write_json(folder / "route.geojson", route_to_geojson(scenario, planned))
             self.route = planned
         waypoints = api.route_waypoints(scenario, self.route)
@@ -352,7 +349,7 @@ def fitl_flight(
             route = _fitl_plans[key][1]
             if not route.found:
                 pytest.fail(
-                    f"{sc.name}: no feasible route ({route.algorithm.value}): {route.reason}",
+                    f"{sc.name}: {route.headline}: {route.reason}",
                     pytrace=False,
                 )
         elif isinstance(route, str | os.PathLike) and (request.path.parent / route).exists():

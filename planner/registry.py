@@ -68,6 +68,13 @@ class PlanResult:
     budget_moves: int = 0
 
     @property
+    def headline(self) -> str:
+        """How a plan without a route ended, for a message before its ``reason``: "no
+        feasible route" only where the search closed; one that gave up ruled nothing out."""
+        what = "no route found" if self.status is PlanStatus.GAVE_UP else "no feasible route"
+        return f"{what} ({self.algorithm.value})"
+
+    @property
     def found(self) -> bool:
         return self.status is PlanStatus.FOUND
 

@@ -159,3 +159,21 @@ def test_a_refusal_at_a_coarse_jsbsim_rate_says_the_rate_may_be_why(write_scenar
     assert not envelope.flyable
     assert envelope.reason.endswith("(at sim.rate_hz = 5 Hz: JSBSim's aircraft are integrated at"
                                     " 50-120 Hz, and may not fly below that)")  # fmt: skip
+
+
+def test_a_plan_that_gave_up_is_not_said_to_have_no_feasible_route(
+    write_scenario, monkeypatch, capsys, tmp_path: Path
+) -> None:
+    # the search gave up: nothing is ruled out, so the line must not say "no feasible route"
+    from planner import _search_common
+
+    from .planner_cases import hole_case
+
+    path = write_scenario(hole_case(1000, 2000))
+    monkeypatch.setattr(_search_common, "BUDGET_MOVES_PER_CELL", 2)
+    monkeypatch.setattr(_search_common, "MIN_BUDGET_MOVES", 0)
+    assert main(["plan", str(path), "-o", str(tmp_path / "r.geojson")]) == 1
+    err = capsys.readouterr().err
+    assert "no route found (constrained-theta): the search gave up" in err
+    assert "no feasible route" not in err
+    assert not (tmp_path / "r.geojson").exists()
