@@ -123,6 +123,9 @@ def test_a_bad_position_is_a_loss_of_control_not_a_crash(tmp_path, clean, name, 
     assert np.isfinite([lost[0].lon, lost[0].lat]).all()  # the last place known before it
 
 
+# slow: a whole report page (0.7-1.3 s); the quick tests above judge the same log on every
+# check path, and test_report.py's quick pages hold the report itself
+@pytest.mark.slow
 def test_a_bad_position_renders_a_report_and_exits_1(tmp_path, clean, capsys):
     def edit(topic: str, i: int, body: dict[str, Any]) -> dict[str, Any]:
         if topic != "/aircraft/state":

@@ -126,6 +126,9 @@ def test_brute_force_runs_share_one_budget() -> None:
     assert "the search gave up" in out.reason and "Theta* run" in out.reason
 
 
+# slow: two plans of a 3 km world (1.2 s); the quick subset has a plan giving up on its budget
+# through the command line (test_input_refusals.py) and the kernels' budget tests above
+@pytest.mark.slow
 def test_a_plan_that_spends_its_budget_is_gave_up_and_skips_the_fallback(monkeypatch) -> None:
     s = scenario(hole_case(1000, 2000))
     first_world = scenario_world(s, flight_margin_m(s), s.planner.clearance_m)
