@@ -62,12 +62,6 @@ def gaps(times_s: Floats, span: tuple[float, float], period_s: float) -> list[Ga
     return out
 
 
-def snr_disagrees(logged_db: Floats, recomputed_db: Floats) -> Bools:
-    """Where the logged SNR (NaN = null: no station) and the recomputed one differ by more than
-    :data:`SNR_TOL_DB`, or only one of them has a station."""
-    return disagrees(logged_db, recomputed_db, SNR_TOL_DB)
-
-
 def disagrees(logged: Floats, recomputed: Floats, tol: float) -> Bools:
     """Where a logged value (NaN = null: not known) and the recomputed one differ by more than
     ``tol``, or only one of them is known (an infinite one is known, and wrong)."""
@@ -85,11 +79,3 @@ def rate_disagrees(logged_mbps: Floats, low_mbps: Floats, high_mbps: Floats) -> 
     hi = np.asarray(high_mbps, dtype=float) * (1.0 + RATE_TOL) + RATE_TOL_MBPS
     with np.errstate(invalid="ignore"):
         return ~((a >= lo) & (a <= hi))
-
-
-def buffer_disagrees(logged_mb: Floats, recomputed_mb: Floats) -> Bools:
-    """Where the logged buffer (or lost-video counter) and the recomputed one differ by more
-    than :data:`BUFFER_TOL_MB`; a null logged value disagrees."""
-    a, b = np.asarray(logged_mb, dtype=float), np.asarray(recomputed_mb, dtype=float)
-    with np.errstate(invalid="ignore"):
-        return ~(np.abs(a - b) <= BUFFER_TOL_MB)
