@@ -23,7 +23,8 @@ def open_mcap(path: str | Path, label: str | None = None) -> BinaryIO:
     label = str(path) if label is None else label
     try:
         # before it is opened: opening a FIFO waits for a writer, and the reader seeks
-        if not stat.S_ISREG(os.stat(path).st_mode) and not os.path.isdir(path):
+        mode = os.stat(path).st_mode
+        if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
             raise LogError(
                 f"{label}: is not a regular file (a pipe or a device): give the log's own path"
             )
