@@ -233,11 +233,22 @@ class Track:
     _separation: dict[int, Floats] = field(default_factory=dict, repr=False, compare=False)
 
     @cached_property
+    def known_xy(self) -> Bools:
+        """Where the horizontal position is known (finite; :func:`plausible_m` made an absurd
+        one NaN)."""
+        return np.isfinite(self.x_m) & np.isfinite(self.y_m)
+
+    @cached_property
+    def known_xyz(self) -> Bools:
+        """Where the whole position, altitude included, is known: elsewhere the state diverged."""
+        return self.known_xy & np.isfinite(self.alt_m)
+
+    @cached_property
     def points(self) -> NDArray[np.object_]:
         """The positions as shapely points (made once: shapely.points is the costly part);
         None where the position is not known, which shapely's functions take as missing (a
         NaN point makes GEOS raise in some of them)."""
-        known = np.isfinite(self.x_m) & np.isfinite(self.y_m)
+        known = self.known_xy
         out = np.full(len(self.x_m), None, dtype=object)
         out[known] = shapely.points(self.x_m[known], self.y_m[known])
         return out
@@ -249,8 +260,7 @@ class Track:
         if key not in self._separation:
             with np.errstate(invalid="ignore"):
                 sep = shapely.distance(line, self.points)
-            self._separation[key] = np.where(np.isfinite(self.x_m) & np.isfinite(self.y_m), sep,
-                                             np.nan)  # fmt: skip
+            self._separation[key] = np.where(self.known_xy, sep, np.nan)
         return self._separation[key]
 
     @staticmethod
@@ -365,7 +375,7 @@ def check_no_fly(track: Track, scenario: Scenario) -> list[Violation]:
     consecutive samples outside it that enter it (a narrow zone flown through between two
     fixes); worst = deepest penetration, m."""
     points = track.points
-    known = np.isfinite(track.x_m) & np.isfinite(track.y_m)
+    known = track.known_xy
     segments = np.flatnonzero(known[:-1] & known[1:])  # from sample i to i + 1
     out = []
     for zone in scenario.no_fly:
@@ -447,7 +457,7 @@ class LinkRecomputed:
 def recompute_link(track: Track, scenario: Scenario) -> LinkRecomputed:
     """:class:`LinkRecomputed` of ``track``: the link at each sample, held until the next one
     (as the flight loop logs it), the buffer integrated from empty at the first sample."""
-    finite = np.isfinite(track.x_m) & np.isfinite(track.y_m) & np.isfinite(track.alt_m)
+    finite = track.known_xyz
     budget = link_at(
         scenario,
         np.where(finite, track.x_m, 0.0),
@@ -527,7 +537,7 @@ def check_loss_of_control(track: Track, events: Columns, scenario: Scenario) -> 
     n = len(track.t_s)
     if n == 0:
         return []
-    diverged = ~(np.isfinite(track.x_m) & np.isfinite(track.y_m) & np.isfinite(track.alt_m))
+    diverged = ~track.known_xyz
     alt = track.alt_m
     airspeed = _floats(st["airspeed_mps"])
     roll = np.abs(_floats(st["roll_deg"]))
@@ -712,7 +722,7 @@ def _missing_state_values(log: FlightLog, track: Track, scenario: Scenario) -> l
     the position is known: the log does not say what the aircraft did there. A diverged
     sample (no position) is a loss of control instead."""
     state = log.table(STATE.name)
-    known = np.isfinite(track.x_m) & np.isfinite(track.y_m) & np.isfinite(track.alt_m)
+    known = track.known_xyz
     out = []
     for name in STATE_FIELDS:
         if name in ("t_s", "x_m", "y_m", "alt_m"):
@@ -914,7 +924,7 @@ def metrics(track: Track, link: LinkRecomputed, scenario: Scenario) -> dict[str,
     """SPEC.md's metrics (null where the log has nothing to measure them from); the buffer's
     are the checker's recomputation."""
     sep = track.separation_m(scenario)
-    finite = np.isfinite(track.x_m) & np.isfinite(track.y_m)
+    finite = track.known_xy
     x, y = track.x_m[finite], track.y_m[finite]
     t = track.t_s[np.isfinite(track.t_s)]
     buffer, dropped = link.buffer_mb, link.dropped_mb
@@ -958,7 +968,7 @@ def _events(events: Columns, track: Track, scenario: Scenario) -> tuple[dict[str
         return ()
     t = _floats(events["t_s"])
     along = np.full(len(t), np.nan)
-    known = np.flatnonzero(np.isfinite(track.x_m) & np.isfinite(track.y_m))
+    known = np.flatnonzero(track.known_xy)
     if len(known):
         j = np.searchsorted(track.t_s[known], t, side="right") - 1
         i = known[np.clip(j, 0, len(known) - 1)]

@@ -213,7 +213,7 @@ def _violation_samples(v: Violation, track: Track) -> np.ndarray:
     """Indices of the track samples from the violation's start to its end, finite positions."""
     t = track.t_s
     inside = (t >= v.t_start_s) & (t <= v.t_end_s)
-    return np.flatnonzero(inside & np.isfinite(track.x_m) & np.isfinite(track.y_m))
+    return np.flatnonzero(inside & track.known_xy)
 
 
 def _km_ticks(s: Scenario) -> go.Scatter:
