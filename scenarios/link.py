@@ -66,21 +66,21 @@ def loss_law(radio: Radio, height_m: ArrayLike) -> tuple[float | FloatArray, flo
 
 def height_range_problem(radio: Radio, heights_m: ArrayLike, what: str = "point") -> str:
     """Why aircraft heights (metres; above mean sea level, as there is no terrain yet) fall
-    outside ``radio.model``'s range, naming the first such one (``"point 3 at 350 m is ..."``,
-    ``what`` for "point"), or "" where the model takes any height. Only 3gpp-rma-av has a
-    range (:data:`RMA_AV_HEIGHT_RANGE_M`; SPEC.md "Link budget": outside it, bad input)."""
+    outside ``radio.model``'s range, or "" where the model takes them all. An array names the
+    first such one (``"point 3 at 350 m is ..."``, ``what`` for "point"); one height is
+    ``"350 m is ..."``. Only 3gpp-rma-av has a range (:data:`RMA_AV_HEIGHT_RANGE_M`; SPEC.md
+    "Link budget": outside it, bad input)."""
     if radio.model is not RadioModel.RMA_AV:
         return ""
     lo, hi = RMA_AV_HEIGHT_RANGE_M
-    h = np.asarray(heights_m, dtype=float).reshape(-1)
+    given = np.asarray(heights_m, dtype=float)
+    h = given.reshape(-1)
     outside = np.flatnonzero(~((h > lo) & (h <= hi)))
     if outside.size == 0:
         return ""
     i = int(outside[0])
-    return (
-        f"{what} {i} at {h[i]:g} m is outside the 3gpp-rma-av model's range"
-        f" ({lo:g} < h <= {hi:g} m)"
-    )
+    which = f"{h[i]:g} m" if given.ndim == 0 else f"{what} {i} at {h[i]:g} m"
+    return f"{which} is outside the 3gpp-rma-av model's range ({lo:g} < h <= {hi:g} m)"
 
 
 def noise_floor_dbm(bandwidth_hz: float, noise_figure_db: float) -> float:

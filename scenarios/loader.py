@@ -46,7 +46,7 @@ from .limits import (
     planning_grid_bytes,
     read_bounded,
 )
-from .link import RMA_AV_HEIGHT_RANGE_M, height_range_problem
+from .link import height_range_problem
 from .model import (
     Aircraft,
     BaseStation,
@@ -712,13 +712,9 @@ def _check_cross_section(s: Scenario, src: _Source) -> None:
             f"{s.planner.cell_m:g} m cells cannot resolve a corridor {band_m:g} m wide "
             f"(dof_m - row_m); use at most {band_m / 2:g} m",
         )
-    if height_range_problem(s.radio, s.mission.altitude_m):
-        lo, hi = RMA_AV_HEIGHT_RANGE_M
-        raise src.error(
-            "mission.altitude_m",
-            f"{s.mission.altitude_m:g} m is outside the 3gpp-rma-av model's range "
-            f"({lo:g} < h <= {hi:g} m)",
-        )
+    out_of_range = height_range_problem(s.radio, s.mission.altitude_m)
+    if out_of_range:
+        raise src.error("mission.altitude_m", out_of_range)
 
 
 # -- files ---------------------------------------------------------------------------------------
