@@ -39,15 +39,14 @@ RMA_AV_TOML = FLYABLE_TOML + '\n[radio]\nmodel = "3gpp-rma-av"\n'
 
 
 def _route_file(path: Path, scenario, alt_m: list[float]) -> Path:
-    from scenarios.frame import local_to_lonlat
+    """A straight route file from the scenario's start to its goal at ``alt_m``, as fitl
+    writes one."""
+    from planner import waypoints_to_geojson
 
     (x0, y0), (x1, y1) = scenario.mission.start, scenario.mission.goal
-    xs = np.linspace(x0, x1, len(alt_m))
-    ys = np.linspace(y0, y1, len(alt_m))
-    lon, lat = local_to_lonlat(xs, ys, scenario.origin)
-    coords = [[float(a), float(b), h] for a, b, h in zip(lon, lat, alt_m, strict=True)]
-    doc = {"type": "LineString", "coordinates": coords}
-    path.write_text(json.dumps(doc), encoding="utf-8")
+    n = len(alt_m)
+    waypoints = np.column_stack([np.linspace(x0, x1, n), np.linspace(y0, y1, n), alt_m])
+    path.write_text(json.dumps(waypoints_to_geojson(scenario, waypoints, {})), encoding="utf-8")
     return path
 
 
