@@ -45,32 +45,41 @@ def test_a_ctrl_c_is_held_while_another_thread_could_take_it() -> None:
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # its handler back
 
 
+def _session_and_rows(path):
+    """An unopened LogSession of a straight flight to ``path``, and 50 log samples (10 Hz)."""
+    import tomllib
+
+    import numpy as np
+
+    from flightsim.logsession import LogSession
+    from scenarios import parse_scenario
+    from tests.conftest import FLYABLE_TOML
+
+    scenario = parse_scenario(tomllib.loads(FLYABLE_TOML))
+    waypoints = np.array([[*scenario.mission.start, 300.0], [*scenario.mission.goal, 300.0]])
+    lat, lon = np.radians(scenario.origin[1]), np.radians(scenario.origin[0])
+    rows = [(0.1 * k, lat, lon, 300.0, 30.0, 30.0, 0.0, 0.0, 0.0, 0.5, 0.0) for k in range(50)]
+    return LogSession(path, scenario, waypoints), rows
+
+
 @pytest.mark.parametrize("in_child", [True, False])
 def test_a_batch_is_logged_once_when_a_ctrl_c_lands_as_it_is_handed_over(
     in_child: bool, tmp_path
 ) -> None:
     # the flight's error path logs what it still holds: a batch the log already took must not
     # be in it (sent twice, the child saw time run backwards and closed the log on a ValueError)
-    import tomllib
-
     import numpy as np
 
     from flightsim.logsession import ChildLog, LogSession
     from logs import EventLevel, read_log
-    from scenarios import parse_scenario
-    from tests.conftest import FLYABLE_TOML
 
-    scenario = parse_scenario(tomllib.loads(FLYABLE_TOML))
-    waypoints = np.array([[*scenario.mission.start, 300.0], [*scenario.mission.goal, 300.0]])
-    session = LogSession(tmp_path / "f.mcap", scenario, waypoints)
+    session, rows = _session_and_rows(tmp_path / "f.mcap")
     log: ChildLog | LogSession
     if in_child:
         log = ChildLog(session)
     else:
         log = session
         session.open()
-    lat, lon = np.radians(scenario.origin[1]), np.radians(scenario.origin[0])
-    rows = [(0.1 * k, lat, lon, 300.0, 30.0, 30.0, 0.0, 0.0, 0.0, 0.5, 0.0) for k in range(50)]
     samples, events = list(rows[:30]), [(1.0, EventLevel.INFO, "waypoint 1 reached")]
     # the signal comes while the batch is handed over
     with pytest.raises(KeyboardInterrupt), held_signals():
@@ -92,20 +101,11 @@ def test_the_log_is_whole_when_the_child_says_so_and_the_child_then_ends_by_itse
 ) -> None:
     # finish() returns on the child's answer, before the child has exited: the file must be
     # complete by then, and the child must still end without being told to
-    import tomllib
-
-    import numpy as np
-
-    from flightsim.logsession import ChildLog, LogSession
+    from flightsim.logsession import ChildLog
     from logs import EventLevel, read_log
-    from scenarios import parse_scenario
-    from tests.conftest import FLYABLE_TOML
 
-    scenario = parse_scenario(tomllib.loads(FLYABLE_TOML))
-    waypoints = np.array([[*scenario.mission.start, 300.0], [*scenario.mission.goal, 300.0]])
-    log = ChildLog(LogSession(tmp_path / "f.mcap", scenario, waypoints))
-    lat, lon = np.radians(scenario.origin[1]), np.radians(scenario.origin[0])
-    rows = [(0.1 * k, lat, lon, 300.0, 30.0, 30.0, 0.0, 0.0, 0.0, 0.5, 0.0) for k in range(50)]
+    session, rows = _session_and_rows(tmp_path / "f.mcap")
+    log = ChildLog(session)
     log.write(rows, [])
     log.finish(5.0, EventLevel.INFO, "goal_reached: test")
     flight = read_log(tmp_path / "f.mcap")  # at once: no wait for the child
