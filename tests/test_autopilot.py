@@ -173,7 +173,7 @@ def test_pid_output_and_integrator_stay_in_bounds(errors: list[float]) -> None:
     for e in errors:
         out = pid.update(e, 0.0, 0.05)
         assert -1.0 <= out <= 1.0
-        assert abs(pid._integral) <= 0.3 + 1e-12
+        assert abs(pid.integral) <= 0.3 + 1e-12
 
 
 def test_pid_integrates_out_a_constant_error() -> None:
