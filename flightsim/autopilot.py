@@ -208,7 +208,9 @@ _S_CROSS = 13  # L1's cross-track error, m
 _S_ALONG = 14  # and along-track distance, m
 _S_ROLL_DEM = 15  # the bank demand, rad
 _S_ALT_DEM = 16  # the altitude demand, m
-_S_SIZE = 17
+_S_REACHED = 17  # 1 if the last step reached a waypoint
+_S_AILERON, _S_ELEVATOR, _S_RUDDER = 18, 19, 20  # the commands (the throttle is TECS's)
+_S_SIZE = 21
 # the route, one column per leg (rows: each a contiguous array): the sequencer's figures, then
 # the leg's start, unit direction and extent, its length and its altitude figures
 _R_LENGTH, _R_TAN_HALF, _R_TURN = 0, 1, 2  # as WaypointSequencer holds them
@@ -227,9 +229,10 @@ def _l1_on_leg(p: np.ndarray, r: np.ndarray, leg: int, x: float, y: float, vx: f
 @njit(cache=True)
 def _autopilot_update(
     nav: tuple[float, ...], dt_s: float, p: np.ndarray, s: np.ndarray, r: np.ndarray
-) -> tuple[tuple[float, float, float, float], int, bool, bool]:
-    """:meth:`Autopilot.update` in one compiled call: ((aileron, elevator, rudder, throttle),
-    the active leg, whether a waypoint was reached, whether the route is done)."""
+) -> tuple[float, float, float, float]:
+    """:meth:`Autopilot.update` in one compiled call: (aileron, elevator, rudder, throttle).
+    ``nav`` as NavState orders it; ``p``, ``s``, ``r``: the autopilot's arrays (the _P_, _S_
+    and _R_ slots above)."""
     x, y, vx, vy, alt_m, climb_mps, airspeed_mps, roll, pitch, p_radps, q_radps, r_radps, beta = nav
     leg = int(s[_S_LEG])
     lat_accel_mps2, cross, along_m = _l1_on_leg(p, r, leg, x, y, vx, vy)
@@ -275,7 +278,9 @@ def _autopilot_update(
     s[_S_ALONG] = along_m
     s[_S_ROLL_DEM] = roll_dem
     s[_S_ALT_DEM] = alt_dem_m
-    return (aileron, elevator, rudder, tecs_s[4]), leg, reached, done
+    s[_S_REACHED] = 1.0 if reached else 0.0
+    s[_S_AILERON], s[_S_ELEVATOR], s[_S_RUDDER] = aileron, elevator, rudder
+    return aileron, elevator, rudder, tecs_s[4]
 
 
 class Autopilot:
@@ -337,23 +342,20 @@ class Autopilot:
         p[_P_SEQ : _P_SEQ + 2] = (route.g_tan_bank_mps2, route.lead_s)
         p[_P_BANK], p[_P_SPEED] = self.max_bank_rad, airspeed_mps
         s[_S_ALT_DEM] = wp[0, 2]
+        s[_S_AILERON], s[_S_ELEVATOR] = s[_S_ROLL + 1], -s[_S_PITCH + 1]
+        s[_S_RUDDER] = clamp(trim.rudder, -1.0, 1.0)
         self._p, self._s = p, s
-        self._leg = 0
-        self._reached = False
-        self._done = False
-        self._commands = (
-            float(s[_S_ROLL + 1]),
-            -float(s[_S_PITCH + 1]),
-            clamp(trim.rudder, -1.0, 1.0),
-            float(s[_S_TECS + 4]),
-        )
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(parameters, state, route): what the compiled step works on, for a caller that
+        composes it into a compiled step of its own (the flight loop's)."""
+        return self._p, self._s, self._r
 
     def update(self, s: NavState, dt_s: float) -> tuple[float, float, float, float]:
         """One step from ``s``: the commands to hold until the next (as :attr:`commands`)."""
-        self._commands, self._leg, self._reached, self._done = _autopilot_update(
-            s, dt_s, self._p, self._s, self._r
-        )
-        return self._commands
+        # a plain tuple: numba types a NamedTuple argument slowly, and as another signature
+        return _autopilot_update(tuple(s), dt_s, self._p, self._s, self._r)
 
     @property
     def altitude_dem_m(self) -> float:
@@ -363,26 +365,26 @@ class Autopilot:
     @property
     def waypoint_reached(self) -> bool:
         """True if the last update switched legs or finished the route."""
-        return self._reached
+        return self._s[_S_REACHED] > 0.0
 
     @property
     def reached_waypoint(self) -> int | None:
         """Index of the waypoint the last update reached (its leg ended there), else None."""
-        if not self._reached:
+        if not self.waypoint_reached:
             return None
         # a switch makes the reached waypoint the new leg's start; the route's end does not
         # switch, so the goal is the active leg's end
-        return self._leg + 1 if self._done else self._leg
+        return self.leg + 1 if self.route_done else self.leg
 
     @property
     def leg(self) -> int:
         """Index of the active leg, from waypoint ``leg`` to ``leg + 1``."""
-        return self._leg
+        return int(self._s[_S_LEG])
 
     @property
     def route_done(self) -> bool:
         """True once the last leg's end is passed."""
-        return self._done
+        return self._s[_S_DONE] > 0.0
 
     @property
     def crosstrack_m(self) -> float:
@@ -404,20 +406,20 @@ class Autopilot:
     @property
     def commands(self) -> tuple[float, float, float, float]:
         """(aileron, elevator, rudder, throttle) to hold until the next update."""
-        return self._commands
+        return self.aileron, self.elevator, self.rudder, self.throttle
 
     @property
     def aileron(self) -> float:
-        return self._commands[0]
+        return float(self._s[_S_AILERON])
 
     @property
     def elevator(self) -> float:
-        return self._commands[1]
+        return float(self._s[_S_ELEVATOR])
 
     @property
     def rudder(self) -> float:
-        return self._commands[2]
+        return float(self._s[_S_RUDDER])
 
     @property
     def throttle(self) -> float:
-        return self._commands[3]
+        return float(self._s[_S_TECS + 4])
