@@ -402,32 +402,33 @@ class Simulator:
 
     def state(self) -> AircraftState:
         """The current state (reads the prefetched property nodes only)."""
-        t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta, wow = [
-            get() for get in self._getters
-        ]
+        # the 18 getters called one by one, not in a comprehension: this runs at 10 Hz, and
+        # a comprehension's own frame costs as much as half of the calls
+        (t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta,
+         wow) = self._getters  # fmt: skip
         ft = FT_M
         # tuple.__new__ directly: a NamedTuple's own __new__ is a Python function (10 Hz)
         return _new_tuple(
             AircraftState,
             (
-                t,
-                lat,
-                lon,
-                alt * ft,
-                agl * ft,
-                vt * ft,
-                vn * ft,
-                ve * ft,
-                vd * ft,
-                phi,
-                theta,
-                psi,
-                p,
-                q,
-                r,
-                alpha,
-                beta,
-                wow > 0.5,
+                t(),
+                lat(),
+                lon(),
+                alt() * ft,
+                agl() * ft,
+                vt() * ft,
+                vn() * ft,
+                ve() * ft,
+                vd() * ft,
+                phi(),
+                theta(),
+                psi(),
+                p(),
+                q(),
+                r(),
+                alpha(),
+                beta(),
+                wow() > 0.5,
             ),
         )
 
