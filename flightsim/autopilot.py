@@ -227,7 +227,7 @@ def _l1_on_leg(p: np.ndarray, r: np.ndarray, leg: int, x: float, y: float, vx: f
 
 
 @njit(cache=True)
-def _autopilot_update(
+def autopilot_update(
     nav: tuple[float, ...], dt_s: float, p: np.ndarray, s: np.ndarray, r: np.ndarray
 ) -> tuple[float, float, float, float]:
     """:meth:`Autopilot.update` in one compiled call: (aileron, elevator, rudder, throttle).
@@ -355,7 +355,7 @@ class Autopilot:
     def update(self, s: NavState, dt_s: float) -> tuple[float, float, float, float]:
         """One step from ``s``: the commands to hold until the next (as :attr:`commands`)."""
         # a plain tuple: numba types a NamedTuple argument slowly, and as another signature
-        return _autopilot_update(tuple(s), dt_s, self._p, self._s, self._r)
+        return autopilot_update(tuple(s), dt_s, self._p, self._s, self._r)
 
     @property
     def altitude_dem_m(self) -> float:

@@ -6,6 +6,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+from numba import njit
+
 from logs import checks as loc_check
 from scenarios.model import Scenario
 
@@ -14,7 +17,7 @@ from .sim import AircraftState
 
 GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear contact is caught too)
 STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
-_GROUND_ALT_M = loc_check.GROUND_ALT_M  # (a module lookup fewer: loss_of_control runs at 10 Hz)
+_GROUND_ALT_M = loc_check.GROUND_ALT_M  # a constant to numba (a module attribute is not)
 
 
 @dataclass(frozen=True)
@@ -34,9 +37,10 @@ class ControlLimits:
     # for the reason text: what falling below min_airspeed_mps is, and what sets that limit
     slow_word: str = "stalled"
     min_airspeed_source: str = ""
-    # alpha_stall_deg in radians, converted once (a field: loss_of_control reads it at 10 Hz,
-    # and a property or cached_property is a slow attribute there)
+    # alpha_stall_deg in radians, converted once
     alpha_stall_rad: float = field(init=False, repr=False, compare=False)
+    # what limits_code reads: min_airspeed_mps, max_roll_deg, max_pitch_deg, alpha_stall_rad
+    array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("min_airspeed_mps", "max_roll_deg", "max_pitch_deg", "alpha_stall_deg"):
@@ -44,6 +48,10 @@ class ControlLimits:
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
         object.__setattr__(self, "alpha_stall_rad", math.radians(self.alpha_stall_deg))
+        limits = [self.min_airspeed_mps, self.max_roll_deg, self.max_pitch_deg]
+        array = np.array([*limits, self.alpha_stall_rad])
+        array.flags.writeable = False
+        object.__setattr__(self, "array", array)
 
     @classmethod
     def for_flight(cls, gains: AutopilotGains, scenario: Scenario) -> ControlLimits:
@@ -68,45 +76,77 @@ class ControlLimits:
         )
 
 
+# what limits_code finds
+WITHIN, DIVERGED, GROUND, ROLL, PITCH, SLOW, STALL = range(7)
+
+
+@njit(cache=True)
+def limits_code(
+    s: tuple[float, ...], t_s: float, limits: np.ndarray, stall_since_s: float
+) -> tuple[int, float]:
+    """(what is out of control, or WITHIN; when the angle of attack went beyond stall, NaN if
+    it is not) for the state values ``s`` (AircraftState's, as a plain tuple) at flight time
+    ``t_s``, against ``limits`` (:attr:`ControlLimits.array`); ``stall_since_s`` as returned
+    at the last update (NaN at first). Angles are compared in degrees, converted as the log
+    converts them (x 180 / pi), so that a logged sample the checker flags is flagged here
+    too, to the last bit."""
+    # one sum instead of a test per field: a NaN or an infinity anywhere makes it non-finite
+    # (and so would finite values past 1e307, which only a diverged simulation reaches); the
+    # last field, on_ground, is a bool
+    total = (s[0] + s[1] + s[2] + s[3] + s[4] + s[5] + s[6] + s[7] + s[8] + s[9] + s[10] + s[11]
+             + s[12] + s[13] + s[14] + s[15] + s[16])  # fmt: skip
+    if not math.isfinite(total):
+        return DIVERGED, stall_since_s
+    alt_m, agl_m, airspeed_mps = s[3], s[4], s[5]
+    if s[17] or agl_m < GROUND_AGL_M or alt_m - _GROUND_ALT_M < GROUND_AGL_M:
+        return GROUND, stall_since_s
+    if abs(math.degrees(s[9])) > limits[1]:
+        return ROLL, stall_since_s
+    if abs(math.degrees(s[10])) > limits[2]:
+        return PITCH, stall_since_s
+    if airspeed_mps < limits[0]:
+        return SLOW, stall_since_s
+    if s[15] > limits[3]:
+        since = t_s if math.isnan(stall_since_s) else stall_since_s
+        if t_s - since >= STALL_ALPHA_HOLD_S:
+            return STALL, since
+        return WITHIN, since
+    return WITHIN, math.nan
+
+
 def loss_of_control(
     s: AircraftState, t_s: float, limits: ControlLimits, stall_since_s: float | None
 ) -> tuple[str | None, float | None]:
     """(reason or None, when the angle of attack went beyond stall or None) for state ``s`` at
     flight time ``t_s``, seconds: the loop's exact ``step / rate``, the clock of the log (JSBSim's
-    own ``s.t_s`` is a running float sum that drifts from it).
+    own ``s.t_s`` is a running float sum that drifts from it). The test is :func:`limits_code`.
+    """
+    since_in = math.nan if stall_since_s is None else stall_since_s
+    code, since_s = limits_code(tuple(s), t_s, limits.array, since_in)
+    since = None if math.isnan(since_s) else since_s
+    if code == WITHIN:
+        return None, since
+    return _reason(code, s, limits), since
 
-    Angles are compared in degrees, converted as the log converts them, so that a logged
-    sample the checker flags is flagged here too, to the last bit."""
-    # one sum instead of a test per field: a NaN or an infinity anywhere makes it non-finite
-    # (and so would finite values past 1e307, which only a diverged simulation reaches)
-    if not math.isfinite(sum(s)):
-        return "the simulation diverged (non-finite state)", stall_since_s
-    # unpacked at once: a NamedTuple's field is a descriptor lookup each time it is read
-    (_, _, _, alt_m, agl_m, airspeed_mps, _, _, _, roll_rad, pitch_rad, _, _, _, _, alpha_rad, _,
-     on_ground) = s  # fmt: skip
-    if on_ground or agl_m < GROUND_AGL_M or alt_m - _GROUND_ALT_M < GROUND_AGL_M:
-        return f"hit the ground (altitude {alt_m:.1f} m)", stall_since_s
-    roll_deg = math.degrees(roll_rad)
-    if abs(roll_deg) > limits.max_roll_deg:
-        why = f"upset: bank {roll_deg:.0f} deg beyond {limits.max_roll_deg:.0f} deg"
-        return why, stall_since_s
-    pitch_deg = math.degrees(pitch_rad)
-    if abs(pitch_deg) > limits.max_pitch_deg:
-        why = f"upset: pitch {pitch_deg:.0f} deg beyond {limits.max_pitch_deg:.0f} deg"
-        return why, stall_since_s
-    if airspeed_mps < limits.min_airspeed_mps:
-        why = (
-            f"{limits.slow_word}: airspeed {airspeed_mps:.2f} m/s below "
+
+def _reason(code: int, s: AircraftState, limits: ControlLimits) -> str:
+    """What :func:`limits_code`'s ``code`` means for state ``s``, in words."""
+    if code == DIVERGED:
+        return "the simulation diverged (non-finite state)"
+    if code == GROUND:
+        return f"hit the ground (altitude {s.alt_m:.1f} m)"
+    if code == ROLL:
+        roll_deg = math.degrees(s.roll_rad)
+        return f"upset: bank {roll_deg:.0f} deg beyond {limits.max_roll_deg:.0f} deg"
+    if code == PITCH:
+        pitch_deg = math.degrees(s.pitch_rad)
+        return f"upset: pitch {pitch_deg:.0f} deg beyond {limits.max_pitch_deg:.0f} deg"
+    if code == SLOW:
+        return (
+            f"{limits.slow_word}: airspeed {s.airspeed_mps:.2f} m/s below "
             f"{limits.min_airspeed_mps:.2f} m/s ({limits.min_airspeed_source})"
         )
-        return why, stall_since_s
-    if alpha_rad > limits.alpha_stall_rad:
-        since = t_s if stall_since_s is None else stall_since_s
-        if t_s - since >= STALL_ALPHA_HOLD_S:
-            return (
-                f"stalled: angle of attack {math.degrees(alpha_rad):.0f} deg beyond "
-                f"{limits.alpha_stall_deg:.0f} deg",
-                since,
-            )
-        return None, since
-    return None, None
+    return (
+        f"stalled: angle of attack {math.degrees(s.alpha_rad):.0f} deg beyond "
+        f"{limits.alpha_stall_deg:.0f} deg"
+    )

@@ -402,34 +402,35 @@ class Simulator:
 
     def state(self) -> AircraftState:
         """The current state (reads the prefetched property nodes only)."""
+        # tuple.__new__ directly: a NamedTuple's own __new__ is a Python function (10 Hz)
+        return _new_tuple(AircraftState, self.state_values())
+
+    def state_values(self) -> tuple[float, ...]:
+        """:meth:`state` as a plain tuple (what a compiled step takes)."""
         # the 18 getters called one by one, not in a comprehension: this runs at 10 Hz, and
         # a comprehension's own frame costs as much as half of the calls
         (t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta,
          wow) = self._getters  # fmt: skip
         ft = FT_M
-        # tuple.__new__ directly: a NamedTuple's own __new__ is a Python function (10 Hz)
-        return _new_tuple(
-            AircraftState,
-            (
-                t(),
-                lat(),
-                lon(),
-                alt() * ft,
-                agl() * ft,
-                vt() * ft,
-                vn() * ft,
-                ve() * ft,
-                vd() * ft,
-                phi(),
-                theta(),
-                psi(),
-                p(),
-                q(),
-                r(),
-                alpha(),
-                beta(),
-                wow() > 0.5,
-            ),
+        return (
+            t(),
+            lat(),
+            lon(),
+            alt() * ft,
+            agl() * ft,
+            vt() * ft,
+            vn() * ft,
+            ve() * ft,
+            vd() * ft,
+            phi(),
+            theta(),
+            psi(),
+            p(),
+            q(),
+            r(),
+            alpha(),
+            beta(),
+            wow() > 0.5,
         )
 
     def airframe(self) -> Airframe:
