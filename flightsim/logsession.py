@@ -2,17 +2,22 @@
 
 The loop hands over batches of samples (:func:`sample_row`) and events. A batch is written at
 once: positions are projected, separation and the link budget evaluated for the whole batch
-(vectorized), then the buffer integrated and the messages written in time order, so they are
-exactly those of a sample-by-sample loop. The link rate of a sample holds until the next sample
-(the buffer is integrated exactly for that piecewise-constant rate).
+(vectorized), then the buffer integrated, the track's length summed and the radio's events
+found, and the messages written in time order in one call, so they are those of a
+sample-by-sample loop: the same file however the samples are batched (tests/test_logsession.py),
+but that the link budget of a batch of one sample is scalar math, which can differ from numpy's
+in the last bits. The link rate of a sample holds until the next sample (the buffer is
+integrated exactly for that piecewise-constant rate).
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import math
 import multiprocessing
+import operator
 import os
 import signal
 import sys
@@ -27,7 +32,7 @@ from numpy.typing import NDArray
 from shapely.geometry import LineString
 
 from logs import EventLevel, FlightLogWriter, Samples, map_layers
-from scenarios.buffer import VideoBuffer
+from scenarios.buffer import BufferSteps, VideoBuffer
 from scenarios.frame import lonlat_to_local
 from scenarios.link import link_at, station_name
 from scenarios.model import Scenario
@@ -69,6 +74,7 @@ class _Recorder:
         self._t = d / np.hypot(d[:, 0], d[:, 1])[:, None]
         self._route = LineString(wp)
         self._line = scenario.infrastructure.line
+        self._names = [station_name(scenario, k) for k in range(len(scenario.base_stations))]
         self.buffer = VideoBuffer(scenario.storage.capacity_mb, scenario.storage.video_mbps)
         self.samples: list[tuple[float, ...]] = []
         self.events: list[Event] = []
@@ -104,80 +110,86 @@ class _Recorder:
             # for Foxglove's plots only (beyond SPEC.md): the checker recomputes it from x, y
             separation = shapely.distance(self._line, points)
         link = link_at(self.scenario, np.nan_to_num(x), np.nan_to_num(y), np.nan_to_num(alt))
-        video = self.scenario.storage.video_mbps
-        names = [station_name(self.scenario, k) for k in range(len(self.scenario.base_stations))]
-        buffer = self.buffer
-        buffer_mb: list[float] = []
-        dropped_mb: list[float] = []
-        # per sample: the buffer, the track's length and the radio's events (each written
-        # just before the sample it happens at, after the loop's events up to then)
-        radio: list[tuple[int, Event]] = []
-        for i, (ti, x_i, y_i, ok, rate) in enumerate(
-            zip(t.tolist(), x.tolist(), y.tolist(), finite.tolist(), link.rate_mbps.tolist(),
-                strict=True)
-        ):  # fmt: skip
-            if self._last_t_s is not None:
-                buffer.step(self._last_rate, ti - self._last_t_s)
-            if ok:
-                if self._last_xy is not None:
-                    self.distance_m += math.hypot(x_i - self._last_xy[0], y_i - self._last_xy[1])
-                self._last_xy = (x_i, y_i)
-            happened = self._radio_events(ti, rate, video)
-            if happened:
-                radio += [(i, event) for event in happened]
-            buffer_mb.append(buffer.buffer_mb)
-            dropped_mb.append(buffer.dropped_mb)
-            self._last_t_s = ti
-            self._last_rate = rate
+        self._extend_track(x[finite], y[finite])
+        # the buffer at each sample: the rate of the sample before held until it (at the
+        # flight's first sample, a step of 0 s from the empty buffer, which changes nothing)
+        held_t_s = np.concatenate([[t[0] if self._last_t_s is None else self._last_t_s], t[:-1]])
+        held_rate = np.concatenate([[self._last_rate], link.rate_mbps[:-1]])
+        buffer = self.buffer.steps(held_rate, t - held_t_s)
+        self._last_t_s, self._last_rate = float(t[-1]), float(link.rate_mbps[-1])
+        radio = self._radio_events(t, link.rate_mbps, buffer)
         deg = np.degrees(a[:, 6:9])  # the state's angles in degrees, as the log has them
         deg[:, 2] %= 360.0
-        k = link.station_index
+        names = self._names
         samples = Samples(
             t_s=t, lat_deg=lat, lon_deg=lon, alt_m=alt, x_m=x, y_m=y, airspeed_mps=a[:, 4],
             groundspeed_mps=a[:, 5], roll_deg=deg[:, 0], pitch_deg=deg[:, 1],
             heading_deg=deg[:, 2], throttle=a[:, 9], waypoint=leg + 1, crosstrack_m=cross,
-            separation_m=separation, station=[names[j] if j >= 0 else None for j in k.tolist()],
+            separation_m=separation,
+            station=[names[j] if j >= 0 else None for j in link.station_index.tolist()],
             distance_m=link.distance_m, pathloss_db=link.pathloss_db, snr_db=link.snr_db,
-            rate_mbps=link.rate_mbps, buffer_mb=np.array(buffer_mb),
-            dropped_mb=np.array(dropped_mb),
+            rate_mbps=link.rate_mbps, buffer_mb=np.array(buffer.buffer_mb),
+            dropped_mb=np.array(buffer.dropped_mb),
         )  # fmt: skip
-        # the loop's events go before the first sample at or after their time
+        # the loop's events go before the first sample at or after their time, and there
+        # before the radio's (each written just before the sample it happens at)
         before = np.searchsorted(t, [t_s for t_s, _, _ in self.events], side="left").tolist()
         in_order = sorted(
             [(i, 0, j, e) for j, (i, e) in enumerate(zip(before, self.events, strict=True))]
             + [(i, 1, j, e) for j, (i, e) in enumerate(radio)]
         )
         self.events = []
-        start = 0
-        for i, _, _, (t_s, level, message) in in_order:
-            if i > start:
-                self.log.write_samples(samples, start, i)
-                start = i
-            self.log.write_event(t_s, level, message)
-        self.log.write_samples(samples, start)
+        self.log.write_samples(samples, events=[(i, *e) for i, _, _, e in in_order])
 
-    def _radio_events(self, t_s: float, rate: float, video: float) -> list[Event]:
-        """The events at sample time ``t_s``: coverage lost or regained, overflow start/end."""
-        events: list[Event] = []
-        covered = rate >= video
-        if self._covered is not None and covered != self._covered:
-            if covered:
+    def _extend_track(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> None:
+        """Add the known positions ``x_m, y_m`` (in time order) to the track's length."""
+        if not len(x_m):
+            return
+        if self._last_xy is not None:
+            x_m, y_m = np.insert(x_m, 0, self._last_xy[0]), np.insert(y_m, 0, self._last_xy[1])
+        # summed one by one, in order, as math.hypot gives them (np.hypot, or a pairwise or
+        # compensated sum, would differ in the last bits: the log's closing event shows them)
+        steps_m = map(math.hypot, np.diff(x_m).tolist(), np.diff(y_m).tolist())
+        self.distance_m = functools.reduce(operator.add, steps_m, self.distance_m)
+        self._last_xy = (float(x_m[-1]), float(y_m[-1]))
+
+    def _radio_events(
+        self, t_s: NDArray[np.float64], rate_mbps: NDArray[np.float64], buffer: BufferSteps
+    ) -> list[tuple[int, Event]]:
+        """The events by the index of the sample they happen at, in order: coverage lost or
+        regained, then overflow start or end."""
+        video = self.scenario.storage.video_mbps
+        covered = (rate_mbps >= video).tolist()
+        events: list[tuple[int, int, Event]] = []
+        for i in _changes(self._covered, covered):
+            t, rate = float(t_s[i]), float(rate_mbps[i])
+            if covered[i]:
                 msg = f"coverage regained: link {rate:.1f} Mbit/s carries the video"
-                events.append((t_s, EventLevel.INFO, msg))
+                events.append((i, 0, (t, EventLevel.INFO, msg)))
             else:
                 msg = f"coverage lost: link {rate:.1f} Mbit/s below video {video:g} Mbit/s"
-                events.append((t_s, EventLevel.WARNING, msg))
-        self._covered = covered
-        if self.buffer.overflowing != self._overflowing:
-            self._overflowing = self.buffer.overflowing
-            if self._overflowing:
-                lost = self.buffer.dropped_mb
+                events.append((i, 0, (t, EventLevel.WARNING, msg)))
+        self._covered = covered[-1]
+        for i in _changes(self._overflowing, buffer.overflowing):
+            t, lost = float(t_s[i]), buffer.dropped_mb[i]
+            if buffer.overflowing[i]:
                 msg = f"buffer overflow start: buffer full, video lost ({lost:.1f} MB so far)"
-                events.append((t_s, EventLevel.ERROR, msg))
+                events.append((i, 1, (t, EventLevel.ERROR, msg)))
             else:
-                msg = f"buffer overflow end: {self.buffer.dropped_mb:.1f} MB of video lost"
-                events.append((t_s, EventLevel.WARNING, msg))
-        return events
+                msg = f"buffer overflow end: {lost:.1f} MB of video lost"
+                events.append((i, 1, (t, EventLevel.WARNING, msg)))
+        self._overflowing = buffer.overflowing[-1]
+        return [(i, event) for i, _, event in sorted(events, key=lambda e: e[:2])]
+
+
+def _changes(before: bool | None, values: list[bool]) -> list[int]:
+    """The indices where ``values`` differs from the value before it (``before`` at index 0;
+    None: no change there)."""
+    v = np.array(values)
+    changed = np.flatnonzero(v[1:] != v[:-1]) + 1
+    if before is not None and values and values[0] != before:
+        changed = np.insert(changed, 0, 0)
+    return changed.tolist()
 
 
 class LogSession:

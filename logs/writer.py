@@ -26,9 +26,10 @@ import math
 import os
 import signal
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from enum import Enum
+from itertools import repeat
 from pathlib import Path
 from types import FrameType, TracebackType
 from typing import IO, Any
@@ -145,13 +146,13 @@ class _Fix(msgspec.Struct):
     latitude: float
     longitude: float
     altitude: float
-    position_covariance: list[float]
+    position_covariance: msgspec.Raw
     position_covariance_type: int
 
 
 _State = msgspec.defstruct("_State", [(name, Any) for name in _STATE_MESSAGE_FIELDS])
 _Link = msgspec.defstruct("_Link", [(name, Any) for name in schemas.LINK_FIELDS])
-_NO_COVARIANCE = [0.0] * 9
+_NO_COVARIANCE = msgspec.Raw(_JSON.encode([0.0] * 9))  # encoded once, not every fix
 # the float columns of a sample after t_s, in write_samples' order
 _SAMPLE_FLOATS = ("lat_deg", "lon_deg", "alt_m", "x_m", "y_m", "airspeed_mps", "groundspeed_mps",
                   "roll_deg", "pitch_deg", "heading_deg", "throttle", "crosstrack_m",
@@ -165,6 +166,12 @@ def _plain_rows(columns: list[Floats]) -> NDArray[np.bool_]:
     with np.errstate(invalid="ignore"):
         plain = (a == 0) | ((a >= PLAIN_MIN) & (a < PLAIN_MAX)) | ~np.isfinite(a)
     return plain.all(axis=1)
+
+
+def _json_lines(messages: Iterable[msgspec.Struct]) -> list[bytes]:
+    """Each of ``messages`` as msgspec's JSON, encoded in one call: as newline-delimited JSON,
+    split at the newlines (JSON escapes one in a string, so each line is one message)."""
+    return _JSON.encode_lines(messages).split(b"\n")[:-1]  # the last line ends with one too
 
 
 def _plain_string(value: str | None) -> bool:
@@ -210,6 +217,8 @@ class Samples:
     def __len__(self) -> int:
         return len(self.t_s)
 
+
+IndexedEvent = tuple[int, float, EventLevel, str]  # (sample index, t_s, level, message)
 
 _Log = Callable[[bytes, int], None]  # a channel's log(data, log_time_ns)
 
@@ -491,15 +500,30 @@ class FlightLogWriter:
         values = (t_s, station, distance_m, pathloss_db, snr_db, rate_mbps, buffer_mb, dropped_mb)
         self._put(self._link, _ns(t_s), _encode(_link_message(*values)))
 
-    def write_samples(self, samples: Samples, start: int = 0, stop: int | None = None) -> None:
+    def write_samples(
+        self,
+        samples: Samples,
+        start: int = 0,
+        stop: int | None = None,
+        events: Sequence[IndexedEvent] = (),
+    ) -> None:
         """``samples[start:stop]``, each as its ``/aircraft/fix``, ``/aircraft/state`` and
         ``/link`` (what :meth:`write_fix`, :meth:`write_state` and :meth:`write_link` write),
-        in time order. A Ctrl-C waits for the batch (a few milliseconds a hundred samples)."""
+        in time order, and ``events`` among them: ``(i, t_s, level, message)`` is written
+        (as :meth:`write_event`) just before sample ``i``, or after the last if ``i`` is
+        ``stop``; in order of ``i``. A Ctrl-C waits for the batch (a few milliseconds a hundred
+        samples)."""
         if self._closed or self._mcap is None:
             raise LogError(f"{self.path}: the log is not open (use FlightLogWriter as `with`)")
+        start, stop, _ = slice(start, stop).indices(len(samples))
+        before = [e[0] for e in events]
+        if before != sorted(before) or not all(start <= i <= max(start, stop) for i in before):
+            raise LogError(f"events out of order or outside samples {start}:{stop}: {before}")
         rows = slice(start, stop)
         t = samples.t_s[rows]
         if not len(t):
+            for _, at_s, level, message in events:
+                self.write_event(at_s, level, message)
             return
         if not np.all(t >= 0.0):  # also catches NaN
             bad = t[~(t >= 0.0)][0]
@@ -507,33 +531,51 @@ class FlightLogWriter:
         ns = np.round(t * 1e9).astype(np.int64)  # as _ns: round half to even
         sec, nsec = np.divmod(ns, 1_000_000_000)
         floats = [t] + [getattr(samples, name)[rows] for name in _SAMPLE_FLOATS]
-        plain = _plain_rows(floats) & np.array([_plain_string(s) for s in samples.station[rows]])
-        columns = [c.tolist() for c in (ns, sec, nsec, plain, *floats, samples.waypoint[rows])]
+        station = samples.station[rows]
+        plain_station = {name: _plain_string(name) for name in set(station)}  # a few names
+        plain = _plain_rows(floats) & np.array(list(map(plain_station.__getitem__, station)))
+        (t_s, lat, lon, alt, x, y, air, ground, roll, pitch, heading, throttle, cross, sep, d_m,
+         loss, snr, rate, buf, drop) = (c.tolist() for c in floats)  # fmt: skip
+        waypoint = samples.waypoint[rows].tolist()
+        # the Structs built by map, in C, each topic's encoded in one call: a Python loop
+        # building and encoding them one by one was most of the batch's time
+        stamps = map(_Stamp, sec.tolist(), nsec.tolist())
+        fixes = _json_lines(map(_Fix, stamps, repeat(FIX_FRAME_ID), lat, lon, alt,
+                                repeat(_NO_COVARIANCE), repeat(0)))  # fmt: skip
+        states = _json_lines(map(_State, t_s, x, y, alt, air, ground, roll, pitch, heading,
+                                 throttle, waypoint, cross, sep))  # fmt: skip
+        links = _json_lines(map(_Link, t_s, station, d_m, loss, snr, rate, buf, drop))
         log_fix, log_state, log_link, file = self._fix, self._state, self._link, self._file
         assert file is not None
         guard = self._guard
         guard.hold()
         written_ns = self._last_ns
+        pending = iter(events)
+        event = next(pending, None)
         try:
-            for (t_ns, s, s_ns, fast, t_s, lat, lon, alt, x, y, air, ground, roll, pitch, heading,
-                 throttle, cross, sep, d_m, loss, snr, rate, buf, drop, waypoint), station in zip(
-                zip(*columns, strict=True), samples.station[rows], strict=True
-            ):  # fmt: skip
-                state = (t_s, x, y, alt, air, ground, roll, pitch, heading, throttle, waypoint,
-                         cross, sep)  # fmt: skip
-                link = (t_s, station, d_m, loss, snr, rate, buf, drop)
+            for i, (t_ns, fast, fix, state, link) in enumerate(
+                zip(ns.tolist(), plain.tolist(), fixes, states, links, strict=True)
+            ):
+                while event is not None and event[0] == start + i:
+                    self.write_event(*event[1:])
+                    event = next(pending, None)
                 if fast:
-                    fix = _Fix(_Stamp(s, s_ns), FIX_FRAME_ID, lat, lon, alt, _NO_COVARIANCE, 0)
-                    log_fix(_JSON.encode(fix), t_ns)
-                    log_state(_JSON.encode(_State(*state)), t_ns)
-                    log_link(_JSON.encode(_Link(*link)), t_ns)
+                    log_fix(fix, t_ns)
+                    log_state(state, t_ns)
+                    log_link(link, t_ns)
                     if t_ns >= self._next_flush_ns:
                         self._flush(t_ns)
                 else:
-                    self.write_fix(t_s, lat, lon, alt)
-                    self.write_state(*state)
-                    self.write_link(*link)
+                    ti = t_s[i]
+                    self.write_fix(ti, lat[i], lon[i], alt[i])
+                    self.write_state(ti, x[i], y[i], alt[i], air[i], ground[i], roll[i],
+                                     pitch[i], heading[i], throttle[i], waypoint[i], cross[i],
+                                     sep[i])  # fmt: skip
+                    self.write_link(ti, station[i], d_m[i], loss[i], snr[i], rate[i], buf[i],
+                                    drop[i])  # fmt: skip
                 written_ns = t_ns
+            for _, at_s, level, message in [] if event is None else [event, *pending]:
+                self.write_event(at_s, level, message)  # after the last sample
         finally:
             # before a held Ctrl-C raises: the log's closing event is timed by it
             self._last_ns = max(self._last_ns, written_ns)

@@ -50,16 +50,38 @@ class VideoBuffer:
 
     def step(self, rate_mbps: float, dt_s: float) -> None:
         """Advance ``dt_s`` seconds with the link carrying ``rate_mbps`` (>= 0) throughout."""
-        if not (math.isfinite(rate_mbps) and rate_mbps >= 0):
-            raise ValueError(f"rate_mbps must be a finite number >= 0, got {rate_mbps}")
-        if not (math.isfinite(dt_s) and dt_s >= 0):
-            raise ValueError(f"dt_s must be a finite number >= 0, got {dt_s}")
-        # positive: the camera outpaces the link and the buffer fills
-        net_mb = (self._video_mbps - rate_mbps) / BITS_PER_BYTE * dt_s
-        self._buffer_mb, lost_mb = fill_mb(self._buffer_mb, net_mb, self._capacity_mb)
-        self._dropped_mb += lost_mb
-        self._overflowing = lost_mb > 0
-        self._peak_mb = max(self._peak_mb, self._buffer_mb)
+        self.steps((rate_mbps,), (dt_s,))
+
+    def steps(self, rate_mbps: ArrayLike, dt_s: ArrayLike) -> BufferSteps:
+        """:meth:`step` for each ``(rate_mbps[i], dt_s[i])`` in turn, and the buffer after
+        each step; the same floats however the steps are split between calls. Refused
+        (ValueError) before any step if one is bad: a rate or a time that is negative or not
+        finite, the rate checked first."""
+        rate = np.asarray(rate_mbps, dtype=float).reshape(-1)
+        dt = np.asarray(dt_s, dtype=float).reshape(-1)
+        if rate.shape != dt.shape:
+            raise ValueError(f"rate_mbps and dt_s differ in length: {rate.size} != {dt.size}")
+        bad_rate, bad_dt = (~(np.isfinite(v) & (v >= 0)) for v in (rate, dt))
+        first = np.flatnonzero(bad_rate | bad_dt)[:1]
+        if len(first):
+            i = int(first[0])
+            name, value = ("rate_mbps", rate[i]) if bad_rate[i] else ("dt_s", dt[i])
+            raise ValueError(f"{name} must be a finite number >= 0, got {float(value)}")
+        # positive: the camera outpaces the link and the buffer fills. The recursion clamps
+        # at both bounds every step, so it does not vectorize: a loop on Python floats (a
+        # method call and two numpy stores per step were two thirds of its time)
+        net = ((self._video_mbps - rate) / BITS_PER_BYTE * dt).tolist()
+        capacity = self._capacity_mb
+        level, dropped = self._buffer_mb, self._dropped_mb
+        levels, drops, overflowing = [0.0] * len(net), [0.0] * len(net), [False] * len(net)
+        for i, net_mb in enumerate(net):
+            level, lost_mb = fill_mb(level, net_mb, capacity)
+            dropped += lost_mb
+            levels[i], drops[i], overflowing[i] = level, dropped, lost_mb > 0
+        if net:
+            self._buffer_mb, self._dropped_mb, self._overflowing = level, dropped, overflowing[-1]
+            self._peak_mb = max(self._peak_mb, *levels)
+        return BufferSteps(buffer_mb=levels, dropped_mb=drops, overflowing=overflowing)
 
     @property
     def capacity_mb(self) -> float:
@@ -88,6 +110,19 @@ class VideoBuffer:
     def overflowing(self) -> bool:
         """True if video was lost in the last step (the buffer is full and still filling)."""
         return self._overflowing
+
+
+@dataclass(frozen=True)
+class BufferSteps:
+    """The buffer after each step of :meth:`VideoBuffer.steps` (lists of the steps' length)."""
+
+    buffer_mb: list[float]
+    dropped_mb: list[float]  # cumulative since the buffer's start
+    overflowing: list[bool]  # video was lost in that step
+
+    def __post_init__(self) -> None:
+        if not len(self.buffer_mb) == len(self.dropped_mb) == len(self.overflowing):
+            raise ValueError("BufferSteps: buffer_mb, dropped_mb and overflowing differ in length")
 
 
 @dataclass(frozen=True)
@@ -125,23 +160,8 @@ def integrate(
     rate = np.asarray(rate_mbps, dtype=float).reshape(-1)
     if t.shape != rate.shape:
         raise ValueError(f"t_s and rate_mbps differ in length: {t.size} != {rate.size}")
-    VideoBuffer(capacity_mb, video_mbps)  # the same checks of its arguments
-    dt = np.diff(t)
-    bad_rate, bad_dt = (~(np.isfinite(v) & (v >= 0)) for v in (rate[:-1], dt))
-    first = np.flatnonzero(bad_rate | bad_dt)[:1]
-    if len(first):  # what VideoBuffer.step refuses at that step, the rate checked first
-        i = int(first[0])
-        name, value = ("rate_mbps", rate[i]) if bad_rate[i] else ("dt_s", dt[i])
-        raise ValueError(f"{name} must be a finite number >= 0, got {float(value)}")
-    # VideoBuffer.step's arithmetic, in the same order (so to the bit), on Python floats: the
-    # recursion clamps at both bounds every step, so it does not vectorize, and a method call
-    # and two numpy stores per sample were two thirds of its time
-    net = ((video_mbps - rate[:-1]) / BITS_PER_BYTE * dt).tolist()
-    capacity = float(capacity_mb)
-    levels, drops = [0.0] * t.size, [0.0] * t.size
-    level = lost = 0.0
-    for i, net_mb in enumerate(net, 1):
-        level, excess = fill_mb(level, net_mb, capacity)
-        lost += excess
-        levels[i], drops[i] = level, lost
-    return BufferTrace(buffer_mb=np.array(levels), dropped_mb=np.array(drops))
+    steps = VideoBuffer(capacity_mb, video_mbps).steps(rate[:-1], np.diff(t))
+    return BufferTrace(
+        buffer_mb=np.array([0.0, *steps.buffer_mb][: t.size]),
+        dropped_mb=np.array([0.0, *steps.dropped_mb][: t.size]),
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -152,3 +153,43 @@ def test_integrate_rejects_mismatched_samples_and_time_going_back() -> None:
         integrate([0.0, 1.0], [1.0], CAPACITY_MB, VIDEO_MBPS)
     with pytest.raises(ValueError):
         integrate([0.0, 2.0, 1.0], [1.0, 1.0, 1.0], CAPACITY_MB, VIDEO_MBPS)
+
+
+@given(
+    st.lists(st.tuples(st.floats(min_value=0.0, max_value=40.0), durations), max_size=40),
+    st.lists(st.integers(min_value=0, max_value=40), max_size=5),
+)
+def test_steps_are_the_steps_one_by_one_to_the_bit_however_they_are_split(
+    steps: list[tuple[float, float]], cuts: list[int]
+) -> None:
+    # the flight log integrates a batch at a time: its buffer must not depend on the batches
+    one_by_one = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    expected = []
+    for rate, dt in steps:
+        one_by_one.step(rate, dt)
+        expected.append((one_by_one.buffer_mb, one_by_one.dropped_mb, one_by_one.overflowing))
+    batched = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    got = []
+    bounds = [0, *sorted(c % (len(steps) + 1) for c in cuts), len(steps)]
+    for a, b in itertools.pairwise(bounds):
+        part = batched.steps([r for r, _ in steps[a:b]], [dt for _, dt in steps[a:b]])
+        got += zip(part.buffer_mb, part.dropped_mb, part.overflowing, strict=True)
+    assert got == expected  # exact floats
+    assert (batched.buffer_mb, batched.dropped_mb, batched.peak_mb, batched.overflowing) == (
+        one_by_one.buffer_mb,
+        one_by_one.dropped_mb,
+        one_by_one.peak_mb,
+        one_by_one.overflowing,
+    )
+
+
+def test_steps_flag_the_steps_that_lose_video_and_refuse_a_bad_one_before_any() -> None:
+    buf = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    # 300 MB fills in 300 s of no link; then a step at the video rate loses nothing
+    steps = buf.steps([0.0, 0.0, VIDEO_MBPS, 0.0], [299.0, 2.0, 1.0, 1.0])
+    assert steps.overflowing == [False, True, False, True]
+    assert steps.dropped_mb == pytest.approx([0.0, 1.0, 1.0, 2.0])
+    assert buf.overflowing
+    with pytest.raises(ValueError, match=r"dt_s must be a finite number >= 0, got -1\.0"):
+        buf.steps([0.0, 0.0], [1.0, -1.0])
+    assert (buf.buffer_mb, buf.dropped_mb) == (CAPACITY_MB, pytest.approx(2.0))  # untouched

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-from logs import Compression, FlightLogWriter, read_log
+from logs import Compression, FlightLogWriter, LogError, read_log
 from logs import writer as writer_module
 from logs.schemas import LINK_FIELDS, STATE_FIELDS, EventLevel
 from logs.writer import Samples
@@ -169,6 +169,43 @@ def test_write_samples_writes_what_the_per_message_writes_do(tmp_path, data, cut
                               for n in (*STATE_FIELDS, "separation_m")))  # fmt: skip
             log.write_link(*(v[n] if n == "station" else float(v[n]) for n in LINK_FIELDS))
     assert _messages(batch) == _messages(single)
+
+
+@settings(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    n=st.integers(min_value=1, max_value=12),
+    before=st.lists(st.integers(min_value=0, max_value=12), max_size=6),
+)
+def test_events_among_the_samples_are_where_separate_writes_put_them(tmp_path, n, before):
+    # write_samples with events, against the samples written in slices with write_event
+    # between them; forced chunk ends every few samples, so they are compared too
+    samples = _samples([(12.5,) * 20 + (3,)] * n, ["tower-1"] * n)
+    samples.t_s[:] = np.arange(n) * 2.5  # FLUSH_EVERY_S = 5: a chunk ends every 2 samples
+    before = sorted(min(i, n) for i in before)
+    events = [(i, 2.5 * i - 0.5 * (k % 2), EventLevel.INFO, f"e{k}") for k, i in enumerate(before)]
+    events = [(i, max(t, 0.0), level, m) for i, t, level, m in events]
+    together, apart = tmp_path / "together.mcap", tmp_path / "apart.mcap"
+    with FlightLogWriter(together) as log:
+        log.write_samples(samples, events=events)
+    with FlightLogWriter(apart) as log:
+        start = 0
+        for i, t_s, level, message in events:
+            log.write_samples(samples, start, i)
+            log.write_event(t_s, level, message)
+            start = i
+        log.write_samples(samples, start)
+    assert _messages(together) == _messages(apart)
+    assert sum(topic == "/events" for topic, *_ in _messages(together)) == len(events)
+    assert together.read_bytes() == apart.read_bytes()  # the same chunks too
+
+
+def test_events_out_of_order_or_outside_the_samples_are_refused(tmp_path) -> None:
+    samples = _samples([(12.5,) * 20 + (3,)] * 4, [None] * 4)
+    with FlightLogWriter(tmp_path / "r.mcap") as log:
+        for events in ([(2, 0.2, EventLevel.INFO, "b"), (1, 0.1, EventLevel.INFO, "a")],
+                       [(4, 0.4, EventLevel.INFO, "after the slice")]):  # fmt: skip
+            with pytest.raises(LogError, match="events out of order or outside samples"):
+                log.write_samples(samples, 0, 3, events=events)
 
 
 def _messages(path) -> list[tuple[str, int, int, bytes]]:
