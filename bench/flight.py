@@ -49,7 +49,7 @@ import shapely
 from shapely.geometry import LineString, Point
 
 from bench._common import bare_simulator, emit
-from flightsim import FlightEnd, FlightError, check_envelope, fly, logsession, loop
+from flightsim import FlightEnd, FlightError, check_envelope, envelope, fly, logsession, loop
 from flightsim.errors import EnvelopeError
 from flightsim.sim import Simulator
 from logs import check_log, read_log
@@ -371,12 +371,15 @@ def _jsbsim_cpu_s() -> Iterator[list[float]]:
 
 @contextlib.contextmanager
 def _wall_parts_s() -> Iterator[dict[str, float]]:
-    """Wall seconds of fly()'s parts while the block runs: the envelope check, handing the log
-    its batches (in a child: the sends; in-process: the writing itself) and the log's finish
-    (in a child: the wait for its last batch and its close)."""
-    spent = {"check": 0.0, "hand-off": 0.0, "finish": 0.0}
+    """Wall seconds of fly()'s parts while the block runs: the envelope check (until the flight
+    can start), waiting for the verdict of its turns (flown beside the flight's start, read
+    before the log opens), handing the log its batches (in a child: the sends; in-process: the
+    writing itself) and the log's finish (in a child: the wait for its last batch and its
+    close)."""
+    spent = {"check": 0.0, "turns": 0.0, "hand-off": 0.0, "finish": 0.0}
     patched = [
-        (loop, "envelope_and_simulator", "check"),
+        (loop, "begin_envelope_check", "check"),
+        (envelope._TurnTest, "result", "turns"),
         (logsession.ChildLog, "write", "hand-off"),
         (logsession.LogSession, "write", "hand-off"),
         (logsession.ChildLog, "finish", "finish"),
@@ -467,6 +470,8 @@ def speed(out: list[str], tmp: Path) -> None:
     waited = "waiting for the child's last batch and close" if loop.LOG_IN_CHILD else "its close"
     out.append(f"    where fly()'s wall time goes (best of {SPEED_SPLIT_RUNS} more, {wall:.2f} s): "
                f"envelope check {spent['check']:.3f} s ({spent['check'] / bare_s:.3f}x bare), "
+               f"waiting for its turns' verdict (flown beside) {spent['turns']:.3f} s "
+               f"({spent['turns'] / bare_s:.3f}x), "
                f"the log's batches ({handed}) {spent['hand-off']:.3f} s "
                f"({spent['hand-off'] / bare_s:.3f}x), its finish ({waited}) "
                f"{spent['finish']:.3f} s ({spent['finish'] / bare_s:.3f}x), the flight loop and "

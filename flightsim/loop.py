@@ -33,7 +33,7 @@ from scenarios.link import height_range_problem
 from scenarios.model import Scenario
 
 from .autopilot import Autopilot, AutopilotGains, Trim, autopilot_update
-from .envelope import Envelope, envelope_and_simulator
+from .envelope import Envelope, EnvelopeCheck, begin_envelope_check
 from .errors import EnvelopeError, FlightError
 from .guidance import check_waypoints
 from .limits import WITHIN, ControlLimits, limits_code, loss_of_control
@@ -255,7 +255,7 @@ class _Flight:
         # what the compiled update reads and changes (in place)
         self._arrays = (limits.array, self.frame.reference, *ap.arrays)
 
-    def run(self, log: LogSession | ChildLog) -> float:
+    def run(self, log: _LogOnceChecked) -> float:
         """Fly until the flight ends, handing ``log`` full batches; the end time, seconds.
         The last batch is left in ``samples`` and ``events``."""
         # bound once: the loop turns at the guidance rate
@@ -370,6 +370,47 @@ class _Flight:
         return False
 
 
+class _LogOnceChecked:
+    """The flight's log, opened once the envelope check's verdict is in (:class:`EnvelopeCheck`:
+    its turns fly beside the flight's start): an aircraft they refuse is refused with nothing
+    written. Batches handed over before then wait here; the end of the flight, or its
+    interruption, waits for the verdict."""
+
+    def __init__(self, check: EnvelopeCheck, open_checked: Callable[[], LogSession | ChildLog]):
+        self._check = check
+        self._open_checked = open_checked
+        self._log: LogSession | ChildLog | None = None
+        self._samples: list[tuple[float, ...]] = []
+        self._events: list[Event] = []
+
+    def _opened(self) -> LogSession | ChildLog:
+        if self._log is None:
+            self._log = self._open_checked()
+            self._log.write(self._samples, self._events)
+        return self._log
+
+    def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
+        """Log a batch (the lists are emptied once it is taken), or keep it until the verdict."""
+        if self._log is None and not self._check.done():
+            self._samples.extend(samples)
+            self._events.extend(events)
+            samples.clear()
+            events.clear()
+            return
+        self._opened().write(samples, events)
+
+    def finish(self, t_end_s: float, level: EventLevel, outcome: str) -> tuple[float, float, float]:
+        return self._opened().finish(t_end_s, level, outcome)
+
+    def abort(self, exc: BaseException) -> None:
+        """Close the log early, what was flown in it; none if the check refused the aircraft."""
+        try:
+            log = self._opened()
+        except Exception:  # refused, or the log could not be opened: nothing to close
+            return
+        log.abort(exc)
+
+
 def fly(
     scenario: Scenario,
     waypoints_m: ArrayLike,
@@ -411,9 +452,10 @@ def fly(
     no_headway = headway_problem(flown.mission.airspeed_mps, flown.sim.wind_mps)
     if no_headway:
         raise FlightError(f"wind: {no_headway}")
-    envelope, checked = envelope_and_simulator(flown, None, aircraft_dir, float(wp[0, 2]))
+    check = begin_envelope_check(flown, None, aircraft_dir, float(wp[0, 2]))
+    envelope, checked = check.envelope, check.simulator
     if not envelope.flyable or checked is None:
-        raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {envelope.reason}")
+        raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {check.result().reason}")
     sim_cfg = flown.sim
     duration_s = expected_duration_s(
         wp[:, :2], flown.mission.airspeed_mps, sim_cfg.wind_mps, sim_cfg.wind_from_deg
@@ -425,7 +467,14 @@ def fly(
     limits = ControlLimits.for_flight(gains, flown)
     sim, ap = _start(flown, wp, envelope, gains, checked)
     flight = _Flight(flown, wp, sim, ap, limits, progress, wall0)
-    log = open_log(out_path, flown, wp, in_child=log_in_child)
+
+    def open_checked() -> LogSession | ChildLog:
+        checked = check.result()  # the turns' verdict (flown beside the flight's start)
+        if not checked.flyable:
+            raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {checked.reason}")
+        return open_log(out_path, flown, wp, in_child=log_in_child)
+
+    log = _LogOnceChecked(check, open_checked)
     try:
         t_end_s = flight.run(log)
         log.write(flight.samples, flight.events)

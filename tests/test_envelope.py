@@ -12,7 +12,7 @@ import math
 
 import pytest
 
-from flightsim import check_envelope, fly
+from flightsim import check_envelope, envelope, fly
 from flightsim.envelope import Envelope
 from flightsim.errors import EnvelopeError, FlightError
 from planner import plan
@@ -127,6 +127,34 @@ def test_a_route_longer_than_the_fuel_is_refused_before_flight(tmp_path) -> None
     with pytest.raises(EnvelopeError, match="aircraft 'pc7': not enough fuel: its tank 0"):
         fly(at(45.0), route, tmp_path / "f.mcap", aircraft_model="pc7")
     assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+@pytest.mark.skipif(not envelope.CAN_FORK, reason="the turns fly beside only where it forks")
+def test_the_turns_fly_beside_the_check_and_refuse_as_flown_in_it(monkeypatch) -> None:
+    # the Camel holds 40 m/s level and has the thrust, and fails only the turns (it cannot turn):
+    # forked, they are still flying as the check's envelope so far is given (it takes them to
+    # pass), and their verdict, read after, is the one the check flies in one process
+    beside = envelope.begin_envelope_check(at(40.0), "Camel", None, None)
+    assert beside.envelope.flyable
+    refused = beside.result()
+    assert refused.reason.startswith("cannot turn: 15 s after the route's 30-degree turns")
+    monkeypatch.setattr(envelope, "CAN_FORK", False)
+    here = envelope.begin_envelope_check(at(40.0), "Camel", None, None)
+    assert here.done() and not here.envelope.flyable
+    assert here.result() == refused
+
+
+def test_an_aircraft_the_turns_refuse_is_refused_in_flight_with_nothing_written(
+    tmp_path,
+) -> None:
+    # fly() starts the flight while the turns are checked beside it; the log waits for them
+    m = POWERLINE.mission
+    route = [[*m.start, m.altitude_m], [m.start[0] + 3000.0, m.start[1], m.altitude_m]]
+    progress: list[float] = []
+    with pytest.raises(EnvelopeError, match="aircraft 'Camel': cannot turn: 15 s after"):
+        fly(at(40.0), route, tmp_path / "f.mcap", aircraft_model="Camel", progress=progress.append)
+    assert progress  # it had begun to fly
+    assert not list(tmp_path.iterdir())  # and nothing was written
 
 
 def in_wind(scenario, wind_mps: float):

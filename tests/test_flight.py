@@ -22,7 +22,7 @@ from shapely.geometry import LineString, Point
 
 from flightsim import FlightEnd, FlightError, fly, loop
 from flightsim.autopilot import AutopilotGains
-from flightsim.envelope import Envelope, check_envelope, envelope_and_simulator
+from flightsim.envelope import Envelope, begin_envelope_check, check_envelope
 from flightsim.sim import AircraftState
 from logs import EventLevel, ViolationKind, check_log, read_log
 from logs.checks import Track, check_loss_of_control
@@ -74,8 +74,8 @@ def unchecked(scenario: Scenario, monkeypatch: pytest.MonkeyPatch) -> None:
     the mission, so that the in-flight loss-of-control handling can be tested at all."""
     monkeypatch.setattr(
         loop,
-        "envelope_and_simulator",
-        lambda *args, **kwargs: envelope_and_simulator(scenario, None, None, None),
+        "begin_envelope_check",
+        lambda *args, **kwargs: begin_envelope_check(scenario, None, None, None),
     )
 
 
