@@ -486,7 +486,8 @@ def speed_parts(out: list[str], tmp: Path) -> None:
     out.append(f"speed: default scenario ({scenario.name}, {scenario.aircraft.model}, "
                f"{scenario.sim.rate_hz:g} Hz), best of {SPEED_RUNS} interleaved runs; fly()'s wall "
                f"time includes its envelope check ({jsbsim[1] / scenario.sim.rate_hz:.0f} s "
-               "simulated)")  # fmt: skip
+               "simulated in the flight's process; where it forks, the turns fly beside it in a "
+               "child)")  # fmt: skip
     speed(out, tmp)
     taskset = shutil.which("taskset")
     if taskset is None:
