@@ -7,6 +7,7 @@ per second (so a rate difference moves ``diff / 8`` MB each second).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -69,15 +70,28 @@ class VideoBuffer:
             raise ValueError(f"{name} must be a finite number >= 0, got {float(value)}")
         # positive: the camera outpaces the link and the buffer fills. The recursion clamps
         # at both bounds every step, so it does not vectorize: a loop on Python floats (a
-        # method call and two numpy stores per step were two thirds of its time)
-        net = ((self._video_mbps - rate) / BITS_PER_BYTE * dt).tolist()
-        capacity = self._capacity_mb
+        # method call and two numpy stores per step were two thirds of its time), which skips
+        # what needs no arithmetic: an empty buffer stays exactly 0.0, losing nothing, until
+        # a step fills it (most of a covered flight)
+        net_mb = (self._video_mbps - rate) / BITS_PER_BYTE * dt
+        fills = np.flatnonzero(net_mb > 0).tolist()
+        net = net_mb.tolist()
+        n, capacity = len(net), self._capacity_mb
         level, dropped = self._buffer_mb, self._dropped_mb
-        levels, drops, overflowing = [0.0] * len(net), [0.0] * len(net), [False] * len(net)
-        for i, net_mb in enumerate(net):
-            level, lost_mb = fill_mb(level, net_mb, capacity)
+        levels, drops, overflowing = [0.0] * n, [0.0] * n, [False] * n
+        i = k = 0
+        while i < n:
+            if level == 0.0:
+                k = bisect.bisect_left(fills, i, k)
+                empty_to = fills[k] if k < len(fills) else n
+                drops[i:empty_to] = [dropped] * (empty_to - i)
+                i = empty_to
+                if i == n:
+                    break
+            level, lost_mb = fill_mb(level, net[i], capacity)
             dropped += lost_mb
             levels[i], drops[i], overflowing[i] = level, dropped, lost_mb > 0
+            i += 1
         if net:
             self._buffer_mb, self._dropped_mb, self._overflowing = level, dropped, overflowing[-1]
             self._peak_mb = max(self._peak_mb, *levels)

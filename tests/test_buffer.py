@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from scenarios.buffer import VideoBuffer, integrate
+from scenarios.buffer import VideoBuffer, fill_mb, integrate
 
 CAPACITY_MB = 300.0
 VIDEO_MBPS = 8.0
@@ -156,18 +156,23 @@ def test_integrate_rejects_mismatched_samples_and_time_going_back() -> None:
 
 
 @given(
-    st.lists(st.tuples(st.floats(min_value=0.0, max_value=40.0), durations), max_size=40),
+    st.lists(
+        st.tuples(st.one_of(rates, st.sampled_from([0.0, VIDEO_MBPS])), durations), max_size=40
+    ),
     st.lists(st.integers(min_value=0, max_value=40), max_size=5),
 )
-def test_steps_are_the_steps_one_by_one_to_the_bit_however_they_are_split(
+def test_steps_are_fill_mb_step_after_step_to_the_bit_however_they_are_split(
     steps: list[tuple[float, float]], cuts: list[int]
 ) -> None:
-    # the flight log integrates a batch at a time: its buffer must not depend on the batches
-    one_by_one = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
+    # the flight log integrates a batch at a time, skipping the runs where the buffer stays
+    # empty: its buffer must be the plain recursion's, whatever the batches
+    level = dropped = peak = 0.0
     expected = []
     for rate, dt in steps:
-        one_by_one.step(rate, dt)
-        expected.append((one_by_one.buffer_mb, one_by_one.dropped_mb, one_by_one.overflowing))
+        level, lost = fill_mb(level, (VIDEO_MBPS - rate) / 8.0 * dt, CAPACITY_MB)
+        dropped += lost
+        peak = max(peak, level)
+        expected.append((level, dropped, lost > 0))
     batched = VideoBuffer(CAPACITY_MB, VIDEO_MBPS)
     got = []
     bounds = [0, *sorted(c % (len(steps) + 1) for c in cuts), len(steps)]
@@ -175,12 +180,8 @@ def test_steps_are_the_steps_one_by_one_to_the_bit_however_they_are_split(
         part = batched.steps([r for r, _ in steps[a:b]], [dt for _, dt in steps[a:b]])
         got += zip(part.buffer_mb, part.dropped_mb, part.overflowing, strict=True)
     assert got == expected  # exact floats
-    assert (batched.buffer_mb, batched.dropped_mb, batched.peak_mb, batched.overflowing) == (
-        one_by_one.buffer_mb,
-        one_by_one.dropped_mb,
-        one_by_one.peak_mb,
-        one_by_one.overflowing,
-    )
+    assert (batched.buffer_mb, batched.dropped_mb, batched.peak_mb) == (level, dropped, peak)
+    assert batched.overflowing == (bool(expected) and expected[-1][2])
 
 
 def test_steps_flag_the_steps_that_lose_video_and_refuse_a_bad_one_before_any() -> None:
