@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import functools
+import itertools
 import math
 import multiprocessing
 import operator
@@ -60,6 +61,7 @@ def sample_row(t_s: float, s: AircraftState, throttle: float, leg: int) -> tuple
     )
 
 
+SAMPLE_ROW_LENGTH = 11  # sample_row's values
 Event = tuple[float, EventLevel, str]
 
 
@@ -91,7 +93,10 @@ class _Recorder:
                 self.log.write_event(t_s, level, message)
             self.events = []
             return
-        a = np.array(self.samples)
+        # half np.array's cost for a list of tuples of floats; a row not of sample_row's
+        # length fails the reshape
+        a = np.fromiter(itertools.chain.from_iterable(self.samples), float)
+        a = a.reshape(len(self.samples), SAMPLE_ROW_LENGTH)
         self.samples = []
         t, lat, lon, alt = a[:, 0], np.degrees(a[:, 1]), np.degrees(a[:, 2]), a[:, 3]
         finite = np.isfinite(lat) & np.isfinite(lon)
