@@ -133,7 +133,7 @@ def _record(path: Path, scenario: Scenario, flight: SyntheticFlight, batches: li
     session = LogSession(path, scenario, flight.route_m + np.array([0.0, 3.0]))
     session.open()
     for batch in batches:
-        session.write(batch, [])
+        session.write(list(batch), [])  # a list of its own, as the loop's: write empties it
     session.finish(float(flight.t_s[-1]), EventLevel.INFO, "bench")
 
 
