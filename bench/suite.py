@@ -9,7 +9,7 @@ each expensive mechanism:
 - ``subprocess``: child processes started with :mod:`subprocess` (the CLI run as a user runs
   it: a fresh interpreter and its imports each time), from start to reaped;
 - ``flight``: :func:`flightsim.loop.fly` (a real JSBSim flight, its log written);
-- ``envelope``: :func:`flightsim.envelope.envelope_and_simulator` outside a flight (the check
+- ``envelope``: :func:`flightsim.envelope.begin_envelope_check` outside a flight (the check
   before flight: JSBSim holds, turns and climbs; :func:`flightsim.check_envelope` calls it);
 - ``jsbsim load``: :class:`flightsim.sim.Simulator` construction outside a flight (a model load);
 - ``plan``: :func:`planner.plan` (rasterize and search);
@@ -100,8 +100,14 @@ def _instrument() -> None:
     # every later `from x import y` (the test modules import after configure) gets the wrapper
     flightsim.loop.fly = _timed("flight", flightsim.loop.fly)  # type: ignore[assignment]
     # check_envelope looks it up in its module; a flight's own check is the flight's
-    envelope = flightsim.envelope.envelope_and_simulator
-    flightsim.envelope.envelope_and_simulator = _timed("envelope", envelope)  # type: ignore[assignment]
+    begin = flightsim.envelope.begin_envelope_check
+
+    def envelope(*args: Any, **kwargs: Any) -> Any:
+        check = begin(*args, **kwargs)
+        check.result()  # its turns too (check_envelope waits for them at once)
+        return check
+
+    flightsim.envelope.begin_envelope_check = _timed("envelope", envelope)  # type: ignore[assignment]
     # ... which conftest's cache calls only for a check it has not seen: count what is asked
     asked = flightsim.envelope.check_envelope
 

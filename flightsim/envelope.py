@@ -175,34 +175,20 @@ def check_envelope(
     ``mission.airspeed_mps`` level at ``altitude_m`` (default ``mission.altitude_m``), turn and
     climb. ``aircraft_dir``: the scenario's own aircraft folder, as :func:`flightsim.fly` takes
     it."""
-    return envelope_and_simulator(scenario, aircraft_model, aircraft_dir, altitude_m)[0]
-
-
-def envelope_and_simulator(
-    scenario: Scenario,
-    aircraft_model: str | None,
-    aircraft_dir: Path | None,
-    altitude_m: float | None,
-) -> tuple[Envelope, Simulator | None]:
-    """:func:`check_envelope`, and the JSBSim model it loaded (None where it could not)."""
-    check = begin_envelope_check(scenario, aircraft_model, aircraft_dir, altitude_m)
-    return check.result(), check.simulator
+    return begin_envelope_check(scenario, aircraft_model, aircraft_dir, altitude_m).result()
 
 
 class EnvelopeCheck:
     """An envelope check under way (:func:`begin_envelope_check`): ``envelope`` as far as it is
-    known (the turns, where they still fly, taken to pass), ``simulator`` the JSBSim model it
-    loaded (None where it could not), :meth:`result` the final envelope."""
+    known (the turns, where they still fly, taken to pass), :meth:`result` the final one."""
 
     def __init__(
         self,
         envelope: Envelope,
-        simulator: Simulator | None,
         settle: Callable[[], Envelope] | None = None,
         turns: _TurnTest | None = None,
     ) -> None:
         self.envelope = envelope
-        self.simulator = simulator
         self._settle = settle
         self._turns = turns
         self._result: Envelope | None = None if settle is not None else envelope
@@ -225,8 +211,7 @@ def begin_envelope_check(
     aircraft_dir: Path | None,
     altitude_m: float | None,
 ) -> EnvelopeCheck:
-    """:func:`check_envelope` begun. The flight starts the loaded model again rather than load
-    it twice.
+    """:func:`check_envelope` begun.
 
     Where the platform forks, the turns fly in a forked child from the hold's end, while this
     process measures the thrust from there too and :func:`flightsim.fly` starts the flight:
@@ -234,9 +219,9 @@ def begin_envelope_check(
     until it writes its log. The child flies the very model the hold left, so its verdict is
     the one flown in this process. Without fork the turns are flown here after the hold, and the
     thrust measured after them."""
-    check = _checked(scenario, aircraft_model, aircraft_dir, altitude_m)
+    loaded, check = _checked(scenario, aircraft_model, aircraft_dir, altitude_m)
     rate_hz = scenario.sim.rate_hz
-    if check.simulator is None or rate_hz >= SOUND_RATE_HZ:
+    if not loaded or rate_hz >= SOUND_RATE_HZ:
         return check
 
     def with_rate_hint(envelope: Envelope) -> Envelope:
@@ -250,10 +235,7 @@ def begin_envelope_check(
         )
 
     return EnvelopeCheck(
-        with_rate_hint(check.envelope),
-        check.simulator,
-        lambda: with_rate_hint(check.result()),
-        check._turns,
+        with_rate_hint(check.envelope), lambda: with_rate_hint(check.result()), check._turns
     )
 
 
@@ -262,13 +244,16 @@ def _checked(
     aircraft_model: str | None,
     aircraft_dir: Path | None,
     altitude_m: float | None,
-) -> EnvelopeCheck:
+) -> tuple[bool, EnvelopeCheck]:
+    """(whether JSBSim loaded the model, the check begun)."""
     model = aircraft_model or scenario.aircraft.model
     v = scenario.mission.airspeed_mps
     h = scenario.mission.altitude_m if altitude_m is None else altitude_m
     refused = Envelope(model, v, h, flyable=False, reason="?")
 
-    final = EnvelopeCheck
+    def final(envelope: Envelope, sim: Simulator | None) -> tuple[bool, EnvelopeCheck]:
+        return sim is not None, EnvelopeCheck(envelope)
+
     try:
         sim = Simulator(model, scenario.sim.rate_hz, aircraft_dir)
     except FlightError as e:
@@ -328,7 +313,7 @@ def _checked(
 
     if not turns.forked:
         return final(settle(), sim)
-    return EnvelopeCheck(check.judge(hold, None, probes), sim, settle, turns)
+    return True, EnvelopeCheck(check.judge(hold, None, probes), settle, turns)
 
 
 def _one_line(message: str, model: str) -> str:

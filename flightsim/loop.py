@@ -161,9 +161,9 @@ def _start(
     gains: AutopilotGains,
     sim: Simulator,
 ) -> tuple[Simulator, Autopilot]:
-    """JSBSim at the route's start, heading down its first leg, at the start's altitude and
-    the mission airspeed (``sim``: the model the envelope check flew, started again); the
-    autopilot flying ``wp`` (n x 3) from JSBSim's trim, or where that fails, the check's."""
+    """JSBSim (``sim``, the model loaded for the flight) at the route's start, heading down its
+    first leg, at the start's altitude and the mission airspeed; the autopilot flying ``wp``
+    (n x 3) from JSBSim's trim, or where that fails, the check's."""
     sim_cfg, mission = flown.sim, flown.mission
     env = Environment(
         wind_mps=sim_cfg.wind_mps,
@@ -453,8 +453,8 @@ def fly(
     if no_headway:
         raise FlightError(f"wind: {no_headway}")
     check = begin_envelope_check(flown, None, aircraft_dir, float(wp[0, 2]))
-    envelope, checked = check.envelope, check.simulator
-    if not envelope.flyable or checked is None:
+    envelope = check.envelope
+    if not envelope.flyable:
         raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {check.result().reason}")
     sim_cfg = flown.sim
     duration_s = expected_duration_s(
@@ -465,7 +465,12 @@ def fly(
         raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {short_of_fuel}")
     gains = envelope.gains()
     limits = ControlLimits.for_flight(gains, flown)
-    sim, ap = _start(flown, wp, envelope, gains, checked)
+    # a model of its own: JSBSim's restart does not reset everything (a turboprop's spool), and
+    # a flight must not depend on what the check flew before it (the pogo-jsbsim, started
+    # again after the check's idle probe, sank 97 m below the route at once)
+    sim, ap = _start(
+        flown, wp, envelope, gains, Simulator(flown.aircraft.model, flown.sim.rate_hz, aircraft_dir)
+    )
     flight = _Flight(flown, wp, sim, ap, limits, progress, wall0)
 
     def open_checked() -> LogSession | ChildLog:

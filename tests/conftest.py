@@ -146,8 +146,8 @@ def envelope_checks_run_once() -> Iterator[None]:
     Keyed by all of check_envelope's inputs, the scenario's ``[validation]`` table set aside:
     the check never reads it (a campaign applies each condition to the scenario before it
     flies), and the sweep tests differ in little else. :func:`flightsim.fly` is untouched: it
-    imports the check by name, flies the very simulator the check loaded, and every flight is
-    checked afresh. A run whose tests import nothing of flightsim does not load it here."""
+    imports the check by name, and every flight is checked afresh. A run whose tests import
+    nothing of flightsim does not load it here."""
     if "flightsim" not in sys.modules:
         yield
         return
@@ -155,7 +155,7 @@ def envelope_checks_run_once() -> Iterator[None]:
     import flightsim.loop  # noqa: F401  (first: fly() must bind the real check, not this one)
     from scenarios.model import Validation
 
-    checked = envelope.envelope_and_simulator
+    checked = envelope.begin_envelope_check
     answers: dict[tuple[object, ...], envelope.Envelope] = {}
 
     def check_once(
@@ -163,7 +163,7 @@ def envelope_checks_run_once() -> Iterator[None]:
         aircraft_model: str | None,
         aircraft_dir: Path | None,
         altitude_m: float | None,
-    ) -> tuple[envelope.Envelope, None]:
+    ) -> envelope.EnvelopeCheck:
         key = (
             dataclasses.replace(scenario, validation=Validation()),
             aircraft_model,
@@ -171,9 +171,9 @@ def envelope_checks_run_once() -> Iterator[None]:
             altitude_m,
         )
         if key not in answers:
-            answers[key] = checked(scenario, aircraft_model, aircraft_dir, altitude_m)[0]
-        return answers[key], None  # check_envelope, the one caller left, takes the envelope
+            answers[key] = checked(scenario, aircraft_model, aircraft_dir, altitude_m).result()
+        return envelope.EnvelopeCheck(answers[key])  # done: check_envelope takes its result
 
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(envelope, "envelope_and_simulator", check_once)
+        patch.setattr(envelope, "begin_envelope_check", check_once)
         yield

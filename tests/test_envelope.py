@@ -13,7 +13,7 @@ import math
 import pytest
 
 from flightsim import check_envelope, envelope, fly
-from flightsim.envelope import Envelope
+from flightsim.envelope import Envelope, begin_envelope_check  # bound before conftest's cache
 from flightsim.errors import EnvelopeError, FlightError
 from planner import plan
 from scenarios import load_scenario, resolve_scenario
@@ -134,12 +134,12 @@ def test_the_turns_fly_beside_the_check_and_refuse_as_flown_in_it(monkeypatch) -
     # the Camel holds 40 m/s level and has the thrust, and fails only the turns (it cannot turn):
     # forked, they are still flying as the check's envelope so far is given (it takes them to
     # pass), and their verdict, read after, is the one the check flies in one process
-    beside = envelope.begin_envelope_check(at(40.0), "Camel", None, None)
+    beside = begin_envelope_check(at(40.0), "Camel", None, None)
     assert beside.envelope.flyable
     refused = beside.result()
     assert refused.reason.startswith("cannot turn: 15 s after the route's 30-degree turns")
     monkeypatch.setattr(envelope, "CAN_FORK", False)
-    here = envelope.begin_envelope_check(at(40.0), "Camel", None, None)
+    here = begin_envelope_check(at(40.0), "Camel", None, None)
     assert here.done() and not here.envelope.flyable
     assert here.result() == refused
 
