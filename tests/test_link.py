@@ -297,6 +297,17 @@ radios = st.sampled_from(
 )
 
 
+def _drawn_scenario(raw: list[dict[str, Any]], radio: dict[str, Any]) -> Scenario:
+    """The scenario of ``stations`` and ``radios`` draws (a sector as azimuth and beamwidth)."""
+    entries = []
+    for i, e in enumerate(raw):
+        entry = {k: v for k, v in e.items() if k != "sector"}
+        if "sector" in e:
+            entry["azimuth_deg"], entry["beamwidth_deg"] = e["sector"]
+        entries.append({"name": f"s{i}", **entry})
+    return make_scenario(entries, radio)
+
+
 @settings(deadline=None)
 @given(
     stations,
@@ -310,13 +321,7 @@ def test_vectorized_scalar_and_reference_agree(
     points: list[tuple[float, float]],
     alt: float,
 ) -> None:
-    entries = []
-    for i, e in enumerate(raw):
-        entry = {k: v for k, v in e.items() if k != "sector"}
-        if "sector" in e:
-            entry["azimuth_deg"], entry["beamwidth_deg"] = e["sector"]
-        entries.append({"name": f"s{i}", **entry})
-    s = make_scenario(entries, radio)
+    s = _drawn_scenario(raw, radio)
     xs, ys = np.array(points).T
     vec = link_at(s, xs, ys, alt)
     for k, (x, y) in enumerate(points):
@@ -335,6 +340,32 @@ def test_vectorized_scalar_and_reference_agree(
         assert float(vec.rate_mbps[k]) == pytest.approx(rate, abs=1e-6)
         # a different station only on an exact tie (same rate and SNR)
         assert vec.snr_db[k] == pytest.approx(snr, abs=1e-6)
+
+
+@settings(deadline=None)
+@given(
+    stations,
+    radios,
+    st.lists(
+        st.tuples(st.floats(-2000, 22000), st.floats(-3000, 3000), st.floats(20, 300)),
+        min_size=4,
+        max_size=40,
+    ),
+    st.integers(min_value=2),
+)
+def test_a_points_link_is_the_same_to_the_bit_whatever_points_are_beside_it(
+    raw: list[dict[str, Any]], radio: dict[str, Any], points: list[tuple[float, ...]], cut: int
+) -> None:
+    # the flight log evaluates a batch of samples at once, the stations as rows of one array:
+    # its link must not depend on how the samples are batched (one point alone is scalar math)
+    s = _drawn_scenario(raw, radio)
+    x, y, alt = np.array(points).T
+    cut = 2 + cut % (len(points) - 3)  # both parts of at least two points
+    whole = link_at(s, x, y, alt)
+    parts = [link_at(s, x[part], y[part], alt[part]) for part in (slice(0, cut), slice(cut, None))]
+    for name in ("station_index", "distance_m", "pathloss_db", "snr_db", "rate_mbps"):
+        joined = np.concatenate([getattr(p, name) for p in parts])
+        assert np.array_equal(getattr(whole, name), joined, equal_nan=True), name
 
 
 def test_grid_shapes_broadcast() -> None:
