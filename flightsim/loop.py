@@ -174,7 +174,11 @@ def _start(
     lon0, lat0 = (float(v) for v in local_to_lonlat(wp[0, 0], wp[0, 1], flown.origin))
     dx, dy = wp[1, :2] - wp[0, :2]
     heading_deg = math.degrees(math.atan2(dx, dy)) % 360.0  # local grid ~ true north here
-    sim.start(InitialState(lat0, lon0, wp[0, 2], mission.airspeed_mps, heading_deg), env)
+    # nose up at the check's level-flight pitch: where JSBSim cannot trim, the start is that
+    # attitude rather than level, which had the pogo-jsbsim sink 90 m and stall from it
+    pitch_deg = envelope.trim_pitch_deg
+    start = InitialState(lat0, lon0, wp[0, 2], mission.airspeed_mps, heading_deg, pitch_deg)
+    sim.start(start, env)
     aileron, elevator, rudder, throttle = sim.controls()
     if sim.trimmed:
         trim = Trim(aileron, elevator, rudder, throttle, sim.state().pitch_rad)

@@ -55,6 +55,7 @@ class Prop(StrEnum):
     IC_TERRAIN_FT = "ic/terrain-elevation-ft"
     IC_VT_FPS = "ic/vt-fps"
     IC_PSI_DEG = "ic/psi-true-deg"
+    IC_THETA_DEG = "ic/theta-deg"
     IC_VN_FPS = "ic/vn-fps"
     IC_VE_FPS = "ic/ve-fps"
     IC_VD_FPS = "ic/vd-fps"
@@ -115,16 +116,18 @@ class Prop(StrEnum):
 @dataclass(frozen=True)
 class InitialState:
     """Where and how the flight starts: WGS84 position, altitude above MSL, true airspeed,
-    true heading (compass, 0 = north, clockwise)."""
+    true heading (compass, 0 = north, clockwise), pitch attitude (nose up positive: where
+    JSBSim's trim fails, the start keeps it; a trim finds its own)."""
 
     lat_deg: float
     lon_deg: float
     alt_m: float
     airspeed_mps: float
     heading_deg: float
+    pitch_deg: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("lat_deg", "lon_deg", "alt_m", "airspeed_mps", "heading_deg"):
+        for name in ("lat_deg", "lon_deg", "alt_m", "airspeed_mps", "heading_deg", "pitch_deg"):
             if not math.isfinite(getattr(self, name)):
                 raise FlightError(f"initial state: {name} must be finite")
         if self.airspeed_mps <= 0:
@@ -356,6 +359,7 @@ class Simulator:
         wn, we = wind_ned_mps(env.wind_mps, env.wind_from_deg)
         air_n, air_e = crab_air_velocity_mps(initial.airspeed_mps, initial.heading_deg, wn, we)
         self[Prop.IC_PSI_DEG] = math.degrees(math.atan2(air_e, air_n))
+        self[Prop.IC_THETA_DEG] = initial.pitch_deg
         # JSBSim keeps the IC ground velocity when the IC wind is set, so set the wind first
         # (IC wind direction is where the air moves TO) and then the ground velocity
         self[Prop.IC_WIND_MAG_FPS] = env.wind_mps / FT_M
