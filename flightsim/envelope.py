@@ -366,14 +366,11 @@ class _Check:
         trim: Trim,
         wind: Environment,
     ) -> None:
-        self.sim, self.scenario, self.model, self.start, self.wind = (
-            sim,
-            scenario,
-            model,
-            start,
-            wind,
-        )
-        self.trim = trim
+        self.sim = sim
+        self.scenario = scenario
+        self.model = model
+        self.start = start
+        self.wind = wind
         v = start.airspeed_mps
         self.stall_mps = stall_speed_mps(airframe)
         # the thrust at full and idle is not known yet: in proportion to the throttle, until
@@ -401,7 +398,7 @@ class _Check:
             points.append((points[-1][0] + length * math.sin(heading),
                            points[-1][1] + length * math.cos(heading)))  # fmt: skip
         self.route = np.array([[x, y, start.alt_m] for x, y in points])
-        self.ap = self.autopilot()
+        self.ap = Autopilot(gains, self.route, v, scenario.aircraft.max_bank_deg, trim)
         self.limits = ControlLimits.for_flight(gains, scenario)
         self.per_update = max(1, round(sim.rate_hz / gains.guidance_hz))
         self.dt_s = dt_s = self.per_update / sim.rate_hz
@@ -419,12 +416,6 @@ class _Check:
         self.n_probe = round(PROBE_S / dt_s)
         self.n_settle = round(SETTLE_S / dt_s)
         self.stall_since_s: float | None = None  # of the last update flown
-
-    def autopilot(self) -> Autopilot:
-        return Autopilot(
-            self.gains, self.route, self.start.airspeed_mps, self.scenario.aircraft.max_bank_deg,
-            self.trim,
-        )  # fmt: skip
 
     def _state(self, k: int) -> tuple[AircraftState, str | None]:
         """The state at update ``k``, and why it is out of control (None if it is not)."""
