@@ -484,16 +484,17 @@ class _Check:
         the autopilot on the surfaces; the thrust at the end of each."""
         n_hold, n_probe = self.n_hold, self.n_probe
         full_n = math.nan
-        for j in range(2 * n_probe + 1):
+        for j in range(2 * n_probe):
             s, why = self._state(n_hold + j)
             if why is not None:
                 return _Probes(why)
             if j == n_probe:
                 full_n = self.sim.thrust_n()
-            elif j == 2 * n_probe:
-                return _Probes(None, full_n, self.sim.thrust_n())
             self._fly(s, 1.0 if j < n_probe else 0.0)
-        raise AssertionError("unreachable")
+        _, why = self._state(n_hold + 2 * n_probe)
+        if why is not None:
+            return _Probes(why)
+        return _Probes(None, full_n, self.sim.thrust_n())
 
     def judge(self, hold: _Hold, turns: _Turns | None, probes: _Probes) -> Envelope:
         """The envelope from what the hold, the turns (None: not known yet, taken to pass) and
