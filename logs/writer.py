@@ -6,9 +6,8 @@ explicit :class:`foxglove.Context` per log (no global state, no server, no threa
 
 A flight can end any way (goal, crash, exception, Ctrl-C); the log must stay a valid MCAP
 file in every case, so the writer is a context manager that always finalizes, and it writes to
-``PATH.PID.tmp`` (unique per process: concurrent flights never share one) and renames on close
-(a log already there removed just before): a reader never sees a half-written file under the
-final name. Chunks are also closed every
+``PATH.PID.tmp`` (unique per process: concurrent flights never share one) and renames on close:
+a reader never sees a half-written file under the final name. Chunks are also closed every
 :data:`FLUSH_EVERY_S` of simulation time, so even a process killed outright (SIGKILL, power
 loss) leaves a ``.tmp`` whose finished chunks read back (:func:`logs.reader.read_log` flags it
 ``truncated``).
@@ -274,19 +273,6 @@ class _AppendOnlyFile:
             raise self.error
 
 
-def _move_into_place(tmp_path: Path, path: Path) -> None:
-    """Rename the finished ``tmp_path`` to ``path``, removing a file already there first.
-
-    Not os.replace: on ext4 a rename over an existing file makes the kernel allocate and start
-    writing the new file's blocks before it returns (auto_da_alloc), 3-4 ms for a flight's log
-    in the finish a flight waits for, against 0.3 ms here. The cost: for that instant ``path``
-    does not exist (an old log is gone, the new one not yet in place); never half-written.
-    """
-    with contextlib.suppress(FileNotFoundError):
-        os.unlink(path)
-    os.rename(tmp_path, path)
-
-
 class FlightLogWriter:
     """Write one flight to ``path`` (SPEC.md "Flight log"); use as a context manager.
 
@@ -395,7 +381,7 @@ class FlightLogWriter:
                 self._call(self._mcap.close)
             finally:
                 self._file.close()
-            _move_into_place(self.tmp_path, self.path)
+            os.replace(self.tmp_path, self.path)
         finally:
             guard.restore()  # the handler goes first: a held Ctrl-C then raises as usual
             guard.done()

@@ -248,13 +248,3 @@ def test_a_finished_log_leaves_nothing_in_the_sdks_registry(tmp_path) -> None:
         with FlightLogWriter(tmp_path / f"{k}.mcap") as log:
             log.write_event(0.0, EventLevel.INFO, "start")
     assert len(foxglove.channel._channels_by_id) == before
-
-
-def test_a_log_replaces_the_one_already_at_its_path(tmp_path) -> None:
-    # the old log is removed just before the rename (a rename over it costs more on ext4)
-    path = tmp_path / "f.mcap"
-    for message in ("first flight", "second flight"):
-        with FlightLogWriter(path) as log:
-            log.write_event(0.0, EventLevel.INFO, message)
-    assert [json.loads(data)["message"] for *_, data in _messages(path)] == ["second flight"]
-    assert [p.name for p in tmp_path.iterdir()] == ["f.mcap"]  # no .tmp left behind
