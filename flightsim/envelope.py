@@ -37,7 +37,7 @@ from .errors import FlightError
 from .guidance import fly_by_distance_m
 from .limits import ControlLimits, loss_of_control
 from .navframe import LocalLinearization
-from .processes import STOP_SIGNALS, held_signals, release_signals
+from .processes import STOP_SIGNALS, detach_stdio, held_signals, release_signals
 from .sim import AircraftState, Airframe, Environment, InitialState, Simulator
 
 SPOOL_S = 1.0  # seconds an engine gets to run up before it is taken to give no thrust
@@ -647,11 +647,13 @@ def _flown_turns(check: _Check) -> _Turns | str:
 
 def _turns_in_child(answers: Connection, parent_end: Connection, check: _Check) -> None:
     """The turn test's process: fly them, send how they went, end."""
-    # a stop signal to the process group is the flight's to handle; this ends by itself
+    # a stop signal to the process group is the flight's to handle: this ends by itself once
+    # the turns are flown (so an interrupted flight still gets their verdict, and its log)
     for signum in STOP_SIGNALS:
         signal.signal(signum, signal.SIG_IGN)
     release_signals()  # forked with them held
     parent_end.close()
+    detach_stdio()  # a caller reading the flight's output is not kept waiting by this
     answer = _flown_turns(check)
     with contextlib.suppress(OSError):  # the flight is gone: nobody to tell
         answers.send(answer)

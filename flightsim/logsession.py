@@ -39,7 +39,7 @@ from scenarios.link import link_at, station_name
 from scenarios.model import Scenario
 
 from .errors import FlightError
-from .processes import held_signals, release_signals
+from .processes import detach_stdio, held_signals, release_signals
 from .sim import AircraftState
 
 
@@ -292,15 +292,6 @@ def _die_with_parent(parent_pid: int) -> None:
         raise _ParentGone
 
 
-def _detach_stdio() -> None:
-    """Point fds 0, 1, 2 at /dev/null: the writer never holds the caller's pipes, so a caller
-    reading our output sees EOF when the flight process ends, whatever the writer does."""
-    devnull = os.open(os.devnull, os.O_RDWR)
-    for fd in (0, 1, 2):
-        os.dup2(devnull, fd)
-    os.close(devnull)
-
-
 def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: LogSession) -> None:
     """The log-writer process: runs ``session`` on what the flight sends."""
     # the flight handles Ctrl-C, SIGTERM and SIGHUP sent to the process group and says so
@@ -308,7 +299,7 @@ def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: L
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
     release_signals()  # forked with them held (ChildLog), so no handler of the flight's ran here
     parent_end.close()  # else our own copy of it would keep the pipe open after the parent dies
-    _detach_stdio()
+    detach_stdio()
     try:
         _die_with_parent(parent_pid)
         session.open()

@@ -1,4 +1,4 @@
-"""Signals held over the few steps that must not be cut in two.
+"""Signals held over the few steps that must not be cut in two, and a forked child's stdio.
 
 Ctrl-C, SIGTERM and SIGHUP become Python exceptions between any two bytecodes. Two places must
 not be interrupted that way: a message half-written into a pipe (the reader then decodes
@@ -9,6 +9,7 @@ OS level; one that arrives meanwhile is delivered, once, when the block ends.
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -54,3 +55,13 @@ def held_signals() -> Iterator[None]:
 def release_signals() -> None:
     """In a child forked under :func:`held_signals`: take the stop signals again."""
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+def detach_stdio() -> None:
+    """In a forked child: point fds 0, 1, 2 at /dev/null, so that the child never holds the
+    caller's pipes (a caller reading our output sees EOF when the flight process ends, whatever
+    the child still does)."""
+    devnull = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):
+        os.dup2(devnull, fd)
+    os.close(devnull)
