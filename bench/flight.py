@@ -20,9 +20,10 @@ bench/logs.py would shadow the logs package). Several minutes on a light machine
   the same simulated seconds with output directives disabled, best of SPEED_RUNS each,
   interleaved, as a ratio in one run (target <= 1.25); then the same on one core (`taskset -c
   0`, target <= 1.5). The load average is printed beside the figures; so are CPU-time ratios
-  (the flight process's, and with the log writer's child), which a loaded machine inflates
-  less than wall time, and where the flight's CPU goes: JSBSim's steps (timed in SPEED_SPLIT_RUNS
-  more flights, the envelope check's included) and the rest, Python.
+  (the flight process's, and with its children's: the log writer and the envelope check's
+  turns), which a loaded machine inflates less than wall time, and where the flight process's
+  CPU goes: JSBSim's steps (timed in SPEED_SPLIT_RUNS more flights, the envelope check's in
+  this process included: its turns fly in a forked child) and the rest, Python.
 """
 
 from __future__ import annotations
@@ -457,8 +458,9 @@ def speed(out: list[str], tmp: Path) -> None:
                f"{verdict(best / bare_s <= target)}")  # fmt: skip
     out.append(f"    CPU time, best of {SPEED_RUNS}: bare {bare_cpu:.2f} s; flight process "
                f"{cpu:.2f} s = {cpu / bare_cpu:.2f}x"
-               + (f"; with the log writer child's {child_cpu:.2f} s, {total_cpu:.2f} s = "
-                  f"{total_cpu / bare_cpu:.2f}x" if loop.LOG_IN_CHILD else ""))  # fmt: skip
+               f"; with its children's ({'the log writer, ' if loop.LOG_IN_CHILD else ''}the "
+               f"check's turns) {child_cpu:.2f} s, {total_cpu:.2f} s = "
+               f"{total_cpu / bare_cpu:.2f}x")  # fmt: skip
     out.append(f"    where the flight process's CPU goes (best of {SPEED_SPLIT_RUNS} more): "
                f"{split_cpu:.2f} s = JSBSim's steps {jsbsim_cpu:.2f} s "
                f"({jsbsim_cpu / bare_cpu:.2f}x bare: the flight's manoeuvres and the envelope "

@@ -594,26 +594,28 @@ CAN_FORK = "fork" in multiprocessing.get_all_start_methods()
 
 
 class _TurnTest:
-    """The check's turns from the hold's end: in a forked child where the platform forks (it
-    has the model as the hold left it), else flown here at once."""
+    """The check's turns from the hold's end: in a forked child where this process may fork
+    one (it has the model as the hold left it), else flown here at once."""
 
     def __init__(self, check: _Check) -> None:
         self._model = check.model
         self._answer: _Turns | str | None = None
         self.forked = False
-        if CAN_FORK:
+        # a daemonic process (a multiprocessing.Pool's worker) may not have children
+        if CAN_FORK and not multiprocessing.current_process().daemon:
             ctx = multiprocessing.get_context("fork")
             self._answers, child_end = ctx.Pipe(duplex=False)
-            process = ctx.Process(target=_turns_in_child, args=(child_end, self._answers, check),
-                                  daemon=True)  # fmt: skip
+            self._process = ctx.Process(
+                target=_turns_in_child, args=(child_end, self._answers, check), daemon=True
+            )
             try:
                 with held_signals():  # the child sets its own dispositions first
-                    process.start()
+                    self._process.start()
                 self.forked = True
                 # the answer is read as the flight starts; the child's exit is not waited for:
                 # multiprocessing reaps it (at its next start of a process, or at exit)
                 return
-            except OSError:  # no process to be had (a limit): fly them here
+            except Exception:  # no process to be had (a limit, a fork warning made an error)
                 self._answers.close()
             finally:
                 child_end.close()
@@ -621,28 +623,34 @@ class _TurnTest:
 
     def answered(self) -> bool:
         """True if :meth:`result` would not wait."""
-        return self._answer is not None or self._answers.closed or self._answers.poll()
+        return self._answer is not None or self._answers.poll()
 
     def result(self) -> _Turns | str:
-        """How the turns went, or the refusal a JSBSim error in them makes."""
+        """How the turns went, or the refusal an error in flying them makes. An interruption
+        while waiting leaves the answer to be read by the next call (the child ends by itself)."""
         if self._answer is None:
             try:
-                self._answer = self._answers.recv()
-            except EOFError:
-                raise FlightError(
-                    f"aircraft {self._model!r}: the envelope check's turns ended without an"
-                    " answer (their process died)"
-                ) from None
-            finally:
-                self._answers.close()
+                answer = self._answers.recv()
+            except EOFError:  # it died without a word: a JSBSim crash, or killed
+                self._process.join(timeout=1.0)
+                code = self._process.exitcode
+                died = f"killed by signal {-code}" if code is not None and code < 0 else "died"
+                answer = f"the envelope check's turns could not be flown (their process {died})"
+            self._answers.close()
+            self._answer = answer
         return self._answer
 
 
 def _flown_turns(check: _Check) -> _Turns | str:
+    """How the turns went, or the refusal an error in them makes (one line): JSBSim's (a
+    FlightError) as the rest of the check words it, any other as what it is."""
     try:
         return check.turns()
     except FlightError as e:
         return _one_line(str(e), check.model)
+    except Exception as e:  # a bug or a model's surprise: a refusal that says it, not a crash
+        return _one_line(f"the envelope check's turns could not be flown: {type(e).__name__}:"
+                         f" {e}", check.model)  # fmt: skip
 
 
 def _turns_in_child(answers: Connection, parent_end: Connection, check: _Check) -> None:

@@ -466,7 +466,10 @@ def fly(
     )
     short_of_fuel = envelope.fuel_shortfall(duration_s)
     if short_of_fuel:  # a route longer than the fuel is refused, not flown into the ground
-        raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {short_of_fuel}")
+        # but the turns, if they refuse it too, say so first (as check_envelope does)
+        turns = check.result()
+        why = short_of_fuel if turns.flyable else turns.reason
+        raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {why}")
     gains = envelope.gains()
     limits = ControlLimits.for_flight(gains, flown)
     # a model of its own: JSBSim's restart does not reset everything (a turboprop's spool), and

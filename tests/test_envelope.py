@@ -157,6 +157,44 @@ def test_an_aircraft_the_turns_refuse_is_refused_in_flight_with_nothing_written(
     assert not list(tmp_path.iterdir())  # and nothing was written
 
 
+def _checked_in_a_pool_worker(model: str) -> tuple[bool, str]:
+    env = begin_envelope_check(at(40.0), model, None, None).result()
+    return env.flyable, env.reason
+
+
+@pytest.mark.slow
+def test_the_check_runs_in_a_daemonic_worker_that_may_not_fork(tmp_path) -> None:
+    # a multiprocessing.Pool's workers are daemonic: multiprocessing forbids them children, and
+    # the check flies the turns in the worker itself (it raised AssertionError)
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.apply(_checked_in_a_pool_worker, ("c172x",)) == (True, "")
+        flyable, reason = pool.apply(_checked_in_a_pool_worker, ("Camel",))
+    assert not flyable and reason.startswith("cannot turn: 15 s after")
+
+
+@pytest.mark.skipif(not envelope.CAN_FORK, reason="the turns fly beside only where it forks")
+def test_turns_whose_process_dies_are_a_refusal_that_says_so(monkeypatch) -> None:
+    import os
+
+    monkeypatch.setattr(envelope, "_flown_turns", lambda check: os._exit(1))
+    env = begin_envelope_check(at(40.0), "c172x", None, None).result()
+    assert not env.flyable
+    assert env.reason == "the envelope check's turns could not be flown (their process died)"
+
+
+def test_a_route_both_the_turns_and_the_fuel_refuse_is_refused_for_the_turns(tmp_path) -> None:
+    # the Camel cannot turn, nor carry the fuel for 600 km: fly() says the turns, as the check
+    # (and so a sweep's row) does, though the fuel is known first
+    m = POWERLINE.mission
+    far = [[*m.start, m.altitude_m], [m.start[0] + 300_000.0, m.start[1], m.altitude_m],
+           [m.start[0] + 300_000.0, m.start[1] + 300_000.0, m.altitude_m]]  # fmt: skip
+    with pytest.raises(EnvelopeError, match="aircraft 'Camel': cannot turn: 15 s after"):
+        fly(at(40.0), far, tmp_path / "f.mcap", aircraft_model="Camel")
+    assert not list(tmp_path.iterdir())
+
+
 def in_wind(scenario, wind_mps: float):
     return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, wind_mps=wind_mps))
 

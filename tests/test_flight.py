@@ -525,3 +525,36 @@ def test_loss_of_control_causes(scenario: Scenario, gains: AutopilotGains) -> No
     assert why is None and since == 10.0
     why, _ = loop.loss_of_control(high._replace(t_s=10.9), 11.0, limits, 10.0)
     assert why is not None
+
+
+@pytest.mark.slow
+def test_a_ctrl_c_while_the_turns_verdict_is_awaited_keeps_the_flight_log(
+    scenario: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the turns (in the check's child) answer only after the flight has ended: fly() waits for
+    # them before it writes the log, and a Ctrl-C then (here 0.8 s in) must still leave the
+    # flown log, closed early (the wait's pipe was closed by the interruption: no log at all)
+    import os
+    import signal
+    import threading
+    import time
+
+    from flightsim import envelope
+
+    turns = envelope._Check.turns
+
+    def late(check):  # in the child
+        time.sleep(2.0)
+        return turns(check)
+
+    monkeypatch.setattr(envelope._Check, "turns", late)
+    out = tmp_path / "f.mcap"
+    timer = threading.Timer(0.8, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            fly(scenario, ROUTE[:2], out)
+    finally:
+        timer.cancel()
+    log = read_log(out)
+    assert any("log closed early by KeyboardInterrupt" in m for m in log.events.message)
