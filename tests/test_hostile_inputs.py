@@ -735,6 +735,19 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+def _holding(folder: Path) -> list[int]:
+    """Live processes with a ``.tmp`` file in ``folder`` open (a log writer with its log)."""
+    pids = []
+    for fd_dir in glob.glob("/proc/[0-9]*/fd"):
+        try:
+            links = [os.readlink(f"{fd_dir}/{fd}") for fd in os.listdir(fd_dir)]
+        except OSError:  # ended while we looked, or not ours to read
+            continue
+        if any(link.startswith(f"{folder}/") and link.endswith(".tmp") for link in links):
+            pids.append(int(fd_dir.split("/")[2]))
+    return [pid for pid in pids if _alive(pid)]
+
+
 def _wait_for(condition, timeout_s: float = 60.0) -> None:
     end = time.monotonic() + timeout_s
     while not condition():
@@ -768,16 +781,18 @@ def test_kill_9_of_the_flight_leaves_no_process_and_frees_the_pipes_at_once(
     command: str, delay_s: float, long_flight: Path, tmp_path: Path
 ) -> None:
     proc = _start_flight(command, long_flight, tmp_path)
-    _wait_for(lambda: _children(proc.pid))  # the log writer has been forked
-    writers = _children(proc.pid)
+    folder = tmp_path if command == "fly" else tmp_path / "out"
+    # the log writer has been forked and has its log open (the envelope check's turns, forked
+    # before it, may be flying still or done)
+    _wait_for(lambda: [pid for pid in _holding(folder) if pid != proc.pid])
     time.sleep(delay_s)  # 0: as the writer starts; 0.7 s: mid-flight
+    writers = _children(proc.pid) + _holding(folder)
     proc.kill()
     t0 = time.monotonic()
     proc.communicate(timeout=10)  # EOF on both pipes: nobody else holds them
     assert time.monotonic() - t0 < 3.0
     _wait_for(lambda: not any(_alive(pid) for pid in writers), timeout_s=5.0)
-    # the writer finalized what it had under the final name (nothing, if it had not started)
-    folder = tmp_path if command == "fly" else tmp_path / "out"
+    # the writer finalized what it had under the final name
     assert not list(folder.glob("*.tmp"))
     if delay_s > 0:
         from logs import read_log
