@@ -882,7 +882,9 @@ def test_a_stopped_flight_finalizes_its_log_under_its_final_name(
     assert "log closed early by KeyboardInterrupt" in log.events.message.iloc[-1]
     assert len(log.frames["/aircraft/state"]) > 10
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.mcap"]
-    assert writers and not any(_alive(pid) for pid in writers)
+    # its children ended with it (on one core the log is written in-process: none to wait for)
+    assert writers or len(os.sched_getaffinity(0)) < 2
+    assert not any(_alive(pid) for pid in writers)
 
 
 @pytest.mark.slow
