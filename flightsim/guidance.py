@@ -7,6 +7,7 @@ acceleration demand is a right bank).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -231,13 +232,12 @@ class WaypointSequencer:
 
     def __init__(self, waypoints_m: ArrayLike, max_bank_rad: float, lead_s: float) -> None:
         wp = check_waypoints(waypoints_m)[:, :2]
-        self._wp = [(float(x), float(y)) for x, y in wp]
         self.turn_rad = np.array(
             [0.0] + [turn_angle_rad(wp[i - 1], wp[i], wp[i + 1]) for i in range(1, len(wp) - 1)]
         )
         self.lead_s = lead_s
-        self.length_m = np.array([math.dist(a, b) for a, b in zip(self._wp, self._wp[1:],
-                                                                   strict=False)])  # fmt: skip
+        points = [(float(x), float(y)) for x, y in wp]
+        self.length_m = np.array([math.dist(a, b) for a, b in itertools.pairwise(points)])
         # fixed per route: the fly-by distance's factors at each waypoint
         self.g_tan_bank_mps2 = _g_tan(max_bank_rad)
         self.tan_half_turn = np.array([_tan_half_turn(turn) for turn in self.turn_rad])
@@ -257,9 +257,6 @@ class WaypointSequencer:
     @property
     def done(self) -> bool:
         return self._done
-
-    def segment(self) -> tuple[tuple[float, float], tuple[float, float]]:
-        return self._wp[self._leg], self._wp[self._leg + 1]
 
     def update(self, along_m: float, groundspeed_mps: float) -> bool:
         """Advance with the along-track distance on the active leg; True if a waypoint was

@@ -37,9 +37,8 @@ class ControlLimits:
     # for the reason text: what falling below min_airspeed_mps is, and what sets that limit
     slow_word: str = "stalled"
     min_airspeed_source: str = ""
-    # alpha_stall_deg in radians, converted once
-    alpha_stall_rad: float = field(init=False, repr=False, compare=False)
-    # what limits_code reads: min_airspeed_mps, max_roll_deg, max_pitch_deg, alpha_stall_rad
+    # what limits_code reads: min_airspeed_mps, max_roll_deg, max_pitch_deg, and
+    # alpha_stall_deg in radians
     array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -47,9 +46,8 @@ class ControlLimits:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
-        object.__setattr__(self, "alpha_stall_rad", math.radians(self.alpha_stall_deg))
         limits = [self.min_airspeed_mps, self.max_roll_deg, self.max_pitch_deg]
-        array = np.array([*limits, self.alpha_stall_rad])
+        array = np.array([*limits, math.radians(self.alpha_stall_deg)])
         array.flags.writeable = False
         object.__setattr__(self, "array", array)
 
