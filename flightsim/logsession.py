@@ -349,8 +349,8 @@ class ChildLog:
             self._proc.start()
         child.close()
         self._broken = False
-        # the child opens the log while the flight starts (its "ok" or error is read at the
-        # first batch, or at the end): opening takes a few tens of milliseconds
+        # the child opens the log while the flight flies on (its "ok" or error is read at the
+        # next batch, or at the end): opening takes a few tens of milliseconds
         self._opened = False
 
     def _recv(self) -> tuple[str, Any]:
