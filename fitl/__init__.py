@@ -40,7 +40,7 @@ _EXPORTS = {
     ".errors": ("UsageError",),
     "flightsim.errors": ("FlightError",),
     "flightsim.loop": ("FlightEnd", "FlightOutcome"),
-    "logs.checks": ("CheckReport", "Violation", "ViolationKind"),
+    "logs.violations": ("CheckReport", "Violation", "ViolationKind"),
     "logs.errors": ("LogError",),
     "planner.errors": ("PlannerError", "RouteError"),
     "planner.registry": ("PlanResult", "PlanStatus"),
@@ -53,10 +53,10 @@ if TYPE_CHECKING:  # what type checkers and editors see; tests/test_api.py keeps
     from flightsim.errors import FlightError as FlightError
     from flightsim.loop import FlightEnd as FlightEnd
     from flightsim.loop import FlightOutcome as FlightOutcome
-    from logs.checks import CheckReport as CheckReport
-    from logs.checks import Violation as Violation
-    from logs.checks import ViolationKind as ViolationKind
     from logs.errors import LogError as LogError
+    from logs.violations import CheckReport as CheckReport
+    from logs.violations import Violation as Violation
+    from logs.violations import ViolationKind as ViolationKind
     from planner.errors import PlannerError as PlannerError
     from planner.errors import RouteError as RouteError
     from planner.registry import PlanResult as PlanResult

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from flightsim.loop import FlightOutcome
-    from logs.checks import CheckReport, Violation
+    from logs.violations import CheckReport, Violation
     from planner.registry import PlanResult
     from scenarios.model import Algorithm, Scenario, Turbulence
 

@@ -51,7 +51,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from flightsim.processes import held_signals, release_signals
-from logs.checks import METRIC_KEYS, CheckReport, ViolationKind
+from logs.violations import METRIC_KEYS, CheckReport, ViolationKind
 from scenarios.model import Scenario, Turbulence, Validation
 
 from .arguments import as_bool, as_callable, as_enum, as_int, as_path, as_str

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from logs import checks as loc_check
+from logs import flight_checks as loc_check
 from scenarios.model import Scenario
 
 from .autopilot import AutopilotGains
@@ -27,7 +27,7 @@ class ControlLimits:
     ``alpha_stall_deg`` (sustained); the ground and a non-finite state always are.
 
     :meth:`for_flight` makes these at least as strict as the log checker's loss-of-control rule
-    (:mod:`logs.checks`), so a flight ends wherever its log would be flagged, not fly on.
+    (:mod:`logs.flight_checks`), so a flight ends wherever its log would be flagged, not fly on.
     """
 
     min_airspeed_mps: float

@@ -25,7 +25,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from logs import EventLevel
-from logs import checks as loc_check
+from logs import flight_checks as loc_check
 from planner.route_io import with_altitudes
 from scenarios.errors import ScenarioError
 from scenarios.frame import local_to_lonlat

@@ -10,7 +10,8 @@ from __future__ import annotations
 from scenarios.lazy import lazy_exports
 
 _EXPORTS = {
-    ".checks": ("CheckReport", "Violation", "ViolationKind", "check_log"),
+    ".checks": ("check_log",),
+    ".violations": ("CheckReport", "Violation", "ViolationKind"),
     ".errors": ("LogError",),
     ".foreign": ("ForeignLog", "LoadedFlight", "load_flight", "read_foreign_log"),
     ".layers": ("LayerKind", "map_layers"),

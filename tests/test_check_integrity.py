@@ -21,13 +21,14 @@ from mcap.writer import CompressionType, Writer
 
 from fitl.cli import main
 from logs import LogError, ViolationKind, check_log, read_log
-from logs.checks import Track, check_no_fly
 from logs.columns import Columns
 from logs.evidence import gaps
+from logs.flight_checks import check_no_fly
 from logs.foreign import load_flight
 from logs.logfile import open_mcap
 from logs.report import report_html
 from logs.synthetic import SyntheticFlight, synthetic_flight, write_flight
+from logs.track import Track
 from scenarios import Scenario, parse_scenario
 from scenarios.frame import local_to_lonlat
 

@@ -9,19 +9,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from logs.checks import (
-    CheckReport,
-    LinkRecomputed,
-    Track,
-    Violation,
-    ViolationKind,
+from logs.columns import Columns
+from logs.flight_checks import (
     check_dof,
     check_incomplete,
     check_loss_of_control,
     check_row,
     check_storage_overflow,
 )
-from logs.columns import Columns
+from logs.link_recompute import LinkRecomputed
+from logs.track import Track
+from logs.violations import CheckReport, Violation, ViolationKind
 from scenarios import Scenario, parse_scenario
 from scenarios.frame import local_to_lonlat
 from scenarios.runs import runs

@@ -25,7 +25,8 @@ from flightsim.autopilot import AutopilotGains
 from flightsim.envelope import Envelope, begin_envelope_check, check_envelope
 from flightsim.sim import AircraftState
 from logs import EventLevel, ViolationKind, check_log, read_log
-from logs.checks import Track, check_loss_of_control
+from logs.flight_checks import check_loss_of_control
+from logs.track import Track
 from scenarios import parse_scenario
 from scenarios.frame import local_to_lonlat
 from scenarios.model import Scenario, Turbulence

@@ -212,8 +212,8 @@ def test_a_click_on_a_violation_zooms_to_it(overflowing_log, overflowing_page):
 
 
 def test_violation_lines_say_where_and_what():
-    from logs.checks import Violation, ViolationKind
     from logs.report import violation_line
+    from logs.violations import Violation, ViolationKind
 
     row = Violation(ViolationKind.ROW, 1.0, 2.0, 52.3, 60.0, 0.0, 0.0, "", 12_500.0, 12_420.0,
                     12_930.0)  # fmt: skip
@@ -229,7 +229,7 @@ def test_violation_lines_say_where_and_what():
 
 
 def test_the_time_plots_show_each_quantity_against_its_limit(tmp_path):
-    from logs.report import TIME_ROWS, time_figure
+    from logs.report_time import TIME_ROWS, time_figure
 
     scenario = load_scenario(resolve_scenario("powerline"))
     path = tmp_path / "f.mcap"
@@ -253,10 +253,10 @@ def test_the_time_plots_show_each_quantity_against_its_limit(tmp_path):
 
 @given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=3000), st.integers(4, 500))
 def test_decimation_keeps_the_extremes(values, cap):
-    from logs.report import _minmax_indices
+    from logs.report_style import minmax_indices
 
     y = np.asarray(values)
-    idx = _minmax_indices(y, cap)
+    idx = minmax_indices(y, cap)
     assert np.all(np.diff(idx) > 0) and len(idx) <= max(cap, 2) + 2
     assert y[idx].max() == y.max() and y[idx].min() == y.min()
 
