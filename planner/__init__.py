@@ -9,6 +9,7 @@ algorithm; its docstring lists where the seed is ambiguous and what was chosen),
 """
 
 from .errors import PlannerError, RouteError
+from .local import EdgeMargin, HoleStretch, LocalConstraints, TurnLimit, ZoneClearance
 from .registry import ALGORITHMS, PlanResult, PlanStatus, plan
 from .route_io import (
     LoadedRoute,
@@ -24,13 +25,18 @@ from .verify import Constraint, RouteViolation, verify_route
 __all__ = [
     "ALGORITHMS",
     "Constraint",
+    "EdgeMargin",
+    "HoleStretch",
     "LoadedRoute",
+    "LocalConstraints",
     "PlanResult",
     "PlanStatus",
     "PlannerError",
     "RouteError",
     "RouteFormat",
     "RouteViolation",
+    "TurnLimit",
+    "ZoneClearance",
     "load_route",
     "plan",
     "read_route",

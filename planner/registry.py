@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from enum import Enum
@@ -15,6 +16,7 @@ from scenarios.model import Algorithm, Scenario
 
 from . import astar, bruteforce, constrained_theta, theta
 from ._search_common import move_budget
+from .local import LocalConstraints
 from .scenario_world import flight_margin_m, scenario_constraints, scenario_world
 from .world import XY, Constraints, RasterWorld, SearchOutcome
 
@@ -87,8 +89,12 @@ def achieved_clearance_m(scenario: Scenario, waypoints_m: NDArray[np.float64]) -
     return min(float(route.distance(z.polygon)) for z in scenario.no_fly)
 
 
-def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
-    """Plan ``scenario`` with ``algorithm`` (default: the scenario's ``planner.algorithm``).
+def plan(
+    scenario: Scenario, algorithm: Algorithm | None = None, local: LocalConstraints | None = None
+) -> PlanResult:
+    """Plan ``scenario`` with ``algorithm`` (default: the scenario's ``planner.algorithm``),
+    under the bounds ``local`` adds along stretches of the line (:mod:`planner.local`; kept
+    in both worlds below).
 
     First with a flight margin inside the corridor edges and ``planner.clearance_m`` from the
     no-fly zones; if that fails, with neither (the whole band, touching forbidden only). Both
@@ -98,13 +104,21 @@ def plan(scenario: Scenario, algorithm: Algorithm | None = None) -> PlanResult:
     algo = algorithm or scenario.planner.algorithm
     t0 = time.perf_counter()
     search = ALGORITHMS[algo]
-    args = (scenario.mission.start, scenario.mission.goal, scenario_constraints(scenario))
-    world = scenario_world(scenario, flight_margin_m(scenario), scenario.planner.clearance_m)
+    local = local or LocalConstraints()
+    constraints = scenario_constraints(scenario)
+    if local.turn_limits or local.hole_stretches:
+        constraints = dataclasses.replace(
+            constraints,
+            max_turn_deg=local.max_turn_deg(constraints.max_turn_deg),
+            max_hole_run_m=local.max_hole_run_m(constraints.max_hole_run_m),
+        )
+    args = (scenario.mission.start, scenario.mission.goal, constraints)
+    world = scenario_world(scenario, flight_margin_m(scenario), scenario.planner.clearance_m, local)
     budget = move_budget(world)
     out = search(world, *args, max_moves=budget)
     moves = out.moves
     if not out.found and not out.gave_up:
-        out = search(scenario_world(scenario), *args, max_moves=budget - moves)
+        out = search(scenario_world(scenario, local=local), *args, max_moves=budget - moves)
         moves += out.moves
     elapsed = time.perf_counter() - t0
     if not out.found:

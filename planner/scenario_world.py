@@ -23,6 +23,7 @@ from numba import njit
 from scenarios.coverage import hole_mask
 from scenarios.model import Scenario
 
+from .local import LocalConstraints
 from .world import Constraints, ExactZones, RasterWorld
 
 # The planner's hole-stretch budget is d_zero minus this many cells (raster vs true boundary).
@@ -76,15 +77,42 @@ def _zone_edges(polygon: shapely.Polygon) -> np.ndarray:
     return np.vstack(parts)
 
 
+def _cell_chainage_m(
+    line: shapely.LineString, x0: float, y0: float, cell: float, jj: np.ndarray, ii: np.ndarray
+) -> np.ndarray:
+    """Chainage (m along the line, :mod:`logs.chainage`'s) of the cell centres (jj, ii)."""
+    centres = shapely.points(x0 + (ii + 0.5) * cell, y0 + (jj + 0.5) * cell)
+    return np.asarray(shapely.line_locate_point(line, centres), dtype=float)
+
+
+def _local_margins(
+    local: LocalConstraints, chainage_m: np.ndarray, margin_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(ROW margin, DOF margin) of each cell: ``margin_m`` or a larger local one there."""
+    row = np.full(chainage_m.shape, margin_m)
+    dof = row.copy()
+    for m in local.margins:
+        inside = (chainage_m >= m.from_m) & (chainage_m <= m.to_m)
+        row[inside] = np.maximum(row[inside], m.row_margin_m)
+        dof[inside] = np.maximum(dof[inside], m.dof_margin_m)
+    return row, dof
+
+
 def scenario_world(
-    scenario: Scenario, margin_m: float = 0.0, clearance_m: float = 0.0
+    scenario: Scenario,
+    margin_m: float = 0.0,
+    clearance_m: float = 0.0,
+    local: LocalConstraints | None = None,
 ) -> RasterWorld:
     """The raster a search plans on, at ``scenario.planner.cell_m``, with the no-fly zones
     also kept exact (:class:`planner.world.ExactZones`).
 
     ``margin_m``: keep cells this much further inside both corridor edges. ``clearance_m``:
     keep route vertices and segments more than this from every no-fly zone (exact searches).
+    ``local``: bounds along stretches of the line (:mod:`planner.local`): an edge margin
+    there is the larger of it and ``margin_m``; a zone's clearance is a buffer round it.
     """
+    local = local or LocalConstraints()
     infra = scenario.infrastructure
     cell = scenario.planner.cell_m
     line = np.asarray(infra.line.coords)[:, :2]
@@ -104,15 +132,22 @@ def scenario_world(
         infra.dof_m + 2 * cell,
     )
     half_diag = cell * math.sqrt(0.5)
-    band = (dist - half_diag >= infra.row_m + margin_m) & (
-        dist + half_diag <= infra.dof_m - margin_m
+    chainage = np.full(dist.shape, np.nan)
+    if local.margins:
+        jj, ii = np.nonzero(np.isfinite(dist))
+        chainage[jj, ii] = _cell_chainage_m(infra.line, x0, y0, cell, jj, ii)
+    row_margin, dof_margin = _local_margins(local, chainage, margin_m)
+    band = (dist - half_diag >= infra.row_m + row_margin) & (
+        dist + half_diag <= infra.dof_m - dof_margin
     )
     free = band.copy()  # also clear of the zones, whole squares
     vertex = band.copy()  # centres clear of the zones by more than the clearance
     near = np.zeros_like(band)  # squares within the clearance of a zone
     edges = [np.zeros((0, 4))]
     for zone in scenario.no_fly:
-        minx, miny, maxx, maxy = zone.polygon.bounds
+        extra_m = local.clearance_m(zone.name)
+        polygon = zone.polygon.buffer(extra_m) if extra_m > 0 else zone.polygon
+        minx, miny, maxx, maxy = polygon.bounds
         reach = clearance_m + cell
         i0 = max(0, int((minx - reach - x0) / cell) - 1)
         i1 = min(nx - 1, int((maxx + reach - x0) / cell) + 1)
@@ -120,18 +155,18 @@ def scenario_world(
         j1 = min(ny - 1, int((maxy + reach - y0) / cell) + 1)
         if i0 > i1 or j0 > j1:
             continue  # the zone lies wholly off the planning grid: nothing to block
-        edges.append(_zone_edges(zone.polygon))
+        edges.append(_zone_edges(polygon))
         jj, ii = np.mgrid[j0 : j1 + 1, i0 : i1 + 1]
         boxes = shapely.box(
             x0 + ii * cell, y0 + jj * cell, x0 + (ii + 1) * cell, y0 + (jj + 1) * cell
         )
         # intersects() includes boundary contact: a square touching the zone is blocked
-        hit = shapely.intersects(boxes, zone.polygon)
+        hit = shapely.intersects(boxes, polygon)
         free[jj[hit], ii[hit]] = False
-        within = shapely.distance(boxes, zone.polygon) <= clearance_m
+        within = shapely.distance(boxes, polygon) <= clearance_m
         near[jj[within], ii[within]] = True
         centres = shapely.points(x0 + (ii + 0.5) * cell, y0 + (jj + 0.5) * cell)
-        clear = shapely.distance(centres, zone.polygon) > max(clearance_m, CENTRE_TOUCH_M)
+        clear = shapely.distance(centres, polygon) > max(clearance_m, CENTRE_TOUCH_M)
         vertex[jj[~clear], ii[~clear]] = False
     for x, y in (scenario.mission.start, scenario.mission.goal):
         i, j = math.floor((x - x0) / cell), math.floor((y - y0) / cell)
