@@ -383,7 +383,8 @@ def run_set(name: str, cases: list[Case], raw: dict) -> tuple[dict[str, list[dic
 
 def scenario_rows() -> list[str]:
     """The bundled scenarios: constrained-theta's plan time (best of 3) and length."""
-    from planner import plan, verify_route
+    from planner import plan
+    from routes import verify_route
     from scenarios import load_scenario
     from scenarios.catalog import resolve_scenario
     from scenarios.model import Algorithm

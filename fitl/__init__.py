@@ -42,7 +42,8 @@ _EXPORTS = {
     "flightsim.loop": ("FlightEnd", "FlightOutcome"),
     "logs.violations": ("CheckReport", "Violation", "ViolationKind"),
     "logs.errors": ("LogError",),
-    "planner.errors": ("PlannerError", "RouteError"),
+    "planner.errors": ("PlannerError",),
+    "routes.errors": ("RouteError",),
     "planner.registry": ("PlanResult", "PlanStatus"),
     "scenarios.errors": ("FitlError", "ScenarioError"),
     "scenarios.model": ("Algorithm", "Scenario", "Turbulence"),
@@ -58,9 +59,9 @@ if TYPE_CHECKING:  # what type checkers and editors see; tests/test_api.py keeps
     from logs.violations import Violation as Violation
     from logs.violations import ViolationKind as ViolationKind
     from planner.errors import PlannerError as PlannerError
-    from planner.errors import RouteError as RouteError
     from planner.registry import PlanResult as PlanResult
     from planner.registry import PlanStatus as PlanStatus
+    from routes.errors import RouteError as RouteError
     from scenarios.errors import FitlError as FitlError
     from scenarios.errors import ScenarioError as ScenarioError
     from scenarios.model import Algorithm as Algorithm

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -189,8 +190,9 @@ def plan(
     :class:`fitl.FitlError`; a route that breaks the constraints (a planner bug) raises
     :class:`fitl.PlannerError` rather than being returned.
     """
-    from planner import PlannerError, route_to_geojson, verify_route
+    from planner import PlannerError, route_to_geojson
     from planner import plan as plan_route
+    from routes import verify_route
     from scenarios.model import Algorithm
 
     sc = as_scenario(scenario)
@@ -221,10 +223,12 @@ def route_waypoints(
     start and end at its goal (SPEC.md); :class:`fitl.FitlError` otherwise."""
     import numpy as np
 
-    from planner import read_route
-    from planner.registry import PlanResult
+    from routes import read_route
 
-    if isinstance(route, PlanResult):
+    # a PlanResult is made by the planner: where it is not loaded, no route is one (a flight
+    # of a given route does not load the planner to find out)
+    planned = sys.modules.get("planner.registry")
+    if planned is not None and isinstance(route, planned.PlanResult):
         if not route.found:
             raise UsageError(f"{label}: the plan found no route ({route.reason})")
         waypoints = np.asarray(route.waypoints_m, dtype=float)

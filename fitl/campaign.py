@@ -812,7 +812,8 @@ def run_campaign(
 
 def plan_route(scenario: Scenario) -> tuple[NDArray[np.float64] | None, str, dict[str, Any]]:
     """(waypoints or None, why not, route GeoJSON) from the scenario's own planner, verified."""
-    from planner import PlanStatus, plan, route_to_geojson, verify_route
+    from planner import PlanStatus, plan, route_to_geojson
+    from routes import verify_route
 
     result = plan(scenario)
     if result.status is not PlanStatus.FOUND:

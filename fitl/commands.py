@@ -128,7 +128,8 @@ def plan_to_file(
 
 def plan_verified(scenario: Scenario, algorithm_name: str | None) -> PlanResult | None:
     """A found route that meets every constraint, or None (and why, on stderr)."""
-    from planner import PlanStatus, plan, verify_route
+    from planner import PlanStatus, plan
+    from routes import verify_route
     from scenarios import Algorithm
 
     algorithm = Algorithm(algorithm_name) if algorithm_name else None

@@ -52,17 +52,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     scenario_path = resolve_scenario(args.scenario)
     refuse_inputs([out], {"route being exported": route, **scenario_inputs(scenario_path)})
     allow = args.allow_outside_paths
-    scenario = load_scenario(scenario_path, allow_outside_paths=allow)  # before the planner loads
-    # the stages only now: a bad flag or scenario is refused without loading numba
-    from planner import waypoints_to_geojson
-    from planner.exchange import (
-        Firmware,
-        HomePosition,
-        kml_text,
-        plan_document,
-        scenario_geofence,
-        wpl_text,
-    )
+    scenario = load_scenario(scenario_path, allow_outside_paths=allow)  # before the routes load
+    # the routes only now: a bad flag or scenario is refused without loading numpy's geometry
+    from routes import waypoints_to_geojson
+    from routes.exchange.fence import scenario_geofence
+    from routes.exchange.kml import kml_text
+    from routes.exchange.mission import HomePosition
+    from routes.exchange.qgc_plan import Firmware, plan_document
+    from routes.exchange.wpl import wpl_text
     from scenarios.frame import local_to_lonlat
 
     firmware = Firmware[(args.firmware or "ardupilot").upper()]

@@ -200,13 +200,14 @@ class FlightItem(pytest.Item):
 
     def runtest(self) -> None:
         from fitl import api
-        from planner import route_to_geojson
 
         from .outputs import write_json
 
         scenario = self.scenario_file.scenario
         folder = self._artifacts()
         if self.route is None:
+            from planner import route_to_geojson
+
             planned = self.scenario_file.planned()
             if not planned.found:
                 raise FlyabilityFailure(f"{scenario.name}: {planned.headline}: {planned.reason}")

@@ -3,8 +3,8 @@
 Used by every command that flies a route it did not plan (``fitl fly``, ``fitl sweep``): the
 file is read by content (GeoJSON, QGroundControl ``.plan``, ``QGC WPL 110``), what was done with
 each mission item is told as a warning, the route must start and end where the scenario does,
-and the planner's own checks run on it, their findings warnings too (a route from another
-planner may break the turn limit; the flight then shows what that costs).
+and SPEC.md's route rules (:func:`routes.verify_route`) run on it, their findings warnings too
+(a route from another planner may break the turn limit; the flight then shows what that costs).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def route_for_flight(
     The scenario comes back with the mission's airspeed where the route sets one for its whole
     length. Bad input (a bad file, an item fitl cannot fly without ``skip_unsupported``, a
     route for another scenario) raises the stage's error; everything else is a warning."""
-    from planner import load_route, verify_route  # the planner (numba) only once a route flies
+    from routes import load_route, verify_route
 
     loaded = load_route(Path(route_arg), scenario, skip_unsupported=skip_unsupported)
     for note in loaded.notes:

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from logs import EventLevel
 from logs import flight_checks as loc_check
-from planner.route_io import with_altitudes
+from routes.route import with_altitudes
 from scenarios.errors import ScenarioError
 from scenarios.frame import local_to_lonlat
 from scenarios.link import height_range_problem

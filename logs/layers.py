@@ -16,7 +16,7 @@ import shapely
 from numpy.typing import ArrayLike
 from shapely.geometry import mapping
 
-from planner.route_io import with_altitudes
+from routes.route import with_altitudes
 from scenarios import Scenario
 from scenarios.coverage import hole_polygons
 from scenarios.frame import geometry_local_to_lonlat, local_to_lonlat

@@ -2,25 +2,23 @@
 
 ``plan(scenario, algorithm)`` rasterizes the scenario (:mod:`planner.scenario_world`) and runs
 one registered search (:data:`ALGORITHMS`) on the raster through the narrow world interface
-of :mod:`planner.world`; :func:`verify_route` checks the result on exact geometry and shares
-no code with the searches. Modules: ``astar``, ``theta``, ``constrained_theta`` (the seed's
+of :mod:`planner.world`; :func:`routes.verify_route` checks the result on exact geometry and
+shares no code with the searches. Modules: ``astar``, ``theta``, ``constrained_theta`` (the seed's
 algorithm; its docstring lists where the seed is ambiguous and what was chosen),
 ``bruteforce``; ``_kernels`` (line of sight, hole stretches), ``movingai`` (benchmark maps).
 """
 
-from .errors import PlannerError, RouteError
+# the route's own names, re-exported from `routes` for code that found them here
+from routes.errors import RouteError
+from routes.files import load_route, read_route
+from routes.geojson import waypoints_to_geojson
+from routes.route import LoadedRoute, RouteFormat, with_altitudes
+from routes.rules import Constraint, RouteViolation, verify_route
+
+from .errors import PlannerError
 from .local import EdgeMargin, HoleStretch, LocalConstraints, TurnLimit, ZoneClearance
 from .registry import ALGORITHMS, PlanResult, PlanStatus, plan
-from .route_io import (
-    LoadedRoute,
-    RouteFormat,
-    load_route,
-    read_route,
-    route_to_geojson,
-    waypoints_to_geojson,
-    with_altitudes,
-)
-from .verify import Constraint, RouteViolation, verify_route
+from .route_io import route_to_geojson
 
 __all__ = [
     "ALGORITHMS",

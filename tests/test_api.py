@@ -56,7 +56,13 @@ def test_every_name_resolves() -> None:
     for name in fitl.__all__:
         assert getattr(fitl, name) is not None
     assert fitl.sweep is fitl.campaign.sweep and fitl.SweepResult is fitl.campaign.SweepResult
-    for root in (fitl.ScenarioError, fitl.PlannerError, fitl.LogError, fitl.FlightError):
+    for root in (
+        fitl.ScenarioError,
+        fitl.RouteError,
+        fitl.PlannerError,
+        fitl.LogError,
+        fitl.FlightError,
+    ):
         assert issubclass(root, fitl.FitlError)
     assert issubclass(fitl.UsageError, fitl.FitlError)
 

@@ -21,9 +21,9 @@ from pymavlink import mavwp
 from shapely.geometry import Polygon
 
 from fitl.cli import main
-from planner import RouteFormat, load_route, read_route
-from planner.errors import RouteError
-from planner.exchange import (
+from routes import RouteFormat, load_route, read_route
+from routes.errors import RouteError
+from routes.exchange import (
     Firmware,
     Geofence,
     HomePosition,
@@ -35,7 +35,7 @@ from planner.exchange import (
     scenario_geofence,
     wpl_text,
 )
-from planner.exchange.mission_route import LOITER_GRADIENT, LOITER_STEP_DEG, tangent_angle
+from routes.exchange.mission_route import LOITER_GRADIENT, LOITER_STEP_DEG, tangent_angle
 from scenarios import load_scenario
 from scenarios.catalog import bundled_scenarios
 from scenarios.frame import local_to_lonlat, lonlat_to_local

@@ -41,7 +41,7 @@ RMA_AV_TOML = FLYABLE_TOML + '\n[radio]\nmodel = "3gpp-rma-av"\n'
 def _route_file(path: Path, scenario, alt_m: list[float]) -> Path:
     """A straight route file from the scenario's start to its goal at ``alt_m``, as fitl
     writes one."""
-    from planner import waypoints_to_geojson
+    from routes import waypoints_to_geojson
 
     (x0, y0), (x1, y1) = scenario.mission.start, scenario.mission.goal
     n = len(alt_m)
@@ -56,7 +56,7 @@ def test_a_route_above_the_radio_models_range_is_refused_as_its_mission_altitude
     # SPEC.md: 3gpp-rma-av holds for 10 < h <= 300 m, "else bad input"; the mission altitude
     # was held to it, a route's own altitudes were flown with the formula outside its range
     from flightsim import FlightError, fly
-    from planner.route_io import RouteError, load_route
+    from routes import RouteError, load_route
     from scenarios import load_scenario
 
     path = write_scenario(RMA_AV_TOML)

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-STAGES = ["scenarios", "planner", "logs", "flightsim", "fitl"]
+# scenarios (the world) and routes (the route) are the bottom; routes may read the world
+STAGES = ["scenarios", "routes", "planner", "logs", "flightsim", "fitl"]
 
 
 @functools.cache  # both tests read every source: parsed once
@@ -35,7 +36,7 @@ def test_a_stage_imports_only_earlier_stages(stage: str) -> None:
     assert {k: v for k, v in offenders.items() if v} == {}
 
 
-@pytest.mark.parametrize("stage", ["scenarios", "planner", "logs", "fitl"])
+@pytest.mark.parametrize("stage", ["scenarios", "routes", "planner", "logs", "fitl"])
 def test_only_flightsim_imports_jsbsim(stage: str) -> None:
     users = [
         str(p.relative_to(ROOT))

@@ -18,7 +18,7 @@ from planner import (
     route_to_geojson,
     verify_route,
 )
-from planner.verify import Constraint
+from routes import Constraint
 from scenarios import load_scenario
 from scenarios.catalog import resolve_scenario
 from scenarios.coverage import hole_mask

@@ -15,9 +15,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from planner import astar, bruteforce, constrained_theta, plan, theta, verify_route
-from planner.verify import Constraint, verify_grid_route
+from planner import astar, bruteforce, constrained_theta, plan, theta
+from planner.verify import verify_grid_route
 from planner.world import Constraints, RasterWorld
+from routes import Constraint, verify_route
 from scenarios.loader import parse_scenario
 from scenarios.model import Algorithm
 

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from logs import map_layers
-from planner import RouteError, read_route, with_altitudes
+from routes import RouteError, read_route, with_altitudes
 from scenarios import load_scenario, resolve_scenario
 from scenarios.frame import local_to_lonlat
 

@@ -158,8 +158,9 @@ def test_every_lazily_exported_name_resolves_to_its_submodules_object(package: s
 def test_every_stage_root_is_a_fitl_error() -> None:
     from flightsim.errors import FlightError
     from logs.errors import LogError
-    from planner.errors import PlannerError, RouteError
+    from planner.errors import PlannerError
+    from routes.errors import RouteError
     from scenarios.errors import FitlError, ScenarioError
 
-    for root in (ScenarioError, PlannerError, RouteError, LogError, FlightError):
+    for root in (ScenarioError, RouteError, PlannerError, LogError, FlightError):
         assert issubclass(root, FitlError), root

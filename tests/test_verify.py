@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, box
 
-from planner import RouteViolation, verify_route
 from planner._kernels import segment_clear
-from planner.verify import Constraint, verify_grid_route
+from planner.verify import verify_grid_route
+from routes import Constraint, RouteViolation, verify_route
 from scenarios.loader import parse_scenario
 
 from .planner_cases import CONCAVE, HEAD, hole_case
