@@ -56,7 +56,7 @@ from flightsim.sim import Simulator
 from logs import check_log, read_log
 from planner import PlanStatus, plan
 from scenarios import bundled_scenarios, load_scenario, parse_scenario, resolve_scenario
-from scenarios.loader import available_aircraft
+from scenarios.aircraft_dirs import available_aircraft
 from scenarios.model import Scenario
 
 TURN_DEG = 30.0

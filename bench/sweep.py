@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from bench._common import emit
-from fitl.campaign import CampaignProgress, Engine, ray_available, sweep
+from fitl.campaign import CampaignProgress, sweep
+from fitl.campaign_engines import Engine, ray_available
 from fitl.conditions import conditions
 from flightsim import fly
 from logs import check_log, read_log

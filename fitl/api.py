@@ -269,7 +269,7 @@ def check_route_endpoints(scenario: Scenario, waypoints: NDArray[np.float64], la
 def check_aircraft(model: str, aircraft_dir: PathLike | None, flag: str = "aircraft") -> None:
     """``model`` is a JSBSim aircraft fitl can load (shipped with jsbsim or in
     ``aircraft_dir``); :class:`fitl.FitlError` naming the available ones otherwise."""
-    from scenarios.loader import available_aircraft
+    from scenarios.aircraft_dirs import available_aircraft
 
     names = available_aircraft(Path(aircraft_dir) if aircraft_dir else None)
     if model not in names:

@@ -10,16 +10,10 @@ import numpy as np
 from scenarios.model import Scenario
 
 from .api import check_aircraft
-from .campaign import (
-    CASES_DIR,
-    CampaignProgress,
-    CaseJob,
-    Engine,
-    SweepResult,
-    ray_available,
-    refuse_other_campaign,
-    run_campaign,
-)
+from .campaign import CampaignProgress, SweepResult, run_campaign
+from .campaign_cases import CASES_DIR, CaseJob
+from .campaign_engines import Engine, ray_available
+from .campaign_results import refuse_other_campaign
 from .commands import _aircraft_dir, _load, plan_verified, write_route
 from .condition_flags import override_validation
 from .errors import UsageError

@@ -50,7 +50,7 @@ def _inputs(path: Path, **more: Path) -> dict[str, Path]:
 
 
 def _aircraft_dir(scenario: Scenario, path: Path) -> Path | None:
-    from scenarios.loader import resolve_aircraft_dir
+    from scenarios.aircraft_dirs import resolve_aircraft_dir
 
     return resolve_aircraft_dir(scenario, path.parent)
 

@@ -273,7 +273,7 @@ def _not_flyable(scenario: Scenario, condition: Condition, waypoints: Any) -> st
     """Why ``condition`` cannot succeed before it flies ("" if it may), by ``fitl sweep``'s
     pre-flight rules (a wind at or above the airspeed, an aircraft that cannot hold the
     mission's airspeed in a banked turn): a failure of the route in those conditions."""
-    from fitl.campaign import CaseJob, aircraft_reason, wind_reason
+    from fitl.campaign_cases import CaseJob, aircraft_reason, wind_reason
 
     aircraft_dir = scenario.aircraft.aircraft_dir
     job = CaseJob(scenario, waypoints, Path(aircraft_dir) if aircraft_dir else None)

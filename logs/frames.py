@@ -19,8 +19,8 @@ from numpy.typing import ArrayLike
 
 from . import schemas
 from .columns import Columns
-from .errors import LogError
-from .reader import REQUIRED_FIELDS, TIME_INDEX, at_text
+from .errors import LogError, at_text
+from .schemas import REQUIRED_FIELDS, TIME_INDEX
 
 _NUMERIC_STATE = tuple(f for f in schemas.STATE_FIELDS if f != "waypoint")
 _NUMERIC_LINK = tuple(f for f in schemas.LINK_FIELDS if f != "station")

@@ -31,20 +31,14 @@ from scenarios import Scenario, ScenarioError, parse_scenario
 
 from . import fastdecode, mcapscan, schemas
 from .columns import EVENT_FIELDS, Columns
-from .errors import LogError
+from .errors import LogError, at_text
 from .logfile import open_mcap
 from .mcapscan import Damage
+from .schemas import REQUIRED_FIELDS
 
 if TYPE_CHECKING:
     import pandas as pd
 
-TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
-
-# the topics whose messages must each hold every SPEC.md field (else LogError)
-REQUIRED_FIELDS = {
-    schemas.STATE.name: schemas.STATE_FIELDS,
-    schemas.LINK.name: schemas.LINK_FIELDS,
-}
 _SPEC_TOPICS = {topic.name: topic.schema for topic in schemas.TOPICS}
 # the topics that must cover the whole flight (SPEC.md "Check report": evidence)
 EVIDENCE_TOPICS = (schemas.FIX.name, schemas.STATE.name, schemas.LINK.name)
@@ -230,10 +224,6 @@ def _decode_json(payloads: list[bytes]) -> list[Any]:
         except (ValueError, UnicodeDecodeError, RecursionError):  # RecursionError: nesting
             values.append(_BAD)
     return values
-
-
-def at_text(time_s: float) -> str:
-    return f"(message at log time {time_s:.3f} s)"
 
 
 def _require_fields(label: str, topic: str, msgs: list[tuple[int, Any]]) -> None:

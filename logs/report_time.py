@@ -27,11 +27,7 @@ TIME_ROWS = (
     ("rate", "Link: achievable rate", "Mbit/s"),
     ("buffer", "On-board video buffer", "MB"),
 )
-
-
 ROW = {name: i + 1 for i, (name, _, _) in enumerate(TIME_ROWS)}
-
-
 ROWS_OF_KIND = {
     "row": ("separation",),
     "dof": ("separation",),

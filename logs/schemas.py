@@ -67,3 +67,8 @@ def foxglove_layout_path() -> Path:
     """The Foxglove layout shipped with fitl (Map with track and route; plots of separation,
     SNR and rate, buffer; the /events log): import it in Foxglove, Layouts -> Import."""
     return Path(str(files("logs") / "data" / LAYOUT_FILE))
+
+
+TIME_INDEX = "log_time_s"  # the index of every frame: message log time, seconds
+# the topics whose messages must each hold every SPEC.md field (else LogError)
+REQUIRED_FIELDS = {STATE.name: STATE_FIELDS, LINK.name: LINK_FIELDS}

@@ -11,7 +11,8 @@ from .lazy import lazy_exports
 _EXPORTS = {
     ".catalog": ("DEFAULT_SCENARIO", "bundled_scenarios", "resolve_scenario"),
     ".errors": ("FitlError", "ScenarioError"),
-    ".loader": ("load_scenario", "parse_scenario", "scenario_to_dict"),
+    ".dump": ("scenario_to_dict",),
+    ".loader": ("load_scenario", "parse_scenario"),
     ".model": (
         "Aircraft",
         "Algorithm",

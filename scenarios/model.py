@@ -415,6 +415,6 @@ class Scenario:
         Coordinates are written in ``crs`` as the file had them; this is what each flight log
         carries on ``/scenario`` and what :func:`scenarios.loader.parse_scenario` reads back.
         """
-        from .loader import scenario_to_dict  # the inverse of parsing lives beside it
+        from .dump import scenario_to_dict  # (it reads the model; the model does not import it)
 
         return scenario_to_dict(self)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from scenarios.aircraft_dirs import jsbsim_root_dir
 from scenarios.aircraft_xml import AircraftFileError, aircraft_files
-from scenarios.loader import jsbsim_root_dir
 
 ROOT = jsbsim_root_dir()
 pytestmark = pytest.mark.skipif(ROOT is None, reason="jsbsim is not installed")

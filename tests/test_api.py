@@ -273,7 +273,7 @@ def test_check_reads_any_log_and_refuses_garbage(tmp_path: Path) -> None:
 def test_load_scenario_makes_the_aircraft_folder_absolute(
     write_scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from scenarios.loader import jsbsim_root_dir
+    from scenarios.aircraft_dirs import jsbsim_root_dir
 
     shutil.copytree(jsbsim_root_dir() / "aircraft" / "c172x", tmp_path / "planes" / "mine")
     (tmp_path / "planes" / "mine" / "c172x.xml").rename(tmp_path / "planes" / "mine" / "mine.xml")

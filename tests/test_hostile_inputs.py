@@ -377,7 +377,7 @@ def _own_aircraft(
     ``link`` = (name, target) a symlink there, ``fifo`` a named pipe there."""
 
     def setup(work: Path, base: Path) -> list[str]:
-        from scenarios.loader import jsbsim_root_dir
+        from scenarios.aircraft_dirs import jsbsim_root_dir
 
         root = jsbsim_root_dir()
         assert root is not None

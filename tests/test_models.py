@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from fitl.campaign import Case, CaseJob, Verdict, fly_case
+from fitl.campaign_cases import Case, CaseJob, Verdict, fly_case
 from fitl.conditions import Condition
 from flightsim import FlightEnd, fly
 from logs import check_log, read_log

@@ -19,22 +19,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fitl.campaign import (
+from fitl.campaign import run_campaign, sweep
+from fitl.campaign_cases import (
     COLUMNS,
     Case,
     CaseJob,
     CaseOutcome,
-    Engine,
     Verdict,
     campaign_cases,
     fly_case,
-    ray_available,
-    rows_frame,
-    run_campaign,
-    summarize,
-    sweep,
     unflown_outcome,
 )
+from fitl.campaign_engines import Engine, ray_available
+from fitl.campaign_results import rows_frame, summarize
 from fitl.errors import UsageError
 from planner import plan
 from scenarios import Scenario, load_scenario, parse_scenario
