@@ -37,6 +37,7 @@ _EXPORTS = {
     ),
     ".campaign": ("SweepResult", "sweep"),
     ".conditions": ("Condition",),
+    ".repair_loop": ("RepairResult", "repair"),
     ".errors": ("UsageError",),
     "flightsim.errors": ("FlightError",),
     "flightsim.loop": ("FlightEnd", "FlightOutcome"),
@@ -80,3 +81,5 @@ if TYPE_CHECKING:  # what type checkers and editors see; tests/test_api.py keeps
     from .campaign import sweep as sweep
     from .conditions import Condition as Condition
     from .errors import UsageError as UsageError
+    from .repair_loop import RepairResult as RepairResult
+    from .repair_loop import repair as repair

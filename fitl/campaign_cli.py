@@ -65,12 +65,18 @@ def summary_lines(result: SweepResult) -> list[str]:
     return lines
 
 
-def cmd_sweep(args: argparse.Namespace) -> int:
+def engine_of(args: argparse.Namespace) -> Engine:
+    """``--engine`` (and ``--address``, Ray's only), refused where they cannot run."""
     engine = Engine(args.engine)
     if engine is Engine.RAY and not ray_available():
         raise UsageError("--engine ray: Ray is not installed; pip install 'fitl[ray]'")
     if args.address is not None and engine is not Engine.RAY:
         raise UsageError("--address: only with --engine ray")
+    return engine
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    engine = engine_of(args)
     scenario, path = _load(args.scenario, args)
     scenario = override_validation(
         scenario,

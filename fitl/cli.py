@@ -85,8 +85,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", help=scen_help + "; default: the bundled default")
     p.add_argument("-o", "--output", type=Path, help="output folder (default runs/NAME-TIME/)")
     _condition_flags(p)
+    p.add_argument(
+        "--repair",
+        action="store_true",
+        help="fly [validation]'s cases, re-plan under what fails, until all are clean",
+    )
+    p.add_argument(
+        "--rounds",
+        type=_positive_int,
+        metavar="N",
+        help="with --repair: at most N rounds of plan and sweep (default 8)",
+    )
+    _engine_flags(p, "with --repair: ")
     _allow_outside_argument(p)
-    p.set_defaults(handler="fitl.commands:cmd_run")
+    p.set_defaults(handler="fitl.commands:cmd_run")  # fmt: skip
 
     p = sub.add_parser("plan", help="plan a route and write it as GeoJSON")
     p.add_argument("scenario", help=scen_help)
@@ -173,23 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="N Monte Carlo draws of wind and seed over the --wind ranges (0: the grid)",
     )
-    p.add_argument(
-        "--workers",
-        type=_positive_int,
-        metavar="N",
-        help="cases at a time (default: one per core; ray: the cluster's CPUs)",
-    )
-    p.add_argument(
-        "--engine",
-        choices=["local", "ray"],
-        default="local",
-        help="local processes (default) or Ray tasks (pip install 'fitl[ray]')",
-    )
-    p.add_argument(
-        "--address",
-        metavar="ADDR",
-        help="Ray cluster address (auto: the one this machine is in; default: a local Ray)",
-    )
+    _engine_flags(p)
     p.add_argument(
         "--keep-all",
         action="store_true",
@@ -270,6 +266,24 @@ class _Stops:
         if self.signum == signal.SIGINT:
             return "interrupted"
         return f"stopped by {signal.Signals(self.signum).name}"
+
+
+def _engine_flags(p: argparse.ArgumentParser, lead: str = "") -> None:
+    """Where a sweep's cases fly: ``sweep`` and ``run --repair``."""
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help=lead + "cases at a time (default: one per core; ray: the cluster's CPUs)",
+    )
+    p.add_argument(
+        "--engine",
+        choices=["local", "ray"],
+        default="local",
+        help=lead + "local processes (default) or Ray tasks (pip install 'fitl[ray]')",
+    )
+    p.add_argument("--address", metavar="ADDR", help=lead + "Ray cluster address (auto: the one"
+                   " this machine is in; default: a local Ray)")  # fmt: skip
 
 
 def _condition_flags(p: argparse.ArgumentParser) -> None:

@@ -1,7 +1,7 @@
 """Local planning constraints: bounds that hold along a stretch of the line, not everywhere.
 
 A flight that leaves the corridor at one bend says nothing about the rest of the line, so
-what is learnt from it (``fitl.repair``) is kept to a chainage range (metres along the
+what is learnt from it (:func:`fitl.repair`) is kept to a chainage range (metres along the
 infrastructure line from its first vertex, :mod:`logs.chainage`): a cell, a route vertex or a
 no-fly zone is "in" a range when its nearest point on the line is. They are applied where the
 search's world is built (:func:`planner.scenario_world.scenario_world`), so the searches see

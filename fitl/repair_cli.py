@@ -1,0 +1,68 @@
+"""``fitl run SCENARIO --repair [--rounds N]``: the repair loop (:mod:`fitl.repair_loop`) at a
+terminal: a line per round on stdout, each sweep's progress bar on stderr, the verdict and a
+reason per remaining failure at the end. Exit 0: every case clean; 1: not repaired (the best
+round's route kept); 2: bad input."""
+
+from __future__ import annotations
+
+import argparse
+
+from .campaign_cli import _Bar, engine_of
+from .commands import _aircraft_dir, _inputs, _load
+from .errors import UsageError
+from .exits import EXIT_FINDING, EXIT_OK
+from .outputs import refuse_inputs, run_dir
+from .repair_loop import DEFAULT_ROUNDS, run_repair
+from .terminal import Progress, say
+
+OUTPUTS = ("route.geojson", "rounds.csv", "report.html", "sweep", "rounds")
+
+
+def cmd_repair(args: argparse.Namespace) -> int:
+    for flag in ("wind", "aircraft", "turbulence", "seed"):
+        if getattr(args, flag) is not None:
+            raise UsageError(
+                f"--{flag}: --repair flies the conditions of the scenario's [validation] table;"
+                " set them there"
+            )
+    engine = engine_of(args)
+    scenario, path = _load(args.scenario, args)
+    if args.output is not None:
+        refuse_inputs([args.output / name for name in OUTPUTS], _inputs(path))
+    rounds = args.rounds or DEFAULT_ROUNDS
+    with run_dir(args.output, f"{scenario.name}-repair") as out_dir:
+        bar = _Bar()
+
+        def tell(line: str) -> None:
+            bar.close()
+            bar.bar = Progress("sweep")  # the next sweep's bar on a line of its own
+            say(line)
+
+        try:
+            result = run_repair(
+                scenario,
+                out_dir,
+                rounds=rounds,
+                engine=engine,
+                workers=args.workers,
+                address=args.address,
+                aircraft_dir=_aircraft_dir(scenario, path),
+                say=tell,
+                progress=bar,
+            )
+        except KeyboardInterrupt:
+            bar.close()
+            raise KeyboardInterrupt(
+                f"the best round so far is kept in {out_dir}/ (route.geojson, rounds.csv,"
+                " report.html)"
+            ) from None
+        bar.close()
+    if result.ok:
+        say(f"OK: every case clean in round {result.best_index} of {len(result.rounds)}")
+    else:
+        best = f"round {result.best_index}'s route kept" if result.rounds else "no route"
+        say(f"FAIL: not repaired in {len(result.rounds)} of {rounds} rounds ({best})")
+        for reason in result.reasons:
+            say(f"  {reason}")
+    say(f"outputs: {out_dir}/ (route.geojson, rounds.csv, report.html, sweep/, rounds/)")
+    return EXIT_OK if result.ok else EXIT_FINDING

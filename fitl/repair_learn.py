@@ -1,0 +1,282 @@
+"""From a sweep's failures to local planning constraints (:mod:`planner.local`).
+
+Each violation of a failed case is read back from the case's own files (``check.json``: kind,
+chainage span, worst against the limit; ``flight.mcap``: the flown track) and turned into one
+bound on the stretch of line where it happened, padded by :func:`pad_m` on each side so the
+route has room to change shape before it:
+
+- ROW/DOF excursion: an :class:`~planner.local.EdgeMargin` from that edge, as large as the
+  flown track's largest deviation from the planned route in the violation's span (the
+  cross-track error the route has to leave room for) and at least the planned route's own
+  margin there plus the excursion, plus :data:`MARGIN_SAFETY_M`;
+- no-fly incursion: a :class:`~planner.local.ZoneClearance` of that zone: the route's planned
+  clearance plus the depth flown inside, plus :data:`MARGIN_SAFETY_M`;
+- storage overflow: a :class:`~planner.local.HoleStretch` shorter than the route's hole
+  stretch bound by the distance the overflow lasted, plus a cell;
+- loss of control: a :class:`~planner.local.TurnLimit` of :data:`TURN_FACTOR` times the
+  sharpest planned turn in the span.
+
+A bound that cannot be met is said at once, as a :class:`Finding` with ``unmet`` set: the two
+edge margins of one stretch together wider than the corridor less a cell's diagonal (the
+raster plans on whole cells), a clearance or stretch at its end. A kind that no planning
+constraint helps (a route not completed, a crash of the case) is unmet too.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from logs.chainage import km_span_text, km_text
+from planner.local import EdgeMargin, HoleStretch, LocalConstraints, TurnLimit, ZoneClearance
+from scenarios.model import Scenario
+
+# beyond the measured need, a learnt margin or clearance keeps this much more (m)
+MARGIN_SAFETY_M = 2.0
+# a learnt turn limit is this share of the sharpest planned turn where control was lost
+TURN_FACTOR = 0.75
+MIN_TURN_DEG = 5.0  # below this a turn limit is taken to be unmeetable
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One violation of one case, what was learnt from it (``constraint``: the added bound's
+    one-line text) or why nothing can be (``unmet``)."""
+
+    case: str
+    kind: str
+    where: str  # "km 3.9" or "km 3.9-4.1"
+    wind: str  # "20 m/s from 330 deg"
+    what: str  # the measurement, e.g. "separation 285.6 m against dof_m 285"
+    constraint: str = ""
+    unmet: str = ""
+
+    def line(self) -> str:
+        tail = f": {self.unmet}" if self.unmet else ""
+        tail = tail or (f" -> {self.constraint}" if self.constraint else "")
+        return f"{self.case}: {self.kind} at {self.where} in {self.wind} ({self.what}){tail}"
+
+
+def pad_m(scenario: Scenario) -> float:
+    """How far (m) a bound reaches beyond the chainage span of what it was learnt from: the
+    route's shortest leg, and at least ten cells."""
+    return max(scenario.aircraft.min_leg_m, 10.0 * scenario.planner.cell_m)
+
+
+def wind_text(row: dict[str, Any]) -> str:
+    return f"{float(row['wind_mps']):g} m/s from {float(row['wind_from_deg']):g} deg"
+
+
+def _planned_separation_m(scenario: Scenario, waypoints_m: NDArray[np.float64], step_m: float):
+    """(chainage, separation) of points every ``step_m`` along the planned route."""
+    route = shapely.LineString(np.asarray(waypoints_m, dtype=float)[:, :2])
+    points = shapely.line_interpolate_point(route, np.arange(0.0, route.length, step_m))
+    line = scenario.infrastructure.line
+    return shapely.line_locate_point(line, points), shapely.distance(line, points)
+
+
+def _flown_deviation_m(
+    case_dir: Path, waypoints_m: NDArray[np.float64], t0_s: float, t1_s: float
+) -> float:
+    """The flown track's largest distance (m) from the planned route between t0 and t1 (s)."""
+    from logs import read_log
+    from logs.track import Track
+
+    track = Track.from_log(read_log(case_dir / "flight.mcap"))
+    keep = (track.t_s >= t0_s) & (track.t_s <= t1_s)
+    keep &= np.isfinite(track.x_m) & np.isfinite(track.y_m)
+    if not keep.any():
+        return math.nan
+    route = shapely.LineString(np.asarray(waypoints_m, dtype=float)[:, :2])
+    return float(shapely.distance(route, shapely.points(track.x_m[keep], track.y_m[keep])).max())
+
+
+def _turns_deg(waypoints_m: NDArray[np.float64]) -> NDArray[np.float64]:
+    d = np.diff(np.asarray(waypoints_m, dtype=float)[:, :2], axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    return np.degrees(np.abs((np.diff(h) + math.pi) % (2 * math.pi) - math.pi))
+
+
+class Learner:
+    """Turns one round's failures into the next round's bounds (module docstring)."""
+
+    def __init__(
+        self, scenario: Scenario, waypoints_m: NDArray[np.float64], current: LocalConstraints
+    ) -> None:
+        self.scenario = scenario
+        self.waypoints_m = np.asarray(waypoints_m, dtype=float)
+        self.current = current
+        self.pad_m = pad_m(scenario)
+        self.chainage_m, self.separation_m = _planned_separation_m(
+            scenario, self.waypoints_m, 0.5 * scenario.planner.cell_m
+        )
+        self.added: list[Any] = []
+
+    def constraints(self) -> LocalConstraints:
+        """The current bounds and every one learnt so far."""
+        new = LocalConstraints(
+            margins=tuple(b for b in self.added if isinstance(b, EdgeMargin)),
+            clearances=tuple(b for b in self.added if isinstance(b, ZoneClearance)),
+            hole_stretches=tuple(b for b in self.added if isinstance(b, HoleStretch)),
+            turn_limits=tuple(b for b in self.added if isinstance(b, TurnLimit)),
+        )
+        return self.current.plus(new)
+
+    def learn(self, row: dict[str, Any], case_dir: Path) -> list[Finding]:
+        """The findings of one failed case (its ``check.json`` and log in ``case_dir``)."""
+        report = json.loads((case_dir / "check.json").read_text(encoding="utf-8"))
+        out = []
+        for v in report["violations"]:
+            out.append(self._one(row, case_dir, v))
+        return out
+
+    def _span(self, v: dict[str, Any]) -> tuple[float, float, str]:
+        c0 = v.get("chainage_from_m")
+        c1 = v.get("chainage_to_m")
+        c = v.get("chainage_m")
+        if c0 is None or c1 is None:
+            c0 = c1 = c if c is not None else math.nan
+        return float(c0), float(c1), km_span_text(c0, c1)
+
+    def _one(self, row: dict[str, Any], case_dir: Path, v: dict[str, Any]) -> Finding:
+        kind = v["kind"]
+        c0, c1, where = self._span(v)
+        base = {"case": row["case"], "kind": kind, "where": where, "wind": wind_text(row)}
+        worst, limit = v.get("worst"), v.get("limit")
+        if kind in ("row", "dof"):
+            return self._edge(base, kind, c0, c1, float(worst), float(limit), case_dir, v)
+        if kind == "no_fly":
+            return self._zone(base, v.get("detail", ""), float(worst or 0.0))
+        if kind == "storage_overflow":
+            return self._storage(base, c0, c1, v)
+        if kind == "loss_of_control":
+            return self._turn(base, c0, c1, v.get("detail", ""))
+        return Finding(
+            **base, what=v.get("detail", "") or kind, unmet=f"no planning constraint helps a {kind}"
+        )
+
+    def _range(self, c0: float, c1: float) -> tuple[float, float]:
+        if not (math.isfinite(c0) and math.isfinite(c1)):
+            return 0.0, float(self.scenario.infrastructure.line.length)
+        return max(0.0, c0 - self.pad_m), c1 + self.pad_m
+
+    def _margin_at(self, which: str, lo: float, hi: float) -> float:
+        """The largest margin from edge ``which`` already asked between chainages lo and hi."""
+        asked = [
+            getattr(m, f"{which}_margin_m")
+            for m in (*self.current.margins, *(b for b in self.added if isinstance(b, EdgeMargin)))
+            if m.from_m <= hi and m.to_m >= lo
+        ]
+        return max([0.0, *asked])
+
+    def _edge(
+        self,
+        base: dict[str, str],
+        kind: str,
+        c0: float,
+        c1: float,
+        worst_m: float,
+        limit_m: float,
+        case_dir: Path,
+        v: dict[str, Any],
+    ) -> Finding:
+        infra = self.scenario.infrastructure
+        excursion_m = abs(worst_m - limit_m)
+        edge = "ROW" if kind == "row" else "DOF"
+        what = f"separation {worst_m:.1f} m against {kind}_m {limit_m:g}"
+        lo, hi = self._range(c0, c1)
+        near = (self.chainage_m >= lo) & (self.chainage_m <= hi)
+        sep = self.separation_m[near]
+        if kind == "row":
+            planned_margin_m = float(sep.min() - infra.row_m) if sep.size else 0.0
+        else:
+            planned_margin_m = float(infra.dof_m - sep.max()) if sep.size else 0.0
+        deviation_m = _flown_deviation_m(
+            case_dir, self.waypoints_m, float(v["t_start_s"]) - 5.0, float(v["t_end_s"]) + 5.0
+        )
+        flown_m = 0.0 if math.isnan(deviation_m) else deviation_m
+        need_m = max(planned_margin_m + excursion_m, flown_m)
+        margin_m = need_m + MARGIN_SAFETY_M
+        what += f", flown {deviation_m:.1f} m off the route"
+        other = "dof" if kind == "row" else "row"
+        other_m = self._margin_at(other, lo, hi)
+        width_m = infra.dof_m - infra.row_m
+        room_m = width_m - math.sqrt(2.0) * self.scenario.planner.cell_m
+        if margin_m + other_m > room_m:
+            at = f"at {base['where']} in {base['wind']}"
+            if flown_m >= width_m:
+                detail = (
+                    f"the corridor ({width_m:g} m) is narrower than the flown cross-track error"
+                    f" ({flown_m:.1f} m) {at}"
+                )
+            else:
+                other = f", {other_m:.1f} m from the other edge" if other_m else ""
+                detail = (
+                    f"the corridor ({width_m:g} m) has no room for the margins the flown"
+                    f" cross-track error ({flown_m:.1f} m) asks {at}: {margin_m:.1f} m from the"
+                    f" {edge}{other} and a {self.scenario.planner.cell_m:g} m cell's diagonal"
+                )
+            return Finding(**base, what=what, unmet=detail)
+        margin_m = round(margin_m, 1)
+        bound = EdgeMargin(
+            round(lo, 1),
+            round(hi, 1),
+            row_margin_m=margin_m if kind == "row" else 0.0,
+            dof_margin_m=margin_m if kind == "dof" else 0.0,
+        )
+        self.added.append(bound)
+        text = f"{margin_m:.1f} m from the {edge} at {km_span_text(lo, hi)}"
+        return Finding(**base, what=what, constraint=text)
+
+    def _zone(self, base: dict[str, str], zone: str, depth_m: float) -> Finding:
+        what = f"{depth_m:.1f} m inside {zone or 'a no-fly zone'}"
+        polygons = [z.polygon for z in self.scenario.no_fly if z.name == zone]
+        if not polygons:
+            return Finding(**base, what=what, unmet="the log names no zone of the scenario")
+        route = shapely.LineString(self.waypoints_m[:, :2])
+        planned_m = float(route.distance(polygons[0]))
+        clearance_m = round(planned_m + depth_m + MARGIN_SAFETY_M, 1)
+        clearance_m = max(clearance_m, self.current.clearance_m(zone) + MARGIN_SAFETY_M)
+        self.added.append(ZoneClearance(zone, clearance_m))
+        return Finding(**base, what=what, constraint=f"{clearance_m:.1f} m from {zone}")
+
+    def _storage(self, base: dict[str, str], c0: float, c1: float, v: dict[str, Any]) -> Finding:
+        from planner.scenario_world import scenario_constraints
+
+        scenario = self.scenario
+        bound_m = self.current.max_hole_run_m(scenario_constraints(scenario).max_hole_run_m)
+        span_s = max(0.0, float(v["t_end_s"]) - float(v["t_start_s"]))
+        short_m = span_s * scenario.mission.airspeed_mps + scenario.planner.cell_m
+        what = f"buffer full for {span_s:.1f} s"
+        if not math.isfinite(bound_m):
+            return Finding(**base, what=what, unmet="the storage bound is not finite")
+        new_m = round(bound_m - short_m, 1)
+        if new_m <= scenario.planner.cell_m:
+            unmet = f"a hole stretch under {scenario.planner.cell_m:g} m cannot be planned"
+            return Finding(**base, what=what, unmet=unmet)
+        lo, hi = self._range(c0, c1)
+        self.added.append(HoleStretch(round(lo, 1), round(hi, 1), new_m))
+        return Finding(**base, what=what, constraint=f"hole stretch <= {new_m:.0f} m")
+
+    def _turn(self, base: dict[str, str], c0: float, c1: float, detail: str) -> Finding:
+        lo, hi = self._range(c0, c1)
+        what = detail or "loss of control"
+        inner = self.waypoints_m[1:-1, :2]
+        turns = _turns_deg(self.waypoints_m)
+        if len(inner):
+            at = shapely.line_locate_point(self.scenario.infrastructure.line, shapely.points(inner))
+            turns = turns[(at >= lo) & (at <= hi)]
+        sharpest = float(turns.max()) if len(turns) else self.scenario.aircraft.max_turn_deg
+        limit = round(TURN_FACTOR * sharpest, 1)
+        if limit < MIN_TURN_DEG:
+            unmet = f"a turn limit under {MIN_TURN_DEG:g} deg cannot be planned"
+            return Finding(**base, what=what, unmet=unmet)
+        self.added.append(TurnLimit(round(lo, 1), round(hi, 1), limit))
+        return Finding(**base, what=what, constraint=f"turns <= {limit:g} deg at {km_text(lo)}")

@@ -1,0 +1,427 @@
+"""Closed-loop repair: plan, fly every case of ``[validation]``, learn from what failed, plan
+again, until every case is clean or the rounds are spent.
+
+A round plans the scenario under the local constraints learnt so far
+(:class:`planner.LocalConstraints`), sweeps the route with the campaign engine
+(:func:`fitl.campaign.run_campaign`, local or Ray, into ``rounds/NN/``) and turns each
+violation of each failed case into a bound on the stretch of line where it happened
+(:mod:`fitl.repair_learn`). A case the aircraft's envelope check refuses for its turns
+(``not_flyable``, "cannot turn") lowers the route's turn limit as a whole: the check flies the
+aircraft's sharpest turns anywhere, not at a place.
+
+It stops early, with a reason per remaining failure, when a learnt bound cannot be met (the
+corridor narrower than the flown cross-track error, say), when the planner finds no route
+under the bounds, when a failure teaches nothing (a case that is not flyable for its wind or
+fuel, an error), and when a round adds no bound it did not already have (no progress).
+
+The output folder: ``route.geojson`` (the best round's route, fewest failed cases first,
+then the largest worst margin; verified under the scenario's own rules), ``rounds.csv``,
+``report.html`` (:mod:`fitl.repair_report`), ``sweep/`` (the last round's sweep results and
+report) and ``rounds/NN/`` (every round's sweep, with its ``route.geojson``). Nothing in them
+depends on the clock: the same scenario gives the same files, byte for byte (the sweeps'
+``wall_time_s`` columns aside).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import os
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from planner.local import LocalConstraints
+from scenarios.model import Scenario
+
+from .arguments import as_callable, as_enum, as_int, as_path, as_str
+from .campaign import CampaignProgress, CaseJob, Engine, Verdict, ray_available, run_campaign
+from .errors import UsageError
+from .outputs import atomic_output, locked_dir, write_json
+from .repair_learn import TURN_FACTOR, Finding, Learner, wind_text
+
+DEFAULT_ROUNDS = 8
+ENVELOPE_TURN = "cannot turn"  # the envelope check's refusal of the route's turns
+ROUNDS_COLUMNS = (
+    "round",
+    "cases",
+    "failed",
+    "failed_row",
+    "failed_dof",
+    "failed_no_fly",
+    "failed_storage_overflow",
+    "failed_loss_of_control",
+    "failed_other",
+    "constraints_added",
+    "constraints",
+    "route_length_m",
+    "waypoints",
+    "worst_margin_m",
+    "max_turn_deg",
+)
+
+
+@dataclass(frozen=True)
+class RepairRound:
+    """One round: the bounds it planned under, its route and how the route flew."""
+
+    index: int  # 1-based
+    constraints: LocalConstraints
+    max_turn_deg: float  # the route's turn limit this round (lowered by envelope refusals)
+    waypoints_m: NDArray[np.float64]
+    rows: pd.DataFrame  # the round's sweep (fitl.campaign.COLUMNS)
+    findings: tuple[Finding, ...] = ()
+    added: tuple[str, ...] = ()  # the bounds this round's failures added, one line each
+
+    @property
+    def failed(self) -> int:
+        return int((self.rows["verdict"] != Verdict.PASS.value).sum())
+
+    @property
+    def ok(self) -> bool:
+        return len(self.rows) > 0 and self.failed == 0
+
+    @property
+    def length_m(self) -> float:
+        return float(np.sum(np.hypot(*np.diff(self.waypoints_m[:, :2], axis=0).T)))
+
+    @property
+    def worst_margin_m(self) -> float | None:
+        """The smallest ROW or DOF margin of any flown case (m; negative: outside)."""
+        values = pd.concat([self.rows["row_margin_m"], self.rows["dof_margin_m"]]).dropna()
+        return None if values.empty else float(values.min())
+
+    def failed_by_kind(self) -> dict[str, int]:
+        out = {}
+        for kind in ("row", "dof", "no_fly", "storage_overflow", "loss_of_control"):
+            out[kind] = int((self.rows[f"violations_{kind}"].fillna(0) > 0).sum())
+        flown_bad = self.rows["verdict"] != Verdict.PASS.value
+        known = sum(self.rows[f"violations_{k}"].fillna(0) > 0 for k in out)
+        out["other"] = int((flown_bad & (known == 0)).sum())
+        return out
+
+    def rank(self) -> tuple[float, float]:
+        """Smaller is better: fewer failed cases, then a larger worst margin."""
+        worst = self.worst_margin_m
+        return (self.failed, -(worst if worst is not None else -1e9))
+
+
+@dataclass(frozen=True)
+class RepairResult:
+    """The rounds flown, the best of them, and why the last one's failures remain."""
+
+    rounds: tuple[RepairRound, ...]
+    out_dir: Path
+    reasons: tuple[str, ...] = ()  # one per remaining failure, or why no round was flown
+    interrupted: bool = False
+    best_index: int = field(default=0)  # 1-based; 0: no round
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.rounds) and self.best.ok and not self.interrupted
+
+    @property
+    def best(self) -> RepairRound:
+        return self.rounds[self.best_index - 1]
+
+    @property
+    def route_geojson(self) -> Path:
+        return self.out_dir / "route.geojson"
+
+    @property
+    def rounds_csv(self) -> Path:
+        return self.out_dir / "rounds.csv"
+
+    @property
+    def report_html(self) -> Path:
+        return self.out_dir / "report.html"
+
+
+Progress = Callable[[str, Any], Any]
+
+
+def _rounds_csv(rounds: list[RepairRound]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(ROUNDS_COLUMNS)
+    for r in rounds:
+        kinds = r.failed_by_kind()
+        worst = r.worst_margin_m
+        w.writerow(
+            [
+                r.index,
+                len(r.rows),
+                r.failed,
+                *(kinds[k] for k in ("row", "dof", "no_fly", "storage_overflow")),
+                kinds["loss_of_control"],
+                kinds["other"],
+                len(r.added),
+                "; ".join(r.added),
+                f"{r.length_m:.1f}",
+                len(r.waypoints_m),
+                "" if worst is None else f"{worst:.2f}",
+                f"{r.max_turn_deg:g}",
+            ]
+        )
+    return buf.getvalue()
+
+
+def _route_geojson(scenario: Scenario, r: RepairRound, rounds: int) -> dict[str, Any]:
+    from planner import waypoints_to_geojson
+
+    return waypoints_to_geojson(
+        scenario,
+        r.waypoints_m,
+        {
+            "algorithm": scenario.planner.algorithm.value,
+            "length_m": round(r.length_m, 3),
+            "repair_round": r.index,
+            "repair_rounds": rounds,
+            "cases_failed": r.failed,
+        },
+    )
+
+
+def _write_outputs(
+    out: Path, scenario: Scenario, rounds: list[RepairRound], best: int, reasons: list[str]
+) -> None:
+    from planner import verify_route
+
+    from .repair_report import write_repair_report
+
+    if rounds:
+        chosen = rounds[best - 1]
+        problems = verify_route(scenario, chosen.waypoints_m)
+        if problems:  # a planner bug: the scenario's own rules are the contract
+            from planner import PlannerError
+
+            raise PlannerError(f"the repaired route breaks the constraints: {problems[0].message}")
+        write_json(out / "route.geojson", _route_geojson(scenario, chosen, len(rounds)))
+        last = out / "rounds" / f"{rounds[-1].index:02d}"
+        sweep = out / "sweep"
+        tmp = out / ".sweep.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(last, tmp, ignore=shutil.ignore_patterns(".*"))
+        shutil.rmtree(sweep, ignore_errors=True)
+        tmp.rename(sweep)
+    with atomic_output(out / "rounds.csv") as tmp_csv:
+        tmp_csv.write_text(_rounds_csv(rounds), encoding="utf-8")
+    write_repair_report(scenario, rounds, best, reasons, out / "report.html")
+
+
+def _best(rounds: list[RepairRound]) -> int:
+    return min(rounds, key=lambda r: (*r.rank(), r.index)).index if rounds else 0
+
+
+def _unlearnt(row: dict[str, Any]) -> Finding:
+    verdict = row["verdict"]
+    what = row["reason"] or verdict
+    return Finding(
+        case=row["case"],
+        kind=verdict,
+        where="the whole route",
+        wind=wind_text(row),
+        what=what,
+        unmet=f"the case is {verdict.replace('_', ' ')}: no planning constraint helps",
+    )
+
+
+def _learn(
+    scenario: Scenario, r: RepairRound, round_dir: Path
+) -> tuple[LocalConstraints, float, list[Finding], list[str]]:
+    """(the next round's bounds, its turn limit, the findings, the bounds added as text)."""
+    learner = Learner(scenario, r.waypoints_m, r.constraints)
+    findings: list[Finding] = []
+    turn_deg = r.max_turn_deg
+    turn_lowered = False
+    for row in r.rows.to_dict("records"):
+        verdict = row["verdict"]
+        if verdict == Verdict.PASS.value:
+            continue
+        if verdict == Verdict.FAIL.value:
+            findings += learner.learn(row, round_dir / "cases" / row["case"])
+        elif verdict == Verdict.NOT_FLYABLE.value and ENVELOPE_TURN in row["reason"]:
+            new_turn = round(TURN_FACTOR * r.max_turn_deg, 1)
+            finding = Finding(
+                case=row["case"],
+                kind="envelope",
+                where="the whole route",
+                wind=wind_text(row),
+                what=row["reason"],
+                constraint=f"turns <= {new_turn:g} deg on the whole route",
+            )
+            if new_turn < 5.0:
+                finding = dataclasses.replace(
+                    finding, constraint="", unmet="the turn limit would be under 5 deg"
+                )
+            elif not turn_lowered:
+                turn_deg, turn_lowered = new_turn, True
+            findings.append(finding)
+        else:
+            findings.append(_unlearnt(row))
+    added = list(dict.fromkeys(f.constraint for f in findings if f.constraint))
+    return learner.constraints(), turn_deg, findings, added
+
+
+def _plan(scenario: Scenario, local: LocalConstraints) -> tuple[NDArray[np.float64] | None, str]:
+    from planner import PlanStatus, plan, verify_route
+
+    result = plan(scenario, None, local)
+    if result.status is not PlanStatus.FOUND:
+        return None, f"{result.headline}: {result.reason}"
+    problems = verify_route(scenario, result.waypoints_m)
+    if problems:
+        return None, f"the planned route breaks the constraints: {problems[0].message}"
+    return result.waypoints_m, ""
+
+
+def run_repair(
+    scenario: Scenario,
+    out: Path,
+    *,
+    rounds: int = DEFAULT_ROUNDS,
+    engine: Engine = Engine.LOCAL,
+    workers: int | None = None,
+    address: str | None = None,
+    aircraft_dir: Path | None = None,
+    say: Callable[[str], Any] | None = None,
+    progress: Callable[[CampaignProgress], Any] | None = None,
+) -> RepairResult:
+    """The loop (module docstring), into ``out`` (made and locked by the caller). ``say``
+    gets a line per round; ``progress`` each sweep's progress. Ctrl-C writes the outputs of
+    the rounds flown (the best round's route) and raises KeyboardInterrupt."""
+    tell = say or (lambda line: None)
+    done: list[RepairRound] = []
+    reasons: list[str] = []
+    local = LocalConstraints()
+    turn_deg = scenario.aircraft.max_turn_deg
+    seen: set[tuple[LocalConstraints, float]] = set()
+    try:
+        for index in range(1, rounds + 1):
+            planned_sc = dataclasses.replace(
+                scenario, aircraft=dataclasses.replace(scenario.aircraft, max_turn_deg=turn_deg)
+            )
+            seen.add((local, turn_deg))
+            waypoints, why = _plan(planned_sc, local)
+            if waypoints is None:
+                reasons.append(
+                    f"round {index}: no route under the learnt constraints ({why})"
+                    if index > 1
+                    else why
+                )
+                break
+            round_dir = out / "rounds" / f"{index:02d}"
+            round_dir.mkdir(parents=True, exist_ok=True)
+            length_km = float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T))) / 1000
+            tell(f"round {index}: route {length_km:.2f} km, {len(waypoints)} waypoints; sweeping")
+            write_json(round_dir / "route.geojson", _plain_geojson(planned_sc, waypoints, index))
+            job = CaseJob(planned_sc, np.asarray(waypoints, dtype=float), aircraft_dir)
+            swept = run_campaign(
+                job, round_dir, engine=engine, workers=workers, address=address, progress=progress
+            )
+            r = RepairRound(index, local, turn_deg, np.asarray(waypoints), swept.rows)
+            if r.ok:
+                done.append(r)
+                tell(f"round {index}: every case clean ({len(r.rows)} cases)")
+                break
+            next_local, next_turn, findings, added = _learn(scenario, r, round_dir)
+            r = dataclasses.replace(r, findings=tuple(findings), added=tuple(added))
+            done.append(r)
+            kinds = ", ".join(f"{k} {n}" for k, n in r.failed_by_kind().items() if n)
+            tell(f"round {index}: {r.failed} of {len(r.rows)} cases failed ({kinds})")
+            for line in added:
+                tell(f"  + {line}")
+            unmet = [f for f in findings if f.unmet]
+            if unmet:
+                reasons += [f.line() for f in unmet]
+                break
+            if (next_local, next_turn) in seen:
+                reasons += [
+                    f"{f.line()}: learnt before, the route still fails (no progress)"
+                    for f in findings
+                ]
+                break
+            local, turn_deg = next_local, next_turn
+        else:
+            last = done[-1] if done else None
+            if last is not None and not last.ok:
+                reasons += [
+                    f"{f.line()}: not repaired within {rounds} rounds" for f in last.findings
+                ]
+    except KeyboardInterrupt:
+        best = _best(done)
+        _write_outputs(out, scenario, done, best, ["interrupted"])
+        raise
+    best = _best(done)
+    if done and not done[best - 1].ok and best != len(done):
+        reasons.append(f"the route kept is round {best}'s, the best of {len(done)}")
+    _write_outputs(out, scenario, done, best, reasons)
+    return RepairResult(tuple(done), out, tuple(reasons), best_index=best)
+
+
+def _plain_geojson(scenario: Scenario, waypoints: NDArray[np.float64], index: int) -> dict:
+    from planner import waypoints_to_geojson
+
+    length_m = float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T)))
+    return waypoints_to_geojson(
+        scenario,
+        waypoints,
+        {
+            "algorithm": scenario.planner.algorithm.value,
+            "length_m": round(length_m, 3),
+            "repair_round": index,
+        },
+    )
+
+
+def repair(
+    scenario: Scenario | str | os.PathLike[str],
+    *,
+    out_dir: str | os.PathLike[str],
+    rounds: int = DEFAULT_ROUNDS,
+    engine: Engine | str = Engine.LOCAL,
+    workers: int | None = None,
+    address: str | None = None,
+    progress: Callable[[CampaignProgress], Any] | None = None,
+) -> RepairResult:
+    """Plan, fly every case of ``[validation]``, and re-plan under what the failures teach,
+    at most ``rounds`` times (:mod:`fitl.repair_loop`); the outputs go to ``out_dir``.
+
+    ``result.ok``: the final route passed every case; else ``result.reasons`` says, per
+    remaining failure, why (the best round's route is kept). ``engine``, ``workers``,
+    ``address``: the sweep's (:func:`fitl.sweep`). Bad input raises :class:`fitl.FitlError`.
+    """
+    from .api import as_scenario
+
+    sc = as_scenario(scenario)
+    out = as_path(out_dir, "out_dir")
+    rounds = as_int(rounds, "rounds", 1)
+    chosen = as_enum(engine, Engine, "engine")
+    if workers is not None:
+        workers = as_int(workers, "workers", 1)
+    if address is not None:
+        address = as_str(address, "address")
+    if progress is not None:
+        progress = as_callable(progress, "progress")
+    if chosen is Engine.RAY and not ray_available():
+        raise UsageError("engine ray: Ray is not installed; pip install 'fitl[ray]'")
+    folder = sc.aircraft.aircraft_dir
+    out.mkdir(parents=True, exist_ok=True)
+    with locked_dir(out, "out_dir"):
+        return run_repair(
+            sc,
+            out,
+            rounds=rounds,
+            engine=chosen,
+            workers=workers,
+            address=address,
+            aircraft_dir=None if folder is None else Path(folder),
+            progress=progress,
+        )

@@ -1,0 +1,100 @@
+"""fitl run --repair: plan, sweep, learn local constraints from the failures, plan again."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from fitl.cli import main
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "repair"
+
+
+def _rounds(out: Path) -> list[dict[str, str]]:
+    with (out / "rounds.csv").open(encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.slow  # two rounds of 12 flights of 4 km
+def test_the_70_m_corridor_is_repaired_in_two_rounds_the_same_every_time(
+    tmp_path: Path, capsys
+) -> None:
+    outs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        assert main(["run", str(EXAMPLES / "bend70.toml"), "--repair", "--rounds", "4",
+                     "-o", str(out), "--workers", "2"]) == 0  # fmt: skip
+        outs.append(out)
+    said = capsys.readouterr().out
+    assert "+ 27.0 m from the ROW at km 1.8-2.2" in said and "OK: every case clean" in said
+    rounds = _rounds(outs[0])
+    assert len(rounds) == 2
+    # round 1 fails in one case, at the ROW, and the bound it adds is what fixes it
+    assert (rounds[0]["failed"], rounds[0]["failed_row"], rounds[0]["constraints_added"]) == (
+        "1", "1", "1"
+    )  # fmt: skip
+    assert float(rounds[0]["worst_margin_m"]) < 0 < float(rounds[1]["worst_margin_m"])
+    assert rounds[1]["failed"] == "0"
+    route = json.loads((outs[0] / "route.geojson").read_text())
+    assert route["features"][0]["properties"]["repair_round"] == 2
+    summary = json.loads((outs[0] / "sweep" / "summary.json").read_text())
+    assert summary["ok"] and summary["passed"] == 12
+    for name in ("route.geojson", "rounds.csv", "report.html"):
+        assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
+    page = (outs[0] / "report.html").read_text()
+    assert "round 1: 1 of 12 failed" in page and "round 2: 0 of 12 failed (kept)" in page
+
+
+@pytest.mark.slow  # one round of 12 flights
+def test_a_corridor_narrower_than_the_tracking_error_ends_in_round_one(
+    tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "narrow"
+    code = main(["run", str(EXAMPLES / "narrow40.toml"), "--repair", "-o", str(out),
+                 "--workers", "2"])  # fmt: skip
+    said = capsys.readouterr().out
+    assert code == 1
+    assert len(_rounds(out)) == 1  # not a loop to 8
+    assert (
+        "the corridor (40 m) is narrower than the flown cross-track error" in said
+        and "in 20 m/s from 270 deg" in said
+    )
+    # the best route is kept, valid under the scenario's own rules
+    from planner import read_route, verify_route
+    from scenarios import load_scenario
+
+    sc = load_scenario(EXAMPLES / "narrow40.toml")
+    assert verify_route(sc, read_route(out / "route.geojson", sc)[:, :2]) == []
+
+
+@pytest.mark.parametrize(
+    ("extra", "expected"),
+    [
+        (["--rounds", "3"], "--rounds: only with --repair"),
+        (["--workers", "1"], "--workers: only with --repair"),
+        (["--repair", "--wind", "5@90"], "--wind: --repair flies the conditions"),
+        (["--repair", "--rounds", "0"], "--rounds"),
+        (["--repair", "--address", "auto"], "--address: only with --engine ray"),
+    ],
+)
+def test_bad_repair_flags_exit_2_before_anything_runs(
+    tmp_path: Path, capsys, extra: list[str], expected: str
+) -> None:
+    out = tmp_path / "out"
+    try:
+        code = main(["run", str(EXAMPLES / "bend70.toml"), "-o", str(out), *extra])
+    except SystemExit as e:  # argparse's own refusals
+        code = e.code
+    assert code == 2
+    assert expected in capsys.readouterr().err
+    assert not (out / "rounds.csv").exists()
+
+
+def test_the_api_refuses_bad_rounds(tmp_path: Path) -> None:
+    import fitl
+
+    with pytest.raises(fitl.FitlError, match="rounds"):
+        fitl.repair(EXAMPLES / "bend70.toml", out_dir=tmp_path, rounds=0)
