@@ -98,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _engine_flags(p, "with --repair: ")
     _allow_outside_argument(p)
-    p.set_defaults(handler="fitl.commands:cmd_run")  # fmt: skip
+    p.set_defaults(handler="fitl.repair_cli:cmd_run")  # fmt: skip
 
     p = sub.add_parser("plan", help="plan a route and write it as GeoJSON")
     p.add_argument("scenario", help=scen_help)

@@ -295,15 +295,6 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    if args.repair:
-        from .repair_cli import cmd_repair
-
-        return cmd_repair(args)
-    for flag in ("rounds", "workers", "address"):
-        if getattr(args, flag) is not None:
-            raise UsageError(f"--{flag}: only with --repair")
-    if args.engine != "local":
-        raise UsageError("--engine: only with --repair")
     scenario, path = _load(args.scenario, args)  # refused before the stages load
     if args.output is not None:
         refuse_inputs([args.output / name for name in RUN_OUTPUTS], _inputs(path))

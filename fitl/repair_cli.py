@@ -7,18 +7,33 @@ from __future__ import annotations
 
 import argparse
 
-from .campaign_cli import _Bar, engine_of
+from . import commands
 from .commands import _aircraft_dir, _inputs, _load
 from .errors import UsageError
 from .exits import EXIT_FINDING, EXIT_OK
 from .outputs import refuse_inputs, run_dir
-from .repair_loop import DEFAULT_ROUNDS, run_repair
 from .terminal import Progress, say
 
 OUTPUTS = ("route.geojson", "rounds.csv", "report.html", "sweep", "rounds")
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    """``fitl run``: with ``--repair`` the loop, else one flight (:func:`fitl.commands.cmd_run`)."""
+    if args.repair:
+        return cmd_repair(args)
+    for flag in ("rounds", "workers", "address"):
+        if getattr(args, flag) is not None:
+            raise UsageError(f"--{flag}: only with --repair")
+    if args.engine != "local":
+        raise UsageError("--engine: only with --repair")
+    return commands.cmd_run(args)
+
+
 def cmd_repair(args: argparse.Namespace) -> int:
+    # the sweep's stack loads only when a repair runs: a plain `fitl run` stays as quick
+    from .campaign_cli import _Bar, engine_of
+    from .repair_loop import DEFAULT_ROUNDS, run_repair
+
     for flag in ("wind", "aircraft", "turbulence", "seed"):
         if getattr(args, flag) is not None:
             raise UsageError(
