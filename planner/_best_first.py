@@ -126,7 +126,7 @@ def search(
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
     why = sc.unreachable_reason(world, s_cell, g_cell)
     if why is not None:
-        return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
+        return SearchOutcome(False, np.empty((0, 2)), 0, reason=why, proved=True)
     free = world.free_u8
     # A* never reads the clearance raster: hand it any uint8 array rather than build one
     clear = world.clearance if any_angle else free
@@ -141,8 +141,10 @@ def search(
         return SearchOutcome(
             False, np.empty((0, 2)), expansions, reason=why, gave_up=True, moves=moves
         )
-    if found < 0:
-        return SearchOutcome(False, np.empty((0, 2)), expansions, reason="no path", moves=moves)
+    if found < 0:  # every free cell joined to the start's was expanded: a proof
+        return SearchOutcome(
+            False, np.empty((0, 2)), expansions, reason="no path", moves=moves, proved=True
+        )
     pts = sc.route_points(free, parent, found, 1, s_cell, g_cell, sx, sy, gx, gy)
     if len(pts) == 1:
         pts = np.array([[sx, sy], [gx, gy]])

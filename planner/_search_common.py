@@ -49,6 +49,12 @@ END_STOPPED = 3  # stop[0] was set (a signal, see _stoppable): the result is dis
 BUDGET_MOVES_PER_CELL = 5000
 MIN_BUDGET_MOVES = 20_000_000
 MOVES_PER_GRID_EXPANSION = 8  # A* and Theta*: the 8 neighbours
+# The off-lattice fallback of constrained-theta may spend this many of the plan's moves per
+# free cell (and at least MIN_OFF_LATTICE_MOVES): on bench/planner.py's random512 windows a
+# search that finds no route within it ends in about 10 s, and the routes found there took
+# at most a third of it.
+OFF_LATTICE_MOVES_PER_CELL = 750
+MIN_OFF_LATTICE_MOVES = 5_000_000
 
 
 @njit(cache=True, nogil=True)
@@ -193,6 +199,12 @@ def move_budget(world: RasterWorld) -> int:
     return max(MIN_BUDGET_MOVES, BUDGET_MOVES_PER_CELL * n_free)
 
 
+def off_lattice_budget(world: RasterWorld) -> int:
+    """The moves the off-lattice fallback may spend on ``world`` (within the plan's)."""
+    n_free = int(np.count_nonzero(world.free))
+    return max(MIN_OFF_LATTICE_MOVES, OFF_LATTICE_MOVES_PER_CELL * n_free)
+
+
 def gave_up_reason(budget_moves: int, expansions: int, closest_m: float) -> str:
     """Why a search ended without an answer: the budget, and how near the goal it got."""
     return (
@@ -225,7 +237,7 @@ REJ_NAMES = ("corridor/no-fly", "turn", "min-leg", "storage")
 
 
 def closed_by(rejections: NDArray[np.int64]) -> str:
-    """Name the constraint that refused the most moves (the one that closed the search)."""
+    """Name the constraint that refused the most moves (the likeliest to bind)."""
     names = REJ_NAMES
     order = np.argsort(-rejections[1:]) + 1  # blocked moves are the grid's edge, always many
     worst = int(order[0])
@@ -233,4 +245,4 @@ def closed_by(rejections: NDArray[np.int64]) -> str:
         f"{names[i]} {int(rejections[i])}" for i in range(len(names)) if rejections[i]
     )
     lead = names[worst] if rejections[worst] else names[0]
-    return f"the {lead} constraint closed the search (moves refused: {detail or 'none'})"
+    return f"the {lead} constraint refused the most moves ({detail or 'none'})"

@@ -185,7 +185,13 @@ def search(
         if not out.found:
             reason = out.reason if iteration == 1 else f"after blocking for {last}: {out.reason}"
             return SearchOutcome(
-                False, np.empty((0, 2)), expansions, iteration, reason=reason, moves=moves
+                False,
+                np.empty((0, 2)),
+                expansions,
+                iteration,
+                reason=reason,
+                moves=moves,
+                proved=iteration == 1 and out.proved,  # later runs had cells blocked
             )
         pts = out.waypoints_m
         for _ in range(MAX_REPAIRS):

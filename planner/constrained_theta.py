@@ -38,7 +38,7 @@ heading and on its hole stretch, monotonically (a smaller stretch allows every c
 larger one allows). So a dominated label's every completion is matched by the dominating
 label's, and dropping it loses no lattice route; no label is dropped for any other reason,
 and the search is finite (per key, the Pareto set of (g, stretch) is finite: cycles only
-raise g). Hence: if a lattice route exists, one is found (within the plan's expansion budget,
+raise g). Hence: if a lattice route exists, one is found (within the plan's move budget,
 ``_search_common.move_budget``; a search that spends it gives up and says so).
 Not proved: optimality. h over-estimates the obstacle-free any-angle distance by at most
 ~2.7 % in open space (the 16-neighbour grid's worst direction), so the route is expected
@@ -46,6 +46,15 @@ within about that of the lattice's shortest, not guaranteed (bench/planner.py
 measures it against an exhaustive A*); and nothing about routes off the lattice (vertices
 off cell centres, legs longer than ``r_hi`` that are not chains of annulus edges): the
 benchmark's reference, with a wider annulus, measures that gap.
+
+Off the lattice. When the lattice search closes without a route, nothing is proved about
+routes whose waypoints lie between cell centres (on cluttered maps with a tight turn limit
+most routes do), so the search runs :mod:`planner.offlattice` (continuous positions, headings
+in fine steps) within its share of the budget (``_search_common.off_lattice_budget``); only
+when both end without a route does it re-plan on the lattice with one bound lifted at a time
+to name the binding constraint. Such an outcome is "no route found", never a proof; the
+proofs are the ones before any search: the start's or the goal's cell blocked, or no
+obstacle-free path joining them (``_unreachable``).
 
 The seed's devices, and why they are gone. Unit-step backtracking with rescinded shortcuts
 (the seed's single greedy path) is subsumed: no label is ever closed for good except by
@@ -65,6 +74,7 @@ import numpy as np
 from numba import njit
 
 from . import _search_common as sc
+from . import offlattice
 from ._distance_field import distance_to, geometry
 from ._kernels import hole_run_fast, segment_usable
 from ._stoppable import run_stoppable
@@ -333,6 +343,7 @@ def search(
     *,
     relax: bool = True,
     max_moves: int | None = None,
+    off_lattice: bool = True,
 ) -> SearchOutcome:
     """Plan from ``start_m`` to ``goal_m`` (metres) on ``world`` under ``constraints``.
 
@@ -347,7 +358,7 @@ def search(
     to_goal = distance_to(world, goal_m)
     why = _unreachable(world, s_cell, g_cell, to_goal)
     if why is not None:
-        return SearchOutcome(False, np.empty((0, 2)), 0, reason=why)
+        return SearchOutcome(False, np.empty((0, 2)), 0, reason=why, proved=True)
     r_lo, r_hi = annulus_radii(constraints, world)
     offsets, dir_id = annulus_offsets(r_lo, r_hi)
     per = len(offsets) + 1
@@ -385,16 +396,42 @@ def search(
         )
         pts_m = sc.path_to_metres(world, pts, start_m, goal_m)
         return SearchOutcome(True, pts_m, expansions, backtracks=dead_ends, moves=moves)
+    lattice = (
+        f"the cell-centre lattice (legs {r_lo * world.cell_m:.1f}-{r_hi * world.cell_m:.1f} m"
+        f" between cell centres)"
+    )
     if end == sc.END_CAPPED:
         return SearchOutcome(
             False,
             np.empty((0, 2)),
             expansions,
             backtracks=dead_ends,
-            reason=sc.gave_up_reason(max_moves, expansions, closest * world.cell_m),
+            reason=f"on {lattice}, "
+            + sc.gave_up_reason(max_moves, expansions, closest * world.cell_m),
             gave_up=True,
             moves=moves,
         )
+    if not off_lattice:
+        return SearchOutcome(
+            False,
+            np.empty((0, 2)),
+            expansions,
+            backtracks=dead_ends,
+            reason=f"{sc.closed_by(rej)}; searched {lattice}",
+            moves=moves,
+        )
+    # the lattice closed: routes between its vertices are not ruled out, so search off it,
+    # within its own share of the budget (the rest is the diagnosis's and the next world's)
+    share = min(max_moves - moves, sc.off_lattice_budget(world))
+    off = offlattice.search(world, start_m, goal_m, constraints, to_goal, share)
+    moves += off.moves
+    expansions += off.expansions
+    if off.found:
+        return SearchOutcome(
+            True, off.waypoints_m, expansions, backtracks=dead_ends, moves=moves, off_lattice=True
+        )
+    # the budget ran out only if the search itself spent it (the diagnosis's share aside)
+    gave_up = off.gave_up and moves >= max_moves
     if relax:
         why, diagnosis = _binding_constraint(world, start_m, goal_m, constraints, max_moves - moves)
         moves += diagnosis
@@ -405,8 +442,10 @@ def search(
         np.empty((0, 2)),
         expansions,
         backtracks=dead_ends,
-        reason=f"{why} (search closed after {expansions} expansions)",
+        reason=f"{why}; searched {lattice} and {off.reason}; routes off these are not ruled out",
+        gave_up=gave_up,
         moves=moves,
+        off_lattice=True,
     )
 
 
@@ -430,14 +469,22 @@ def _unreachable(world: RasterWorld, s_cell: int, g_cell: int, to_goal: np.ndarr
 def _binding_constraint(
     world: RasterWorld, start_m: XY, goal_m: XY, constraints: Constraints, max_moves: int
 ) -> tuple[str, int]:
-    """(which constraint closed the search, moves spent finding out): re-plan with one
+    """(which constraint binds, moves spent finding out): re-plan on the lattice with one
     bound lifted at a time, within ``max_moves`` in all."""
     spent = 0
 
     def solvable(c: Constraints) -> bool | None:
         """Does a route exist without the lifted bound? None: the budget ran out first."""
         nonlocal spent
-        out = search(world, start_m, goal_m, c, relax=False, max_moves=max(0, max_moves - spent))
+        out = search(
+            world,
+            start_m,
+            goal_m,
+            c,
+            relax=False,
+            max_moves=max(0, max_moves - spent),
+            off_lattice=False,
+        )
         spent += out.moves
         return None if out.gave_up else out.found
 
@@ -448,8 +495,9 @@ def _binding_constraint(
             return _undiagnosed("storage"), spent
         if without_storage:
             return (
-                f"the storage constraint closed the search: no route keeps every coverage-hole "
-                f"stretch <= {budget:.0f} m (d_zero less a raster margin); one exists without it"
+                f"the storage constraint binds: no route found keeps every coverage-hole "
+                f"stretch <= {budget:.0f} m (d_zero less a raster margin); one was found "
+                "without it"
             ), spent
     if leg > 0:
         without_leg = solvable(Constraints(turn, 0.0, budget))
@@ -457,17 +505,17 @@ def _binding_constraint(
             return _undiagnosed("min-leg"), spent
         if without_leg:
             return (
-                f"the min-leg constraint closed the search: no route keeps every leg that ends "
-                f"in a turn >= {leg:g} m (one exists without that bound)"
+                f"the min-leg constraint binds: no route found keeps every leg that ends "
+                f"in a turn >= {leg:g} m (one was found without that bound)"
             ), spent
     return (
-        f"the turn constraint closed the search: no route keeps every turn <= {turn:g} deg "
+        f"the turn constraint binds: no route found keeps every turn <= {turn:g} deg "
         f"with legs >= {leg:g} m inside the free cells"
     ), spent
 
 
 def _undiagnosed(bound: str) -> str:
     return (
-        "no route meets every constraint (the search closed); which one binds is unknown: "
+        "no route found meets every constraint; which one binds is unknown: "
         f"the expansion budget ran out re-planning without the {bound} bound"
     )

@@ -44,8 +44,14 @@ ALGORITHMS: dict[Algorithm, Search] = {
 
 
 class PlanStatus(Enum):
+    """How a plan ended. Only INFEASIBLE is a proof that no route exists."""
+
     FOUND = "found"
-    NO_ROUTE = "no_route"  # the search closed: no route meets the constraints on its lattice
+    # proved: the start or the goal is enclosed, or no free connection joins them
+    INFEASIBLE = "infeasible"
+    # the searches closed what they search (the lattice, the off-lattice headings and legs)
+    # without a route: routes off them are not ruled out
+    NOT_FOUND = "not_found"
     GAVE_UP = "gave_up"  # the move budget ran out: no route found, none ruled out
 
 
@@ -68,12 +74,14 @@ class PlanResult:
     # examined; _search_common.move_budget); GAVE_UP when spent reaches the budget
     moves: int = 0
     budget_moves: int = 0
+    # the route (or the last attempt) came from the off-lattice fallback of constrained-theta
+    off_lattice: bool = False
 
     @property
     def headline(self) -> str:
         """How a plan without a route ended, for a message before its ``reason``: "no
-        feasible route" only where the search closed; one that gave up ruled nothing out."""
-        what = "no route found" if self.status is PlanStatus.GAVE_UP else "no feasible route"
+        feasible route" only where that is proved (INFEASIBLE), else "no route found"."""
+        what = "no feasible route" if self.status is PlanStatus.INFEASIBLE else "no route found"
         return f"{what} ({self.algorithm.value})"
 
     @property
@@ -123,7 +131,7 @@ def plan(
     elapsed = time.perf_counter() - t0
     if not out.found:
         return PlanResult(
-            status=PlanStatus.GAVE_UP if out.gave_up else PlanStatus.NO_ROUTE,
+            status=_status(out),
             waypoints_m=np.empty((0, 2)),
             length_m=0.0,
             expansions=out.expansions,
@@ -134,6 +142,7 @@ def plan(
             backtracks=out.backtracks,
             moves=moves,
             budget_moves=budget,
+            off_lattice=out.off_lattice,
         )
     return PlanResult(
         status=PlanStatus.FOUND,
@@ -147,4 +156,12 @@ def plan(
         clearance_m=achieved_clearance_m(scenario, out.waypoints_m),
         moves=moves,
         budget_moves=budget,
+        off_lattice=out.off_lattice,
     )
+
+
+def _status(out: SearchOutcome) -> PlanStatus:
+    """A search outcome without a route, as a plan's status."""
+    if out.gave_up:
+        return PlanStatus.GAVE_UP
+    return PlanStatus.INFEASIBLE if out.proved else PlanStatus.NOT_FOUND

@@ -208,6 +208,11 @@ class SearchOutcome:
     # every move (successor examined) this outcome cost, the plan's budget's unit; it counts
     # the searches that named the binding constraint too
     moves: int = 0
+    # no route exists at all (start or goal enclosed, no free connection): a proof, where
+    # a search that merely closed its own lattice proves nothing beyond it
+    proved: bool = False
+    # the route (or the last attempt) came from the off-lattice fallback
+    off_lattice: bool = False
 
     @property
     def length_m(self) -> float:

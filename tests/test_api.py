@@ -233,7 +233,7 @@ def test_a_route_for_another_scenario_is_refused(unit: Path, tmp_path: Path) -> 
 def test_a_plan_without_a_route_cannot_be_flown(unit: Path, tmp_path: Path) -> None:
     scenario = fitl.load_scenario(unit)
     nothing = fitl.PlanResult(
-        fitl.PlanStatus.NO_ROUTE, _empty(), 0.0, 0, 0, 0.0, fitl.Algorithm.ASTAR, "corridor"
+        fitl.PlanStatus.NOT_FOUND, _empty(), 0.0, 0, 0, 0.0, fitl.Algorithm.ASTAR, "corridor"
     )
     with pytest.raises(fitl.UsageError, match=r"the plan found no route \(corridor\)"):
         fitl.fly(scenario, nothing, tmp_path / "f.mcap")

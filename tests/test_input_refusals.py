@@ -173,6 +173,6 @@ def test_a_plan_that_gave_up_is_not_said_to_have_no_feasible_route(
     monkeypatch.setattr(_search_common, "MIN_BUDGET_MOVES", 0)
     assert main(["plan", str(path), "-o", str(tmp_path / "r.geojson")]) == 1
     err = capsys.readouterr().err
-    assert "no route found (constrained-theta): the search gave up" in err
+    assert "no route found (constrained-theta): " in err and "the search gave up" in err
     assert "no feasible route" not in err
     assert not (tmp_path / "r.geojson").exists()

@@ -13,11 +13,13 @@ from planner import (
     ALGORITHMS,
     PlanStatus,
     RouteError,
+    constrained_theta,
     plan,
     read_route,
     route_to_geojson,
     verify_route,
 )
+from planner.scenario_world import scenario_constraints, scenario_world
 from routes import Constraint
 from scenarios import load_scenario
 from scenarios.catalog import resolve_scenario
@@ -87,7 +89,8 @@ def test_hole_shorter_than_d_zero_is_crossed_straight() -> None:
 @pytest.mark.parametrize("algorithm", list(Algorithm))
 def test_unreachable_goal_is_no_route_with_a_reason(algorithm: Algorithm) -> None:
     r = plan(scenario(UNREACHABLE), algorithm)
-    assert r.status is PlanStatus.NO_ROUTE
+    assert r.status is PlanStatus.INFEASIBLE  # proved: no free connection at all
+    assert r.headline.startswith("no feasible route")
     assert len(r.waypoints_m) == 0
     assert "unreachable" in r.reason and "\n" not in r.reason
 
@@ -101,9 +104,15 @@ def test_storage_bound_closes_the_search_when_no_lane_exists() -> None:
         for x in list(range(0, 1000, 100)) + list(range(2100, 3001, 100))
     )
     s = scenario(text)
+    out = constrained_theta.search(
+        scenario_world(s), s.mission.start, s.mission.goal, scenario_constraints(s)
+    )
+    assert not out.found and not out.gave_up and not out.proved
+    assert "storage constraint binds" in out.reason and "not ruled out" in out.reason
+    # the plan (two worlds, one budget) ends without a route and proves nothing either way
     r = plan(s, Algorithm.CONSTRAINED_THETA)
-    assert r.status is PlanStatus.NO_ROUTE
-    assert "storage" in r.reason
+    assert r.status in (PlanStatus.NOT_FOUND, PlanStatus.GAVE_UP)
+    assert r.headline.startswith("no route found")
 
 
 def test_baselines_ignore_the_turn_limit_but_not_the_corridor() -> None:

@@ -99,12 +99,12 @@ def test_the_diagnosis_draws_from_the_same_budget() -> None:
     closed = constrained_theta.search(*args, relax=False)
     assert not closed.found and not closed.gave_up
     full = constrained_theta.search(*args)
-    assert "storage constraint closed" in full.reason
+    assert "storage constraint binds" in full.reason
     assert full.moves > closed.moves  # the diagnosis ran, and is counted
     # budget for the closing search and a few expansions more: the diagnosis gives up
     tight = closed.moves + 10 * moves_per_expansion(s, world)
     out = constrained_theta.search(*args, max_moves=tight)
-    assert not out.found and not out.gave_up  # the search itself did close: that is proved
+    assert not out.found and not out.gave_up  # the search itself did close
     assert out.expansions == closed.expansions
     assert "which one binds is unknown" in out.reason
     assert out.moves <= tight

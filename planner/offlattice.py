@@ -1,0 +1,443 @@
+"""The off-lattice angle-constrained search: waypoints anywhere, headings in fine steps.
+
+Why. The lattice search (:mod:`planner.constrained_theta`) puts every waypoint on a cell
+centre. With a 20 deg turn limit and 5-cell legs few headings join two cell centres, so on a
+cluttered map it closes with no route where routes exist between the centres. This search is
+run when the lattice's closes without a route (``constrained_theta.search`` calls it); it sees
+the world only through :mod:`planner.world` (the exact segment test and the hole stretch).
+
+State. An exact position (grid units, continuous), a heading index ``h`` (heading
+``h * step``, ``step`` a divisor of 360 between 1.5 and 2.5 deg, :func:`heading_step_deg`;
+the start has none: its first leg may take any), cost g, hole stretch, parent.
+
+Successors. From a state with heading h: every heading h + k, |k| * step within the turn
+limit (``k_max``), each with every leg length of ``leg_lengths`` (from the min leg, or
+MIN_LEG_CELLS, to twice that, in LEG_STEP_CELLS steps: a straight chain of them is any
+longer leg, to that step), whose segment is usable (``_kernels.segment_usable``: passable
+cells only, no zone within the clearance; the longest first, and when it is usable every
+shorter one is, being a part of it) and keeps the hole stretch within its budget. And the
+goal itself, from any state whose exact heading to it is within the limit and whose segment
+to it is usable (the last leg is exempt from the min leg). Every inner vertex thus turns by
+at most ``k_max * step`` and ends a leg of at least the min leg: a route from this search
+keeps every rule by construction (and ``planner.verify`` checks it independently).
+
+Duplicates. Two states are one when their positions fall in one POSITION_BIN_CELLS square
+and their headings are equal: the first with a lower (g, stretch) is kept, a later one
+that it dominates is dropped. Open states leave in order of f = g + h, ties to the larger
+g, h the obstacle-aware 16-connected distance to the goal (``_distance_field``).
+
+Shortcuts (:func:`shortcut`). A fine-heading chain zig-zags round its heading grid; the route
+is then shortened as Theta* would, by replacing a run of waypoints with one straight leg
+wherever every rule (segment usable, turn limit at both ends, min leg, hole stretch over the
+whole route) still holds, each re-checked on the new route.
+
+What is proved. A route returned keeps every rule (above). Nothing is proved when it ends
+without one: the binning drops states that differ from a kept one by less than a bin, and
+legs and headings are quantised, so a route needing a position or heading between the steps
+can be missed. The search is "margin-complete" in practice only: a route that keeps every
+rule with a margin (turns <= max_turn - 0.5 deg, legs >= min_leg + 0.1 m, 5 cm from every
+blocked cell) has neighbours on this search's grid of headings and lengths that keep the
+rules too, and bench/planner.py measures how often the search finds one where such a route
+is known (random512 windows). So an empty outcome is "no route found", never "no feasible
+route".
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from . import _search_common as sc
+from ._distance_field import geometry
+from ._kernels import STRAIGHT_RAD, hole_run_fast, segment_usable, turn_rad
+from ._stoppable import run_stoppable
+from .world import XY, Constraints, RasterWorld, SearchOutcome, simplify_collinear
+
+# Heading steps tried (deg, each divides 360); the one that lets the largest turn within the
+# limit is taken (ties: the coarser, fewer successors).
+HEADING_STEPS_DEG = (2.5, 2.4, 2.25, 2.0, 1.8, 1.6, 1.5)
+# Turns on the heading grid stay this far inside the limit (floating error, never a breach).
+TURN_MARGIN_DEG = 1e-3
+# States whose positions share a square this wide (cells) and whose headings are equal are one.
+POSITION_BIN_CELLS = 0.75
+# Legs: from max(min leg, MIN_LEG_CELLS) to twice that (at least + 2 cells), in these steps.
+MIN_LEG_CELLS = 1.0
+LEG_STEP_CELLS = 0.5
+# f = g + HEURISTIC_WEIGHT * h: a weighted best-first search (Pohl 1970)
+HEURISTIC_WEIGHT = 1.2
+# Labels the store starts with (it doubles when full).
+STORE_SIZE = 1 << 16
+MAX_PATH = 1 << 20
+
+
+def heading_step_deg(max_turn_deg: float) -> tuple[float, int]:
+    """(step, k_max): the heading grid's step (deg, a divisor of 360) and the most steps a
+    turn may take, maximising the largest turn ``k_max * step`` within the limit."""
+    best = (-1.0, 0.0, 0)
+    for step in HEADING_STEPS_DEG:
+        k = max(1, math.floor((max_turn_deg - TURN_MARGIN_DEG) / step))
+        k = min(k, round(180.0 / step))
+        if k * step > max_turn_deg:  # a limit below the smallest step: no turn at all
+            k = 0
+        if k * step > best[0] + 1e-9:
+            best = (k * step, step, k)
+    return best[1], best[2]
+
+
+def leg_lengths(constraints: Constraints, world: RasterWorld) -> NDArray[np.float64]:
+    """The leg lengths of a successor, grid units, shortest first."""
+    lo = max(MIN_LEG_CELLS, constraints.min_leg_m / world.cell_m + 1e-9)
+    hi = max(2.0 * lo, lo + 2.0)
+    n = math.ceil((hi - lo) / LEG_STEP_CELLS - 1e-9)
+    return np.ascontiguousarray(lo + (hi - lo) * np.arange(n + 1) / n)
+
+
+X, Y, G, RUN = 0, 1, 2, 3  # lab_f columns
+HEAD, PARENT = 0, 1  # lab_i columns; HEAD -1: the start (no heading), -2: the goal
+OPEN, CLOSED, DOMINATED = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def _grown(lab_i, lab_f, lab_state):
+    n = lab_state.size
+    big_i = np.empty((2 * n, lab_i.shape[1]), lab_i.dtype)
+    big_f = np.empty((2 * n, lab_f.shape[1]), lab_f.dtype)
+    big_state = np.empty(2 * n, lab_state.dtype)
+    big_i[:n] = lab_i
+    big_f[:n] = lab_f
+    big_state[:n] = lab_state
+    return big_i, big_f, big_state
+
+
+@njit(cache=True, nogil=True)
+def _h(to_goal, vertex, x, y, gx, gy):
+    """f's estimate from (x, y): the 16-connected distance of its cell, never below the
+    straight line; -1 when the cell is a vertex cell with no path to the goal at all."""
+    ny, nx = to_goal.shape
+    i = min(max(math.floor(x), 0), nx - 1)
+    j = min(max(math.floor(y), 0), ny - 1)
+    d = math.hypot(gx - x, gy - y)
+    t = to_goal[j, i]
+    if t == np.inf:
+        return -1.0 if vertex[j, i] != 0 else d
+    return max(d, t)
+
+
+@njit(cache=True, nogil=True)
+def _search(
+    geo,
+    hole,
+    uniform,
+    to_goal,
+    sx,
+    sy,
+    gx,
+    gy,
+    n_head,
+    k_max,
+    cos_max,
+    legs,
+    bin_cells,
+    weight,
+    budget,
+    max_moves,
+    path,
+    stop,
+):
+    """(end, path length, expansions, moves, closest). Out: ``path`` (n x 2) the route's
+    vertices, start first. Grid units. Ends END_CAPPED once ``max_moves`` successors were
+    examined, END_STOPPED once ``stop[0]`` is set; ``closest``: the least distance to the goal
+    of an expanded state's cell (16-connected)."""
+    vertex, passable, passable_clear, far, far_clear, edges, clearance = geo
+    ny, nx = vertex.shape
+    nbx = int(nx / bin_cells) + 2
+    cos_t = np.empty(n_head)
+    sin_t = np.empty(n_head)
+    for h in range(n_head):
+        a = 2.0 * math.pi * h / n_head
+        cos_t[h] = math.cos(a)
+        sin_t[h] = math.sin(a)
+    n_leg = legs.size
+    longest = legs[n_leg - 1]
+    lab_i = np.empty((STORE_SIZE, 2), np.int64)
+    lab_f = np.empty((STORE_SIZE, 4))
+    lab_state = np.empty(STORE_SIZE, np.uint8)
+    best = {np.int64(-1): np.int64(-1)}  # key -> the label kept for it
+    heap = [(0.0, 0.0, np.int64(0))]
+    heap.pop()
+    lab_i[0, HEAD] = -1
+    lab_i[0, PARENT] = -1
+    lab_f[0, X] = sx
+    lab_f[0, Y] = sy
+    lab_f[0, G] = 0.0
+    lab_f[0, RUN] = 0.0
+    lab_state[0] = OPEN
+    n_lab = 1
+    heapq.heappush(heap, (math.hypot(gx - sx, gy - sy), 0.0, np.int64(0)))
+    expansions = 0
+    moves = 0
+    end = sc.END_EXHAUSTED
+    found = -1
+    closest = math.inf
+    while len(heap) > 0:
+        _, _, lab = heapq.heappop(heap)
+        if lab_state[lab] != OPEN:
+            continue
+        if lab_i[lab, HEAD] == -2:
+            found = lab
+            end = sc.END_FOUND
+            break
+        halt = sc.halted(stop, moves, max_moves)
+        if halt >= 0:
+            end = halt
+            break
+        lab_state[lab] = CLOSED
+        expansions += 1
+        if n_lab + n_head * n_leg + 2 > lab_state.size:
+            lab_i, lab_f, lab_state = _grown(lab_i, lab_f, lab_state)
+        x = lab_f[lab, X]
+        y = lab_f[lab, Y]
+        g = lab_f[lab, G]
+        run0 = lab_f[lab, RUN]
+        h0 = lab_i[lab, HEAD]
+        closest = min(closest, max(0.0, _h(to_goal, vertex, x, y, gx, gy)))
+        # the goal, when its exact heading is within the limit
+        vx = gx - x
+        vy = gy - y
+        d = math.hypot(vx, vy)
+        moves += 1
+        if d > 0.0:
+            ok = h0 < 0 or vx * cos_t[h0] + vy * sin_t[h0] >= (cos_max - 1e-12) * d
+            if ok and segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
+                                     x, y, gx, gy):  # fmt: skip
+                worst, run = hole_run_fast(hole, uniform, x, y, gx, gy, run0)
+                if worst <= budget:
+                    lab_i[n_lab, HEAD] = -2
+                    lab_i[n_lab, PARENT] = lab
+                    lab_f[n_lab, X] = gx
+                    lab_f[n_lab, Y] = gy
+                    lab_f[n_lab, G] = g + d
+                    lab_f[n_lab, RUN] = run
+                    lab_state[n_lab] = OPEN
+                    heapq.heappush(heap, (g + d, -(g + d), np.int64(n_lab)))
+                    n_lab += 1
+        lo = -k_max
+        hi = k_max
+        if h0 < 0:
+            lo = 0
+            hi = n_head - 1
+        for k in range(lo, hi + 1):
+            hn = (h0 + k) % n_head if h0 >= 0 else k
+            ux = cos_t[hn]
+            uy = sin_t[hn]
+            # how many of the legs are usable: all when the longest is, else the shortest ones
+            n_ok = 0
+            ex = x + longest * ux
+            ey = y + longest * uy
+            if (
+                0.0 <= ex < nx
+                and 0.0 <= ey < ny
+                and segment_usable(
+                    passable, passable_clear, far, far_clear, edges, clearance, x, y, ex, ey
+                )
+            ):
+                n_ok = n_leg
+            else:
+                while n_ok < n_leg - 1:
+                    ex = x + legs[n_ok] * ux
+                    ey = y + legs[n_ok] * uy
+                    if not (0.0 <= ex < nx and 0.0 <= ey < ny) or not segment_usable(
+                        passable, passable_clear, far, far_clear, edges, clearance, x, y, ex, ey
+                    ):
+                        break
+                    n_ok += 1
+            moves += n_ok + 1
+            for m in range(n_ok):
+                qx = x + legs[m] * ux
+                qy = y + legs[m] * uy
+                worst, run = hole_run_fast(hole, uniform, x, y, qx, qy, run0)
+                if worst > budget:
+                    continue
+                hq = _h(to_goal, vertex, qx, qy, gx, gy)
+                if hq < 0.0:
+                    continue  # its cell has no path to the goal at all
+                gq = g + legs[m]
+                key = (
+                    np.int64(int(qy / bin_cells)) * nbx + np.int64(int(qx / bin_cells))
+                ) * n_head + hn
+                if key in best:
+                    o = best[key]
+                    if lab_f[o, G] <= gq + 1e-9 and lab_f[o, RUN] <= run + 1e-9:
+                        continue
+                    if lab_state[o] == OPEN and gq <= lab_f[o, G] and run <= lab_f[o, RUN]:
+                        lab_state[o] = DOMINATED
+                lab_i[n_lab, HEAD] = hn
+                lab_i[n_lab, PARENT] = lab
+                lab_f[n_lab, X] = qx
+                lab_f[n_lab, Y] = qy
+                lab_f[n_lab, G] = gq
+                lab_f[n_lab, RUN] = run
+                lab_state[n_lab] = OPEN
+                best[key] = np.int64(n_lab)
+                heapq.heappush(heap, (gq + weight * hq, -gq, np.int64(n_lab)))
+                n_lab += 1
+
+    n_path = 0
+    if found >= 0:
+        st = found
+        while st >= 0:
+            n_path += 1
+            st = lab_i[st, PARENT]
+        if n_path > path.shape[0]:
+            return sc.END_CAPPED, 0, expansions, moves, closest
+        st = found
+        i = n_path - 1
+        while st >= 0:
+            path[i, 0] = lab_f[st, X]
+            path[i, 1] = lab_f[st, Y]
+            i -= 1
+            st = lab_i[st, PARENT]
+    return end, n_path, expansions, moves, closest
+
+
+def search(
+    world: RasterWorld,
+    start_m: XY,
+    goal_m: XY,
+    constraints: Constraints,
+    to_goal: NDArray[np.float64],
+    max_moves: int,
+) -> SearchOutcome:
+    """The off-lattice search from ``start_m`` to ``goal_m`` (metres); ``to_goal`` the
+    heuristic field (``_distance_field.distance_to`` of the goal); gives up after
+    ``max_moves`` successors. ``reason`` names what was searched."""
+    step, k_max = heading_step_deg(constraints.max_turn_deg)
+    legs = leg_lengths(constraints, world)
+    sx, sy = world.to_grid(*start_m)
+    gx, gy = world.to_grid(*goal_m)
+    path = np.empty((MAX_PATH, 2))
+    end, n_path, expansions, moves, closest = run_stoppable(
+        _search,
+        geometry(world),
+        world.hole_u8,
+        world.hole_uniform,
+        to_goal,
+        sx,
+        sy,
+        gx,
+        gy,
+        round(360.0 / step),
+        k_max,
+        math.cos(math.radians(constraints.max_turn_deg)),
+        legs,
+        POSITION_BIN_CELLS,
+        HEURISTIC_WEIGHT,
+        sc.budget_grid(world, constraints.max_hole_run_m),
+        max(0, max_moves),
+        path,
+    )
+    what = searched(world, constraints)
+    if end == sc.END_FOUND:
+        pts = world.to_metres(path[:n_path, 0], path[:n_path, 1])
+        pts[0] = start_m
+        pts[-1] = goal_m
+        pts = shortcut(world, simplify_collinear(pts), constraints)
+        return SearchOutcome(True, pts, expansions, moves=moves)
+    if end == sc.END_CAPPED:
+        return SearchOutcome(
+            False,
+            np.empty((0, 2)),
+            expansions,
+            reason=f"{what} gave up after {moves} moves, "
+            f"the nearest {closest * world.cell_m / 1000:.2f} km from the goal",
+            gave_up=True,
+            moves=moves,
+        )
+    return SearchOutcome(
+        False,
+        np.empty((0, 2)),
+        expansions,
+        reason=f"{what} closed after {expansions} expansions",
+        moves=moves,
+    )
+
+
+def searched(world: RasterWorld, constraints: Constraints) -> str:
+    """What this search covers, for a reason that says what was (and was not) ruled out."""
+    step, k_max = heading_step_deg(constraints.max_turn_deg)
+    legs = leg_lengths(constraints, world) * world.cell_m
+    return (
+        f"the off-lattice search (headings in {step:g} deg steps, turns up to "
+        f"{k_max * step:g} deg, legs {legs[0]:.1f}-{legs[-1]:.1f} m in "
+        f"{LEG_STEP_CELLS * world.cell_m:g} m steps, positions told apart at "
+        f"{POSITION_BIN_CELLS * world.cell_m:g} m)"
+    )
+
+
+def route_ok(world: RasterWorld, pts: NDArray[np.float64], constraints: Constraints) -> bool:
+    """Does the route (grid units) keep every rule the searches keep: usable segments, turns
+    within the limit, legs that end in a turn at least the min leg, hole stretch within the
+    budget?"""
+    geo = geometry(world)
+    _, passable, passable_clear, far, far_clear, edges, clearance = geo
+    max_turn = math.radians(constraints.max_turn_deg) + 1e-12
+    min_leg = constraints.min_leg_m / world.cell_m
+    budget = sc.budget_grid(world, constraints.max_hole_run_m)
+    run = 0.0
+    for i in range(len(pts) - 1):
+        (ax, ay), (bx, by) = pts[i], pts[i + 1]
+        if not segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
+                              ax, ay, bx, by):  # fmt: skip
+            return False
+        if i + 2 < len(pts):
+            turn = turn_rad(ax, ay, bx, by, *pts[i + 2])
+            if turn > max_turn:
+                return False
+            if turn > STRAIGHT_RAD and math.hypot(bx - ax, by - ay) < min_leg - 1e-9:
+                return False
+        if not math.isinf(budget):
+            worst, run = hole_run_fast(world.hole_u8, world.hole_uniform, ax, ay, bx, by, run)
+            if worst > budget:
+                return False
+    return True
+
+
+def shortcut(
+    world: RasterWorld, pts_m: NDArray[np.float64], constraints: Constraints
+) -> NDArray[np.float64]:
+    """The route (metres) with runs of waypoints replaced by one straight leg wherever the
+    whole route still keeps every rule (:func:`route_ok`); from each waypoint the farthest
+    such shortcut, until none is left."""
+    gx, gy = world.to_grid(pts_m[:, 0], pts_m[:, 1])
+    pts = np.column_stack([gx, gy])
+    for _ in range(8):
+        changed = False
+        i = 0
+        while i < len(pts) - 2:
+            for j in range(len(pts) - 1, i + 1, -1):
+                if j == i + 1:
+                    break
+                trial = np.concatenate([pts[: i + 1], pts[j:]])
+                lo, hi = max(0, i - 1), min(len(trial), i + 3)
+                if _local_ok(world, trial, lo, hi, constraints) and route_ok(
+                    world, trial, constraints
+                ):
+                    pts = trial
+                    changed = True
+                    break
+            i += 1
+        if not changed:
+            break
+    out = world.to_metres(pts[:, 0], pts[:, 1])
+    out[0] = pts_m[0]
+    out[-1] = pts_m[-1]
+    return simplify_collinear(out)
+
+
+def _local_ok(world, pts, lo, hi, constraints) -> bool:
+    """:func:`route_ok` on the waypoints lo..hi only (a cheap first test of a shortcut)."""
+    return route_ok(world, pts[lo:hi], Constraints(constraints.max_turn_deg, constraints.min_leg_m))

@@ -1,0 +1,172 @@
+"""The off-lattice fallback of constrained-theta: it fires where the lattice closes, finds the
+planted routes the lattice misses, returns only routes the independent verifier accepts, and
+the statuses say "no feasible route" only where that is proved."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from planner import constrained_theta, offlattice
+from planner.registry import PlanStatus, _status
+from planner.verify import verify_grid_route
+from planner.world import Constraints, RasterWorld
+
+CELL_M = 3.0
+CONS = Constraints(max_turn_deg=20.0, min_leg_m=15.0)
+# the planted route keeps the rules with these margins (the issue's "margin-complete"),
+# and its cells within TUBE_M of it are left free (every other cell may be blocked)
+TURN_MARGIN_DEG = 0.5
+LEG_MARGIN_M = 0.1
+TUBE_M = 0.05
+
+
+def planted(seed: int, clutter: float, ny: int = 30, nx: int = 110):
+    """(world, start, goal, witness): a route of legs >= min leg + margin and turns <= limit -
+    margin across the map, every cell farther than TUBE_M from it blocked at random."""
+    rng = np.random.default_rng(seed)
+    x, y = 2.0 * CELL_M, rng.uniform(0.35, 0.65) * ny * CELL_M
+    heading = rng.uniform(-0.3, 0.3)
+    pts = [(x, y)]
+    lo_y, hi_y = 5 * CELL_M, (ny - 5) * CELL_M
+    max_turn = math.radians(CONS.max_turn_deg - TURN_MARGIN_DEG)
+    while x < (nx - 16) * CELL_M:
+        for _ in range(30):
+            leg = rng.uniform(CONS.min_leg_m + LEG_MARGIN_M, 2.5 * CONS.min_leg_m)
+            nh = heading + (rng.uniform(-max_turn, max_turn) if len(pts) > 1 else 0.0)
+            if abs(nh) < 1.0 and lo_y < y + leg * math.sin(nh) < hi_y:
+                break
+        else:  # steer back toward the middle
+            leg = CONS.min_leg_m + LEG_MARGIN_M
+            nh = heading - math.copysign(max_turn, heading) if heading else heading
+        heading = nh
+        x, y = x + leg * math.cos(heading), y + leg * math.sin(heading)
+        pts.append((x, y))
+    line = shapely.LineString(pts)
+    jj, ii = np.mgrid[0:ny, 0:nx]
+    boxes = shapely.box(ii * CELL_M, jj * CELL_M, (ii + 1) * CELL_M, (jj + 1) * CELL_M)
+    near = shapely.distance(boxes, line) <= TUBE_M
+    free = near | (rng.random((ny, nx)) >= clutter)
+    world = RasterWorld(free=free, hole=np.zeros_like(free), cell_m=CELL_M)
+    return world, pts[0], pts[-1], np.array(pts)
+
+
+def valid(world: RasterWorld, pts: np.ndarray, cons: Constraints = CONS) -> bool:
+    viol = verify_grid_route(
+        world.free, world.cell_m, world.origin_m, pts, cons.max_turn_deg, cons.min_leg_m
+    )
+    return not viol
+
+
+def test_the_planted_witness_keeps_the_rules() -> None:
+    world, _, _, witness = planted(1, 0.5)
+    assert valid(world, witness)
+
+
+FIRED: list[bool] = []
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True
+)
+@given(st.integers(0, 10_000), st.sampled_from([0.3, 0.5, 0.7]))
+def check_planted(seed: int, clutter: float) -> None:
+    world, start, goal, _ = planted(seed, clutter)
+    out = constrained_theta.search(world, start, goal, CONS, relax=False)
+    assert out.found, out.reason
+    assert valid(world, out.waypoints_m)
+    FIRED.append(out.off_lattice)
+
+
+@pytest.mark.slow
+def test_planted_routes_are_found_and_verify_and_the_fallback_fires() -> None:
+    FIRED.clear()
+    check_planted()
+    assert len(FIRED) >= 20
+    assert sum(FIRED) >= 10  # the off-lattice fallback found most (the lattice had none)
+
+
+def test_the_fallback_finds_what_the_lattice_misses() -> None:
+    # a planted route in dense clutter: the lattice closes, the off-lattice search finds one
+    for seed in range(40):
+        world, start, goal, _ = planted(seed, 0.6)
+        out = constrained_theta.search(world, start, goal, CONS, relax=False)
+        assert out.found and valid(world, out.waypoints_m)
+        if out.off_lattice:
+            return
+    pytest.fail("the off-lattice fallback never fired on 40 dense planted maps")
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.floats(0.0, 0.7))
+def test_every_route_the_off_lattice_search_returns_verifies(seed: int, clutter: float) -> None:
+    world, start, goal, _ = planted(seed, clutter, ny=20, nx=60)
+    rng = np.random.default_rng(seed)
+    world = RasterWorld(
+        free=world.free & (rng.random(world.shape) >= clutter / 3),  # the witness may be cut
+        hole=world.hole,
+        cell_m=CELL_M,
+    )
+    if not (world.free[int(start[1] / CELL_M), int(start[0] / CELL_M)]):
+        return
+    from planner._distance_field import distance_to
+
+    out = offlattice.search(world, start, goal, CONS, distance_to(world, goal), 2_000_000)
+    if out.found:
+        assert valid(world, out.waypoints_m)
+        np.testing.assert_allclose(out.waypoints_m[[0, -1]], [start, goal])
+
+
+def test_shortcuts_remove_a_zig_zag_and_keep_the_rules() -> None:
+    free = np.ones((20, 80), bool)
+    world = RasterWorld(free=free, hole=np.zeros_like(free), cell_m=CELL_M)
+    zig = np.array([[3.0 + 20 * k, 30.0 + (1.0 if k % 2 else -1.0)] for k in range(12)])
+    zig[0], zig[-1] = (3.0, 30.0), (223.0, 30.0)
+    assert valid(world, zig)
+    out = offlattice.shortcut(world, zig, CONS)
+    assert len(out) == 2  # one straight leg: nothing in the way
+    assert valid(world, out)
+
+
+def test_an_enclosed_start_is_proved_infeasible() -> None:
+    free = np.ones((30, 60), bool)
+    free[8:13, 8:13] = False
+    free[9:12, 9:12] = True  # a free pocket round the start, walled all round
+    world = RasterWorld(free=free, hole=np.zeros_like(free), cell_m=CELL_M)
+    out = constrained_theta.search(world, (31.5, 31.5), (150.0, 60.0), CONS)
+    assert not out.found and out.proved
+    assert _status(out) is PlanStatus.INFEASIBLE
+
+
+def test_a_route_the_rules_forbid_here_is_not_found_not_infeasible() -> None:
+    # an L-shaped corridor two cells wide: connected, but a 20 deg, 15 m route cannot take
+    # its corner; the searches end without a route and prove nothing about other routes
+    free = np.zeros((40, 40), bool)
+    free[2:4, 2:38] = True
+    free[2:38, 34:36] = True
+    world = RasterWorld(free=free, hole=np.zeros_like(free), cell_m=CELL_M)
+    out = constrained_theta.search(world, (9.0, 9.0), (103.5, 105.0), CONS)
+    assert not out.found and not out.proved and out.off_lattice
+    assert _status(out) in (PlanStatus.NOT_FOUND, PlanStatus.GAVE_UP)
+    assert "not ruled out" in out.reason and "off-lattice" in out.reason
+
+
+def test_a_search_out_of_budget_gave_up_and_proves_nothing() -> None:
+    world, start, goal, _ = planted(3, 0.6)
+    from planner._distance_field import distance_to
+
+    out = offlattice.search(world, start, goal, CONS, distance_to(world, goal), 500)
+    assert not out.found and out.gave_up and not out.proved
+    assert _status(out) is PlanStatus.GAVE_UP
+
+
+@pytest.mark.parametrize(("turn", "step", "k"), [(20.0, 1.8, 11), (30.0, 2.25, 13), (2.0, 2.0, 1)])
+def test_the_heading_grid_turns_as_far_as_the_limit_allows(turn, step, k) -> None:
+    s, kk = offlattice.heading_step_deg(turn)
+    assert (s, kk) == (step, k)
+    assert kk * s <= turn and 360.0 / s == round(360.0 / s)
