@@ -109,7 +109,9 @@ def test_a_turn_limit_reaches_the_search() -> None:
     np.testing.assert_array_equal(plan(s, None, wide).waypoints_m, base.waypoints_m)
     tight = LocalConstraints(margins=detour, turn_limits=(TurnLimit(0, 1, 5),))
     r = plan(s, Algorithm.CONSTRAINED_THETA, tight)
-    assert r.status is PlanStatus.NO_ROUTE and "turn" in r.reason
+    # no 5 deg route on the cell-centre lattice; off it, one that keeps the tight limit
+    assert r.status is PlanStatus.FOUND and r.off_lattice
+    assert _turns_deg(r.waypoints_m).max() <= 5.0 + 1e-6
 
 
 def test_constraints_merge_in_one_order() -> None:
