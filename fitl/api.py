@@ -3,7 +3,7 @@
 ``load_scenario`` -> ``plan`` -> ``fly`` -> ``check`` -> ``report`` (and ``sweep``, from
 :mod:`fitl.campaign`), each the library call behind one ``fitl`` command, with the same checks
 and the same one-line :class:`fitl.FitlError` for bad input. Expected outcomes are results,
-never exceptions: no feasible route is a :class:`planner.PlanResult` whose ``found`` is False,
+never exceptions: no route is a :class:`planner.PlanResult` whose ``found`` is False,
 violations are a :class:`CheckResult` whose ``ok`` is False.
 
 The stages are imported inside the functions that use them, so ``import fitl`` and ``fitl
@@ -183,8 +183,9 @@ def plan(
 ) -> PlanResult:
     """Plan a route (default algorithm: the scenario's ``[planner] algorithm``).
 
-    Returns the planner's :class:`fitl.PlanResult`: ``found`` (else ``reason`` says which
-    constraint closed the search), ``waypoints_m`` (local metres, start first), ``length_m``.
+    Returns the planner's :class:`fitl.PlanResult`: ``found`` (else ``status`` says whether
+    no route is proved, INFEASIBLE, or just none found, and ``reason`` what was searched and
+    which constraint binds), ``waypoints_m`` (local metres, start first), ``length_m``.
     A found route is verified against every constraint of SPEC.md; with ``out`` it is also
     written there as route GeoJSON (what ``fitl plan -o`` writes). Bad input raises
     :class:`fitl.FitlError`; a route that breaks the constraints (a planner bug) raises

@@ -67,6 +67,20 @@ def halted(stop: np.ndarray, expansions: int, max_expansions: int) -> int:
     return -1
 
 
+@njit(cache=True, nogil=True)
+def grown(lab_i, lab_f, lab_state):
+    """A search's label store (int fields, float fields, state), twice as large, its labels
+    kept."""
+    n = lab_state.size
+    big_i = np.empty((2 * n, lab_i.shape[1]), lab_i.dtype)
+    big_f = np.empty((2 * n, lab_f.shape[1]), lab_f.dtype)
+    big_state = np.empty(2 * n, lab_state.dtype)
+    big_i[:n] = lab_i
+    big_f[:n] = lab_f
+    big_state[:n] = lab_state
+    return big_i, big_f, big_state
+
+
 @njit(cache=True)
 def compact_ids(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(cid, flat_of): flat cell -> compact id (-1 if blocked), compact id -> flat cell."""

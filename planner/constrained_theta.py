@@ -122,19 +122,6 @@ OPEN, CLOSED, DOMINATED = 0, 1, 2  # lab_state
 
 
 @njit(cache=True, nogil=True)
-def _grown(lab_i, lab_f, lab_state):
-    """The label store, twice as large, its labels kept."""
-    n = lab_state.size
-    big_i = np.empty((2 * n, lab_i.shape[1]), lab_i.dtype)
-    big_f = np.empty((2 * n, lab_f.shape[1]), lab_f.dtype)
-    big_state = np.empty(2 * n, lab_state.dtype)
-    big_i[:n] = lab_i
-    big_f[:n] = lab_f
-    big_state[:n] = lab_state
-    return big_i, big_f, big_state
-
-
-@njit(cache=True, nogil=True)
 def _edge(geo, hole, uniform, ax, ay, bx, by, run0, budget):
     """(refusal, stretch at b): refusal -1 when the segment a-b is usable and keeps the hole
     stretch (``run0`` at a) within ``budget``, else the REJ_ counter that refused it."""
@@ -269,7 +256,7 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
         lab_state[lab] = CLOSED
         expansions += 1
         if n_lab + n_off + 1 > lab_state.size:
-            lab_i, lab_f, lab_state = _grown(lab_i, lab_f, lab_state)
+            lab_i, lab_f, lab_state = sc.grown(lab_i, lab_f, lab_state)
         closest = min(closest, to_goal[c // nx, c % nx])
         cx, cy = sc.cell_pos(c, nx, s_cell, g_cell, sx, sy, gx, gy)
         hx = lab_f[lab, HX]

@@ -102,18 +102,6 @@ OPEN, CLOSED, DOMINATED = 0, 1, 2
 
 
 @njit(cache=True, nogil=True)
-def _grown(lab_i, lab_f, lab_state):
-    n = lab_state.size
-    big_i = np.empty((2 * n, lab_i.shape[1]), lab_i.dtype)
-    big_f = np.empty((2 * n, lab_f.shape[1]), lab_f.dtype)
-    big_state = np.empty(2 * n, lab_state.dtype)
-    big_i[:n] = lab_i
-    big_f[:n] = lab_f
-    big_state[:n] = lab_state
-    return big_i, big_f, big_state
-
-
-@njit(cache=True, nogil=True)
 def _h(to_goal, vertex, x, y, gx, gy):
     """f's estimate from (x, y): the 16-connected distance of its cell, never below the
     straight line; -1 when the cell is a vertex cell with no path to the goal at all."""
@@ -198,7 +186,7 @@ def _search(
         lab_state[lab] = CLOSED
         expansions += 1
         if n_lab + n_head * n_leg + 2 > lab_state.size:
-            lab_i, lab_f, lab_state = _grown(lab_i, lab_f, lab_state)
+            lab_i, lab_f, lab_state = sc.grown(lab_i, lab_f, lab_state)
         x = lab_f[lab, X]
         y = lab_f[lab, Y]
         g = lab_f[lab, G]
