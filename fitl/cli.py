@@ -29,6 +29,7 @@ from .condition_flags import (
     parse_wind_grid,
 )
 from .exits import EXIT_BAD_INPUT, EXIT_OK, exit_for_signal
+from .live_flags import add_live_flags
 from .wind import parse_int, parse_seed, parse_wind
 
 
@@ -97,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --repair: at most N rounds of plan and sweep (default 8)",
     )
     _engine_flags(p, "with --repair: ")
+    add_live_flags(p)
     _allow_outside_argument(p)
     p.set_defaults(handler="fitl.repair_cli:cmd_run")  # fmt: skip
 
@@ -118,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
         "-o", "--output", type=Path, help="flight log (default runs/NAME-TIME/flight.mcap)"
     )
     _condition_flags(p)
+    add_live_flags(p)
     _allow_outside_argument(p)
     p.set_defaults(handler="fitl.commands:cmd_fly")
 

@@ -24,6 +24,7 @@ from .wind import Wind
 if TYPE_CHECKING:
     import numpy as np
 
+    from flightsim.live import LiveAddress
     from flightsim.loop import FlightOutcome
     from logs import FlightLog
     from planner.registry import PlanResult
@@ -174,7 +175,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
     )
     flown = with_turbulence(flown, args.turbulence)
     with run_file(args.output, scenario.name, "flight.mcap") as out:
-        fly_to_file(flown, path, waypoints, out, args.aircraft, args.wind, args.seed)
+        fly_to_file(flown, path, waypoints, out, args.aircraft, args.wind, args.seed,
+                    live=args.live, realtime_factor=args.realtime)  # fmt: skip
     return EXIT_OK
 
 
@@ -186,6 +188,9 @@ def fly_to_file(
     aircraft: str | None = None,
     wind: Wind | None = None,
     seed: int | None = None,
+    *,
+    live: LiveAddress | None = None,
+    realtime_factor: float | None = None,
 ) -> FlightOutcome:
     from flightsim.errors import EnvelopeError
     from flightsim.loop import fly
@@ -203,6 +208,9 @@ def fly_to_file(
             seed=seed,
             progress=progress,
             aircraft_dir=_aircraft_dir(scenario, path),
+            live=live,
+            on_live=_announce_live,
+            realtime_factor=realtime_factor,
         )
     except EnvelopeError as e:  # say which input chose the aircraft that cannot fly the mission
         raise EnvelopeError(
@@ -219,6 +227,14 @@ def fly_to_file(
         f" {outcome.wall_time_s:.1f} s wall)"
     )
     return outcome
+
+
+def _announce_live(url: str) -> None:
+    """Where the live view is, on stderr whatever it is (a script reads the port from it)."""
+    from logs import foxglove_layout_path
+
+    print(f"live view: {url} (Foxglove: Open connection > Foxglove WebSocket; layout:"
+          f" {foxglove_layout_path()})", file=sys.stderr, flush=True)  # fmt: skip
 
 
 def load_flight_arg(args: argparse.Namespace) -> FlightLog:
@@ -313,7 +329,8 @@ def _run_in(scenario: Scenario, path: Path, out_dir: Path, args: argparse.Namesp
         return EXIT_FINDING
     flight = out_dir / "flight.mcap"
     scenario = with_turbulence(scenario, args.turbulence)
-    fly_to_file(scenario, path, waypoints, flight, args.aircraft, args.wind, args.seed)
+    fly_to_file(scenario, path, waypoints, flight, args.aircraft, args.wind, args.seed,
+                live=args.live, realtime_factor=args.realtime)  # fmt: skip
     status("checking the flight log and writing the report...")
     log = read_log(flight)
     report = check_log(log)

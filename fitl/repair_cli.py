@@ -40,6 +40,9 @@ def cmd_repair(args: argparse.Namespace) -> int:
                 f"--{flag}: --repair flies the conditions of the scenario's [validation] table;"
                 " set them there"
             )
+    for flag in ("live", "realtime"):  # a repair flies many cases at once: none to watch
+        if getattr(args, flag) is not None:
+            raise UsageError(f"--{flag}: not with --repair")
     engine = engine_of(args)
     scenario, path = _load(args.scenario, args)
     if args.output is not None:

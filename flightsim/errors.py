@@ -14,3 +14,7 @@ class FlightError(FitlError):
 class EnvelopeError(FlightError):
     """The pre-flight envelope check refused the aircraft for this mission (its message is the
     check's one-line reason); the command line names the scenario file and field with it."""
+
+
+class LiveError(FlightError):
+    """The live view cannot be served: its address is taken, or not one of this machine's."""

@@ -23,9 +23,10 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -41,6 +42,9 @@ from scenarios.model import Scenario
 from .errors import FlightError
 from .processes import detach_stdio, held_signals, release_signals
 from .sim import AircraftState
+
+if TYPE_CHECKING:
+    from .live import LiveAddress, LiveServer
 
 
 def sample_row(t_s: float, s: AircraftState, throttle: float, leg: int) -> tuple[float, ...]:
@@ -68,8 +72,15 @@ Event = tuple[float, EventLevel, str]
 class _Recorder:
     """Log samples and events pending a batch write; owns the buffer and the track sums."""
 
-    def __init__(self, log: FlightLogWriter, scenario: Scenario, wp: NDArray[np.float64]):
+    def __init__(
+        self,
+        log: FlightLogWriter,
+        scenario: Scenario,
+        wp: NDArray[np.float64],
+        on_batch: Callable[[Samples, list[Event]], Any] | None = None,
+    ):
         self.log = log
+        self.on_batch = on_batch  # each batch once logged, with the loop's events in it
         self.scenario = scenario
         self._a = wp[:-1]
         d = np.diff(wp, axis=0)
@@ -143,8 +154,10 @@ class _Recorder:
             [(i, 0, j, e) for j, (i, e) in enumerate(zip(before, self.events, strict=True))]
             + [(i, 1, j, e) for j, (i, e) in enumerate(radio)]
         )
-        self.events = []
+        loop_events, self.events = self.events, []
         self.log.write_samples(samples, events=[(i, *e) for i, _, _, e in in_order])
+        if self.on_batch is not None:
+            self.on_batch(samples, loop_events)
 
     def _extend_track(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> None:
         """Add the known positions ``x_m, y_m`` (in time order) to the track's length."""
@@ -200,17 +213,41 @@ def _changes(before: bool | None, values: list[bool]) -> list[int]:
 class LogSession:
     """The writing side of a flight: the MCAP writer and the recorder, fed batches."""
 
-    def __init__(self, out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64]):
+    def __init__(
+        self,
+        out_path: str | Path,
+        scenario: Scenario,
+        wp: NDArray[np.float64],
+        live: LiveAddress | None = None,
+    ):
         self._writer = FlightLogWriter(out_path)
         self._scenario = scenario
         self._wp = wp
         self._rec: _Recorder | None = None
+        self._live_address = live
+        self._live: LiveServer | None = None
+        self.live_url: str | None = None  # once open, where the live view is served
 
     def open(self) -> None:
-        log = self._writer.open()
-        log.write_scenario(self._scenario.to_dict())
-        log.write_route(map_layers(self._scenario, self._wp))
-        self._rec = _Recorder(log, self._scenario, self._wp[:, :2])  # horizontal cross-track
+        if self._live_address is not None:  # before the log: a taken address writes nothing
+            from .live import LiveServer
+
+            self._live = LiveServer(self._live_address, self._scenario, self._wp)
+            self.live_url = self._live.url
+        live = self._live
+        try:
+            log = self._writer.open(mirror=None if live is None else live.mirror)
+            log.write_scenario(self._scenario.to_dict())
+            log.write_route(map_layers(self._scenario, self._wp))
+        except BaseException:
+            self._stop_live()
+            raise
+        self._rec = _Recorder(log, self._scenario, self._wp[:, :2],  # horizontal cross-track
+                              None if live is None else live.publish)  # fmt: skip
+
+    def _stop_live(self) -> None:
+        if self._live is not None:
+            self._live.stop()
 
     def write(self, samples: list[tuple[float, ...]], events: list[Event]) -> None:
         """Log a batch. The lists are emptied once the log has them (see ChildLog.write)."""
@@ -236,7 +273,10 @@ class LogSession:
             f"end of flight: {outcome}; {t_end_s:.1f} s, "
             f"{rec.distance_m / 1000:.2f} km, max buffer {buf.peak_mb:.1f} MB",
         )
-        self._writer.close()
+        try:
+            self._writer.close()
+        finally:
+            self._stop_live()  # the flight is over: so is its live view
         return rec.distance_m, buf.peak_mb, buf.dropped_mb
 
     def abort(self, exc: BaseException) -> None:
@@ -247,6 +287,8 @@ class LogSession:
         except OSError as e:
             self._writer.tmp_path.unlink(missing_ok=True)
             raise self.failed(e) from None
+        finally:
+            self._stop_live()
 
     def failed(self, exc: BaseException) -> BaseException:
         """``exc`` naming the log if it is an OS error without a file (a full disk)."""
@@ -309,7 +351,7 @@ def _serve(conn: Connection, parent_end: Connection, parent_pid: int, session: L
         conn.send(("error", e))
         return
     try:
-        conn.send(("ok", None))
+        conn.send(("ok", session.live_url))
     except (BrokenPipeError, ConnectionResetError):  # the parent died while the log opened
         session.abort(RuntimeError("the flight process went away"))
         return
@@ -352,6 +394,9 @@ class ChildLog:
         # the child opens the log while the flight flies on (its "ok" or error is read at the
         # next batch, or at the end): opening takes a few tens of milliseconds
         self._opened = False
+        self.live_url: str | None = None
+        if session._live_address is not None:  # the flight says where before it flies on
+            self._check_open(wait=True)
 
     def _recv(self) -> tuple[str, Any]:
         try:
@@ -369,6 +414,7 @@ class ChildLog:
             self._broken = True
             self._proc.join()
             raise value
+        self.live_url = value
 
     def open(self) -> None:
         pass  # the child opens it as it starts
@@ -412,10 +458,16 @@ class ChildLog:
 
 
 def open_log(
-    out_path: str | Path, scenario: Scenario, wp: NDArray[np.float64], *, in_child: bool
+    out_path: str | Path,
+    scenario: Scenario,
+    wp: NDArray[np.float64],
+    *,
+    in_child: bool,
+    live: LiveAddress | None = None,
 ) -> LogSession | ChildLog:
-    """An open log of ``scenario`` flown along ``wp``, written here or in a forked child."""
-    session = LogSession(out_path, scenario, wp)
+    """An open log of ``scenario`` flown along ``wp``, written here or in a forked child (and
+    served live at ``live``, by the process that writes it)."""
+    session = LogSession(out_path, scenario, wp, live)
     if in_child:
         return ChildLog(session)
     session.open()

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
@@ -39,7 +39,11 @@ from .guidance import check_waypoints
 from .limits import WITHIN, ControlLimits, limits_code, loss_of_control
 from .logsession import ChildLog, Event, LogSession, open_log, sample_row
 from .navframe import LocalLinearization, nav_from_state
+from .pacing import Pacer, hand_over, paced_batch
 from .sim import AircraftState, Environment, InitialState, Simulator, _new_tuple
+
+if TYPE_CHECKING:
+    from .live import LiveAddress
 
 TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times its expected duration
 MIN_PROGRESS_FRACTION = 0.1  # a leg into a wind at or above airspeed is still given an end
@@ -228,6 +232,7 @@ class _Flight:
         limits: ControlLimits,
         progress: Callable[[float], Any] | None,
         wall0_s: float,
+        realtime_factor: float = math.inf,
     ) -> None:
         self.sim = sim
         self.ap = ap
@@ -254,6 +259,13 @@ class _Flight:
         self.warnings: list[str] = []
         self.samples: list[tuple[float, ...]] = []
         self.events: list[Event] = []
+        self.handed = 0  # samples handed to the log so far
+        self.pacer = None if math.isinf(realtime_factor) else Pacer(realtime_factor)
+        self.batch = (
+            LOG_BATCH
+            if self.pacer is None
+            else paced_batch(self.log_rate_hz, realtime_factor, LOG_BATCH)
+        )
         self.stall_since_s: float | None = None
         self.s = sim.state()  # the state of the last guidance update (or of the end)
         # what the compiled update reads and changes (in place)
@@ -280,9 +292,9 @@ class _Flight:
                     break
                 log_k += 1
                 next_log = round(log_k * rate_hz / log_rate_hz)
-                if len(self.samples) >= LOG_BATCH:
-                    log.write(self.samples, self.events)
-                    self.samples, self.events = [], []
+                ready = hand_over(self.handed, len(self.samples), self.batch, LOG_BATCH)
+                if ready:
+                    self._hand_over(log, ready)
             n = (next_guidance if next_guidance < next_log else next_log) - step
             sim_run(n)
             step += n
@@ -290,6 +302,15 @@ class _Flight:
         t_end_s = step / self.rate_hz
         self.samples.append(sample_row(t_end_s, self.s, self.ap.throttle, self.ap.leg))
         return t_end_s
+
+    def _hand_over(self, log: _LogOnceChecked, n: int) -> None:
+        """The first ``n`` samples (and the events so far) to ``log``, once they are due."""
+        if self.pacer is not None:
+            self.pacer.wait_for(self.samples[n - 1][0])
+        batch, self.samples = self.samples[:n], self.samples[n:]
+        log.write(batch, self.events)
+        self.events = []
+        self.handed += n
 
     def _lost_control(self, s: AircraftState, t_s: float) -> bool:
         why, self.stall_since_s = loss_of_control(s, t_s, self.limits, self.stall_since_s)
@@ -426,6 +447,9 @@ def fly(
     progress: Callable[[float], Any] | None = None,
     aircraft_dir: Path | None = None,
     log_in_child: bool = LOG_IN_CHILD,
+    live: LiveAddress | None = None,
+    on_live: Callable[[str], Any] | None = None,
+    realtime_factor: float | None = None,
 ) -> FlightOutcome:
     """Fly ``waypoints_m`` (local, start first: n x 3 as x_m, y_m, alt_m above mean sea level,
     or n x 2 at ``mission.altitude_m``) in JSBSim and log to ``out_path``. The altitude is
@@ -441,6 +465,11 @@ def fly(
 
     ``log_in_child``: write the log in a forked process beside the flight (the default where
     that gives a second core); a campaign running one flight per core passes False.
+
+    ``live``: serve the flight there as it is flown (:mod:`flightsim.live`); ``on_live(url)``
+    is called once it is served. ``realtime_factor``: simulated seconds per wall second
+    (:mod:`flightsim.pacing`; ``math.inf``: as fast as it flies); by default 1 with ``live``,
+    unpaced without. The log is the same at any pace, live or not.
     """
     wall0 = time.perf_counter()
     try:
@@ -478,13 +507,20 @@ def fly(
     sim, ap = _start(
         flown, wp, envelope, gains, Simulator(flown.aircraft.model, flown.sim.rate_hz, aircraft_dir)
     )
-    flight = _Flight(flown, wp, sim, ap, limits, progress, wall0)
+    if realtime_factor is None:
+        realtime_factor = 1.0 if live is not None else math.inf
+    if not realtime_factor > 0.0:  # also NaN
+        raise FlightError(f"realtime factor must be a number > 0, got {realtime_factor}")
+    flight = _Flight(flown, wp, sim, ap, limits, progress, wall0, realtime_factor)
 
     def open_checked() -> LogSession | ChildLog:
         checked = check.result()  # the turns' verdict (flown beside the flight's start)
         if not checked.flyable:
             raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {checked.reason}")
-        return open_log(out_path, flown, wp, in_child=log_in_child)
+        opened = open_log(out_path, flown, wp, in_child=log_in_child, live=live)
+        if on_live is not None and opened.live_url is not None:
+            on_live(opened.live_url)
+        return opened
 
     log = _LogOnceChecked(check, open_checked)
     try:

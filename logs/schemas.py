@@ -40,6 +40,8 @@ STATE = Topic("/aircraft/state", "fitl.AircraftState")
 LINK = Topic("/link", "fitl.LinkState")
 EVENTS = Topic("/events", "foxglove.Log")
 TOPICS = (SCENARIO, ROUTE, FIX, STATE, LINK, EVENTS)
+# the live view's running check (flightsim.live), never in a log: the log's check is fitl check
+VIOLATIONS = Topic("/violations", "fitl.Violation")
 
 # SPEC.md's field lists; the reader guarantees these columns (NaN/None where a writer left
 # one out), so checks never meet a missing column.

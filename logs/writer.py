@@ -227,6 +227,37 @@ def _not_open(data: bytes, log_time_ns: int) -> None:
     raise AssertionError("unreachable: _put refuses a log that is not open")
 
 
+def channel_log(topic: Topic, context: Context) -> _Log:
+    """``topic``'s channel in ``context`` (its schema and encoding as SPEC.md has them), as its
+    ``log(data, log_time_ns)``."""
+    schema = Schema(
+        name=topic.schema,
+        encoding=schemas.SCHEMA_ENCODING,
+        data=schemas.schema_bytes(topic.schema),
+    )
+    # not foxglove.Channel: it also files every channel in a module-level registry (for
+    # foxglove.log by topic), which would keep each finished log's channels and schemas
+    # for the life of the process (a sweep worker flies hundreds)
+    channel = context._create_channel(
+        topic.name, message_encoding=schemas.MESSAGE_ENCODING, schema=schema
+    )
+    # the SDK records a channel (and its schema) in the file with the channel's first
+    # message; the sequence numbers are the SDK's (1, 2, ... per channel); publish_time
+    # is the log time
+    return channel.log
+
+
+def _tee(log: _Log, mirror: Callable[[Topic], _Log], topic: Topic) -> _Log:
+    """``log``, and the same message to ``mirror``'s log of ``topic``."""
+    also = mirror(topic)
+
+    def both(data: bytes, log_time_ns: int) -> None:
+        log(data, log_time_ns)
+        also(data, log_time_ns)
+
+    return both
+
+
 class _AppendOnlyFile:
     """The file under the SDK's writer (``disable_seeking``: it only appends, and asks where it
     is). An OSError (a full disk) is kept, not raised into the SDK, which would log it to
@@ -305,7 +336,9 @@ class FlightLogWriter:
 
     # -- lifecycle ---------------------------------------------------------------------------
 
-    def open(self) -> FlightLogWriter:
+    def open(self, *, mirror: Callable[[Topic], _Log] | None = None) -> FlightLogWriter:
+        """Open the log. ``mirror(topic)``: where every message of ``topic`` goes too, as it
+        goes into the file (a live view's channel); the file is the same with or without."""
         if self._mcap is not None:
             return self
         try:
@@ -330,29 +363,12 @@ class FlightLogWriter:
         self._guard = _InterruptGuard()
         self._mcap = self._call(open_mcap, self._file, context=context, writer_options=options)
         for topic in schemas.TOPICS:
-            self._channels[topic.name] = self._channel(topic, context)
+            log = channel_log(topic, context)
+            self._channels[topic.name] = log if mirror is None else _tee(log, mirror, topic)
         self._fix = self._channels[schemas.FIX.name]
         self._state = self._channels[schemas.STATE.name]
         self._link = self._channels[schemas.LINK.name]
         return self
-
-    @staticmethod
-    def _channel(topic: Topic, context: Context) -> _Log:
-        schema = Schema(
-            name=topic.schema,
-            encoding=schemas.SCHEMA_ENCODING,
-            data=schemas.schema_bytes(topic.schema),
-        )
-        # not foxglove.Channel: it also files every channel in a module-level registry (for
-        # foxglove.log by topic), which would keep each finished log's channels and schemas
-        # for the life of the process (a sweep worker flies hundreds)
-        channel = context._create_channel(
-            topic.name, message_encoding=schemas.MESSAGE_ENCODING, schema=schema
-        )
-        # the SDK records a channel (and its schema) in the file with the channel's first
-        # message; the sequence numbers are the SDK's (1, 2, ... per channel); publish_time
-        # is the log time
-        return channel.log
 
     def _call(self, backend: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         """``backend(*args, **kwargs)``, a call into the SDK's writer, whole: a Ctrl-C waits
@@ -405,7 +421,7 @@ class FlightLogWriter:
                 self._write(
                     schemas.EVENTS.name,
                     self._last_ns,
-                    self._event(self._last_ns, EventLevel.ERROR, message),
+                    event_message(self._last_ns, EventLevel.ERROR, message),
                 )
         self.close()
 
@@ -587,18 +603,24 @@ class FlightLogWriter:
         """``/events`` (foxglove.Log). A loss of control should say "loss of control" in
         ``message`` (or be FATAL): that is what the checker looks for."""
         ns = _ns(t_s)
-        self._write(schemas.EVENTS.name, ns, self._event(ns, level, message))
+        self._write(schemas.EVENTS.name, ns, event_message(ns, level, message))
 
-    @staticmethod
-    def _event(log_time_ns: int, level: EventLevel, message: str) -> dict[str, Any]:
-        return {
-            "timestamp": _stamp(log_time_ns),
-            "level": int(level),
-            "message": message,
-            "name": WRITER_NAME,
-            "file": "",
-            "line": 0,
-        }
+
+def event_message(log_time_ns: int, level: EventLevel, message: str) -> dict[str, Any]:
+    """An ``/events`` message (foxglove.Log) at ``log_time_ns``."""
+    return {
+        "timestamp": _stamp(log_time_ns),
+        "level": int(level),
+        "message": message,
+        "name": WRITER_NAME,
+        "file": "",
+        "line": 0,
+    }
+
+
+def encode_message(message: dict[str, Any]) -> bytes:
+    """``message`` as the log writes it: compact JSON, a non-finite number as null."""
+    return _encode(message)
 
 
 class _InterruptGuard:
