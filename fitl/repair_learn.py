@@ -8,7 +8,11 @@ route has room to change shape before it:
 - ROW/DOF excursion: an :class:`~planner.local.EdgeMargin` from that edge, as large as the
   flown track's largest deviation from the planned route in the violation's span (the
   cross-track error the route has to leave room for) and at least the planned route's own
-  margin there plus the excursion, plus :data:`MARGIN_SAFETY_M`;
+  margin there plus the excursion, plus :data:`MARGIN_SAFETY_M`; where that margin and the
+  other edge's leave no room, a :class:`~planner.local.TurnLimit` there instead
+  (:data:`TURN_FACTOR` times the sharpest planned turn there). Where no route meets the
+  margin, the margin that only shifts the route by the excursion, then the turn limit, are
+  planned under in its place (:meth:`Learner.tries`);
 - no-fly incursion: a :class:`~planner.local.ZoneClearance` of that zone: the route's planned
   clearance plus the depth flown inside, plus :data:`MARGIN_SAFETY_M`;
 - storage overflow: a :class:`~planner.local.HoleStretch` shorter than the route's hole
@@ -16,14 +20,16 @@ route has room to change shape before it:
 - loss of control: a :class:`~planner.local.TurnLimit` of :data:`TURN_FACTOR` times the
   sharpest planned turn in the span.
 
-A bound that cannot be met is said at once, as a :class:`Finding` with ``unmet`` set: the two
-edge margins of one stretch together wider than the corridor less a cell's diagonal (the
-raster plans on whole cells), a clearance or stretch at its end. A kind that no planning
-constraint helps (a route not completed, a crash of the case) is unmet too.
+A bound that cannot be met is said at once, as a :class:`Finding` with ``unmet`` set: a flown
+cross-track error as wide as the corridor; the two edge margins of one stretch together
+wider than the corridor less a cell's diagonal (the raster plans on whole cells) with no turn
+there to make smaller; a stretch bound under a cell. A kind that no planning constraint helps
+(a route not completed, a crash of the case) is unmet too.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -34,7 +40,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from logs.chainage import km_span_text, km_text
+from logs.chainage import km_span_text
 from planner.local import EdgeMargin, HoleStretch, LocalConstraints, TurnLimit, ZoneClearance
 from scenarios.model import Scenario
 
@@ -117,15 +123,27 @@ class Learner:
         self.chainage_m, self.separation_m = _planned_separation_m(
             scenario, self.waypoints_m, 0.5 * scenario.planner.cell_m
         )
-        self.added: list[Any] = []
+        self.added: list[Any] = []  # the bounds learnt, in the order of the findings
+        self.lesser: list[Any] = []  # what each is replaced by if no route meets them ...
+        self.instead: list[Any] = []  # ... and then
 
     def constraints(self) -> LocalConstraints:
         """The current bounds and every one learnt so far."""
+        return self._with(self.added)
+
+    def tries(self) -> list[LocalConstraints]:
+        """The current bounds and every one learnt so far; then, for when no route meets
+        them, each learnt margin only as large as the excursion asks; then each replaced by a
+        smaller turn there, where there is one (distinct sets, in that order)."""
+        out = [self.constraints(), self._with(self.lesser), self._with(self.instead)]
+        return list(dict.fromkeys(out))
+
+    def _with(self, learnt: list[Any]) -> LocalConstraints:
         new = LocalConstraints(
-            margins=tuple(b for b in self.added if isinstance(b, EdgeMargin)),
-            clearances=tuple(b for b in self.added if isinstance(b, ZoneClearance)),
-            hole_stretches=tuple(b for b in self.added if isinstance(b, HoleStretch)),
-            turn_limits=tuple(b for b in self.added if isinstance(b, TurnLimit)),
+            margins=tuple(b for b in learnt if isinstance(b, EdgeMargin)),
+            clearances=tuple(b for b in learnt if isinstance(b, ZoneClearance)),
+            hole_stretches=tuple(b for b in learnt if isinstance(b, HoleStretch)),
+            turn_limits=tuple(b for b in learnt if isinstance(b, TurnLimit)),
         )
         return self.current.plus(new)
 
@@ -209,21 +227,26 @@ class Learner:
         other_m = self._margin_at(other, lo, hi)
         width_m = infra.dof_m - infra.row_m
         room_m = width_m - math.sqrt(2.0) * self.scenario.planner.cell_m
-        if margin_m + other_m > room_m:
-            at = f"at {base['where']} in {base['wind']}"
-            if flown_m >= width_m:
-                detail = (
-                    f"the corridor ({width_m:g} m) is narrower than the flown cross-track error"
-                    f" ({flown_m:.1f} m) {at}"
+        at = f"at {base['where']} in {base['wind']}"
+        if flown_m >= width_m:
+            unmet = (
+                f"the corridor ({width_m:g} m) is narrower than the flown cross-track error"
+                f" ({flown_m:.1f} m) {at}"
+            )
+            return Finding(**base, what=what, unmet=unmet)
+        turn = self._turn_limit(lo, hi)
+        if margin_m + other_m > room_m:  # no margin fits: a smaller turn there, if any
+            if turn is None:
+                also = f", {other_m:.1f} m from the other edge" if other_m else ""
+                unmet = (
+                    f"the corridor ({width_m:g} m) has no room for the margin the flown"
+                    f" cross-track error ({flown_m:.1f} m) asks {at} ({margin_m:.1f} m from the"
+                    f" {edge}{also} and a {self.scenario.planner.cell_m:g} m cell's diagonal),"
+                    " and no turn there to make smaller"
                 )
-            else:
-                other = f", {other_m:.1f} m from the other edge" if other_m else ""
-                detail = (
-                    f"the corridor ({width_m:g} m) has no room for the margins the flown"
-                    f" cross-track error ({flown_m:.1f} m) asks {at}: {margin_m:.1f} m from the"
-                    f" {edge}{other} and a {self.scenario.planner.cell_m:g} m cell's diagonal"
-                )
-            return Finding(**base, what=what, unmet=detail)
+                return Finding(**base, what=what, unmet=unmet)
+            self._learnt(turn)
+            return Finding(**base, what=what, constraint=_turn_text(turn))
         margin_m = round(margin_m, 1)
         bound = EdgeMargin(
             round(lo, 1),
@@ -231,9 +254,34 @@ class Learner:
             row_margin_m=margin_m if kind == "row" else 0.0,
             dof_margin_m=margin_m if kind == "dof" else 0.0,
         )
-        self.added.append(bound)
+        shift_m = round(max(planned_margin_m + excursion_m + MARGIN_SAFETY_M, 0.0), 1)
+        lesser = dataclasses.replace(
+            bound,
+            row_margin_m=min(shift_m, bound.row_margin_m),
+            dof_margin_m=min(shift_m, bound.dof_margin_m),
+        )
+        self._learnt(bound, turn, lesser)
         text = f"{margin_m:.1f} m from the {edge} at {km_span_text(lo, hi)}"
         return Finding(**base, what=what, constraint=text)
+
+    def _learnt(self, bound: Any, instead: Any = None, lesser: Any = None) -> None:
+        """Keep ``bound``; what to plan under in its place if no route meets it: ``lesser``
+        (the margin that only shifts the route by the excursion), then ``instead``."""
+        self.added.append(bound)
+        self.lesser.append(lesser or bound)
+        self.instead.append(instead or bound)
+
+    def _turn_limit(self, lo: float, hi: float) -> TurnLimit | None:
+        """:data:`TURN_FACTOR` times the sharpest planned turn between chainages lo and hi;
+        None where there is no turn, or the limit would be under :data:`MIN_TURN_DEG`."""
+        inner = self.waypoints_m[1:-1, :2]
+        if not len(inner):
+            return None
+        at = shapely.line_locate_point(self.scenario.infrastructure.line, shapely.points(inner))
+        turns = _turns_deg(self.waypoints_m)[(at >= lo) & (at <= hi)]
+        if not len(turns) or TURN_FACTOR * float(turns.max()) < MIN_TURN_DEG:
+            return None
+        return TurnLimit(round(lo, 1), round(hi, 1), round(TURN_FACTOR * float(turns.max()), 1))
 
     def _zone(self, base: dict[str, str], zone: str, depth_m: float) -> Finding:
         what = f"{depth_m:.1f} m inside {zone or 'a no-fly zone'}"
@@ -244,7 +292,7 @@ class Learner:
         planned_m = float(route.distance(polygons[0]))
         clearance_m = round(planned_m + depth_m + MARGIN_SAFETY_M, 1)
         clearance_m = max(clearance_m, self.current.clearance_m(zone) + MARGIN_SAFETY_M)
-        self.added.append(ZoneClearance(zone, clearance_m))
+        self._learnt(ZoneClearance(zone, clearance_m))
         return Finding(**base, what=what, constraint=f"{clearance_m:.1f} m from {zone}")
 
     def _storage(self, base: dict[str, str], c0: float, c1: float, v: dict[str, Any]) -> Finding:
@@ -262,21 +310,19 @@ class Learner:
             unmet = f"a hole stretch under {scenario.planner.cell_m:g} m cannot be planned"
             return Finding(**base, what=what, unmet=unmet)
         lo, hi = self._range(c0, c1)
-        self.added.append(HoleStretch(round(lo, 1), round(hi, 1), new_m))
+        self._learnt(HoleStretch(round(lo, 1), round(hi, 1), new_m))
         return Finding(**base, what=what, constraint=f"hole stretch <= {new_m:.0f} m")
 
     def _turn(self, base: dict[str, str], c0: float, c1: float, detail: str) -> Finding:
         lo, hi = self._range(c0, c1)
         what = detail or "loss of control"
-        inner = self.waypoints_m[1:-1, :2]
-        turns = _turns_deg(self.waypoints_m)
-        if len(inner):
-            at = shapely.line_locate_point(self.scenario.infrastructure.line, shapely.points(inner))
-            turns = turns[(at >= lo) & (at <= hi)]
-        sharpest = float(turns.max()) if len(turns) else self.scenario.aircraft.max_turn_deg
-        limit = round(TURN_FACTOR * sharpest, 1)
-        if limit < MIN_TURN_DEG:
-            unmet = f"a turn limit under {MIN_TURN_DEG:g} deg cannot be planned"
+        turn = self._turn_limit(lo, hi)
+        if turn is None:
+            unmet = f"no turn there to make smaller (a limit under {MIN_TURN_DEG:g} deg or none)"
             return Finding(**base, what=what, unmet=unmet)
-        self.added.append(TurnLimit(round(lo, 1), round(hi, 1), limit))
-        return Finding(**base, what=what, constraint=f"turns <= {limit:g} deg at {km_text(lo)}")
+        self._learnt(turn)
+        return Finding(**base, what=what, constraint=_turn_text(turn))
+
+
+def _turn_text(turn: TurnLimit) -> str:
+    return f"turns <= {turn.max_turn_deg:g} deg at {km_span_text(turn.from_m, turn.to_m)}"

@@ -48,6 +48,8 @@ from .outputs import atomic_output, locked_dir, write_json
 from .repair_learn import TURN_FACTOR, Finding, Learner, wind_text
 
 DEFAULT_ROUNDS = 8
+# a repair stops when this many rounds in a row are no better than the best before them
+PATIENCE_ROUNDS = 2
 ENVELOPE_TURN = "cannot turn"  # the envelope check's refusal of the route's turns
 ROUNDS_COLUMNS = (
     "round",
@@ -235,8 +237,9 @@ def _unlearnt(row: dict[str, Any]) -> Finding:
 
 def _learn(
     scenario: Scenario, r: RepairRound, round_dir: Path
-) -> tuple[LocalConstraints, float, list[Finding], list[str]]:
-    """(the next round's bounds, its turn limit, the findings, the bounds added as text)."""
+) -> tuple[list[LocalConstraints], float, list[Finding], list[str]]:
+    """(the next round's bounds, then what to plan under if no route meets them; its turn
+    limit; the findings; the bounds added as text)."""
     learner = Learner(scenario, r.waypoints_m, r.constraints)
     findings: list[Finding] = []
     turn_deg = r.max_turn_deg
@@ -267,7 +270,7 @@ def _learn(
         else:
             findings.append(_unlearnt(row))
     added = list(dict.fromkeys(f.constraint for f in findings if f.constraint))
-    return learner.constraints(), turn_deg, findings, added
+    return learner.tries(), turn_deg, findings, added
 
 
 def _plan(scenario: Scenario, local: LocalConstraints) -> tuple[NDArray[np.float64] | None, str]:
@@ -300,16 +303,22 @@ def run_repair(
     tell = say or (lambda line: None)
     done: list[RepairRound] = []
     reasons: list[str] = []
-    local = LocalConstraints()
+    tries = [LocalConstraints()]  # the bounds to plan under, in order, the first with a route
     turn_deg = scenario.aircraft.max_turn_deg
     seen: set[tuple[LocalConstraints, float]] = set()
+    stalled = 0  # rounds in a row no better than the best before them
     try:
         for index in range(1, rounds + 1):
             planned_sc = dataclasses.replace(
                 scenario, aircraft=dataclasses.replace(scenario.aircraft, max_turn_deg=turn_deg)
             )
-            seen.add((local, turn_deg))
-            waypoints, why = _plan(planned_sc, local)
+            waypoints, why, local = None, "", tries[0]
+            for k, local in enumerate(tries):
+                waypoints, why = _plan(planned_sc, local)
+                if waypoints is not None:
+                    if k:
+                        tell(f"round {index}: no route keeps the learnt margins; plan {k + 1}")
+                    break
             if waypoints is None:
                 reasons.append(
                     f"round {index}: no route under the learnt constraints ({why})"
@@ -317,6 +326,7 @@ def run_repair(
                     else why
                 )
                 break
+            seen.add((local, turn_deg))
             round_dir = out / "rounds" / f"{index:02d}"
             round_dir.mkdir(parents=True, exist_ok=True)
             length_km = float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T))) / 1000
@@ -331,8 +341,10 @@ def run_repair(
                 done.append(r)
                 tell(f"round {index}: every case clean ({len(r.rows)} cases)")
                 break
-            next_local, next_turn, findings, added = _learn(scenario, r, round_dir)
+            tries, next_turn, findings, added = _learn(scenario, r, round_dir)
             r = dataclasses.replace(r, findings=tuple(findings), added=tuple(added))
+            better = not done or r.rank() < min(d.rank() for d in done)
+            stalled = 0 if better else stalled + 1
             done.append(r)
             kinds = ", ".join(f"{k} {n}" for k, n in r.failed_by_kind().items() if n)
             tell(f"round {index}: {r.failed} of {len(r.rows)} cases failed ({kinds})")
@@ -342,13 +354,21 @@ def run_repair(
             if unmet:
                 reasons += [f.line() for f in unmet]
                 break
-            if (next_local, next_turn) in seen:
+            if stalled >= PATIENCE_ROUNDS:
+                reasons += [
+                    f"{f.line()}: no progress ({PATIENCE_ROUNDS} rounds in a row no better"
+                    " than the best before them)"
+                    for f in findings
+                ]
+                break
+            tries = [t for t in tries if (t, next_turn) not in seen]
+            if not tries:
                 reasons += [
                     f"{f.line()}: learnt before, the route still fails (no progress)"
                     for f in findings
                 ]
                 break
-            local, turn_deg = next_local, next_turn
+            turn_deg = next_turn
         else:
             last = done[-1] if done else None
             if last is not None and not last.ok:

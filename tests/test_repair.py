@@ -98,3 +98,24 @@ def test_the_api_refuses_bad_rounds(tmp_path: Path) -> None:
 
     with pytest.raises(fitl.FitlError, match="rounds"):
         fitl.repair(EXAMPLES / "bend70.toml", out_dir=tmp_path, rounds=0)
+
+
+@pytest.mark.slow  # one round of 12 flights, and the start of the second
+def test_ctrl_c_keeps_the_best_round_so_far(tmp_path: Path) -> None:
+    import fitl
+
+    starts = []
+
+    def stop_in_round_two(p) -> None:
+        if p.done == 0:
+            starts.append(p)
+            if len(starts) == 2:  # the second sweep's first report: Ctrl-C
+                raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        fitl.repair(EXAMPLES / "bend70.toml", out_dir=tmp_path, workers=2,
+                    progress=stop_in_round_two)  # fmt: skip
+    assert [r["round"] for r in _rounds(tmp_path)] == ["1"]
+    route = json.loads((tmp_path / "route.geojson").read_text())
+    assert route["features"][0]["properties"]["repair_round"] == 1
+    assert "interrupted" in (tmp_path / "report.html").read_text()

@@ -1,0 +1,98 @@
+"""What a failed case teaches (fitl.repair_learn), from real check reports of synthetic logs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+
+from fitl.repair_learn import MARGIN_SAFETY_M, Learner
+from logs import check_log, read_log
+from logs.synthetic import synthetic_flight, write_flight
+from planner import EdgeMargin, LocalConstraints, TurnLimit, ZoneClearance
+from scenarios import load_scenario
+from scenarios.model import NoFlyZone
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "repair"
+ROW = {"case": "wind=20@270,seed=0", "wind_mps": 20.0, "wind_from_deg": 270.0}
+
+
+def _case(tmp_path: Path, scenario, offset_m: float) -> Path:
+    """A case folder as a sweep keeps it: the flight's log and its check report."""
+    folder = tmp_path / "case"
+    folder.mkdir()
+    write_flight(folder / "flight.mcap", scenario, synthetic_flight(scenario, offset_m=offset_m))
+    report = check_log(read_log(folder / "flight.mcap"))
+    (folder / "check.json").write_text(json.dumps(report.to_dict()))
+    return folder
+
+
+def _route(scenario, offset_m: float) -> np.ndarray:
+    """The planned route: the line's parallel at ``offset_m`` on the start's (right) side."""
+    return np.asarray(scenario.infrastructure.line.offset_curve(-offset_m).coords)
+
+
+@pytest.fixture(scope="module")
+def bend70():
+    return load_scenario(EXAMPLES / "bend70.toml")
+
+
+def test_a_dof_excursion_asks_the_flown_cross_track_error_as_margin(tmp_path, bend70) -> None:
+    case = _case(tmp_path, bend70, 290.0)  # 5 m beyond dof_m 285 all the way
+    learner = Learner(bend70, _route(bend70, 250.0), LocalConstraints())
+    findings = learner.learn(ROW, case)
+    assert findings and {f.kind for f in findings} == {"dof"}
+    assert not any(f.unmet for f in findings)
+    (margin,) = set(learner.constraints().margins)
+    # 40 m flown off a route that kept 35 m from the DOF: 40 m from it, and the safety
+    assert margin.dof_margin_m == pytest.approx(40.0 + MARGIN_SAFETY_M, abs=0.6)
+    assert margin.row_margin_m == 0.0
+    assert (
+        "from the DOF" in findings[0].constraint and "in 20 m/s from 270 deg" in findings[0].line()
+    )
+    assert learner.tries()[0] == learner.constraints()  # what the next round plans under first
+
+
+def test_a_corridor_narrower_than_the_flown_error_cannot_be_repaired(tmp_path, bend70) -> None:
+    case = _case(tmp_path, bend70, 290.0)
+    learner = Learner(bend70, _route(bend70, 215.5), LocalConstraints())  # 74.5 m off
+    (finding,) = {f.unmet for f in learner.learn(ROW, case)}
+    assert finding.startswith("the corridor (70 m) is narrower than the flown cross-track error")
+    assert "in 20 m/s from 270 deg" in finding
+    assert learner.constraints().empty
+
+
+def test_a_margin_with_no_room_beside_the_other_edges_becomes_a_smaller_turn(
+    tmp_path, bend70
+) -> None:
+    case = _case(tmp_path, bend70, 290.0)
+    planned = _route(bend70, 250.0)
+    bend = float(shapely.line_locate_point(bend70.infrastructure.line, shapely.Point(2000, 0)))
+    # the ROW side already asks 30 m there: 42 m more from the DOF leaves no 14 m cell
+    asked = LocalConstraints(margins=(EdgeMargin(0.0, 5000.0, row_margin_m=30.0),))
+    corner = [2000.0 + 250.0 * np.tan(np.radians(17.5)), -250.0]  # the parallels' corner
+    planned_bent = np.vstack([planned[:1], [corner], planned[-1:]])
+    learner = Learner(bend70, planned_bent, asked)
+    findings = learner.learn(ROW, case)
+    assert all(not f.unmet for f in findings), [f.line() for f in findings]
+    limits = learner.constraints().turn_limits
+    assert limits and all(isinstance(t, TurnLimit) for t in limits)
+    assert all(t.from_m <= bend <= t.to_m for t in limits)
+    assert all(t.max_turn_deg < 35.0 for t in limits)
+
+
+def test_a_no_fly_incursion_asks_a_clearance_of_that_zone(tmp_path, bend70) -> None:
+    zone = shapely.Polygon([(500, -300), (800, -300), (800, -270), (500, -270)])
+    scenario = dataclasses.replace(bend70, no_fly=(NoFlyZone("tower", zone),))
+    case = _case(tmp_path, scenario, 285.0 - 1.0)  # flies through the zone's top
+    learner = Learner(scenario, _route(scenario, 250.0), LocalConstraints())
+    findings = [f for f in learner.learn(ROW, case) if f.kind == "no_fly"]
+    assert findings and not findings[0].unmet
+    (clearance,) = set(learner.constraints().clearances)
+    assert isinstance(clearance, ZoneClearance) and clearance.zone == "tower"
+    # the planned route kept 20 m from it; the flight went 14 m in: at least 34 m
+    assert clearance.clearance_m >= 20.0 + 14.0
