@@ -4,18 +4,14 @@ airspeed to pitch and throttle by total energy (TECS).
 Signs: roll right, pitch nose-up and climb are positive; surface commands are JSBSim's
 normalised ones (+aileron rolls right, +elevator pitches nose DOWN, hence the minus in
 :class:`PitchController`). Each law is a small class: ``update(..., dt_s)`` then getters; the
-caller owns the clock. The law itself is a numba-compiled function beside it (``*_update``,
-its state in a small array): :class:`flightsim.autopilot.Autopilot` composes them into one
-compiled step, where a Python call per law would cost more than the laws' arithmetic.
+caller owns the clock. Plain Python on floats (the ``math`` module): at the guidance rate a
+law costs a microsecond or two, against the milliseconds JSBSim spends between updates.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-import numpy as np
-from numba import njit
 
 from .guidance import G_MPS2
 
@@ -43,56 +39,45 @@ class PIDGains:
                 raise ValueError(f"PID gain {name} must be finite and >= 0, got {v}")
 
 
-@njit(cache=True)
-def pid_update(p: np.ndarray, s: np.ndarray, error: float, rate: float, dt_s: float) -> float:
-    """One step of :class:`PID`'s law: ``p`` = (kp, ki, kd, i_limit, out_min, out_max, bias),
-    ``s`` = (integral in output units, output), updated in place; the output.
+class PID:
+    """A PID with the integrator clamped and frozen while the output saturates in the
+    direction of the error.
 
     ``u = bias + kp e + integral - kd rate``, clamped to [out_min, out_max]; the integral steps
     by ``ki e dt`` within +-i_limit unless the output saturates in the direction of the error
     (conditional integration, Astrom and Hagglund 2006 sec. 3.5)."""
-    kp, ki, kd, limit, lo, hi, bias = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
-    pe = bias + kp * error  # (bias + kp e) + integral - kd rate, in that order
-    d = kd * rate
-    unsat = pe + s[0] - d
-    if not ((unsat >= hi and error > 0) or (unsat <= lo and error < 0)):
-        i = s[0] + ki * error * dt_s
-        s[0] = i = -limit if i < -limit else limit if i > limit else i
-        unsat = pe + i - d
-    s[1] = out = lo if unsat < lo else hi if unsat > hi else unsat
-    return out
-
-
-def pid_arrays(
-    gains: PIDGains, out_min: float, out_max: float, bias: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """(p, s) of :func:`pid_update` for a loop starting at its trim ``bias``."""
-    p = np.array([gains.kp, gains.ki, gains.kd, gains.i_limit, out_min, out_max, bias])
-    return p, np.array([0.0, clamp(bias, out_min, out_max)])
-
-
-class PID:
-    """A PID with the integrator clamped and frozen while the output saturates in the
-    direction of the error (:func:`pid_update`)."""
 
     def __init__(self, gains: PIDGains, out_min: float, out_max: float, bias: float = 0.0):
         self.gains = gains
         self.out_min = out_min
         self.out_max = out_max
         self.bias = bias  # the trim value the loop works around
-        self._p, self._s = pid_arrays(gains, out_min, out_max, bias)
+        self._kp, self._ki, self._kd, self._limit = gains.kp, gains.ki, gains.kd, gains.i_limit
+        self._integral = 0.0
+        self._output = clamp(bias, out_min, out_max)
 
     def update(self, error: float, rate: float, dt_s: float) -> float:
-        return pid_update(self._p, self._s, error, rate, dt_s)
+        """One step; the output (as :attr:`output` gives it after)."""
+        lo, hi = self.out_min, self.out_max
+        pe = self.bias + self._kp * error  # (bias + kp e) + integral - kd rate, in that order
+        d = self._kd * rate
+        unsat = pe + self._integral - d
+        if not ((unsat >= hi and error > 0) or (unsat <= lo and error < 0)):
+            i = self._integral + self._ki * error * dt_s
+            limit = self._limit
+            self._integral = i = -limit if i < -limit else limit if i > limit else i
+            unsat = pe + i - d
+        self._output = out = lo if unsat < lo else hi if unsat > hi else unsat
+        return out
 
     @property
     def output(self) -> float:
-        return float(self._s[1])
+        return self._output
 
     @property
     def integral(self) -> float:
         """The integrator's contribution, in output units."""
-        return float(self._s[0])
+        return self._integral
 
 
 class RollController:
@@ -128,24 +113,6 @@ class PitchController:
         return -self._pid.output
 
 
-@njit(cache=True)
-def yaw_damper_rudder(
-    trim: float,
-    k_r_s: float,
-    k_beta: float,
-    r_radps: float,
-    beta_rad: float,
-    roll_rad: float,
-    airspeed_mps: float,
-) -> float:
-    """:class:`YawDamper`'s rudder: ``trim + k_r (r - g tan(phi) / V) - k_beta beta`` in
-    [-1, 1], the bank clipped to 1.2 rad and V to at least 1 m/s."""
-    roll = -1.2 if roll_rad < -1.2 else 1.2 if roll_rad > 1.2 else roll_rad
-    r_turn = G_MPS2 * math.tan(roll) / (1.0 if airspeed_mps < 1.0 else airspeed_mps)
-    u = trim + k_r_s * (r_radps - r_turn) - k_beta * beta_rad
-    return -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
-
-
 class YawDamper:
     """Rudder as a yaw damper and turn coordinator: ``rudder = trim + k_r (r - r_turn) - k_beta
     beta`` with ``r_turn = g tan(phi) / V`` the yaw rate of a coordinated turn at bank phi
@@ -162,11 +129,13 @@ class YawDamper:
     def update(
         self, r_radps: float, beta_rad: float, roll_rad: float, airspeed_mps: float
     ) -> float:
-        """The rudder to hold (as :attr:`rudder` gives it after)."""
-        self._rudder = yaw_damper_rudder(
-            self.trim, self.k_r_s, self.k_beta, r_radps, beta_rad, roll_rad, airspeed_mps
-        )
-        return self._rudder
+        """The rudder to hold (as :attr:`rudder` gives it after): ``trim + k_r (r - g tan(phi)
+        / V) - k_beta beta`` in [-1, 1], the bank clipped to 1.2 rad and V to at least 1 m/s."""
+        roll = -1.2 if roll_rad < -1.2 else 1.2 if roll_rad > 1.2 else roll_rad
+        r_turn = G_MPS2 * math.tan(roll) / (1.0 if airspeed_mps < 1.0 else airspeed_mps)
+        u = self.trim + self.k_r_s * (r_radps - r_turn) - self.k_beta * beta_rad
+        self._rudder = u = -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
+        return u
 
     @property
     def rudder(self) -> float:
@@ -215,89 +184,6 @@ class TecsGains:
             raise ValueError("need pitch_min_deg < 0 < pitch_max_deg")
 
 
-@njit(cache=True)
-def tecs_update(
-    p: np.ndarray,
-    s: np.ndarray,
-    alt_dem_m: float,
-    climb_ff_mps: float,
-    alt_m: float,
-    climb_mps: float,
-    speed_dem_mps: float,
-    airspeed_mps: float,
-    roll_rad: float,
-    dt_s: float,
-) -> float:
-    """One step of :class:`TotalEnergyController`'s law; the pitch demand, rad.
-
-    ``p`` (:func:`tecs_arrays`): h_to_climb_per_s, v_to_accel_per_s, max_climb_mps, the sink
-    limit (-max_sink_mps), max_accel_mps2, throttle_per_gamma, kp_total, the throttle
-    integrator's gain (throttle_per_gamma ki_total), kp_balance, ki_balance, bank_to_pitch,
-    vdot_filter_s, the pitch limits (rad), the pitch and throttle trims. ``s``, updated in
-    place: the throttle and pitch integrators, the last airspeed (NaN before the first step),
-    the filtered acceleration, then the outputs: throttle, pitch demand, climb demand."""
-    v = 1.0 if airspeed_mps < 1.0 else airspeed_mps
-    vdot = s[3]
-    if not math.isnan(s[2]):
-        raw = (airspeed_mps - s[2]) / dt_s
-        k = dt_s / p[11]
-        s[3] = vdot = vdot + (raw - vdot) * (k if k < 1.0 else 1.0)
-    s[2] = airspeed_mps
-    hdot_dem = climb_ff_mps + p[0] * (alt_dem_m - alt_m)
-    lo, hi = p[3], p[2]
-    hdot_dem = lo if hdot_dem < lo else hi if hdot_dem > hi else hdot_dem
-    speed_err = speed_dem_mps - airspeed_mps
-    vdot_dem = p[1] * speed_err
-    hi = p[4]
-    vdot_dem = -hi if vdot_dem < -hi else hi if vdot_dem > hi else vdot_dem
-    s[6] = hdot_dem
-    gamma_dem, gamma = hdot_dem / v, climb_mps / v
-    acc_dem, acc = vdot_dem / G_MPS2, vdot / G_MPS2
-    total_dem, total_err = gamma_dem + acc_dem, (gamma_dem - gamma) + (acc_dem - acc)
-    # throttle: trim + feed-forward of the demanded energy rate + PI on its error
-    thr_unsat = p[15] + p[5] * (total_dem + p[6] * total_err) + s[0]
-    # out of throttle and short of speed, or at idle and over it: the engine cannot
-    # close the energy gap, so pitch must not spend speed on height
-    saturated = (thr_unsat >= 1.0 and speed_err > SPEED_SLACK_MPS) or (
-        thr_unsat <= 0.0 and speed_err < -SPEED_SLACK_MPS
-    )
-    if not ((thr_unsat >= 1.0 and total_err > 0) or (thr_unsat <= 0.0 and total_err < 0)):
-        i = s[0] + p[7] * total_err * dt_s
-        s[0] = -1.0 if i < -1.0 else 1.0 if i > 1.0 else i
-    s[4] = 0.0 if thr_unsat < 0.0 else 1.0 if thr_unsat > 1.0 else thr_unsat
-    # pitch: the balance; with the throttle at a limit and the speed off, airspeed alone
-    speed_weight = 2.0 if saturated else 1.0
-    height_weight = 2.0 - speed_weight
-    balance_dem = height_weight * gamma_dem - speed_weight * acc_dem
-    balance_err = balance_dem - (height_weight * gamma - speed_weight * acc)
-    cos_roll = math.cos(roll_rad)
-    bank_comp = p[10] * (1.0 / (0.5 if cos_roll < 0.5 else cos_roll) - 1.0)
-    pitch_unsat = p[14] + balance_dem + p[8] * balance_err + s[1] + bank_comp
-    lo, hi = p[12], p[13]
-    if not ((pitch_unsat >= hi and balance_err > 0) or (pitch_unsat <= lo and balance_err < 0)):
-        i = s[1] + p[9] * balance_err * dt_s
-        s[1] = -hi if i < -hi else hi if i > hi else i
-    s[5] = dem = lo if pitch_unsat < lo else hi if pitch_unsat > hi else pitch_unsat
-    return dem
-
-
-def tecs_arrays(
-    gains: TecsGains, pitch_trim_rad: float, throttle_trim: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """(p, s) of :func:`tecs_update` for a controller starting at its trim."""
-    g = gains
-    lo, hi = math.radians(g.pitch_min_deg), math.radians(g.pitch_max_deg)
-    p = np.array([
-        g.h_to_climb_per_s, g.v_to_accel_per_s, g.max_climb_mps, -g.max_sink_mps,
-        g.max_accel_mps2, g.throttle_per_gamma, g.kp_total, g.throttle_per_gamma * g.ki_total,
-        g.kp_balance, g.ki_balance, g.bank_to_pitch, g.vdot_filter_s, lo, hi, pitch_trim_rad,
-        throttle_trim,
-    ])  # fmt: skip
-    s = np.array([0.0, 0.0, math.nan, 0.0, clamp(throttle_trim, 0.0, 1.0),
-                  clamp(pitch_trim_rad, lo, hi), 0.0])  # fmt: skip
-    return p, s
-
-
 class TotalEnergyController:
     """Altitude and airspeed by total energy (TECS: Lambregts, "Vertical flight path and speed
     control autopilot design using total energy principles", AIAA 83-2239; as ArduPlane's
@@ -312,12 +198,25 @@ class TotalEnergyController:
     sag), and the sink limit is what idle thrust can hold at the airspeed (no overspeed). When
     the throttle saturates with the airspeed off by SPEED_SLACK_MPS, pitch holds airspeed alone
     (ArduPlane's speed weight 2): energy the engine cannot give is taken from height, never from
-    speed. The law is :func:`tecs_update`.
+    speed.
     """
 
     def __init__(self, gains: TecsGains, pitch_trim_rad: float, throttle_trim: float) -> None:
         self.gains = gains
-        self._p, self._s = tecs_arrays(gains, pitch_trim_rad, throttle_trim)
+        g = gains
+        self._pitch_min_rad = lo = math.radians(g.pitch_min_deg)
+        self._pitch_max_rad = hi = math.radians(g.pitch_max_deg)
+        self._pitch_trim_rad = pitch_trim_rad
+        self._throttle_trim = throttle_trim
+        self._sink_limit_mps = -g.max_sink_mps
+        self._ki_throttle = g.throttle_per_gamma * g.ki_total  # formed once per flight
+        self._throttle_i = 0.0  # the throttle and pitch integrators
+        self._pitch_i = 0.0
+        self._last_airspeed_mps = math.nan  # NaN before the first step
+        self._vdot_mps2 = 0.0  # the filtered acceleration
+        self._throttle = clamp(throttle_trim, 0.0, 1.0)
+        self._pitch_dem_rad = clamp(pitch_trim_rad, lo, hi)
+        self._climb_dem_mps = 0.0
 
     def update(
         self,
@@ -331,17 +230,67 @@ class TotalEnergyController:
         dt_s: float,
     ) -> float:
         """One step; the pitch demand, rad (as :attr:`pitch_dem_rad` gives it after)."""
-        return tecs_update(self._p, self._s, alt_dem_m, climb_ff_mps, alt_m, climb_mps,
-                           speed_dem_mps, airspeed_mps, roll_rad, dt_s)  # fmt: skip
+        g = self.gains
+        v = 1.0 if airspeed_mps < 1.0 else airspeed_mps
+        vdot = self._vdot_mps2
+        if not math.isnan(self._last_airspeed_mps):
+            raw = (airspeed_mps - self._last_airspeed_mps) / dt_s
+            k = dt_s / g.vdot_filter_s
+            self._vdot_mps2 = vdot = vdot + (raw - vdot) * (k if k < 1.0 else 1.0)
+        self._last_airspeed_mps = airspeed_mps
+        hdot_dem = climb_ff_mps + g.h_to_climb_per_s * (alt_dem_m - alt_m)
+        lo, hi = self._sink_limit_mps, g.max_climb_mps
+        hdot_dem = lo if hdot_dem < lo else hi if hdot_dem > hi else hdot_dem
+        speed_err = speed_dem_mps - airspeed_mps
+        vdot_dem = g.v_to_accel_per_s * speed_err
+        hi = g.max_accel_mps2
+        vdot_dem = -hi if vdot_dem < -hi else hi if vdot_dem > hi else vdot_dem
+        self._climb_dem_mps = hdot_dem
+        gamma_dem, gamma = hdot_dem / v, climb_mps / v
+        acc_dem, acc = vdot_dem / G_MPS2, vdot / G_MPS2
+        total_dem, total_err = gamma_dem + acc_dem, (gamma_dem - gamma) + (acc_dem - acc)
+        # throttle: trim + feed-forward of the demanded energy rate + PI on its error
+        thr_unsat = (
+            self._throttle_trim
+            + g.throttle_per_gamma * (total_dem + g.kp_total * total_err)
+            + self._throttle_i
+        )
+        # out of throttle and short of speed, or at idle and over it: the engine cannot
+        # close the energy gap, so pitch must not spend speed on height
+        saturated = (thr_unsat >= 1.0 and speed_err > SPEED_SLACK_MPS) or (
+            thr_unsat <= 0.0 and speed_err < -SPEED_SLACK_MPS
+        )
+        if not ((thr_unsat >= 1.0 and total_err > 0) or (thr_unsat <= 0.0 and total_err < 0)):
+            i = self._throttle_i + self._ki_throttle * total_err * dt_s
+            self._throttle_i = -1.0 if i < -1.0 else 1.0 if i > 1.0 else i
+        self._throttle = 0.0 if thr_unsat < 0.0 else 1.0 if thr_unsat > 1.0 else thr_unsat
+        # pitch: the balance; with the throttle at a limit and the speed off, airspeed alone
+        speed_weight = 2.0 if saturated else 1.0
+        height_weight = 2.0 - speed_weight
+        balance_dem = height_weight * gamma_dem - speed_weight * acc_dem
+        balance_err = balance_dem - (height_weight * gamma - speed_weight * acc)
+        cos_roll = math.cos(roll_rad)
+        bank_comp = g.bank_to_pitch * (1.0 / (0.5 if cos_roll < 0.5 else cos_roll) - 1.0)
+        pitch_unsat = (
+            self._pitch_trim_rad + balance_dem + g.kp_balance * balance_err + self._pitch_i
+            + bank_comp
+        )  # fmt: skip
+        lo, hi = self._pitch_min_rad, self._pitch_max_rad
+        if not ((pitch_unsat >= hi and balance_err > 0) or (pitch_unsat <= lo and balance_err < 0)):
+            i = self._pitch_i + g.ki_balance * balance_err * dt_s
+            self._pitch_i = -hi if i < -hi else hi if i > hi else i
+        dem = lo if pitch_unsat < lo else hi if pitch_unsat > hi else pitch_unsat
+        self._pitch_dem_rad = dem
+        return dem
 
     @property
     def pitch_dem_rad(self) -> float:
-        return float(self._s[5])
+        return self._pitch_dem_rad
 
     @property
     def throttle(self) -> float:
-        return float(self._s[4])
+        return self._throttle
 
     @property
     def climb_dem_mps(self) -> float:
-        return float(self._s[6])
+        return self._climb_dem_mps

@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 G_MPS2 = 9.80665  # standard gravity
@@ -39,48 +38,6 @@ def l1_distance_m(params: L1Params, groundspeed_mps: float) -> float:
     Park, Deyst and How (2004), as parameterised by ArduPilot's AP_L1_Control.
     """
     return max(params.damping * params.period_s * groundspeed_mps / math.pi, params.min_l1_m)
-
-
-@njit(cache=True)
-def l1_update(
-    k: float,
-    damping_period_s: float,
-    min_l1_m: float,
-    x_m: float,
-    y_m: float,
-    vx_mps: float,
-    vy_mps: float,
-    ax_m: float,
-    ay_m: float,
-    tx: float,
-    ty: float,
-) -> tuple[float, float, float]:
-    """:class:`L1Guidance`'s law for the leg from (ax, ay) along the unit vector (tx, ty), at
-    (x, y) with ground velocity (vx, vy): (lateral acceleration demand, m/s^2, right positive;
-    cross-track error, m, right positive; along-track distance from A, m). ``k = 4 damping^2``,
-    ``damping_period_s`` and ``min_l1_m`` as :func:`l1_distance_m` takes them."""
-    rx, ry = x_m - ax_m, y_m - ay_m
-    along = rx * tx + ry * ty
-    cross = rx * ty - ry * tx  # right of track is positive
-    v = math.hypot(vx_mps, vy_mps)
-    v_along = vx_mps * tx + vy_mps * ty
-    v_cross = vx_mps * ty - vy_mps * tx
-    l1 = damping_period_s * v / math.pi  # l1_distance_m
-    if min_l1_m > l1:
-        l1 = min_l1_m
-    dist_a = math.hypot(rx, ry)
-    if dist_a > l1 and along < -0.7071 * dist_a:
-        # far behind A: head for A first (ArduPilot's capture case); eta is the angle of the
-        # velocity to the line of sight to A, right-positive like the track case
-        eta = math.atan2(rx * vy_mps - ry * vx_mps, -rx * vx_mps - ry * vy_mps)
-    else:
-        e = cross / l1
-        e = e if e < 0.7071 else 0.7071
-        eta = math.asin(e if e > -0.7071 else -0.7071) + math.atan2(v_cross, v_along)
-    eta = eta if eta < _HALF_PI else _HALF_PI
-    eta = eta if eta > -_HALF_PI else -_HALF_PI
-    # steer against the error: right of track or heading right of it -> accelerate left
-    return -k * v * v / l1 * math.sin(eta), cross, along
 
 
 class L1Guidance:
@@ -124,11 +81,44 @@ class L1Guidance:
             length = math.hypot(tx, ty)
             self._tx, self._ty = tx / length, ty / length
             self._leg = (a, b)
-        lat_accel, self._crosstrack_m, self._along_m = l1_update(
-            self._k, self._damping_period_s, self._min_l1_m, x_m, y_m, vx_mps, vy_mps,
-            a[0], a[1], self._tx, self._ty,
-        )  # fmt: skip
-        self._lat_accel_mps2 = lat_accel
+        return self.update_on_leg(x_m, y_m, vx_mps, vy_mps, a[0], a[1], self._tx, self._ty)
+
+    def update_on_leg(
+        self,
+        x_m: float,
+        y_m: float,
+        vx_mps: float,
+        vy_mps: float,
+        ax_m: float,
+        ay_m: float,
+        tx: float,
+        ty: float,
+    ) -> float:
+        """:meth:`update` for the leg from (ax, ay) along the unit vector (tx, ty), which the
+        caller keeps per leg."""
+        rx, ry = x_m - ax_m, y_m - ay_m
+        along = rx * tx + ry * ty
+        cross = rx * ty - ry * tx  # right of track is positive
+        v = math.hypot(vx_mps, vy_mps)
+        v_along = vx_mps * tx + vy_mps * ty
+        v_cross = vx_mps * ty - vy_mps * tx
+        l1 = self._damping_period_s * v / math.pi  # l1_distance_m
+        if self._min_l1_m > l1:
+            l1 = self._min_l1_m
+        dist_a = math.hypot(rx, ry)
+        if dist_a > l1 and along < -0.7071 * dist_a:
+            # far behind A: head for A first (ArduPilot's capture case); eta is the angle of
+            # the velocity to the line of sight to A, right-positive like the track case
+            eta = math.atan2(rx * vy_mps - ry * vx_mps, -rx * vx_mps - ry * vy_mps)
+        else:
+            e = cross / l1
+            e = e if e < 0.7071 else 0.7071
+            eta = math.asin(e if e > -0.7071 else -0.7071) + math.atan2(v_cross, v_along)
+        eta = eta if eta < _HALF_PI else _HALF_PI
+        eta = eta if eta > -_HALF_PI else -_HALF_PI
+        # steer against the error: right of track or heading right of it -> accelerate left
+        self._lat_accel_mps2 = lat_accel = -self._k * v * v / l1 * math.sin(eta)
+        self._crosstrack_m, self._along_m = cross, along
         return lat_accel
 
     @property
@@ -173,37 +163,9 @@ def _tan_half_turn(turn_rad: float) -> float:
     return math.tan(min(turn_rad, math.radians(120.0)) / 2.0)
 
 
-@njit(cache=True)
 def _fly_by_m(groundspeed_mps: float, g_tan_bank_mps2: float, tan_half_turn: float) -> float:
     """:func:`fly_by_distance_m` from its per-route factors (the sequencer precomputes them)."""
     return groundspeed_mps**2 / g_tan_bank_mps2 * tan_half_turn
-
-
-@njit(cache=True)
-def sequencer_update(
-    length_m: np.ndarray,
-    tan_half_turn: np.ndarray,
-    turn_rad: np.ndarray,
-    g_tan_bank_mps2: float,
-    lead_s: float,
-    leg: int,
-    along_m: float,
-    groundspeed_mps: float,
-) -> tuple[int, bool, bool]:
-    """:class:`WaypointSequencer`'s rule on leg ``leg`` (of ``length_m``; per waypoint
-    ``tan_half_turn`` and ``turn_rad``): (the active leg after it, whether the route is done,
-    whether a waypoint was reached)."""
-    remaining = length_m[leg] - along_m
-    if leg == len(length_m) - 1:
-        done = remaining <= 0.0
-        return leg, done, done
-    switch = (
-        _fly_by_m(groundspeed_mps, g_tan_bank_mps2, tan_half_turn[leg + 1])
-        + lead_s * groundspeed_mps * turn_rad[leg + 1] / math.pi
-    )
-    if remaining <= switch:
-        return leg + 1, False, True
-    return leg, False, False
 
 
 def check_waypoints(waypoints_m: ArrayLike) -> NDArray[np.float64]:
@@ -241,6 +203,11 @@ class WaypointSequencer:
         # fixed per route: the fly-by distance's factors at each waypoint
         self.g_tan_bank_mps2 = _g_tan(max_bank_rad)
         self.tan_half_turn = np.array([_tan_half_turn(turn) for turn in self.turn_rad])
+        # as Python floats: read at the guidance rate
+        self._length_m = self.length_m.tolist()
+        self._tan_half = self.tan_half_turn.tolist()
+        self._turn = self.turn_rad.tolist()
+        self._last_leg = len(self._length_m) - 1
         self._leg = 0
         self._done = False
 
@@ -261,9 +228,17 @@ class WaypointSequencer:
     def update(self, along_m: float, groundspeed_mps: float) -> bool:
         """Advance with the along-track distance on the active leg; True if a waypoint was
         reached (the leg changed or the route ended) in this call."""
-        self._leg, done, reached = sequencer_update(
-            self.length_m, self.tan_half_turn, self.turn_rad, self.g_tan_bank_mps2, self.lead_s,
-            self._leg, along_m, groundspeed_mps,
-        )  # fmt: skip
-        self._done = self._done or done
-        return reached
+        leg = self._leg
+        remaining = self._length_m[leg] - along_m
+        if leg == self._last_leg:
+            done = remaining <= 0.0
+            self._done = self._done or done
+            return done
+        switch = (
+            _fly_by_m(groundspeed_mps, self.g_tan_bank_mps2, self._tan_half[leg + 1])
+            + self.lead_s * groundspeed_mps * self._turn[leg + 1] / math.pi
+        )
+        if remaining <= switch:
+            self._leg = leg + 1
+            return True
+        return False

@@ -6,9 +6,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-from numba import njit
-
 from logs import flight_checks as loc_check
 from scenarios.model import Scenario
 
@@ -17,7 +14,7 @@ from .sim import AircraftState
 
 GROUND_AGL_M = 0.5  # a body this close to the ground has touched it (gear contact is caught too)
 STALL_ALPHA_HOLD_S = 1.0  # angle of attack beyond stall this long is a stall, not a gust
-_GROUND_ALT_M = loc_check.GROUND_ALT_M  # a constant to numba (a module attribute is not)
+_GROUND_ALT_M = loc_check.GROUND_ALT_M
 
 
 @dataclass(frozen=True)
@@ -39,16 +36,15 @@ class ControlLimits:
     min_airspeed_source: str = ""
     # what limits_code reads: min_airspeed_mps, max_roll_deg, max_pitch_deg, and
     # alpha_stall_deg in radians
-    array: np.ndarray = field(init=False, repr=False, compare=False)
+    array: tuple[float, float, float, float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("min_airspeed_mps", "max_roll_deg", "max_pitch_deg", "alpha_stall_deg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
-        limits = [self.min_airspeed_mps, self.max_roll_deg, self.max_pitch_deg]
-        array = np.array([*limits, math.radians(self.alpha_stall_deg)])
-        array.flags.writeable = False
+        array = (self.min_airspeed_mps, self.max_roll_deg, self.max_pitch_deg,
+                 math.radians(self.alpha_stall_deg))  # fmt: skip
         object.__setattr__(self, "array", array)
 
     @classmethod
@@ -78,9 +74,8 @@ class ControlLimits:
 WITHIN, DIVERGED, GROUND, ROLL, PITCH, SLOW, STALL = range(7)
 
 
-@njit(cache=True)
 def limits_code(
-    s: tuple[float, ...], t_s: float, limits: np.ndarray, stall_since_s: float
+    s: tuple[float, ...], t_s: float, limits: tuple[float, ...], stall_since_s: float
 ) -> tuple[int, float]:
     """(what is out of control, or WITHIN; when the angle of attack went beyond stall, NaN if
     it is not) for the state values ``s`` (AircraftState's, as a plain tuple) at flight time
@@ -120,7 +115,7 @@ def loss_of_control(
     own ``s.t_s`` is a running float sum that drifts from it). The test is :func:`limits_code`.
     """
     since_in = math.nan if stall_since_s is None else stall_since_s
-    code, since_s = limits_code(tuple(s), t_s, limits.array, since_in)
+    code, since_s = limits_code(s, t_s, limits.array, since_in)
     since = None if math.isnan(since_s) else since_s
     if code == WITHIN:
         return None, since

@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from logs import EventLevel
@@ -32,13 +31,13 @@ from scenarios.frame import local_to_lonlat
 from scenarios.link import height_range_problem
 from scenarios.model import Scenario
 
-from .autopilot import Autopilot, AutopilotGains, Trim, autopilot_update
+from .autopilot import Autopilot, AutopilotGains, Trim
 from .envelope import Envelope, EnvelopeCheck, begin_envelope_check
 from .errors import EnvelopeError, FlightError
 from .guidance import check_waypoints
-from .limits import WITHIN, ControlLimits, limits_code, loss_of_control
+from .limits import ControlLimits, loss_of_control
 from .logsession import ChildLog, Event, LogSession, open_log, sample_row
-from .navframe import LocalLinearization, nav_from_state
+from .navframe import LocalLinearization
 from .pacing import Pacer, hand_over, paced_batch
 from .sim import AircraftState, Environment, InitialState, Simulator, _new_tuple
 
@@ -193,31 +192,6 @@ def _start(
     return sim, ap
 
 
-@njit(cache=True)
-def _guidance_update(
-    state: tuple[float, ...],
-    t_s: float,
-    dt_s: float,
-    stall_since_s: float,
-    limits: np.ndarray,
-    reference: np.ndarray,
-    p: np.ndarray,
-    s: np.ndarray,
-    r: np.ndarray,
-) -> tuple[bool, float, tuple[float, float, float, float], float, float]:
-    """A guidance update in one compiled call: the state's values ``state`` against the limits
-    (:func:`limits_code`), in the local frame (:func:`nav_from_state`), then the autopilot's
-    step on its arrays (``p``, ``s``, ``r``: :attr:`Autopilot.arrays`). (done, the stall's
-    start as limits_code gives it, the commands, x_m, y_m); not done (the autopilot untouched)
-    where the state is out of the limits or the frame must move: the caller then updates in
-    Python, which says why and moves it."""
-    code, since_s = limits_code(state, t_s, limits, stall_since_s)
-    nav, stale = nav_from_state(reference, state)
-    if code != WITHIN or stale:
-        return False, since_s, (0.0, 0.0, 0.0, 0.0), nav[0], nav[1]
-    return True, since_s, autopilot_update(nav, dt_s, p, s, r), nav[0], nav[1]
-
-
 class _Flight:
     """One flight in progress: guidance updates, the end checks, and the samples and events
     waiting for the next batch write. Time is ``step / rate``, exact (JSBSim's own clock is a
@@ -268,8 +242,6 @@ class _Flight:
         )
         self.stall_since_s: float | None = None
         self.s = sim.state()  # the state of the last guidance update (or of the end)
-        # what the compiled update reads and changes (in place)
-        self._arrays = (limits.array, self.frame.reference, *ap.arrays)
 
     def run(self, log: _LogOnceChecked) -> float:
         """Fly until the flight ends, handing ``log`` full batches; the end time, seconds.
@@ -326,24 +298,14 @@ class _Flight:
 
     def _guide(self, step: int) -> bool:
         """One guidance update at ``step``: True if the flight ends there."""
-        values = self.sim.state_values()
-        s = self.s = _new_tuple(AircraftState, values)
+        s = self.s = _new_tuple(AircraftState, self.sim.state_values())
         t_s = step / self.rate_hz
+        if self._lost_control(s, t_s):
+            return True
         ap = self.ap
-        since_in = self.stall_since_s
-        done, since_s, commands, x_m, y_m = _guidance_update(
-            values, t_s, self.guidance_dt_s, math.nan if since_in is None else since_in,
-            *self._arrays,
-        )  # fmt: skip
-        if done:
-            self.stall_since_s = None if math.isnan(since_s) else since_s
-        else:  # out of control, or the frame to move: in Python, which says why and moves it
-            if self._lost_control(s, t_s):
-                return True
-            nav = self.frame.nav_state(s)
-            commands = ap.update(nav, self.guidance_dt_s)
-            x_m, y_m = nav.x_m, nav.y_m
-        if ap.waypoint_reached and self._reached(ap, x_m, y_m, t_s):
+        nav = self.frame.nav_state(s)
+        commands = ap.update(nav, self.guidance_dt_s)
+        if ap.waypoint_reached and self._reached(ap, nav.x_m, nav.y_m, t_s):
             return True
         if t_s >= self.time_limit_s:
             self.end = FlightEnd.TIME_LIMIT

@@ -410,7 +410,7 @@ class Simulator:
         return _new_tuple(AircraftState, self.state_values())
 
     def state_values(self) -> tuple[float, ...]:
-        """:meth:`state` as a plain tuple (what a compiled step takes)."""
+        """:meth:`state` as a plain tuple (read without building the named tuple)."""
         # the 18 getters called one by one, not in a comprehension: this runs at 10 Hz, and
         # a comprehension's own frame costs as much as half of the calls
         (t, lat, lon, alt, agl, vt, vn, ve, vd, phi, theta, psi, p, q, r, alpha, beta,

@@ -1,6 +1,7 @@
-"""Start fast: each command imports only what it needs (issue 12). ``fitl --help``, ``fitl
-check`` and a refusal of bad input must not load numba (the planner), plotly (the report) or
-JSBSim (the simulator), and ``--help`` not even numpy.
+"""Start fast: each command imports only what it needs. ``fitl --help``, ``fitl check`` and a
+refusal of bad input must not load numba (the planner), plotly (the report) or JSBSim (the
+simulator), and ``--help`` not even numpy; ``fitl fly``, ``check``, ``report`` and ``export``
+never load the planner or numba.
 
 The commands run one after another in one fresh interpreter, as a user's shell starts them:
 if none of the watched packages is loaded after all of them, none of them loads one (and if
@@ -90,6 +91,26 @@ def test_check_refusals_and_listing_load_no_planner_report_or_simulator(
     assert loaded_by == {}
     assert codes[0] in (0, 1) and codes[1] == codes[0]  # a verdict (need not be clean)
     assert codes[2:] == [2, 2, 2, 2, 0]
+
+
+@pytest.mark.slow
+def test_flying_checking_reporting_and_exporting_a_route_load_no_planner(
+    clean_flight: Path, tmp_path: Path
+) -> None:
+    """The commands that take a route or a log, not make a route, never load the planner or
+    numba: a route is `routes`', a flight `flightsim`'s (plain Python laws). A real flight."""
+    scenario, route = str(clean_flight / "scenario.toml"), str(clean_flight / "route.geojson")
+    log, out = str(tmp_path / "flight.mcap"), tmp_path
+    argvs = [
+        ["fly", scenario, "--route", route, "-o", log],
+        ["check", log],
+        ["report", log, "-o", str(out / "report.html")],
+        ["export", route, "--scenario", scenario, "--format", "plan", "-o", str(out / "m.plan")],
+        ["export", route, "--scenario", scenario, "--format", "kml", "-o", str(out / "r.kml")],
+    ]
+    codes, loaded_by = _run(argvs, ("numba", "planner"))
+    assert (codes, loaded_by) == ([0, 0, 0, 0, 0], {})
+    assert (out / "report.html").stat().st_size > 0 and (out / "m.plan").stat().st_size > 0
 
 
 @pytest.mark.slow
