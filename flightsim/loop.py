@@ -51,8 +51,9 @@ PROGRESS_EVERY_S = 0.25  # wall-clock spacing of progress callbacks
 # write the log in a forked process where there is fork and a second core to run it on
 # (logsession.ChildLog): encoding and chunking cost about a tenth of the JSBSim time they
 # record (bench/logs.py). On one core (taskset -c 0) the child would only compete with the flight.
+CAN_FORK = "fork" in multiprocessing.get_all_start_methods()
 LOG_IN_CHILD = (
-    "fork" in multiprocessing.get_all_start_methods()
+    CAN_FORK
     and (
         len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     )
@@ -479,7 +480,10 @@ def fly(
         checked = check.result()  # the turns' verdict (flown beside the flight's start)
         if not checked.flyable:
             raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {checked.reason}")
-        opened = open_log(out_path, flown, wp, in_child=log_in_child, live=live)
+        # a live view's server (and the SDK's threads, which outlive it) in a child that ends
+        # with the flight, wherever there is fork: a paced flight has the time to share a core
+        in_child = log_in_child or (live is not None and CAN_FORK)
+        opened = open_log(out_path, flown, wp, in_child=in_child, live=live)
         if on_live is not None and opened.live_url is not None:
             on_live(opened.live_url)
         return opened

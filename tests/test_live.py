@@ -426,3 +426,43 @@ def test_ctrl_c_ends_a_live_flight_and_its_server_cleanly(tmp_path, clean_flight
     _, messages = _mcap(out)  # finalized under its own name
     assert b"log closed early by KeyboardInterrupt" in messages["/events"][-1]
     assert not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.mark.slow
+def test_a_live_flight_leaves_no_thread_in_the_flying_process(tmp_path, clean_flight):
+    """fly(live=...) in this process, even where the log would be written here: the server
+    (and the SDK's threads, which outlive a server) lived in the log writer's child."""
+    import threading
+
+    from flightsim.loop import fly
+    from routes.files import read_route
+    from scenarios import load_scenario
+
+    scenario = load_scenario(clean_flight / "scenario.toml")
+    waypoints = read_route(clean_flight / "route.geojson", scenario)
+    threads = len(os.listdir("/proc/self/task"))
+    urls: list[str] = []
+    got: list[int] = []
+    readers: list[threading.Thread] = []
+
+    def watch(url: str) -> None:  # called as the flight flies: a client in a thread of ours
+        urls.append(url)
+
+        def read() -> None:
+            client = LiveClient(url)
+            client.read_until_advertised(LOG_TOPICS)
+            client.subscribe_all()
+            client.read_for(30.0)
+            got.append(len(client.got.messages.get("/aircraft/state", [])))
+
+        readers.append(threading.Thread(target=read))
+        readers[-1].start()
+
+    out = tmp_path / "f.mcap"
+    fly(scenario, waypoints, out, live=LiveAddress(port=0), on_live=watch, realtime_factor=25.0,
+        log_in_child=False)  # fmt: skip
+    for reader in readers:
+        reader.join(timeout=30)
+    assert urls and got and got[0] > 100
+    assert len(os.listdir("/proc/self/task")) == threads
+    assert out.read_bytes() == (clean_flight / "flight.mcap").read_bytes()
