@@ -20,14 +20,14 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
   Limit ``capacity_mb``; the place (lon/lat, ``chainage_m``) is the sample that lost the most
   (the first of equals), the span (``chainage_from_m``/``_to_m``) the whole run.
 - ``loss_of_control``: samples whose state is non-finite (the simulation diverged), at or below
-  the ground (``alt_m <= GROUND_ALT_M``; no terrain yet, the ground is mean sea level), stalled
+  the ground (the terrain's height, mean sea level without ``[terrain]``), stalled
   (``airspeed_mps`` below ``STALL_FRACTION`` of the mission airspeed) or upset (``|roll|`` more
   than ``UPSET_ROLL_MARGIN_DEG`` past ``aircraft.max_bank_deg``, or ``|pitch|`` over
   ``UPSET_PITCH_DEG``), plus the first sample at or
   after an ``/events`` message that reports a loss of control (FATAL level, or "loss of
   control" in its text). ``detail`` says which; ``worst``/``limit`` are those of the gravest
-  cause present (ground: lowest altitude / 0; stall: lowest airspeed / stall airspeed; upset:
-  largest angle / its limit; divergence and events: null / null).
+  cause present (ground: lowest altitude / the ground's height there; stall: lowest airspeed /
+  stall airspeed; upset: largest angle / its limit; divergence and events: null / null).
 - ``evidence`` (:func:`check_evidence`): the log does not cover the flight. ``worst``/``limit``
   per cause: a gap, a topic with no messages or one: the longest stretch without a message
   (s) / two log periods; a ``t_s`` off its log time: the largest difference (s) / one period;
@@ -40,6 +40,9 @@ and ``lon``/``lat`` where that was. What ``worst`` measures, per kind:
   the file does not say what is lost: a file cut short (the rest of the flight is unknown), a
   failed data-section or summary CRC, a broken index or statistics record, a chunk read in
   part.
+- ``terrain`` (:func:`logs.terrain_checks.check_terrain`, with ``[terrain]`` only): the height
+  above the ground below ``aircraft.min_agl_m``; ``worst`` the least AGL (m). Samples over
+  ground the DEM has no data for are runs of their own, ``worst`` null.
 - ``incomplete``: the flight never reached the mission goal: no sample came within
   :func:`goal_radius_m` of ``mission.goal`` (a time limit, a crash, a log cut short). Judged from
   the track alone, because a foreign log's ``/events`` are free text. One violation at the last
@@ -73,6 +76,7 @@ from .flight_checks import (
 from .link_recompute import LinkRecomputed, recompute_link
 from .plannedroute import planned_route
 from .schemas import EVENTS, EventLevel
+from .terrain_checks import check_terrain, route_altitude_msl_m
 from .track import Track, as_floats, nan_stat
 from .violations import METRIC_KEYS, CheckReport, Violation, ViolationKind, json_number
 
@@ -166,6 +170,7 @@ def check_log(log: FlightLog) -> CheckReport:
         if route is not None
         else np.full(len(track.t_s), scenario.mission.altitude_m)
     )
+    route_alt = route_altitude_msl_m(route_alt, track, scenario)
     found = [
         *check_row(track, scenario),
         *check_dof(track, scenario),
@@ -174,6 +179,7 @@ def check_log(log: FlightLog) -> CheckReport:
         *check_loss_of_control(track, events, scenario),
         *check_incomplete(track, scenario),
         *check_altitude(track, route_alt, scenario),
+        *check_terrain(track, scenario),
         *check_evidence(log, logged_track, logged_link),
     ]
     found.sort(key=lambda v: (v.t_start_s, v.kind.value))

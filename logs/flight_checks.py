@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from scenarios import NoFlyZone, Scenario
 from scenarios.frame import local_to_lonlat
 from scenarios.runs import runs
+from scenarios.terrain import ground_m
 
 from .columns import Columns
 from .link_recompute import LinkRecomputed
@@ -207,8 +208,10 @@ def check_loss_of_control(track: Track, events: Columns, scenario: Scenario) -> 
     pitch = np.abs(as_floats(st["pitch_deg"]))
     stall_mps = STALL_FRACTION * scenario.mission.airspeed_mps
     roll_limit = scenario.aircraft.max_bank_deg + UPSET_ROLL_MARGIN_DEG
+    # the ground under each sample: the terrain's where it is known (the flat sea level else)
+    ground_alt = np.nan_to_num(ground_m(scenario.terrain, track.x_m, track.y_m), nan=GROUND_ALT_M)
     with np.errstate(invalid="ignore"):
-        ground = alt <= GROUND_ALT_M
+        ground = alt <= ground_alt
         stall = airspeed < stall_mps  # NaN (not logged) compares False: no evidence
         rolled = roll > roll_limit
         pitched = pitch > UPSET_PITCH_DEG
@@ -236,7 +239,7 @@ def check_loss_of_control(track: Track, events: Columns, scenario: Scenario) -> 
         worst, limit, i = None, None, a
         if ground[s].any():
             i = a + int(np.nanargmin(np.where(ground[s], alt[s], np.inf)))
-            worst, limit = float(alt[i]), GROUND_ALT_M
+            worst, limit = float(alt[i]), float(ground_alt[i])
         elif not diverged[s].any() and stall[s].any():
             i = a + int(np.nanargmin(np.where(stall[s], airspeed[s], np.inf)))
             worst, limit = float(airspeed[i]), stall_mps

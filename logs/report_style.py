@@ -98,6 +98,8 @@ def violation_line(v: Violation) -> str:
     elif kind == "altitude" and known:
         what = f"altitude {v.detail or f'{w:+.0f} m off the route'} (limit ±{lim:g} m)"
         detail = ""
+    elif kind == "terrain" and known:
+        what = f"terrain: {w:.0f} m above the ground < {lim:g} m"
     elif v.detail:  # loss of control, incomplete, evidence: the cause says it best
         what, detail = f"{kind.replace('_', ' ')}: {v.detail}", ""
     else:

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from shapely.geometry import Point
 
 from scenarios import Scenario
+from scenarios.altitudes import mission_altitude_msl_m
 from scenarios.buffer import integrate
 from scenarios.frame import local_to_lonlat
 from scenarios.link import link_at, station_name
@@ -80,7 +81,7 @@ def synthetic_flight(
     x, y = xy[:, 0], xy[:, 1]
     dx, dy = np.gradient(x), np.gradient(y)
     heading = np.degrees(np.arctan2(dx, dy)) % 360.0  # compass: 0 north, clockwise
-    alt = np.full_like(t, scenario.mission.altitude_m)
+    alt = np.array(mission_altitude_msl_m(scenario, x, y))  # above the ground with "agl"
     lon, lat = local_to_lonlat(x, y, scenario.origin)
 
     link = link_at(scenario, x, y, alt)

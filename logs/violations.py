@@ -20,6 +20,7 @@ class ViolationKind(Enum):
     INCOMPLETE = "incomplete"
     EVIDENCE = "evidence"
     ALTITUDE = "altitude"
+    TERRAIN = "terrain"
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ _EXPORTS = {
     ".model": (
         "Aircraft",
         "Algorithm",
+        "AltitudeRef",
         "BaseStation",
         "Crs",
         "Infrastructure",
@@ -29,5 +30,6 @@ _EXPORTS = {
         "Storage",
         "Turbulence",
     ),
+    ".terrain": ("Terrain", "TerrainError"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

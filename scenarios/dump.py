@@ -15,7 +15,7 @@ from shapely.geometry import Point, Polygon
 from .frame import (
     geometry_local_to_lonlat,
 )
-from .options import Crs
+from .options import AltitudeRef, Crs
 
 if TYPE_CHECKING:
     from .model import Scenario
@@ -57,7 +57,13 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         return out
 
     infra = s.infrastructure
-    return {
+    mission = fields(s.mission, ("start", "goal"))
+    aircraft = fields(s.aircraft)
+    if s.mission.altitude_ref is AltitudeRef.MSL:
+        del mission["altitude_ref"]  # as before the key existed: the same /scenario, byte for byte
+    if s.terrain is None:
+        del aircraft["min_agl_m"]  # it means nothing on flat ground
+    out = {
         "name": s.name,
         "description": s.description,
         "crs": s.crs.value,
@@ -67,9 +73,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
             "row_m": infra.row_m,
             "dof_m": infra.dof_m,
         },
-        "mission": {"start": pt(s.mission.start), "goal": pt(s.mission.goal),
-                    **fields(s.mission, ("start", "goal"))},
-        "aircraft": fields(s.aircraft),
+        "mission": {"start": pt(s.mission.start), "goal": pt(s.mission.goal), **mission},
+        "aircraft": aircraft,
         "no_fly": [{"name": z.name, "polygon": ring_list(z.polygon)} for z in s.no_fly],
         "base_station": [
             {"name": b.name, "position": pt(b.position), **fields(b, ("name", "position"))}
@@ -81,3 +86,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "sim": fields(s.sim),
         "validation": fields(s.validation),
     }  # fmt: skip
+    if s.terrain is not None:
+        # a file by its resolved path: a log's checker reads the DEM the flight read
+        out["terrain"] = fields(s.terrain, ("grid",))
+    return out

@@ -52,10 +52,11 @@ from .model import (
     Storage,
     Validation,
 )
+from .terrain_fields import terrain_section
 
 TOP_LEVEL_KEYS = frozenset(
     {"name", "description", "crs", "origin", "infrastructure", "mission", "aircraft",
-     "no_fly", "base_station", "radio", "storage", "planner", "sim", "validation"}
+     "no_fly", "base_station", "radio", "storage", "planner", "sim", "validation", "terrain"}
 )  # fmt: skip
 # the local frame may stretch distances by at most this at the scenario's far edge: 1 % is a
 # corridor reaching ~900 km east or west of the origin's meridian; beyond it the origin is a
@@ -144,6 +145,10 @@ def parse_scenario(
     no_fly = no_fly_zones(data.get("no_fly", []), coords, src)
     stations = base_stations(data.get("base_station", []), coords, src)
     radio = build(Radio, tables["radio"], "radio", src)
+    terrain = terrain_section(
+        data.get("terrain"), src, origin, infrastructure, stations,
+        [mission.start, mission.goal],
+    )  # fmt: skip
     scenario = Scenario(
         name=name,
         crs=crs,
@@ -159,6 +164,7 @@ def parse_scenario(
         sim=build(SimSettings, tables["sim"], "sim", src),
         validation=build(Validation, tables["validation"], "validation", src),
         description=description,
+        terrain=terrain,
     )
     _check_cross_section(scenario, src)
     return scenario
@@ -313,6 +319,9 @@ def scenario_inputs(path: str | Path) -> dict[str, Path]:
     for i, zone in enumerate(data.get("no_fly", [])):
         if isinstance(zone, dict) and isinstance(zone.get("file"), str):
             inputs[f"no_fly[{i}] file"] = path.parent / zone["file"]
+    terrain = data.get("terrain", {})
+    if isinstance(terrain, dict) and isinstance(terrain.get("file"), str):
+        inputs["terrain file"] = path.parent / terrain["file"]
     return inputs
 
 

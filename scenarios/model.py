@@ -29,10 +29,12 @@ from .options import (
     MAX_VALIDATION_CASES,
     MAX_WIND_MPS,
     Algorithm,
+    AltitudeRef,
     Crs,
     RadioModel,
     Turbulence,
 )
+from .terrain import Terrain
 
 XY = tuple[float, float]
 
@@ -131,9 +133,10 @@ class NoFlyZone:
 class BaseStation:
     """A ground receiver of the video uplink.
 
-    ``position``: local (x_m, y_m). ``height_m``: antenna height above mean sea level (no
-    terrain yet). ``azimuth_deg``/``beamwidth_deg``: optional sector antenna, boresight as a
-    compass bearing (0 = north, clockwise) and full beamwidth; both or neither.
+    ``position``: local (x_m, y_m). ``height_m``: antenna height above the ground at the
+    station (the scenario's ``[terrain]``; mean sea level without it).
+    ``azimuth_deg``/``beamwidth_deg``: optional sector antenna, boresight as a compass
+    bearing (0 = north, clockwise) and full beamwidth; both or neither.
     ``max_range_m``: optional hard horizontal range (the seed's d_minSNR).
     """
 
@@ -172,16 +175,19 @@ class BaseStation:
 
 @dataclass(frozen=True)
 class Mission:
-    """``start``/``goal`` in local (x_m, y_m); altitude above mean sea level; true airspeed."""
+    """``start``/``goal`` in local (x_m, y_m); true airspeed. ``altitude_ref``: whether
+    ``altitude_m`` (and the route's and the sweep's altitudes) are above mean sea level or
+    above the ground under the aircraft."""
 
     start: XY
     goal: XY
     altitude_m: float = 150.0
     altitude_tol_m: float = 30.0  # the check's band about the route's altitude, +-metres
     airspeed_mps: float = 30.0
+    altitude_ref: AltitudeRef = AltitudeRef.MSL
 
     def __post_init__(self) -> None:
-        # the simulated ground is at mean sea level (no terrain yet): a flight must be above it
+        # above mean sea level (the flat ground's height) or above the terrain: above the ground
         _positive(self.altitude_m, "altitude_m")
         _require(
             self.altitude_m <= MAX_ALTITUDE_M,
@@ -208,6 +214,7 @@ class Aircraft:
     min_leg_m: float = 200.0
     max_bank_deg: float = 30.0
     aircraft_dir: str | None = None
+    min_agl_m: float = 50.0  # the check's least height above the terrain (with [terrain])
 
     def __post_init__(self) -> None:
         _require(bool(self.model), "model", "must not be empty")
@@ -222,6 +229,7 @@ class Aircraft:
             "max_bank_deg",
             f"must be in (0, 60], got {self.max_bank_deg}",
         )
+        _non_negative(self.min_agl_m, "min_agl_m")
 
 
 @dataclass(frozen=True)
@@ -399,6 +407,7 @@ class Scenario:
     sim: SimSettings = field(default_factory=SimSettings)
     validation: Validation = field(default_factory=Validation)
     description: str = ""
+    terrain: Terrain | None = None  # None: flat ground at mean sea level
 
     @property
     def d_zero_m(self) -> float:

@@ -24,6 +24,13 @@ class Crs(Enum):
     LOCAL = "local"  # [x east, y north] metres from `origin`
 
 
+class AltitudeRef(Enum):
+    """What the scenario's altitudes are measured from."""
+
+    MSL = "msl"  # mean sea level
+    AGL = "agl"  # the ground under the aircraft ([terrain]; flat at 0 m MSL without it)
+
+
 class RadioModel(Enum):
     FREE_SPACE = "free-space"  # ITU-R P.525
     LOG_DISTANCE = "log-distance"  # d0 = 1 m, exponent `pathloss_exponent`

@@ -1,0 +1,120 @@
+"""``[terrain]`` of a scenario file -> :class:`scenarios.terrain.Terrain`: the DEM found (inside
+the scenario's folder), its window cut to what the flight needs, and refused where it has no
+data there, with the place named."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+
+from .fields import Source, as_table, to_float, to_str
+from .geometry_fields import inside_folder
+from .model import BaseStation, FieldError, Infrastructure
+from .terrain import (
+    Terrain,
+    TerrainError,
+    TerrainGrid,
+    Window,
+    first_gap,
+    load,
+    place_text,
+    post_xy,
+)
+
+KEYS = ("file", "elevation_m", "fresnel_clearance")
+# the window reaches this far past the corridor and the stations: the look-ahead of terrain
+# following and the resampling kernel stay inside it
+WINDOW_PAD_M = 500.0
+
+
+def terrain_section(
+    value: Any,
+    src: Source,
+    origin: tuple[float, float],
+    infrastructure: Infrastructure,
+    stations: list[BaseStation],
+    extra_xy: list[tuple[float, float]],
+) -> Terrain | None:
+    """The scenario's terrain (None without ``[terrain]``). ``extra_xy``: more local points the
+    window must hold (the mission's start and goal)."""
+    if value is None:
+        return None
+    try:
+        table = as_table(value, "terrain")
+        for key in table:
+            if key not in KEYS:
+                raise FieldError(key, f"unknown key (allowed: {', '.join(sorted(KEYS))})")
+        fresnel = to_float(table.get("fresnel_clearance", 0.0), "fresnel_clearance")
+        if "elevation_m" in table:
+            if "file" in table:
+                raise FieldError("file", "give file or elevation_m, not both")
+            return Terrain(
+                elevation_m=to_float(table["elevation_m"], "elevation_m"),
+                fresnel_clearance=fresnel,
+            )
+        if "file" not in table:
+            raise FieldError("file", 'is required (file = "dem.tif", or elevation_m = HEIGHT)')
+        name = to_str(table["file"], "file")
+        path = _dem_path(src, name)
+        window = _window(infrastructure, stations, extra_xy)
+        grid = load(path, name, origin, window)
+        terrain = Terrain(file=str(path.resolve()), fresnel_clearance=fresnel, grid=grid)
+        _refuse_gaps(grid, name, origin, infrastructure)
+    except (FieldError, TerrainError) as e:
+        raise src.error(f"terrain.{e.field}", e.reason) from None
+    for i, station in enumerate(stations):
+        if not np.isfinite(terrain.height_m(*station.position)):
+            raise src.error(
+                f"base_station[{i}].position",
+                f"the terrain file {name} has no data at the station"
+                f" ({place_text(*station.position, origin)}): its antenna height is above"
+                " that ground",
+            )
+    return terrain
+
+
+def _dem_path(src: Source, name: str) -> Path:
+    if Path(name).is_absolute() and src.base_dir is None:
+        return Path(name)  # a log's /scenario: where the flight's DEM was read from
+    if src.base_dir is None:
+        raise FieldError("file", "a file reference needs a scenario file to be relative to")
+    return inside_folder(src.base_dir, name, src.allow_outside, "file")
+
+
+def _window(
+    infrastructure: Infrastructure,
+    stations: list[BaseStation],
+    extra_xy: list[tuple[float, float]],
+) -> Window:
+    x0, y0, x1, y1 = infrastructure.line.bounds
+    d = infrastructure.dof_m
+    xs = [x0 - d, x1 + d, *(s.position[0] for s in stations), *(p[0] for p in extra_xy)]
+    ys = [y0 - d, y1 + d, *(s.position[1] for s in stations), *(p[1] for p in extra_xy)]
+    return Window.around((min(xs), min(ys), max(xs), max(ys)), WINDOW_PAD_M)
+
+
+def _refuse_gaps(
+    grid: TerrainGrid, name: str, origin: tuple[float, float], infrastructure: Infrastructure
+) -> None:
+    """No data anywhere the aircraft may fly (within dof_m of the line, and a post beyond for
+    the bilinear cell) is bad input; gaps elsewhere only stop lines of sight from being
+    judged there (a gap blocks nothing)."""
+    x, y = post_xy(grid)
+    near = np.isnan(grid.heights_m)  # only the gaps' distances are worth computing
+    if not near.any():
+        return
+    reach_m = infrastructure.dof_m + 1.5 * grid.post_m
+    near[near] = shapely.distance(infrastructure.line, shapely.points(x[near], y[near])) <= reach_m
+    gap = first_gap(grid, near)
+    if gap is None:
+        return
+    gx, gy, count = gap
+    along_km = infrastructure.line.project(shapely.Point(gx, gy)) / 1000.0
+    raise TerrainError(
+        "file",
+        f"{name} has no data where the flight needs it: {count} posts within dof_m of the"
+        f" line, the first at {place_text(gx, gy, origin)} (km {along_km:.2f} along the line)",
+    )

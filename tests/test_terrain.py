@@ -1,0 +1,238 @@
+"""Terrain: a DEM written by rasterio in the test (UTM and EPSG:4326), read through the
+scenario, refused where it has no data the flight needs, and the `terrain` check of a log
+flown over it."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from logs import ViolationKind, check_log, read_log
+from logs.synthetic import synthetic_flight, write_flight
+from scenarios import ScenarioError, load_scenario, parse_scenario
+from tests.dem import hill, ramp, write_dem
+
+ORIGIN = (10.0, 50.0)
+# a 4.5 km line east from the origin; the mission flies 1.5 km of it 150 m south of it
+SCENARIO = """
+name = "terrain-test"
+crs = "local"
+origin = [10.0, 50.0]
+
+[infrastructure]
+line = [[-500.0, 0.0], [4000.0, 0.0]]
+row_m = 60
+dof_m = 300
+
+[mission]
+start = [0.0, -150.0]
+goal = [3500.0, -150.0]
+altitude_m = {altitude}
+altitude_ref = "{ref}"
+
+[aircraft]
+model = "c172x"
+min_agl_m = 50
+
+{terrain}
+"""
+HILL = hill(1500.0, -150.0, 250.0, 300.0, base_m=100.0)  # 350 m MSL at its top, on the track
+
+
+def scenario_file(
+    folder: Path, terrain: str, *, altitude: float = 450.0, ref: str = "msl", extra: str = ""
+) -> Path:
+    path = folder / "scenario.toml"
+    path.write_text(SCENARIO.format(altitude=altitude, ref=ref, terrain=terrain) + extra)
+    return path
+
+
+@pytest.mark.parametrize("crs", ["utm", "4326"])
+def test_heights_are_the_dems_bilinear_ones_in_either_crs(tmp_path, crs):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL, crs=crs)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"'))
+    assert s.terrain is not None and s.terrain.post_m == pytest.approx(30.0, rel=1e-6)
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-500.0, 4000.0, 200)
+    y = rng.uniform(-300.0, 300.0, 200)
+    got = s.terrain.height_m(x, y)
+    # two bilinear steps (the reprojection, then the lookup) of 30 m posts on a 300 m hill
+    assert np.abs(got - HILL(x, y)).max() < 2.0
+    assert float(s.terrain.height_m(1500.0, -150.0)) == pytest.approx(350.0, abs=2.0)
+    assert np.isnan(s.terrain.height_m(1e6, 0.0))  # outside what was loaded: not known
+
+
+def test_a_constant_ground_and_the_station_above_it(tmp_path):
+    from scenarios.altitudes import antenna_msl_m, mission_altitude_msl_m
+
+    station = '[[base_station]]\nname = "a"\nposition = [1000.0, 400.0]\nheight_m = 30\n'
+    s = load_scenario(
+        scenario_file(tmp_path, "[terrain]\nelevation_m = 420", altitude=150, ref="agl",
+                      extra=station)
+    )  # fmt: skip
+    assert float(s.terrain.height_m(3.0, 4.0)) == 420.0
+    assert antenna_msl_m(s, s.base_stations[0]) == 450.0
+    assert float(mission_altitude_msl_m(s, 0.0, 0.0)) == 570.0
+
+
+def test_the_scenario_round_trips_and_without_terrain_is_written_as_before(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', ref="agl",
+                                    altitude=150))  # fmt: skip
+    data = s.to_dict()
+    assert data["terrain"]["file"] == str((tmp_path / "dem.tif").resolve())
+    assert data["mission"]["altitude_ref"] == "agl" and data["aircraft"]["min_agl_m"] == 50
+    again = parse_scenario(json.loads(json.dumps(data)))  # as a log's /scenario reads back
+    assert again == s and again.terrain.grid is s.terrain.grid  # one load, cached
+    flat = load_scenario(scenario_file(tmp_path, ""))
+    flat_data = flat.to_dict()
+    assert "terrain" not in flat_data
+    assert "altitude_ref" not in flat_data["mission"] and "min_agl_m" not in flat_data["aircraft"]
+
+
+@pytest.mark.parametrize("crs", ["utm", "4326"])
+def test_no_data_where_the_flight_needs_it_is_refused_with_the_place(tmp_path, crs):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL, crs=crs, nodata_box_m=(2000, -100, 2200, 100))
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"'))
+    text = str(e.value)
+    assert "terrain.file" in text and "no data where the flight needs it" in text
+    # the box starts 2000 m east of lon 10 (1 deg of longitude is 71.7 km at lat 50), 2.5 km along
+    assert "lon 10.02" in text and "km 2.5" in text
+
+
+def test_no_data_away_from_the_corridor_is_not_refused(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL, nodata_box_m=(2000, 900, 2200, 1500))
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"'))
+    assert np.isnan(s.terrain.height_m(2100.0, 1000.0))
+
+
+def test_a_station_on_no_data_is_refused(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL, nodata_box_m=(2000, 900, 2200, 1500))
+    station = '[[base_station]]\nname = "a"\nposition = [2100.0, 1000.0]\n'
+    with pytest.raises(ScenarioError, match=r"base_station\[0\]\.position: .*no data at the sta"):
+        load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', extra=station))
+
+
+@pytest.mark.parametrize(
+    ("terrain", "message"),
+    [
+        ('[terrain]\nfile = "dem.tif"\nelevation_m = 3', "terrain.file: give file or elevation_m"),
+        ("[terrain]\nfresnel = 0.6", "terrain.fresnel: unknown key"),
+        ("[terrain]\n", "terrain.file: is required"),
+        ('[terrain]\nfile = "../dem.tif"', "outside the scenario's folder"),
+        ('[terrain]\nfile = "missing.tif"', "terrain.file: missing.tif: cannot read"),
+        ('[terrain]\nfile = "scenario.toml"', "not a readable elevation model"),
+        ("[terrain]\nelevation_m = 1e5", "terrain.elevation_m: must be a ground height"),
+        ("[terrain]\nelevation_m = 1\nfresnel_clearance = 2", "fresnel_clearance: must be in"),
+    ],
+)
+def test_bad_terrain_input_is_one_clear_line(tmp_path, terrain, message):
+    (tmp_path / "inner").mkdir()
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    with pytest.raises(ScenarioError, match=message.replace("(", r"\(")):
+        load_scenario(scenario_file(tmp_path / "inner" if ".." in terrain else tmp_path, terrain))
+
+
+def test_a_dem_that_does_not_reach_the_corridor_is_refused(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL, extent_m=(20000, 20000, 22000, 22000))
+    with pytest.raises(ScenarioError, match=r"terrain\.file: dem\.tif does not cover the corridor"):
+        load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"'))
+
+
+# -- the terrain check ---------------------------------------------------------------------------
+
+
+def _terrain_violations(log_path: Path, scenario_path: Path | None = None):
+    log = read_log(log_path)
+    if scenario_path is not None:  # as `fitl check --scenario` replaces it
+        other = load_scenario(scenario_path)
+        log = dataclasses.replace(
+            log, scenario=other.to_dict(), scenario_model=other, own_scenario=log.scenario_model
+        )
+    report = check_log(log)
+    return [v for v in report.violations if v.kind is ViolationKind.TERRAIN], report
+
+
+@pytest.mark.parametrize("crs", ["utm", "4326"])
+def test_flying_low_over_a_hill_is_a_terrain_violation_where_it_is(tmp_path, crs):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL, crs=crs)
+    # 380 m MSL over a 350 m hill: 30 m above its top, under the 50 m minimum near it
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=380))
+    write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
+    found, report = _terrain_violations(tmp_path / "f.mcap")
+    assert len(found) == 1
+    v = found[0]
+    assert v.worst == pytest.approx(30.0, abs=2.5) and v.limit == 50.0
+    assert v.chainage_m == pytest.approx(2000.0, abs=40.0)  # the hill's top, 2 km along the line
+    # where the hill is 330 m or more high: |x - 1500| <= sigma * sqrt(2 ln(250 / 230))
+    half_m = 300.0 * np.sqrt(2 * np.log(250 / 230))
+    assert v.chainage_from_m == pytest.approx(2000 - half_m, abs=40.0)
+    assert v.chainage_to_m == pytest.approx(2000 + half_m, abs=40.0)
+    assert not report.ok
+    assert report.to_dict()["violations"][0]["kind"] in {"terrain", "incomplete"}
+
+
+def test_high_enough_over_the_hill_is_clean_and_flat_ground_has_no_terrain_check(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=420))
+    write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
+    assert _terrain_violations(tmp_path / "f.mcap")[0] == []
+    # the same log against the flat world: no ground to be low over
+    (tmp_path / "flat").mkdir()
+    flat = scenario_file(tmp_path / "flat", "", altitude=420)
+    assert _terrain_violations(tmp_path / "f.mcap", flat)[0] == []
+
+
+def test_agl_altitudes_follow_the_ground_in_the_altitude_check(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    s = load_scenario(
+        scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=120, ref="agl")
+    )
+    flight = synthetic_flight(s, rate_hz=2.0)  # 120 m above the ground all along
+    assert np.ptp(flight.alt_m) > 200  # it climbed the hill
+    write_flight(tmp_path / "f.mcap", s, flight)
+    found, report = _terrain_violations(tmp_path / "f.mcap")
+    kinds = {v.kind for v in report.violations}
+    assert found == [] and ViolationKind.ALTITUDE not in kinds
+
+
+def test_a_foreign_log_is_checked_against_the_scenarios_terrain(tmp_path):
+    """`fitl check LOG --scenario S`: the ground is S's, though the log was flown flat."""
+    flat_dir = tmp_path / "flat"
+    flat_dir.mkdir()
+    flat = load_scenario(scenario_file(flat_dir, "", altitude=380))
+    write_flight(tmp_path / "f.mcap", flat, synthetic_flight(flat, rate_hz=2.0))
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    hilly = scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=380)
+    out = subprocess.run(
+        [sys.executable, "-m", "fitl", "check", str(tmp_path / "f.mcap"), "--json",
+         "--scenario", str(hilly)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert out.returncode == 1, out.stderr
+    kinds = [v["kind"] for v in json.loads(out.stdout)["violations"]]
+    assert "terrain" in kinds
+
+
+def test_a_logs_dem_that_is_gone_is_bad_input_not_a_clean_check(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=420))
+    write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
+    (tmp_path / "dem.tif").unlink()
+    out = subprocess.run(
+        [sys.executable, "-m", "fitl", "check", str(tmp_path / "f.mcap")],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert out.returncode == 2 and "dem.tif" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_ramp_helper_is_a_slope(tmp_path):
+    f = ramp(1000.0, 1100.0, 200.0)
+    assert f(np.array([900.0, 1050.0, 1200.0]), np.zeros(3)).tolist() == [0.0, 100.0, 200.0]
