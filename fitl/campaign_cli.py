@@ -77,7 +77,7 @@ def engine_of(args: argparse.Namespace) -> Engine:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     engine = engine_of(args)
-    scenario, path = _load(args.scenario, args)
+    scenario, path = _load(args.scenario, args, plans=args.route is None)
     scenario = override_validation(
         scenario,
         wind=args.wind,

@@ -33,14 +33,22 @@ if TYPE_CHECKING:
 # -- loading -------------------------------------------------------------------------------------
 
 
-def _load(arg: str | None, args: argparse.Namespace | None = None) -> tuple[Scenario, Path]:
+def _load(
+    arg: str | None, args: argparse.Namespace | None = None, *, plans: bool = False
+) -> tuple[Scenario, Path]:
     """The scenario ``arg`` (a file or a bundled name); the files it names must lie in its
-    folder unless ``--allow-outside-paths``."""
+    folder unless ``--allow-outside-paths``. ``plans``: the command plans a route, so the
+    scenario must meet the planner's bounds too (:mod:`scenarios.planning`)."""
     from scenarios import load_scenario, resolve_scenario
 
     path = resolve_scenario(arg)
     allow = getattr(args, "allow_outside_paths", False)
-    return load_scenario(path, allow_outside_paths=allow), path
+    scenario = load_scenario(path, allow_outside_paths=allow)
+    if plans:
+        from scenarios.planning import check_plannable
+
+        check_plannable(scenario, str(path))
+    return scenario, path
 
 
 def _inputs(path: Path, **more: Path) -> dict[str, Path]:
@@ -83,6 +91,7 @@ def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
     from scenarios.coverage import corridor_coverage
     from scenarios.frame import scale_error_at
     from scenarios.loader import farthest_easting_m
+    from scenarios.planning import planning_problem
 
     infra, mission, storage = scenario.infrastructure, scenario.mission, scenario.storage
     reach_m = farthest_easting_m(scenario)
@@ -104,11 +113,17 @@ def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
         f" scenario reaches {reach_m / 1000:.1f} km east or west of its meridian, where"
         f" distances are stretched by {float(scale_error_at(reach_m)):.4%}",
         *corridor_coverage(scenario).summary_lines(),
-    ]
+        *(
+            [f"planning        not at these cells ({problem[0]}: {problem[1]}): fitl plan and"
+             " run refuse it; a given route flies"]
+            if (problem := planning_problem(scenario))
+            else []
+        ),
+    ]  # fmt: skip
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    scenario, path = _load(args.scenario, args)
+    scenario, path = _load(args.scenario, args, plans=True)
     if args.output is not None:
         refuse_inputs([args.output], _inputs(path))
     with run_file(args.output, scenario.name, "route.geojson") as out:
@@ -311,7 +326,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    scenario, path = _load(args.scenario, args)  # refused before the stages load
+    scenario, path = _load(args.scenario, args, plans=True)  # refused before the stages load
     if args.output is not None:
         refuse_inputs([args.output / name for name in RUN_OUTPUTS], _inputs(path))
     with run_dir(args.output, scenario.name) as out_dir:

@@ -44,7 +44,7 @@ def cmd_repair(args: argparse.Namespace) -> int:
         if getattr(args, flag) is not None:
             raise UsageError(f"--{flag}: not with --repair")
     engine = engine_of(args)
-    scenario, path = _load(args.scenario, args)
+    scenario, path = _load(args.scenario, args, plans=True)
     if args.output is not None:
         refuse_inputs([args.output / name for name in OUTPUTS], _inputs(path))
     rounds = args.rounds or DEFAULT_ROUNDS

@@ -22,7 +22,9 @@ from numba import njit
 
 from scenarios.coverage import hole_mask
 from scenarios.model import Scenario
+from scenarios.planning import planning_problem
 
+from .errors import PlannerError
 from .local import LocalConstraints
 from .world import Constraints, ExactZones, RasterWorld
 
@@ -112,6 +114,9 @@ def scenario_world(
     ``local``: bounds along stretches of the line (:mod:`planner.local`): an edge margin
     there is the larger of it and ``margin_m``; a zone's clearance is a buffer round it.
     """
+    problem = planning_problem(scenario)  # before a grid too large for memory is allocated
+    if problem is not None:
+        raise PlannerError(f"{scenario.name}: {problem[0]}: {problem[1]}")
     local = local or LocalConstraints()
     infra = scenario.infrastructure
     cell = scenario.planner.cell_m

@@ -32,10 +32,7 @@ from .geometry_fields import (
     read_geojson,
 )
 from .limits import (
-    MAX_PLANNING_BYTES,
     MAX_SCENARIO_BYTES,
-    format_bytes,
-    planning_grid_bytes,
     read_bounded,
 )
 from .link import height_range_problem
@@ -255,24 +252,6 @@ def _check_cross_section(s: Scenario, src: Source) -> None:
         for zone in s.no_fly:
             if zone.polygon.intersects(Point(x, y)):
                 raise src.error(f"mission.{key}", f"is inside no-fly zone {zone.name!r}")
-    min_x, min_y, max_x, max_y = infra.line.bounds
-    pad_m = infra.dof_m + 2 * s.planner.cell_m  # as planner/scenario_world.py rasterizes
-    box_m2 = (max_x - min_x + 2 * pad_m) * (max_y - min_y + 2 * pad_m)
-    need = planning_grid_bytes(box_m2, infra.corridor.area, s.planner.cell_m)
-    if not need <= MAX_PLANNING_BYTES:
-        raise src.error(
-            "planner.cell_m",
-            f"{s.planner.cell_m:g} m cells over this corridor (dof_m={infra.dof_m:g}) make a"
-            f" planning grid of about {format_bytes(need)}, more than the"
-            f" {format_bytes(MAX_PLANNING_BYTES)} allowed; use larger cells or a narrower corridor",
-        )
-    band_m = infra.dof_m - infra.row_m
-    if s.planner.cell_m > band_m / 2:
-        raise src.error(
-            "planner.cell_m",
-            f"{s.planner.cell_m:g} m cells cannot resolve a corridor {band_m:g} m wide "
-            f"(dof_m - row_m); use at most {band_m / 2:g} m",
-        )
     out_of_range = height_range_problem(s.radio, s.mission.altitude_m)
     if out_of_range:
         raise src.error("mission.altitude_m", out_of_range)

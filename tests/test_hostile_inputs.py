@@ -76,19 +76,20 @@ def _scenario(work: Path, text: str = BASE_TOML, name: str = "s.toml") -> Path:
     return path
 
 
-def _edit(old: str, new: str):
-    """validate a copy of BASE_TOML with ``old`` replaced by ``new``."""
+def _edit(old: str, new: str, command: str = "validate"):
+    """``command`` (validate) a copy of BASE_TOML with ``old`` replaced by ``new``."""
     assert old in BASE_TOML, old
 
     def setup(work: Path, base: Path) -> list[str]:
         _scenario(work, BASE_TOML.replace(old, new))
-        return ["validate", "s.toml"]
+        return [command, "s.toml"]
 
     return setup
 
 
-def _add(section: str, line: str):
-    """validate a copy of BASE_TOML with ``line`` added to ``[section]`` (made if missing)."""
+def _add(section: str, line: str, command: str = "validate"):
+    """``command`` (validate) a copy of BASE_TOML with ``line`` added to ``[section]`` (made if
+    missing)."""
 
     def setup(work: Path, base: Path) -> list[str]:
         header = f"[{section}]"
@@ -98,7 +99,7 @@ def _add(section: str, line: str):
         else:
             text += f"\n{header}\n{line}\n"
         _scenario(work, text)
-        return ["validate", "s.toml"]
+        return [command, "s.toml"]
 
     return setup
 
@@ -254,14 +255,14 @@ SCENARIO_CASES = [
         "grid-dof-200km",
         2,
         r"planner\.cell_m: .*planning grid of about .* GiB",
-        _edit("dof_m = 300", "dof_m = 200000\n[planner]\ncell_m = 100"),
+        _edit("dof_m = 300", "dof_m = 200000\n[planner]\ncell_m = 100", "plan"),
         timeout_s=20,
     ),
     case(
         "grid-tiny-cells",
         2,
         r"planner\.cell_m: .*more than the 4\.0 GiB allowed",
-        _add("planner", "cell_m = 0.01"),
+        _add("planner", "cell_m = 0.01", "plan"),
         timeout_s=20,
     ),
     case(

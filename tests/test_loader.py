@@ -214,9 +214,6 @@ MALFORMED = [
      "mission.altitude_m", "> 0"),
     ("wind-direction-not-a-compass", _add("[sim]\nwind_from_deg = 400"), {},
      "sim.wind_from_deg", "[0, 360]"),
-    ("planning-grid-too-large",
-     lambda t: t.replace("dof_m = 300", "dof_m = 20000") + "\n[planner]\ncell_m = 1\n", {},
-     "planner.cell_m", "planning grid"),
     ("altitude-typo", _sub("[mission]", "[mission]\naltitude_m = 150000"), {},
      "mission.altitude_m", "at most"),
     ("one-point-line-file", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "p.geojson"'),
@@ -228,8 +225,6 @@ MALFORMED = [
     ("empty-line-file", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "e.geojson"'),
      {"e__geojson": '{"type": "FeatureCollection", "features": []}'},
      "infrastructure.file", "contains no features"),
-    ("cells-wider-than-the-corridor", _add("[planner]\ncell_m = 5000"), {}, "planner.cell_m",
-     "cannot resolve"),
     ("line-too-short", _sub("line = [[10.0, 50.0], [10.05, 50.0]]", "line = [[10.0, 50.0]]"),
      {}, "infrastructure.line", "at least 2"),
 ]  # fmt: skip
