@@ -11,7 +11,8 @@ pytest's basetemp); a passing one records its metrics (JUnit XML properties) and
 Bad input is an error, not a failure: a broken scenario fails its file's collection, a broken
 or mismatched route its items' setup, each with fitl's one-line message.
 
-For tests written in Python: the fixtures ``fitl_scenario`` and ``fitl_flight``.
+For tests written in Python: the fixtures ``fitl_scenario``, ``fitl_flight`` and
+``fitl_repair`` (a route repairable within N rounds: ``assert fitl_repair("x.toml", 4).ok``).
 
 This module is imported by every pytest run in an environment where fitl is installed, so it
 imports fitl's stages only when a scenario is collected or a fixture is used.
@@ -32,6 +33,7 @@ import pytest
 if TYPE_CHECKING:
     from fitl.api import FlightResult
     from fitl.conditions import Condition
+    from fitl.repair_loop import RepairResult
     from planner.registry import PlanResult
     from scenarios.model import Scenario
 
@@ -363,3 +365,36 @@ def fitl_flight(
         return flight
 
     return fly
+
+
+@pytest.fixture
+def fitl_repair(
+    request: pytest.FixtureRequest,
+    tmp_path: Path,
+    fitl_scenario: Callable[[str | os.PathLike[str]], Scenario],
+) -> Callable[..., RepairResult]:
+    """``fitl_repair(scenario, rounds=8, *, workers=None) -> fitl.RepairResult``: plan, fly
+    every case of ``[validation]`` and re-plan under what fails (:func:`fitl.repair`), at most
+    ``rounds`` times, into the test's ``tmp_path``. ``assert result.ok, result`` requires the
+    scenario repairable within ``rounds``; the failure shows the reason per remaining failure.
+    The rounds and the worst margin go to the JUnit XML."""
+    from fitl.repair_loop import repair
+    from scenarios.model import Scenario
+
+    runs = itertools.count(1)
+
+    def run(
+        scenario: Scenario | str | os.PathLike[str], rounds: int = 8, *, workers: int | None = None
+    ) -> RepairResult:
+        sc = scenario if isinstance(scenario, Scenario) else fitl_scenario(scenario)
+        result = repair(sc, out_dir=tmp_path / f"repair-{next(runs)}", rounds=rounds,
+                        workers=workers)  # fmt: skip
+        request.node.user_properties.extend(
+            [("repaired", result.ok), ("rounds", len(result.rounds))]
+        )
+        if result.rounds:
+            worst = result.best.worst_margin_m
+            request.node.user_properties.append(("worst_margin_m", worst))
+        return result
+
+    return run

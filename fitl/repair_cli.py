@@ -32,8 +32,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_repair(args: argparse.Namespace) -> int:
     # the sweep's stack loads only when a repair runs: a plain `fitl run` stays as quick
     from .campaign_cli import _Bar, engine_of
-    from .repair_loop import DEFAULT_ROUNDS, run_repair
+    from .repair_loop import DEFAULT_ROUNDS, rounds_text, run_repair
 
+    for flag in ("live", "realtime"):
+        if getattr(args, flag, None) is not None:
+            raise UsageError(f"--{flag}: one flight's; --repair flies a sweep's cases at once")
     for flag in ("wind", "aircraft", "turbulence", "seed"):
         if getattr(args, flag) is not None:
             raise UsageError(
@@ -79,7 +82,7 @@ def cmd_repair(args: argparse.Namespace) -> int:
         say(f"OK: every case clean in round {result.best_index} of {len(result.rounds)}")
     else:
         best = f"round {result.best_index}'s route kept" if result.rounds else "no route"
-        say(f"FAIL: not repaired in {len(result.rounds)} of {rounds} rounds ({best})")
+        say(f"FAIL: not repaired in {len(result.rounds)} of {rounds_text(rounds)} ({best})")
         for reason in result.reasons:
             say(f"  {reason}")
     say(f"outputs: {out_dir}/ (route.geojson, rounds.csv, report.html, sweep/, rounds/)")

@@ -29,6 +29,7 @@ import dataclasses
 import io
 import os
 import shutil
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,6 +82,10 @@ class RepairRound:
     rows: pd.DataFrame  # the round's sweep (fitl.campaign.COLUMNS)
     findings: tuple[Finding, ...] = ()
     added: tuple[str, ...] = ()  # the bounds this round's failures added, one line each
+    # wall seconds planning, sweeping and learning (bench/repair.py; in no output file)
+    plan_s: float = field(default=0.0, compare=False)
+    sweep_s: float = field(default=0.0, compare=False)
+    learn_s: float = field(default=0.0, compare=False)
 
     @property
     def failed(self) -> int:
@@ -133,6 +138,17 @@ class RepairResult:
     def best(self) -> RepairRound:
         return self.rounds[self.best_index - 1]
 
+    def summary(self) -> str:
+        """What ``fitl run --repair`` prints at the end: the verdict, the reasons."""
+        n = len(self.rounds)
+        if self.ok:
+            return f"every case clean in round {self.best_index} of {n}"
+        kept = f"round {self.best_index}'s route kept" if self.rounds else "no route"
+        return "\n".join([f"not repaired in {rounds_text(n)} ({kept})", *self.reasons])
+
+    def __repr__(self) -> str:  # what a failing ``assert result.ok, result`` shows
+        return f"RepairResult({self.summary()}; outputs in {self.out_dir})"
+
     @property
     def route_geojson(self) -> Path:
         return self.out_dir / "route.geojson"
@@ -147,6 +163,10 @@ class RepairResult:
 
 
 Progress = Callable[[str, Any], Any]
+
+
+def rounds_text(n: int) -> str:
+    return f"{n} round{'s' * (n != 1)}"
 
 
 def _rounds_csv(rounds: list[RepairRound]) -> str:
@@ -312,6 +332,7 @@ def run_repair(
             planned_sc = dataclasses.replace(
                 scenario, aircraft=dataclasses.replace(scenario.aircraft, max_turn_deg=turn_deg)
             )
+            t0_s = time.perf_counter()
             waypoints, why, local = None, "", tries[0]
             for k, local in enumerate(tries):
                 waypoints, why = _plan(planned_sc, local)
@@ -327,6 +348,7 @@ def run_repair(
                 )
                 break
             seen.add((local, turn_deg))
+            t1_s = time.perf_counter()
             round_dir = out / "rounds" / f"{index:02d}"
             round_dir.mkdir(parents=True, exist_ok=True)
             length_km = float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T))) / 1000
@@ -336,13 +358,16 @@ def run_repair(
             swept = run_campaign(
                 job, round_dir, engine=engine, workers=workers, address=address, progress=progress
             )
-            r = RepairRound(index, local, turn_deg, np.asarray(waypoints), swept.rows)
+            t2_s = time.perf_counter()
+            r = RepairRound(index, local, turn_deg, np.asarray(waypoints), swept.rows,
+                            plan_s=t1_s - t0_s, sweep_s=t2_s - t1_s)  # fmt: skip
             if r.ok:
                 done.append(r)
                 tell(f"round {index}: every case clean ({len(r.rows)} cases)")
                 break
             tries, next_turn, findings, added = _learn(scenario, r, round_dir)
-            r = dataclasses.replace(r, findings=tuple(findings), added=tuple(added))
+            r = dataclasses.replace(r, findings=tuple(findings), added=tuple(added),
+                                    learn_s=time.perf_counter() - t2_s)  # fmt: skip
             better = not done or r.rank() < min(d.rank() for d in done)
             stalled = 0 if better else stalled + 1
             done.append(r)
@@ -373,7 +398,7 @@ def run_repair(
             last = done[-1] if done else None
             if last is not None and not last.ok:
                 reasons += [
-                    f"{f.line()}: not repaired within {rounds} rounds" for f in last.findings
+                    f"{f.line()}: not repaired within {rounds_text(rounds)}" for f in last.findings
                 ]
     except KeyboardInterrupt:
         best = _best(done)

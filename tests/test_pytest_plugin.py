@@ -264,3 +264,24 @@ def test_the_example_folder_runs_as_the_readme_says(pytester: pytest.Pytester) -
     result = pytester.runpytest("--junitxml=report.xml")
     result.assert_outcomes(passed=3)
     assert "max_crosstrack_m" in (pytester.path / "report.xml").read_text()
+
+
+@pytest.mark.slow  # three rounds of 12 flights of 4 km
+def test_a_test_can_require_a_route_repairable_within_n_rounds(pytester: pytest.Pytester) -> None:
+    example = Path(__file__).resolve().parent.parent / "examples" / "repair" / "bend70.toml"
+    pytester.makepyfile(
+        f"""
+        def test_repairable_in_two(fitl_repair):
+            result = fitl_repair({str(example)!r}, 2, workers=2)
+            assert result.ok, result
+
+        def test_not_in_one(fitl_repair):
+            result = fitl_repair({str(example)!r}, 1, workers=2)
+            assert result.ok, result
+        """
+    )
+    result = pytester.runpytest("-p", "no:cacheprovider")
+    result.assert_outcomes(passed=1, failed=1)
+    text = result.stdout.str()
+    assert "not repaired in 1 round (round 1's route kept)" in text
+    assert "row at km 2.0 in 20 m/s from 270 deg" in text and "not repaired within 1 round" in text

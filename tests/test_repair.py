@@ -78,6 +78,7 @@ def test_a_corridor_narrower_than_the_tracking_error_ends_in_round_one(
         (["--repair", "--wind", "5@90"], "--wind: --repair flies the conditions"),
         (["--repair", "--rounds", "0"], "--rounds"),
         (["--repair", "--address", "auto"], "--address: only with --engine ray"),
+        (["--repair", "--live", "8765"], "--live: one flight's"),
     ],
 )
 def test_bad_repair_flags_exit_2_before_anything_runs(
