@@ -103,7 +103,8 @@ def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
         f"scenario        {scenario.name}{about}",
         f"infrastructure  {infra.line.length / 1000:.2f} km line,"
         f" corridor {infra.row_m:g}-{infra.dof_m:g} m ({infra.corridor.area / 1e6:.2f} km²)",
-        f"mission         {start_goal_km:.2f} km start to goal, {mission.altitude_m:g} m MSL,"
+        f"mission         {start_goal_km:.2f} km start to goal, {mission.altitude_m:g} m"
+        f" {'above the ground' if mission.altitude_ref.value == 'agl' else 'MSL'},"
         f" {mission.airspeed_mps:g} m/s, aircraft {scenario.aircraft.model}",
         f"no-fly zones    {len(scenario.no_fly)} ({no_fly_km2:.3f} km²)",
         f"base stations   {len(scenario.base_stations)}, radio {scenario.radio.model.value}",
@@ -112,6 +113,7 @@ def scenario_summary_lines(scenario: Scenario, path: Path) -> list[str]:
         f"local frame     centred at [{scenario.origin[0]:g}, {scenario.origin[1]:g}]; the"
         f" scenario reaches {reach_m / 1000:.1f} km east or west of its meridian, where"
         f" distances are stretched by {float(scale_error_at(reach_m)):.4%}",
+        *([f"terrain         {scenario.terrain.summary()}"] if scenario.terrain else []),
         *corridor_coverage(scenario).summary_lines(),
         *(
             [f"planning        not at these cells ({problem[0]}: {problem[1]}): fitl plan and"

@@ -25,6 +25,9 @@ def mission_altitude_msl_m(scenario: Scenario, x_m: ArrayLike, y_m: ArrayLike) -
     return above_msl_m(scenario, scenario.mission.altitude_m, x_m, y_m)
 
 
-def antenna_msl_m(scenario: Scenario, station: BaseStation) -> float:
-    """A station's antenna above MSL: ``height_m`` over the ground at its position."""
+def antenna_altitude_m(scenario: Scenario, station: BaseStation) -> float:
+    """A station's antenna above MSL: ``height_m`` over the ground at the station (the flat
+    sea level without ``[terrain]``)."""
+    if scenario.terrain is None:
+        return station.height_m
     return float(ground_m(scenario.terrain, *station.position)) + station.height_m

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import linemerge, substring
 
+from .altitudes import mission_altitude_msl_m
 from .buffer import integrate
 from .link import coverage_radius_m, link_at, station_reach
 from .model import BaseStation, Scenario
@@ -33,7 +34,7 @@ def hole_mask(scenario: Scenario, x_m: ArrayLike, y_m: ArrayLike) -> NDArray[np.
     ``x_m, y_m``: local points (any broadcastable shapes). The planner calls this on its cell
     centres; the result has the points' broadcast shape.
     """
-    link = link_at(scenario, x_m, y_m, scenario.mission.altitude_m)
+    link = link_at(scenario, x_m, y_m, mission_altitude_msl_m(scenario, x_m, y_m))
     return link.rate_mbps < scenario.storage.video_mbps
 
 
@@ -67,9 +68,16 @@ def covered_area(scenario: Scenario) -> shapely.Geometry:
 
 
 def hole_polygons(scenario: Scenario) -> Polygon | shapely.MultiPolygon:
-    """The coverage holes inside the corridor, as a (Multi)Polygon in the local frame."""
+    """The coverage holes inside the corridor, as a (Multi)Polygon in the local frame: the
+    stations' discs inverted from the budget on flat ground; over terrain, which hides and
+    lifts, the hole mask itself on a raster (:func:`scenarios.hole_raster.hole_cells`)."""
     corridor = scenario.infrastructure.corridor
-    holes = corridor.difference(covered_area(scenario))
+    if scenario.terrain is not None:
+        from .hole_raster import hole_cells
+
+        holes = corridor.intersection(hole_cells(scenario, hole_mask))
+    else:
+        holes = corridor.difference(covered_area(scenario))
     # drop slivers left where a coverage arc grazes the corridor's polygonal edge
     parts = [g for g in getattr(holes, "geoms", [holes]) if g.area > 1.0]
     polys = [p for g in parts for p in getattr(g, "geoms", [g]) if isinstance(p, Polygon)]
@@ -132,6 +140,7 @@ class CorridorCoverage:
     capacity_mb: float
     peak_buffer_mb: float
     dropped_mb: float
+    altitude_ref: str = "MSL"  # or "above the ground"
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.covered_fraction <= 1.0 + 1e-9:
@@ -148,7 +157,8 @@ class CorridorCoverage:
         """Human-readable lines for ``fitl validate`` (same layout as its other lines)."""
         lines = [
             f"{'coverage':<16}{100 * self.covered_fraction:.1f}% of the corridor at"
-            f" {self.altitude_m:g} m MSL; centre path {self.centre_length_m / 1000:.2f} km,"
+            f" {self.altitude_m:g} m {self.altitude_ref}; centre path"
+            f" {self.centre_length_m / 1000:.2f} km,"
             f" {100 * self.centre_covered_fraction:.1f}% covered",
         ]
         if not self.holes:
@@ -205,7 +215,7 @@ def corridor_coverage(scenario: Scenario) -> CorridorCoverage:
     s = np.linspace(0.0, length, n)
     pts = shapely.line_interpolate_point(path, s)
     x, y = shapely.get_x(pts), shapely.get_y(pts)
-    rate = link_at(scenario, x, y, scenario.mission.altitude_m).rate_mbps
+    rate = link_at(scenario, x, y, mission_altitude_msl_m(scenario, x, y)).rate_mbps
     in_hole = rate < scenario.storage.video_mbps
     d_zero = scenario.d_zero_m
     crossings = tuple(
@@ -225,6 +235,7 @@ def corridor_coverage(scenario: Scenario) -> CorridorCoverage:
         capacity_mb=scenario.storage.capacity_mb,
         peak_buffer_mb=buf.peak_mb,
         dropped_mb=buf.final_dropped_mb,
+        altitude_ref="above the ground" if scenario.mission.altitude_ref.value == "agl" else "MSL",
     )
 
 

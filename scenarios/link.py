@@ -18,7 +18,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .altitudes import antenna_altitude_m, mission_altitude_msl_m
 from .frame import meridian_convergence_deg
+from .line_of_sight import clear_of_ground
 from .model import BaseStation, Radio, RadioModel, Scenario
 
 FloatArray = NDArray[np.float64]
@@ -65,7 +67,7 @@ def loss_law(radio: Radio, height_m: ArrayLike) -> tuple[float | FloatArray, flo
 
 
 def height_range_problem(radio: Radio, heights_m: ArrayLike, what: str = "point") -> str:
-    """Why aircraft heights (metres; above mean sea level, as there is no terrain yet) fall
+    """Why aircraft heights (metres above mean sea level) fall
     outside ``radio.model``'s range, or "" where the model takes them all. An array names the
     first such one (``"point 3 at 350 m is ..."``, ``what`` for "point"); one height is
     ``"350 m is ..."``. Only 3gpp-rma-av has a range (:data:`RMA_AV_HEIGHT_RANGE_M`; SPEC.md
@@ -246,7 +248,8 @@ def link_at(scenario: Scenario, x_m: ArrayLike, y_m: ArrayLike, alt_m: ArrayLike
     """The best station's link budget at local points (x_m, y_m) and altitude alt_m (MSL).
 
     Inputs broadcast together (scalars give 0-d arrays). Best = highest rate, ties the highest
-    SNR; a station out of its ``max_range_m`` or out of its sector gives no link.
+    SNR; a station out of its ``max_range_m`` or out of its sector gives no link, and so does
+    one the terrain hides (:mod:`scenarios.line_of_sight`).
     """
     x, y, alt = np.broadcast_arrays(
         np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float), np.asarray(alt_m, dtype=float)
@@ -296,16 +299,24 @@ def _best_link(
     sl = slice(offset, offset + x.size)
     index, dist, loss, snr, rate = (a[sl] for a in out)
     reaches = station_reaches(scenario)
+    terrain = scenario.terrain
     for i, station in enumerate(scenario.base_stations):
+        antenna_m = antenna_altitude_m(scenario, station)
         dx = x - station.position[0]
         dy = y - station.position[1]
-        d = np.sqrt(dx * dx + dy * dy + (alt - station.height_m) ** 2)
+        d = np.sqrt(dx * dx + dy * dy + (alt - antenna_m) ** 2)
         pl = pathloss_db(radio, d, alt)
         s = snr_db(radio.tx_power_dbm, radio.tx_gain_dbi, station.gain_dbi, pl, noise)
         r = rate_mbps(radio, s)
         # NaN comparisons are False, so the first reachable station always wins an empty slot
         better = (index == NO_STATION) | (r > rate) | ((r == rate) & (s > snr))
         better &= reaches[i].contains(dx, dy)
+        if terrain is not None:  # the ground may hide the aircraft: no link from here
+            k = np.flatnonzero(better)
+            station_xyz = (*station.position, antenna_m)
+            better[k] = clear_of_ground(
+                terrain, station_xyz, x[k], y[k], alt[k], radio.frequency_mhz
+            )
         index[better] = i
         dist[better] = d[better]
         loss[better] = pl[better]
@@ -323,12 +334,14 @@ def _best_link_scalar(
     slope_np, f_db = loss_law(radio, alt)
     slope = float(slope_np)  # Python floats from here: numpy scalars are slower one by one
     reaches = station_reaches(scenario)
+    terrain = scenario.terrain
     best: tuple[int, float, float, float, float] = (NO_STATION, math.nan, math.nan, math.nan, 0.0)
     for i, st in enumerate(scenario.base_stations):
         dx, dy = x - st.position[0], y - st.position[1]
         if not reaches[i].contains(dx, dy):
             continue
-        d = math.sqrt(dx * dx + dy * dy + (alt - st.height_m) ** 2)
+        antenna_m = antenna_altitude_m(scenario, st)
+        d = math.sqrt(dx * dx + dy * dy + (alt - antenna_m) ** 2)
         pl = slope * math.log10(max(d, MIN_DISTANCE_M)) + f_db
         s = eirp_dbm + st.gain_dbi - pl - noise
         r = 0.0
@@ -336,7 +349,12 @@ def _best_link_scalar(
             eff = radio.shannon_alpha * math.log2(1.0 + 10.0 ** (s / 10.0))
             r = radio.bandwidth_mhz * min(eff, radio.max_spectral_eff)
         if best[0] == NO_STATION or r > best[4] or (r == best[4] and s > best[3]):
-            best = (i, d, pl, s, r)
+            hidden = terrain is not None and not clear_of_ground(
+                terrain, (*st.position, antenna_m), np.array([x]), np.array([y]),
+                np.array([alt]), radio.frequency_mhz,
+            )[0]  # fmt: skip
+            if not hidden:
+                best = (i, d, pl, s, r)
     return best
 
 
@@ -370,13 +388,13 @@ def coverage_radius_m(scenario: Scenario, station: BaseStation, min_rate_mbps: f
     max_loss_db = (
         radio.tx_power_dbm + radio.tx_gain_dbi + station.gain_dbi - radio_noise_dbm(radio)
     ) - need_snr_db
-    h = scenario.mission.altitude_m
+    h = float(mission_altitude_msl_m(scenario, *station.position))  # exact on a level ground
     slope_np, intercept = loss_law(radio, h)
     slope = float(slope_np)
     if max_loss_db < intercept:
         return 0.0  # not even at d0 = 1 m, where link_at clamps the distance
     d3_max = 10.0 ** ((max_loss_db - intercept) / slope)
-    dz = h - station.height_m
+    dz = h - antenna_altitude_m(scenario, station)
     if d3_max <= abs(dz):
         return 0.0
     return math.sqrt(d3_max * d3_max - dz * dz)

@@ -124,6 +124,22 @@ class Terrain:
         """The grid's post spacing, metres (None for a constant ground)."""
         return None if self.grid is None else self.grid.post_m
 
+    def summary(self) -> str:
+        """One line for ``fitl validate``: what the ground is."""
+        fresnel = (
+            f"; {self.fresnel_clearance:.0%} of the first Fresnel zone kept clear"
+            if self.fresnel_clearance
+            else ""
+        )
+        if self.grid is None:
+            return f"level at {self.elevation_m:g} m MSL{fresnel}"
+        ny, nx = self.grid.shape
+        lo, hi = np.nanmin(self.grid.heights_m), np.nanmax(self.grid.heights_m)
+        return (
+            f"{Path(self.file or '').name}: {nx} x {ny} posts {self.grid.post_m:.0f} m apart"
+            f" around the corridor, ground {lo:.0f}-{hi:.0f} m MSL{fresnel}"
+        )
+
     def height_m(self, x_m: ArrayLike, y_m: ArrayLike) -> FloatArray:
         """Ground height above MSL at local points, metres (bilinear between posts); NaN where
         the DEM has no data (outside the loaded window, or its nodata)."""

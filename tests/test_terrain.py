@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 
 from logs import ViolationKind, check_log, read_log
 from logs.synthetic import synthetic_flight, write_flight
@@ -69,7 +70,7 @@ def test_heights_are_the_dems_bilinear_ones_in_either_crs(tmp_path, crs):
 
 
 def test_a_constant_ground_and_the_station_above_it(tmp_path):
-    from scenarios.altitudes import antenna_msl_m, mission_altitude_msl_m
+    from scenarios.altitudes import antenna_altitude_m, mission_altitude_msl_m
 
     station = '[[base_station]]\nname = "a"\nposition = [1000.0, 400.0]\nheight_m = 30\n'
     s = load_scenario(
@@ -77,7 +78,7 @@ def test_a_constant_ground_and_the_station_above_it(tmp_path):
                       extra=station)
     )  # fmt: skip
     assert float(s.terrain.height_m(3.0, 4.0)) == 420.0
-    assert antenna_msl_m(s, s.base_stations[0]) == 450.0
+    assert antenna_altitude_m(s, s.base_stations[0]) == 450.0
     assert float(mission_altitude_msl_m(s, 0.0, 0.0)) == 570.0
 
 
@@ -236,3 +237,77 @@ def test_a_logs_dem_that_is_gone_is_bad_input_not_a_clean_check(tmp_path):
 def test_ramp_helper_is_a_slope(tmp_path):
     f = ramp(1000.0, 1100.0, 200.0)
     assert f(np.array([900.0, 1050.0, 1200.0]), np.zeros(3)).tolist() == [0.0, 100.0, 200.0]
+
+
+# -- the link sees the ground --------------------------------------------------------------------
+
+STATION = """
+[[base_station]]
+name = "south"
+position = [1000.0, -1500.0]
+height_m = 30
+gain_dbi = 15
+"""
+
+
+def wall(x, y):
+    """A 300 m ridge over a 100 m plain, east-west between the station and the corridor's
+    middle: x in [1500, 3000], y in [-900, -700]."""
+    on = (x >= 1500) & (x <= 3000) & (y >= -900) & (y <= -700)
+    return np.where(on, 400.0, 100.0)
+
+
+@pytest.mark.parametrize("crs", ["utm", "4326"])
+def test_a_ridge_hides_the_station_from_the_corridor_behind_it(tmp_path, crs):
+    from scenarios.coverage import hole_mask, hole_polygons
+    from scenarios.link import link_at
+
+    write_dem(tmp_path / "dem.tif", ORIGIN, wall, crs=crs)
+    s = load_scenario(
+        scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=150, ref="agl",
+                      extra=STATION)
+    )  # fmt: skip
+    x = np.array([-400.0, 500.0, 2000.0, 2500.0])
+    y = np.full(4, -150.0)
+    alt = np.full(4, 250.0)  # 150 m over the plain
+    seen = link_at(s, x, y, alt)
+    # the lines to x = 2000 and 2500 cross the ridge at 190-200 m, under its 400 m top
+    assert seen.station_index.tolist() == [0, 0, -1, -1]
+    assert seen.rate_mbps[2] == 0.0 and np.isnan(seen.snr_db[2])
+    # one point at a time (the flight's path through the budget) agrees
+    assert [int(link_at(s, xi, -150.0, 250.0).station_index) for xi in x] == [0, 0, -1, -1]
+    flat = load_scenario(scenario_file(tmp_path, "", extra=STATION))
+    assert link_at(flat, x, y, alt).station_index.tolist() == [0, 0, 0, 0]
+    # the planner's holes: from the same budget, at the mission height above the ground
+    assert hole_mask(s, x, y).tolist() == [False, False, True, True]
+    holes = hole_polygons(s)
+    assert holes.contains(shapely.Point(2200.0, -150.0))
+    assert not holes.contains(shapely.Point(500.0, -150.0))
+    # and the station's antenna is 30 m above its own ground: at 130 m MSL
+    assert float(seen.distance_m[1]) == pytest.approx(np.hypot(np.hypot(500, 1350), 120), abs=0.5)
+
+
+def test_the_first_fresnel_zone_as_an_option(tmp_path):
+    from scenarios.link import link_at
+
+    low = STATION.replace("height_m = 30", "height_m = 3")
+    # 2.4 GHz over a level ground: at 1.4 km the zone's radius mid-way is 6.6 m; the line
+    # from 3 m to 8 m passes 5.5 m above the ground there (0.6 of the zone is 4.0 m)
+    for clearance, expect in ((0.0, 0), (0.6, 0), (1.0, -1)):
+        text = f"[terrain]\nelevation_m = 0\nfresnel_clearance = {clearance}"
+        s = load_scenario(scenario_file(tmp_path, text, altitude=150, extra=low))
+        assert int(link_at(s, 1000.0, -100.0, 8.0).station_index) == expect, clearance
+
+
+def test_a_log_flown_past_a_ridge_is_its_own_evidence(tmp_path):
+    """The logged /link, made by the flight's budget, is the checker's recomputation."""
+    write_dem(tmp_path / "dem.tif", ORIGIN, wall)
+    s = load_scenario(
+        scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=150, ref="agl",
+                      extra=STATION)
+    )  # fmt: skip
+    write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
+    report = check_log(read_log(tmp_path / "f.mcap"))
+    kinds = {v.kind for v in report.violations}
+    assert ViolationKind.EVIDENCE not in kinds and ViolationKind.TERRAIN not in kinds
+    assert report.metrics["max_buffer_mb"] > 0  # the video waited behind the ridge
