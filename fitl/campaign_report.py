@@ -208,8 +208,11 @@ def cases_table(frame: pd.DataFrame) -> tuple[str, str]:
 
 
 def campaign_html(scenario: Scenario, frame: pd.DataFrame, summary: dict[str, Any]) -> str:
-    envelope = pio.to_html(envelope_figure(frame), include_plotlyjs=True, full_html=False)
-    by_dir = pio.to_html(direction_figure(frame), include_plotlyjs=False, full_html=False)
+    # fixed element ids: the same campaign gives the same page (plotly's default is a uuid4)
+    envelope = pio.to_html(envelope_figure(frame), include_plotlyjs=True, full_html=False,
+                           div_id="sweep-envelope")  # fmt: skip
+    by_dir = pio.to_html(direction_figure(frame), include_plotlyjs=False, full_html=False,
+                         div_id="sweep-by-direction")  # fmt: skip
     total, done = summary["cases"], summary["done"]
     head = (
         f"{summary['passed']} of {total} cases passed; {summary['failed']} failed,"

@@ -85,5 +85,6 @@ def cmd_repair(args: argparse.Namespace) -> int:
         say(f"FAIL: not repaired in {len(result.rounds)} of {rounds_text(rounds)} ({best})")
         for reason in result.reasons:
             say(f"  {reason}")
-    say(f"outputs: {out_dir}/ (route.geojson, rounds.csv, report.html, sweep/, rounds/)")
+    made = [n + "/" * (out_dir / n).is_dir() for n in OUTPUTS if (out_dir / n).exists()]
+    say(f"outputs: {out_dir}/ ({', '.join(made)})")
     return EXIT_OK if result.ok else EXIT_FINDING

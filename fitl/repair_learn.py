@@ -15,8 +15,8 @@ route has room to change shape before it:
   planned under in its place (:meth:`Learner.tries`);
 - no-fly incursion: a :class:`~planner.local.ZoneClearance` of that zone: the route's planned
   clearance plus the depth flown inside, plus :data:`MARGIN_SAFETY_M`;
-- storage overflow: a :class:`~planner.local.HoleStretch` shorter than the route's hole
-  stretch bound by the distance the overflow lasted, plus a cell;
+- storage overflow: a :class:`~planner.local.HoleStretch` shorter than the planned route's
+  stretch in that hole (or its bound) by the distance flown with a full buffer, and a cell;
 - loss of control: a :class:`~planner.local.TurnLimit` of :data:`TURN_FACTOR` times the
   sharpest planned turn in the span.
 
@@ -80,12 +80,13 @@ def wind_text(row: dict[str, Any]) -> str:
     return f"{float(row['wind_mps']):g} m/s from {float(row['wind_from_deg']):g} deg"
 
 
-def _planned_separation_m(scenario: Scenario, waypoints_m: NDArray[np.float64], step_m: float):
-    """(chainage, separation) of points every ``step_m`` along the planned route."""
+def _planned_points(scenario: Scenario, waypoints_m: NDArray[np.float64], step_m: float):
+    """(xy, chainage, separation) of points every ``step_m`` along the planned route."""
     route = shapely.LineString(np.asarray(waypoints_m, dtype=float)[:, :2])
     points = shapely.line_interpolate_point(route, np.arange(0.0, route.length, step_m))
     line = scenario.infrastructure.line
-    return shapely.line_locate_point(line, points), shapely.distance(line, points)
+    xy = shapely.get_coordinates(points)
+    return xy, shapely.line_locate_point(line, points), shapely.distance(line, points)
 
 
 def _flown_deviation_m(
@@ -120,8 +121,9 @@ class Learner:
         self.waypoints_m = np.asarray(waypoints_m, dtype=float)
         self.current = current
         self.pad_m = pad_m(scenario)
-        self.chainage_m, self.separation_m = _planned_separation_m(
-            scenario, self.waypoints_m, 0.5 * scenario.planner.cell_m
+        self.step_m = 0.5 * scenario.planner.cell_m
+        self.xy_m, self.chainage_m, self.separation_m = _planned_points(
+            scenario, self.waypoints_m, self.step_m
         )
         self.added: list[Any] = []  # the bounds learnt, in the order of the findings
         self.lesser: list[Any] = []  # what each is replaced by if no route meets them ...
@@ -303,15 +305,34 @@ class Learner:
         span_s = max(0.0, float(v["t_end_s"]) - float(v["t_start_s"]))
         short_m = span_s * scenario.mission.airspeed_mps + scenario.planner.cell_m
         what = f"buffer full for {span_s:.1f} s"
-        if not math.isfinite(bound_m):
-            return Finding(**base, what=what, unmet="the storage bound is not finite")
-        new_m = round(bound_m - short_m, 1)
-        if new_m <= scenario.planner.cell_m:
-            unmet = f"a hole stretch under {scenario.planner.cell_m:g} m cannot be planned"
-            return Finding(**base, what=what, unmet=unmet)
         lo, hi = self._range(c0, c1)
+        planned_m, run_from_m, run_to_m = self._hole_stretch_m(lo, hi)
+        lo, hi = min(lo, run_from_m), max(hi, run_to_m)  # the whole hole it flew
+        what += f", {planned_m:.0f} m planned in the hole"
+        # shorter than what was planned there by what overflowed, and than the bound at least
+        new_m = round(min(planned_m - short_m, bound_m - scenario.planner.cell_m), 1)
+        if new_m <= scenario.planner.cell_m:
+            unmet = (
+                f"the buffer stays full for {span_s:.1f} s: a hole stretch {short_m:.0f} m"
+                f" shorter than the {planned_m:.0f} m planned leaves under a cell"
+            )
+            return Finding(**base, what=what, unmet=unmet)
         self._learnt(HoleStretch(round(lo, 1), round(hi, 1), new_m))
         return Finding(**base, what=what, constraint=f"hole stretch <= {new_m:.0f} m")
+
+    def _hole_stretch_m(self, lo: float, hi: float) -> tuple[float, float, float]:
+        """(length m, from, to chainage) of the planned route's longest stretch in a coverage
+        hole that reaches between chainages lo and hi (whole, sampled every half cell)."""
+        from scenarios.coverage import hole_mask
+
+        holes = np.asarray(hole_mask(self.scenario, self.xy_m[:, 0], self.xy_m[:, 1]), bool)
+        best = (0.0, lo, hi)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], holes.astype(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):  # runs holes[a:b]
+            at = self.chainage_m[a:b]
+            if at.max() >= lo and at.min() <= hi and (b - a) * self.step_m > best[0]:
+                best = ((b - a) * self.step_m, float(at.min()), float(at.max()))
+        return best
 
     def _turn(self, base: dict[str, str], c0: float, c1: float, detail: str) -> Finding:
         lo, hi = self._range(c0, c1)

@@ -96,3 +96,35 @@ def test_a_no_fly_incursion_asks_a_clearance_of_that_zone(tmp_path, bend70) -> N
     assert isinstance(clearance, ZoneClearance) and clearance.zone == "tower"
     # the planned route kept 20 m from it; the flight went 14 m in: at least 34 m
     assert clearance.clearance_m >= 20.0 + 14.0
+
+
+def test_a_storage_overflow_asks_a_shorter_hole_stretch_there(tmp_path) -> None:
+    from planner.scenario_world import scenario_constraints
+
+    from .planner_cases import hole_case
+    from .test_planner import scenario
+
+    s = scenario(hole_case(1000, 2000))  # a 1 km hole at y = 175; d_zero 300 m
+    case = _case(tmp_path, s, 175.0)
+    learner = Learner(s, _route(s, -175.0), LocalConstraints())  # the left side: y = +175
+    findings = [f for f in learner.learn(ROW, case) if f.kind == "storage_overflow"]
+    assert findings and not findings[0].unmet, [f.line() for f in findings]
+    (stretch,) = set(learner.constraints().hole_stretches)
+    assert stretch.max_run_m < scenario_constraints(s).max_hole_run_m
+    assert stretch.from_m < 2000.0 and stretch.to_m > 1300.0  # where the buffer was full
+
+
+def test_a_loss_of_control_asks_a_smaller_turn_where_it_happened(tmp_path, bend70) -> None:
+    folder = tmp_path / "case"
+    folder.mkdir()
+    lost = {"kind": "loss_of_control", "t_start_s": 40.0, "t_end_s": 41.0, "worst": 60.0,
+            "limit": 45.0, "chainage_m": 2000.0, "chainage_from_m": 1990.0,
+            "chainage_to_m": 2010.0, "detail": "upset"}  # fmt: skip
+    (folder / "check.json").write_text(json.dumps({"ok": False, "violations": [lost]}))
+    route = np.array([[0.0, -250.0], [2078.8, -250.0], [3658.8, 856.3]])  # one 35 deg turn
+    learner = Learner(bend70, route, LocalConstraints())
+    (finding,) = learner.learn(ROW, folder)
+    (limit,) = learner.constraints().turn_limits
+    assert limit.from_m <= 2000.0 <= limit.to_m and limit.to_m - limit.from_m < 1000.0
+    assert limit.max_turn_deg == pytest.approx(0.75 * 35.0, abs=0.2)
+    assert "turns <= 26" in finding.constraint and "upset" in finding.line()
