@@ -65,6 +65,21 @@ class TerrainGrid:
     def shape(self) -> tuple[int, ...]:
         return self.heights_m.shape
 
+    def height_at_m(self, x_m: float, y_m: float) -> float:
+        """:meth:`bilinear_m` of one point in Python floats (the flight loop's per-update
+        lookup, where numpy's per-call cost is most of the work)."""
+        h = self.heights_m
+        ny, nx = h.shape
+        fx = (x_m - self.x0_m) / self.post_m
+        fy = (y_m - self.y0_m) / self.post_m
+        if not (0.0 <= fx <= nx - 1 and 0.0 <= fy <= ny - 1):
+            return math.nan
+        j = min(int(fx), nx - 2)
+        i = min(int(fy), ny - 2)
+        u, v = fx - j, fy - i
+        z00, z01, z10, z11 = h.item(i, j), h.item(i, j + 1), h.item(i + 1, j), h.item(i + 1, j + 1)
+        return (z00 * (1 - u) + z01 * u) * (1 - v) + (z10 * (1 - u) + z11 * u) * v
+
     def bilinear_m(self, x_m: ArrayLike, y_m: ArrayLike) -> FloatArray:
         """Bilinear height at local points (broadcast shapes); NaN outside the grid, and where a
         post of the cell has no data."""
@@ -139,6 +154,12 @@ class Terrain:
             f"{Path(self.file or '').name}: {nx} x {ny} posts {self.grid.post_m:.0f} m apart"
             f" around the corridor, ground {lo:.0f}-{hi:.0f} m MSL{fresnel}"
         )
+
+    def height_at_m(self, x_m: float, y_m: float) -> float:
+        """:meth:`height_m` of one point, a Python float."""
+        if self.grid is None:
+            return float(self.elevation_m)  # type: ignore[arg-type]
+        return self.grid.height_at_m(x_m, y_m)
 
     def height_m(self, x_m: ArrayLike, y_m: ArrayLike) -> FloatArray:
         """Ground height above MSL at local points, metres (bilinear between posts); NaN where

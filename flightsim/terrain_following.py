@@ -1,0 +1,149 @@
+"""Terrain following: the altitude demand of a route flown above the ground
+(``mission.altitude_ref = "agl"``).
+
+The route asks for a height above the ground, ``h(s) = ground(s) + agl(s)`` along its length
+``s``. An aircraft that can climb at most at the gradient ``gamma = climb_mps / ground speed``
+must, to be at ``h(s')`` when it gets to ``s'``, be at least at ``h(s') - gamma (s' - s)`` at
+``s``. The demand is the least altitude that meets this for every point ahead:
+
+    demand(s) = max over s' >= s of ( h(s') - gamma (s' - s) )
+
+(a reverse running maximum, so the look-ahead is as long as it needs to be: at most the
+ground's relief over ``gamma``). Where the ground climbs no faster than ``gamma`` the demand
+is ``h`` itself; before a steeper slope it climbs early, at ``gamma``, and meets ``h`` at the
+top. Where it stays above ``h`` by more than the check's tolerance, the route asks more than
+the aircraft can: :meth:`TerrainProfile.too_steep` says where, and how steep, before flying.
+
+The ground is sampled along the route at the terrain's post spacing, taking the highest of
+three points across it (the route, and :data:`BAND_M` to either side: the cut of a fly-by
+turn and the cross-track error).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scenarios.terrain import Terrain
+
+FloatArray = NDArray[np.float64]
+BAND_M = 50.0  # either side of the route, where the aircraft may be
+GRADIENT_MARGIN = 0.8  # of the climb gradient the autopilot's limit allows: the loop's lag
+CONSTANT_GROUND_STEP_M = 30.0
+
+
+@dataclass(frozen=True)
+class SteepStretch:
+    """A stretch of the route where the demand stays above the route's height by more than the
+    tolerance: from ``from_m`` to ``to_m`` along the route, worst ``excess_m`` at ``at_m``,
+    (x_m, y_m) there, the ground's steepest climb ``slope`` (rise over run) just ahead of it."""
+
+    from_m: float
+    to_m: float
+    at_m: float
+    x_m: float
+    y_m: float
+    excess_m: float
+    slope: float
+
+
+@dataclass(frozen=True)
+class TerrainProfile:
+    """The demand along a route: samples ``step_m`` apart from its start (``s_m``), the
+    ground under it (``ground_m``), the route's own altitude above MSL (``asked_m``) and the
+    demand (``demand_m``), for the climb ``gradient``. ``leg_start_m``: where each leg begins."""
+
+    step_m: float
+    gradient: float
+    s_m: FloatArray
+    x_m: FloatArray
+    y_m: FloatArray
+    ground_m: FloatArray
+    asked_m: FloatArray
+    demand_m: FloatArray
+    leg_start_m: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        # Python lists for the per-update lookup (numpy's call cost is the work there)
+        object.__setattr__(self, "_demand", self.demand_m.tolist())
+
+    def at(self, leg: int, along_m: float, leg_m: float) -> tuple[float, float]:
+        """(demand above MSL, m; its slope, m per m) at ``along_m`` along leg ``leg`` (clamped
+        to the leg, as the autopilot holds a leg's ends)."""
+        along = 0.0 if along_m < 0.0 else (leg_m if along_m > leg_m else along_m)
+        f = (self.leg_start_m[leg] + along) / self.step_m
+        demand: list[float] = self._demand  # type: ignore[attr-defined]
+        last = len(demand) - 1
+        i = int(f)
+        if i >= last:
+            return demand[last], 0.0
+        u = f - i
+        a, b = demand[i], demand[i + 1]
+        return a + (b - a) * u, (b - a) / self.step_m
+
+    def waypoint_demands_m(self) -> FloatArray:
+        """The demand at each waypoint (the start's is where the flight begins)."""
+        return np.interp(np.asarray(self.leg_start_m), self.s_m, self.demand_m)
+
+    def too_steep(self, tolerance_m: float) -> list[SteepStretch]:
+        """The stretches where the demand exceeds the route's height by more than
+        ``tolerance_m``: the ground climbs there faster than the aircraft can."""
+        excess = self.demand_m - self.asked_m
+        over = excess > tolerance_m
+        out = []
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(np.int8), [0]])))
+        slope = np.gradient(self.ground_m, self.step_m) if len(self.s_m) > 1 else excess * 0
+        for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
+            k = a + int(np.argmax(excess[a : b + 1]))
+            ahead = slice(k, min(len(slope), b + 2 + int(math.ceil(200.0 / self.step_m))))
+            out.append(
+                SteepStretch(
+                    float(self.s_m[a]), float(self.s_m[b]), float(self.s_m[k]),
+                    float(self.x_m[k]), float(self.y_m[k]), float(excess[k]),
+                    float(np.max(slope[ahead])),
+                )  # fmt: skip
+            )
+        return out
+
+
+def terrain_profile(
+    terrain: Terrain, waypoints_m: NDArray[np.float64], gradient: float
+) -> TerrainProfile:
+    """The :class:`TerrainProfile` of ``waypoints_m`` (n x 3: local x, y and the height above
+    the ground) over ``terrain`` for the climb ``gradient`` (rise over run)."""
+    if not gradient > 0:
+        raise ValueError(f"terrain_profile: the climb gradient must be > 0, got {gradient}")
+    wp = np.asarray(waypoints_m, dtype=float)
+    step = terrain.post_m or CONSTANT_GROUND_STEP_M
+    legs = np.diff(wp[:, :2], axis=0)
+    leg_m = np.hypot(legs[:, 0], legs[:, 1])
+    starts = np.concatenate([[0.0], np.cumsum(leg_m)])
+    n = max(2, math.ceil(starts[-1] / step) + 1)
+    s = np.arange(n) * step
+    leg = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(leg_m) - 1)
+    along = np.clip(s - starts[leg], 0.0, leg_m[leg])
+    u = legs[leg] / leg_m[leg, None]
+    x = wp[leg, 0] + u[:, 0] * along
+    y = wp[leg, 1] + u[:, 1] * along
+    agl = wp[leg, 2] + (wp[leg + 1, 2] - wp[leg, 2]) * (along / leg_m[leg])
+    # the highest of the route and BAND_M either side of it (a gap in the data: the route's)
+    ground = terrain.height_m(x, y)
+    for side in (-BAND_M, BAND_M):
+        beside = terrain.height_m(x - u[:, 1] * side, y + u[:, 0] * side)
+        ground = np.fmax(ground, beside)
+    ground = np.nan_to_num(ground, nan=0.0)
+    asked = ground + agl
+    ahead = np.maximum.accumulate((asked - gradient * s)[::-1])[::-1]
+    demand = ahead + gradient * s
+    return TerrainProfile(
+        step, gradient, s, x, y, ground, asked, demand, tuple(float(v) for v in starts[:-1])
+    )
+
+
+def climb_gradient(max_climb_mps: float, airspeed_mps: float, wind_mps: float) -> float:
+    """The gradient (rise over run) the aircraft holds over the ground: ``GRADIENT_MARGIN`` of
+    its climb limit over its fastest ground speed (a tailwind of the full wind)."""
+    return GRADIENT_MARGIN * max_climb_mps / (airspeed_mps + wind_mps)
