@@ -129,7 +129,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.output is not None:
         refuse_inputs([args.output], _inputs(path))
     with run_file(args.output, scenario.name, "route.geojson") as out:
-        ok, _ = plan_to_file(scenario, args.algorithm, out)
+        ok, waypoints = plan_to_file(scenario, args.algorithm, out)
+    if waypoints is not None and scenario.terrain is not None:  # before anyone flies it
+        from flightsim.terrain_following import terrain_warnings
+
+        for line in terrain_warnings(scenario, waypoints, _aircraft_dir(scenario, path)):
+            warn(line)
     return EXIT_OK if ok else EXIT_FINDING
 
 

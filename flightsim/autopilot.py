@@ -13,7 +13,7 @@ import math
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -30,6 +30,9 @@ from .control import (
 from .errors import FlightError
 from .guidance import G_MPS2, L1Guidance, L1Params, WaypointSequencer, check_waypoints
 from .sim import Airframe
+
+if TYPE_CHECKING:
+    from .terrain_following import TerrainProfile
 
 REFERENCE_GAINS = Path(__file__).parent / "data" / "reference.toml"  # installed package data
 GAIN_SCALE_RANGE = (0.2, 5.0)  # beyond this the reference set says nothing about an aircraft
@@ -181,7 +184,8 @@ class Trim:
 
 class Autopilot:
     """Flies ``waypoints_m`` (local, n x 3: x_m, y_m, alt_m) at ``airspeed_mps``; the altitude
-    demand is linear along each leg from its start's altitude to its end's.
+    demand is linear along each leg from its start's altitude to its end's, or, given a
+    ``profile``, the terrain-following demand along the route.
 
     ``update(state, dt_s)`` runs sequencing, L1, TECS, the attitude loops and the yaw damper once;
     the getters then give the commands to hold until the next update. The laws are the small
@@ -195,8 +199,10 @@ class Autopilot:
         airspeed_mps: float,
         max_bank_deg: float,
         trim: Trim,
+        profile: TerrainProfile | None = None,
     ) -> None:
         self.gains = gains
+        self._profile = profile
         self.max_bank_rad = math.radians(max_bank_deg)
         self.airspeed_mps = airspeed_mps
         try:
@@ -262,13 +268,18 @@ class Autopilot:
         roll_dem = math.atan2(lat_accel_mps2, G_MPS2)
         roll_dem = roll_dem if roll_dem < bank else bank
         self._roll_dem_rad = roll_dem = roll_dem if roll_dem > -bank else -bank
-        # the altitude demand: the route's, linear along the active leg, held at its ends
-        f = along_m / leg_m
-        f = 0.0 if f < 0.0 else f
-        self._alt_dem_m = alt_dem_m = alt0_m + (1.0 if f > 1.0 else f) * climb_m
-        # the route's own climb rate where the demand ramps: its slope times the ground speed
+        if self._profile is None:
+            # the altitude demand: the route's, linear along the active leg, held at its ends
+            f = along_m / leg_m
+            f = 0.0 if f < 0.0 else f
+            alt_dem_m = alt0_m + (1.0 if f > 1.0 else f) * climb_m
+            ramping = 0.0 <= along_m <= leg_m
+        else:  # over the ground: the terrain-following demand (flightsim.terrain_following)
+            alt_dem_m, slope = self._profile.at(leg, along_m, leg_m)
+            ramping = True
+        self._alt_dem_m = alt_dem_m
+        # the demand's own climb rate where it ramps: its slope times the ground speed
         # along the leg (the altitude error loop only trims what this leaves)
-        ramping = 0.0 <= along_m <= leg_m
         climb_ff_mps = slope * ((vx * dx + vy * dy) / leg_m) if ramping else 0.0
         tecs = self._tecs
         pitch_dem_rad = tecs.update(alt_dem_m, climb_ff_mps, alt_m, climb_mps, self.airspeed_mps,

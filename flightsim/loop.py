@@ -40,6 +40,7 @@ from .logsession import ChildLog, Event, LogSession, open_log, sample_row
 from .navframe import LocalLinearization
 from .pacing import Pacer, hand_over, paced_batch
 from .sim import AircraftState, Environment, InitialState, Simulator, _new_tuple
+from .terrain_following import TerrainProfile, follow_terrain, waypoints_msl
 
 if TYPE_CHECKING:
     from .live import LiveAddress
@@ -164,6 +165,7 @@ def _start(
     envelope: Envelope,
     gains: AutopilotGains,
     sim: Simulator,
+    profile: TerrainProfile | None = None,
 ) -> tuple[Simulator, Autopilot]:
     """JSBSim (``sim``, the model loaded for the flight) at the route's start, heading down its
     first leg, at the start's altitude and the mission airspeed; the autopilot flying ``wp``
@@ -189,7 +191,7 @@ def _start(
     else:
         trim = envelope.trim()
         sim.command(trim.aileron, trim.elevator, trim.rudder, trim.throttle)
-    ap = Autopilot(gains, wp, mission.airspeed_mps, flown.aircraft.max_bank_deg, trim)
+    ap = Autopilot(gains, wp, mission.airspeed_mps, flown.aircraft.max_bank_deg, trim, profile)
     return sim, ap
 
 
@@ -220,6 +222,7 @@ class _Flight:
         self.goal = len(wp) - 1
         # the checker's test of a complete flight (its `incomplete` rule), horizontal metres
         self.goal_xy = flown.mission.goal
+        self.terrain = flown.terrain  # the ground it must stay above (None: the sea level)
         self.goal_radius_m = loc_check.goal_radius_m(flown)
         legs_m = np.hypot(*np.diff(wp[:, :2], axis=0).T)
         self.leg_start_m = np.concatenate([[0.0], np.cumsum(legs_m)])
@@ -293,6 +296,16 @@ class _Flight:
         self.events.append((t_s, EventLevel.ERROR, f"loss of control: {why}"))
         return True
 
+    def _hit_terrain(self, s: AircraftState, x_m: float, y_m: float, t_s: float) -> bool:
+        """At or under the terrain (JSBSim's own ground is the sea level): the flight ends."""
+        ground_m = self.terrain.height_at_m(x_m, y_m)  # type: ignore[union-attr]
+        if not s.alt_m <= ground_m:  # also where the DEM has no data
+            return False
+        why = f"hit the terrain (altitude {s.alt_m:.1f} m, ground {ground_m:.1f} m)"
+        self.end, self.reason = FlightEnd.LOSS_OF_CONTROL, why
+        self.events.append((t_s, EventLevel.ERROR, f"loss of control: {why}"))
+        return True
+
     def _along_route_m(self) -> float:
         done_m = self.leg_start_m[self.ap.leg] + max(0.0, self.ap.along_track_m)
         return min(float(done_m), self.route_m)
@@ -306,6 +319,8 @@ class _Flight:
         ap = self.ap
         nav = self.frame.nav_state(s)
         commands = ap.update(nav, self.guidance_dt_s)
+        if self.terrain is not None and self._hit_terrain(s, nav.x_m, nav.y_m, t_s):
+            return True
         if ap.waypoint_reached and self._reached(ap, nav.x_m, nav.y_m, t_s):
             return True
         if t_s >= self.time_limit_s:
@@ -440,7 +455,8 @@ def fly(
         wp = check_waypoints(with_altitudes(waypoints_m, scenario.mission.altitude_m))
     except ValueError as e:
         raise FlightError(f"route: {e}") from None
-    out_of_range = height_range_problem(scenario.radio, wp[:, 2], "waypoint")
+    wp_msl = waypoints_msl(scenario, wp)  # wp as the route file has it ("agl": above the ground)
+    out_of_range = height_range_problem(scenario.radio, wp_msl[:, 2], "waypoint")
     if out_of_range:  # the link budget along it would be a formula outside its validity
         raise FlightError(f"route: {out_of_range}, which the scenario's radio uses")
     flown = effective_scenario(scenario, aircraft_model=aircraft_model, wind=wind, seed=seed)
@@ -448,7 +464,7 @@ def fly(
     no_headway = headway_problem(flown.mission.airspeed_mps, flown.sim.wind_mps)
     if no_headway:
         raise FlightError(f"wind: {no_headway}")
-    check = begin_envelope_check(flown, None, aircraft_dir, float(wp[0, 2]))
+    check = begin_envelope_check(flown, None, aircraft_dir, float(wp_msl[0, 2]))
     envelope = check.envelope
     if not envelope.flyable:
         raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {check.result().reason}")
@@ -464,17 +480,23 @@ def fly(
         raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {why}")
     gains = envelope.gains()
     limits = ControlLimits.for_flight(gains, flown)
+    # above MSL, and over the ground with "agl" the terrain-following demand between them
+    wp_flown, profile, steep = follow_terrain(
+        flown, wp, gains.tecs.max_climb_mps, gains.tecs.max_sink_mps
+    )
     # a model of its own: JSBSim's restart does not reset everything (a turboprop's spool), and
     # a flight must not depend on what the check flew before it (the pogo-jsbsim, started
     # again after the check's idle probe, sank 97 m below the route at once)
     sim, ap = _start(
-        flown, wp, envelope, gains, Simulator(flown.aircraft.model, flown.sim.rate_hz, aircraft_dir)
-    )
+        flown, wp_flown, envelope, gains,
+        Simulator(flown.aircraft.model, flown.sim.rate_hz, aircraft_dir), profile,
+    )  # fmt: skip
     if realtime_factor is None:
         realtime_factor = 1.0 if live is not None else math.inf
     if not realtime_factor > 0.0:  # also NaN
         raise FlightError(f"realtime factor must be a number > 0, got {realtime_factor}")
-    flight = _Flight(flown, wp, sim, ap, limits, progress, wall0, realtime_factor)
+    flight = _Flight(flown, wp_flown, sim, ap, limits, progress, wall0, realtime_factor)
+    flight.warnings.extend(steep)
 
     def open_checked() -> LogSession | ChildLog:
         checked = check.result()  # the turns' verdict (flown beside the flight's start)

@@ -9,7 +9,8 @@ must, to be at ``h(s')`` when it gets to ``s'``, be at least at ``h(s') - gamma 
     demand(s) = max over s' >= s of ( h(s') - gamma (s' - s) )
 
 (a reverse running maximum, so the look-ahead is as long as it needs to be: at most the
-ground's relief over ``gamma``). Where the ground climbs no faster than ``gamma`` the demand
+ground's relief over ``gamma``); and, likewise forwards, no steeper descent than its sink
+gradient, after a top. Where the ground climbs no faster than ``gamma`` the demand
 is ``h`` itself; before a steeper slope it climbs early, at ``gamma``, and meets ``h`` at the
 top. Where it stays above ``h`` by more than the check's tolerance, the route asks more than
 the aircraft can: :meth:`TerrainProfile.too_steep` says where, and how steep, before flying.
@@ -23,10 +24,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from scenarios.altitudes import above_msl_m
+from scenarios.frame import local_to_lonlat
+from scenarios.model import Scenario
+from scenarios.options import AltitudeRef
 from scenarios.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -54,7 +60,8 @@ class SteepStretch:
 class TerrainProfile:
     """The demand along a route: samples ``step_m`` apart from its start (``s_m``), the
     ground under it (``ground_m``), the route's own altitude above MSL (``asked_m``) and the
-    demand (``demand_m``), for the climb ``gradient``. ``leg_start_m``: where each leg begins."""
+    demand (``demand_m``), for the climb ``gradient``. ``leg_start_m``: where each leg begins
+    (and, last, where the route ends)."""
 
     step_m: float
     gradient: float
@@ -96,26 +103,32 @@ class TerrainProfile:
         out = []
         edges = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(np.int8), [0]])))
         slope = np.gradient(self.ground_m, self.step_m) if len(self.s_m) > 1 else excess * 0
+        reach = math.ceil(200.0 / self.step_m)  # where the slope that made it is looked for
+        last = len(self.s_m) - 1
         for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
             k = a + int(np.argmax(excess[a : b + 1]))
-            ahead = slice(k, min(len(slope), b + 2 + int(math.ceil(200.0 / self.step_m))))
-            out.append(
-                SteepStretch(
-                    float(self.s_m[a]), float(self.s_m[b]), float(self.s_m[k]),
-                    float(self.x_m[k]), float(self.y_m[k]), float(excess[k]),
-                    float(np.max(slope[ahead])),
-                )  # fmt: skip
+            # still climbing to a top ahead, or sinking from one behind
+            climbing = self.demand_m[min(k + 1, last)] > self.demand_m[k]
+            if climbing:
+                steepest = float(np.max(slope[k : min(last, b + reach) + 1]))
+            else:
+                steepest = float(np.min(slope[max(0, a - reach) : k + 1]))
+            s_m, x_m, y_m = (float(v[k]) for v in (self.s_m, self.x_m, self.y_m))
+            found = SteepStretch(
+                float(self.s_m[a]), float(self.s_m[b]), s_m, x_m, y_m, float(excess[k]), steepest
             )
+            out.append(found)
         return out
 
 
 def terrain_profile(
-    terrain: Terrain, waypoints_m: NDArray[np.float64], gradient: float
+    terrain: Terrain, waypoints_m: NDArray[np.float64], gradient: float, sink_gradient: float
 ) -> TerrainProfile:
     """The :class:`TerrainProfile` of ``waypoints_m`` (n x 3: local x, y and the height above
-    the ground) over ``terrain`` for the climb ``gradient`` (rise over run)."""
-    if not gradient > 0:
-        raise ValueError(f"terrain_profile: the climb gradient must be > 0, got {gradient}")
+    the ground) over ``terrain`` for the climb ``gradient`` and the ``sink_gradient`` (rise, or
+    fall, over run)."""
+    if not (gradient > 0 and sink_gradient > 0):
+        raise ValueError(f"terrain_profile: gradients must be > 0, got {gradient}, {sink_gradient}")
     wp = np.asarray(waypoints_m, dtype=float)
     step = terrain.post_m or CONSTANT_GROUND_STEP_M
     legs = np.diff(wp[:, :2], axis=0)
@@ -136,14 +149,76 @@ def terrain_profile(
         ground = np.fmax(ground, beside)
     ground = np.nan_to_num(ground, nan=0.0)
     asked = ground + agl
-    ahead = np.maximum.accumulate((asked - gradient * s)[::-1])[::-1]
-    demand = ahead + gradient * s
-    return TerrainProfile(
-        step, gradient, s, x, y, ground, asked, demand, tuple(float(v) for v in starts[:-1])
-    )
+    ahead = np.maximum.accumulate((asked - gradient * s)[::-1])[::-1] + gradient * s
+    # and no steeper descent than it can sink at, after a top: max over s' <= s
+    demand = np.maximum.accumulate(ahead + sink_gradient * s) - sink_gradient * s
+    return TerrainProfile(step, gradient, s, x, y, ground, asked, demand, tuple(starts.tolist()))
 
 
 def climb_gradient(max_climb_mps: float, airspeed_mps: float, wind_mps: float) -> float:
     """The gradient (rise over run) the aircraft holds over the ground: ``GRADIENT_MARGIN`` of
-    its climb limit over its fastest ground speed (a tailwind of the full wind)."""
+    its climb (or sink) limit over its fastest ground speed (a tailwind of the full wind)."""
     return GRADIENT_MARGIN * max_climb_mps / (airspeed_mps + wind_mps)
+
+
+def waypoints_msl(scenario: Scenario, waypoints_m: NDArray[np.float64]) -> FloatArray:
+    """``waypoints_m`` (n x 3, altitudes of the scenario's ``altitude_ref``) with their
+    altitudes above MSL: the ground under each plus its height with "agl"."""
+    wp = np.array(waypoints_m, dtype=float)
+    wp[:, 2] = above_msl_m(scenario, wp[:, 2], wp[:, 0], wp[:, 1])
+    return wp
+
+
+def follow_terrain(
+    scenario: Scenario,
+    waypoints_m: NDArray[np.float64],
+    max_climb_mps: float,
+    max_sink_mps: float,
+) -> tuple[FloatArray, TerrainProfile | None, list[str]]:
+    """What the autopilot flies for ``waypoints_m`` (n x 3 in the scenario's altitude
+    reference): (the waypoints above MSL at the demand, the profile to fly between them or
+    None where the route is flown as it stands, the warnings of :meth:`TerrainProfile.
+    too_steep`). Only a route above a ``[terrain]`` ground is followed."""
+    if scenario.terrain is None or scenario.mission.altitude_ref is not AltitudeRef.AGL:
+        return waypoints_msl(scenario, waypoints_m), None, []
+    mission = scenario.mission
+    gradient = climb_gradient(max_climb_mps, mission.airspeed_mps, scenario.sim.wind_mps)
+    sink = climb_gradient(max_sink_mps, mission.airspeed_mps, scenario.sim.wind_mps)
+    profile = terrain_profile(scenario.terrain, waypoints_m, gradient, sink)
+    flown = np.array(waypoints_m, dtype=float)
+    flown[:, 2] = profile.waypoint_demands_m()
+    warnings = []
+    for stretch in profile.too_steep(mission.altitude_tol_m):
+        lon, lat = (float(v) for v in local_to_lonlat(stretch.x_m, stretch.y_m, scenario.origin))
+        climbs = stretch.slope > 0
+        warnings.append(
+            f"terrain too steep: the ground {'climbs' if climbs else 'falls'}"
+            f" {abs(stretch.slope):.0%} near km {stretch.at_m / 1000:.2f} of the route (lon"
+            f" {lon:.5f}, lat {lat:.5f}), faster than the {gradient if climbs else sink:.0%}"
+            f" the aircraft {'climbs' if climbs else 'descends'} over the ground: it flies up to"
+            f" {stretch.excess_m:.0f} m above the route's {mission.altitude_m:g} m above the"
+            f" ground from km {stretch.from_m / 1000:.2f} to {stretch.to_m / 1000:.2f}"
+            f" (the altitude band is +-{mission.altitude_tol_m:g} m)"
+        )
+    return flown, profile, warnings
+
+
+def terrain_warnings(
+    scenario: Scenario, waypoints_m: NDArray[np.float64], aircraft_dir: Path | None = None
+) -> list[str]:
+    """:func:`follow_terrain`'s warnings for ``waypoints_m`` (n x 2 at the mission altitude,
+    or n x 3) before any flight: the aircraft's climb and sink from the envelope check (a few
+    seconds of JSBSim). Nothing where the route is not flown above a ``[terrain]`` ground."""
+    if scenario.terrain is None or scenario.mission.altitude_ref is not AltitudeRef.AGL:
+        return []
+    from routes.route import with_altitudes
+
+    from .envelope import check_envelope
+
+    wp = with_altitudes(np.asarray(waypoints_m, dtype=float), scenario.mission.altitude_m)
+    start_msl_m = float(waypoints_msl(scenario, wp[:1])[0, 2])
+    envelope = check_envelope(scenario, None, aircraft_dir, altitude_m=start_msl_m)
+    if not envelope.flyable:
+        return []  # the flight says why; here there is no climb to size the profile by
+    tecs = envelope.gains().tecs
+    return follow_terrain(scenario, wp, tecs.max_climb_mps, tecs.max_sink_mps)[2]

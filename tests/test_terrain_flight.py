@@ -1,0 +1,132 @@
+"""Flying over terrain: the terrain-following demand (pure, fast), and real JSBSim flights
+over DEMs written by rasterio in the test (slow)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from flightsim.terrain_following import terrain_profile
+from logs import ViolationKind, check_log, read_log
+from scenarios import Terrain, load_scenario
+from tests.dem import hill, ramp, write_dem
+from tests.test_terrain import ORIGIN, scenario_file
+
+ROUTE = np.array([[0.0, -150.0], [3500.0, -150.0]])
+
+
+def _profile(heights, gradient=0.06, sink=0.04, agl_m=120.0):
+    """The profile of ROUTE at ``agl_m`` over a constant-free ground ``heights`` (x -> m)."""
+    from scenarios.terrain import TerrainGrid
+
+    xs = np.arange(-1000.0, 5000.0, 30.0)
+    ys = np.arange(-600.0, 300.0, 30.0)
+    gx, gy = np.meshgrid(xs, ys)
+    grid = TerrainGrid(-1000.0, -600.0, 30.0, np.asarray(heights(gx, gy), dtype=float))
+    terrain = Terrain(file="synthetic", grid=grid)
+    wp = np.column_stack([ROUTE, [agl_m, agl_m]])
+    return terrain_profile(terrain, wp, gradient, sink)
+
+
+def test_a_slope_the_aircraft_can_climb_is_followed_exactly():
+    p = _profile(ramp(1000.0, 2000.0, 50.0))  # 5 % < 6 %
+    assert np.allclose(p.demand_m, p.asked_m)
+    assert p.too_steep(30.0) == []
+
+
+def test_before_a_wall_the_demand_climbs_early_at_the_gradient_and_says_where():
+    p = _profile(ramp(1500.0, 1530.0, 200.0), gradient=0.05)  # a 200 m wall
+    top = 200.0 + 120.0
+    # it must be at the top's height at the top: climbing at 5 %, it has to start 200 m / 5 %
+    # = 4 km before, further back than the route's start, which so starts 5 % of 1.55 km lower
+    i_wall = int(np.searchsorted(p.s_m, 1500.0))
+    i_top = int(np.searchsorted(p.s_m, 1560.0))  # (the ramp's top, between two posts)
+    assert p.demand_m[i_top] == pytest.approx(top, abs=0.5)
+    assert p.demand_m[0] == pytest.approx(top - 0.05 * 1550.0, abs=2.0)
+    assert np.all(np.diff(p.demand_m[: i_wall + 1]) > 0)  # climbing all the way to it
+    (stretch,) = p.too_steep(30.0)
+    assert stretch.from_m == 0.0 and stretch.at_m < 1500.0 <= stretch.to_m + 60.0
+    # 200 m over 30 m, as steep as 30 m posts show it (two bilinear steps: over ~80 m)
+    assert 200.0 / 90.0 < stretch.slope <= 200.0 / 30.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(10.0, 400.0), st.floats(100.0, 800.0), st.floats(0.02, 0.2), st.floats(0.02, 0.2))
+def test_the_demand_never_leaves_the_ground_below_the_asked_height(peak, sigma, up, down):
+    p = _profile(hill(1500.0, -150.0, peak, sigma), gradient=up, sink=down)
+    assert np.all(p.demand_m >= p.asked_m - 1e-9)
+    # and no steeper than the aircraft can climb or sink, anywhere
+    slope = np.diff(p.demand_m) / p.step_m
+    assert slope.max() <= up + 1e-9 and slope.min() >= -down - 1e-9
+
+
+# -- real flights --------------------------------------------------------------------------------
+
+
+def _fly(tmp_path, heights, *, altitude, ref):
+    from flightsim.loop import fly
+
+    write_dem(tmp_path / "dem.tif", ORIGIN, heights, extent_m=(-1500, -1000, 5000, 1000))
+    s = load_scenario(
+        scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=altitude, ref=ref)
+    )
+    out = fly(s, ROUTE, tmp_path / "f.mcap")
+    log = read_log(tmp_path / "f.mcap")
+    st_ = log.state
+    x, alt = st_.x_m.to_numpy(), st_.alt_m.to_numpy()
+    agl = alt - s.terrain.height_m(x, st_.y_m.to_numpy())
+    return s, out, check_log(log), x, alt, agl
+
+
+@pytest.mark.slow
+def test_a_hill_it_can_climb_is_flown_at_its_height_above_the_ground(tmp_path):
+    _, out, report, _, _, agl = _fly(
+        tmp_path, hill(1700.0, -150.0, 60.0, 900.0, base_m=100.0), altitude=120, ref="agl"
+    )
+    assert out.end.value == "goal_reached" and out.warnings == ()
+    assert report.ok, report.violations
+    assert np.abs(agl - 120.0).max() < 30.0
+
+
+@pytest.mark.slow
+def test_a_wall_too_steep_is_announced_and_climbed_before(tmp_path):
+    s, out, report, x, alt, agl = _fly(
+        tmp_path, ramp(1500.0, 1560.0, 200.0, base_m=100.0), altitude=120, ref="agl"
+    )
+    (warning,) = [w for w in out.warnings if w.startswith("terrain too steep")]
+    assert "climbs" in warning and ("km 1.4" in warning or "km 1.5" in warning)
+    # it climbed before the wall: at its foot it is already far above the plain's 220 m
+    at_foot = alt[np.searchsorted(x, 1490.0)]
+    assert at_foot > 100.0 + 120.0 + 100.0
+    assert agl.min() > s.aircraft.min_agl_m  # and never low over the ground
+    kinds = {v.kind for v in report.violations}
+    assert ViolationKind.TERRAIN not in kinds and ViolationKind.LOSS_OF_CONTROL not in kinds
+
+
+@pytest.mark.slow
+def test_flown_level_into_a_wall_it_hits_the_terrain(tmp_path):
+    # 250 m MSL, level, toward a wall whose top is 400 m
+    _, out, report, _, _, _ = _fly(
+        tmp_path, ramp(1500.0, 1560.0, 300.0, base_m=100.0), altitude=250, ref="msl"
+    )
+    assert out.end.value == "loss_of_control" and "hit the terrain" in out.reason
+    terrain = [v for v in report.violations if v.kind is ViolationKind.TERRAIN]
+    assert terrain and terrain[0].worst < 0.0
+    assert terrain[0].chainage_m == pytest.approx(2000.0, abs=120.0)
+
+
+@pytest.mark.slow
+def test_fitl_plan_says_the_terrain_is_too_steep_before_flying(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, ramp(1500.0, 1560.0, 200.0, base_m=100.0))
+    path = scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=120, ref="agl")
+    out = subprocess.run(
+        [sys.executable, "-m", "fitl", "plan", str(path), "-o", str(tmp_path / "r.geojson")],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "terrain too steep: the ground climbs" in out.stderr and "lon 10.0" in out.stderr
