@@ -9,7 +9,8 @@ Run from the repository root: ``python -m bench.fly_process [-o bench/results/fl
 SHORT_ROUTE_M with at least two turns before it, flown in a copy of the scenario whose goal is
 that waypoint. Each process is timed round robin (one run of each per round, ``python -c
 pass`` too), best of the rounds: on a shared machine the fastest run is the closest to the
-machine's own speed, and a change in its load touches every figure of a round alike.
+machine's own speed, and a change in its load touches every figure of a round alike. The
+processes run with bytecode caching on, as an installed fitl runs (:data:`ENV`).
 
 The bare process imports jsbsim and nothing else of ours: it loads the model as flightsim
 does (output directives to the null device and disabled), sets the same initial conditions
@@ -27,6 +28,7 @@ import json
 import math
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -85,10 +87,22 @@ def _fitl() -> list[str]:
     return [found] if found else [sys.executable, "-m", "fitl"]
 
 
-def _wall_s(argv: list[str]) -> float:
-    t0 = time.perf_counter()
-    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+# as a user's install runs: with its modules' bytecode cached (a machine that sets
+# PYTHONDONTWRITEBYTECODE compiles every module of every process again; the warm-up writes it)
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
+def _cpu_children_s() -> float:
+    used = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return used.ru_utime + used.ru_stime
+
+
+def _run_s(argv: list[str]) -> tuple[float, float]:
+    """(wall, cpu) seconds of one process: cpu is user + system of it and every child it
+    waited for (the flight's log writer and the envelope check's turns)."""
+    c0, t0 = _cpu_children_s(), time.perf_counter()
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV)
+    return time.perf_counter() - t0, _cpu_children_s() - c0
 
 
 def _routes(tmp: Path) -> dict[str, tuple[Path, Path]]:
@@ -161,24 +175,27 @@ def main() -> int:
         for route, (scenario_file, route_file) in routes.items():
             log = tmp / f"{route}.mcap"
             fly = [*_fitl(), "fly", str(scenario_file), "--route", str(route_file), "-o", str(log)]
-            _wall_s(fly)  # warm-up: file caches; its log gives the flight's length and start
+            _run_s(fly)  # warm-up: file caches; its log gives the flight's length and start
             duration_s, lat, lon, alt_ft, heading = _flown(log)
             flown[route] = duration_s
             steps = round(duration_s * rate_hz)
             bare = [sys.executable, "-c", BARE, model, str(rate_hz), str(steps)]
             bare += [repr(v) for v in (lat, lon, alt_ft, heading, speed_fps)]
-            _wall_s(bare)
+            _run_s(bare)
             commands[f"fitl fly, {route} route"] = fly
             commands[f"bare JSBSim, {route} route"] = bare
         best = dict.fromkeys(commands, math.inf)
+        cpu = dict.fromkeys(commands, math.inf)
         for _ in range(args.rounds):
             for label, argv in commands.items():
-                best[label] = min(best[label], _wall_s(argv))
+                wall_s, cpu_s = _run_s(argv)
+                best[label] = min(best[label], wall_s)
+                cpu[label] = min(cpu[label], cpu_s)
     t_short, t_long = flown["short"], flown["long"]
 
-    def line(kind: str) -> tuple[float, float]:
+    def line(kind: str, figures: dict[str, float] = best) -> tuple[float, float]:
         """(intercept s, slope s per simulated s) through the short and long figures."""
-        short, long = best[f"{kind}, short route"], best[f"{kind}, long route"]
+        short, long = figures[f"{kind}, short route"], figures[f"{kind}, long route"]
         slope = (long - short) / (t_long - t_short)
         return short - slope * t_short, slope
 
@@ -186,6 +203,8 @@ def main() -> int:
     fixed_bare, slope_bare = line("bare JSBSim")
     fixed_above = fixed_fly - fixed_bare
     marginal = slope_fly / slope_bare
+    cpu_fixed_fly, cpu_slope_fly = line("fitl fly", cpu)
+    cpu_fixed_bare, cpu_slope_bare = line("bare JSBSim", cpu)
     out = [
         "fitl fly as whole processes against bare JSBSim (bench/fly_process.py)",
         f"  {sys.platform}, {len(os.sched_getaffinity(0))} core(s), best of {args.rounds} rounds;"
@@ -193,7 +212,8 @@ def main() -> int:
         f"  {scenario.name}, {model} at {rate_hz:g} Hz: short route {t_short:.0f} s simulated,"
         f" long route {t_long:.0f} s",
     ]
-    out += [f"    {label:<28} {best[label]:6.2f} s" for label in commands]
+    out.append(f"    {'best of the rounds':<28} {'wall':>6}   {'cpu':>6}")
+    out += [f"    {label:<28} {best[label]:6.2f} s {cpu[label]:6.2f} s" for label in commands]
     out += [
         f"  fixed cost (intercept): fitl fly {fixed_fly:.2f} s, bare JSBSim {fixed_bare:.2f} s:"
         f" {fixed_above:.2f} s above bare (target <= {FIXED_ABOVE_S:g} s)"
@@ -201,6 +221,9 @@ def main() -> int:
         f"  marginal cost per simulated second: fitl fly {slope_fly * 1000:.2f} ms, bare JSBSim"
         f" {slope_bare * 1000:.2f} ms: {marginal:.2f}x bare (target <= {MARGINAL_RATIO:g})"
         f"  {'PASS' if marginal <= MARGINAL_RATIO else 'FAIL'}",
+        f"  in CPU seconds (user + system, the flight's child processes included; a busy machine"
+        f" inflates them less): fixed {cpu_fixed_fly - cpu_fixed_bare:.2f} s above bare,"
+        f" marginal {cpu_slope_fly / cpu_slope_bare:.2f}x",
     ]
     emit(out, args.output)
     return 0 if fixed_above <= FIXED_ABOVE_S and marginal <= MARGINAL_RATIO else 1

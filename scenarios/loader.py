@@ -9,6 +9,7 @@ the checks cannot drift apart. Every problem becomes one :class:`ScenarioError` 
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import tomllib
 from pathlib import Path
@@ -19,7 +20,7 @@ from shapely.geometry import Point
 
 from .aircraft_dirs import check_aircraft_available
 from .errors import ScenarioError
-from .fields import Source, as_table, build, show, to_enum, to_float, to_str
+from .fields import GEOMETRY_ALIASES, Source, as_table, build, show, to_enum, to_float, to_str
 from .frame import (
     scale_error_at,
 )
@@ -38,10 +39,12 @@ from .limits import (
 from .link import height_range_problem
 from .model import (
     Aircraft,
+    BaseStation,
     Crs,
     FieldError,
     Infrastructure,
     Mission,
+    NoFlyZone,
     PlannerSettings,
     Radio,
     Scenario,
@@ -49,6 +52,7 @@ from .model import (
     Storage,
     Validation,
 )
+from .terrain_fields import KEYS as TERRAIN_KEYS
 from .terrain_fields import terrain_section
 
 TOP_LEVEL_KEYS = frozenset(
@@ -59,6 +63,33 @@ TOP_LEVEL_KEYS = frozenset(
 # corridor reaching ~900 km east or west of the origin's meridian; beyond it the origin is a
 # mistake (a swapped lon/lat, another site's), and ROW/DOF verdicts would shift with it
 MAX_FRAME_SCALE_ERROR = 0.01
+
+
+# the sections of a scenario file read into the model's dataclasses ([terrain] has its own)
+SECTION_MODELS: dict[str, type] = {
+    "infrastructure": Infrastructure,
+    "mission": Mission,
+    "aircraft": Aircraft,
+    "no_fly": NoFlyZone,
+    "base_station": BaseStation,
+    "radio": Radio,
+    "storage": Storage,
+    "planner": PlannerSettings,
+    "sim": SimSettings,
+    "validation": Validation,
+}
+
+
+def scenario_keys() -> dict[str, frozenset[str]]:
+    """Every key a scenario file may hold, as the loader reads it: ``""`` for the top level's
+    own values, else per section (a table, or each table of an array of them). What
+    docs/scenario.md documents (tests/test_docs.py holds the two to each other)."""
+    keys = {"": TOP_LEVEL_KEYS - set(SECTION_MODELS) - {"terrain"}}
+    for section, cls in SECTION_MODELS.items():
+        fields = {f.name for f in dataclasses.fields(cls) if f.init}
+        keys[section] = frozenset(fields | GEOMETRY_ALIASES.get(cls, set()))
+    keys["terrain"] = frozenset(TERRAIN_KEYS)
+    return keys
 
 
 def _unset_nulls(data: dict[str, Any]) -> dict[str, Any]:

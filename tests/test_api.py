@@ -1,4 +1,4 @@
-"""The public API (``import fitl``): names, results, one-line errors, and README's example."""
+"""The public API (``import fitl``): names, results, one-line errors, the documented examples."""
 
 from __future__ import annotations
 
@@ -291,22 +291,25 @@ def _base() -> str:
     return BASE_TOML
 
 
-# -- README's example, run as written ------------------------------------------------------------
+# -- the examples of README and docs/api.md, run as written --------------------------------------
 
 
-def _readme_python_example() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = text.split("## Python API", 1)[1].split("\n## ", 1)[0]
+def _python_example(doc: str, heading: str) -> str:
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    section = re.split(r"\n#{2,3} ", text.split(f"{heading}\n", 1)[1], maxsplit=1)[0]
     blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
-    assert len(blocks) == 1, "README's Python API section has one example"
+    assert len(blocks) == 1, f"{doc}'s {heading} section has one example"
     return blocks[0]
 
 
 @pytest.mark.slow
-def test_the_readme_example_runs(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("doc", "heading"), [("README.md", "### From Python"), ("docs/api.md", "## Python API")]
+)
+def test_the_documented_example_runs(tmp_path: Path, doc: str, heading: str) -> None:
     shutil.copytree(ROOT / "examples", tmp_path / "examples")
     done = subprocess.run(
-        [sys.executable, "-c", _readme_python_example()],
+        [sys.executable, "-c", _python_example(doc, heading)],
         cwd=tmp_path,
         capture_output=True,
         text=True,
