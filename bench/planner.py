@@ -1,18 +1,26 @@
 """The planner benchmark on public MovingAI maps (seed report, "Performance Benchmarking"),
-against an exhaustive reference.
+against a reference search and the any-angle optimum.
 
 Sets (3 m cells, turn limit 20 deg, min leg 15 m, the strict no-touch rule): 30 strips of
 650 x 105 cells of Milan_1_1024 (an OpenStreetMap street map), start and goal >= 1500 m
 apart and connected on the grid (and the strips among them whose straight line is blocked);
 30 windows of 500 x 105 cells of random512-20-0 (20 % random obstacles), start and goal
 >= 400 cells apart in one 4-connected free component. Per algorithm: routes the independent
-grid verifier accepts, out of the tasks the reference proves feasible; invalid routes
-returned; length against the reference's shortest; median time. The reference
-(``_reference``) is an A* over (cell centre, exact heading) with every leg from the min leg
-to REFERENCE_REACH times the planner's inner radius, so its lattice holds the planner's: a
-task it finds infeasible has no route on the planner's lattice either. Also: success against
-other turn and leg limits, two coverage holes on the way, and the bundled scenarios' plan
-time and length.
+grid verifier accepts, out of the tasks the reference finds a route for; invalid routes
+returned; tasks said to be infeasible; length against the reference's; median and longest
+time.
+
+The reference finds routes; it proves nothing where it finds none. It is the lattice
+reference (``_reference``: an exhaustive A* over (cell centre, exact heading) with every leg
+from the min leg to REFERENCE_REACH times the planner's inner radius, so its lattice holds
+the planner's, and its route is the lattice's shortest) and, where that has no route, the
+off-lattice search run finer and unweighted (``REFERENCE_OFF``: states binned at half a cell,
+legs in half-cell steps, f = g + h, its own budget), its route checked by the verifier. On
+the random windows every route is also measured against the any-angle optimum
+(``_any_angle_optimum``, Anya-style: the shortest path that ignores the turn and leg limits,
+on the visibility graph of the obstacles' convex corners; a lower bound on every valid
+route's length). Also: success against other turn and leg limits, two coverage holes on the
+way, and the bundled scenarios' plan time and length.
 
     python bench/planner.py [--maps DIR] [--strips 30] [--out bench/results/planner.md]
 
@@ -39,7 +47,8 @@ from numba import njit
 # Run as a script, this file's folder heads sys.path and its name would shadow the package.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-from planner import bruteforce, constrained_theta, theta  # noqa: E402
+from planner import bruteforce, constrained_theta, offlattice, theta  # noqa: E402
+from planner._distance_field import distance_to  # noqa: E402
 from planner._kernels import segment_clear  # noqa: E402
 from planner._search_common import grid_reachable  # noqa: E402
 from planner.movingai import read_map, strip_world  # noqa: E402
@@ -52,6 +61,12 @@ CONSTRAINTS = Constraints(max_turn_deg=20.0, min_leg_m=15.0)
 # The reference's longest leg, in min legs: its lattice holds every leg of the planner's.
 REFERENCE_REACH = 1.5
 REFERENCE_MAX_POPS = 30_000_000
+# The off-lattice reference: finer and unweighted, with its own budget (moves).
+REFERENCE_OFF = {"weight": 1.0, "bin_cells": 0.5, "leg_step_cells": 0.5}
+REFERENCE_OFF_MOVES = 40_000_000
+# The any-angle optimum's longest visibility edge, in cells (the goal is tried from any
+# distance): on these windows a longer one shortened no optimum by more than 0.1 m.
+OPTIMUM_REACH_CELLS = 30.0
 
 
 @njit(cache=True)
@@ -114,8 +129,9 @@ def _reference(free, sx, sy, gx, gy, offsets, prim, dirs, cos_max, r_lo, r_hi, m
     return np.inf, pops, False
 
 
-def reference_length_m(case: Case, constraints: Constraints = CONSTRAINTS) -> tuple[float, bool]:
-    """(the reference's shortest route length in metres or inf, whether it hit its cap)."""
+def lattice_reference_m(case: Case, constraints: Constraints = CONSTRAINTS) -> tuple[float, bool]:
+    """(the lattice reference's shortest route length in metres or inf, whether it hit its
+    cap)."""
     r_lo = max(1.0, constraints.min_leg_m / CELL_M)
     r_hi = REFERENCE_REACH * max(r_lo, 4.0)
     n = math.ceil(r_hi)
@@ -142,6 +158,180 @@ def reference_length_m(case: Case, constraints: Constraints = CONSTRAINTS) -> tu
         REFERENCE_MAX_POPS,
     )
     return length * CELL_M, bool(capped)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the reference found: the route's length (inf: none found, nothing proved), and
+    which of its searches found it ("lattice", "off-lattice" or "")."""
+
+    length_m: float
+    by: str
+    capped: bool
+    time_s: float
+
+    @property
+    def found(self) -> bool:
+        return math.isfinite(self.length_m)
+
+
+def reference(case: Case, constraints: Constraints = CONSTRAINTS) -> Reference:
+    """The lattice reference, and where it has no route the finer off-lattice search."""
+    t0 = time.perf_counter()
+    length, capped = lattice_reference_m(case, constraints)
+    if math.isfinite(length):
+        return Reference(length, "lattice", capped, time.perf_counter() - t0)
+    w = case.world
+    out = offlattice.search(
+        w,
+        case.start,
+        case.goal,
+        constraints,
+        distance_to(w, case.goal),
+        REFERENCE_OFF_MOVES,
+        **REFERENCE_OFF,
+    )
+    dt = time.perf_counter() - t0
+    if out.found and not verify_grid_route(
+        w.free, w.cell_m, w.origin_m, out.waypoints_m, constraints.max_turn_deg,
+        constraints.min_leg_m,
+    ):  # fmt: skip
+        return Reference(out.length_m, "off-lattice", capped, dt)
+    return Reference(math.inf, "", capped or out.gave_up, dt)
+
+
+@njit(cache=True)
+def _cell_free(free, i, j):
+    ny, nx = free.shape
+    return 0 <= i < nx and 0 <= j < ny and free[j, i] != 0
+
+
+@njit(cache=True)
+def _diagonal_pinch(free, x, y):
+    """Is grid vertex (x, y) where two blocked cells meet diagonally between two free ones?"""
+    b00 = not _cell_free(free, x - 1, y - 1)
+    b10 = not _cell_free(free, x, y - 1)
+    b01 = not _cell_free(free, x - 1, y)
+    b11 = not _cell_free(free, x, y)
+    return b00 == b11 and b10 == b01 and b00 != b10
+
+
+@njit(cache=True)
+def _closure_clear(free, ax, ay, bx, by):
+    """Is a-b a limit of valid segments: it crosses no blocked cell's interior, runs along
+    no edge between two blocked cells, and squeezes through no diagonal pinch? (Touching a
+    blocked cell from free space is allowed: the optimum is the infimum of valid routes.)
+    The segment is cut where it crosses the grid lines; each piece lies in one cell's
+    interior or along one edge, tested at its middle."""
+    dx = bx - ax
+    dy = by - ay
+    sx = 1 if dx > 1e-12 else (-1 if dx < -1e-12 else 0)
+    sy = 1 if dy > 1e-12 else (-1 if dy < -1e-12 else 0)
+    kx = math.floor(ax) + 1 if sx > 0 else math.ceil(ax) - 1
+    ky = math.floor(ay) + 1 if sy > 0 else math.ceil(ay) - 1
+    t0 = 0.0
+    while True:
+        tx = (kx - ax) / dx if sx != 0 else np.inf
+        ty = (ky - ay) / dy if sy != 0 else np.inf
+        t1 = min(tx, ty, 1.0)
+        if t1 - t0 > 1e-12:
+            tm = 0.5 * (t0 + t1)
+            mx = ax + tm * dx
+            my = ay + tm * dy
+            rx = round(mx)
+            ry = round(my)
+            if abs(mx - rx) < 1e-9:  # along a vertical edge: one side must be free
+                j = math.floor(my)
+                if not (_cell_free(free, rx - 1, j) or _cell_free(free, rx, j)):
+                    return False
+            elif abs(my - ry) < 1e-9:
+                i = math.floor(mx)
+                if not (_cell_free(free, i, ry - 1) or _cell_free(free, i, ry)):
+                    return False
+            elif not _cell_free(free, math.floor(mx), math.floor(my)):
+                return False
+        if t1 >= 1.0:
+            return True
+        if abs(tx - ty) < 1e-12 and _diagonal_pinch(free, kx, ky):
+            return False
+        if tx <= ty:
+            kx += sx
+        if ty <= tx:
+            ky += sy
+        t0 = t1
+
+
+@njit(cache=True)
+def _any_angle_optimum(free, sx, sy, gx, gy, reach):
+    """The shortest obstacle-avoiding path length (cells) from s to g, ignoring turn and leg
+    limits: A* on the visibility graph of the convex corners (grid vertices with exactly one
+    blocked cell of four: the only places a taut path bends), edges up to ``reach`` cells,
+    the goal from any distance (``_closure_clear``). Euclidean h: the first goal taken out is
+    the graph's shortest."""
+    ny, nx = free.shape
+    node = np.full((ny + 1, nx + 1), -1, np.int64)
+    n_nodes = 0
+    for y in range(ny + 1):
+        for x in range(nx + 1):
+            n = 0
+            for i, j in ((x - 1, y - 1), (x, y - 1), (x - 1, y), (x, y)):
+                n += not _cell_free(free, i, j)
+            if n == 1:
+                node[y, x] = n_nodes
+                n_nodes += 1
+    px = np.empty(n_nodes + 2)
+    py = np.empty(n_nodes + 2)
+    for y in range(ny + 1):
+        for x in range(nx + 1):
+            if node[y, x] >= 0:
+                px[node[y, x]] = x
+                py[node[y, x]] = y
+    s, goal = n_nodes, n_nodes + 1
+    px[s], py[s], px[goal], py[goal] = sx, sy, gx, gy
+    g = np.full(n_nodes + 2, np.inf)
+    closed = np.zeros(n_nodes + 2, np.uint8)
+    g[s] = 0.0
+    heap = [(math.hypot(gx - sx, gy - sy), np.int64(s))]
+    r = math.ceil(reach)
+    while len(heap) > 0:
+        _, u = heapq.heappop(heap)
+        if closed[u]:
+            continue
+        if u == goal:
+            return g[u]
+        closed[u] = 1
+        ux, uy = px[u], py[u]
+        d = math.hypot(gx - ux, gy - uy)
+        if g[u] + d < g[goal] and _closure_clear(free, ux, uy, gx, gy):
+            g[goal] = g[u] + d
+            heapq.heappush(heap, (g[goal], np.int64(goal)))
+        cx = math.floor(ux + 0.5)
+        cy = math.floor(uy + 0.5)
+        for y in range(max(0, cy - r), min(ny, cy + r) + 1):
+            for x in range(max(0, cx - r), min(nx, cx + r) + 1):
+                v = node[y, x]
+                if v < 0 or v == u or closed[v]:
+                    continue
+                dv = math.hypot(x - ux, y - uy)
+                if dv > reach or g[u] + dv >= g[v]:
+                    continue
+                if not _closure_clear(free, ux, uy, float(x), float(y)):
+                    continue
+                g[v] = g[u] + dv
+                heapq.heappush(heap, (g[v] + math.hypot(gx - x, gy - y), np.int64(v)))
+    return np.inf
+
+
+def any_angle_optimum_m(case: Case) -> float:
+    """The any-angle optimum of the task (metres), the turn and leg limits ignored."""
+    return CELL_M * _any_angle_optimum(
+        case.world.free_u8,
+        case.start[0] / CELL_M,
+        case.start[1] / CELL_M,
+        case.goal[0] / CELL_M,
+        case.goal[1] / CELL_M,
+        OPTIMUM_REACH_CELLS,
+    )
 
 
 @dataclass(frozen=True)
@@ -215,6 +405,9 @@ def run(algo: str, case: Case, constraints: Constraints = CONSTRAINTS) -> dict:
         "expansions": out.expansions,
         "iterations": out.iterations,
         "backtracks": out.backtracks,
+        "off_lattice": out.off_lattice,
+        # said "no feasible route": a proof (start or goal enclosed, no free connection)
+        "infeasible": out.proved,
     }
     if out.found:
         w = case.world
@@ -319,66 +512,85 @@ def table(title: str, groups: dict[str, list[dict]]) -> list[str]:
 
 
 def solved_table(
-    title: str, groups: dict[str, list[dict]], ref: list[tuple[float, bool]]
+    title: str,
+    groups: dict[str, list[dict]],
+    ref: list[Reference],
+    optimum_m: list[float] | None = None,
 ) -> list[str]:
-    """Per algorithm: valid routes among the reference-feasible tasks, invalid ones, mean
-    length over the reference's shortest (tasks both solved), median time."""
-    feasible = [math.isfinite(length) for length, _ in ref]
-    n_feasible = sum(feasible)
-    capped = sum(c for _, c in ref)
-    ref_times = [r["ref_time_s"] for r in groups["reference"]]
+    """Per algorithm: valid routes among the tasks the reference found a route for, invalid
+    ones, tasks said infeasible, mean length over the reference's (tasks both found) and
+    over the any-angle optimum, median and longest time."""
+    found = [r.found for r in ref]
+    n_found = sum(found)
+    by_off = sum(r.by == "off-lattice" for r in ref)
+    capped = sum(r.capped and not r.found for r in ref)
     lines = [
         f"### {title}",
         "",
-        f"reference: {n_feasible}/{len(ref)} feasible"
-        + (f" ({capped} capped, counted infeasible)" if capped else "")
-        + f"; median reference time {statistics.median(ref_times):.2f} s",
+        f"found by the reference: {n_found}/{len(ref)} ({n_found - by_off} on its lattice,"
+        f" {by_off} off it)"
+        + (f"; {capped} of the rest hit a cap" if capped else "")
+        + f"; median reference time {statistics.median(r.time_s for r in ref):.2f} s. Where"
+        " the reference finds nothing, nothing is proved.",
         "",
-        "| algorithm | valid on reference-feasible | valid, all tasks | invalid returned | "
-        "length / reference | median time s |",
-        "|---|---|---|---|---|---|",
+        "| algorithm | valid where the reference found one | valid, all tasks | "
+        "invalid returned | said infeasible | length / reference | "
+        + ("length / any-angle optimum | " if optimum_m else "")
+        + "median time s | max time s |",
+        "|---|---|---|---|---|---|" + ("---|" if optimum_m else "") + "---|---|",
     ]
     for algo, recs in groups.items():
-        if algo == "reference":
-            continue
-        ok = [r["valid"] and f for r, f in zip(recs, feasible, strict=True)]
+        ok = [r["valid"] and f for r, f in zip(recs, found, strict=True)]
         ratios = [
-            r["length_m"] / length
-            for r, (length, _), f in zip(recs, ref, feasible, strict=True)
-            if r["valid"] and f
+            r["length_m"] / rf.length_m
+            for r, rf in zip(recs, ref, strict=True)
+            if r["valid"] and rf.found
         ]
-        share = f"{100 * sum(ok) / n_feasible:.0f}%" if n_feasible else "n/a"
-        lines.append(
-            f"| {algo} | {sum(ok)}/{n_feasible} ({share}) | {sum(r['valid'] for r in recs)}/"
+        share = f"{100 * sum(ok) / n_found:.0f}%" if n_found else "n/a"
+        row = (
+            f"| {algo} | {sum(ok)}/{n_found} ({share}) | {sum(r['valid'] for r in recs)}/"
             f"{len(recs)} | {sum(1 for r in recs if r['found'] and not r['valid'])} | "
+            f"{sum(r.get('infeasible', False) for r in recs)} | "
             f"{statistics.fmean(ratios) if ratios else float('nan'):.4f} | "
-            f"{statistics.median(r['time_s'] for r in recs):.3f} |"
         )
+        if optimum_m:
+            opt = [r["length_m"] / o for r, o in zip(recs, optimum_m, strict=True) if r["valid"]]
+            row += f"{statistics.fmean(opt) if opt else float('nan'):.4f} | "
+        row += (
+            f"{statistics.median(r['time_s'] for r in recs):.3f} | "
+            f"{max(r['time_s'] for r in recs):.2f} |"
+        )
+        lines.append(row)
     return [*lines, ""]
 
 
-def run_set(name: str, cases: list[Case], raw: dict) -> tuple[dict[str, list[dict]], list]:
-    groups: dict[str, list[dict]] = {a: [] for a in [*ALGOS, "reference"]}
-    ref = []
+def run_set(
+    name: str, cases: list[Case], raw: dict, optimum: bool = False
+) -> tuple[dict[str, list[dict]], list[Reference], list[float]]:
+    groups: dict[str, list[dict]] = {a: [] for a in ALGOS}
+    refs: list[Reference] = []
+    optima: list[float] = []
     for k, case in enumerate(cases):
-        t0 = time.perf_counter()
-        length, capped = reference_length_m(case)
-        ref.append((length, capped))
-        groups["reference"].append({"ref_time_s": time.perf_counter() - t0})
+        ref = reference(case)
+        refs.append(ref)
+        best = any_angle_optimum_m(case) if optimum else math.nan
+        optima.append(best)
         for algo in ALGOS:
             rec = run(algo, case)
-            rec.update(map=name, strip=k, x0=case.x0, y0=case.y0, reference_m=length)
+            rec.update(map=name, strip=k, x0=case.x0, y0=case.y0, reference_m=ref.length_m)
+            rec.update(reference_by=ref.by, any_angle_optimum_m=best)
             rec.update(straight_clear=case.straight_clear, distance_m=case.distance_m)
             groups[algo].append(rec)
             raw.setdefault(name, []).append(rec)
         print(
-            f"{name} {k}: reference {length:.0f} m, "
+            f"{name} {k}: reference {ref.length_m:.0f} m ({ref.by or 'none'}, "
+            f"{ref.time_s:.1f}s), "
             + ", ".join(
                 f"{a}={outcome(groups[a][-1])} {groups[a][-1]['time_s']:.2f}s" for a in ALGOS
             ),
             file=sys.stderr,
         )
-    return groups, ref
+    return groups, refs, optima
 
 
 def scenario_rows() -> list[str]:
@@ -440,7 +652,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     for algo in ALGOS:
         run(algo, warm)
-    reference_length_m(warm)
+    reference(warm)
+    offlattice.search(
+        warm.world, warm.start, warm.goal, CONSTRAINTS, distance_to(warm.world, warm.goal), 1000
+    )
+    any_angle_optimum_m(warm)
 
     report = [
         "# Planner benchmark (bench/planner.py)",
@@ -448,17 +664,23 @@ def main(argv: list[str] | None = None) -> int:
         f"turn limit {CONSTRAINTS.max_turn_deg:g} deg, min leg {CONSTRAINTS.min_leg_m:g} m, "
         f"{CELL_M:g} m cells, {args.strips} tasks per set, seed {args.seed}. Valid = a route "
         "the independent grid verifier accepts (turn, leg, no blocked cell touched, corners "
-        "included). theta ignores the turn and leg limits (the baseline). The reference is "
-        f"an exhaustive A* over (cell, exact heading) with legs up to {REFERENCE_REACH:g}x "
-        "the planner's inner radius (bench/planner.py, `_reference`). constrained-theta runs "
-        "with relax=False (no re-plans to name the binding constraint). Times are one core "
-        "of a shared machine: compare ratios within this run.",
+        "included). theta ignores the turn and leg limits (the baseline). The reference "
+        f"finds routes: an exhaustive A* over (cell centre, exact heading) with legs up to "
+        f"{REFERENCE_REACH:g}x the planner's inner radius (`_reference`), and where it has "
+        "none, the off-lattice search run finer and unweighted (states told apart at half a "
+        f"cell, legs in half-cell steps, {REFERENCE_OFF_MOVES / 1e6:g} M moves); where it "
+        "finds none, nothing is proved. The any-angle optimum (`_any_angle_optimum`, "
+        "Anya-style: the visibility graph of the obstacles' convex corners) ignores the turn "
+        "and leg limits: no valid route is shorter. constrained-theta runs with relax=False "
+        "(no re-plans to name the binding constraint); it searches its cell-centre lattice, "
+        "then off it where that has no route (`off-lattice` counts those routes). Times are "
+        "one core of a shared machine: compare ratios within this run.",
         "",
     ]
     raw: dict[str, list[dict]] = {}
     milan = read_map(mdir / "Milan_1_1024.map")
     cases = cut_cases(milan, "Milan_1_1024", args.strips, 650, 105, 1500.0 / CELL_M, args.seed)
-    groups, ref = run_set("Milan_1_1024", cases, raw)
+    groups, ref, _ = run_set("Milan_1_1024", cases, raw)
     report += solved_table("Milan_1_1024: 650 x 105 strips, start-goal >= 1500 m", groups, ref)
     blocked = [i for i, c in enumerate(cases) if not c.straight_clear]
     report += solved_table(
@@ -482,33 +704,53 @@ def main(argv: list[str] | None = None) -> int:
 
     rnd = read_map(mdir / "random512-20-0.map")
     rcases = cut_cases(rnd, "random512-20-0", args.strips, 500, 105, 400.0, args.seed)
-    groups, ref = run_set("random512-20-0", rcases, raw)
+    groups, ref, optima = run_set("random512-20-0", rcases, raw, optimum=True)
     report += solved_table(
         "random512-20-0: 500 x 105 windows, start-goal >= 400 cells, one 4-connected component",
         groups,
         ref,
+        optima,
     )
+    ct = groups["constrained-theta"]
+    report += [
+        f"constrained-theta on the random windows: {sum(r['valid'] for r in ct)}/{len(ct)} "
+        f"valid routes, {sum(r['valid'] and r['off_lattice'] for r in ct)} of them from the "
+        f"off-lattice search; {sum(r['infeasible'] for r in ct)} said infeasible. The "
+        "any-angle optimum is on average "
+        f"{statistics.fmean(o / c.distance_m for o, c in zip(optima, rcases, strict=True)):.4f}"
+        " x the straight start-goal distance.",
+        "",
+    ]
 
     report += [
         "### random512-20-0 windows: tasks solved against the turn and leg limits",
         "",
-        "| max turn deg | min leg m | reference feasible | constrained-theta valid | "
-        "constrained-theta median s |",
-        "|---|---|---|---|---|",
+        "| max turn deg | min leg m | found by the reference (lattice + off it) | "
+        "constrained-theta valid where the reference found one | constrained-theta valid, "
+        "all | said infeasible | constrained-theta median s | max s |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    limits: dict[str, list[dict]] = {}
     for turn, leg in ((20.0, 0.0), (30.0, 15.0), (30.0, 0.0), (45.0, 15.0)):
         cons = Constraints(max_turn_deg=turn, min_leg_m=leg)
-        refs = [reference_length_m(c, cons) for c in rcases]
+        refs = [reference(c, cons) for c in rcases]
         got = [run("constrained-theta", c, cons) for c in rcases]
-        feasible = [math.isfinite(length) for length, _ in refs]
-        both = sum(r["valid"] and f for r, f in zip(got, feasible, strict=True))
-        capped = sum(c for _, c in refs)
-        med = statistics.median(r["time_s"] for r in got)
+        for r, rf in zip(got, refs, strict=True):
+            r.update(reference_m=rf.length_m, reference_by=rf.by)
+        limits[f"{turn:g} deg / {leg:g} m"] = got
+        n_ref = sum(r.found for r in refs)
+        by_off = sum(r.by == "off-lattice" for r in refs)
+        both = sum(r["valid"] and rf.found for r, rf in zip(got, refs, strict=True))
+        share = f" ({100 * both / n_ref:.0f}%)" if n_ref else ""
         report.append(
-            f"| {turn:g} | {leg:g} | {sum(feasible)}/{len(rcases)}"
-            + (f" ({capped} capped)" if capped else "")
-            + f" | {both}/{sum(feasible)} (all: {sum(r['valid'] for r in got)}) | {med:.3f} |"
+            f"| {turn:g} | {leg:g} | {n_ref}/{len(rcases)} ({by_off} off the lattice) | "
+            f"{both}/{n_ref}{share} | {sum(r['valid'] for r in got)}/{len(got)} | "
+            f"{sum(r['infeasible'] for r in got)} | "
+            f"{statistics.median(r['time_s'] for r in got):.3f} | "
+            f"{max(r['time_s'] for r in got):.2f} |"
         )
+        print(f"limits {turn:g}/{leg:g}: reference {n_ref}, ours {both}", file=sys.stderr)
+    raw["random512-20-0 limits"] = [dict(r, limits=k) for k, v in limits.items() for r in v]
     report.append("")
 
     cases = cut_cases(milan, "Milan_1_1024", args.strips, 650, 105, 500, args.seed + 1)
@@ -528,6 +770,7 @@ def main(argv: list[str] | None = None) -> int:
         hgroups,
     )
     report += scenario_rows()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(report), encoding="utf-8")
     for recs in raw.values():
         for r in recs:

@@ -10,21 +10,23 @@ State. An exact position (grid units, continuous), a heading index ``h`` (headin
 ``h * step``, ``step`` a divisor of 360 between 1.5 and 2.5 deg, :func:`heading_step_deg`;
 the start has none: its first leg may take any), cost g, hole stretch, parent.
 
-Successors. From a state with heading h: every heading h + k, |k| * step within the turn
-limit (``k_max``), each with every leg length of ``leg_lengths`` (from the min leg, or
-MIN_LEG_CELLS, to twice that, in LEG_STEP_CELLS steps: a straight chain of them is any
-longer leg, to that step), whose segment is usable (``_kernels.segment_usable``: passable
-cells only, no zone within the clearance; the longest first, and when it is usable every
-shorter one is, being a part of it) and keeps the hole stretch within its budget. And the
-goal itself, from any state whose exact heading to it is within the limit and whose segment
-to it is usable (the last leg is exempt from the min leg). Every inner vertex thus turns by
-at most ``k_max * step`` and ends a leg of at least the min leg: a route from this search
-keeps every rule by construction (and ``planner.verify`` checks it independently).
+Successors. From a state with heading h: every heading h + k, 0 < |k| * step within the
+turn limit (``k_max``), with a leg of the min leg (or MIN_LEG_CELLS, :func:`shortest_leg_cells`);
+and straight on, one LEG_STEP_CELLS step (so a leg is the min leg plus any number of steps,
+and every state has a leg of at least the min leg behind it, ready to turn). A successor's
+segment must be usable (``_kernels.segment_usable``: passable cells only, no zone within
+the clearance) and keep the hole stretch within its budget. And the goal itself, from any
+state whose exact heading to it is within the limit and whose segment to it is usable (the
+last leg is exempt from the min leg). Every inner vertex thus turns by at most
+``k_max * step`` and ends a leg of at least the min leg: a route from this search keeps
+every rule by construction (and ``planner.verify`` checks it independently).
 
 Duplicates. Two states are one when their positions fall in one POSITION_BIN_CELLS square
 and their headings are equal: the first with a lower (g, stretch) is kept, a later one
-that it dominates is dropped. Open states leave in order of f = g + h, ties to the larger
-g, h the obstacle-aware 16-connected distance to the goal (``_distance_field``).
+that it dominates is dropped. Open states leave in order of f = g + w h, ties to the larger
+g, h the obstacle-aware 16-connected distance to the goal (``_distance_field``) and w =
+HEURISTIC_WEIGHT a little above 1 (weighted A*, Pohl 1970: the route is found in a fraction
+of the expansions, at a cost of a few per cent of length; bench/planner.py measures it).
 
 Shortcuts (:func:`shortcut`). A fine-heading chain zig-zags round its heading grid; the route
 is then shortened as Theta* would, by replacing a run of waypoints with one straight leg
@@ -66,9 +68,13 @@ TURN_MARGIN_DEG = 1e-3
 POSITION_BIN_CELLS = 0.75
 # Legs: from max(min leg, MIN_LEG_CELLS) to twice that (at least + 2 cells), in these steps.
 MIN_LEG_CELLS = 1.0
-LEG_STEP_CELLS = 0.5
+LEG_STEP_CELLS = 0.75
 # f = g + HEURISTIC_WEIGHT * h: a weighted best-first search (Pohl 1970)
 HEURISTIC_WEIGHT = 1.2
+# Shortening rounds (each: skip what can be skipped, pull each waypoint toward its
+# neighbours' middle by the first of these fractions that keeps the rules).
+SHORTCUT_ROUNDS = 4
+PULL_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
 # Labels the store starts with (it doubles when full).
 STORE_SIZE = 1 << 16
 MAX_PATH = 1 << 20
@@ -88,12 +94,9 @@ def heading_step_deg(max_turn_deg: float) -> tuple[float, int]:
     return best[1], best[2]
 
 
-def leg_lengths(constraints: Constraints, world: RasterWorld) -> NDArray[np.float64]:
-    """The leg lengths of a successor, grid units, shortest first."""
-    lo = max(MIN_LEG_CELLS, constraints.min_leg_m / world.cell_m + 1e-9)
-    hi = max(2.0 * lo, lo + 2.0)
-    n = math.ceil((hi - lo) / LEG_STEP_CELLS - 1e-9)
-    return np.ascontiguousarray(lo + (hi - lo) * np.arange(n + 1) / n)
+def shortest_leg_cells(constraints: Constraints, world: RasterWorld) -> float:
+    """The leg a turn takes (grid units): the min leg, at least MIN_LEG_CELLS."""
+    return max(MIN_LEG_CELLS, constraints.min_leg_m / world.cell_m + 1e-9)
 
 
 X, Y, G, RUN = 0, 1, 2, 3  # lab_f columns
@@ -128,7 +131,8 @@ def _search(
     n_head,
     k_max,
     cos_max,
-    legs,
+    leg_lo,
+    step_len,
     bin_cells,
     weight,
     budget,
@@ -149,8 +153,7 @@ def _search(
         a = 2.0 * math.pi * h / n_head
         cos_t[h] = math.cos(a)
         sin_t[h] = math.sin(a)
-    n_leg = legs.size
-    longest = legs[n_leg - 1]
+    has_holes = budget < np.inf
     lab_i = np.empty((STORE_SIZE, 2), np.int64)
     lab_f = np.empty((STORE_SIZE, 4))
     lab_state = np.empty(STORE_SIZE, np.uint8)
@@ -185,7 +188,7 @@ def _search(
             break
         lab_state[lab] = CLOSED
         expansions += 1
-        if n_lab + n_head * n_leg + 2 > lab_state.size:
+        if n_lab + n_head + 2 > lab_state.size:
             lab_i, lab_f, lab_state = sc.grown(lab_i, lab_f, lab_state)
         x = lab_f[lab, X]
         y = lab_f[lab, Y]
@@ -222,57 +225,43 @@ def _search(
             hn = (h0 + k) % n_head if h0 >= 0 else k
             ux = cos_t[hn]
             uy = sin_t[hn]
-            # how many of the legs are usable: all when the longest is, else the shortest ones
-            n_ok = 0
-            ex = x + longest * ux
-            ey = y + longest * uy
-            if (
-                0.0 <= ex < nx
-                and 0.0 <= ey < ny
-                and segment_usable(
-                    passable, passable_clear, far, far_clear, edges, clearance, x, y, ex, ey
-                )
+            # a turn takes the shortest leg; straight on, one step more of the leg so far
+            leg = step_len if (h0 >= 0 and k == 0) else leg_lo
+            qx = x + leg * ux
+            qy = y + leg * uy
+            moves += 1
+            if not (0.0 <= qx < nx and 0.0 <= qy < ny) or not segment_usable(
+                passable, passable_clear, far, far_clear, edges, clearance, x, y, qx, qy
             ):
-                n_ok = n_leg
-            else:
-                while n_ok < n_leg - 1:
-                    ex = x + legs[n_ok] * ux
-                    ey = y + legs[n_ok] * uy
-                    if not (0.0 <= ex < nx and 0.0 <= ey < ny) or not segment_usable(
-                        passable, passable_clear, far, far_clear, edges, clearance, x, y, ex, ey
-                    ):
-                        break
-                    n_ok += 1
-            moves += n_ok + 1
-            for m in range(n_ok):
-                qx = x + legs[m] * ux
-                qy = y + legs[m] * uy
+                continue
+            run = 0.0
+            if has_holes:
                 worst, run = hole_run_fast(hole, uniform, x, y, qx, qy, run0)
                 if worst > budget:
                     continue
-                hq = _h(to_goal, vertex, qx, qy, gx, gy)
-                if hq < 0.0:
-                    continue  # its cell has no path to the goal at all
-                gq = g + legs[m]
-                key = (
-                    np.int64(int(qy / bin_cells)) * nbx + np.int64(int(qx / bin_cells))
-                ) * n_head + hn
-                if key in best:
-                    o = best[key]
-                    if lab_f[o, G] <= gq + 1e-9 and lab_f[o, RUN] <= run + 1e-9:
-                        continue
-                    if lab_state[o] == OPEN and gq <= lab_f[o, G] and run <= lab_f[o, RUN]:
-                        lab_state[o] = DOMINATED
-                lab_i[n_lab, HEAD] = hn
-                lab_i[n_lab, PARENT] = lab
-                lab_f[n_lab, X] = qx
-                lab_f[n_lab, Y] = qy
-                lab_f[n_lab, G] = gq
-                lab_f[n_lab, RUN] = run
-                lab_state[n_lab] = OPEN
-                best[key] = np.int64(n_lab)
-                heapq.heappush(heap, (gq + weight * hq, -gq, np.int64(n_lab)))
-                n_lab += 1
+            hq = _h(to_goal, vertex, qx, qy, gx, gy)
+            if hq < 0.0:
+                continue  # its cell has no path to the goal at all
+            gq = g + leg
+            key = (
+                np.int64(int(qy / bin_cells)) * nbx + np.int64(int(qx / bin_cells))
+            ) * n_head + hn
+            if key in best:
+                o = best[key]
+                if lab_f[o, G] <= gq + 1e-9 and lab_f[o, RUN] <= run + 1e-9:
+                    continue
+                if lab_state[o] == OPEN and gq <= lab_f[o, G] and run <= lab_f[o, RUN]:
+                    lab_state[o] = DOMINATED
+            lab_i[n_lab, HEAD] = hn
+            lab_i[n_lab, PARENT] = lab
+            lab_f[n_lab, X] = qx
+            lab_f[n_lab, Y] = qy
+            lab_f[n_lab, G] = gq
+            lab_f[n_lab, RUN] = run
+            lab_state[n_lab] = OPEN
+            best[key] = np.int64(n_lab)
+            heapq.heappush(heap, (gq + weight * hq, -gq, np.int64(n_lab)))
+            n_lab += 1
 
     n_path = 0
     if found >= 0:
@@ -299,12 +288,17 @@ def search(
     constraints: Constraints,
     to_goal: NDArray[np.float64],
     max_moves: int,
+    *,
+    weight: float = HEURISTIC_WEIGHT,
+    bin_cells: float = POSITION_BIN_CELLS,
+    leg_step_cells: float = LEG_STEP_CELLS,
 ) -> SearchOutcome:
     """The off-lattice search from ``start_m`` to ``goal_m`` (metres); ``to_goal`` the
     heuristic field (``_distance_field.distance_to`` of the goal); gives up after
-    ``max_moves`` successors. ``reason`` names what was searched."""
+    ``max_moves`` successors. ``reason`` names what was searched. ``weight``, ``bin_cells``
+    and ``leg_step_cells``: f's weight on h, the duplicate square, the legs' step (a finer,
+    slower search for bench/planner.py's reference)."""
     step, k_max = heading_step_deg(constraints.max_turn_deg)
-    legs = leg_lengths(constraints, world)
     sx, sy = world.to_grid(*start_m)
     gx, gy = world.to_grid(*goal_m)
     path = np.empty((MAX_PATH, 2))
@@ -321,14 +315,15 @@ def search(
         round(360.0 / step),
         k_max,
         math.cos(math.radians(constraints.max_turn_deg)),
-        legs,
-        POSITION_BIN_CELLS,
-        HEURISTIC_WEIGHT,
+        shortest_leg_cells(constraints, world),
+        leg_step_cells,
+        bin_cells,
+        weight,
         sc.budget_grid(world, constraints.max_hole_run_m),
         max(0, max_moves),
         path,
     )
-    what = searched(world, constraints)
+    what = searched(world, constraints, bin_cells, leg_step_cells)
     if end == sc.END_FOUND:
         pts = world.to_metres(path[:n_path, 0], path[:n_path, 1])
         pts[0] = start_m
@@ -354,15 +349,99 @@ def search(
     )
 
 
-def searched(world: RasterWorld, constraints: Constraints) -> str:
+def searched(
+    world: RasterWorld,
+    constraints: Constraints,
+    bin_cells: float = POSITION_BIN_CELLS,
+    leg_step_cells: float = LEG_STEP_CELLS,
+) -> str:
     """What this search covers, for a reason that says what was (and was not) ruled out."""
     step, k_max = heading_step_deg(constraints.max_turn_deg)
-    legs = leg_lengths(constraints, world) * world.cell_m
+    shortest_m = shortest_leg_cells(constraints, world) * world.cell_m
     return (
         f"the off-lattice search (headings in {step:g} deg steps, turns up to "
-        f"{k_max * step:g} deg, legs {legs[0]:.1f}-{legs[-1]:.1f} m in "
-        f"{LEG_STEP_CELLS * world.cell_m:g} m steps, positions told apart at "
-        f"{POSITION_BIN_CELLS * world.cell_m:g} m)"
+        f"{k_max * step:g} deg, legs from {shortest_m:.1f} m in "
+        f"{leg_step_cells * world.cell_m:g} m steps, positions told apart at "
+        f"{bin_cells * world.cell_m:g} m)"
+    )
+
+
+@njit(cache=True)
+def _rules_hold(geo, hole, uniform, pts, lo, hi, max_turn, min_leg, budget):
+    """Do waypoints lo..hi-1 of ``pts`` (grid units) keep every rule the search keeps:
+    usable segments, turns within ``max_turn`` (rad), legs that end in a turn at least
+    ``min_leg``, and (``budget`` finite) the hole stretch over the whole route within it?"""
+    _, passable, passable_clear, far, far_clear, edges, clearance = geo
+    for i in range(lo, hi - 1):
+        ax, ay, bx, by = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
+        if not segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
+                              ax, ay, bx, by):  # fmt: skip
+            return False
+        if i + 2 < hi:
+            turn = turn_rad(ax, ay, bx, by, pts[i + 2, 0], pts[i + 2, 1])
+            if turn > max_turn:
+                return False
+            if turn > STRAIGHT_RAD and math.hypot(bx - ax, by - ay) < min_leg - 1e-9:
+                return False
+    if budget < np.inf:
+        run = 0.0
+        for i in range(pts.shape[0] - 1):
+            worst, run = hole_run_fast(
+                hole, uniform, pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1], run
+            )
+            if worst > budget:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _skipped(geo, hole, uniform, pts, max_turn, min_leg, budget):
+    """Runs of waypoints replaced by one straight leg where every rule still holds: from
+    each waypoint the farthest such leg (as Theta* takes one)."""
+    i = 0
+    while i < pts.shape[0] - 2:
+        for j in range(pts.shape[0] - 1, i + 1, -1):
+            trial = np.concatenate((pts[: i + 1], pts[j:]))
+            lo = max(0, i - 1)
+            hi = min(trial.shape[0], i + 3)
+            if _rules_hold(geo, hole, uniform, trial, lo, hi, max_turn, min_leg, budget):
+                pts = trial
+                break
+        i += 1
+    return pts
+
+
+@njit(cache=True)
+def _pulled(geo, hole, uniform, pts, max_turn, min_leg, budget, fractions):
+    """Each inner waypoint moved toward the middle of its neighbours where every rule still
+    holds (the sum of its two legs is convex in its position, least at the middle)."""
+    trial = pts.copy()
+    for i in range(1, pts.shape[0] - 1):
+        mx = 0.5 * (pts[i - 1, 0] + pts[i + 1, 0])
+        my = 0.5 * (pts[i - 1, 1] + pts[i + 1, 1])
+        for frac in fractions:
+            trial[i, 0] = pts[i, 0] + frac * (mx - pts[i, 0])
+            trial[i, 1] = pts[i, 1] + frac * (my - pts[i, 1])
+            lo = max(0, i - 2)
+            hi = min(pts.shape[0], i + 3)
+            if _rules_hold(geo, hole, uniform, trial, lo, hi, max_turn, min_leg, budget):
+                pts[i, 0] = trial[i, 0]
+                pts[i, 1] = trial[i, 1]
+                break
+            trial[i, 0] = pts[i, 0]
+            trial[i, 1] = pts[i, 1]
+    return pts
+
+
+def _rule_args(world: RasterWorld, constraints: Constraints) -> tuple:
+    return (
+        geometry(world),
+        world.hole_u8,
+        world.hole_uniform,
+    ), (
+        math.radians(constraints.max_turn_deg) + 1e-12,
+        constraints.min_leg_m / world.cell_m,
+        sc.budget_grid(world, constraints.max_hole_run_m),
     )
 
 
@@ -370,55 +449,28 @@ def route_ok(world: RasterWorld, pts: NDArray[np.float64], constraints: Constrai
     """Does the route (grid units) keep every rule the searches keep: usable segments, turns
     within the limit, legs that end in a turn at least the min leg, hole stretch within the
     budget?"""
-    geo = geometry(world)
-    _, passable, passable_clear, far, far_clear, edges, clearance = geo
-    max_turn = math.radians(constraints.max_turn_deg) + 1e-12
-    min_leg = constraints.min_leg_m / world.cell_m
-    budget = sc.budget_grid(world, constraints.max_hole_run_m)
-    run = 0.0
-    for i in range(len(pts) - 1):
-        (ax, ay), (bx, by) = pts[i], pts[i + 1]
-        if not segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
-                              ax, ay, bx, by):  # fmt: skip
-            return False
-        if i + 2 < len(pts):
-            turn = turn_rad(ax, ay, bx, by, *pts[i + 2])
-            if turn > max_turn:
-                return False
-            if turn > STRAIGHT_RAD and math.hypot(bx - ax, by - ay) < min_leg - 1e-9:
-                return False
-        if not math.isinf(budget):
-            worst, run = hole_run_fast(world.hole_u8, world.hole_uniform, ax, ay, bx, by, run)
-            if worst > budget:
-                return False
-    return True
+    arrays, limits = _rule_args(world, constraints)
+    p = np.ascontiguousarray(pts, dtype=np.float64)
+    return bool(_rules_hold(*arrays, p, 0, len(p), *limits))
 
 
 def shortcut(
     world: RasterWorld, pts_m: NDArray[np.float64], constraints: Constraints
 ) -> NDArray[np.float64]:
-    """The route (metres) with runs of waypoints replaced by one straight leg wherever the
-    whole route still keeps every rule (:func:`route_ok`); from each waypoint the farthest
-    such shortcut, until none is left."""
+    """The route (metres), shortened while the whole route keeps every rule
+    (:func:`route_ok`): runs of waypoints replaced by one straight leg (from each waypoint
+    the farthest such shortcut, as Theta* takes one), and each inner waypoint pulled toward
+    the middle of its neighbours (which never lengthens the route), until neither helps."""
+    arrays, limits = _rule_args(world, constraints)
     gx, gy = world.to_grid(pts_m[:, 0], pts_m[:, 1])
-    pts = np.column_stack([gx, gy])
-    for _ in range(8):
-        changed = False
-        i = 0
-        while i < len(pts) - 2:
-            for j in range(len(pts) - 1, i + 1, -1):
-                if j == i + 1:
-                    break
-                trial = np.concatenate([pts[: i + 1], pts[j:]])
-                lo, hi = max(0, i - 1), min(len(trial), i + 3)
-                if _local_ok(world, trial, lo, hi, constraints) and route_ok(
-                    world, trial, constraints
-                ):
-                    pts = trial
-                    changed = True
-                    break
-            i += 1
-        if not changed:
+    pts = np.ascontiguousarray(np.column_stack([gx, gy]))
+    fractions = np.array(PULL_FRACTIONS)
+    for _ in range(SHORTCUT_ROUNDS):
+        before = _length(pts)
+        pts = _skipped(*arrays, pts, *limits)
+        pts = _pulled(*arrays, pts, *limits, fractions)
+        pts = np.ascontiguousarray(simplify_collinear(pts))
+        if _length(pts) > before - 1e-6:
             break
     out = world.to_metres(pts[:, 0], pts[:, 1])
     out[0] = pts_m[0]
@@ -426,6 +478,5 @@ def shortcut(
     return simplify_collinear(out)
 
 
-def _local_ok(world, pts, lo, hi, constraints) -> bool:
-    """:func:`route_ok` on the waypoints lo..hi only (a cheap first test of a shortcut)."""
-    return route_ok(world, pts[lo:hi], Constraints(constraints.max_turn_deg, constraints.min_leg_m))
+def _length(pts: NDArray[np.float64]) -> float:
+    return float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
