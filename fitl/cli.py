@@ -125,7 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler="fitl.commands:cmd_fly")
 
     p = sub.add_parser("check", help="check a flight log for violations")
-    p.add_argument("flight", help="flight log (MCAP)")
+    p.add_argument("flight", help="flight log: MCAP, or with --scenario a PX4 ULog, MAVLink"
+                   " tlog or ArduPilot DataFlash log")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the check report as JSON")
     _log_source_arguments(p, scen_help)
     p.set_defaults(handler="fitl.commands:cmd_check")

@@ -275,6 +275,13 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
                     else " (its finished chunks read back: check that file)"
                 )
             )
+    from logs.autopilot import LogFormat, sniff_format
+
+    found = sniff_format(flight)
+    if found not in (None, LogFormat.MCAP):  # a ULog, tlog or DataFlash log
+        from .realflight_cmd import real_flight_arg
+
+        return real_flight_arg(args, found)
     from logs.logfile import open_mcap
 
     open_mcap(args.flight).close()  # a missing or non-MCAP file before the reader loads
@@ -326,8 +333,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     refuse_inputs([out], inputs)
     log = load_flight_arg(args)  # a file that is no log is refused before the report loads
     from logs import check_log, write_report_html
+    from logs.realflight import with_display_values
 
-    write_report_html(log, check_log(log), out)
+    write_report_html(with_display_values(log), check_log(log), out)
     say(f"report: {out}")
     return EXIT_OK
 

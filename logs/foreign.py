@@ -46,10 +46,12 @@ from scenarios.frame import lonlat_to_local
 from scenarios.link import link_at, station_name
 
 from . import schemas
+from .autopilot import SERIES_FIELDS, SOURCE_TOPIC, source_record
 from .columns import Columns
 from .errors import LogError, LogLimitError
+from .glitches import find_jumps, jump_text, max_ground_speed_mps
 from .logfile import open_mcap
-from .mcapscan import MAX_MESSAGES
+from .mcapscan import MAX_MESSAGES, Damage
 from .reader import FlightLog, read_log
 
 # schema names that carry latitude/longitude/altitude, as the encodings spell them
@@ -230,6 +232,31 @@ def _logged_json(topics: dict[str, _Topic], name: str, label: str) -> Any:
         raise LogError(f"{label}: {name}: cannot decode the message") from None
 
 
+def _series_tables(topics: dict[str, _Topic], label: str) -> dict[str, Columns]:
+    """The attitude and airspeed topics ``fitl convert`` writes, as columns (for the report);
+    a field that is not a number is NaN (they are shown, never judged)."""
+    out = {}
+    for name, fields in SERIES_FIELDS.items():
+        topic = topics.get(name)
+        if topic is None or not topic.messages:
+            continue
+        decode = _decoder(topic, label)
+        rows = sorted(topic.messages, key=lambda m: m[0])
+        values = {f: np.full(len(rows), np.nan) for f in fields}
+        for i, (_, data) in enumerate(rows):
+            try:
+                message = decode(data)
+            except Exception:
+                continue  # an undecodable display value is not shown
+            for f in fields:
+                v = _field(message, f)
+                if isinstance(v, int | float) and not isinstance(v, bool):
+                    values[f][i] = v
+        times_s = np.array([t for t, _ in rows], dtype=np.int64) / 1e9
+        out[name] = Columns(times_s, values)
+    return out
+
+
 def _with_log_rate(scenario: Scenario, t_s: np.ndarray, label: str) -> tuple[dict, Scenario]:
     """The scenario as a dict and model, with ``sim.log_rate_hz`` the positions' median rate."""
     data = scenario.to_dict()
@@ -331,27 +358,91 @@ def _foreign(
     times_ns, fix = _positions(topic, label)
     if not len(times_ns):
         raise LogError(f"{label}: {topic.channel.topic}: no position with a fix: nothing to check")
-    t_s = (times_ns - times_ns[0]) / 1e9
-    data, model = _with_log_rate(scenario, t_s, label)
     route = _logged_json(topics, schemas.ROUTE.name, label)
     geojson = route.get("geojson") if isinstance(route, dict) else None
     try:
         route_fc = json.loads(geojson) if isinstance(geojson, str) else None
     except ValueError:
         route_fc = None  # a foreign /route is for display only: a bad one is not drawn
-    tables = _tables(model, t_s, fix)
-    log = FlightLog(
+    source = source_record(_logged_json(topics, SOURCE_TOPIC, label))
+    log = positions_log(
+        path,
+        scenario,
+        topic.channel.topic,
+        times_ns,
+        fix,
+        complete=complete and source.complete,
+        damage=source.damage,
+        route=route_fc if isinstance(route_fc, dict) else None,
+        series=_series_tables(topics, label),
+    )
+    return ForeignLog(log, topic.channel.topic, isinstance(logged, dict))
+
+
+def positions_log(
+    path: Path,
+    scenario: Scenario,
+    source: str,
+    times_ns: np.ndarray,
+    fix: np.ndarray,
+    *,
+    complete: bool = True,
+    damage: tuple[Damage, ...] = (),
+    route: dict[str, Any] | None = None,
+    series: dict[str, Columns] | None = None,
+) -> FlightLog:
+    """The :class:`FlightLog` of positions only: ``times_ns`` (the log's clock, increasing) and
+    ``fix`` (n x 3: latitude, longitude, altitude above MSL), named ``source`` as the log names
+    them, checked against ``scenario``. Times become seconds from the first position;
+    ``damage`` (times in seconds of the log's clock) moves with them. A jump faster than the
+    aircraft can fly (:mod:`logs.glitches`) is damage too, and the samples after it that it
+    could not have reached are left out of the track (the positions' own table, the evidence,
+    keeps them: a glitch is not also a gap). ``series``: more topics for the report."""
+    label = str(path)
+    t_s = (times_ns - times_ns[0]) / 1e9
+    data, model = _with_log_rate(scenario, t_s, label)
+    x, y = lonlat_to_local(fix[:, 1], fix[:, 0], model.origin)
+    max_speed = max_ground_speed_mps(model)
+    trusted, jumps = find_jumps(t_s, x, y, max_speed)
+    t0_s = times_ns[0] / 1e9
+    moved = [_shifted(d, t0_s) for d in damage]
+    moved += [
+        Damage(
+            jump_text(j, t_s, max_speed),
+            float(t_s[j.index - 1]),
+            float(t_s[max(j.untrusted[1] - 1, j.index)]),
+        )
+        for j in jumps
+    ]
+    tables = _tables(model, t_s[trusted], fix[trusted])
+    evidence = Columns(t_s, {name: fix[:, i] for i, name in enumerate(POSITION_FIELDS)})
+    more = {k: _shifted_columns(v, t0_s) for k, v in (series or {}).items()}
+    return FlightLog(
         path=path,
         scenario=data,
         scenario_model=model,
         # the positions also under their own topic, the only evidence: state and link are
         # made from them, so a gap is one finding, named as the user's log names it
-        tables={**tables, topic.channel.topic: tables[schemas.FIX.name]},
-        route=route_fc if isinstance(route_fc, dict) else None,
+        tables={**more, **tables, source: evidence},
+        route=route,
         truncated=not complete,
-        evidence_topics=(topic.channel.topic,),
+        damage=tuple(d for d in moved if d is not None),
+        evidence_topics=(source,),
     )
-    return ForeignLog(log, topic.channel.topic, isinstance(logged, dict))
+
+
+def _shifted(d: Damage, t0_s: float) -> Damage | None:
+    """``d`` in seconds from the first position (``t0_s`` on the log's clock); None when it
+    all lies before it (it cost no position)."""
+    if d.t_end_s is not None and d.t_end_s < t0_s:
+        return None
+    t0 = None if d.t_start_s is None else max(d.t_start_s - t0_s, 0.0)
+    t1 = None if d.t_end_s is None else d.t_end_s - t0_s
+    return dataclasses.replace(d, t_start_s=t0, t_end_s=t1)
+
+
+def _shifted_columns(c: Columns, t0_s: float) -> Columns:
+    return Columns(c.log_time_s - t0_s, c.fields)
 
 
 @dataclass(frozen=True)
