@@ -137,6 +137,13 @@ def build_parser() -> argparse.ArgumentParser:
     _log_source_arguments(p, scen_help)
     p.set_defaults(handler="fitl.commands:cmd_report")
 
+    p = sub.add_parser(
+        "convert", help="write a PX4 ULog, MAVLink tlog or ArduPilot DataFlash log as MCAP"
+    )
+    p.add_argument("flight", help="flight log: .ulg, .tlog or .bin (told apart by content)")
+    p.add_argument("-o", "--output", type=Path, help="MCAP file (default: beside the log)")
+    p.set_defaults(handler="fitl.realflight_cmd:cmd_convert")
+
     p = sub.add_parser("validate", help="load and check a scenario, print a summary")
     p.add_argument("scenario", help=scen_help)
     _allow_outside_argument(p)

@@ -41,9 +41,8 @@ def real_flight_arg(args: argparse.Namespace, found: LogFormat) -> FlightLog:
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
-    from logs.convert import write_converted
-
     from logs.autopilot import LogFormat, read_autopilot_log, sniff_format
+    from logs.convert import write_converted
 
     flight = Path(args.flight)
     if not flight.is_file():

@@ -130,6 +130,42 @@ def read_autopilot_log(path: str | Path) -> AutopilotLog:
     raise LogError(f"{path}: not a ULog, MAVLink telemetry (tlog) or DataFlash log")
 
 
+def autopilot_log(
+    path: Path,
+    fmt: LogFormat,
+    source: str,
+    positions: tuple[Ints, Floats, Floats, Floats],
+    series: dict[str, Series],
+    damage: list[Damage],
+    cut: str | None,
+) -> AutopilotLog:
+    """What a reader returns: the ``positions`` (time ns, lat, lon, alt) that have a fix
+    (:func:`with_fix`; none is a :class:`LogError`), and, when the file is cut (``cut`` says
+    where, e.g. "inside the message at byte 123"), that damage first."""
+    t, lat, lon, alt = with_fix(*positions)
+    if not len(t):
+        raise LogError(f"{path}: {source}: no position with a fix: nothing to check")
+    if cut is not None:
+        last_s = float(t[-1]) / 1e9
+        text = (
+            f"the file ends {cut}: the log is cut short; the last position read is at log"
+            f" time {last_s:.1f} s"
+        )
+        damage = [Damage(text, last_s, last_s), *damage]
+    return AutopilotLog(
+        path=path,
+        format=fmt,
+        source=source,
+        time_ns=t,
+        lat_deg=lat,
+        lon_deg=lon,
+        alt_m=alt,
+        series=series,
+        damage=tuple(damage),
+        complete=cut is None,
+    )
+
+
 def with_fix(
     time_ns: Ints, lat_deg: Floats, lon_deg: Floats, alt_m: Floats
 ) -> tuple[Ints, Floats, Floats, Floats]:

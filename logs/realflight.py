@@ -41,7 +41,7 @@ def flight_log_of(log: AutopilotLog, scenario: Scenario) -> FlightLog:
 def load_real_flight(path: str | Path, scenario: Scenario) -> LoadedFlight:
     """What ``fitl check LOG --scenario S`` checks for a ULog, tlog or DataFlash ``LOG``."""
     log = read_autopilot_log(path)
-    notes = [f"{log.format.value} log: positions from {log.source}"]
+    notes = [f"{log.format.value}: positions from {log.source}"]
     return LoadedFlight(flight_log_of(log, scenario), tuple(notes))
 
 

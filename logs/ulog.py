@@ -8,14 +8,17 @@ Positions from ``vehicle_global_position`` (the estimator's: ``lat``, ``lon`` in
 ``airspeed_validated.true_airspeed_m_s``; instance 0 of each. Times: each message's
 ``timestamp`` (us since boot).
 
-A ULog has no end marker: a file cut inside a message is known by that message being short,
-which is what the pyulog parser meets last (:class:`_LastRead` watches it). pyulog marks a file
-whose messages it had to skip (``file_corruption``), and the logger writes a dropout message
-where it lost data: both are damage.
+A ULog has no end marker: a file cut inside a message is known by that message being short
+(:data:`_END` finds it). pyulog marks a file whose messages it had to skip
+(``file_corruption``): damage. The logger's own dropout messages are not: where they cost a
+position, the positions have a gap, which the check finds.
 """
 
 from __future__ import annotations
 
+import errno
+import io
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +30,9 @@ from .autopilot import (
     AutopilotLog,
     LogFormat,
     Series,
+    autopilot_log,
     increasing,
     quiet_stdout,
-    with_fix,
 )
 from .errors import LogError
 from .mcapscan import Damage
@@ -40,33 +43,37 @@ AIRSPEED = "airspeed_validated"
 NO_FIX_BELOW = 2  # fix_type: 0-1 no fix, 2 2D, 3 3D, ...
 
 
-class _LastRead:
-    """The file, with the size asked for and the size got of its last ``read``: pyulog stops
-    reading at the end of the file, and whether it stopped between two messages or inside one
-    is only in those two numbers."""
+# A ULog has no end marker, and pyulog stops quietly at a message the file ends inside. So the
+# reader appends one whole logging message of its own to the bytes it hands pyulog: parsed as
+# the last message, the file ended between two messages; swallowed by a short message's
+# payload (or misread after it), the file ends inside one.
+_END_TEXT = b"fitl: end of the file as read"
+_END = struct.pack("<HBBQ", 1 + 8 + len(_END_TEXT), ord("L"), ord("6"), 0) + _END_TEXT
 
-    def __init__(self, raw: Any) -> None:
-        self._raw = raw
-        self.seek, self.tell, self.close = raw.seek, raw.tell, raw.close
-        self.asked = self.got = self.at = 0
 
-    def read(self, n: int = -1) -> bytes:
-        self.at = self._raw.tell()
-        data = self._raw.read(n)
-        self.asked, self.got = n, len(data)
-        return data
+class _Bytes(io.BytesIO):
+    """The file's bytes for pyulog, whose recovery from a corrupt message seeks back over what
+    it read: past the file's start a BytesIO stops at 0 and the parse starts over, for ever.
+    A seek before the start is an error here, and so are more seeks back than the file has
+    bytes (each recovery advances a byte; more is a loop). ``read`` stays BytesIO's own C."""
 
-    @property
-    def cut_at(self) -> int:
-        """Where the message the file ends in starts (byte): a header read's own start, or
-        3 bytes (its header) before a payload read's."""
-        return self.at if self.asked == 3 else self.at - 3
+    def __init__(self, data: bytes) -> None:
+        super().__init__(data)
+        self._backs_left = len(data) + 1024
 
-    @property
-    def cut(self) -> bool:
-        """The last read came short, and not as the 3-byte header read at the end of a whole
-        file does (it gets nothing)."""
-        return self.got < self.asked and not (self.asked == 3 and self.got == 0)
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        here = self.tell()
+        base = {io.SEEK_SET: 0, io.SEEK_CUR: here, io.SEEK_END: len(self.getbuffer())}[whence]
+        if base + offset < here:
+            self._backs_left -= 1
+            if base + offset < 0 or self._backs_left < 0:
+                raise OSError(errno.EIO, "corrupt data the parser cannot get past")
+        return super().seek(offset, whence)
+
+
+def _ends_whole(ulog: Any) -> bool:
+    last = ulog.logged_messages[-1:] if ulog.logged_messages else []
+    return bool(last) and last[0].message == _END_TEXT.decode()
 
 
 def _dataset(ulog: Any, name: str) -> dict[str, np.ndarray] | None:
@@ -111,11 +118,14 @@ def read_ulog(path: str | Path) -> AutopilotLog:
     path = Path(path)
     wanted = [*POSITION_TOPICS, ATTITUDE, AIRSPEED]
     try:
-        with open(path, "rb") as raw, quiet_stdout():
-            watched = _LastRead(raw)
-            ulog = ULog(watched, wanted, True)
+        raw = path.read_bytes()
     except OSError as e:
         raise LogError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        with quiet_stdout():
+            ulog = ULog(_Bytes(raw + _END), wanted, True)
+    except OSError as e:
+        raise LogError(f"{path}: not a ULog pyulog can read: {e.strerror}") from None
     except (ULogException, ValueError, KeyError, IndexError, TypeError) as e:
         raise LogError(f"{path}: not a ULog pyulog can read: {e}") from None
     for topic in POSITION_TOPICS:
@@ -127,9 +137,6 @@ def read_ulog(path: str | Path) -> AutopilotLog:
             f"{path}: no {', '.join(POSITION_TOPICS[:-1])} or {POSITION_TOPICS[-1]} messages:"
             " no positions to check"
         )
-    t, lat, lon, alt = with_fix(*_positions(data, topic))
-    if not len(t):
-        raise LogError(f"{path}: {topic}: no position with a fix: nothing to check")
     series = {}
     if (att := _dataset(ulog, ATTITUDE)) is not None and "q[3]" in att:
         series[ATTITUDE_TOPIC] = _attitude(att)
@@ -137,32 +144,8 @@ def read_ulog(path: str | Path) -> AutopilotLog:
         t_arsp = arsp["timestamp"].astype(np.int64) * 1000
         series[AIRSPEED_TOPIC] = increasing(t_arsp, {"airspeed_mps": arsp["true_airspeed_m_s"]})
     damage = []
-    last_s = float(t[-1]) / 1e9
-    if watched.cut:
-        damage.append(
-            Damage(
-                f"the file ends inside the message at byte {watched.cut_at}: the log is cut"
-                f" short; the last position read is at log time {last_s:.1f} s",
-                last_s,
-                last_s,
-            )
-        )
     if ulog.file_corruption:
         damage.append(Damage("pyulog found corrupt data and skipped it: messages are lost"))
-    for d in ulog.dropouts:
-        at_s, lost_s = d.timestamp / 1e6, d.duration / 1e3
-        damage.append(
-            Damage(f"the logger dropped {lost_s * 1e3:.0f} ms of messages", at_s, at_s + lost_s)
-        )
-    return AutopilotLog(
-        path=path,
-        format=LogFormat.ULOG,
-        source=topic,
-        time_ns=t,
-        lat_deg=lat,
-        lon_deg=lon,
-        alt_m=alt,
-        series=series,
-        damage=tuple(damage),
-        complete=not watched.cut,
-    )
+    cut = None if _ends_whole(ulog) else f"inside a message (the file is {len(raw)} bytes)"
+    positions = _positions(data, topic)
+    return autopilot_log(path, LogFormat.ULOG, topic, positions, series, damage, cut)

@@ -468,6 +468,15 @@ class FlightLogWriter:
         payload = json.dumps(geojson_feature_collection, separators=(",", ":"))
         self._write(schemas.ROUTE.name, 0, {"geojson": payload})
 
+    def write_message(self, topic: Topic, t_s: float, message: dict[str, Any]) -> None:
+        """A message on a topic beside SPEC.md's (``fitl convert``'s ``/source``, attitude,
+        airspeed), its JSON schema ``topic.schema`` from ``logs/data``; its channel is made
+        with its first message."""
+        log = self._channels.get(topic.name)
+        if log is None and self._context is not None and not self._closed:
+            log = self._channels[topic.name] = self._channel(topic, self._context)
+        self._put(log or _not_open, _ns(t_s), _encode(message))
+
     def write_fix(self, t_s: float, lat_deg: float, lon_deg: float, alt_m: float) -> None:
         """``/aircraft/fix``: WGS84 position for Foxglove's Map panel; altitude above MSL."""
         ns = _ns(t_s)

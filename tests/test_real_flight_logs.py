@@ -15,14 +15,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from fitl.cli import main
-from logs import ViolationKind, check_log
+from logs import LogError, ViolationKind, check_log
 from logs.autopilot import LogFormat, read_autopilot_log, sniff_format
+from logs.foreign import load_flight
 from logs.realflight import load_real_flight, with_display_values
 from scenarios import load_scenario
 from scenarios.frame import local_to_lonlat
 
+from . import dataflash_writer as dfw
 from . import ulog_writer as ulw
 from .conftest import BASE_TOML
 
@@ -144,7 +148,64 @@ def write_ulog(path: Path, f: Flight, *, gps_only: bool = False) -> Path:
     return path
 
 
-WRITERS = {"ulg": write_ulog}
+TLOG_EPOCH_US = 1_765_000_000 * 10**6  # a ground station stamps wall-clock time
+
+
+def write_tlog(path: Path, f: Flight, *, gps_only: bool = False) -> Path:
+    """pymavlink packs each message (MAVLink 2, system 1); the tlog's 8-byte receive time in
+    front of each, as ground stations write it. A heartbeat a second, a GCS's own too."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    vehicle = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    ms = np.round((f.t_s + BOOT_S) * 1000).astype(np.int64)
+    items = []
+    for i, t in enumerate(ms):
+        at = TLOG_EPOCH_US + int(t) * 1000
+        lat, lon = round(f.lat[i] * 1e7), round(f.lon[i] * 1e7)
+        alt = round(f.alt[i] * 1000)
+        if gps_only:
+            msg = mavlink.MAVLink_gps_raw_int_message(
+                int(t) * 1000, 3, lat, lon, alt, 100, 100, 3000, 9000, 12
+            )
+        else:
+            msg = mavlink.MAVLink_global_position_int_message(
+                int(t), lat, lon, alt, alt - 100_000, 3000, 0, 0, 9000
+            )
+        items.append((at, vehicle, msg))
+        if i % 2 == 0:  # attitude and airspeed at 5 Hz, heard a little later
+            r, p, y = (np.radians(v[i]) for v in (f.roll_deg, f.pitch_deg, f.yaw_deg))
+            items.append((at + 3000, vehicle, mavlink.MAVLink_attitude_message(
+                int(t), r, p, y, 0.0, 0.0, 0.0)))  # fmt: skip
+            items.append((at + 4000, vehicle, mavlink.MAVLink_vfr_hud_message(
+                float(f.airspeed_mps[i]), 30.0, 90, 50, float(f.alt[i]), 0.0)))  # fmt: skip
+        if i % 10 == 0:
+            hb = mavlink.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3)
+            items.append((at + 5000, vehicle, hb))
+            items.append((at + 6000, gcs, mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)))
+    with open(path, "wb") as out:
+        for at, sender, msg in sorted(items, key=lambda item: item[0]):
+            out.write(at.to_bytes(8, "big") + msg.pack(sender))
+    return path
+
+
+def write_bin(path: Path, f: Flight, *, gps_only: bool = False) -> Path:
+    us = f.boot_us
+    streams = {}
+    if gps_only:
+        streams[dfw.GPS] = [us, np.full(len(us), 3), f.lat, f.lon, f.alt]
+    else:
+        streams[dfw.POS] = [us, f.lat, f.lon, f.alt]
+    ta = us[::2] + 3000
+    zero = np.zeros(len(ta))
+    streams[dfw.ATT_YAW] = [ta, zero, f.roll_deg[::2], zero, f.pitch_deg[::2], zero,
+                            f.yaw_deg[::2]]  # fmt: skip
+    streams[dfw.ARSP] = [ta, f.airspeed_mps[::2], zero]
+    dfw.write_dataflash(path, streams)
+    return path
+
+
+WRITERS = {"ulg": write_ulog, "tlog": write_tlog, "bin": write_bin}
 
 
 def _kinds(report) -> dict[ViolationKind, list]:
@@ -172,6 +233,36 @@ def test_the_ulog_writer_is_read_back_by_pyulog(tmp_path, scenario):
     assert len(att["q[0]"]) == len(f.t_s[::2])
     norm = sum(att[f"q[{i}]"].astype(float) ** 2 for i in range(4))
     np.testing.assert_allclose(norm, 1.0, atol=1e-6)
+
+
+def test_the_tlog_writer_is_read_back_by_pymavlink(tmp_path, scenario):
+    from pymavlink import mavutil
+
+    f = make_flight(scenario)
+    path = write_tlog(tmp_path / "f.tlog", f)
+    mlog = mavutil.mavlink_connection(str(path))
+    lat, stamps = [], []
+    while (m := mlog.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        lat.append(m.lat * 1e-7)
+        stamps.append(m._timestamp)
+    np.testing.assert_allclose(lat, f.lat, atol=1e-7)
+    np.testing.assert_allclose(np.diff(stamps), np.diff(f.t_s), atol=1e-3)
+
+
+def test_the_dataflash_writer_is_read_back_by_pymavlink(tmp_path, scenario):
+    from pymavlink import mavutil
+
+    f = make_flight(scenario)
+    path = write_bin(tmp_path / "f.bin", f)
+    mlog = mavutil.mavlink_connection(str(path))
+    rows = []
+    while (m := mlog.recv_match(type=["POS", "ATT"])) is not None:
+        rows.append(m)
+    pos = [m for m in rows if m.get_type() == "POS"]
+    att = [m for m in rows if m.get_type() == "ATT"]
+    np.testing.assert_array_equal([m.TimeUS for m in pos], f.boot_us)
+    np.testing.assert_allclose([m.Lng for m in pos], f.lon, atol=1e-7)
+    np.testing.assert_allclose([m.Roll for m in att], f.roll_deg[::2], atol=0.006)
 
 
 # -- checks ----------------------------------------------------------------------------------------
@@ -246,6 +337,44 @@ def test_a_cut_file_is_never_clean(tmp_path, scenario, fmt):
     assert any("cut short" in v.detail for v in kinds[ViolationKind.EVIDENCE])
 
 
+@pytest.fixture(scope="module")
+def whole_logs(scenario, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("whole")
+    f = make_flight(scenario, planted=False)
+    return {fmt: write(folder / f"f.{fmt}", f).read_bytes() for fmt, write in WRITERS.items()}
+
+
+@settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(fmt=st.sampled_from(sorted(WRITERS)), where=st.floats(0.0, 0.98))
+def test_a_log_cut_anywhere_is_refused_or_not_clean(tmp_path_factory, scenario, whole_logs,
+                                                     fmt, where):  # fmt: skip
+    data = whole_logs[fmt]
+    path = tmp_path_factory.mktemp("cut") / f"cut.{fmt}"
+    path.write_bytes(data[: int(len(data) * where)])
+    try:
+        log = load_real_flight(path, scenario[0]).log
+    except LogError:
+        return  # nothing left to check: exit 2
+    assert not check_log(log).ok
+
+
+@settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(fmt=st.sampled_from(sorted(WRITERS)), seed=st.integers(0, 2**32 - 1))
+def test_a_corrupt_log_ends_in_a_verdict_or_a_log_error(tmp_path_factory, scenario, whole_logs,
+                                                        fmt, seed):  # fmt: skip
+    data = bytearray(whole_logs[fmt])
+    rng = np.random.default_rng(seed)
+    start = int(rng.integers(0, len(data) - 64))
+    data[start : start + 64] = rng.integers(0, 256, 64, dtype=np.uint8).tobytes()
+    path = tmp_path_factory.mktemp("corrupt") / f"bad.{fmt}"
+    path.write_bytes(bytes(data))
+    try:
+        report = check_log(load_real_flight(path, scenario[0]).log)
+    except LogError:
+        return
+    assert isinstance(report.ok, bool)
+
+
 def test_a_ulog_cut_between_messages_still_ends_short_of_the_goal(tmp_path, scenario):
     s, _ = scenario
     f = make_flight(scenario, planted=False)
@@ -287,6 +416,69 @@ def test_attitude_and_airspeed_reach_the_report_not_the_checks(tmp_path, scenari
     assert shown["roll_deg"].iloc[i] == pytest.approx(f.roll_deg[i], abs=1.5)
 
 
+# -- fitl convert --------------------------------------------------------------------------------
+
+
+def _verdict(report) -> list[tuple]:
+    return [
+        (v.kind, round(v.t_start_s, 6), round(v.t_end_s, 6), v.worst and round(v.worst, 3))
+        for v in report.violations
+    ]
+
+
+@pytest.mark.parametrize("fmt", list(WRITERS))
+@pytest.mark.parametrize("case", ["planted", "gaps", "cut"])
+def test_a_converted_log_checks_as_the_original(tmp_path, scenario, fmt, case):
+    s, _ = scenario
+    f = make_flight(scenario, planted=case == "planted")
+    if case == "gaps":
+        f = with_dropout_and_glitch(f)
+    path = WRITERS[fmt](tmp_path / f"f.{fmt}", f)
+    if case == "cut":
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) * 2 // 3 + 7])
+    out = tmp_path / "flight.mcap"
+    assert main(["convert", str(path), "-o", str(out)]) == 0
+    original = check_log(load_real_flight(path, s).log)
+    converted = check_log(load_flight(out, s).log)
+    assert not original.ok  # the test can fail
+    assert _verdict(converted) == _verdict(original)
+    assert converted.truncated == original.truncated
+    assert converted.metrics == pytest.approx(original.metrics)
+    # the display values travel too
+    shown = with_display_values(load_flight(out, s).log).state
+    assert shown["airspeed_mps"].notna().mean() > 0.9
+
+
+def test_the_converted_mcap_has_the_foxglove_schemas(tmp_path, scenario):
+    from mcap.reader import make_reader
+
+    f = make_flight(scenario)
+    path = write_ulog(tmp_path / "f.ulg", f)
+    out = tmp_path / "f.mcap"
+    assert main(["convert", str(path), "-o", str(out)]) == 0
+    with open(out, "rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        fixes = [json.loads(m.data) for _, c, m in reader.iter_messages(topics=["/aircraft/fix"])]
+    assert topics["/aircraft/fix"] == "foxglove.LocationFix"
+    assert topics["/aircraft/attitude"] == "fitl.Attitude"
+    assert topics["/source"] == "fitl.Source"
+    np.testing.assert_allclose([m["latitude"] for m in fixes], f.lat, atol=1e-12)
+
+
+def test_convert_refuses_what_it_cannot_and_writes_nothing(tmp_path, capsys):
+    text = tmp_path / "notes.txt"
+    text.write_text("not a log\n", encoding="utf-8")
+    out = tmp_path / "out.mcap"
+    for argv in ([str(text), "-o", str(out)], [str(tmp_path / "missing.ulg")]):
+        assert main(["convert", *argv]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err
+    assert not out.exists() and list(tmp_path.iterdir()) == [text]
+
+
 # -- the command line --------------------------------------------------------------------------
 
 
@@ -298,7 +490,7 @@ def test_the_cli_checks_a_ulog_and_refuses_what_it_cannot(tmp_path, scenario, ca
     report = json.loads(out)
     assert {v["kind"] for v in report["violations"]} == {"row", "dof", "no_fly"}
     assert all(v["chainage_m"] is not None for v in report["violations"])
-    assert "ULog log: positions from vehicle_global_position" in err
+    assert "ULog: positions from vehicle_global_position" in err
     cases = [
         ([str(path)], "has no scenario: give the one to check it against with --scenario"),
         ([str(path), "--scenario", str(scenario_path), "--fix-topic", "/x"], "for MCAP logs"),
