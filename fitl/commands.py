@@ -279,9 +279,7 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
 
     found = sniff_format(flight)
     if found not in (None, LogFormat.MCAP):  # a ULog, tlog or DataFlash log
-        from .realflight_cmd import real_flight_arg
-
-        return real_flight_arg(args, found)
+        return _real_flight_arg(args, found.value)
     from logs.logfile import open_mcap
 
     open_mcap(args.flight).close()  # a missing or non-MCAP file before the reader loads
@@ -304,6 +302,26 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
         scenario, path = _load(args.scenario, args)
         label = str(path) if Path(args.scenario).exists() else args.scenario
     loaded = load_flight(flight, scenario, label, args.fix_topic)
+    for note in loaded.notes:
+        print(f"fitl {args.command}: {note}", file=sys.stderr)
+    return loaded.log
+
+
+def _real_flight_arg(args: argparse.Namespace, format_name: str) -> FlightLog:
+    """``args.flight``, a real flight's log (docs/realflight.md), checked against
+    ``--scenario``, which it needs: such a log carries no scenario."""
+    if args.fix_topic is not None:
+        raise UsageError(f"{args.flight}: --fix-topic is for MCAP logs; this is {format_name}")
+    if args.scenario is None:
+        raise UsageError(
+            f"{args.flight}: a {format_name} log has no scenario: give the one to check it"
+            " against with --scenario SCENARIO"
+        )
+    scenario, _ = _load(args.scenario, args)
+    from logs.realflight import load_real_flight
+
+    # the attitude and airspeed are for the report's plots only: `fitl check` skips them
+    loaded = load_real_flight(args.flight, scenario, display=args.command == "report")
     for note in loaded.notes:
         print(f"fitl {args.command}: {note}", file=sys.stderr)
     return loaded.log

@@ -114,22 +114,6 @@ def sniff_format(path: str | Path) -> LogFormat | None:
     return None
 
 
-def read_autopilot_log(path: str | Path) -> AutopilotLog:
-    """Read a ULog, tlog or DataFlash log, by its content. Raises :class:`LogError` for a file
-    that is none of them, or that holds no position with a fix."""
-    path = Path(path)
-    found = sniff_format(path)
-    if found is LogFormat.ULOG:
-        from .ulog import read_ulog
-
-        return read_ulog(path)
-    if found in (LogFormat.TLOG, LogFormat.DATAFLASH):
-        from .mavlog import read_mavlog
-
-        return read_mavlog(path, found)
-    raise LogError(f"{path}: not a ULog, MAVLink telemetry (tlog) or DataFlash log")
-
-
 def autopilot_log(
     path: Path,
     fmt: LogFormat,

@@ -283,9 +283,13 @@ def _motion(t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarr
     return np.hypot(vx, vy), np.degrees(np.arctan2(vx, vy)) % 360.0
 
 
-def _tables(scenario: Scenario, t_s: np.ndarray, fix: np.ndarray) -> dict[str, Columns]:
+def _tables(
+    scenario: Scenario, t_s: np.ndarray, fix: np.ndarray, xy_m: tuple[np.ndarray, np.ndarray]
+) -> dict[str, Columns]:
+    """``/aircraft/state``, ``/link`` and ``/aircraft/fix`` of the positions ``fix`` (lat,
+    lon, alt), at ``xy_m`` in the scenario's local frame."""
     lat, lon, alt = fix[:, 0], fix[:, 1], fix[:, 2]
-    x, y = lonlat_to_local(lon, lat, scenario.origin)
+    x, y = xy_m
     speed, heading = _motion(t_s, x, y)
     unknown = np.full(len(t_s), np.nan)
     state = {
@@ -414,7 +418,7 @@ def positions_log(
         )
         for j in jumps
     ]
-    tables = _tables(model, t_s[trusted], fix[trusted])
+    tables = _tables(model, t_s[trusted], fix[trusted], (x[trusted], y[trusted]))
     evidence = Columns(t_s, {name: fix[:, i] for i, name in enumerate(POSITION_FIELDS)})
     more = {k: _shifted_columns(v, t0_s) for k, v in (series or {}).items()}
     return FlightLog(

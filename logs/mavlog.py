@@ -48,15 +48,15 @@ DATAFLASH_POSITIONS = ("POS", "GPS")
 DATAFLASH_TYPES = [*DATAFLASH_POSITIONS, "ATT", "ARSP"]
 
 
-def read_mavlog(path: str | Path, fmt: LogFormat) -> AutopilotLog:
+def read_mavlog(path: str | Path, fmt: LogFormat, *, display: bool = True) -> AutopilotLog:
     """The positions (and attitude, airspeed) of the tlog or DataFlash log at ``path``."""
     path = Path(path)
     caught = io.StringIO()
     try:
         with contextlib.redirect_stdout(caught), contextlib.redirect_stderr(caught):
             if fmt is LogFormat.TLOG:
-                return _read_tlog(path)
-            return _read_dataflash(path)
+                return _read_tlog(path, display)
+            return _read_dataflash(path, display)
     except LogError:
         raise
     except OSError as e:
@@ -84,14 +84,14 @@ def _read(
 # -- tlog ----------------------------------------------------------------------------------------
 
 
-def _read_tlog(path: Path) -> AutopilotLog:
+def _read_tlog(path: Path, display: bool) -> AutopilotLog:
     from pymavlink import mavutil
 
     mlog = mavutil.mavlogfile(str(path), robust_parsing=True)
     rows: dict[str, dict[int, list[tuple]]] = defaultdict(lambda: defaultdict(list))
     bad = 0
     bad_at_s: float | None = None
-    wanted = set(TLOG_TYPES)
+    wanted = set(TLOG_TYPES if display else TLOG_POSITIONS)
     try:
         while True:
             m = mlog.recv_msg()
@@ -188,14 +188,15 @@ def _dataflash_damage(reader: Any) -> tuple[bool, int]:
     return cut, end - covered
 
 
-def _read_dataflash(path: Path) -> AutopilotLog:
+def _read_dataflash(path: Path, display: bool) -> AutopilotLog:
     from pymavlink.DFReader import DFReader_binary
 
     reader = DFReader_binary(str(path), zero_time_base=False)
     rows: dict[str, list[tuple]] = defaultdict(list)
+    types = DATAFLASH_TYPES if display else list(DATAFLASH_POSITIONS)
     try:
         while True:
-            m = reader.recv_match(type=DATAFLASH_TYPES)
+            m = reader.recv_match(type=types)
             if m is None:
                 break
             kind = m.get_type()

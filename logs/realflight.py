@@ -14,12 +14,28 @@ import numpy as np
 from scenarios import Scenario
 
 from . import schemas
-from .autopilot import AIRSPEED_TOPIC, ATTITUDE_TOPIC, AutopilotLog, read_autopilot_log
+from .autopilot import AIRSPEED_TOPIC, ATTITUDE_TOPIC, AutopilotLog, LogFormat, sniff_format
 from .columns import Columns
+from .errors import LogError
 from .foreign import LoadedFlight, positions_log
+from .mavlog import read_mavlog
 from .reader import FlightLog
+from .ulog import read_ulog
 
 HOLD_S = 1.0  # a display value is shown at most this long after its sample (no invention)
+
+
+def read_autopilot_log(path: str | Path, *, display: bool = True) -> AutopilotLog:
+    """Read a ULog, tlog or DataFlash log, by its content; ``display``: the attitude and
+    airspeed too. Raises :class:`LogError` for a file that is none of them, or that holds no
+    position with a fix."""
+    path = Path(path)
+    found = sniff_format(path)
+    if found is LogFormat.ULOG:
+        return read_ulog(path, display=display)
+    if found in (LogFormat.TLOG, LogFormat.DATAFLASH):
+        return read_mavlog(path, found, display=display)
+    raise LogError(f"{path}: not a ULog, MAVLink telemetry (tlog) or DataFlash log")
 
 
 def flight_log_of(log: AutopilotLog, scenario: Scenario) -> FlightLog:
@@ -38,9 +54,11 @@ def flight_log_of(log: AutopilotLog, scenario: Scenario) -> FlightLog:
     )
 
 
-def load_real_flight(path: str | Path, scenario: Scenario) -> LoadedFlight:
-    """What ``fitl check LOG --scenario S`` checks for a ULog, tlog or DataFlash ``LOG``."""
-    log = read_autopilot_log(path)
+def load_real_flight(path: str | Path, scenario: Scenario, *, display: bool = True) -> LoadedFlight:
+    """What ``fitl check LOG --scenario S`` checks for a ULog, tlog or DataFlash ``LOG``;
+    ``display``: read the attitude and airspeed too (for the report; the checks need only
+    the positions)."""
+    log = read_autopilot_log(path, display=display)
     notes = [f"{log.format.value}: positions from {log.source}"]
     return LoadedFlight(flight_log_of(log, scenario), tuple(notes))
 

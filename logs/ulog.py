@@ -109,14 +109,15 @@ def _attitude(data: dict[str, np.ndarray]) -> Series:
     return increasing(t, {"roll_deg": roll, "pitch_deg": pitch, "yaw_deg": yaw})
 
 
-def read_ulog(path: str | Path) -> AutopilotLog:
+def read_ulog(path: str | Path, *, display: bool = True) -> AutopilotLog:
     """The positions (and attitude, airspeed) of the ULog at ``path``; :class:`LogError` when
     it is not a ULog pyulog can parse, or holds no position with a fix."""
     from pyulog import ULog
     from pyulog.core import ULogException
 
     path = Path(path)
-    wanted = [*POSITION_TOPICS, ATTITUDE, AIRSPEED]
+    # pyulog decodes only the topics asked for: the attitude is as many messages again
+    wanted = [*POSITION_TOPICS, ATTITUDE, AIRSPEED] if display else list(POSITION_TOPICS)
     try:
         raw = path.read_bytes()
     except OSError as e:

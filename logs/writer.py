@@ -474,7 +474,7 @@ class FlightLogWriter:
         with its first message."""
         log = self._channels.get(topic.name)
         if log is None and self._context is not None and not self._closed:
-            log = self._channels[topic.name] = self._channel(topic, self._context)
+            log = self._channels[topic.name] = channel_log(topic, self._context)
         self._put(log or _not_open, _ns(t_s), _encode(message))
 
     def write_fix(self, t_s: float, lat_deg: float, lon_deg: float, alt_m: float) -> None:

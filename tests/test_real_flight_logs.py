@@ -15,14 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from fitl.cli import main
 from logs import LogError, ViolationKind, check_log
-from logs.autopilot import LogFormat, read_autopilot_log, sniff_format
+from logs.autopilot import LogFormat, sniff_format
 from logs.foreign import load_flight
-from logs.realflight import load_real_flight, with_display_values
+from logs.realflight import load_real_flight, read_autopilot_log, with_display_values
 from scenarios import load_scenario
 from scenarios.frame import local_to_lonlat
 
@@ -349,13 +349,39 @@ def whole_logs(scenario, tmp_path_factory):
 def test_a_log_cut_anywhere_is_refused_or_not_clean(tmp_path_factory, scenario, whole_logs,
                                                      fmt, where):  # fmt: skip
     data = whole_logs[fmt]
+    cut_at = int(len(data) * where)
+    # a cut between two messages after the goal is a whole log of a shorter flight
+    assume(cut_at not in message_starts(fmt, data))
     path = tmp_path_factory.mktemp("cut") / f"cut.{fmt}"
-    path.write_bytes(data[: int(len(data) * where)])
+    path.write_bytes(data[:cut_at])
     try:
         log = load_real_flight(path, scenario[0]).log
     except LogError:
         return  # nothing left to check: exit 2
     assert not check_log(log).ok
+
+
+def message_starts(fmt: str, data: bytes) -> set[int]:
+    """Where each message of a whole log starts, from the formats' framing alone."""
+    out, i = set(), 0
+    if fmt == "ulg":
+        i = 16
+        while i < len(data):
+            out.add(i)
+            i += 3 + int.from_bytes(data[i : i + 2], "little")
+    elif fmt == "tlog":
+        while i < len(data):
+            out.add(i)
+            v2 = data[i + 8] == 0xFD
+            i += 8 + data[i + 9] + (12 if v2 else 8)
+    else:
+        lengths = {0x80: 89}
+        while i < len(data):
+            out.add(i)
+            if data[i + 2] == 0x80:
+                lengths[data[i + 3]] = data[i + 4]
+            i += lengths[data[i + 2]]
+    return out
 
 
 @settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
