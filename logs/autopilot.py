@@ -95,8 +95,11 @@ class AutopilotLog:
 
 
 def sniff_format(path: str | Path) -> LogFormat | None:
-    """The format of the file at ``path`` by its first bytes, or None for none fitl reads."""
+    """The format of the file at ``path`` by its first bytes, or None for none fitl reads (and
+    for what is no regular file: opening a FIFO would wait for a writer)."""
     try:
+        if not Path(path).is_file():
+            return None
         with open(path, "rb") as f:
             head = f.read(16)
     except OSError:
