@@ -275,7 +275,7 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
                     else " (its finished chunks read back: check that file)"
                 )
             )
-    from logs.autopilot import LogFormat, sniff_format
+    from logs.logformat import LogFormat, sniff_format
 
     found = sniff_format(flight)
     if found not in (None, LogFormat.MCAP):  # a ULog, tlog or DataFlash log

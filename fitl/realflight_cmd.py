@@ -14,8 +14,8 @@ from .terminal import say
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
-    from logs.autopilot import LogFormat, sniff_format
     from logs.convert import write_converted
+    from logs.logformat import LogFormat, sniff_format
     from logs.realflight import read_autopilot_log
 
     flight = Path(args.flight)

@@ -3,9 +3,10 @@
 Each format has its reader (:mod:`logs.ulog`, :mod:`logs.mavlog`), and every reader returns
 the same :class:`AutopilotLog`: the positions (the one thing the checks need), attitude and
 airspeed where the log has them (shown in the report, never judged), and what the reader
-found damaged. :func:`read_autopilot_log` chooses the reader by the file's first bytes, not by
-its name (a ``.bin`` renamed ``.log`` is still DataFlash); :mod:`logs.foreign` turns the
-positions into the :class:`~logs.reader.FlightLog` the checker takes, as for a foreign MCAP.
+found damaged. :func:`logs.realflight.read_autopilot_log` chooses the reader by the file's
+first bytes (:mod:`logs.logformat`), not by its name (a ``.bin`` renamed ``.log`` is still
+DataFlash); :func:`logs.foreign.positions_log` turns the positions into the
+:class:`~logs.reader.FlightLog` the checker takes, as for a foreign MCAP.
 
 Times are the log's own clock (the autopilot's time since boot, or a ground station's
 receive time), in nanoseconds; the check counts seconds from the first position.
@@ -17,7 +18,6 @@ import contextlib
 import io
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -25,19 +25,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import LogError
+from .logformat import LogFormat
 from .mcapscan import Damage
 from .schemas import Topic
 
 Floats = NDArray[np.float64]
 Ints = NDArray[np.int64]
-
-ULOG_MAGIC = b"ULog\x01\x12\x35"
-DATAFLASH_HEAD = b"\xa3\x95\x80"  # the first message of a DataFlash log: the FMT of FMT
-MCAP_MAGIC = b"\x89MCAP"
-MAVLINK_STX = (0xFE, 0xFD)  # MAVLink 1 and 2 start bytes
-# a tlog record: a big-endian uint64 receive time (us since 1970), then one MAVLink frame;
-# a time before 2000 or after 2200 is not a tlog's
-_TLOG_US = (946_684_800 * 10**6, 7_258_118_400 * 10**6)
 
 # what `fitl convert` writes beside /aircraft/fix, and the check of its file reads back
 SOURCE = Topic("/source", "fitl.Source")  # once: the format, where the positions came from, damage
@@ -48,13 +41,6 @@ SERIES_FIELDS = {
     ATTITUDE.name: ("roll_deg", "pitch_deg", "yaw_deg"),
     AIRSPEED.name: ("airspeed_mps",),
 }
-
-
-class LogFormat(Enum):
-    ULOG = "ULog"
-    TLOG = "MAVLink telemetry"
-    DATAFLASH = "DataFlash"
-    MCAP = "MCAP"
 
 
 @dataclass(frozen=True)
@@ -92,29 +78,6 @@ class AutopilotLog:
     series: dict[str, Series] = field(default_factory=dict)
     damage: tuple[Damage, ...] = ()
     complete: bool = True
-
-
-def sniff_format(path: str | Path) -> LogFormat | None:
-    """The format of the file at ``path`` by its first bytes, or None for none fitl reads (and
-    for what is no regular file: opening a FIFO would wait for a writer)."""
-    try:
-        if not Path(path).is_file():
-            return None
-        with open(path, "rb") as f:
-            head = f.read(16)
-    except OSError:
-        return None
-    if head.startswith(ULOG_MAGIC):
-        return LogFormat.ULOG
-    if head.startswith(MCAP_MAGIC):
-        return LogFormat.MCAP
-    if head.startswith(DATAFLASH_HEAD):
-        return LogFormat.DATAFLASH
-    if len(head) >= 9 and head[8] in MAVLINK_STX:
-        us = int.from_bytes(head[:8], "big")
-        if _TLOG_US[0] <= us <= _TLOG_US[1]:
-            return LogFormat.TLOG
-    return None
 
 
 def autopilot_log(

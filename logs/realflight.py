@@ -14,10 +14,11 @@ import numpy as np
 from scenarios import Scenario
 
 from . import schemas
-from .autopilot import AIRSPEED_TOPIC, ATTITUDE_TOPIC, AutopilotLog, LogFormat, sniff_format
+from .autopilot import AIRSPEED_TOPIC, ATTITUDE_TOPIC, AutopilotLog
 from .columns import Columns
 from .errors import LogError
 from .foreign import LoadedFlight, positions_log
+from .logformat import LogFormat, sniff_format
 from .mavlog import read_mavlog
 from .reader import FlightLog
 from .ulog import read_ulog

@@ -20,8 +20,8 @@ from hypothesis import strategies as st
 
 from fitl.cli import main
 from logs import LogError, ViolationKind, check_log
-from logs.autopilot import LogFormat, sniff_format
 from logs.foreign import load_flight
+from logs.logformat import LogFormat, sniff_format
 from logs.realflight import load_real_flight, read_autopilot_log, with_display_values
 from scenarios import load_scenario
 from scenarios.frame import local_to_lonlat
@@ -528,3 +528,21 @@ def test_the_cli_checks_a_ulog_and_refuses_what_it_cannot(tmp_path, scenario, ca
         assert main(["check", *argv]) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_the_report_of_a_real_log_plots_its_attitude_and_airspeed(tmp_path, scenario):
+    from logs.report_time import time_figure
+
+    s, scenario_path = scenario
+    f = make_flight(scenario)
+    path = write_tlog(tmp_path / "f.tlog", f)
+    page = tmp_path / "f.html"
+    argv = ["report", str(path), "--scenario", str(scenario_path), "-o", str(page)]
+    assert main(argv) == 0 and page.stat().st_size > 0
+    log = with_display_values(load_real_flight(path, s).log)
+    traces = {t.name: t for t in time_figure(log, check_log(log)).data}
+    airspeed = np.asarray(traces["airspeed (m/s)"].y, dtype=float)
+    assert np.nanmedian(airspeed) == pytest.approx(SPEED_MPS, abs=0.6)
+    bank = np.asarray(traces["bank (deg, right +)"].y, dtype=float)
+    assert np.nanmax(bank) == pytest.approx(10.0, abs=0.5)
