@@ -87,6 +87,7 @@ def main() -> None:
     parser.add_argument("-o", "--output", type=Path, help="also write the results here")
     args = parser.parse_args()
     scenario = load_scenario(resolve_scenario("powerline"))
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "hour.ulg"
         messages = write_hour(path)
@@ -109,14 +110,15 @@ def main() -> None:
     lines = [
         "# fitl check of a one-hour PX4 ULog at 50 Hz (bench/realflight.py)",
         f"machine: {platform.machine()}, {os.cpu_count()} cores,"
-        f" Python {platform.python_version()}",
+        f" Python {platform.python_version()}; load average {load_before:.1f} before,"
+        f" {os.getloadavg()[0]:.1f} after",
         f"log: {messages} messages ({samples} positions, attitude at 50 Hz, airspeed at 10 Hz),"
         f" {size_mb:.1f} MB; verdict {verdict}",
         "",
         f"whole process, `fitl check hour.ulg --scenario powerline`: {wall_s:.2f} s wall"
         f" ({cpu_s:.2f} s CPU), best of {REPEATS}; target <= {TARGET_S:g} s:"
         f" {'PASS' if wall_s <= TARGET_S else 'FAIL'}",
-        f"  of which Python start-up with numpy, shapely, pyproj: {bare_s:.2f} s wall"
+        f"  beside it, a bare Python that imports numpy, shapely and pyproj: {bare_s:.2f} s wall"
         f" ({bare_cpu_s:.2f} s CPU)",
         "in the process, best of each:",
         f"  pyulog alone, the positions topic (the format's reader: the floor): {pyulog_s:.3f} s",
