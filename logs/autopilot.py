@@ -95,12 +95,9 @@ def autopilot_log(
     t, lat, lon, alt = with_fix(*positions)
     if not len(t):
         raise LogError(f"{path}: {source}: no position with a fix: nothing to check")
-    if cut is not None:
+    if cut is not None:  # (texts give no times: the violation's are from the first position)
         last_s = float(t[-1]) / 1e9
-        text = (
-            f"the file ends {cut}: the log is cut short; the last position read is at log"
-            f" time {last_s:.1f} s"
-        )
+        text = f"the file ends {cut}: the log is cut short after its last position"
         damage = [Damage(text, last_s, last_s), *damage]
     return AutopilotLog(
         path=path,

@@ -92,11 +92,13 @@ def _read_tlog(path: Path, display: bool) -> AutopilotLog:
     bad = 0
     bad_at_s: float | None = None
     wanted = set(TLOG_TYPES if display else TLOG_POSITIONS)
+    end = 0  # where the last message read ends: the parser reads no further than it needs
     try:
         while True:
             m = mlog.recv_msg()
             if m is None:
                 break
+            end = mlog.f.tell()
             kind = m.get_type()
             if kind == "BAD_DATA":
                 bad += 1
@@ -116,7 +118,8 @@ def _read_tlog(path: Path, display: bool) -> AutopilotLog:
             else:
                 row = (t_ns, float(m.airspeed))
             rows[kind][sysid].append(row)
-        complete = mlog.mav.buf_len() == 0
+        # bytes left in the parser, or a record's time cut short after the last message
+        complete = mlog.mav.buf_len() == 0 and end == mlog.filesize
     finally:
         mlog.close()
     source = next((k for k in TLOG_POSITIONS if rows.get(k)), None)
@@ -142,8 +145,8 @@ def _read_tlog(path: Path, display: bool) -> AutopilotLog:
     if bad:
         damage.append(
             Damage(
-                f"{bad} message{'s' * (bad != 1)} fail their MAVLink checksum (corrupt data),"
-                f" the first at log time {bad_at_s:.1f} s",
+                f"{bad} message{'s' * (bad != 1)} from here on fail their MAVLink checksum"
+                " (corrupt data)",
                 bad_at_s,
             )
         )

@@ -401,6 +401,31 @@ def test_a_corrupt_log_ends_in_a_verdict_or_a_log_error(tmp_path_factory, scenar
     assert isinstance(report.ok, bool)
 
 
+def _corrupt(fmt: str, data: bytes) -> bytes:
+    """The whole log with damage its format can see, in the middle of the flight."""
+    out = bytearray(data)
+    if fmt == "tlog":  # a flipped bit in a message: it fails its checksum
+        starts = sorted(message_starts(fmt, data))
+        out[starts[len(starts) // 2] + 8 + 12] ^= 0x10
+        return bytes(out)
+    mid = sorted(message_starts(fmt, data))[len(message_starts(fmt, data)) // 2]
+    if fmt == "ulg":  # a message header of type 0, which is none
+        return bytes(out[:mid] + b"\x00\x00\x00" + out[mid:])
+    return bytes(out[:mid] + b"\x00" * 40 + out[mid:])  # bytes that are no DataFlash message
+
+
+@pytest.mark.parametrize("fmt", list(WRITERS))
+def test_corrupt_data_is_evidence_never_clean(tmp_path, scenario, fmt):
+    s, _ = scenario
+    path = WRITERS[fmt](tmp_path / f"f.{fmt}", make_flight(scenario, planted=False))
+    path.write_bytes(_corrupt(fmt, path.read_bytes()))
+    report = check_log(load_real_flight(path, s).log)
+    assert not report.ok
+    (v,) = report.violations
+    assert v.kind is ViolationKind.EVIDENCE
+    assert "corrupt" in v.detail
+
+
 def test_a_ulog_cut_between_messages_still_ends_short_of_the_goal(tmp_path, scenario):
     s, _ = scenario
     f = make_flight(scenario, planted=False)
