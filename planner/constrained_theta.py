@@ -53,8 +53,9 @@ most routes do), so the search runs :mod:`planner.offlattice` (continuous positi
 in fine steps) within its share of the budget (``_search_common.off_lattice_budget``); only
 when both end without a route does it re-plan on the lattice with one bound lifted at a time
 to name the binding constraint. Such an outcome is "no route found", never a proof; the
-proofs are the ones before any search: the start's or the goal's cell blocked, or no
-obstacle-free path joining them (``_unreachable``).
+proofs are the ones before any search: the start's or the goal's cell blocked, no
+obstacle-free path joining them (``_unreachable``), or no min leg leaving the start in any
+heading (:mod:`planner.enclosure`).
 
 The seed's devices, and why they are gone. Unit-step backtracking with rescinded shortcuts
 (the seed's single greedy path) is subsumed: no label is ever closed for good except by
@@ -78,6 +79,7 @@ from . import offlattice
 from ._distance_field import distance_to, geometry
 from ._kernels import hole_run_fast, segment_usable
 from ._stoppable import run_stoppable
+from .enclosure import start_enclosed
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
 
 # The annulus's outer radius is at least this (cells): below 4 cells a ring resolves headings
@@ -344,6 +346,12 @@ def search(
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
     to_goal = distance_to(world, goal_m)
     why = _unreachable(world, s_cell, g_cell, to_goal)
+    if why is None and start_enclosed(world, start_m, goal_m, constraints.min_leg_m):
+        why = (
+            f"the start is enclosed: every straight leg of {constraints.min_leg_m:g} m (the min"
+            " leg) from it touches a blocked cell, whatever its heading, and so does the leg"
+            " straight to the goal"
+        )
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why, proved=True)
     r_lo, r_hi = annulus_radii(constraints, world)

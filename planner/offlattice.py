@@ -29,19 +29,20 @@ HEURISTIC_WEIGHT a little above 1 (weighted A*, Pohl 1970: the route is found in
 of the expansions, at a cost of a few per cent of length; bench/planner.py measures it).
 
 Shortcuts (:func:`shortcut`). A fine-heading chain zig-zags round its heading grid; the route
-is then shortened as Theta* would, by replacing a run of waypoints with one straight leg
-wherever every rule (segment usable, turn limit at both ends, min leg, hole stretch over the
-whole route) still holds, each re-checked on the new route.
+is then shortened as Theta* would, by replacing a run of waypoints with one straight leg,
+and by pulling each waypoint toward the middle of its neighbours, wherever every rule
+(segment usable, turn limit, min leg, hole stretch over the whole route) still holds on the
+new route.
 
 What is proved. A route returned keeps every rule (above). Nothing is proved when it ends
 without one: the binning drops states that differ from a kept one by less than a bin, and
 legs and headings are quantised, so a route needing a position or heading between the steps
-can be missed. The search is "margin-complete" in practice only: a route that keeps every
-rule with a margin (turns <= max_turn - 0.5 deg, legs >= min_leg + 0.1 m, 5 cm from every
-blocked cell) has neighbours on this search's grid of headings and lengths that keep the
-rules too, and bench/planner.py measures how often the search finds one where such a route
-is known (random512 windows). So an empty outcome is "no route found", never "no feasible
-route".
+can be missed. The search is "margin-complete" in practice only, measured, not proved: a
+route that keeps every rule with a margin (turns <= max_turn - 0.5 deg, legs >= min_leg +
+0.1 m, 5 cm from every blocked cell) was found wherever one was planted in clutter
+(tests/test_planner_offlattice.py), and on bench/planner.py's random512 windows this search
+finds a route wherever a finer, unweighted run of it does. So an empty outcome is "no route
+found", never "no feasible route".
 """
 
 from __future__ import annotations
@@ -335,7 +336,7 @@ def search(
             False,
             np.empty((0, 2)),
             expansions,
-            reason=f"{what} gave up after {moves} moves, "
+            reason=f"{what} gave up after its share of {max_moves / 1e6:.3g} M moves, "
             f"the nearest {closest * world.cell_m / 1000:.2f} km from the goal",
             gave_up=True,
             moves=moves,

@@ -170,3 +170,56 @@ def test_the_heading_grid_turns_as_far_as_the_limit_allows(turn, step, k) -> Non
     s, kk = offlattice.heading_step_deg(turn)
     assert (s, kk) == (step, k)
     assert kk * s <= turn and 360.0 / s == round(360.0 / s)
+
+
+def pocket_world() -> RasterWorld:
+    """A start cell (10, 15) in a ring of blocked cells whose one gap leads, round a corner,
+    out: connected, but no straight 15 m leg leaves the start in any heading."""
+    free = np.ones((30, 60), bool)
+    for iy in range(13, 18):
+        for ix in range(8, 13):
+            if max(abs(ix - 10), abs(iy - 15)) == 2:
+                free[iy, ix] = False
+    free[15, 12] = True  # the gap, east
+    free[14:18, 14] = False  # a wall behind it
+    free[14, 13] = False
+    return RasterWorld(free=free, hole=np.zeros_like(free), cell_m=CELL_M)
+
+
+def test_a_start_no_min_leg_leaves_is_proved_infeasible() -> None:
+    from planner._search_common import grid_reachable
+
+    world = pocket_world()
+    start, goal = (31.5, 46.5), (151.5, 46.5)
+    nx = world.shape[1]
+    assert grid_reachable(world.free_u8, 15 * nx + 10, 15 * nx + 50)  # not the connectivity
+    out = constrained_theta.search(world, start, goal, CONS)
+    assert not out.found and out.proved and "start is enclosed" in out.reason
+    assert _status(out) is PlanStatus.INFEASIBLE
+    # a 6 m leg leaves through the gap: not enclosed, nothing claimed
+    from planner.enclosure import start_enclosed
+
+    assert not start_enclosed(world, start, goal, 6.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.2, 0.8), st.floats(3.0, 20.0))
+def test_an_enclosed_start_has_no_usable_leg_in_any_heading(seed, clutter, leg_m) -> None:
+    from planner._kernels import segment_clear
+    from planner.enclosure import start_enclosed
+
+    rng = np.random.default_rng(seed)
+    free = rng.random((24, 24)) >= clutter
+    free[12, 12] = True
+    world = RasterWorld(free=free, hole=np.zeros_like(free), cell_m=CELL_M)
+    sx, sy = 12 + rng.uniform(0.05, 0.95), 12 + rng.uniform(0.05, 0.95)
+    start, goal = (sx * CELL_M, sy * CELL_M), (70.5, 2.0)
+    r = leg_m / CELL_M
+    angles = np.linspace(0, 2 * math.pi, 3600, endpoint=False)
+    clear = [
+        segment_clear(world.free_u8, sx, sy, sx + r * math.cos(a), sy + r * math.sin(a))
+        for a in angles
+    ]
+    # a proof must hold on every heading (not claiming one where no sampled heading is
+    # clear is allowed: a gap between the samples, or the leg straight to the goal)
+    assert not (start_enclosed(world, start, goal, leg_m) and any(clear))
