@@ -346,12 +346,6 @@ def search(
     (sx, sy), (gx, gy), s_cell, g_cell = grid_endpoints(world, start_m, goal_m)
     to_goal = distance_to(world, goal_m)
     why = _unreachable(world, s_cell, g_cell, to_goal)
-    if why is None and start_enclosed(world, start_m, goal_m, constraints.min_leg_m):
-        why = (
-            f"the start is enclosed: every straight leg of {constraints.min_leg_m:g} m (the min"
-            " leg) from it touches a blocked cell, whatever its heading, and so does the leg"
-            " straight to the goal"
-        )
     if why is not None:
         return SearchOutcome(False, np.empty((0, 2)), 0, reason=why, proved=True)
     r_lo, r_hi = annulus_radii(constraints, world)
@@ -405,6 +399,15 @@ def search(
             + sc.gave_up_reason(max_moves, expansions, closest * world.cell_m),
             gave_up=True,
             moves=moves,
+        )
+    if start_enclosed(world, start_m, goal_m, constraints.min_leg_m):
+        why = (
+            f"the start is enclosed: every straight leg of {constraints.min_leg_m:g} m (the min"
+            " leg) from it touches a blocked cell, whatever its heading, and so does the leg"
+            " straight to the goal"
+        )
+        return SearchOutcome(
+            False, np.empty((0, 2)), expansions, reason=why, proved=True, moves=moves
         )
     if not off_lattice:
         return SearchOutcome(
