@@ -24,7 +24,7 @@ def hole_cells(
     """The union of the raster cells over the corridor whose centre ``hole_mask`` puts in a
     hole (local frame); cells are the terrain's posts (or ``planner.cell_m`` if coarser), at least
     :data:`MIN_CELL_M`."""
-    from rasterio.features import shapes
+    from rasterio.features import rasterize, shapes
     from rasterio.transform import Affine
 
     corridor = scenario.infrastructure.corridor
@@ -36,11 +36,12 @@ def hole_cells(
     xs = x0 + cell * (np.arange(nx) + 0.5)
     ys = y1 - cell * (np.arange(ny) + 0.5)  # row 0 the northern edge, as rasters run
     gx, gy = np.meshgrid(xs, ys)
-    inside = shapely.contains_xy(corridor.buffer(cell), gx, gy)
+    transform = Affine(cell, 0.0, x0, 0.0, -cell, y1)
+    # the cells the corridor touches (the traced polygons are cut to it after)
+    inside = rasterize([corridor], (ny, nx), transform=transform, all_touched=True).astype(bool)
     holes = np.zeros(gx.shape, dtype=np.uint8)
     holes[inside] = hole_mask(scenario, gx[inside], gy[inside])
     if not holes.any():
         return Polygon()
-    transform = Affine(cell, 0.0, x0, 0.0, -cell, y1)
     parts = [shape(g) for g, v in shapes(holes, mask=holes == 1, transform=transform) if v == 1]
     return shapely.union_all(parts)

@@ -13,16 +13,19 @@ along the line, which over a link's slope differ from the horizontal by under 1 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .terrain import Terrain
+from .terrain import Terrain, TerrainGrid
 
 FloatArray = NDArray[np.float64]
 SPEED_OF_LIGHT_MPS = 299_792_458.0
 CONSTANT_GROUND_STEP_M = 30.0  # how densely a constant ground is sampled (its Fresnel test)
 _BLOCK_SAMPLES = 1 << 20  # points x samples per block: the temporaries stay ~10 MB
+MAX_AZIMUTHS = 8192  # rays of a station's horizon: 2 posts apart at 80 km with 30 m posts
 
 
 def clear_of_ground(
@@ -32,11 +35,13 @@ def clear_of_ground(
     y_m: FloatArray,
     alt_m: FloatArray,
     frequency_mhz: float,
+    reach_m: float | None = None,
 ) -> NDArray[np.bool_]:
     """True where the line from ``station_xyz`` (local x, y and the antenna's altitude above
     MSL) to each aircraft position (1-D arrays of local x, y, altitude MSL) clears the ground
     (and ``terrain.fresnel_clearance`` of the first Fresnel zone). Ground the DEM has no data
-    for blocks nothing."""
+    for blocks nothing. ``reach_m``: the station links no farther (its ``max_range_m``), so
+    its horizon need not reach farther either."""
     x, y, alt = (np.asarray(a, dtype=float).reshape(-1) for a in (x_m, y_m, alt_m))
     out = np.ones(x.size, dtype=bool)
     if x.size == 0:
@@ -45,6 +50,8 @@ def clear_of_ground(
     fresnel = terrain.fresnel_clearance
     if terrain.grid is None and fresnel == 0.0:
         return out  # a level ground under two points above it never blocks a straight line
+    if fresnel == 0.0:  # the line alone: the station's horizon answers it in one lookup
+        return station_horizon(terrain.grid, sx, sy, sz, reach_m).clear(x, y, alt)
     step_m = terrain.post_m or CONSTANT_GROUND_STEP_M
     horizontal = np.hypot(x - sx, y - sy)
     wavelength_m = SPEED_OF_LIGHT_MPS / (frequency_mhz * 1e6)
@@ -85,3 +92,70 @@ def _clear_block(
     with np.errstate(invalid="ignore"):
         blocked = ground > line_z  # NaN (no data) compares False: it blocks nothing
     return ~blocked.any(axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class Horizon:
+    """What the ground hides from one antenna at (x0_m, y0_m, z0_m): along ``n_az`` rays
+    (compass bearings ``k * 360 / n_az``) sampled every ``step_m`` from it, ``tan_max[k, i]``
+    is the steepest ``(ground - z0) / distance`` of the ground up to ``i * step_m`` out (a
+    running maximum; NaN before any ground with data).
+
+    A point along a ray is seen iff the line to it climbs more steeply than every piece of
+    ground before it: ``(alt - z0) / d > max over d' < d of (ground(d') - z0) / d'``, which is
+    the straight line clearing the ground. Between rays the horizon is interpolated linearly
+    in bearing, and the ground within the last step before the point is not counted (the
+    aircraft's own ground, which its height above it clears). Built once per station in
+    ``n_az * n_d`` lookups, it answers each point in one: the budget of every log sample and
+    every planner cell against the sampled line's ``n_d`` each."""
+
+    x0_m: float
+    y0_m: float
+    z0_m: float
+    step_m: float
+    tan_max: NDArray[np.float64]  # (n_az + 1, n_d + 1): the first ray repeated last
+
+    def clear(self, x_m: FloatArray, y_m: FloatArray, alt_m: FloatArray) -> NDArray[np.bool_]:
+        """True where the straight line from the antenna to (x_m, y_m, alt_m) clears the
+        ground; beyond the horizon's reach, nothing hides a point."""
+        dx, dy = x_m - self.x0_m, y_m - self.y0_m
+        d = np.hypot(dx, dy)
+        n_az = self.tan_max.shape[0] - 1
+        n_d = self.tan_max.shape[1] - 1
+        fa = (np.arctan2(dx, dy) % (2.0 * math.pi)) * (n_az / (2.0 * math.pi))
+        k = np.minimum(fa.astype(np.intp), n_az - 1)
+        w = fa - k
+        with np.errstate(invalid="ignore", divide="ignore"):
+            i = np.clip(np.floor(d / self.step_m), 0, n_d).astype(np.intp)
+            h = self.tan_max[k, i] * (1.0 - w) + self.tan_max[k + 1, i] * w
+            line = (alt_m - self.z0_m) / d
+            hidden = line <= h  # NaN (no ground with data, or at the antenna) hides nothing
+        return ~hidden
+
+
+@lru_cache(maxsize=64)
+def station_horizon(
+    grid: TerrainGrid, x0_m: float, y0_m: float, z0_m: float, reach_m: float | None = None
+) -> Horizon:
+    """The :class:`Horizon` of an antenna over ``grid``, out to ``reach_m`` or the grid's
+    farthest corner, its rays a post apart radially and at most two posts apart at that reach
+    (at most :data:`MAX_AZIMUTHS`)."""
+    ny, nx = grid.shape
+    xs = (grid.x0_m, grid.x0_m + (nx - 1) * grid.post_m)
+    ys = (grid.y0_m, grid.y0_m + (ny - 1) * grid.post_m)
+    corner_m = max(math.hypot(cx - x0_m, cy - y0_m) for cx in xs for cy in ys)
+    reach_m = corner_m if reach_m is None else min(corner_m, reach_m)
+    step = grid.post_m
+    n_d = max(1, math.ceil(reach_m / step))
+    n_az = min(MAX_AZIMUTHS, max(64, math.ceil(2.0 * math.pi * reach_m / (2.0 * step))))
+    bearing = np.arange(n_az) * (2.0 * math.pi / n_az)
+    dist = np.arange(n_d + 1) * step
+    px = x0_m + np.multiply.outer(np.sin(bearing), dist)
+    py = y0_m + np.multiply.outer(np.cos(bearing), dist)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tan = (grid.bilinear_m(px, py) - z0_m) / dist
+    tan[:, 0] = np.nan  # the antenna's own ground
+    tan_max = np.fmax.accumulate(tan, axis=1)
+    tan_max = np.vstack([tan_max, tan_max[:1]])
+    tan_max.setflags(write=False)
+    return Horizon(x0_m, y0_m, z0_m, step, tan_max)

@@ -315,7 +315,7 @@ def _best_link(
             k = np.flatnonzero(better)
             station_xyz = (*station.position, antenna_m)
             better[k] = clear_of_ground(
-                terrain, station_xyz, x[k], y[k], alt[k], radio.frequency_mhz
+                terrain, station_xyz, x[k], y[k], alt[k], radio.frequency_mhz, station.max_range_m
             )
         index[better] = i
         dist[better] = d[better]
@@ -351,7 +351,7 @@ def _best_link_scalar(
         if best[0] == NO_STATION or r > best[4] or (r == best[4] and s > best[3]):
             hidden = terrain is not None and not clear_of_ground(
                 terrain, (*st.position, antenna_m), np.array([x]), np.array([y]),
-                np.array([alt]), radio.frequency_mhz,
+                np.array([alt]), radio.frequency_mhz, st.max_range_m,
             )[0]  # fmt: skip
             if not hidden:
                 best = (i, d, pl, s, r)

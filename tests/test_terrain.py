@@ -311,3 +311,32 @@ def test_a_log_flown_past_a_ridge_is_its_own_evidence(tmp_path):
     kinds = {v.kind for v in report.violations}
     assert ViolationKind.EVIDENCE not in kinds and ViolationKind.TERRAIN not in kinds
     assert report.metrics["max_buffer_mb"] > 0  # the video waited behind the ridge
+
+
+def test_the_stations_horizon_agrees_with_the_sampled_line_of_sight(tmp_path):
+    """The horizon (one lookup a point) against the line sampled post by post: the same
+    verdict wherever the line clears, or misses, the ground by more than a few metres."""
+    from scenarios.line_of_sight import _clear_block, station_horizon
+
+    ridges = lambda x, y: 100 + 80 * np.sin(x / 400.0) * np.cos(y / 300.0) + 0.02 * x  # noqa: E731
+    write_dem(tmp_path / "dem.tif", ORIGIN, ridges)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', extra=STATION))
+    rng = np.random.default_rng(3)
+    n = 4000
+    x, y = rng.uniform(-500, 4000, n), rng.uniform(-300, 300, n)
+    alt = s.terrain.height_m(x, y) + rng.uniform(5, 150, n)
+    station = (1000.0, -1500.0, float(s.terrain.height_m(1000.0, -1500.0)) + 30.0)
+    horizon = station_horizon(s.terrain.grid, *station).clear(x, y, alt)
+    d = np.hypot(x - station[0], y - station[1])
+    n_samples = int(np.ceil(d.max() / 10.0))  # a sample every 10 m or closer: near the truth
+    sampled = _clear_block(s.terrain, station, x, y, alt, d, n_samples, 0.0, 0.125)
+    # the margin: how far the line passes above (+) or below (-) the highest ground on it
+    t = (np.arange(n_samples) + 0.5) / n_samples
+    px = station[0] + np.multiply.outer(x - station[0], t)
+    py = station[1] + np.multiply.outer(y - station[1], t)
+    line = station[2] + np.multiply.outer(alt - station[2], t)
+    margin = (line - s.terrain.height_m(px, py)).min(axis=1)
+    clear_cut = np.abs(margin) > 5.0
+    assert 0.2 < sampled.mean() < 0.9  # both verdicts are common here
+    assert np.array_equal(horizon[clear_cut], sampled[clear_cut])
+    assert clear_cut.mean() > 0.8 and (horizon != sampled).mean() < 0.02

@@ -1,0 +1,172 @@
+"""Terrain: what a DEM costs. A 3601 x 3601 tile of 1-arcsecond posts (an SRTM/Copernicus
+tile's shape, about 30 m) loads in <= 1 s through the corridor's window; a 40 km flight over it
+above the ground costs <= 10 % more wall time than the same flight over flat ground.
+
+Run from the repository root: ``python -m bench.terrain [-o bench/results/terrain.txt]``. The
+tile is synthetic (rolling hills with 30 m-scale roughness), written by rasterio to a temporary
+folder: nothing is downloaded. The route is the bundled ``powerline`` scenario's (39.8 km),
+planned once over flat ground and flown both ways. The two flights alternate, the fastest of
+``--rounds`` of each kept (the machine is shared); each is the whole load of the scenario (the
+DEM's read with its cache cleared) plus ``flightsim.fly``. The reference for the load is
+reading the whole tile's band with rasterio, which a window read must beat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench._common import emit
+from scenarios import bundled_scenarios, load_scenario
+
+TILE_POSTS = 3601
+LOAD_TARGET_S = 1.0
+FLIGHT_TARGET_RATIO = 1.10
+
+
+def write_tile(path: Path) -> None:
+    """A synthetic one-degree tile, lon 77-78, lat 12.5-13.5 (the corridor crosses lat 13),
+    posts on whole arcseconds."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    step = 1.0 / (TILE_POSTS - 1)
+    lon = 77.0 + step * np.arange(TILE_POSTS)
+    lat = 13.5 - step * np.arange(TILE_POSTS)
+    glon, glat = np.meshgrid(lon, lat)
+    rng = np.random.default_rng(0)
+    # 30 m of relief over 6 km (a 3 % slope at most: a c172 climbs it) and 2 m of roughness
+    z = 800.0 + 30.0 * np.sin(glon * 2 * np.pi / 0.055) * np.cos(glat * 2 * np.pi / 0.06)
+    z += rng.normal(0.0, 1.0, z.shape)
+    with rasterio.open(
+        path, "w", driver="GTiff", width=TILE_POSTS, height=TILE_POSTS, count=1,
+        dtype="float32", crs="EPSG:4326", nodata=-32768.0,
+        transform=from_origin(77.0 - step / 2, 13.5 + step / 2, step, step),
+    ) as ds:  # fmt: skip
+        ds.write(z.astype(np.float32), 1)
+
+
+def scenario_over(folder: Path, tile: Path | None) -> Path:
+    """The bundled powerline scenario, over ``tile`` above the ground (or flat, as bundled)."""
+    text = bundled_scenarios()["powerline"].read_text(encoding="utf-8")
+    if tile is not None:
+        text = text.replace("altitude_m = 150", 'altitude_m = 150\naltitude_ref = "agl"', 1)
+        text += f'\n[terrain]\nfile = "{tile.name}"\n'
+    path = folder / ("terrain.toml" if tile else "flat.toml")
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def load_cold(path: Path):
+    from scenarios.terrain import _load_cached
+
+    _load_cached.cache_clear()
+    return load_scenario(path)
+
+
+def run(rounds: int) -> list[str]:
+    import rasterio
+
+    from flightsim import fly
+    from logs import check_log, read_log
+    from planner import plan
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        tile = folder / "tile.tif"
+        write_tile(tile)
+        flat_path, terrain_path = scenario_over(folder, None), scenario_over(folder, tile)
+
+        def whole_tile() -> None:
+            with rasterio.open(tile) as ds:
+                ds.read(1)
+
+        load_s, whole_s = [], []
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            over = load_cold(terrain_path)
+            load_s.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            whole_tile()
+            whole_s.append(time.perf_counter() - t0)
+        flat_scenario = load_scenario(flat_path)
+        flat_alone_s = [0.0]
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            load_scenario(flat_path)
+            flat_alone_s.append(time.perf_counter() - t0)
+        grid = over.terrain.grid
+        route = plan(flat_scenario).waypoints_m
+
+        def flight(path: Path, name: str) -> tuple[float, float, list[str]]:
+            t0 = time.perf_counter()
+            s = load_cold(path)
+            out = fly(s, route, folder / f"{name}.mcap")
+            return time.perf_counter() - t0, out.distance_m, list(out.warnings)
+
+        flight(flat_path, "warm")  # JSBSim's files, the first imports
+        flat, hilly = [], []
+        for _ in range(rounds):
+            flat.append(flight(flat_path, "flat"))
+            hilly.append(flight(terrain_path, "terrain"))
+        checked = check_log(read_log(folder / "terrain.mcap"))
+        log = read_log(folder / "terrain.mcap").state
+        ground = over.terrain.height_m(log.x_m.to_numpy(), log.y_m.to_numpy())
+        agl = log.alt_m.to_numpy() - ground
+    best_load, best_flat, best_hilly = (
+        min(load_s),
+        min(f[0] for f in flat),
+        min(h[0] for h in hilly),
+    )
+    ratio = best_hilly / best_flat
+    warnings = hilly[0][2]
+    return [
+        f"# bench/terrain.py  python {platform.python_version()}  rasterio {rasterio.__version__}"
+        f"  {platform.machine()}  {os.cpu_count()} cpus (shared; fastest of {rounds})",
+        f"# a synthetic {TILE_POSTS} x {TILE_POSTS} EPSG:4326 tile of 1-arcsecond posts (float32,"
+        f" {tile_mb(TILE_POSTS)} MB), the powerline scenario's 39.8 km corridor in it",
+        "",
+        "## loading the DEM (the scenario's load, its DEM cache cleared)",
+        f"window read + reprojection: {best_load:.3f} s  (target <= {LOAD_TARGET_S:g} s:"
+        f" {'PASS' if best_load <= LOAD_TARGET_S else 'FAIL'}); the scenario alone, flat:"
+        f" {min(flat_alone_s[1:]):.3f} s",
+        f"  local grid {grid.shape[1]} x {grid.shape[0]} posts {grid.post_m:.1f} m apart"
+        f" ({grid.heights_m.size / TILE_POSTS**2:.0%} of the tile's posts)",
+        f"reading the whole tile's band (the reference): {min(whole_s):.3f} s",
+        "",
+        "## a 40 km flight: load + fly, over the tile above the ground against flat ground",
+        f"flat:    {best_flat:.2f} s  ({flat[0][1] / 1000:.1f} km flown)",
+        f"terrain: {best_hilly:.2f} s  ({hilly[0][1] / 1000:.1f} km flown; altitude_ref agl,"
+        f" terrain following, lines of sight to 4 stations)",
+        f"ratio:   {ratio:.3f}  (target <= {FLIGHT_TARGET_RATIO:.2f}:"
+        f" {'PASS' if ratio <= FLIGHT_TARGET_RATIO else 'FAIL'})",
+        "every round, flat / terrain s: "
+        + ", ".join(f"{f[0]:.2f}/{h[0]:.2f}" for f, h in zip(flat, hilly, strict=True)),
+        f"terrain warnings: {len(warnings)}" + (f" (first: {warnings[0]})" if warnings else ""),
+        f"the terrain flight: {agl.min():.0f}-{agl.max():.0f} m above the ground (asked 150 m),"
+        f" ground {np.nanmin(ground):.0f}-{np.nanmax(ground):.0f} m MSL; its check:"
+        f" {'clean' if checked.ok else sorted({v.kind.value for v in checked.violations})}",
+    ]
+
+
+def tile_mb(posts: int) -> int:
+    return round(posts * posts * 4 / 1e6)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", type=Path, help="also write the results to this file")
+    ap.add_argument("-r", "--rounds", type=int, default=3)
+    args = ap.parse_args()
+    emit(run(args.rounds), args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
