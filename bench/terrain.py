@@ -5,9 +5,10 @@ above the ground costs <= 10 % more wall time than the same flight over flat gro
 Run from the repository root: ``python -m bench.terrain [-o bench/results/terrain.txt]``. The
 tile is synthetic (rolling hills with 30 m-scale roughness), written by rasterio to a temporary
 folder: nothing is downloaded. The route is the bundled ``powerline`` scenario's (39.8 km),
-planned once over flat ground and flown both ways. The two flights alternate, the fastest of
-``--rounds`` of each kept (the machine is shared); each is the whole load of the scenario (the
-DEM's read with its cache cleared) plus ``flightsim.fly``. The reference for the load is
+planned once over flat ground and flown both ways. Each flight is ``fitl fly`` as a user runs
+it, a whole process (the scenario's load with the DEM, the flight, its log writer); the two
+alternate, the fastest of ``--rounds`` of each kept (the machine is shared), with the CPU time
+of the process and its children (which a busy machine inflates least). The reference for the load is
 reading the whole tile's band with rasterio, which a window read must beat.
 """
 
@@ -16,6 +17,9 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -73,9 +77,7 @@ def load_cold(path: Path):
 def run(rounds: int) -> list[str]:
     import rasterio
 
-    from flightsim import fly
     from logs import check_log, read_log
-    from planner import plan
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -95,37 +97,37 @@ def run(rounds: int) -> list[str]:
             t0 = time.perf_counter()
             whole_tile()
             whole_s.append(time.perf_counter() - t0)
-        flat_scenario = load_scenario(flat_path)
-        flat_alone_s = [0.0]
-        for _ in range(rounds):
-            t0 = time.perf_counter()
-            load_scenario(flat_path)
-            flat_alone_s.append(time.perf_counter() - t0)
         grid = over.terrain.grid
-        route = plan(flat_scenario).waypoints_m
+        route = folder / "route.geojson"
+        fitl("plan", str(flat_path), "-o", str(route))
 
-        def flight(path: Path, name: str) -> tuple[float, float, list[str]]:
-            t0 = time.perf_counter()
-            s = load_cold(path)
-            out = fly(s, route, folder / f"{name}.mcap")
-            return time.perf_counter() - t0, out.distance_m, list(out.warnings)
+        def flight(path: Path, name: str) -> tuple[float, float]:
+            """`fitl fly` as a user runs it: (wall s, CPU s of it and its children)."""
+            return fitl("fly", str(path), "--route", str(route), "-o", str(folder / name))
 
-        flight(flat_path, "warm")  # JSBSim's files, the first imports
+        flight(flat_path, "warm.mcap")  # the page cache, JSBSim's files
         flat, hilly = [], []
         for _ in range(rounds):
-            flat.append(flight(flat_path, "flat"))
-            hilly.append(flight(terrain_path, "terrain"))
-        checked = check_log(read_log(folder / "terrain.mcap"))
-        log = read_log(folder / "terrain.mcap").state
-        ground = over.terrain.height_m(log.x_m.to_numpy(), log.y_m.to_numpy())
-        agl = log.alt_m.to_numpy() - ground
+            flat.append(flight(flat_path, "flat.mcap"))
+            hilly.append(flight(terrain_path, "terrain.mcap"))
+        fly_out = subprocess.run(
+            [sys.executable, "-m", "fitl", "fly", str(terrain_path), "--route", str(route),
+             "-o", str(folder / "terrain.mcap")], capture_output=True, text=True, check=True,
+        ).stderr  # fmt: skip
+        warnings = [line for line in fly_out.splitlines() if "terrain too steep" in line]
+        log = read_log(folder / "terrain.mcap")
+        checked = check_log(log)
+        ground = over.terrain.height_m(log.state.x_m.to_numpy(), log.state.y_m.to_numpy())
+        agl = log.state.alt_m.to_numpy() - ground
+        km = float(checked.metrics["distance_m"] or 0.0) / 1000.0
     best_load, best_flat, best_hilly = (
         min(load_s),
         min(f[0] for f in flat),
         min(h[0] for h in hilly),
     )
     ratio = best_hilly / best_flat
-    warnings = hilly[0][2]
+    cpu_flat, cpu_hilly = min(f[1] for f in flat), min(h[1] for h in hilly)
+    cpu_ratio = cpu_hilly / cpu_flat
     return [
         f"# bench/terrain.py  python {platform.python_version()}  rasterio {rasterio.__version__}"
         f"  {platform.machine()}  {os.cpu_count()} cpus (shared; fastest of {rounds})",
@@ -134,25 +136,41 @@ def run(rounds: int) -> list[str]:
         "",
         "## loading the DEM (the scenario's load, its DEM cache cleared)",
         f"window read + reprojection: {best_load:.3f} s  (target <= {LOAD_TARGET_S:g} s:"
-        f" {'PASS' if best_load <= LOAD_TARGET_S else 'FAIL'}); the scenario alone, flat:"
-        f" {min(flat_alone_s[1:]):.3f} s",
+        f" {'PASS' if best_load <= LOAD_TARGET_S else 'FAIL'})",
         f"  local grid {grid.shape[1]} x {grid.shape[0]} posts {grid.post_m:.1f} m apart"
         f" ({grid.heights_m.size / TILE_POSTS**2:.0%} of the tile's posts)",
         f"reading the whole tile's band (the reference): {min(whole_s):.3f} s",
         "",
-        "## a 40 km flight: load + fly, over the tile above the ground against flat ground",
-        f"flat:    {best_flat:.2f} s  ({flat[0][1] / 1000:.1f} km flown)",
-        f"terrain: {best_hilly:.2f} s  ({hilly[0][1] / 1000:.1f} km flown; altitude_ref agl,"
-        f" terrain following, lines of sight to 4 stations)",
-        f"ratio:   {ratio:.3f}  (target <= {FLIGHT_TARGET_RATIO:.2f}:"
+        "## a 40 km flight, `fitl fly` as a whole process, over the tile above the ground and flat",
+        f"flat:    {best_flat:.2f} s",
+        f"terrain: {best_hilly:.2f} s  ({km:.1f} km flown; altitude_ref agl, terrain following,"
+        " lines of sight to 4 stations)",
+        f"wall ratio: {ratio:.3f}  (target <= {FLIGHT_TARGET_RATIO:.2f}:"
         f" {'PASS' if ratio <= FLIGHT_TARGET_RATIO else 'FAIL'})",
-        "every round, flat / terrain s: "
-        + ", ".join(f"{f[0]:.2f}/{h[0]:.2f}" for f, h in zip(flat, hilly, strict=True)),
+        f"CPU time, flat / terrain: {cpu_flat:.2f} / {cpu_hilly:.2f} s, ratio {cpu_ratio:.3f}"
+        f" ({'PASS' if cpu_ratio <= FLIGHT_TARGET_RATIO else 'FAIL'}; the process and its log"
+        " writer: what a busy machine inflates least)",
+        "every round, wall (CPU) s, flat / terrain: "
+        + ", ".join(
+            f"{f[0]:.2f} ({f[1]:.2f}) / {h[0]:.2f} ({h[1]:.2f})"
+            for f, h in zip(flat, hilly, strict=True)
+        ),
         f"terrain warnings: {len(warnings)}" + (f" (first: {warnings[0]})" if warnings else ""),
         f"the terrain flight: {agl.min():.0f}-{agl.max():.0f} m above the ground (asked 150 m),"
         f" ground {np.nanmin(ground):.0f}-{np.nanmax(ground):.0f} m MSL; its check:"
         f" {'clean' if checked.ok else sorted({v.kind.value for v in checked.violations})}",
     ]
+
+
+def fitl(*args: str) -> tuple[float, float]:
+    """Run ``python -m fitl ARGS``: (wall s, CPU s of it and its children)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "fitl", *args], check=True, capture_output=True)
+    wall_s = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_s = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall_s, cpu_s
 
 
 def tile_mb(posts: int) -> int:

@@ -60,6 +60,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from routes.exchange.mission import HomePosition
     from routes.exchange.qgc_plan import Firmware, plan_document
     from routes.exchange.wpl import wpl_text
+    from scenarios.altitudes import above_msl_m
     from scenarios.frame import local_to_lonlat
 
     firmware = Firmware[(args.firmware or "ardupilot").upper()]
@@ -67,10 +68,13 @@ def cmd_export(args: argparse.Namespace) -> int:
         scenario, args.route, skip_unsupported=args.skip_unsupported
     )
     lon, lat = local_to_lonlat(waypoints[:, 0], waypoints[:, 1], flown.origin)
-    alt = waypoints[:, 2]
+    # a ground station's altitudes are above MSL: "agl" routes gain the ground under each
+    alt = above_msl_m(flown, waypoints[:, 2], waypoints[:, 0], waypoints[:, 1])
     lat_lon_alt = [(float(a), float(b), float(h)) for a, b, h in zip(lat, lon, alt, strict=True)]
     home = HomePosition(lat_lon_alt[0][0], lat_lon_alt[0][1], HOME_ALT_M)
     what = f"{len(lat_lon_alt)} waypoints above mean sea level"
+    if flown.mission.altitude_ref.value == "agl":
+        what += " (each the ground under it plus its height above it)"
     if fmt is ExportFormat.PLAN:
         fence = scenario_geofence(flown)
         doc = plan_document(

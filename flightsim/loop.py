@@ -223,6 +223,8 @@ class _Flight:
         # the checker's test of a complete flight (its `incomplete` rule), horizontal metres
         self.goal_xy = flown.mission.goal
         self.terrain = flown.terrain  # the ground it must stay above (None: the sea level)
+        # above the highest ground there is nothing to hit: most updates look no further
+        self.terrain_top_m = -math.inf if flown.terrain is None else flown.terrain.top_m
         self.goal_radius_m = loc_check.goal_radius_m(flown)
         legs_m = np.hypot(*np.diff(wp[:, :2], axis=0).T)
         self.leg_start_m = np.concatenate([[0.0], np.cumsum(legs_m)])
@@ -319,7 +321,7 @@ class _Flight:
         ap = self.ap
         nav = self.frame.nav_state(s)
         commands = ap.update(nav, self.guidance_dt_s)
-        if self.terrain is not None and self._hit_terrain(s, nav.x_m, nav.y_m, t_s):
+        if s.alt_m <= self.terrain_top_m and self._hit_terrain(s, nav.x_m, nav.y_m, t_s):
             return True
         if ap.waypoint_reached and self._reached(ap, nav.x_m, nav.y_m, t_s):
             return True

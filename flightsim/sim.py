@@ -352,7 +352,8 @@ class Simulator:
         there; what happens next shows in the flight, possibly as loss of control.
         """
         self[Prop.RANDOM_SEED] = env.seed
-        self[Prop.IC_TERRAIN_FT] = 0.0  # no terrain yet: altitudes are above mean sea level
+        self[Prop.IC_TERRAIN_FT] = 0.0  # JSBSim's ground at sea level: fitl's own terrain is
+        # the flight loop's (flightsim.loop: a flight under it ends), not JSBSim's
         self[Prop.IC_LAT_DEG] = initial.lat_deg
         self[Prop.IC_LON_DEG] = initial.lon_deg
         self[Prop.IC_ALT_SL_FT] = initial.alt_m / FT_M

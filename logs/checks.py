@@ -165,12 +165,7 @@ def check_log(log: FlightLog) -> CheckReport:
         logged_track = Track.as_logged(log)
         logged_link = recompute_link(logged_track, log.own_scenario)
     route = planned_route(log.route, scenario.origin, str(log.path))
-    route_alt = (
-        route.altitude_at_m(track.points, scenario.mission.altitude_m)
-        if route is not None
-        else np.full(len(track.t_s), scenario.mission.altitude_m)
-    )
-    route_alt = route_altitude_msl_m(route_alt, track, scenario)
+    route_alt = route_altitude_msl_m(route, track, scenario)
     found = [
         *check_row(track, scenario),
         *check_dof(track, scenario),

@@ -33,6 +33,7 @@ import plotly.io as pio
 from .errors import LogError
 from .reader import FlightLog
 from .report_plan import plan_figure
+from .report_profile import profile_figure
 from .report_style import violation_line, violation_samples, violation_xy
 from .report_time import time_figure
 from .track import Track
@@ -162,6 +163,12 @@ def report_html(log: FlightLog, report: CheckReport) -> str:
                        div_id="plan")  # fmt: skip
     times = pio.to_html(time_figure(log, report), include_plotlyjs=False, full_html=False,
                         div_id="times")  # fmt: skip
+    ground = profile_figure(log, report)
+    profile = (
+        ""
+        if ground is None
+        else pio.to_html(ground, include_plotlyjs=False, full_html=False, div_id="profile")
+    )
     verdict = "OK: no violations" if report.ok else f"{len(report.violations)} violation(s)"
     violations = _table(
         ["kind", "km from", "km to", "start (s)", "end (s)", "worst", "limit", "lon", "lat",
@@ -217,6 +224,7 @@ ol.where button {{ font: inherit; cursor: pointer; background: #fff3f3;
 {metrics}
 {plan}
 {times}
+{profile}
 <h3>Events</h3>
 {_events_table(report)}
 {zoom_js}

@@ -13,6 +13,7 @@ from plotly.subplots import make_subplots
 from .plannedroute import planned_route
 from .reader import FlightLog
 from .report_style import MAX_MARKED_VIOLATIONS, MAX_TIME_POINTS, colour_of, minmax_indices
+from .terrain_checks import route_altitude_msl_m
 from .track import Track, separation_m
 from .violations import CheckReport
 
@@ -34,6 +35,7 @@ ROWS_OF_KIND = {
     "no_fly": ("separation",),
     "altitude": ("altitude",),
     "storage_overflow": ("rate", "buffer"),
+    "terrain": ("altitude",),
 }
 
 
@@ -93,11 +95,7 @@ def time_figure(log: FlightLog, report: CheckReport) -> go.Figure:
     _limit(fig, "separation", s.infrastructure.dof_m, f"dof_m {s.infrastructure.dof_m:g}")
 
     route = planned_route(log.route, s.origin, str(log.path))
-    wanted = (
-        route.altitude_at_m(track.points, s.mission.altitude_m)
-        if route is not None
-        else np.full(len(t), s.mission.altitude_m)
-    )
+    wanted = route_altitude_msl_m(route, track, s)  # "agl": above the ground under it
     tol = s.mission.altitude_tol_m
     _line(fig, "altitude", t, wanted + tol, f"route +{tol:g} m", "#d62728", dash="dot", width=1)
     _line(fig, "altitude", t, wanted - tol, f"route -{tol:g} m", "#d62728", dash="dot", width=1)

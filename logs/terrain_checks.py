@@ -14,6 +14,7 @@ from scenarios.runs import runs
 from scenarios.terrain import ground_m
 
 from .flight_checks import violation_runs
+from .plannedroute import PlannedRoute
 from .track import Floats, Track
 from .violations import Violation, ViolationKind
 
@@ -26,12 +27,18 @@ def ground_under_m(track: Track, scenario: Scenario) -> Floats:
     return ground_m(scenario.terrain, track.x_m, track.y_m)
 
 
-def route_altitude_msl_m(route_alt_m: Floats, track: Track, scenario: Scenario) -> Floats:
-    """The route's altitude at each sample above MSL: ``route_alt_m`` as is, or, with
+def route_altitude_msl_m(route: PlannedRoute | None, track: Track, scenario: Scenario) -> Floats:
+    """The route's altitude above MSL at each sample (at the route point nearest it; the
+    mission altitude without a logged route): as the route has it, or, with
     ``mission.altitude_ref = "agl"``, above the ground under the aircraft."""
+    default_m = scenario.mission.altitude_m
+    if route is None:
+        wanted = np.full(len(track.t_s), default_m)
+    else:
+        wanted = route.altitude_at_m(track.points, default_m)
     if scenario.mission.altitude_ref is AltitudeRef.AGL:
-        return route_alt_m + ground_under_m(track, scenario)
-    return route_alt_m
+        return wanted + ground_under_m(track, scenario)
+    return wanted
 
 
 def check_terrain(track: Track, scenario: Scenario) -> list[Violation]:

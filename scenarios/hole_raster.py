@@ -30,7 +30,8 @@ def hole_cells(
     corridor = scenario.infrastructure.corridor
     x0, y0, x1, y1 = corridor.bounds
     terrain = scenario.terrain
-    cell = max(MIN_CELL_M, scenario.planner.cell_m, (terrain.post_m if terrain else 0.0) or 0.0)
+    post_m = (terrain.post_m if terrain else 0.0) or 0.0
+    cell = max(MIN_CELL_M, scenario.planner.cell_m, 2.0 * post_m)
     cell = max(cell, math.sqrt((x1 - x0) * (y1 - y0) / MAX_CELLS))
     nx, ny = math.ceil((x1 - x0) / cell), math.ceil((y1 - y0) / cell)
     xs = x0 + cell * (np.arange(nx) + 0.5)

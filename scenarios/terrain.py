@@ -60,6 +60,10 @@ class TerrainGrid:
             raise ValueError(f"TerrainGrid: need a 2-D grid of >= 2 x 2 posts, got {self.shape}")
         if not self.post_m > 0:
             raise ValueError(f"TerrainGrid: post_m must be > 0, got {self.post_m}")
+        known = self.heights_m[np.isfinite(self.heights_m)]
+        object.__setattr__(self, "top_m", float(known.max()) if known.size else -math.inf)
+
+    top_m: float = field(init=False)  # the highest post (no ground is higher)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -133,6 +137,11 @@ class Terrain:
             )
         if self.file is not None and self.grid is None:
             raise ValueError("Terrain: a file's grid must be loaded (scenarios.terrain.load)")
+
+    @property
+    def top_m(self) -> float:
+        """No ground is higher than this, metres above MSL."""
+        return float(self.elevation_m) if self.grid is None else self.grid.top_m  # type: ignore[arg-type]
 
     @property
     def post_m(self) -> float | None:

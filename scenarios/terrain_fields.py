@@ -25,9 +25,9 @@ from .terrain import (
 )
 
 KEYS = ("file", "elevation_m", "fresnel_clearance")
-# the window reaches this far past the corridor and the stations: the look-ahead of terrain
-# following and the resampling kernel stay inside it
-WINDOW_PAD_M = 500.0
+# the window reaches this far past the corridor and the stations: the band terrain following
+# samples beside the route (flightsim.terrain_following.BAND_M) and the resampling kernel
+WINDOW_PAD_M = 100.0
 
 
 def terrain_section(

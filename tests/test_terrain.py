@@ -340,3 +340,87 @@ def test_the_stations_horizon_agrees_with_the_sampled_line_of_sight(tmp_path):
     assert 0.2 < sampled.mean() < 0.9  # both verdicts are common here
     assert np.array_equal(horizon[clear_cut], sampled[clear_cut])
     assert clear_cut.mean() > 0.8 and (horizon != sampled).mean() < 0.02
+
+
+# -- ground-station missions with altitudes above the terrain ------------------------------------
+
+
+def _terrain_plan(path: Path, frame: int, alt_m: float) -> Path:
+    from scenarios.frame import local_to_lonlat
+
+    items = []
+    for x in (0.0, 1500.0, 3500.0):
+        lon, lat = (float(v) for v in local_to_lonlat(x, -150.0, ORIGIN))
+        items.append({"type": "SimpleItem", "command": 16, "frame": frame,
+                      "params": [0, 0, 0, None, lat, lon, alt_m]})  # fmt: skip
+    plan = {"fileType": "Plan", "version": 1,
+            "mission": {"items": items, "plannedHomePosition": [50.0, 10.0, 100.0]}}  # fmt: skip
+    path.write_text(json.dumps(plan), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("ref", ["msl", "agl"])
+def test_a_qgc_plan_above_the_terrain_is_flown_over_the_scenarios_ground(tmp_path, ref):
+    from routes.exchange import read_plan
+    from routes.exchange.mission_route import mission_route
+
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', ref=ref))
+    path = _terrain_plan(tmp_path / "m.plan", 10, 120.0)
+    plan = read_plan(json.loads(path.read_text(encoding="utf-8")), "m.plan")
+    route = mission_route(plan, s)
+    x, y = route.waypoints_m[:, 0], route.waypoints_m[:, 1]
+    ground = s.terrain.height_m(x, y)
+    want = np.full(3, 120.0) if ref == "agl" else 120.0 + ground  # the route's own reference
+    assert np.allclose(route.waypoints_m[:, 2], want, atol=0.01)
+    assert "120 m above the terrain" in route.notes[1] and "ground 349" in route.notes[1]
+    # the same plan against a flat scenario: refused, as there is no terrain to be above
+    (tmp_path / "flat").mkdir()
+    flat = load_scenario(scenario_file(tmp_path / "flat", ""))
+    with pytest.raises(Exception, match=r"above terrain .*the scenario has no \[terrain\]"):
+        mission_route(plan, flat)
+
+
+def test_the_report_draws_the_terrain_profile_with_the_violation(tmp_path):
+    from logs.report import report_html
+    from logs.report_profile import profile_figure
+
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=380))
+    write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
+    log = read_log(tmp_path / "f.mcap")
+    report = check_log(log)
+    fig = profile_figure(log, report)
+    names = [trace.name for trace in fig.data]
+    assert names == ["ground (m MSL)", "min AGL 50 m", "route altitude (m MSL)",
+                     "altitude flown (m MSL)"]  # fmt: skip
+    ground = np.asarray(fig.data[0].y)
+    assert ground.max() == pytest.approx(350.0, abs=3.0)  # the hill's top, under the track
+    assert np.allclose(np.asarray(fig.data[1].y), ground + 50.0)
+    (shade,) = fig.layout.shapes  # the terrain violation, along the chainage
+    assert shade.x0 < 2.0 < shade.x1
+    page = report_html(log, report)
+    assert 'id="profile"' in page and "Terrain profile along the line" in page
+    (tmp_path / "flat").mkdir()
+    flat = load_scenario(scenario_file(tmp_path / "flat", "", altitude=380))
+    write_flight(tmp_path / "flat.mcap", flat, synthetic_flight(flat, rate_hz=2.0))
+    flat_log = read_log(tmp_path / "flat.mcap")
+    assert profile_figure(flat_log, check_log(flat_log)) is None
+
+
+def test_an_agl_route_is_exported_above_msl_over_the_ground(tmp_path):
+    from fitl.cli import main
+    from scenarios.frame import local_to_lonlat
+
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    path = scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=120, ref="agl")
+    coords = [[float(v) for v in local_to_lonlat(x, -150.0, ORIGIN)] for x in (0, 1500, 3500)]
+    route = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},
+             "geometry": {"type": "LineString", "coordinates": coords}}]}  # fmt: skip
+    (tmp_path / "r.geojson").write_text(json.dumps(route), encoding="utf-8")
+    out = tmp_path / "r.plan"
+    assert main(["export", str(tmp_path / "r.geojson"), "--scenario", str(path),
+                 "--format", "plan", "-o", str(out)]) == 0  # fmt: skip
+    items = json.loads(out.read_text(encoding="utf-8"))["mission"]["items"]
+    alts = [item["params"][6] for item in items if item.get("command") == 16]
+    assert alts == pytest.approx([220.2, 469.0, 220.0], abs=1.5)  # 120 m over 100-350 m ground

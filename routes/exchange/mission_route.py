@@ -8,9 +8,10 @@ Each item is one of:
 - skipped, with a note, where the path over ground does not change: takeoff (fitl starts
   airborne), landing (the flight ends at the last waypoint), payload and condition commands,
   ground/climb speed changes (fitl flies a set airspeed);
-- refused (bad input) where fitl cannot fly it honestly: altitudes above terrain (no terrain
-  data), jumps, unlimited loiters, return to launch, an airspeed change mid-route (one airspeed
-  per flight), commands fitl does not know. ``skip_unsupported`` turns each refusal into a
+- refused (bad input) where fitl cannot fly it honestly: altitudes above terrain in a scenario
+  without ``[terrain]`` (with it they are applied, the ground there added), jumps, unlimited
+  loiters, return to launch, an airspeed change mid-route (one airspeed per flight), commands
+  fitl does not know. ``skip_unsupported`` turns each refusal into a
   skipped item with a note.
 """
 
@@ -23,7 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from scenarios.frame import lonlat_to_local
-from scenarios.model import MAX_ALTITUDE_M, Scenario
+from scenarios.model import MAX_ALTITUDE_M, AltitudeRef, Scenario
+from scenarios.terrain import ground_m
 
 from ..errors import RouteError
 from .mission import (
@@ -91,7 +93,8 @@ LOITERS = frozenset({MavCmd.NAV_LOITER_TURNS, MavCmd.NAV_LOITER_TIME, MavCmd.NAV
 @dataclass(frozen=True)
 class ImportedRoute:
     """The route a mission flies. ``waypoints_m``: (n x 3) local x_m, y_m and alt_m (above
-    mean sea level). ``notes``: one line per item that is not a plain waypoint, saying what
+    mean sea level, or above the ground in a scenario whose ``altitude_ref`` is "agl").
+    ``notes``: one line per item that is not a plain waypoint, saying what
     fitl did with it. ``airspeed_mps``: an airspeed the mission sets for the whole route, or
     None (the scenario's)."""
 
@@ -157,7 +160,7 @@ def mission_route(
             if not skip_unsupported:
                 raise item.error(f"{e} (--skip-unsupported skips it)") from None
             reading.note(item, f"skipped: {e}")
-    waypoints = _expand(reading.nodes)
+    waypoints = _in_scenario_reference(scenario, _expand(reading.nodes))
     if len(waypoints) < 2:
         raise RouteError(
             f"{mission.source}: the {mission.kind} leaves {len(waypoints)} position(s) to fly;"
@@ -198,20 +201,42 @@ def _read(item: MissionItem, reading: _Reading) -> None:
         raise _Unflyable("fitl does not know this command, so not how it changes the path")
 
 
-def _altitude(item: MissionItem, reading: _Reading) -> tuple[float, str]:
-    """The item's altitude above mean sea level, and how it was converted ("" if AMSL)."""
+def _in_scenario_reference(scenario: Scenario, wp: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Waypoints above MSL as the scenario's altitudes: above the ground with "agl"."""
+    if scenario.mission.altitude_ref is not AltitudeRef.AGL:
+        return wp
+    out = np.array(wp, dtype=float)
+    out[:, 2] -= ground_m(scenario.terrain, out[:, 0], out[:, 1])
+    return out
+
+
+def _altitude(item: MissionItem, reading: _Reading, x_m: float, y_m: float) -> tuple[float, str]:
+    """The item's altitude above mean sea level, and how it was converted ("" if AMSL);
+    (x_m, y_m) is where it is, in the local frame (the terrain under it)."""
     frame = item.frame
     if item.terrain_alt:
         raise _Unflyable(
             "its altitude is above terrain (QGroundControl's 'calculated above terrain', not"
-            " resolved to AMSL in the file) and fitl has no terrain data"
-        )
-    if frame in TERRAIN_FRAMES:
-        raise _Unflyable(
-            f"its altitude is above terrain ({frame_name(frame)}) and fitl has no terrain data"
+            " resolved to AMSL in the file) and the file does not say which terrain"
         )
     if item.alt_m is None:
         raise _Unflyable("it has no altitude")
+    if frame in TERRAIN_FRAMES:
+        terrain = reading.scenario.terrain
+        if terrain is None:
+            raise _Unflyable(
+                f"its altitude is above terrain ({frame_name(frame)}) and the scenario has no"
+                " [terrain]"
+            )
+        ground = terrain.height_at_m(x_m, y_m)
+        if not math.isfinite(ground):
+            raise _Unflyable(f"its altitude is above terrain ({frame_name(frame)}) and the"
+                             " scenario's terrain has no data under it")  # fmt: skip
+        alt = item.alt_m + ground
+        return alt, (
+            f"{item.alt_m:g} m above the terrain -> {alt:.1f} m AMSL (the scenario's ground"
+            f" {ground:.1f} m AMSL there)"
+        )
     if frame in AMSL_FRAMES:
         return item.alt_m, ""
     if frame in RELATIVE_FRAMES:
@@ -224,16 +249,16 @@ def _altitude(item: MissionItem, reading: _Reading) -> tuple[float, str]:
 
 
 def _fix(item: MissionItem, reading: _Reading) -> tuple[_Fix, str]:
-    alt, how = _altitude(item, reading)
+    if item.lat_deg is None or item.lon_deg is None:
+        raise _Unflyable("it has no latitude/longitude")
+    x, y = (float(v) for v in lonlat_to_local(item.lon_deg, item.lat_deg, reading.scenario.origin))
+    alt, how = _altitude(item, reading, x, y)
     if not 0 < alt <= MAX_ALTITUDE_M:
-        # the simulated ground is at mean sea level (no terrain yet)
+        # above the sea level at least (the flat ground without [terrain])
         raise item.error(
             f"altitude {alt:g} m AMSL is outside (0, {MAX_ALTITUDE_M:g}] m above mean sea level"
         )
-    if item.lat_deg is None or item.lon_deg is None:
-        raise _Unflyable("it has no latitude/longitude")
-    x, y = lonlat_to_local(item.lon_deg, item.lat_deg, reading.scenario.origin)
-    return _Fix(float(x), float(y), alt), how
+    return _Fix(x, y, alt), how
 
 
 def default_loiter_radius_m(scenario: Scenario, airspeed_mps: float) -> float:
