@@ -22,6 +22,7 @@ import ipaddress
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import foxglove
@@ -43,6 +44,18 @@ BACKLOG_MESSAGES = 4096  # per client: some 2 minutes of a 10 Hz flight's three 
 LATCHED = (SCENARIO.name, ROUTE.name)
 
 _Log = Callable[[bytes, int], None]
+SDK_THREAD = "tokio-rt-worker"  # what foxglove-sdk's runtime names its threads (on Linux)
+
+
+def runtime_here() -> bool:
+    """Whether foxglove-sdk's runtime runs in this process (a server was started here): its
+    threads outlive every server, and a forked child gets the runtime's state without them,
+    where a server binds its port and never answers. False where threads cannot be listed."""
+    tasks = Path("/proc/self/task")
+    try:
+        return any((t / "comm").read_text().strip() == SDK_THREAD for t in tasks.iterdir())
+    except OSError:  # no /proc, or a thread gone while listed: ask again
+        return False
 
 
 @dataclass(frozen=True)

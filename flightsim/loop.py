@@ -385,12 +385,19 @@ class _LogOnceChecked:
         self._check = check
         self._open_checked = open_checked
         self._log: LogSession | ChildLog | None = None
+        self._refused: Exception | None = None  # why the log could not be opened, once known
         self._samples: list[tuple[float, ...]] = []
         self._events: list[Event] = []
 
     def _opened(self) -> LogSession | ChildLog:
+        if self._refused is not None:  # tried once: a second try could open (a freed port)
+            raise self._refused  # a log for a flight that has failed
         if self._log is None:
-            self._log = self._open_checked()
+            try:
+                self._log = self._open_checked()
+            except Exception as e:
+                self._refused = e
+                raise
             self._log.write(self._samples, self._events)
         return self._log
 
@@ -504,9 +511,14 @@ def fly(
         checked = check.result()  # the turns' verdict (flown beside the flight's start)
         if not checked.flyable:
             raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {checked.reason}")
-        # a live view's server (and the SDK's threads, which outlive it) in a child that ends
-        # with the flight, wherever there is fork: a paced flight has the time to share a core
-        in_child = log_in_child or (live is not None and CAN_FORK)
+        in_child = log_in_child
+        if live is not None:
+            from .live import runtime_here
+
+            # the server (and the SDK's threads, which outlive it) in a child that ends with
+            # the flight, wherever there is fork and they do not run here already: a paced
+            # flight has the time to share a core
+            in_child = CAN_FORK and not runtime_here()
         opened = open_log(out_path, flown, wp, in_child=in_child, live=live)
         if on_live is not None and opened.live_url is not None:
             on_live(opened.live_url)

@@ -18,6 +18,18 @@ SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 MESSAGE_DATA = 0x01  # binary opcode: subscription id (u32), log time (u64 ns), payload
 
 
+OPEN: list[LiveClient] = []  # every client made, for close_all
+
+
+def close_all() -> None:
+    """Drop every client's connection (a test's teardown): a client that stopped reading
+    keeps its reading thread until its socket goes."""
+    while OPEN:
+        client = OPEN.pop()
+        client.ws.socket.close()
+        client.ws.close()
+
+
 @dataclass
 class Received:
     """What a client got: ``server_info``, the advertised ``channels`` by id, and per topic
@@ -47,8 +59,9 @@ class LiveClient:
         # would nest four deep)
         self.ws: ClientConnection = connect(
             url, sock=sock, subprotocols=SUBPROTOCOLS, close_timeout=0.5, max_queue=max_queue,
-            max_size=None,
+            max_size=None, ping_interval=None,  # no keepalive thread: a test's client is brief
         ).__enter__()  # fmt: skip
+        OPEN.append(self)
         self.got = Received()
         self._subscribed: dict[int, str] = {}  # subscription id -> topic
 

@@ -35,12 +35,18 @@ from logs.synthetic import synthetic_flight
 from logs.track import Track
 from scenarios import parse_scenario
 
-from .foxglove_client import LiveClient
+from .foxglove_client import LiveClient, close_all
 from .planner_cases import CONCAVE
 
 LOG_TOPICS = {"/scenario", "/route", "/aircraft/fix", "/aircraft/state", "/link", "/events"}
 LIVE_TOPICS = LOG_TOPICS | {"/violations"}
 LOG_BATCH = 200  # flightsim.loop's
+
+
+@pytest.fixture(autouse=True)
+def _clients_closed():
+    yield
+    close_all()
 
 
 def concave():
@@ -428,41 +434,109 @@ def test_ctrl_c_ends_a_live_flight_and_its_server_cleanly(tmp_path, clean_flight
     assert not list(tmp_path.glob("*.tmp"))
 
 
-@pytest.mark.slow
-def test_a_live_flight_leaves_no_thread_in_the_flying_process(tmp_path, clean_flight):
-    """fly(live=...) in this process, even where the log would be written here: the server
-    (and the SDK's threads, which outlive a server) lived in the log writer's child."""
-    import threading
+IN_PROCESS = """
+import os, sys, threading
+import numpy as np
+from flightsim.live import LiveAddress, LiveServer, runtime_here
+from flightsim.loop import fly
+from routes.files import read_route
+from scenarios import load_scenario
+from tests.foxglove_client import LiveClient
 
-    from flightsim.loop import fly
-    from routes.files import read_route
-    from scenarios import load_scenario
+base = sys.argv[1]
+scenario = load_scenario(base + "/scenario.toml")
+waypoints = read_route(base + "/route.geojson", scenario)
 
-    scenario = load_scenario(clean_flight / "scenario.toml")
-    waypoints = read_route(clean_flight / "route.geojson", scenario)
-    threads = len(os.listdir("/proc/self/task"))
-    urls: list[str] = []
-    got: list[int] = []
-    readers: list[threading.Thread] = []
 
-    def watch(url: str) -> None:  # called as the flight flies: a client in a thread of ours
-        urls.append(url)
+def threads():
+    return len(os.listdir("/proc/self/task"))
 
-        def read() -> None:
+
+def watched_flight(out):
+    got, readers = [], []
+
+    def watch(url):
+        def read():
             client = LiveClient(url)
-            client.read_until_advertised(LOG_TOPICS)
+            client.read_until_advertised({"/aircraft/state"})
             client.subscribe_all()
             client.read_for(30.0)
             got.append(len(client.got.messages.get("/aircraft/state", [])))
+            client.close()
 
         readers.append(threading.Thread(target=read))
         readers[-1].start()
 
-    out = tmp_path / "f.mcap"
-    fly(scenario, waypoints, out, live=LiveAddress(port=0), on_live=watch, realtime_factor=25.0,
-        log_in_child=False)  # fmt: skip
+    fly(scenario, waypoints, out, live=LiveAddress(port=0), on_live=watch,
+        realtime_factor=25.0, log_in_child=False)
     for reader in readers:
         reader.join(timeout=30)
-    assert urls and got and got[0] > 100
-    assert len(os.listdir("/proc/self/task")) == threads
-    assert out.read_bytes() == (clean_flight / "flight.mcap").read_bytes()
+    return got[0] if got else 0
+
+
+before = threads()
+first = watched_flight(base + "/out1.mcap")
+print("first", first, before, threads(), runtime_here())
+LiveServer(LiveAddress(port=0), scenario, np.asarray(waypoints)).stop()  # the runtime: here
+second = watched_flight(base + "/out2.mcap")
+print("second", second, runtime_here())
+"""
+
+
+@pytest.mark.slow
+def test_a_live_flight_leaves_no_thread_in_the_flying_process(tmp_path, clean_flight):
+    """fly(live=...) in a fresh process, even where the log would be written there: the server
+    (and the SDK's threads, which outlive a server) live in the log writer's forked child. Where
+    the SDK's runtime already runs (a server was started there), the flight is served there,
+    as a child forked from it could not."""
+    base = tmp_path / "base"
+    base.mkdir()
+    for name in ("scenario.toml", "route.geojson"):
+        (base / name).write_bytes((clean_flight / name).read_bytes())
+    run = subprocess.run([sys.executable, "-c", IN_PROCESS, str(base)], capture_output=True,
+                         text=True, timeout=120, check=False)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    first, second = (line.split() for line in run.stdout.splitlines()[-2:])
+    assert first[0] == "first" and int(first[1]) > 100
+    assert first[3] == "1"  # the main thread alone after the flight
+    assert first[4] == "False"  # nor the SDK's runtime
+    assert second[0] == "second" and int(second[1]) > 100 and second[2] == "True"
+    reference = (clean_flight / "flight.mcap").read_bytes()
+    assert (base / "out1.mcap").read_bytes() == (base / "out2.mcap").read_bytes() == reference
+
+
+@pytest.mark.slow
+def test_a_taken_port_refuses_the_flight_with_nothing_written(tmp_path, clean_flight):
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        out = tmp_path / "busy.mcap"
+        proc = _fitl("fly", str(clean_flight / "scenario.toml"), "--route",
+                     str(clean_flight / "route.geojson"), "-o", str(out), "--live",
+                     str(port))  # fmt: skip
+        _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert f"--live 127.0.0.1:{port}: cannot serve there" in stderr
+    assert "Traceback" not in stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (["--live", "abc"], "is not [HOST:]PORT"),
+        (["--live", "127.0.0.1:70000"], "port 70000 is not in 0-65535"),
+        (["--realtime", "-1"], "expected a factor from 0"),
+        (["--realtime", "nan"], "expected a factor from 0"),
+    ],
+)
+def test_bad_live_flags_are_usage_errors(flags, said, capsys):
+    from fitl.cli import main
+
+    with pytest.raises(SystemExit) as stopped:  # argparse's exit, refused before anything loads
+        main(["fly", "x.toml", "--route", "r.geojson", *flags])
+    assert stopped.value.code == 2
+    assert said in capsys.readouterr().err
