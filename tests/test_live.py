@@ -63,6 +63,12 @@ def _mcap(path: Path) -> tuple[dict[str, tuple[str, str, bytes]], dict[str, list
     return channels, messages
 
 
+def _in_order_within(part: list[bytes], whole: list[bytes]) -> bool:
+    """Every item of ``part`` is in ``whole``, in the same order (a subsequence)."""
+    rest = iter(whole)
+    return bool(part) and all(any(item == w for w in rest) for item in part)
+
+
 # -- pacing ------------------------------------------------------------------------------------
 
 
@@ -220,7 +226,8 @@ def test_a_mirrored_log_is_served_and_the_file_is_the_same(tmp_path):
     the static layers again; one that stops reading holds nothing up; the file is the one
     written without a server."""
     scenario = concave()
-    flight = synthetic_flight(scenario, duration_s=300.0)
+    # 1000 samples, 3000 messages in one burst: within the server's queue of 4096 per client
+    flight = synthetic_flight(scenario, duration_s=100.0)
     server = LiveServer(LiveAddress(port=0), scenario, np.column_stack(
         [flight.route_m, np.full(len(flight.route_m), 150.0)]))  # fmt: skip
     try:
@@ -376,7 +383,10 @@ def test_fly_live_serves_every_channel_and_logs_what_an_unpaced_flight_logs(tmp_
         assert [d for _, d in client.got.messages["/route"]][-1:] == messages["/route"]
         for topic in ("/aircraft/fix", "/aircraft/state", "/link"):
             got = [d for _, d in client.got.messages[topic]]
-            assert got == messages[topic][-len(got) :]  # the flight from where it joined
+            # the log's messages from where it joined, in order, up to the last; a client the
+            # machine's load holds back past the server's queue loses the oldest it queued
+            assert _in_order_within(got, messages[topic])
+            assert got[-1] == messages[topic][-1]
     assert len(late.got.messages["/aircraft/state"]) < len(first.got.messages["/aircraft/state"])
     assert first.got.messages["/events"][-1][1] == messages["/events"][-1]  # the end of flight
 
