@@ -28,6 +28,19 @@ for _package in (scenarios, planner, logs, flightsim, fitl):
     for _name in _package.__all__:
         getattr(_package, _name)
 
+
+@pytest.fixture(scope="module", autouse=True)
+def _planned_once() -> None:
+    """A plan before any run: numba imports modules of its own as it first compiles or loads
+    the planner's kernels, and a second import of those (after an in-process run that planned
+    dropped them) fails on a duplicate type registration, in whatever test plans next."""
+    import tomllib
+
+    from scenarios.loader import parse_scenario
+
+    assert planner.plan(parse_scenario(tomllib.loads(BASE_TOML), "warm-up.toml")).found
+
+
 # 40 m/s: shorter flights, well inside the c172x's envelope
 FAST = BASE_TOML.replace("[mission]\n", "[mission]\nairspeed_mps = 40\n")
 TWO_WINDS = FAST + "\n[validation]\nwind_mps = [0.0, 4.0]\nwind_from_deg = [270.0]\n"
@@ -280,7 +293,9 @@ def test_a_test_can_require_a_route_repairable_within_n_rounds(pytester: pytest.
             assert result.ok, result
         """
     )
-    result = pytester.runpytest("-p", "no:cacheprovider")
+    # in a process of its own: an in-process run drops the modules it imported (pandas'
+    # parquet engine, which the sweeps load), and pyarrow refuses their second import after it
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
     result.assert_outcomes(passed=1, failed=1)
     text = result.stdout.str()
     assert "not repaired in 1 round (round 1's route kept)" in text
