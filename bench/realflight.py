@@ -64,11 +64,11 @@ def write_hour(path: Path) -> int:
     return 2 * n + len(slow)
 
 
-def whole_process(argv: list[str]) -> tuple[float, float]:
-    """(best wall s, its CPU s) of running ``argv`` to its end, REPEATS times after one."""
+def whole_process(argv: list[str], repeats: int = REPEATS) -> tuple[float, float]:
+    """(best wall s, its CPU s) of running ``argv`` to its end, ``repeats`` times after one."""
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
     best = (float("inf"), float("inf"))
-    for i in range(REPEATS + 1):
+    for i in range(repeats + 1):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         done = subprocess.run(argv, env=env, capture_output=True, check=False)
@@ -105,6 +105,11 @@ def main() -> None:
         command = [sys.executable, "-m", "fitl", "check", str(path), "--scenario", "powerline"]
         wall_s, cpu_s = whole_process(command)
         bare_s, bare_cpu_s = whole_process([sys.executable, "-c", "import numpy, shapely, pyproj"])
+        mcap = Path(tmp) / "hour.mcap"
+        fitl = [sys.executable, "-m", "fitl"]
+        convert_s, convert_cpu_s = whole_process([*fitl, "convert", str(path), "-o", str(mcap)], 1)
+        converted = [*fitl, "check", str(mcap), "--scenario", "powerline"]
+        converted_s, converted_cpu_s = whole_process(converted, 1)
     samples = len(read.time_ns)
     verdict = "OK" if report.ok else f"FAIL ({len(report.violations)} violations)"
     lines = [
@@ -128,6 +133,12 @@ def main() -> None:
         f"  check_log (every check, chainage): {check_s:.3f} s",
         f"  read + flight log + check: {read_s + made_s + check_s:.3f} s"
         f" ({(read_s + made_s + check_s) / pyulog_s:.2f}x pyulog alone)",
+        "not targets, best of 1:",
+        f"  `fitl convert hour.ulg -o hour.mcap` (positions, attitude, airspeed): {convert_s:.2f} s"
+        f" wall ({convert_cpu_s:.2f} s CPU)",
+        f"  `fitl check hour.mcap --scenario powerline`, the converted log, through the foreign"
+        f" MCAP reader (the mcap package's Python stream reader, a JSON decode per message):"
+        f" {converted_s:.2f} s wall ({converted_cpu_s:.2f} s CPU)",
     ]
     emit(lines, args.output)
 

@@ -301,7 +301,8 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
     if args.scenario is not None:
         scenario, path = _load(args.scenario, args)
         label = str(path) if Path(args.scenario).exists() else args.scenario
-    loaded = load_flight(flight, scenario, label, args.fix_topic)
+    display = args.command == "report"  # attitude and airspeed: only the report plots them
+    loaded = load_flight(flight, scenario, label, args.fix_topic, display=display)
     for note in loaded.notes:
         print(f"fitl {args.command}: {note}", file=sys.stderr)
     return loaded.log

@@ -345,6 +345,7 @@ def _foreign(
     complete: bool,
     scenario: Scenario | None,
     fix_topic: str | None,
+    display: bool = True,
 ) -> ForeignLog:
     label = str(path)
     logged = _logged_json(topics, schemas.SCENARIO.name, label)
@@ -378,7 +379,7 @@ def _foreign(
         complete=complete and source.complete,
         damage=source.damage,
         route=route_fc if isinstance(route_fc, dict) else None,
-        series=_series_tables(topics, label),
+        series=_series_tables(topics, label) if display else None,
     )
     return ForeignLog(log, topic.channel.topic, isinstance(logged, dict))
 
@@ -462,12 +463,14 @@ def load_flight(
     scenario: Scenario | None = None,
     scenario_label: str = "",
     fix_topic: str | None = None,
+    display: bool = True,
 ) -> LoadedFlight:
     """What ``fitl check FLIGHT [--scenario S] [--fix-topic T]`` checks. A fitl log (one with
     ``/aircraft/state``) is read by :func:`read_log`; given ``fix_topic``, or when the log has
     no ``/aircraft/state``, its positions are read by :func:`read_foreign_log`. ``scenario``,
     when given, replaces the log's ``/scenario`` (``scenario_label`` names it in the notes,
-    which say so for the user's terminal)."""
+    which say so for the user's terminal). ``display``: also the attitude and airspeed that
+    ``fitl convert`` writes (for the report; no check reads them)."""
     path = Path(path)
     instead = f"checking against {scenario_label or (scenario.name if scenario else '')},"
     instead += " not the log's /scenario"
@@ -493,7 +496,7 @@ def load_flight(
             return LoadedFlight(replaced, (instead,))
     else:
         topics, complete = _scan(path)
-    foreign = _foreign(path, topics, complete, scenario, fix_topic)
+    foreign = _foreign(path, topics, complete, scenario, fix_topic, display)
     notes = [f"positions from {foreign.fix_topic}"]
     if scenario is not None and foreign.logged_scenario:
         notes.append(instead)
