@@ -37,8 +37,10 @@ from logs.writer import channel_log, encode_message, event_message
 from scenarios.model import Scenario
 
 from .errors import LiveError
+from .live_relay import SubprotocolRelay
 
-DEFAULT_HOST = "127.0.0.1"  # this machine only, unless the user names another address
+LOOPBACK = "127.0.0.1"
+DEFAULT_HOST = LOOPBACK  # this machine only, unless the user names another address
 DEFAULT_PORT = 8765  # Foxglove's default for a WebSocket connection
 BACKLOG_MESSAGES = 4096  # per client: some 2 minutes of a 10 Hz flight's three sample topics
 LATCHED = (SCENARIO.name, ROUTE.name)
@@ -123,19 +125,23 @@ class LiveServer:
         self._violations = channel_log(VIOLATIONS, self._context)
         self._events: _Log | None = None
         self._check = RunningCheck(scenario, waypoints_m)
+        # the SDK serves on a loopback port of its own; the relay serves the user's address
+        # under both of the protocol's subprotocol names (flightsim.live_relay says why)
+        self._server = foxglove.start_server(
+            name=f"fitl: {scenario.name}",
+            host=LOOPBACK,
+            port=0,
+            context=self._context,
+            server_listener=_Latch(self),
+            message_backlog_size=BACKLOG_MESSAGES,
+        )
         try:
-            self._server = foxglove.start_server(
-                name=f"fitl: {scenario.name}",
-                host=address.host,
-                port=address.port,
-                context=self._context,
-                server_listener=_Latch(self),
-                message_backlog_size=BACKLOG_MESSAGES,
-            )
-        except Exception as e:  # the SDK raises its own RuntimeError for a taken or bad address
+            self._relay = SubprotocolRelay(address.host, address.port, self._server.port)
+        except OSError as e:  # a taken port, an address not of this machine, a bad name
+            self._server.stop()
             where = f"{address.host}:{address.port}"
-            raise LiveError(f"--live {where}: cannot serve there: {e}") from None
-        self.url = address.url(self._server.port)
+            raise LiveError(f"--live {where}: cannot serve there: {e.strerror or e}") from None
+        self.url = address.url(self._relay.port)
         self._stopped = False
 
     def mirror(self, topic: Topic) -> _Log:
@@ -185,4 +191,5 @@ class LiveServer:
         """Close every connection and stop serving (again: nothing)."""
         if not self._stopped:
             self._stopped = True
+            self._relay.stop()
             self._server.stop()

@@ -13,8 +13,9 @@ from typing import Any
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-# the protocol's name since foxglove-sdk 0.x, and its older one (the server picks its own)
-SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+# the protocol's published name, the one SPEC.md gives (the SDK's own name,
+# foxglove.sdk.v1, is tested by tests/test_live_relay.py)
+SUBPROTOCOLS = ["foxglove.websocket.v1"]
 MESSAGE_DATA = 0x01  # binary opcode: subscription id (u32), log time (u64 ns), payload
 
 
