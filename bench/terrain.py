@@ -79,6 +79,7 @@ def run(rounds: int) -> list[str]:
 
     from logs import check_log, read_log
 
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         tile = folder / "tile.tif"
@@ -130,7 +131,8 @@ def run(rounds: int) -> list[str]:
     cpu_ratio = cpu_hilly / cpu_flat
     return [
         f"# bench/terrain.py  python {platform.python_version()}  rasterio {rasterio.__version__}"
-        f"  {platform.machine()}  {os.cpu_count()} cpus (shared; fastest of {rounds})",
+        f"  {platform.machine()}  {os.cpu_count()} cpus (shared; fastest of {rounds}; load"
+        f" average {load_before:.1f} before, {os.getloadavg()[0]:.1f} after)",
         f"# a synthetic {TILE_POSTS} x {TILE_POSTS} EPSG:4326 tile of 1-arcsecond posts (float32,"
         f" {tile_mb(TILE_POSTS)} MB), the powerline scenario's 39.8 km corridor in it",
         "",

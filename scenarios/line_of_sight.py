@@ -97,9 +97,9 @@ def _clear_block(
 @dataclass(frozen=True, eq=False)
 class Horizon:
     """What the ground hides from one antenna at (x0_m, y0_m, z0_m): along ``n_az`` rays
-    (compass bearings ``k * 360 / n_az``) sampled every ``step_m`` from it, ``tan_max[k, i]``
-    is the steepest ``(ground - z0) / distance`` of the ground up to ``i * step_m`` out (a
-    running maximum; NaN before any ground with data).
+    (compass bearings ``k * 360 / n_az``) sampled every ``step_m`` from it (half a post),
+    ``tan_max[k, i]`` is the steepest ``(ground - z0) / distance`` of the ground up to
+    ``i * step_m`` out (a running maximum; NaN before any ground with data).
 
     A point along a ray is seen iff the line to it climbs more steeply than every piece of
     ground before it: ``(alt - z0) / d > max over d' < d of (ground(d') - z0) / d'``, which is
@@ -138,16 +138,17 @@ def station_horizon(
     grid: TerrainGrid, x0_m: float, y0_m: float, z0_m: float, reach_m: float | None = None
 ) -> Horizon:
     """The :class:`Horizon` of an antenna over ``grid``, out to ``reach_m`` or the grid's
-    farthest corner, its rays a post apart radially and at most two posts apart at that reach
-    (at most :data:`MAX_AZIMUTHS`)."""
+    farthest corner, sampled half a post apart along its rays (a ridge one post wide is not
+    stepped over) and its rays at most two posts apart at that reach (at most
+    :data:`MAX_AZIMUTHS`)."""
     ny, nx = grid.shape
     xs = (grid.x0_m, grid.x0_m + (nx - 1) * grid.post_m)
     ys = (grid.y0_m, grid.y0_m + (ny - 1) * grid.post_m)
     corner_m = max(math.hypot(cx - x0_m, cy - y0_m) for cx in xs for cy in ys)
     reach_m = corner_m if reach_m is None else min(corner_m, reach_m)
-    step = grid.post_m
+    step = grid.post_m / 2.0
     n_d = max(1, math.ceil(reach_m / step))
-    n_az = min(MAX_AZIMUTHS, max(64, math.ceil(2.0 * math.pi * reach_m / (2.0 * step))))
+    n_az = min(MAX_AZIMUTHS, max(64, math.ceil(2.0 * math.pi * reach_m / (2.0 * grid.post_m))))
     bearing = np.arange(n_az) * (2.0 * math.pi / n_az)
     dist = np.arange(n_d + 1) * step
     px = x0_m + np.multiply.outer(np.sin(bearing), dist)

@@ -82,7 +82,8 @@ class TerrainGrid:
         i = min(int(fy), ny - 2)
         u, v = fx - j, fy - i
         z00, z01, z10, z11 = h.item(i, j), h.item(i, j + 1), h.item(i + 1, j), h.item(i + 1, j + 1)
-        return (z00 * (1 - u) + z01 * u) * (1 - v) + (z10 * (1 - u) + z11 * u) * v
+        south = z00 + u * (z01 - z00)
+        return south + v * (z10 + u * (z11 - z10) - south)
 
     def bilinear_m(self, x_m: ArrayLike, y_m: ArrayLike) -> FloatArray:
         """Bilinear height at local points (broadcast shapes); NaN outside the grid, and where a
@@ -94,17 +95,22 @@ class TerrainGrid:
         fy = (y - self.y0_m) / self.post_m
         with np.errstate(invalid="ignore"):
             inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
-        # the cell's lower-left post, clamped so that the grid's far edge uses its last cell
-        j = np.clip(np.floor(np.where(inside, fx, 0.0)), 0, nx - 2).astype(np.intp)
-        i = np.clip(np.floor(np.where(inside, fy, 0.0)), 0, ny - 2).astype(np.intp)
-        u = np.where(inside, fx, 0.0) - j
-        v = np.where(inside, fy, 0.0) - i
+        everywhere = bool(inside.all())
+        if not everywhere:  # (NaN too) looked up at post 0, then blanked
+            fx = np.where(inside, fx, 0.0)
+            fy = np.where(inside, fy, 0.0)
+        # the cell's lower-left post (truncation: fx >= 0), the grid's far edge in its last cell
+        j = np.minimum(fx.astype(np.intp), nx - 2)
+        i = np.minimum(fy.astype(np.intp), ny - 2)
+        u = fx - j
+        v = fy - i
         flat = h.reshape(-1)
         k = i * nx + j
-        z00, z01 = flat[k], flat[k + 1]
-        z10, z11 = flat[k + nx], flat[k + nx + 1]
-        z = (z00 * (1 - u) + z01 * u) * (1 - v) + (z10 * (1 - u) + z11 * u) * v
-        return np.where(inside, z, np.nan)
+        z00, z01 = flat.take(k), flat.take(k + 1)
+        z10, z11 = flat.take(k + nx), flat.take(k + nx + 1)
+        south = z00 + u * (z01 - z00)
+        z = np.asarray(south + v * (z10 + u * (z11 - z10) - south))
+        return z if everywhere else np.where(inside, z, np.nan)
 
 
 @dataclass(frozen=True)

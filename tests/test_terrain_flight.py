@@ -130,3 +130,32 @@ def test_fitl_plan_says_the_terrain_is_too_steep_before_flying(tmp_path):
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert "terrain too steep: the ground climbs" in out.stderr and "lon 10.0" in out.stderr
+
+
+@pytest.mark.slow
+def test_the_planner_sees_a_hole_a_ridge_makes(tmp_path):
+    """A ridge on the line hides the north station from the corridor's south side for 1.5 km,
+    longer than d_zero (1 km): no route on that side, where flat ground gives one."""
+    from planner import PlanStatus, plan
+
+    def ridge(x, y):
+        on = (x >= 1000) & (x <= 2500) & (np.abs(y) <= 20)
+        return np.where(on, 400.0, 100.0)
+
+    station = '[[base_station]]\nname = "north"\nposition = [1750.0, 1500.0]\ngain_dbi = 15\n'
+    storage = "\n[storage]\ncapacity_mb = 34\nvideo_mbps = 8\n"  # d_zero = 34 * 30 = 1020 m
+    write_dem(tmp_path / "dem.tif", ORIGIN, ridge, extent_m=(-1500, -1000, 5000, 2000))
+    text = '[terrain]\nfile = "dem.tif"'
+    hilly = load_scenario(scenario_file(tmp_path, text, altitude=150, ref="agl",
+                                        extra=station + storage))  # fmt: skip
+    (tmp_path / "flat").mkdir()
+    flat = load_scenario(scenario_file(tmp_path / "flat", "", altitude=250,
+                                       extra=station + storage))  # fmt: skip
+    assert plan(flat).status is PlanStatus.FOUND
+    assert plan(hilly).status is not PlanStatus.FOUND
+    # why: the ridge's hole, as the planner's mask has it, is longer than d_zero on the side
+    from scenarios.coverage import corridor_coverage
+
+    holes = corridor_coverage(hilly).holes
+    assert [h.within_d_zero for h in holes] == [False] and holes[0].length_m > 1400.0
+    assert corridor_coverage(flat).holes == ()
