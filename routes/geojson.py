@@ -62,6 +62,8 @@ def _line_coords(doc: Any) -> Any:
 
 
 def geojson_waypoints(doc: Any, path: Path, scenario: Scenario) -> NDArray[np.float64]:
+    """A parsed route file ``doc`` -> (n x 3) local waypoints (x_m, y_m, alt_m); a 2D route at
+    ``mission.altitude_m``. RouteError ``PATH: what is wrong``."""
     try:
         coords = _line_coords(doc)
         if not isinstance(coords, list) or len(coords) < 2:

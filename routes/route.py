@@ -49,5 +49,7 @@ def with_altitudes(waypoints: ArrayLike, altitude_m: float) -> NDArray[np.float6
 
 
 def check_waypoint_count(n: int, path: object) -> None:
+    """RouteError where a route file of ``n`` waypoints is longer than any fitl flies (checked
+    before any work on them: a route may come from anyone)."""
     if n > MAX_ROUTE_WAYPOINTS:
         raise RouteError(f"{path}: {n} waypoints, more than the {MAX_ROUTE_WAYPOINTS} allowed")
