@@ -295,7 +295,7 @@ def test_a_test_can_require_a_route_repairable_within_n_rounds(pytester: pytest.
     )
     # in a process of its own: an in-process run drops the modules it imported (pandas'
     # parquet engine, which the sweeps load), and pyarrow refuses their second import after it
-    result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-vv")  # the whole reason
     result.assert_outcomes(passed=1, failed=1)
     text = result.stdout.str()
     assert "not repaired in 1 round (round 1's route kept)" in text
