@@ -16,6 +16,7 @@ best of several repeats, and the whole-process figure is given as wall and CPU t
 from __future__ import annotations
 
 import argparse
+import gc
 import io
 import os
 import platform
@@ -95,13 +96,22 @@ def main() -> None:
         from pyulog import ULog
 
         raw = path.read_bytes()
-        pyulog_s = best_time_s(lambda: ULog(io.BytesIO(raw), list(POSITION_TOPICS)), REPEATS)
-        read_s = best_time_s(lambda: read_ulog(path, display=False), REPEATS)
         read = read_ulog(path, display=False)
-        made_s = best_time_s(lambda: flight_log_of(read, scenario), REPEATS)
         log = flight_log_of(read, scenario)
-        check_s = best_time_s(lambda: check_log(log), REPEATS)
         report = check_log(log)
+        # round robin: each repeat times every part once, so a burst of load falls on all
+        parts = {
+            "pyulog": lambda: ULog(io.BytesIO(raw), list(POSITION_TOPICS)),
+            "read": lambda: read_ulog(path, display=False),
+            "made": lambda: flight_log_of(read, scenario),
+            "check": lambda: check_log(log),
+        }
+        best = dict.fromkeys(parts, float("inf"))
+        for _ in range(REPEATS):
+            for name, fn in parts.items():
+                gc.collect()  # the last part's garbage is not this one's to free
+                best[name] = min(best[name], best_time_s(fn, 1))
+        pyulog_s, read_s, made_s, check_s = (best[k] for k in parts)
         command = [sys.executable, "-m", "fitl", "check", str(path), "--scenario", "powerline"]
         wall_s, cpu_s = whole_process(command)
         bare_s, bare_cpu_s = whole_process([sys.executable, "-c", "import numpy, shapely, pyproj"])
@@ -125,7 +135,7 @@ def main() -> None:
         f" {'PASS' if wall_s <= TARGET_S else 'FAIL'}",
         f"  beside it, a bare Python that imports numpy, shapely and pyproj: {bare_s:.2f} s wall"
         f" ({bare_cpu_s:.2f} s CPU)",
-        "in the process, best of each:",
+        f"in the process, best of {REPEATS} rounds of each part in turn:",
         f"  pyulog alone, the positions topic (the format's reader: the floor): {pyulog_s:.3f} s",
         f"  logs.ulog.read_ulog (pyulog, the fix filter, the cut test): {read_s:.3f} s"
         f" ({read_s / pyulog_s:.2f}x pyulog alone)",
