@@ -315,7 +315,7 @@ def _real_flight_arg(args: argparse.Namespace, format_name: str) -> FlightLog:
         raise UsageError(f"{args.flight}: --fix-topic is for MCAP logs; this is {format_name}")
     if args.scenario is None:
         raise UsageError(
-            f"{args.flight}: a {format_name} log has no scenario: give the one to check it"
+            f"{args.flight}: a {format_name} file has no scenario: give the one to check it"
             " against with --scenario SCENARIO"
         )
     scenario, _ = _load(args.scenario, args)
