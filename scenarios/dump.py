@@ -16,6 +16,7 @@ from .frame import (
     geometry_local_to_lonlat,
 )
 from .options import AltitudeRef, Crs
+from .terrain import grid_to_dict
 
 if TYPE_CHECKING:
     from .model import Scenario
@@ -87,6 +88,9 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "validation": fields(s.validation),
     }  # fmt: skip
     if s.terrain is not None:
-        # a file by its resolved path: a log's checker reads the DEM the flight read
+        # a file by its resolved path (for information) and the grid the flight read from it:
+        # a log's checker uses the ground flown over, never the file, which may have changed
         out["terrain"] = fields(s.terrain, ("grid",))
+        if s.terrain.grid is not None:
+            out["terrain"]["grid"] = grid_to_dict(s.terrain.grid)
     return out

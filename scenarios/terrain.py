@@ -8,16 +8,23 @@ and then looked up bilinearly (:meth:`Terrain.height_m`), vectorised. Loads are 
 process on the file's identity and the window, so the flight, its log's writer and the checker
 share one read.
 
+A log's ``/scenario`` carries the loaded grid itself (:func:`grid_to_dict`, the heights'
+float64 bytes in base64): the checker reads the ground the flight flew over, never the file.
+
 Without ``[terrain]`` the ground is flat at 0 m MSL (:data:`FLAT_GROUND_M`), as before.
 """
 
 from __future__ import annotations
 
+import base64
+import binascii
+import hashlib
 import math
 import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,6 +38,7 @@ MAX_TERRAIN_POSTS = 16_000_000  # the local grid's posts (float64: 128 MB); coar
 MIN_POST_M = 1.0
 WINDOW_SNAP_M = 100.0  # the window's edges on this lattice: equal scenarios, equal grids
 METRES_PER_DEGREE = 111_320.0  # along a meridian (and along the equator), WGS84, to 0.3 %
+GRID_DTYPE = "<f8"  # how a log stores the heights: the loader's own float64, bit for bit
 
 
 class TerrainError(ScenarioError):
@@ -118,6 +126,9 @@ class Terrain:
     """The ground of a scenario: ``file`` (its resolved path; the grid loaded from it in
     ``grid``) or ``elevation_m`` (a constant, metres above MSL), not both.
 
+    ``sha256``: the DEM file's digest when it was read (for information: a log's checker uses
+    the grid the log carries, never the file).
+
     ``fresnel_clearance``: the share of the first Fresnel zone's radius that must clear the
     ground for a station's line of sight to count (0: the straight line itself; 0.6 is the
     usual planning rule).
@@ -126,6 +137,7 @@ class Terrain:
     file: str | None = None
     elevation_m: float | None = None
     fresnel_clearance: float = 0.0
+    sha256: str | None = field(default=None, compare=False)
     grid: TerrainGrid | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -190,6 +202,66 @@ def ground_m(terrain: Terrain | None, x_m: ArrayLike, y_m: ArrayLike) -> FloatAr
     if terrain is None:
         return np.full(np.broadcast_shapes(np.shape(x_m), np.shape(y_m)), FLAT_GROUND_M)
     return terrain.height_m(x_m, y_m)
+
+
+# -- the grid as a log carries it ----------------------------------------------------------------
+
+
+def grid_to_dict(grid: TerrainGrid) -> dict[str, Any]:
+    """The grid as plain data: its placement, ``shape`` [ny, nx] and the heights' little-endian
+    float64 bytes (row 0 the southern edge) in base64; :func:`grid_from_parts` reads it back
+    bit for bit, NaN (no data) included."""
+    raw = np.ascontiguousarray(grid.heights_m, dtype=GRID_DTYPE).tobytes()
+    return {
+        "x0_m": float(grid.x0_m),
+        "y0_m": float(grid.y0_m),
+        "post_m": float(grid.post_m),
+        "shape": [int(n) for n in grid.shape],
+        "heights_m_base64": base64.b64encode(raw).decode("ascii"),
+    }
+
+
+def grid_from_parts(
+    x0_m: float, y0_m: float, post_m: float, shape: tuple[int, int], heights_m_base64: str
+) -> TerrainGrid:
+    """:func:`grid_to_dict`'s values back to a grid; TerrainError (field ``grid.*``) where they
+    do not make one."""
+    ny, nx = shape
+    if not (ny >= 2 and nx >= 2 and ny * nx <= MAX_TERRAIN_POSTS):
+        raise TerrainError(
+            "grid.shape", f"must be [ny, nx] of 2 to {MAX_TERRAIN_POSTS} posts, got {[ny, nx]}"
+        )
+    for name, value in (("x0_m", x0_m), ("y0_m", y0_m), ("post_m", post_m)):
+        if not math.isfinite(value):
+            raise TerrainError(f"grid.{name}", f"must be finite, got {value}")
+    if not post_m >= MIN_POST_M / 2:
+        raise TerrainError("grid.post_m", f"must be a post spacing in metres, got {post_m}")
+    try:
+        raw = base64.b64decode(heights_m_base64, validate=True)
+    except (binascii.Error, ValueError) as e:
+        raise TerrainError("grid.heights_m_base64", f"is not base64 ({e})") from None
+    want = ny * nx * np.dtype(GRID_DTYPE).itemsize
+    if len(raw) != want:
+        raise TerrainError(
+            "grid.heights_m_base64",
+            f"holds {len(raw)} bytes, the shape {[ny, nx]} needs {want} (float64, little-endian)",
+        )
+    heights = np.frombuffer(raw, dtype=GRID_DTYPE).astype(np.float64, copy=False)
+    heights = heights.reshape(ny, nx)
+    heights.setflags(write=False)
+    return TerrainGrid(x0_m, y0_m, post_m, heights)
+
+
+def file_sha256(path: Path) -> str:
+    """The hex SHA-256 of the file at ``path`` (cached on its identity, as :func:`load` is)."""
+    st = os.stat(path)
+    return _sha256_cached(str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+
+
+@lru_cache(maxsize=8)
+def _sha256_cached(path: str, size: int, mtime_ns: int) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 # -- loading a DEM -------------------------------------------------------------------------------

@@ -1,6 +1,8 @@
 """``[terrain]`` of a scenario file -> :class:`scenarios.terrain.Terrain`: the DEM found (inside
 the scenario's folder), its window cut to what the flight needs, and refused where it has no
-data there, with the place named."""
+data there, with the place named. A log's ``/scenario`` (plain data, no scenario folder)
+carries the grid the flight used inline (``grid``): it is read from there, never from the file
+the log names."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .fields import Source, as_table, to_float, to_str
+from .fields import Source, as_table, to_float, to_int, to_str
 from .geometry_fields import inside_folder
 from .model import BaseStation, FieldError, Infrastructure
 from .terrain import (
@@ -18,13 +20,18 @@ from .terrain import (
     TerrainError,
     TerrainGrid,
     Window,
+    file_sha256,
     first_gap,
+    grid_from_parts,
     load,
     place_text,
     post_xy,
 )
 
-KEYS = ("file", "elevation_m", "fresnel_clearance")
+KEYS = ("file", "elevation_m", "fresnel_clearance")  # what a scenario file's [terrain] holds
+# and what a log's /scenario adds: the file's digest and the grid the flight read from it
+LOGGED_KEYS = ("sha256", "grid")
+GRID_KEYS = ("x0_m", "y0_m", "post_m", "shape", "heights_m_base64")
 # the window reaches this far past the corridor and the stations: the band terrain following
 # samples beside the route (flightsim.terrain_following.BAND_M) and the resampling kernel
 WINDOW_PAD_M = 100.0
@@ -44,9 +51,11 @@ def terrain_section(
         return None
     try:
         table = as_table(value, "terrain")
+        logged = src.base_dir is None  # plain data: a log's /scenario (or made like one)
+        allowed = KEYS + LOGGED_KEYS if logged else KEYS
         for key in table:
-            if key not in KEYS:
-                raise FieldError(key, f"unknown key (allowed: {', '.join(sorted(KEYS))})")
+            if key not in allowed:
+                raise FieldError(key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
         fresnel = to_float(table.get("fresnel_clearance", 0.0), "fresnel_clearance")
         if "elevation_m" in table:
             if "file" in table:
@@ -58,10 +67,18 @@ def terrain_section(
         if "file" not in table:
             raise FieldError("file", 'is required (file = "dem.tif", or elevation_m = HEIGHT)')
         name = to_str(table["file"], "file")
-        path = _dem_path(src, name)
-        window = _window(infrastructure, stations, extra_xy)
-        grid = load(path, name, origin, window)
-        terrain = Terrain(file=str(path.resolve()), fresnel_clearance=fresnel, grid=grid)
+        sha256 = to_str(table["sha256"], "sha256") if "sha256" in table else None
+        if logged:
+            grid = _logged_grid(table.get("grid"), name)
+            terrain = Terrain(file=name, fresnel_clearance=fresnel, sha256=sha256, grid=grid)
+        else:
+            path = _dem_path(src, name)
+            window = _window(infrastructure, stations, extra_xy)
+            grid = load(path, name, origin, window)
+            terrain = Terrain(
+                file=str(path.resolve()), fresnel_clearance=fresnel, sha256=file_sha256(path),
+                grid=grid,
+            )  # fmt: skip
         _refuse_gaps(grid, name, origin, infrastructure)
     except (FieldError, TerrainError) as e:
         raise src.error(f"terrain.{e.field}", e.reason) from None
@@ -76,11 +93,39 @@ def terrain_section(
     return terrain
 
 
+def _logged_grid(value: Any, name: str) -> TerrainGrid:
+    """The grid a log's ``/scenario`` carries (:func:`scenarios.terrain.grid_to_dict`). Without
+    it (a log written before logs held their ground) the log is refused: the file it names may
+    have changed since, and a changed ground must never pass as the flight's."""
+    if value is None:
+        raise FieldError(
+            "grid",
+            f"missing: the terrain file {name} is named but the ground the flight used is not"
+            " in the log (a log written before logs carried it); fitl does not read a file a"
+            " log names: check it with --scenario SCENARIO.toml, or fly it again",
+        )
+    table = as_table(value, "grid")
+    for key in table:
+        if key not in GRID_KEYS:
+            raise FieldError(f"grid.{key}", f"unknown key (allowed: {', '.join(GRID_KEYS)})")
+    missing = [key for key in GRID_KEYS if key not in table]
+    if missing:
+        raise FieldError(f"grid.{missing[0]}", "is required")
+    shape = table["shape"]
+    if not isinstance(shape, list) or len(shape) != 2:
+        raise FieldError("grid.shape", "must be [ny, nx]")
+    ny, nx = (to_int(n, "grid.shape") for n in shape)
+    return grid_from_parts(
+        to_float(table["x0_m"], "grid.x0_m"),
+        to_float(table["y0_m"], "grid.y0_m"),
+        to_float(table["post_m"], "grid.post_m"),
+        (ny, nx),
+        to_str(table["heights_m_base64"], "grid.heights_m_base64"),
+    )
+
+
 def _dem_path(src: Source, name: str) -> Path:
-    if Path(name).is_absolute() and src.base_dir is None:
-        return Path(name)  # a log's /scenario: where the flight's DEM was read from
-    if src.base_dir is None:
-        raise FieldError("file", "a file reference needs a scenario file to be relative to")
+    assert src.base_dir is not None  # (plain data carries its grid: _logged_grid)
     return inside_folder(src.base_dir, name, src.allow_outside, "file")
 
 

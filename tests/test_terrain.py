@@ -5,6 +5,7 @@ flown over it."""
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import subprocess
 import sys
@@ -87,10 +88,18 @@ def test_the_scenario_round_trips_and_without_terrain_is_written_as_before(tmp_p
     s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', ref="agl",
                                     altitude=150))  # fmt: skip
     data = s.to_dict()
-    assert data["terrain"]["file"] == str((tmp_path / "dem.tif").resolve())
+    dem = tmp_path / "dem.tif"
+    assert data["terrain"]["file"] == str(dem.resolve())
+    assert data["terrain"]["sha256"] == hashlib.sha256(dem.read_bytes()).hexdigest()
     assert data["mission"]["altitude_ref"] == "agl" and data["aircraft"]["min_agl_m"] == 50
+    dem.unlink()  # a log's /scenario carries the grid: the file is never read back
     again = parse_scenario(json.loads(json.dumps(data)))  # as a log's /scenario reads back
-    assert again == s and again.terrain.grid is s.terrain.grid  # one load, cached
+    assert again == s and again.terrain.sha256 == data["terrain"]["sha256"]
+    got, flown = again.terrain.grid, s.terrain.grid
+    assert (got.x0_m, got.y0_m, got.post_m) == (flown.x0_m, flown.y0_m, flown.post_m)
+    # the very heights the flight used, bit for bit (NaN, no data, included)
+    assert got.heights_m.dtype == flown.heights_m.dtype == np.float64
+    assert got.heights_m.tobytes() == flown.heights_m.tobytes()
     flat = load_scenario(scenario_file(tmp_path, ""))
     flat_data = flat.to_dict()
     assert "terrain" not in flat_data
@@ -222,16 +231,59 @@ def test_a_foreign_log_is_checked_against_the_scenarios_terrain(tmp_path):
     assert "terrain" in kinds
 
 
-def test_a_logs_dem_that_is_gone_is_bad_input_not_a_clean_check(tmp_path):
+def _fitl_check(log_path: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "fitl", "check", str(log_path), "--json"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+
+
+def test_a_log_carries_its_ground_a_changed_or_gone_dem_changes_nothing(tmp_path):
+    """The checker reads only the log: overwriting the DEM with flat ground, then deleting
+    it, leaves the verdict on a flight low over the hill exactly what it was."""
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=380))
+    write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
+    before = _fitl_check(tmp_path / "f.mcap")
+    assert before.returncode == 1, before.stderr
+    assert "terrain" in [v["kind"] for v in json.loads(before.stdout)["violations"]]
+    write_dem(tmp_path / "dem.tif", ORIGIN, lambda x, y: np.zeros_like(x))  # the ground levelled
+    assert load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"')).terrain.top_m < 1
+    overwritten = _fitl_check(tmp_path / "f.mcap")
+    (tmp_path / "dem.tif").unlink()
+    gone = _fitl_check(tmp_path / "f.mcap")
+    for out in (overwritten, gone):
+        assert (out.returncode, out.stdout) == (before.returncode, before.stdout), out.stderr
+
+
+def test_an_older_log_naming_only_its_dem_is_refused_not_read(tmp_path):
+    """A /scenario whose terrain names a file but holds no grid (logs before they carried
+    their ground): exit 2 with one line, though the file is there and would pass."""
+    from tests.test_hostile_logs import replacing, rewrite
+
     write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
     s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=420))
     write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
-    (tmp_path / "dem.tif").unlink()
-    out = subprocess.run(
-        [sys.executable, "-m", "fitl", "check", str(tmp_path / "f.mcap")],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert out.returncode == 2 and "dem.tif" in out.stderr and "Traceback" not in out.stderr
+    logged = read_log(tmp_path / "f.mcap").scenario
+    older = {**logged, "terrain": {k: v for k, v in logged["terrain"].items() if k != "grid"}}
+    payload = json.dumps(older).encode()
+    rewrite(tmp_path / "f.mcap", tmp_path / "old.mcap", replacing("/scenario", 0, payload))
+    out = _fitl_check(tmp_path / "old.mcap")
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+    assert "terrain.grid: missing" in out.stderr and "dem.tif" in out.stderr
+
+
+def test_a_logged_grid_that_does_not_fit_its_shape_is_refused(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    data = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"')).to_dict()
+    grid = data["terrain"]["grid"]
+    grid["shape"] = [grid["shape"][0] + 1, grid["shape"][1]]
+    with pytest.raises(ScenarioError, match=r"terrain\.grid\.heights_m_base64: holds \d+ bytes"):
+        parse_scenario(json.loads(json.dumps(data)))
+    grid["heights_m_base64"] = "not base64!"
+    with pytest.raises(ScenarioError, match=r"terrain\.grid\.heights_m_base64: is not base64"):
+        parse_scenario(data)
 
 
 def test_ramp_helper_is_a_slope(tmp_path):
