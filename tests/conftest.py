@@ -32,6 +32,10 @@ def _rewrite_the_tests_asserts_only() -> None:
 
 _rewrite_the_tests_asserts_only()  # before hypothesis and the stages are imported
 
+# pytester's in-process runs drop the modules first imported inside them, and pyarrow keeps a
+# registry that refuses pandas' arrow extension types when pandas is imported a second time
+# (ArrowKeyError: pandas.period already defined): so they are imported before any such run
+import pandas.core.arrays.arrow.extension_types  # noqa: E402, F401
 from hypothesis import settings  # noqa: E402
 
 from scenarios.model import Scenario  # noqa: E402
