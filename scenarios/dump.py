@@ -15,7 +15,7 @@ from shapely.geometry import Point, Polygon
 from .frame import (
     geometry_local_to_lonlat,
 )
-from .options import AltitudeRef, Crs
+from .options import Crs
 from .terrain import grid_to_dict
 
 if TYPE_CHECKING:
@@ -60,10 +60,6 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     infra = s.infrastructure
     mission = fields(s.mission, ("start", "goal"))
     aircraft = fields(s.aircraft)
-    if s.mission.altitude_ref is AltitudeRef.MSL:
-        del mission["altitude_ref"]  # as before the key existed: the same /scenario, byte for byte
-    if s.terrain is None:
-        del aircraft["min_agl_m"]  # it means nothing on flat ground
     out = {
         "name": s.name,
         "description": s.description,

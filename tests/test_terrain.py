@@ -83,7 +83,7 @@ def test_a_constant_ground_and_the_station_above_it(tmp_path):
     assert float(mission_altitude_msl_m(s, 0.0, 0.0)) == 570.0
 
 
-def test_the_scenario_round_trips_and_without_terrain_is_written_as_before(tmp_path):
+def test_the_scenario_round_trips_and_without_terrain_has_every_default_too(tmp_path):
     write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
     s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', ref="agl",
                                     altitude=150))  # fmt: skip
@@ -103,7 +103,10 @@ def test_the_scenario_round_trips_and_without_terrain_is_written_as_before(tmp_p
     flat = load_scenario(scenario_file(tmp_path, ""))
     flat_data = flat.to_dict()
     assert "terrain" not in flat_data
-    assert "altitude_ref" not in flat_data["mission"] and "min_agl_m" not in flat_data["aircraft"]
+    # SPEC: every default filled in, with or without [terrain]
+    assert flat_data["mission"]["altitude_ref"] == "msl"
+    assert flat_data["aircraft"]["min_agl_m"] == 50
+    assert parse_scenario(json.loads(json.dumps(flat_data))) == flat
 
 
 @pytest.mark.parametrize("crs", ["utm", "4326"])
