@@ -112,6 +112,7 @@ def test_fuel_a_route_needs_beyond_the_reserve_is_refused() -> None:
     assert "the route takes about 801 s" in why
 
 
+@pytest.mark.slow
 def test_the_check_measures_how_long_the_fuel_lasts() -> None:
     # the c172x draws from both wing tanks: hours; the pc7's engine feeds from tank 0 alone,
     # half its fuel (82 kg of PT6A fuel at about 0.1 kg/s)

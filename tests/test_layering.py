@@ -72,6 +72,7 @@ def _run_time_imports(path: Path) -> set[str]:
     return out
 
 
+@pytest.mark.slow
 def test_no_module_imports_itself_round_a_circle() -> None:
     """A circle of imports (a imports b, b imports a, even deferred into a function) means
     neither can be read, tested or moved alone: each module's imports form no cycle."""

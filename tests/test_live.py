@@ -221,6 +221,7 @@ def test_a_violation_is_told_with_where_it_starts_along_the_line():
 # -- the server, in this process ----------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_mirrored_log_is_served_and_the_file_is_the_same(tmp_path):
     """The writer's mirror: every message to the server as it is written; late clients get
     the static layers again; one that stops reading holds nothing up; the file is the one

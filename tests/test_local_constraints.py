@@ -82,6 +82,7 @@ def test_a_zone_clearance_keeps_the_route_that_far_from_the_zone() -> None:
     np.testing.assert_array_equal(other.waypoints_m, base.waypoints_m)
 
 
+@pytest.mark.slow
 def test_a_local_hole_stretch_bound_shortens_the_stretch_there() -> None:
     s = scenario(hole_case(1400, 1500))
     base = plan(s, Algorithm.CONSTRAINED_THETA)

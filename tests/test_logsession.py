@@ -70,6 +70,7 @@ def test_the_radio_events_fire(sample_by_sample) -> None:
     assert dropped_mb > 0 and peak_mb == 6.0 and distance_m > 10_000
 
 
+@pytest.mark.slow
 @settings(
     max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )

@@ -63,6 +63,7 @@ def test_concave_obstacle_is_rounded() -> None:
     np.testing.assert_allclose(r.waypoints_m[-1], s.mission.goal)
 
 
+@pytest.mark.slow
 def test_hole_longer_than_d_zero_is_skirted() -> None:
     s = scenario(hole_case(1000, 2000))
     straight = np.array([s.mission.start, s.mission.goal])

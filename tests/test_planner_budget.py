@@ -90,6 +90,7 @@ def test_a_search_that_spends_its_budget_gives_up_and_says_so() -> None:
     assert "1000 expansions" in out.reason
 
 
+@pytest.mark.slow
 def test_the_diagnosis_draws_from_the_same_budget() -> None:
     # no route keeps the 280 m storage bound here: the search closes, then re-plans without
     # each bound to name the binding one; those searches spend what is left of the budget
@@ -167,6 +168,7 @@ OPEN_START_M, OPEN_GOAL_M = (15.0, 70.0), (485.0, 70.0)
 OPEN_CONSTRAINTS = Constraints(max_turn_deg=45.0, min_leg_m=20.0, max_hole_run_m=60.0)
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(budget=st.integers(min_value=0, max_value=20_000))
 def test_a_budget_either_changes_nothing_or_gives_up_within_it(budget: int) -> None:

@@ -344,6 +344,7 @@ def whole_logs(scenario, tmp_path_factory):
     return {fmt: write(folder / f"f.{fmt}", f).read_bytes() for fmt, write in WRITERS.items()}
 
 
+@pytest.mark.slow
 @settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(fmt=st.sampled_from(sorted(WRITERS)), where=st.floats(0.0, 0.98))
 def test_a_log_cut_anywhere_is_refused_or_not_clean(tmp_path_factory, scenario, whole_logs,
@@ -384,6 +385,7 @@ def message_starts(fmt: str, data: bytes) -> set[int]:
     return out
 
 
+@pytest.mark.slow
 @settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(fmt=st.sampled_from(sorted(WRITERS)), seed=st.integers(0, 2**32 - 1))
 def test_a_corrupt_log_ends_in_a_verdict_or_a_log_error(tmp_path_factory, scenario, whole_logs,

@@ -93,6 +93,7 @@ def test_a_log_without_samples_is_bad_input(tmp_path, capsys):
     assert not (tmp_path / "r.html").exists()
 
 
+@pytest.mark.slow
 def test_rate_has_its_own_axis_from_zero_and_sectors_show_their_beam(tmp_path):
     from logs.report import plan_figure, time_figure
 

@@ -110,6 +110,7 @@ def test_a_dead_hung_or_raising_worker_fails_its_own_case_only(tmp_path: Path) -
     assert not [p for p in tmp_path.glob("cases/.*")]  # no half-written case folder
 
 
+@pytest.mark.slow
 def test_a_rerun_resumes_and_flies_only_the_missing_and_the_errored(tmp_path: Path) -> None:
     job = _job({"wind_mps": [0, 15, 20], "wind_from_deg": [0, 90]})
     first = run_campaign(job, tmp_path, workers=2, runner=misbehaving_runner)
@@ -206,6 +207,7 @@ def test_a_monte_carlo_sweep_draws_the_same_cases_for_the_same_seed(tmp_path: Pa
     assert all(2.0 <= v <= 14.0 for v in speeds)
 
 
+@pytest.mark.slow
 def test_the_envelope_page_shows_names_and_reasons_as_text(tmp_path: Path) -> None:
     job = _job({"wind_mps": [0, 50]})
     hostile = "<script>alert(1)</script> & <b>co</b>"
@@ -231,6 +233,7 @@ rows_strategy = st.lists(
 )
 
 
+@pytest.mark.slow
 @settings(deadline=None)
 @given(rows_strategy)
 def test_the_summary_names_the_worst_case_of_each_metric(draws: list) -> None:

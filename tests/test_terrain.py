@@ -216,6 +216,7 @@ def test_agl_altitudes_follow_the_ground_in_the_altitude_check(tmp_path):
     assert found == [] and ViolationKind.ALTITUDE not in kinds
 
 
+@pytest.mark.slow
 def test_a_foreign_log_is_checked_against_the_scenarios_terrain(tmp_path):
     """`fitl check LOG --scenario S`: the ground is S's, though the log was flown flat."""
     flat_dir = tmp_path / "flat"
@@ -241,6 +242,7 @@ def _fitl_check(log_path: Path) -> subprocess.CompletedProcess[str]:
     )  # fmt: skip
 
 
+@pytest.mark.slow
 def test_a_log_carries_its_ground_a_changed_or_gone_dem_changes_nothing(tmp_path):
     """The checker reads only the log: overwriting the DEM with flat ground, then deleting
     it, leaves the verdict on a flight low over the hill exactly what it was."""
@@ -259,6 +261,7 @@ def test_a_log_carries_its_ground_a_changed_or_gone_dem_changes_nothing(tmp_path
         assert (out.returncode, out.stdout) == (before.returncode, before.stdout), out.stderr
 
 
+@pytest.mark.slow
 def test_an_older_log_naming_only_its_dem_is_refused_not_read(tmp_path):
     """A /scenario whose terrain names a file but holds no grid (logs before they carried
     their ground): exit 2 with one line, though the file is there and would pass."""
@@ -368,6 +371,7 @@ def test_a_log_flown_past_a_ridge_is_its_own_evidence(tmp_path):
     assert report.metrics["max_buffer_mb"] > 0  # the video waited behind the ridge
 
 
+@pytest.mark.slow
 def test_the_stations_horizon_agrees_with_the_sampled_line_of_sight(tmp_path):
     """The horizon (one lookup a point) against the line sampled post by post: the same
     verdict wherever the line clears, or misses, the ground by more than a few metres."""
@@ -436,6 +440,7 @@ def test_a_qgc_plan_above_the_terrain_is_flown_over_the_scenarios_ground(tmp_pat
         mission_route(plan, flat)
 
 
+@pytest.mark.slow
 def test_the_report_draws_the_terrain_profile_with_the_violation(tmp_path):
     from logs.report import report_html
     from logs.report_profile import profile_figure
