@@ -30,7 +30,7 @@ from planner import plan
 from scenarios import load_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "repair"
-SCENARIOS = ("bend70", "s-bend70", "narrow40")
+SCENARIOS = ("bend70", "s-bend70", "bend70-8dirs", "s-bend70-8dirs", "narrow40")
 WORKERS = 2
 
 

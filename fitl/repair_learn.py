@@ -6,13 +6,17 @@ bound on the stretch of line where it happened, padded by :func:`pad_m` on each 
 route has room to change shape before it:
 
 - ROW/DOF excursion: an :class:`~planner.local.EdgeMargin` from that edge, as large as the
-  flown track's largest deviation from the planned route in the violation's span (the
-  cross-track error the route has to leave room for) and at least the planned route's own
-  margin there plus the excursion, plus :data:`MARGIN_SAFETY_M`; where that margin and the
-  other edge's leave no room, a :class:`~planner.local.TurnLimit` there instead
-  (:data:`TURN_FACTOR` times the sharpest planned turn there). Where no route meets the
-  margin, the margin that only shifts the route by the excursion, then the turn limit, are
-  planned under in its place (:meth:`Learner.tries`);
+  flown track's largest deviation from the planned route toward that edge in the violation's
+  span (the cross-track error the route has to leave room for) and at least the planned
+  route's own margin there plus the excursion, plus :data:`MARGIN_SAFETY_M`. Where that
+  margin and the other edge's there add up to more than :meth:`Learner.room_m`, the errors
+  themselves must shrink: a :class:`~planner.local.TurnLimit` there, the sharpest planned
+  turn there times the square root of the share of the errors that fits (a fly-by turn cuts
+  its corner, and overshoots after it, by about ``R * theta**2 / 8``: the error grows with
+  the square of the turn), at most :data:`TURN_FACTOR` times it; and both margins scaled to
+  the smaller turn. Where no route meets the margin, the margin that only shifts the route
+  by the excursion, then the turn limit, are planned under in its place
+  (:meth:`Learner.tries`);
 - no-fly incursion: a :class:`~planner.local.ZoneClearance` of that zone: the route's planned
   clearance plus the depth flown inside, plus :data:`MARGIN_SAFETY_M`;
 - storage overflow: a :class:`~planner.local.HoleStretch` shorter than the planned route's
@@ -22,9 +26,9 @@ route has room to change shape before it:
 
 A bound that cannot be met is said at once, as a :class:`Finding` with ``unmet`` set: a flown
 cross-track error as wide as the corridor; the two edge margins of one stretch together
-wider than the corridor less a cell's diagonal (the raster plans on whole cells) with no turn
-there to make smaller; a stretch bound under a cell. A kind that no planning constraint helps
-(a route not completed, a crash of the case) is unmet too.
+wider than :meth:`Learner.room_m` with no turn there to make smaller; a stretch bound under a
+cell. A kind that no planning constraint helps (a route not completed, a crash of the case) is
+unmet too.
 """
 
 from __future__ import annotations
@@ -90,9 +94,16 @@ def _planned_points(scenario: Scenario, waypoints_m: NDArray[np.float64], step_m
 
 
 def _flown_deviation_m(
-    case_dir: Path, waypoints_m: NDArray[np.float64], t0_s: float, t1_s: float
-) -> float:
-    """The flown track's largest distance (m) from the planned route between t0 and t1 (s)."""
+    scenario: Scenario,
+    case_dir: Path,
+    waypoints_m: NDArray[np.float64],
+    t0_s: float,
+    t1_s: float,
+) -> tuple[float, float]:
+    """How far (m) the flown track went from the planned route toward the line (the ROW
+    side) and away from it (the DOF side) between t0 and t1 (s): each sample's distance from
+    the route, counted on the side where its separation from the line is smaller (larger)
+    than that of the route's point nearest it. NaN, NaN: no sample there."""
     from logs import read_log
     from logs.track import Track
 
@@ -100,9 +111,15 @@ def _flown_deviation_m(
     keep = (track.t_s >= t0_s) & (track.t_s <= t1_s)
     keep &= np.isfinite(track.x_m) & np.isfinite(track.y_m)
     if not keep.any():
-        return math.nan
+        return math.nan, math.nan
     route = shapely.LineString(np.asarray(waypoints_m, dtype=float)[:, :2])
-    return float(shapely.distance(route, shapely.points(track.x_m[keep], track.y_m[keep])).max())
+    flown = shapely.points(track.x_m[keep], track.y_m[keep])
+    nearest = shapely.line_interpolate_point(route, shapely.line_locate_point(route, flown))
+    line = scenario.infrastructure.line
+    off_m = shapely.distance(route, flown)
+    outward = shapely.distance(line, flown) >= shapely.distance(line, nearest)
+    inward_m = float(np.max(off_m[~outward], initial=0.0))
+    return inward_m, float(np.max(off_m[outward], initial=0.0))
 
 
 def _turns_deg(waypoints_m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -128,6 +145,8 @@ class Learner:
         self.added: list[Any] = []  # the bounds learnt, in the order of the findings
         self.lesser: list[Any] = []  # what each is replaced by if no route meets them ...
         self.instead: list[Any] = []  # ... and then
+        # margins asked before that a smaller turn there lets ask less: what they become
+        self.replaced: dict[EdgeMargin, EdgeMargin] = {}
 
     def constraints(self) -> LocalConstraints:
         """The current bounds and every one learnt so far."""
@@ -141,13 +160,16 @@ class Learner:
         return list(dict.fromkeys(out))
 
     def _with(self, learnt: list[Any]) -> LocalConstraints:
+        current = dataclasses.replace(
+            self.current, margins=tuple(self.replaced.get(m, m) for m in self.current.margins)
+        )
         new = LocalConstraints(
-            margins=tuple(b for b in learnt if isinstance(b, EdgeMargin)),
+            margins=tuple(self.replaced.get(b, b) for b in learnt if isinstance(b, EdgeMargin)),
             clearances=tuple(b for b in learnt if isinstance(b, ZoneClearance)),
             hole_stretches=tuple(b for b in learnt if isinstance(b, HoleStretch)),
             turn_limits=tuple(b for b in learnt if isinstance(b, TurnLimit)),
         )
-        return self.current.plus(new)
+        return LocalConstraints().plus(current).plus(new)
 
     def learn(self, row: dict[str, Any], case_dir: Path) -> list[Finding]:
         """The findings of one failed case (its ``check.json`` and log in ``case_dir``)."""
@@ -191,7 +213,7 @@ class Learner:
         """The largest margin from edge ``which`` already asked between chainages lo and hi."""
         asked = [
             getattr(m, f"{which}_margin_m")
-            for m in (*self.current.margins, *(b for b in self.added if isinstance(b, EdgeMargin)))
+            for m in self._margins()
             if m.from_m <= hi and m.to_m >= lo
         ]
         return max([0.0, *asked])
@@ -218,17 +240,22 @@ class Learner:
             planned_margin_m = float(sep.min() - infra.row_m) if sep.size else 0.0
         else:
             planned_margin_m = float(infra.dof_m - sep.max()) if sep.size else 0.0
-        deviation_m = _flown_deviation_m(
-            case_dir, self.waypoints_m, float(v["t_start_s"]) - 5.0, float(v["t_end_s"]) + 5.0
+        inward_m, outward_m = _flown_deviation_m(
+            self.scenario,
+            case_dir,
+            self.waypoints_m,
+            float(v["t_start_s"]) - 5.0,
+            float(v["t_end_s"]) + 5.0,
         )
+        deviation_m = inward_m if kind == "row" else outward_m
         flown_m = 0.0 if math.isnan(deviation_m) else deviation_m
-        need_m = max(planned_margin_m + excursion_m, flown_m)
+        need_m = max(planned_margin_m + excursion_m, flown_m)  # the error toward this edge
         margin_m = need_m + MARGIN_SAFETY_M
         what += f", flown {deviation_m:.1f} m off the route"
         other = "dof" if kind == "row" else "row"
         other_m = self._margin_at(other, lo, hi)
         width_m = infra.dof_m - infra.row_m
-        room_m = width_m - math.sqrt(2.0) * self.scenario.planner.cell_m
+        room_m = self.room_m()
         at = f"at {base['where']} in {base['wind']}"
         if flown_m >= width_m:
             unmet = (
@@ -236,35 +263,81 @@ class Learner:
                 f" ({flown_m:.1f} m) {at}"
             )
             return Finding(**base, what=what, unmet=unmet)
-        turn = self._turn_limit(lo, hi)
-        if margin_m + other_m > room_m:  # no margin fits: a smaller turn there, if any
-            if turn is None:
+        if margin_m + other_m > room_m:  # no margin fits beside the other: smaller turns there
+            other_need_m = max(0.0, other_m - MARGIN_SAFETY_M)
+            scale = (room_m - 2.0 * MARGIN_SAFETY_M) / (need_m + other_need_m)
+            turn = self._turn_limit(lo, hi, math.sqrt(min(scale, TURN_FACTOR**2)))
+            if turn is None or scale <= 0:
+                cells = math.sqrt(2.0) * self.scenario.planner.cell_m
                 also = f", {other_m:.1f} m from the other edge" if other_m else ""
                 unmet = (
                     f"the corridor ({width_m:g} m) has no room for the margin the flown"
                     f" cross-track error ({flown_m:.1f} m) asks {at} ({margin_m:.1f} m from the"
-                    f" {edge}{also} and a {self.scenario.planner.cell_m:g} m cell's diagonal),"
-                    " and no turn there to make smaller"
+                    f" {edge}{also} and two {cells:.1f} m cell diagonals), and no turn there"
+                    " to make smaller"
                 )
                 return Finding(**base, what=what, unmet=unmet)
+            # a fly-by turn's error grows with the square of its angle: the errors flown at
+            # the sharpest turn here, scaled to the smaller one, are the margins kept there
+            scale = (turn.max_turn_deg / self._sharpest_turn_deg(lo, hi)) ** 2
+            lowered = self._scale_margins(other, lo, hi, scale)
+            margin_m = round(need_m * scale + MARGIN_SAFETY_M, 1)
+            bound = self._margin(kind, lo, hi, margin_m)
             self._learnt(turn)
-            return Finding(**base, what=what, constraint=_turn_text(turn))
+            self._learnt(bound, instead=turn)
+            text = "; ".join(
+                [f"{_turn_text(turn)}, {margin_m:.1f} m from the {edge} there", *lowered]
+            )
+            return Finding(**base, what=what, constraint=text)
         margin_m = round(margin_m, 1)
-        bound = EdgeMargin(
-            round(lo, 1),
-            round(hi, 1),
-            row_margin_m=margin_m if kind == "row" else 0.0,
-            dof_margin_m=margin_m if kind == "dof" else 0.0,
-        )
+        bound = self._margin(kind, lo, hi, margin_m)
         shift_m = round(max(planned_margin_m + excursion_m + MARGIN_SAFETY_M, 0.0), 1)
         lesser = dataclasses.replace(
             bound,
             row_margin_m=min(shift_m, bound.row_margin_m),
             dof_margin_m=min(shift_m, bound.dof_margin_m),
         )
-        self._learnt(bound, turn, lesser)
+        self._learnt(bound, self._turn_limit(lo, hi), lesser)
         text = f"{margin_m:.1f} m from the {edge} at {km_span_text(lo, hi)}"
         return Finding(**base, what=what, constraint=text)
+
+    def room_m(self) -> float:
+        """The most (m) the two edge margins of one stretch may add up to: the corridor less
+        two cell diagonals (the search's band keeps whole cells inside the edges, and a leg
+        at any angle crosses cells up to half a diagonal either side of it)."""
+        infra = self.scenario.infrastructure
+        return infra.dof_m - infra.row_m - 2.0 * math.sqrt(2.0) * self.scenario.planner.cell_m
+
+    @staticmethod
+    def _margin(kind: str, lo: float, hi: float, margin_m: float) -> EdgeMargin:
+        return EdgeMargin(
+            round(lo, 1),
+            round(hi, 1),
+            row_margin_m=margin_m if kind == "row" else 0.0,
+            dof_margin_m=margin_m if kind == "dof" else 0.0,
+        )
+
+    def _margins(self) -> list[EdgeMargin]:
+        """Every margin asked so far, as replaced by :meth:`_scale_margins`."""
+        learnt = (b for b in self.added if isinstance(b, EdgeMargin))
+        return [self.replaced.get(m, m) for m in (*self.current.margins, *learnt)]
+
+    def _scale_margins(self, which: str, lo: float, hi: float, scale: float) -> list[str]:
+        """Scale what the margins from edge ``which`` between chainages lo and hi ask beyond
+        :data:`MARGIN_SAFETY_M` by ``scale`` (they were sized at a sharper turn there); one
+        line for each margin lowered."""
+        learnt = (b for b in self.added if isinstance(b, EdgeMargin))
+        edge = which.upper()
+        said = []
+        for m in (*self.current.margins, *learnt):
+            now = self.replaced.get(m, m)
+            value = getattr(now, f"{which}_margin_m")
+            if now.from_m <= hi and now.to_m >= lo and value > 0:
+                less = round(max(0.0, value - MARGIN_SAFETY_M) * scale + MARGIN_SAFETY_M, 1)
+                self.replaced[m] = dataclasses.replace(now, **{f"{which}_margin_m": less})
+                span = km_span_text(now.from_m, now.to_m)
+                said.append(f"{value:.1f} m from the {edge} at {span} lowered to {less:.1f} m")
+        return said
 
     def _learnt(self, bound: Any, instead: Any = None, lesser: Any = None) -> None:
         """Keep ``bound``; what to plan under in its place if no route meets it: ``lesser``
@@ -273,17 +346,23 @@ class Learner:
         self.lesser.append(lesser or bound)
         self.instead.append(instead or bound)
 
-    def _turn_limit(self, lo: float, hi: float) -> TurnLimit | None:
-        """:data:`TURN_FACTOR` times the sharpest planned turn between chainages lo and hi;
-        None where there is no turn, or the limit would be under :data:`MIN_TURN_DEG`."""
+    def _sharpest_turn_deg(self, lo: float, hi: float) -> float:
+        """The sharpest planned turn (deg) at a vertex between chainages lo and hi (0: none)."""
         inner = self.waypoints_m[1:-1, :2]
         if not len(inner):
-            return None
+            return 0.0
         at = shapely.line_locate_point(self.scenario.infrastructure.line, shapely.points(inner))
         turns = _turns_deg(self.waypoints_m)[(at >= lo) & (at <= hi)]
-        if not len(turns) or TURN_FACTOR * float(turns.max()) < MIN_TURN_DEG:
+        return float(turns.max()) if len(turns) else 0.0
+
+    def _turn_limit(self, lo: float, hi: float, factor: float = TURN_FACTOR) -> TurnLimit | None:
+        """``factor`` times the sharpest planned turn between chainages lo and hi (rounded
+        down to 0.1 deg); None where there is no turn, or the limit would be under
+        :data:`MIN_TURN_DEG`."""
+        limit_deg = math.floor(10.0 * factor * self._sharpest_turn_deg(lo, hi)) / 10.0
+        if limit_deg < MIN_TURN_DEG:
             return None
-        return TurnLimit(round(lo, 1), round(hi, 1), round(TURN_FACTOR * float(turns.max()), 1))
+        return TurnLimit(round(lo, 1), round(hi, 1), limit_deg)
 
     def _zone(self, base: dict[str, str], zone: str, depth_m: float) -> Finding:
         what = f"{depth_m:.1f} m inside {zone or 'a no-fly zone'}"

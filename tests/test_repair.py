@@ -48,6 +48,31 @@ def test_the_70_m_corridor_is_repaired_in_two_rounds_the_same_every_time(
     assert "round 1: 1 of 12 failed" in page and "round 2: 0 of 12 failed (kept)" in page
 
 
+@pytest.mark.slow  # three rounds of 24 flights of 6 km
+def test_eight_wind_directions_are_repaired_by_a_smaller_turn_at_the_one_bend(
+    tmp_path: Path,
+) -> None:
+    import fitl
+
+    result = fitl.repair(EXAMPLES / "s-bend70-8dirs.toml", out_dir=tmp_path, rounds=4, workers=2)
+    assert result.ok, result
+    rounds = _rounds(tmp_path)
+    assert len(rounds) <= 4 and rounds[-1]["failed"] == "0"
+    # a margin from one edge, then the other's at the same bend: no room for both, so a
+    # smaller turn there, and the first margin lowered to it
+    learnt = " ".join(r["constraints"] for r in rounds)
+    assert "from the ROW" in learnt and "from the DOF" in learnt and "turns <=" in learnt
+    assert "lowered to" in learnt
+    limits = result.best.constraints.turn_limits
+    assert limits, result.best.constraints
+    for limit in limits:  # at the first bend (km 2.0), not the second (km 3.9)
+        assert limit.from_m < 2000.0 < limit.to_m < 3000.0
+        assert limit.max_turn_deg < 35.0
+    for margin in result.best.constraints.margins:
+        assert margin.from_m > 1500.0 and margin.to_m < 3000.0
+        assert margin.row_margin_m + margin.dof_margin_m < 70.0
+
+
 @pytest.mark.slow  # one round of 12 flights
 def test_a_corridor_narrower_than_the_tracking_error_ends_in_round_one(
     tmp_path: Path, capsys
