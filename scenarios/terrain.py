@@ -8,8 +8,10 @@ and then looked up bilinearly (:meth:`Terrain.height_m`), vectorised. Loads are 
 process on the file's identity and the window, so the flight, its log's writer and the checker
 share one read.
 
-A log's ``/scenario`` carries the loaded grid itself (:func:`grid_to_dict`, the heights'
-float64 bytes in base64): the checker reads the ground the flight flew over, never the file.
+A log's ``/scenario`` carries the loaded grid itself (:func:`grid_to_dict`, the heights' bytes
+in base64): the checker reads the ground the flight flew over, never the file. A DEM's heights
+are reprojected to float32 (a DEM's own precision, to a millimetre at 9 km) and held as
+float64, so the log stores them in half the bytes and reads them back bit for bit.
 
 Without ``[terrain]`` the ground is flat at 0 m MSL (:data:`FLAT_GROUND_M`), as before.
 """
@@ -38,7 +40,10 @@ MAX_TERRAIN_POSTS = 16_000_000  # the local grid's posts (float64: 128 MB); coar
 MIN_POST_M = 1.0
 WINDOW_SNAP_M = 100.0  # the window's edges on this lattice: equal scenarios, equal grids
 METRES_PER_DEGREE = 111_320.0  # along a meridian (and along the equator), WGS84, to 0.3 %
-GRID_DTYPE = "<f8"  # how a log stores the heights: the loader's own float64, bit for bit
+# how a log may store the heights: float32 where every height is one (a loaded DEM's are),
+# else float64; a log without ``dtype`` (written before it was stated) holds float64
+GRID_DTYPES = ("<f4", "<f8")
+LEGACY_GRID_DTYPE = "<f8"
 
 
 class TerrainError(ScenarioError):
@@ -208,24 +213,41 @@ def ground_m(terrain: Terrain | None, x_m: ArrayLike, y_m: ArrayLike) -> FloatAr
 
 
 def grid_to_dict(grid: TerrainGrid) -> dict[str, Any]:
-    """The grid as plain data: its placement, ``shape`` [ny, nx] and the heights' little-endian
-    float64 bytes (row 0 the southern edge) in base64; :func:`grid_from_parts` reads it back
+    """The grid as plain data: its placement, ``shape`` [ny, nx], the ``dtype`` of its heights
+    (little-endian float32 where each height is a float32, as a loaded DEM's are; else float64)
+    and their bytes (row 0 the southern edge) in base64; :func:`grid_from_parts` reads it back
     bit for bit, NaN (no data) included."""
-    raw = np.ascontiguousarray(grid.heights_m, dtype=GRID_DTYPE).tobytes()
+    dtype = grid_dtype(grid.heights_m)
+    raw = np.ascontiguousarray(grid.heights_m, dtype=dtype).tobytes()
     return {
         "x0_m": float(grid.x0_m),
         "y0_m": float(grid.y0_m),
         "post_m": float(grid.post_m),
         "shape": [int(n) for n in grid.shape],
+        "dtype": dtype,
         "heights_m_base64": base64.b64encode(raw).decode("ascii"),
     }
 
 
+def grid_dtype(heights_m: FloatArray) -> str:
+    """The narrowest of :data:`GRID_DTYPES` that holds every one of ``heights_m`` exactly."""
+    narrow = heights_m.astype("<f4")
+    exact = np.array_equal(narrow.astype(np.float64), heights_m, equal_nan=True)
+    return GRID_DTYPES[0] if exact else GRID_DTYPES[1]
+
+
 def grid_from_parts(
-    x0_m: float, y0_m: float, post_m: float, shape: tuple[int, int], heights_m_base64: str
+    x0_m: float,
+    y0_m: float,
+    post_m: float,
+    shape: tuple[int, int],
+    heights_m_base64: str,
+    dtype: str = LEGACY_GRID_DTYPE,
 ) -> TerrainGrid:
-    """:func:`grid_to_dict`'s values back to a grid; TerrainError (field ``grid.*``) where they
-    do not make one."""
+    """:func:`grid_to_dict`'s values back to a grid (heights as float64); TerrainError (field
+    ``grid.*``) where they do not make one."""
+    if dtype not in GRID_DTYPES:
+        raise TerrainError("grid.dtype", f"must be one of {', '.join(GRID_DTYPES)}, got {dtype!r}")
     ny, nx = shape
     if not (ny >= 2 and nx >= 2 and ny * nx <= MAX_TERRAIN_POSTS):
         raise TerrainError(
@@ -240,13 +262,13 @@ def grid_from_parts(
         raw = base64.b64decode(heights_m_base64, validate=True)
     except (binascii.Error, ValueError) as e:
         raise TerrainError("grid.heights_m_base64", f"is not base64 ({e})") from None
-    want = ny * nx * np.dtype(GRID_DTYPE).itemsize
+    want = ny * nx * np.dtype(dtype).itemsize
     if len(raw) != want:
         raise TerrainError(
             "grid.heights_m_base64",
-            f"holds {len(raw)} bytes, the shape {[ny, nx]} needs {want} (float64, little-endian)",
+            f"holds {len(raw)} bytes, the shape {[ny, nx]} needs {want} ({dtype})",
         )
-    heights = np.frombuffer(raw, dtype=GRID_DTYPE).astype(np.float64, copy=False)
+    heights = np.frombuffer(raw, dtype=dtype).astype(np.float64)
     heights = heights.reshape(ny, nx)
     heights.setflags(write=False)
     return TerrainGrid(x0_m, y0_m, post_m, heights)
@@ -362,13 +384,14 @@ def _load_cached(
     x0, y_top = window.min_x_m, window.min_y_m + (ny - 1) * post_m
     # a north-up raster whose pixel centres are the posts
     dst_transform = Affine(post_m, 0.0, x0 - post_m / 2, 0.0, -post_m, y_top + post_m / 2)
-    dst = np.full((ny, nx), np.nan)
+    # float32: a DEM's precision (and the log's bytes halved, :func:`grid_to_dict`)
+    dst = np.full((ny, nx), np.nan, dtype=np.float32)
     reproject(
         src, dst, src_transform=src_transform, src_crs=src_crs, src_nodata=np.nan,
         dst_transform=dst_transform, dst_crs=local_crs, dst_nodata=np.nan,
         resampling=Resampling.bilinear,
     )  # fmt: skip
-    heights = np.ascontiguousarray(dst[::-1])  # row 0 the southern edge
+    heights = np.ascontiguousarray(dst[::-1], dtype=np.float64)  # row 0 the southern edge
     heights.setflags(write=False)
     return TerrainGrid(x0, window.min_y_m, post_m, heights)
 

@@ -16,6 +16,7 @@ from .fields import Source, as_table, to_float, to_int, to_str
 from .geometry_fields import inside_folder
 from .model import BaseStation, FieldError, Infrastructure
 from .terrain import (
+    LEGACY_GRID_DTYPE,
     Terrain,
     TerrainError,
     TerrainGrid,
@@ -32,6 +33,7 @@ KEYS = ("file", "elevation_m", "fresnel_clearance")  # what a scenario file's [t
 # and what a log's /scenario adds: the file's digest and the grid the flight read from it
 LOGGED_KEYS = ("sha256", "grid")
 GRID_KEYS = ("x0_m", "y0_m", "post_m", "shape", "heights_m_base64")
+GRID_OPTIONAL_KEYS = ("dtype",)  # (absent in logs written before it was stated: float64)
 # the window reaches this far past the corridor and the stations: the band terrain following
 # samples beside the route (flightsim.terrain_following.BAND_M) and the resampling kernel
 WINDOW_PAD_M = 100.0
@@ -105,9 +107,10 @@ def _logged_grid(value: Any, name: str) -> TerrainGrid:
             " log names: check it with --scenario SCENARIO.toml, or fly it again",
         )
     table = as_table(value, "grid")
+    allowed = GRID_KEYS + GRID_OPTIONAL_KEYS
     for key in table:
-        if key not in GRID_KEYS:
-            raise FieldError(f"grid.{key}", f"unknown key (allowed: {', '.join(GRID_KEYS)})")
+        if key not in allowed:
+            raise FieldError(f"grid.{key}", f"unknown key (allowed: {', '.join(allowed)})")
     missing = [key for key in GRID_KEYS if key not in table]
     if missing:
         raise FieldError(f"grid.{missing[0]}", "is required")
@@ -121,6 +124,7 @@ def _logged_grid(value: Any, name: str) -> TerrainGrid:
         to_float(table["post_m"], "grid.post_m"),
         (ny, nx),
         to_str(table["heights_m_base64"], "grid.heights_m_base64"),
+        to_str(table.get("dtype", LEGACY_GRID_DTYPE), "grid.dtype"),
     )
 
 

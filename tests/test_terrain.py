@@ -292,6 +292,35 @@ def test_a_logged_grid_that_does_not_fit_its_shape_is_refused(tmp_path):
         parse_scenario(data)
 
 
+def test_a_logged_grid_is_float32_where_every_height_is_one_and_float64_else(tmp_path):
+    import base64
+
+    from scenarios.terrain import TerrainGrid, grid_to_dict
+
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    data = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"')).to_dict()
+    grid = data["terrain"]["grid"]
+    ny, nx = grid["shape"]
+    # a loaded DEM's heights are float32s: half the bytes of float64
+    assert grid["dtype"] == "<f4"
+    assert len(base64.b64decode(grid["heights_m_base64"])) == ny * nx * 4
+    flown = parse_scenario(json.loads(json.dumps(data))).terrain.grid.heights_m
+    # a log written before the dtype was stated holds float64 and reads back the same
+    grid["heights_m_base64"] = base64.b64encode(flown.astype("<f8").tobytes()).decode()
+    del grid["dtype"]
+    older = parse_scenario(json.loads(json.dumps(data))).terrain.grid.heights_m
+    assert older.tobytes() == flown.tobytes()
+    grid["dtype"] = ">f8"
+    with pytest.raises(ScenarioError, match=r"terrain\.grid\.dtype: must be one of <f4, <f8"):
+        parse_scenario(data)
+    # heights no float32 holds (a grid made in code) are stored as float64, bit for bit
+    fine = np.array([[0.1, 1.0 / 3.0], [np.nan, 2.0]])
+    as_dict = grid_to_dict(TerrainGrid(0.0, 0.0, 10.0, fine))
+    assert as_dict["dtype"] == "<f8"
+    again = np.frombuffer(base64.b64decode(as_dict["heights_m_base64"]), "<f8")
+    assert again.tobytes() == fine.tobytes()
+
+
 def test_ramp_helper_is_a_slope(tmp_path):
     f = ramp(1000.0, 1100.0, 200.0)
     assert f(np.array([900.0, 1050.0, 1200.0]), np.zeros(3)).tolist() == [0.0, 100.0, 200.0]
