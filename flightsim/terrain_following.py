@@ -14,6 +14,9 @@ gradient, after a top. Where the ground climbs no faster than ``gamma`` the dema
 is ``h`` itself; before a steeper slope it climbs early, at ``gamma``, and meets ``h`` at the
 top. Where it stays above ``h`` by more than the check's tolerance, the route asks more than
 the aircraft can: :meth:`TerrainProfile.too_steep` says where, and how steep, before flying.
+A route flown above MSL is not followed; where it passes closer than ``aircraft.min_agl_m`` to
+the ground, :func:`terrain_in_the_way` says where, how high the ground is and how steeply it
+rises there, before flying.
 
 The ground is sampled along the route at the terrain's post spacing, taking the highest of
 three points across it (the route, and :data:`BAND_M` to either side: the cut of a fly-by
@@ -129,6 +132,35 @@ def terrain_profile(
     fall, over run)."""
     if not (gradient > 0 and sink_gradient > 0):
         raise ValueError(f"terrain_profile: gradients must be > 0, got {gradient}, {sink_gradient}")
+    samples = _along_route(terrain, waypoints_m)
+    s, ground, agl = samples.s_m, samples.ground_m, samples.z_m
+    asked = ground + agl
+    ahead = np.maximum.accumulate((asked - gradient * s)[::-1])[::-1] + gradient * s
+    # and no steeper descent than it can sink at, after a top: max over s' <= s
+    demand = np.maximum.accumulate(ahead + sink_gradient * s) - sink_gradient * s
+    return TerrainProfile(
+        samples.step_m, gradient, s, samples.x_m, samples.y_m, ground, asked, demand,
+        samples.leg_start_m,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _RouteSamples:
+    """A route sampled ``step_m`` apart from its start: ``s_m`` along it, ``x_m, y_m``, the
+    waypoints' third column ``z_m`` interpolated along each leg, and the ground under it."""
+
+    step_m: float
+    s_m: FloatArray
+    x_m: FloatArray
+    y_m: FloatArray
+    z_m: FloatArray
+    ground_m: FloatArray
+    leg_start_m: tuple[float, ...]
+
+
+def _along_route(terrain: Terrain, waypoints_m: NDArray[np.float64]) -> _RouteSamples:
+    """``waypoints_m`` (n x 3) sampled at the terrain's post spacing; the ground is the highest
+    of the route and :data:`BAND_M` either side of it (a gap in the data: the route's, or 0)."""
     wp = np.asarray(waypoints_m, dtype=float)
     step = terrain.post_m or CONSTANT_GROUND_STEP_M
     legs = np.diff(wp[:, :2], axis=0)
@@ -141,18 +173,61 @@ def terrain_profile(
     u = legs[leg] / leg_m[leg, None]
     x = wp[leg, 0] + u[:, 0] * along
     y = wp[leg, 1] + u[:, 1] * along
-    agl = wp[leg, 2] + (wp[leg + 1, 2] - wp[leg, 2]) * (along / leg_m[leg])
-    # the highest of the route and BAND_M either side of it (a gap in the data: the route's)
+    z = wp[leg, 2] + (wp[leg + 1, 2] - wp[leg, 2]) * (along / leg_m[leg])
     ground = terrain.height_m(x, y)
     for side in (-BAND_M, BAND_M):
         beside = terrain.height_m(x - u[:, 1] * side, y + u[:, 0] * side)
         ground = np.fmax(ground, beside)
     ground = np.nan_to_num(ground, nan=0.0)
-    asked = ground + agl
-    ahead = np.maximum.accumulate((asked - gradient * s)[::-1])[::-1] + gradient * s
-    # and no steeper descent than it can sink at, after a top: max over s' <= s
-    demand = np.maximum.accumulate(ahead + sink_gradient * s) - sink_gradient * s
-    return TerrainProfile(step, gradient, s, x, y, ground, asked, demand, tuple(starts.tolist()))
+    return _RouteSamples(step, s, x, y, z, ground, tuple(starts.tolist()))
+
+
+def terrain_in_the_way(scenario: Scenario, waypoints_msl_m: NDArray[np.float64]) -> list[str]:
+    """A route flown above MSL (n x 3, altitudes above MSL) over ``scenario``'s terrain: one
+    message per stretch where it passes closer than ``aircraft.min_agl_m`` above the ground
+    (the highest within :data:`BAND_M` of it), naming the place (km along the route, lon/lat)
+    where the ground is highest above the route, how high, and the ground's steepest rise (rise
+    over run) within 200 m before it."""
+    terrain = scenario.terrain
+    if terrain is None:
+        return []
+    r = _along_route(terrain, waypoints_msl_m)
+    min_agl_m = scenario.aircraft.min_agl_m
+    short = min_agl_m - (r.z_m - r.ground_m)  # > 0: closer to the ground than min_agl_m
+    over = short > 0.0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(np.int8), [0]])))
+    slope = np.gradient(r.ground_m, r.step_m) if len(r.s_m) > 1 else np.zeros_like(r.s_m)
+    reach = math.ceil(200.0 / r.step_m)
+    out = []
+    for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
+        k = a + int(np.argmax(short[a : b + 1]))
+        rise = float(np.max(slope[max(0, k - reach) : k + 1]))
+        hits = r.ground_m[k] >= r.z_m[k]
+        where = (
+            "above the route's"
+            if hits
+            else f"less than aircraft.min_agl_m {min_agl_m:g} m below the route's"
+        )
+        out.append(
+            f"terrain in the way: the ground rises {max(rise, 0.0):.0%} to {r.ground_m[k]:.0f} m"
+            f" MSL near {_place(scenario, r.s_m[k], r.x_m[k], r.y_m[k])}, {where}"
+            f" {r.z_m[k]:.0f} m MSL from km {r.s_m[a] / 1000:.2f} to {r.s_m[b] / 1000:.2f}:"
+            f" {'the flight would hit it' if hits else 'it would fly too low over it'} (fly"
+            f' higher, or above the ground: mission.altitude_ref = "agl")'
+        )
+    return out
+
+
+def _place(scenario: Scenario, along_route_m: float, x_m: float, y_m: float) -> str:
+    """How a warning names a place: km along the route, the line's chainage there, lon/lat."""
+    from logs.chainage import chainage_m  # (shapely's projection, as the checks' chainage)
+
+    chainage_km = float(chainage_m(scenario.infrastructure.line, x_m, y_m)) / 1000.0
+    lon, lat = (float(v) for v in local_to_lonlat(x_m, y_m, scenario.origin))
+    return (
+        f"km {along_route_m / 1000:.2f} of the route (chainage km {chainage_km:.2f} of the line;"
+        f" lon {lon:.5f}, lat {lat:.5f})"
+    )
 
 
 def climb_gradient(max_climb_mps: float, airspeed_mps: float, wind_mps: float) -> float:
@@ -179,8 +254,11 @@ def follow_terrain(
     reference): (the waypoints above MSL at the demand, the profile to fly between them or
     None where the route is flown as it stands, the warnings of :meth:`TerrainProfile.
     too_steep`). Only a route above a ``[terrain]`` ground is followed."""
-    if scenario.terrain is None or scenario.mission.altitude_ref is not AltitudeRef.AGL:
+    if scenario.terrain is None:
         return waypoints_msl(scenario, waypoints_m), None, []
+    if scenario.mission.altitude_ref is not AltitudeRef.AGL:
+        flown_msl = waypoints_msl(scenario, waypoints_m)
+        return flown_msl, None, terrain_in_the_way(scenario, flown_msl)
     mission = scenario.mission
     gradient = climb_gradient(max_climb_mps, mission.airspeed_mps, scenario.sim.wind_mps)
     sink = climb_gradient(max_sink_mps, mission.airspeed_mps, scenario.sim.wind_mps)
@@ -189,12 +267,12 @@ def follow_terrain(
     flown[:, 2] = profile.waypoint_demands_m()
     warnings = []
     for stretch in profile.too_steep(mission.altitude_tol_m):
-        lon, lat = (float(v) for v in local_to_lonlat(stretch.x_m, stretch.y_m, scenario.origin))
         climbs = stretch.slope > 0
+        place = _place(scenario, stretch.at_m, stretch.x_m, stretch.y_m)
         warnings.append(
             f"terrain too steep: the ground {'climbs' if climbs else 'falls'}"
-            f" {abs(stretch.slope):.0%} near km {stretch.at_m / 1000:.2f} of the route (lon"
-            f" {lon:.5f}, lat {lat:.5f}), faster than the {gradient if climbs else sink:.0%}"
+            f" {abs(stretch.slope):.0%} near {place}, faster than the"
+            f" {gradient if climbs else sink:.0%}"
             f" the aircraft {'climbs' if climbs else 'descends'} over the ground: it flies up to"
             f" {stretch.excess_m:.0f} m above the route's {mission.altitude_m:g} m above the"
             f" ground from km {stretch.from_m / 1000:.2f} to {stretch.to_m / 1000:.2f}"
@@ -207,15 +285,18 @@ def terrain_warnings(
     scenario: Scenario, waypoints_m: NDArray[np.float64], aircraft_dir: Path | None = None
 ) -> list[str]:
     """:func:`follow_terrain`'s warnings for ``waypoints_m`` (n x 2 at the mission altitude,
-    or n x 3) before any flight: the aircraft's climb and sink from the envelope check (a few
-    seconds of JSBSim). Nothing where the route is not flown above a ``[terrain]`` ground."""
-    if scenario.terrain is None or scenario.mission.altitude_ref is not AltitudeRef.AGL:
+    or n x 3) before any flight: above the ground, the aircraft's climb and sink from the
+    envelope check (a few seconds of JSBSim); above MSL, :func:`terrain_in_the_way`. Nothing
+    without a ``[terrain]`` ground."""
+    if scenario.terrain is None:
         return []
     from routes.route import with_altitudes
 
+    wp = with_altitudes(np.asarray(waypoints_m, dtype=float), scenario.mission.altitude_m)
+    if scenario.mission.altitude_ref is not AltitudeRef.AGL:
+        return terrain_in_the_way(scenario, waypoints_msl(scenario, wp))
     from .envelope import check_envelope
 
-    wp = with_altitudes(np.asarray(waypoints_m, dtype=float), scenario.mission.altitude_m)
     start_msl_m = float(waypoints_msl(scenario, wp[:1])[0, 2])
     envelope = check_envelope(scenario, None, aircraft_dir, altitude_m=start_msl_m)
     if not envelope.flyable:

@@ -132,6 +132,47 @@ def test_fitl_plan_says_the_terrain_is_too_steep_before_flying(tmp_path):
     assert "terrain too steep: the ground climbs" in out.stderr and "lon 10.0" in out.stderr
 
 
+@pytest.mark.parametrize(
+    ("altitude", "said"),
+    [(250, "above the route's 250 m MSL"), (420, "less than aircraft.min_agl_m 50 m below"),
+     (500, None)],
+)  # fmt: skip
+def test_a_route_above_msl_into_a_ridge_is_named_before_flying(tmp_path, altitude, said):
+    from flightsim.terrain_following import terrain_warnings
+
+    # a wall 60 m deep from 100 to 400 m MSL at x 1500-1560 m (5:1), flown east at y -150 m
+    write_dem(tmp_path / "dem.tif", ORIGIN, ramp(1500.0, 1560.0, 300.0, base_m=100.0))
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=altitude))
+    found = terrain_warnings(s, ROUTE)
+    if said is None:  # 100 m above the ridge's top: clear of min_agl_m 50 m
+        assert found == []
+        return
+    (warning,) = found
+    assert warning.startswith("terrain in the way: the ground rises") and said in warning
+    assert "to 400 m MSL" in warning and "lon 10.02" in warning and "lat 49.99" in warning
+    # the place: along the route (which starts at x 0), along the line (which starts at -500)
+    near_km = float(warning.split("near km ")[1].split()[0])
+    chainage_km = float(warning.split("chainage km ")[1].split()[0])
+    assert 1.5 <= near_km <= 1.7 and chainage_km == pytest.approx(near_km + 0.5, abs=0.01)
+    slope = float(warning.split("rises ")[1].split("%")[0]) / 100.0
+    assert slope > 2.0  # 5:1, as steep as 30 m posts and two bilinear steps show it
+    # and the stretch from the foot of the wall to the route's end
+    assert "to 3.5" in warning.split("MSL from km ")[1]
+
+
+@pytest.mark.slow
+def test_fitl_run_says_a_route_above_msl_meets_a_ridge_and_the_check_finds_it(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, ramp(1500.0, 1560.0, 300.0, base_m=100.0))
+    path = scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=420)
+    out = subprocess.run(
+        [sys.executable, "-m", "fitl", "run", str(path), "-o", str(tmp_path / "run")],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert "warning: terrain in the way: the ground rises" in out.stderr
+    # and found by the check: too low over it (20 m above its top), not into it
+    assert out.returncode == 1 and "\n  terrain " in out.stdout, out.stdout
+
+
 @pytest.mark.slow
 def test_the_planner_sees_a_hole_a_ridge_makes(tmp_path):
     """A ridge on the line hides the north station from the corridor's south side for 1.5 km,
