@@ -9,7 +9,9 @@ The log is the tests' own ULog writer's (tests/ulog_writer.py) of the synthetic 
 bundled powerline scenario, back and forth along its line for an hour. The honest limit is the
 format's own reader: pyulog parsing the same file for the positions alone, which `fitl check`
 must do in any case; the rest (the positions made a flight log, every check) is measured
-against it, as a ratio in the same run. The machine is shared and noisy: each figure is the
+against it, as a ratio in the same run. Beside it, the same hour converted by ``fitl convert``
+and checked as an MCAP (fitl's own pass over the records, the JSON decoded by msgspec), as a
+ratio to the check of the ULog in the same run. The machine is shared and noisy: each figure is the
 best of several repeats, and the whole-process figure is given as wall and CPU time.
 """
 
@@ -119,7 +121,7 @@ def main() -> None:
         fitl = [sys.executable, "-m", "fitl"]
         convert_s, convert_cpu_s = whole_process([*fitl, "convert", str(path), "-o", str(mcap)], 1)
         converted = [*fitl, "check", str(mcap), "--scenario", "powerline"]
-        converted_s, converted_cpu_s = whole_process(converted, 1)
+        converted_s, converted_cpu_s = whole_process(converted)
     samples = len(read.time_ns)
     verdict = "OK" if report.ok else f"FAIL ({len(report.violations)} violations)"
     lines = [
@@ -143,12 +145,11 @@ def main() -> None:
         f"  check_log (every check, chainage): {check_s:.3f} s",
         f"  read + flight log + check: {read_s + made_s + check_s:.3f} s"
         f" ({(read_s + made_s + check_s) / pyulog_s:.2f}x pyulog alone)",
-        "not targets, best of 1:",
-        f"  `fitl convert hour.ulg -o hour.mcap` (positions, attitude, airspeed): {convert_s:.2f} s"
-        f" wall ({convert_cpu_s:.2f} s CPU)",
-        f"  `fitl check hour.mcap --scenario powerline`, the converted log, through the foreign"
-        f" MCAP reader (the mcap package's Python stream reader, a JSON decode per message):"
-        f" {converted_s:.2f} s wall ({converted_cpu_s:.2f} s CPU)",
+        "the converted log (not targets):",
+        f"  `fitl convert hour.ulg -o hour.mcap` (positions, attitude, airspeed), best of 1:"
+        f" {convert_s:.2f} s wall ({convert_cpu_s:.2f} s CPU)",
+        f"  `fitl check hour.mcap --scenario powerline`, best of {REPEATS}: {converted_s:.2f} s"
+        f" wall ({converted_cpu_s:.2f} s CPU), {converted_s / wall_s:.2f}x the check of the ULog",
     ]
     emit(lines, args.output)
 

@@ -6,11 +6,13 @@ it goes (numbers where numbers belong, ints taken for floats, booleans refused, 
 where the schema allows it, every required field present): about 3x faster than ``json`` and
 no dict per message. Anything it does not take, a foreign writer's ``NaN`` included, returns
 None, and the reader decodes that topic the slow way, which says exactly what is wrong and
-where.
+where. :func:`positions` and :func:`numbers` do the same for the JSON topics of a foreign log
+(:mod:`logs.foreign`: a converted real flight's positions, attitude and airspeed).
 """
 
 from __future__ import annotations
 
+from functools import cache
 from operator import attrgetter
 from typing import Any
 
@@ -93,3 +95,46 @@ def columns(topic: str, payloads: list[bytes]) -> dict[str, Any] | None:
         except TypeError:
             out[name] = np.array(col, dtype=float)  # numpy's float of None is NaN
     return out
+
+
+class _Position(msgspec.Struct, gc=False):
+    """A foreign log's foxglove.LocationFix in JSON: the three numbers, each required, none
+    null (a message without them is the slow path's to name)."""
+
+    latitude: float
+    longitude: float
+    altitude: float
+
+
+_POSITION = msgspec.json.Decoder(_Position)
+
+
+def positions(payloads: list[bytes]) -> np.ndarray | None:
+    """n x 3 latitude, longitude, altitude of JSON position messages, each decoded on its
+    own (a C call per message: exact, and quicker than one parse of them joined), or None if
+    one is not an object with the three as numbers (ints taken, booleans and null refused)."""
+    try:
+        values = list(map(_POSITION.decode, payloads))
+    except (msgspec.DecodeError, msgspec.ValidationError):
+        return None
+    out = np.empty((len(values), 3))
+    for i, name in enumerate(_Position.__struct_fields__):
+        out[:, i] = np.fromiter(map(attrgetter(name), values), dtype=float, count=len(values))
+    return out
+
+
+@cache
+def _numbers_decoder(fields: tuple[str, ...]) -> msgspec.json.Decoder:
+    struct = msgspec.defstruct("Numbers", [(name, float | None, None) for name in fields], gc=False)
+    return msgspec.json.Decoder(struct)
+
+
+def numbers(payloads: list[bytes], fields: tuple[str, ...]) -> dict[str, np.ndarray] | None:
+    """``fields`` of JSON messages as float columns, NaN where a field is null or absent; None
+    if one message is not an object or holds something other than a number or null there."""
+    decode = _numbers_decoder(fields).decode
+    try:
+        values = list(map(decode, payloads))
+    except (msgspec.DecodeError, msgspec.ValidationError):
+        return None
+    return {name: np.array(list(map(attrgetter(name), values)), dtype=float) for name in fields}

@@ -19,8 +19,12 @@ fields) in JSON, protobuf or ROS 2 (CDR) encoding. :func:`read_foreign_log` turn
   rate the log was written at and a gap is judged against it (SPEC.md ``evidence``);
 - ``/route``: the log's own, if it has a fitl ``/route``.
 
-Decoding is the ``mcap`` package's: ``mcap-protobuf-support`` and ``mcap-ros2-support``
-decoder factories read the schemas the file carries; JSON needs no schema.
+The file is read by the same pass over its records as fitl's own logs (:mod:`logs.mcapscan`:
+every CRC checked, a damaged part listed as damage, what could be read kept). JSON messages
+are decoded by :mod:`logs.fastdecode` where they fit (a converted real flight's are), else one
+by one with ``json``, which says which message is wrong; protobuf and ROS 2 by the ``mcap``
+package's decoder factories (``mcap-protobuf-support``, ``mcap-ros2-support``) from the
+schemas the file carries.
 """
 
 from __future__ import annotations
@@ -35,8 +39,7 @@ from typing import Any
 
 import numpy as np
 from mcap.decoder import DecoderFactory
-from mcap.records import Channel, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
@@ -45,14 +48,13 @@ from scenarios.buffer import integrate
 from scenarios.frame import lonlat_to_local
 from scenarios.link import link_at, station_name
 
-from . import schemas
+from . import fastdecode, schemas
 from .autopilot import SERIES_FIELDS, SOURCE_TOPIC, source_record
 from .columns import Columns
-from .errors import LogError, LogLimitError
+from .errors import LogError
 from .glitches import find_jumps, jump_text, max_ground_speed_mps
-from .logfile import open_mcap
-from .mcapscan import MAX_MESSAGES, Damage
-from .reader import FlightLog, read_log
+from .mcapscan import Damage, Scan, TopicMessages
+from .reader import FlightLog, log_of_scan, scan_mcap, time_sorted
 
 # schema names that carry latitude/longitude/altitude, as the encodings spell them
 POSITION_SCHEMAS = frozenset(
@@ -93,79 +95,52 @@ _FACTORIES: tuple[DecoderFactory, ...] = (
 )
 
 
-@dataclass
-class _Topic:
-    channel: Channel
-    schema: Schema | None
-    messages: list[tuple[int, bytes]]
-
-
 def foreign_hint(path: str | Path) -> str:
     """For the error on a log that is not fitl's: how to check its positions, or ""."""
     try:
-        topics, _ = _scan(Path(path))
+        topics = _with_messages(scan_mcap(Path(path), lambda _: False))
     except LogError:
         return ""
-    found = sorted(n for n, t in topics.items() if t.schema and _is_position(t.schema))
+    found = sorted(n for n, t in topics.items() if _is_position(t.schema))
     if not found or schemas.STATE.name in topics:
         return ""
     return f" (its positions on {', '.join(found)} can be checked with --scenario SCENARIO)"
 
 
-def _is_position(schema: Schema) -> bool:
-    return schema.name in POSITION_SCHEMAS
+def _is_position(schema: Schema | None) -> bool:
+    return schema is not None and schema.name in POSITION_SCHEMAS
 
 
-def _scan(path: Path) -> tuple[dict[str, _Topic], bool]:
-    """Every message of every topic, raw (log time ns, bytes), and whether the file is whole."""
-    schemas_by_id: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    topics: dict[str, _Topic] = {}
-    complete = False
-    with open_mcap(path) as stream:
-        size = stream.seek(0, 2)
-        stream.seek(0)
-        reader = StreamReader(stream, validate_crcs=True, record_size_limit=max(size, 1))
-        try:
-            for count, record in enumerate(reader.records):
-                if count > MAX_MESSAGES:  # the reader's bound on hostile files, here too
-                    raise LogLimitError(f"{path}: more than {MAX_MESSAGES} records")
-                if isinstance(record, Message):
-                    channel = channels.get(record.channel_id)
-                    if channel is not None:
-                        topic = topics.setdefault(
-                            channel.topic,
-                            _Topic(channel, schemas_by_id.get(channel.schema_id), []),
-                        )
-                        topic.messages.append((record.log_time, record.data))
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Schema):
-                    schemas_by_id[record.id] = record
-                elif isinstance(record, Footer):
-                    complete = True
-        # as in logs.reader: a cut or damaged file raises nearly anything; what came before
-        # the damage is good, and the log is marked truncated
-        except LogLimitError:
-            raise
-        except Exception:
-            complete = False
-    return topics, complete
+def _scan(path: Path, display: bool = True, fix_topic: str | None = None) -> Scan:
+    """One pass over the file, every topic's payloads kept but the attitude and airspeed
+    when they are not to be ``display``-ed (no check reads them) nor the ``fix_topic``."""
+    return scan_mcap(
+        path, lambda topic: display or topic not in SERIES_FIELDS or topic == fix_topic
+    )
 
 
-def _decoder(topic: _Topic, label: str) -> Callable[[bytes], Any]:
-    encoding = topic.channel.message_encoding
+def _with_messages(scanned: Scan) -> dict[str, TopicMessages]:
+    """The topics that have messages (a channel declared and never written is no topic)."""
+    return {name: topic for name, topic in scanned.topics.items() if topic.times_ns}
+
+
+def _is_json(topic: TopicMessages) -> bool:
+    return topic.encoding.lower() == "json"
+
+
+def _decoder(topic: TopicMessages, label: str) -> Callable[[bytes], Any]:
+    encoding = topic.encoding
     for factory in _FACTORIES:
         try:
             decode = factory.decoder_for(encoding, topic.schema)
         except Exception as e:  # a schema the decoder cannot parse
             raise LogError(
-                f"{label}: {topic.channel.topic}: cannot read its {encoding} schema: {e}"
+                f"{label}: {topic.topic}: cannot read its {encoding} schema: {e}"
             ) from None
         if decode is not None:
             return decode
     raise LogError(
-        f"{label}: {topic.channel.topic}: message encoding {encoding!r} is not one fitl reads"
+        f"{label}: {topic.topic}: message encoding {encoding!r} is not one fitl reads"
         " (json, protobuf, cdr)"
     )
 
@@ -174,13 +149,22 @@ def _field(message: Any, name: str) -> Any:
     return message.get(name) if isinstance(message, dict) else getattr(message, name, None)
 
 
-def _positions(topic: _Topic, label: str) -> tuple[np.ndarray, np.ndarray]:
+def _positions(topic: TopicMessages, label: str) -> tuple[np.ndarray, np.ndarray]:
     """(log times ns, n x 3 lat/lon/alt) of ``topic``, time-sorted; non-finite fixes dropped
     (a receiver without a fix writes NaN: a gap in the evidence, not a position)."""
     decode = _decoder(topic, label)
-    name = topic.channel.topic
+    sorted_times, payloads = time_sorted(topic.times_ns, topic.payloads or [])
+    fast = fastdecode.positions(payloads) if _is_json(topic) else None
+    if fast is not None:
+        finite = np.isfinite(fast).all(axis=1)
+        lat, lon = fast[finite, 0], fast[finite, 1]
+        if ((np.abs(lat) <= 90.0) & (np.abs(lon) <= 180.0)).all():
+            times_ns = np.asarray(sorted_times, dtype=np.int64)[finite]
+            return times_ns, fast[finite]
+        # else one is out of range: the loop below names the first
+    name = topic.topic
     times, values = [], []
-    for t_ns, data in sorted(topic.messages, key=lambda m: m[0]):
+    for t_ns, data in zip(sorted_times, payloads, strict=True):
         at = f"(message at log time {t_ns / 1e9:.3f} s)"
         try:
             message = decode(data)
@@ -202,8 +186,10 @@ def _positions(topic: _Topic, label: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=float).reshape(-1, 3)
 
 
-def _choose_topic(topics: dict[str, _Topic], fix_topic: str | None, label: str) -> _Topic:
-    found = {n: t for n, t in topics.items() if t.schema is not None and _is_position(t.schema)}
+def _choose_topic(
+    topics: dict[str, TopicMessages], fix_topic: str | None, label: str
+) -> TopicMessages:
+    found = {n: t for n, t in topics.items() if _is_position(t.schema)}
     listing = ", ".join(sorted(found)) or "none"
     if fix_topic is not None:
         if fix_topic not in topics:
@@ -220,41 +206,49 @@ def _choose_topic(topics: dict[str, _Topic], fix_topic: str | None, label: str) 
     raise LogError(f"{label}: several position topics ({listing}): choose one with --fix-topic")
 
 
-def _logged_json(topics: dict[str, _Topic], name: str, label: str) -> Any:
+def _logged_json(topics: dict[str, TopicMessages], name: str, label: str) -> Any:
     topic = topics.get(name)
-    if topic is None or not topic.messages:
+    if topic is None or not topic.payloads:
         return None
     try:
-        return _decoder(topic, label)(topic.messages[-1][1])
+        return _decoder(topic, label)(topic.payloads[-1])
     except LogError:
         raise
     except Exception:
         raise LogError(f"{label}: {name}: cannot decode the message") from None
 
 
-def _series_tables(topics: dict[str, _Topic], label: str) -> dict[str, Columns]:
+def _series_tables(topics: dict[str, TopicMessages], label: str) -> dict[str, Columns]:
     """The attitude and airspeed topics ``fitl convert`` writes, as columns (for the report);
     a field that is not a number is NaN (they are shown, never judged)."""
     out = {}
     for name, fields in SERIES_FIELDS.items():
         topic = topics.get(name)
-        if topic is None or not topic.messages:
+        if topic is None or not topic.payloads:
             continue
         decode = _decoder(topic, label)
-        rows = sorted(topic.messages, key=lambda m: m[0])
-        values = {f: np.full(len(rows), np.nan) for f in fields}
-        for i, (_, data) in enumerate(rows):
-            try:
-                message = decode(data)
-            except Exception:
-                continue  # an undecodable display value is not shown
-            for f in fields:
-                v = _field(message, f)
-                if isinstance(v, int | float) and not isinstance(v, bool):
-                    values[f][i] = v
-        times_s = np.array([t for t, _ in rows], dtype=np.int64) / 1e9
-        out[name] = Columns(times_s, values)
+        times, payloads = time_sorted(topic.times_ns, topic.payloads or [])
+        values = fastdecode.numbers(payloads, fields) if _is_json(topic) else None
+        if values is None:
+            values = _numbers_one_by_one(decode, payloads, fields)
+        out[name] = Columns(np.array(times, dtype=np.int64) / 1e9, values)
     return out
+
+
+def _numbers_one_by_one(
+    decode: Callable[[bytes], Any], payloads: list[bytes], fields: tuple[str, ...]
+) -> dict[str, np.ndarray]:
+    values = {f: np.full(len(payloads), np.nan) for f in fields}
+    for i, data in enumerate(payloads):
+        try:
+            message = decode(data)
+        except Exception:
+            continue  # an undecodable display value is not shown
+        for f in fields:
+            v = _field(message, f)
+            if isinstance(v, int | float) and not isinstance(v, bool):
+                values[f][i] = v
+    return values
 
 
 def _with_log_rate(scenario: Scenario, t_s: np.ndarray, label: str) -> tuple[dict, Scenario]:
@@ -336,18 +330,18 @@ def read_foreign_log(
     ``/aircraft/fix``) as a :class:`FlightLog` for ``scenario`` (default: the log's
     ``/scenario``). Raises :class:`LogError` for what cannot be checked."""
     path = Path(path)
-    return _foreign(path, *_scan(path), scenario, fix_topic)
+    return _foreign(path, _scan(path), scenario, fix_topic)
 
 
 def _foreign(
     path: Path,
-    topics: dict[str, _Topic],
-    complete: bool,
+    scanned: Scan,
     scenario: Scenario | None,
     fix_topic: str | None,
     display: bool = True,
 ) -> ForeignLog:
     label = str(path)
+    topics = _with_messages(scanned)
     logged = _logged_json(topics, schemas.SCENARIO.name, label)
     if scenario is None:
         if not isinstance(logged, dict):
@@ -362,7 +356,7 @@ def _foreign(
     topic = _choose_topic(topics, fix_topic, label)
     times_ns, fix = _positions(topic, label)
     if not len(times_ns):
-        raise LogError(f"{label}: {topic.channel.topic}: no position with a fix: nothing to check")
+        raise LogError(f"{label}: {topic.topic}: no position with a fix: nothing to check")
     route = _logged_json(topics, schemas.ROUTE.name, label)
     geojson = route.get("geojson") if isinstance(route, dict) else None
     try:
@@ -373,15 +367,16 @@ def _foreign(
     log = positions_log(
         path,
         scenario,
-        topic.channel.topic,
+        topic.topic,
         times_ns,
         fix,
-        complete=complete and source.complete,
-        damage=source.damage,
+        complete=scanned.complete and source.complete,
+        # the file's own damage (a chunk that fails its CRC, a cut), then the original's
+        damage=scanned.damage + source.damage,
         route=route_fc if isinstance(route_fc, dict) else None,
         series=_series_tables(topics, label) if display else None,
     )
-    return ForeignLog(log, topic.channel.topic, isinstance(logged, dict))
+    return ForeignLog(log, topic.topic, isinstance(logged, dict))
 
 
 def positions_log(
@@ -470,18 +465,17 @@ def load_flight(
     no ``/aircraft/state``, its positions are read by :func:`read_foreign_log`. ``scenario``,
     when given, replaces the log's ``/scenario`` (``scenario_label`` names it in the notes,
     which say so for the user's terminal). ``display``: also the attitude and airspeed that
-    ``fitl convert`` writes (for the report; no check reads them)."""
+    ``fitl convert`` writes (for the report; no check reads them). The file is read once,
+    whichever of the two takes it."""
     path = Path(path)
     instead = f"checking against {scenario_label or (scenario.name if scenario else '')},"
     instead += " not the log's /scenario"
+    scanned = _scan(path, display, fix_topic)  # one pass, whichever reader takes the log
     if fix_topic is None:
         try:
-            log = read_log(path)
-        except LogLimitError:
-            raise  # too big to read at all, by any route
+            log = log_of_scan(path, scanned)
         except LogError:
-            topics, complete = _scan(path)
-            if schemas.STATE.name in topics:  # a fitl log, damaged: its own error stands
+            if schemas.STATE.name in _with_messages(scanned):  # a fitl log, damaged: its error
                 raise
         else:
             if scenario is None:
@@ -494,9 +488,7 @@ def load_flight(
                 own_scenario=log.scenario_model,
             )
             return LoadedFlight(replaced, (instead,))
-    else:
-        topics, complete = _scan(path)
-    foreign = _foreign(path, topics, complete, scenario, fix_topic, display)
+    foreign = _foreign(path, scanned, scenario, fix_topic, display)
     notes = [f"positions from {foreign.fix_topic}"]
     if scenario is not None and foreign.logged_scenario:
         notes.append(instead)

@@ -60,13 +60,16 @@ class Damage:
 
 @dataclass
 class TopicMessages:
-    """The messages of one topic, in file order: log times (ns) and, if kept, the payloads."""
+    """The messages of one topic, in file order: log times (ns) and, if kept, the payloads.
+    ``schema``: the schema record of its (first) channel, None for schema id 0 or one never
+    declared; what a protobuf or ROS 2 decoder is made from."""
 
     topic: str
     schema_name: str
     encoding: str
     times_ns: list[int] = field(default_factory=list)
     payloads: list[bytes] | None = None
+    schema: Schema | None = None
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,7 @@ class _Walk:
     def __init__(self, label: str, keep_payloads: Callable[[str], bool]) -> None:
         self.label = label
         self.keep_payloads = keep_payloads
-        self.schemas: dict[int, str] = {0: ""}  # schema id 0: no schema (allowed by MCAP)
+        self.schemas: dict[int, Schema] = {}  # a channel's schema id 0: none (MCAP allows it)
         # channel id -> the appends of its topic's times and payloads (None: not kept)
         self.sinks: dict[int, tuple[Callable[[int], None], Callable[[bytes], None] | None]] = {}
         self.topics: dict[str, TopicMessages] = {}
@@ -106,17 +109,20 @@ class _Walk:
         return max((max(t.times_ns) for t in self.topics.values() if t.times_ns), default=None)
 
     def schema(self, record: Schema) -> None:
-        self.schemas[record.id] = record.name
+        self.schemas[record.id] = record
 
     def channel(self, record: Channel) -> None:
         sink = self.topics.get(record.topic)
         if sink is None:
             keep = self.keep_payloads(record.topic)
+            schema = self.schemas.get(record.schema_id)
+            unnamed = "" if record.schema_id == 0 else "?"
             sink = TopicMessages(
                 record.topic,
-                self.schemas.get(record.schema_id, "?"),
+                unnamed if schema is None else schema.name,
                 record.message_encoding,
                 payloads=[] if keep else None,
+                schema=schema,
             )
             self.topics[record.topic] = sink
         payloads = sink.payloads.append if sink.payloads is not None else None

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import mmap
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -109,6 +109,13 @@ class FlightLog:
 def read_log(path: str | Path) -> FlightLog:
     """Read the MCAP flight log at ``path``; raises :class:`LogError` if it is not one."""
     path = Path(path)
+    return log_of_scan(path, scan_mcap(path, lambda topic: topic in _SPEC_TOPICS))
+
+
+def scan_mcap(path: Path, keep_payloads: Callable[[str], bool]) -> mcapscan.Scan:
+    """One :func:`logs.mcapscan.scan` of the MCAP file at ``path`` (mapped, not read into
+    memory), keeping the payloads of the topics ``keep_payloads`` names; :class:`LogError`
+    for a file that is missing, unreadable or not MCAP."""
     label = str(path)
     with open_mcap(path, label) as stream:
         try:
@@ -116,7 +123,13 @@ def read_log(path: str | Path) -> FlightLog:
         except (OSError, ValueError) as e:
             raise LogError(f"{label}: cannot read: {e}") from None
         with data:
-            scanned = mcapscan.scan(data, label, lambda topic: topic in _SPEC_TOPICS)
+            return mcapscan.scan(data, label, keep_payloads)
+
+
+def log_of_scan(path: Path, scanned: mcapscan.Scan) -> FlightLog:
+    """The fitl flight log ``scanned`` holds (:func:`scan_mcap` of ``path``, keeping at least
+    SPEC.md's topics); raises :class:`LogError` if it is not one."""
+    label = str(path)
     raw, fast = _spec_topics(label, scanned)
     lost = "".join(f" ({d.what})" for d in scanned.damage[:1])
 
@@ -184,11 +197,7 @@ def _spec_topics(
                 f"{label}: {topic}: schema {_short(got.schema_name)!r}, where SPEC.md"
                 f' "Flight log" has {want}'
             )
-        times, payloads = got.times_ns, got.payloads or []
-        t = np.asarray(times, dtype=np.uint64)
-        if len(t) > 1 and (t[1:] < t[:-1]).any():
-            order = np.argsort(t, kind="stable").tolist()
-            times, payloads = [times[i] for i in order], [payloads[i] for i in order]
+        times, payloads = time_sorted(got.times_ns, got.payloads or [])
         columns = fastdecode.columns(topic, payloads)
         if columns is not None:
             fast[topic] = (times, columns)
@@ -199,6 +208,16 @@ def _spec_topics(
         pairs = zip(times, decoded, strict=True)
         raw[topic] = [(t, body) for t, body in pairs if keep_bad or body is not _BAD]
     return raw, fast
+
+
+def time_sorted(times: list[int], payloads: list[bytes]) -> tuple[list[int], list[bytes]]:
+    """Log times (ns) and their payloads, sorted by log time (stable: equal times keep the
+    file's order)."""
+    t = np.asarray(times, dtype=np.uint64)
+    if len(t) > 1 and (t[1:] < t[:-1]).any():
+        order = np.argsort(t, kind="stable").tolist()
+        return [times[i] for i in order], [payloads[i] for i in order]
+    return times, payloads
 
 
 def _short(text: str, limit: int = 60) -> str:

@@ -64,9 +64,11 @@ def write_protobuf_fixes(
         writer.finish()
 
 
-def write_json_fixes(path: Path, t_s, lat, lon, alt, topic: str = "/fix") -> None:
+def write_json_fixes(
+    path: Path, t_s, lat, lon, alt, topic: str = "/fix", chunk_size: int = 1024 * 1024
+) -> None:
     with open(path, "wb") as stream:
-        writer = Writer(stream)
+        writer = Writer(stream, chunk_size=chunk_size)
         writer.start()
         schema = writer.register_schema(
             name="foxglove.LocationFix",
@@ -239,6 +241,33 @@ def test_the_positions_of_a_real_flight_check_like_the_flight(tmp_path, clean_fl
     ours, theirs = check_log(log), check_log(read_foreign_log(foreign, log.scenario_model).log)
     assert ours.ok and theirs.ok
     assert theirs.metrics["distance_m"] == pytest.approx(ours.metrics["distance_m"], rel=1e-6)
+
+
+def test_a_damaged_chunk_of_a_foreign_log_is_evidence_and_the_rest_is_checked(tmp_path, holes):
+    """The foreign log is read by fitl's own pass over the records: a chunk that fails its
+    CRC is damage with its log times, and the positions of every other chunk are checked."""
+    from mcap.reader import make_reader
+
+    scenario, f = holes
+    path = tmp_path / "foreign.mcap"
+    write_json_fixes(path, f.t_s, f.lat_deg, f.lon_deg, f.alt_m, chunk_size=4096)
+    with open(path, "rb") as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    bad = chunks[len(chunks) // 2]
+    data = bytearray(path.read_bytes())
+    data[bad.chunk_start_offset + bad.chunk_length - 20] ^= 0xFF
+    path.write_bytes(bytes(data))
+    log = load_flight(path, scenario).log
+    report = check_log(log)
+    (damage,) = [v for v in report.violations if v.detail.startswith("the chunk at byte")]
+    assert f"the chunk at byte {bad.chunk_start_offset} " in damage.detail
+    t0_s = f.t_s[0]
+    assert damage.t_start_s == pytest.approx(bad.message_start_time / 1e9 - t0_s)
+    assert damage.t_end_s == pytest.approx(bad.message_end_time / 1e9 - t0_s)
+    t = log.state["t_s"].to_numpy()
+    lost = (t >= damage.t_start_s) & (t <= damage.t_end_s)
+    assert not lost.any() and len(t) > len(f.t_s) * 0.8
+    assert t[0] == 0.0 and t[-1] == pytest.approx(f.t_s[-1] - t0_s)
 
 
 @pytest.mark.parametrize(

@@ -462,6 +462,52 @@ def test_what_the_fast_decoding_refuses_is_left_to_the_json_one():
     assert fastdecode.columns(schemas.LINK.name, [json.dumps(good).encode()]) is not None
 
 
+FIX_FIELDS = ("latitude", "longitude", "altitude")
+any_value = (
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**30), 10**30)
+    | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(max_size=2)
+)
+
+
+a_number = st.integers(-(10**30), 10**30) | st.floats(allow_nan=False, allow_infinity=False)
+a_fix = st.fixed_dictionaries(dict.fromkeys(FIX_FIELDS, a_number), optional={"x": any_value})
+
+
+@given(
+    st.lists(a_fix, max_size=12)
+    | st.lists(a_fix | st.dictionaries(st.sampled_from([*FIX_FIELDS, "x"]), any_value))
+)
+@settings(deadline=None)
+def test_a_foreign_logs_json_decodes_fast_as_json_itself_does(bodies):
+    """A foreign log's positions (and attitude, airspeed) decoded by msgspec: the numbers
+    ``json`` gives, or None (the message-by-message path then) where one is not a number."""
+    from logs import fastdecode
+
+    payloads = [json.dumps(b).encode() for b in bodies]
+    decoded = [json.loads(p) for p in payloads]
+
+    def number(v) -> bool:
+        return type(v) in (int, float)
+
+    fast = fastdecode.positions(payloads)
+    if all(number(m.get(f)) for m in decoded for f in FIX_FIELDS):
+        assert fast is not None
+        assert fast.tolist() == [[float(m[f]) for f in FIX_FIELDS] for m in decoded]
+    else:
+        assert fast is None
+    columns = fastdecode.numbers(payloads, FIX_FIELDS)
+    if all(m.get(f) is None or number(m[f]) for m in decoded for f in FIX_FIELDS):
+        assert columns is not None
+        for f in FIX_FIELDS:
+            want = [np.nan if m.get(f) is None else float(m[f]) for m in decoded]
+            np.testing.assert_array_equal(columns[f], want)
+    else:
+        assert columns is None
+
+
 def test_the_frames_of_the_columns_are_those_of_the_json_path(tmp_path, scenario, flight):
     """``FlightLog.frames`` is made from the numpy columns the checks read; every column of it
     is what decoding each message with ``json`` and typing it as SPEC.md says gives (the

@@ -503,6 +503,77 @@ def test_a_converted_log_checks_as_the_original(tmp_path, scenario, fmt, case):
     assert shown["airspeed_mps"].notna().mean() > 0.9
 
 
+def _read_by_the_mcap_package(path: Path, scenario):
+    """The converted log as the mcap package's own indexed reader sees it, each message
+    decoded with ``json``, made a flight log by the same builder (an independent reader)."""
+    from mcap.reader import make_reader
+
+    from logs.autopilot import SERIES_FIELDS, source_record
+    from logs.columns import Columns
+    from logs.foreign import positions_log
+
+    with open(path, "rb") as stream:
+        by_topic: dict[str, list] = {}
+        for _, channel, message in make_reader(stream).iter_messages(log_time_order=False):
+            by_topic.setdefault(channel.topic, []).append((message.log_time, message.data))
+    for rows in by_topic.values():
+        rows.sort(key=lambda m: m[0])  # stable: equal times keep the file's order
+    fixes = [(t, json.loads(d)) for t, d in by_topic["/aircraft/fix"]]
+    fixes = [(t, [m["latitude"], m["longitude"], m["altitude"]]) for t, m in fixes]
+    fixes = [(t, row) for t, row in fixes if np.isfinite(row).all()]
+    source = source_record(json.loads(by_topic["/source"][-1][1]))
+    series = {}
+    for topic, fields in SERIES_FIELDS.items():
+        rows = [(t, json.loads(d)) for t, d in by_topic.get(topic, [])]
+        if rows:
+            values = {f: np.array([float(m.get(f, np.nan)) for _, m in rows]) for f in fields}
+            series[topic] = Columns(np.array([t for t, _ in rows]) / 1e9, values)
+    return positions_log(
+        path,
+        scenario,
+        "/aircraft/fix",
+        np.array([t for t, _ in fixes], dtype=np.int64),
+        np.array([row for _, row in fixes], dtype=float),
+        complete=source.complete,
+        damage=source.damage,
+        series=series,
+    )
+
+
+@pytest.mark.parametrize("fmt", list(WRITERS))
+@pytest.mark.parametrize("case", ["gaps", pytest.param("cut", marks=pytest.mark.slow)])
+def test_a_converted_log_reads_as_the_mcap_package_reads_it(
+    tmp_path, scenario, fmt, case, monkeypatch
+):
+    """fitl's reader of a foreign MCAP (one pass over the records, the JSON decoded in C)
+    gives the frames, damage and completeness of the mcap package's reader and ``json``."""
+    import pandas as pd
+
+    from logs import fastdecode
+
+    fast = []  # the quick decoders took every message: the path measured in the bench is this
+    for name in ("positions", "numbers"):
+        decode = getattr(fastdecode, name)
+        monkeypatch.setattr(
+            fastdecode, name, lambda *a, decode=decode: fast.append(decode(*a)) or fast[-1]
+        )
+    s, _ = scenario
+    path = WRITERS[fmt](tmp_path / f"f.{fmt}", with_dropout_and_glitch(make_flight(scenario)))
+    if case == "cut":
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) * 2 // 3 + 7])
+    out = tmp_path / "flight.mcap"
+    assert main(["convert", str(path), "-o", str(out)]) == 0
+    ours, theirs = load_flight(out, s).log, _read_by_the_mcap_package(out, s)
+    assert sorted(ours.frames) == sorted(theirs.frames)
+    assert {"/aircraft/attitude", "/aircraft/airspeed", "/aircraft/state"} <= set(ours.frames)
+    for topic, frame in theirs.frames.items():
+        pd.testing.assert_frame_equal(ours.frames[topic], frame, check_exact=True, obj=topic)
+    assert ours.damage == theirs.damage and ours.damage  # the glitch, and the cut if cut
+    assert ours.truncated == theirs.truncated == (case == "cut")
+    assert len(fast) == 3 and all(v is not None for v in fast)
+
+
 def test_the_converted_mcap_has_the_foxglove_schemas(tmp_path, scenario):
     from mcap.reader import make_reader
 
