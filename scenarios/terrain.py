@@ -73,8 +73,8 @@ class TerrainGrid:
             raise ValueError(f"TerrainGrid: need a 2-D grid of >= 2 x 2 posts, got {self.shape}")
         if not self.post_m > 0:
             raise ValueError(f"TerrainGrid: post_m must be > 0, got {self.post_m}")
-        known = self.heights_m[np.isfinite(self.heights_m)]
-        object.__setattr__(self, "top_m", float(known.max()) if known.size else -math.inf)
+        top = float(np.fmax.reduce(self.heights_m, axis=None))  # NaN only where all are NaN
+        object.__setattr__(self, "top_m", -math.inf if math.isnan(top) else top)
 
     top_m: float = field(init=False)  # the highest post (no ground is higher)
 
@@ -363,7 +363,7 @@ def _load_cached(
             if c1 <= c0 or r1 <= r0:
                 raise TerrainError("file", " does not cover the corridor (no post within it)")
             win = RasterWindow(c0, r0, c1 - c0, r1 - r0)
-            src = ds.read(1, window=win, out_dtype="float64")
+            src = ds.read(1, window=win)  # its own dtype: nodata compared as the file holds it
             src_transform = ds.window_transform(win)
             src_crs = ds.crs
             nodata = ds.nodata
@@ -372,8 +372,10 @@ def _load_cached(
     except (RasterioError, OSError, ValueError) as e:
         why = f" is not a readable elevation model ({e})"
         raise TerrainError("file", why) from None
-    if nodata is not None and not math.isnan(nodata):
-        src[src == nodata] = np.nan
+    gaps = None if nodata is None or math.isnan(nodata) else src == nodata
+    src = src.astype(np.float32)  # the grid's precision (a float64 DEM's rounded here)
+    if gaps is not None:
+        src[gaps] = np.nan
     width_m = window.max_x_m - window.min_x_m
     height_m = window.max_y_m - window.min_y_m
     posts = (width_m / post_m + 1) * (height_m / post_m + 1)

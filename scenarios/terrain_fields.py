@@ -151,10 +151,10 @@ def _refuse_gaps(
     """No data anywhere the aircraft may fly (within dof_m of the line, and a post beyond for
     the bilinear cell) is bad input; gaps elsewhere only stop lines of sight from being
     judged there (a gap blocks nothing)."""
-    x, y = post_xy(grid)
     near = np.isnan(grid.heights_m)  # only the gaps' distances are worth computing
     if not near.any():
         return
+    x, y = post_xy(grid)
     reach_m = infrastructure.dof_m + 1.5 * grid.post_m
     near[near] = shapely.distance(infrastructure.line, shapely.points(x[near], y[near])) <= reach_m
     gap = first_gap(grid, near)

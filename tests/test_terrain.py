@@ -400,6 +400,35 @@ def test_a_log_flown_past_a_ridge_is_its_own_evidence(tmp_path):
     assert report.metrics["max_buffer_mb"] > 0  # the video waited behind the ridge
 
 
+def test_a_horizon_samples_only_the_sectors_asked_and_answers_as_the_whole_one():
+    from scenarios.line_of_sight import Horizon, station_horizon
+    from scenarios.terrain import TerrainGrid
+
+    xs, ys = np.meshgrid(np.arange(200) * 30.0, np.arange(150) * 30.0)
+    ridges = 100 + 80 * np.sin(xs / 400.0) * np.cos(ys / 300.0)
+    grid = TerrainGrid(0.0, 0.0, 30.0, ridges)
+    antenna = (3000.0, 500.0, 230.0)
+    rng = np.random.default_rng(5)
+    n = 3000
+    x, y = rng.uniform(0.0, 5970.0, n), rng.uniform(1500.0, 4470.0, n)  # north of the antenna
+    alt = grid.bilinear_m(x, y) + rng.uniform(5.0, 150.0, n)
+    lazy = station_horizon(grid, *antenna)
+    got = lazy.clear(x, y, alt)
+    asked = int(lazy._ready.sum())
+    assert 0 < asked < 0.75 * lazy._ready.size  # the bearings south were never sampled
+    whole = Horizon(grid, *antenna, lazy.step_m, lazy.n_az, lazy.n_d,
+                    np.full_like(lazy._tan_max, np.nan), np.zeros_like(lazy._ready))  # fmt: skip
+    assert whole.tan_max.shape == (lazy.n_az + 1, lazy.n_d + 1)  # every sector at once
+    assert whole._ready.all()
+    assert np.array_equal(got, whole.clear(x, y, alt)) and 0.1 < got.mean() < 0.95
+    # the other side later: sampled then, the same verdicts as the whole horizon's
+    south = rng.uniform(0.0, 5970.0, n), rng.uniform(0.0, 400.0, n)
+    alt_s = grid.bilinear_m(*south) + 20.0
+    assert np.array_equal(lazy.clear(*south, alt_s), whole.clear(*south, alt_s))
+    assert lazy._ready.sum() > asked
+    assert np.array_equal(lazy.tan_max, whole.tan_max, equal_nan=True)
+
+
 @pytest.mark.slow
 def test_the_stations_horizon_agrees_with_the_sampled_line_of_sight(tmp_path):
     """The horizon (one lookup a point) against the line sampled post by post: the same
