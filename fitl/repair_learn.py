@@ -122,7 +122,7 @@ def _flown_deviation_m(
     return inward_m, float(np.max(off_m[outward], initial=0.0))
 
 
-def _turns_deg(waypoints_m: NDArray[np.float64]) -> NDArray[np.float64]:
+def turns_deg(waypoints_m: NDArray[np.float64]) -> NDArray[np.float64]:
     d = np.diff(np.asarray(waypoints_m, dtype=float)[:, :2], axis=0)
     h = np.arctan2(d[:, 1], d[:, 0])
     return np.degrees(np.abs((np.diff(h) + math.pi) % (2 * math.pi) - math.pi))
@@ -201,7 +201,9 @@ class Learner:
         if kind == "loss_of_control":
             return self._turn(base, c0, c1, v.get("detail", ""))
         return Finding(
-            **base, what=v.get("detail", "") or kind, unmet=f"no planning constraint helps a {kind}"
+            **base,
+            what=v.get("detail", "") or kind,
+            unmet=f"the repair learns nothing from a '{kind}' violation",
         )
 
     def _range(self, c0: float, c1: float) -> tuple[float, float]:
@@ -352,7 +354,7 @@ class Learner:
         if not len(inner):
             return 0.0
         at = shapely.line_locate_point(self.scenario.infrastructure.line, shapely.points(inner))
-        turns = _turns_deg(self.waypoints_m)[(at >= lo) & (at <= hi)]
+        turns = turns_deg(self.waypoints_m)[(at >= lo) & (at <= hi)]
         return float(turns.max()) if len(turns) else 0.0
 
     def _turn_limit(self, lo: float, hi: float, factor: float = TURN_FACTOR) -> TurnLimit | None:
@@ -397,7 +399,8 @@ class Learner:
             )
             return Finding(**base, what=what, unmet=unmet)
         self._learnt(HoleStretch(round(lo, 1), round(hi, 1), new_m))
-        return Finding(**base, what=what, constraint=f"hole stretch <= {new_m:.0f} m")
+        text = f"hole stretch <= {new_m:.0f} m at {km_span_text(lo, hi)}"
+        return Finding(**base, what=what, constraint=text)
 
     def _hole_stretch_m(self, lo: float, hi: float) -> tuple[float, float, float]:
         """(length m, from, to chainage) of the planned route's longest stretch in a coverage

@@ -5,9 +5,11 @@ A round plans the scenario under the local constraints learnt so far
 (:class:`planner.LocalConstraints`), sweeps the route with the campaign engine
 (:func:`fitl.campaign.run_campaign`, local or Ray, into ``rounds/NN/``) and turns each
 violation of each failed case into a bound on the stretch of line where it happened
-(:mod:`fitl.repair_learn`). A case the aircraft's envelope check refuses for its turns
-(``not_flyable``, "cannot turn") lowers the route's turn limit as a whole: the check flies the
-aircraft's sharpest turns anywhere, not at a place.
+(:mod:`fitl.repair_learn`). A case the aircraft's envelope check refuses for the route's
+turns (``not_flyable``: "cannot turn", "cannot hold its bank in the route's turns", ...) lowers
+the route's turn limit as a whole, to the sharpest turn the planned route has and at most
+:data:`~fitl.repair_learn.TURN_FACTOR` times the limit: the check flies turns of the limit
+before any flight, not at a place.
 
 It stops early, with a reason per remaining failure, when a learnt bound cannot be met (the
 corridor narrower than the flown cross-track error, say), when the planner finds no route
@@ -27,6 +29,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import math
 import os
 import shutil
 import time
@@ -46,12 +49,14 @@ from .arguments import as_callable, as_enum, as_int, as_path, as_str
 from .campaign import CampaignProgress, CaseJob, Engine, Verdict, ray_available, run_campaign
 from .errors import UsageError
 from .outputs import atomic_output, locked_dir, write_json
-from .repair_learn import TURN_FACTOR, Finding, Learner, wind_text
+from .repair_learn import TURN_FACTOR, Finding, Learner, turns_deg, wind_text
 
 DEFAULT_ROUNDS = 8
 # a repair stops when this many rounds in a row are no better than the best before them
 PATIENCE_ROUNDS = 2
-ENVELOPE_TURN = "cannot turn"  # the envelope check's refusal of the route's turns
+# the envelope check's refusals of the route's turns ("cannot turn: ... the route's 30-degree
+# turns", "cannot hold its bank in the route's ...", "cannot hold 40 m/s in the route's turns")
+ENVELOPE_TURN = "the route's "
 ROUNDS_COLUMNS = (
     "round",
     "cases",
@@ -264,6 +269,7 @@ def _learn(
     findings: list[Finding] = []
     turn_deg = r.max_turn_deg
     turn_lowered = False
+    sharpest_deg = float(np.max(turns_deg(r.waypoints_m), initial=0.0))
     for row in r.rows.to_dict("records"):
         verdict = row["verdict"]
         if verdict == Verdict.PASS.value:
@@ -271,7 +277,8 @@ def _learn(
         if verdict == Verdict.FAIL.value:
             findings += learner.learn(row, round_dir / "cases" / row["case"])
         elif verdict == Verdict.NOT_FLYABLE.value and ENVELOPE_TURN in row["reason"]:
-            new_turn = round(TURN_FACTOR * r.max_turn_deg, 1)
+            # the check flies turns of the route's limit: first the sharpest the route has
+            new_turn = math.floor(10.0 * min(TURN_FACTOR * r.max_turn_deg, sharpest_deg)) / 10.0
             finding = Finding(
                 case=row["case"],
                 kind="envelope",
