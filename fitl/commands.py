@@ -18,7 +18,7 @@ from .condition_flags import with_turbulence
 from .errors import UsageError
 from .exits import EXIT_FINDING, EXIT_OK
 from .outputs import output_file, refuse_inputs, run_dir, run_file, write_json
-from .terminal import Progress, say, status, warn
+from .terminal import Progress, note, say, status, warn
 from .wind import Wind
 
 if TYPE_CHECKING:
@@ -303,8 +303,8 @@ def load_flight_arg(args: argparse.Namespace) -> FlightLog:
         label = str(path) if Path(args.scenario).exists() else args.scenario
     display = args.command == "report"  # attitude and airspeed: only the report plots them
     loaded = load_flight(flight, scenario, label, args.fix_topic, display=display)
-    for note in loaded.notes:
-        print(f"fitl {args.command}: {note}", file=sys.stderr)
+    for line in loaded.notes:
+        note(line)
     return loaded.log
 
 
@@ -323,8 +323,8 @@ def _real_flight_arg(args: argparse.Namespace, format_name: str) -> FlightLog:
 
     # the attitude and airspeed are for the report's plots only: `fitl check` skips them
     loaded = load_real_flight(args.flight, scenario, display=args.command == "report")
-    for note in loaded.notes:
-        print(f"fitl {args.command}: {note}", file=sys.stderr)
+    for line in loaded.notes:
+        note(line)
     return loaded.log
 
 

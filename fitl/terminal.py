@@ -49,6 +49,12 @@ def status(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
 
+def note(line: str) -> None:
+    """What the command took or assumed, on stderr: ``note: ...`` (errors are ``fitl
+    COMMAND: ...``, warnings ``warning: ...``; stdout stays the result's)."""
+    print(f"note: {line}", file=sys.stderr, flush=True)
+
+
 def warn(line: str) -> None:
     """Something the user should know that does not stop the command: ``warning: ...``."""
     print(f"warning: {line}", file=sys.stderr, flush=True)

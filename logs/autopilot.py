@@ -80,6 +80,13 @@ class AutopilotLog:
     complete: bool = True
 
 
+def truncated(path: Path, fmt: LogFormat, where: str, before: str) -> LogError:
+    """The error on a log cut short before the first of what a check needs: the file ends
+    ``where`` (e.g. "inside the message at byte 338"), before any ``before``."""
+    name = fmt.value if fmt is LogFormat.ULOG else f"{fmt.value} log"
+    return LogError(f"{path}: a truncated {name}: the file ends {where}, before any {before}")
+
+
 def autopilot_log(
     path: Path,
     fmt: LogFormat,
@@ -93,6 +100,8 @@ def autopilot_log(
     (:func:`with_fix`; none is a :class:`LogError`), and, when the file is cut (``cut`` says
     where, e.g. "inside the message at byte 123"), that damage first."""
     t, lat, lon, alt = with_fix(*positions)
+    if not len(t) and cut is not None:
+        raise truncated(path, fmt, cut, "position with a fix")
     if not len(t):
         raise LogError(f"{path}: {source}: no position with a fix: nothing to check")
     if cut is not None:  # (texts give no times: the violation's are from the first position)

@@ -40,6 +40,9 @@ def open_mcap(path: str | Path, label: str | None = None) -> BinaryIO:
         stream.close()
         if not head:  # a flight killed before its first chunk, or a file truncated to nothing
             raise LogError(f"{label}: the file is empty (0 bytes): nothing was logged")
-        raise LogError(f"{label}: not an MCAP file (bad magic bytes)")
+        from .logformat import unrecognized  # standard library only, as this module
+
+        why = unrecognized(path)  # a tlog too short to tell, a cut file, a misnamed one
+        raise LogError(f"{label}: {why or 'not an MCAP file (bad magic bytes)'}")
     stream.seek(0)
     return stream

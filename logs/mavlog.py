@@ -36,6 +36,7 @@ from .autopilot import (
     Series,
     autopilot_log,
     increasing,
+    truncated,
 )
 from .errors import LogError
 from .mcapscan import Damage
@@ -74,9 +75,11 @@ def _read(
     damage: list[Damage],
     cut: str | None,
 ) -> AutopilotLog:
-    names = TLOG_POSITIONS if fmt is LogFormat.TLOG else DATAFLASH_POSITIONS
+    names = " or ".join(TLOG_POSITIONS if fmt is LogFormat.TLOG else DATAFLASH_POSITIONS)
+    if (source is None or positions is None) and cut is not None:
+        raise truncated(path, fmt, cut, f"{names} position")
     if source is None or positions is None:
-        raise LogError(f"{path}: no {' or '.join(names)} messages: no positions to check")
+        raise LogError(f"{path}: no {names} messages: no positions to check")
     t, lat, lon, alt = (np.asarray(v) for v in positions)
     return autopilot_log(path, fmt, source, (t, lat, lon, alt), series, damage, cut)
 
@@ -150,7 +153,7 @@ def _read_tlog(path: Path, display: bool) -> AutopilotLog:
                 bad_at_s,
             )
         )
-    cut = None if complete else "inside a message"
+    cut = None if complete else f"inside a message (the file is {mlog.filesize} bytes)"
     return _read(path, LogFormat.TLOG, source, positions, series, damage, cut)
 
 
@@ -223,5 +226,5 @@ def _read_dataflash(path: Path, display: bool) -> AutopilotLog:
     damage = []
     if skipped:
         damage.append(Damage(f"{skipped} bytes of the file are no DataFlash message (corrupt)"))
-    where = "inside its last message" if cut else None
+    where = f"inside its last message (the file is {reader.data_len} bytes)" if cut else None
     return _read(path, LogFormat.DATAFLASH, source, positions, series, damage, where)

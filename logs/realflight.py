@@ -18,7 +18,7 @@ from .autopilot import AIRSPEED_TOPIC, ATTITUDE_TOPIC, AutopilotLog
 from .columns import Columns
 from .errors import LogError
 from .foreign import LoadedFlight, positions_log
-from .logformat import LogFormat, sniff_format
+from .logformat import LogFormat, sniff_format, unrecognized
 from .mavlog import read_mavlog
 from .reader import FlightLog
 from .ulog import read_ulog
@@ -36,7 +36,8 @@ def read_autopilot_log(path: str | Path, *, display: bool = True) -> AutopilotLo
         return read_ulog(path, display=display)
     if found in (LogFormat.TLOG, LogFormat.DATAFLASH):
         return read_mavlog(path, found, display=display)
-    raise LogError(f"{path}: not a ULog, MAVLink telemetry (tlog) or DataFlash log")
+    why = unrecognized(path) or "not a ULog, MAVLink telemetry (tlog) or DataFlash log"
+    raise LogError(f"{path}: {why}")
 
 
 def flight_log_of(log: AutopilotLog, scenario: Scenario) -> FlightLog:

@@ -33,6 +33,7 @@ from .autopilot import (
     autopilot_log,
     increasing,
     quiet_stdout,
+    truncated,
 )
 from .errors import LogError
 from .mcapscan import Damage
@@ -69,6 +70,42 @@ class _Bytes(io.BytesIO):
             if base + offset < 0 or self._backs_left < 0:
                 raise OSError(errno.EIO, "corrupt data the parser cannot get past")
         return super().seek(offset, whence)
+
+
+_HEADER_BYTES = 16  # magic, version, timestamp
+_MESSAGE_HEAD = struct.Struct("<HB")  # msg_size (of the payload), msg_type
+_DATA_KINDS = frozenset(b"ADL")  # the first of these ends the definitions section
+
+
+def _cut_text(raw: bytes) -> str | None:
+    """Where the ULog ``raw`` ends inside a message, by its framing (PX4 "ULog File Format":
+    a 16-byte header, then size, type and payload per message), e.g. "inside the message at
+    byte 338 (the file is 340 bytes)"; None when it ends between two. Corrupt bytes read as a
+    size can run past the end too: where pyulog gave up, the caller says "or corrupt"."""
+    if len(raw) < _HEADER_BYTES:
+        return f"inside its {_HEADER_BYTES}-byte header (the file is {len(raw)} bytes)"
+    pos, in_data = _HEADER_BYTES, False
+    while pos < len(raw):
+        if pos + _MESSAGE_HEAD.size > len(raw):
+            break
+        size, kind = _MESSAGE_HEAD.unpack_from(raw, pos)
+        if pos + _MESSAGE_HEAD.size + size > len(raw):
+            break
+        in_data = in_data or kind in _DATA_KINDS
+        pos += _MESSAGE_HEAD.size + size
+    else:
+        return None
+    section = "logged data" if in_data else "definitions"
+    return f"inside the message at byte {pos} of its {section} (the file is {len(raw)} bytes)"
+
+
+def _unreadable(path: Path, raw: bytes, why: str) -> LogError:
+    """pyulog could not parse ``raw`` (``why``): a truncated ULog, if its framing ends inside
+    a message, else a corrupt one."""
+    cut = _cut_text(raw)
+    if cut is not None:
+        return LogError(f"{path}: a truncated or corrupt ULog: the file ends {cut}")
+    return LogError(f"{path}: a corrupt ULog: pyulog cannot parse it ({why})")
 
 
 def _ends_whole(ulog: Any) -> bool:
@@ -126,14 +163,17 @@ def read_ulog(path: str | Path, *, display: bool = True) -> AutopilotLog:
         with quiet_stdout():
             ulog = ULog(_Bytes(raw + _END), wanted, True)
     except OSError as e:
-        raise LogError(f"{path}: not a ULog pyulog can read: {e.strerror}") from None
+        raise _unreadable(path, raw, e.strerror) from None
     except (ULogException, ValueError, KeyError, IndexError, TypeError) as e:
-        raise LogError(f"{path}: not a ULog pyulog can read: {e}") from None
+        raise _unreadable(path, raw, str(e)) from None
     for topic in POSITION_TOPICS:
         data = _dataset(ulog, topic)
         if data is not None:
             break
     else:
+        if not _ends_whole(ulog):
+            cut = _cut_text(raw) or f"inside a message (the file is {len(raw)} bytes)"
+            raise truncated(path, LogFormat.ULOG, cut, "position")
         raise LogError(
             f"{path}: no {', '.join(POSITION_TOPICS[:-1])} or {POSITION_TOPICS[-1]} messages:"
             " no positions to check"

@@ -628,6 +628,60 @@ def test_the_cli_checks_a_ulog_and_refuses_what_it_cannot(tmp_path, scenario, ca
         assert message in err and err.count("\n") == 1 and "Traceback" not in err
 
 
+# (format, how many bytes are kept, the name it gets, what the one line must say)
+TOO_SHORT = [
+    ("ulg", 5, "f.ulg", "a truncated ULog file: 5 bytes, shorter than the 7 bytes"),
+    ("ulg", 12, "f.ulg", "a truncated or corrupt ULog: the file ends inside its 16-byte header"),
+    (
+        "ulg",
+        19,
+        "f.ulg",
+        "a truncated or corrupt ULog: the file ends inside the message at byte 16",
+    ),
+    ("ulg", 60, "f.ulg", "of its definitions (the file is 60 bytes)"),
+    ("tlog", 5, "f.tlog", "a truncated MAVLink telemetry log (tlog): 5 bytes, too short for one"),
+    ("tlog", 5, "noname", "a truncated MAVLink telemetry log (tlog): 5 bytes"),  # by content
+    ("tlog", 40, "f.tlog", "a truncated MAVLink telemetry log: the file ends inside a message"),
+    ("bin", 2, "f.bin", "a truncated DataFlash file: 2 bytes, shorter than the 3 bytes"),
+    ("bin", 40, "f.bin", "a truncated DataFlash log: the file ends inside its last message"),
+]
+
+
+@pytest.mark.parametrize(("fmt", "kept", "name", "said"), TOO_SHORT)
+def test_a_log_cut_before_its_first_position_says_it_is_truncated(
+    tmp_path, scenario, capsys, fmt, kept, name, said
+):
+    """A log cut short before any position is exit 2 in one line naming the file and saying
+    it is a truncated log of its format (by its bytes, or by its name when they are too few),
+    for `fitl check` and `fitl convert` alike; nothing is written."""
+    _, scenario_path = scenario
+    whole = WRITERS[fmt](tmp_path / f"whole.{fmt}", make_flight(scenario))
+    path = tmp_path / name
+    path.write_bytes(whole.read_bytes()[:kept])
+    out = tmp_path / "out.mcap"
+    for argv in (
+        ["check", str(path), "--scenario", str(scenario_path)],
+        ["convert", str(path), "-o", str(out)],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"fitl {argv[0]}: {path}: ") and err.count("\n") == 1, err
+        assert said in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_what_fitl_check_took_is_a_note_not_an_error(tmp_path, scenario, capsys):
+    _, scenario_path = scenario
+    path = write_ulog(tmp_path / "f.ulg", make_flight(scenario))
+    assert main(["check", str(path), "--scenario", str(scenario_path)]) == 1
+    assert capsys.readouterr().err == "note: ULog: positions from vehicle_global_position\n"
+    out = tmp_path / "f.mcap"
+    assert main(["convert", str(path), "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["check", str(out), "--scenario", str(scenario_path)]) == 1
+    assert capsys.readouterr().err == "note: positions from /aircraft/fix\n"
+
+
 @pytest.mark.slow
 def test_the_report_of_a_real_log_plots_its_attitude_and_airspeed(tmp_path, scenario):
     from logs.report_time import time_figure
