@@ -10,6 +10,7 @@ polygonal approximation of circles.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import shapely
@@ -22,6 +23,7 @@ from .buffer import integrate
 from .link import coverage_radius_m, link_at, station_reach
 from .model import BaseStation, Scenario
 from .runs import runs
+from .terrain import TerrainGrid
 
 # Vertices per quarter circle of a coverage disc: the chord error is r (1 - cos(pi / 4q)),
 # 0.45 m on a 6 km disc with 64.
@@ -73,9 +75,7 @@ def hole_polygons(scenario: Scenario) -> Polygon | shapely.MultiPolygon:
     lifts, the hole mask itself on a raster (:func:`scenarios.hole_raster.hole_cells`)."""
     corridor = scenario.infrastructure.corridor
     if scenario.terrain is not None:
-        from .hole_raster import hole_cells
-
-        holes = corridor.intersection(hole_cells(scenario, hole_mask))
+        holes = corridor.intersection(_terrain_hole_cells(scenario, scenario.terrain.grid))
     else:
         holes = corridor.difference(covered_area(scenario))
     # drop slivers left where a coverage arc grazes the corridor's polygonal edge
@@ -84,6 +84,17 @@ def hole_polygons(scenario: Scenario) -> Polygon | shapely.MultiPolygon:
     if not polys:
         return Polygon()
     return polys[0] if len(polys) == 1 else shapely.MultiPolygon(polys)
+
+
+@lru_cache(maxsize=8)
+def _terrain_hole_cells(scenario: Scenario, grid: TerrainGrid | None) -> shapely.Geometry:
+    """:func:`scenarios.hole_raster.hole_cells` of ``scenario``'s hole mask, once per scenario
+    and ground: a flight's route check and its log's map layers (written in a child forked
+    after it) share it. ``grid`` is in the key by identity: a scenario compares its terrain
+    by the file's name, and two logs may carry different ground under one name."""
+    from .hole_raster import hole_cells
+
+    return hole_cells(scenario, hole_mask)
 
 
 # -- the corridor's coverage (fitl validate) -----------------------------------------------------

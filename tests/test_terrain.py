@@ -374,6 +374,33 @@ def test_a_ridge_hides_the_station_from_the_corridor_behind_it(tmp_path, crs):
     assert float(seen.distance_m[1]) == pytest.approx(np.hypot(np.hypot(500, 1350), 120), abs=0.5)
 
 
+def test_the_holes_over_terrain_are_traced_once_per_scenario_and_ground(tmp_path, monkeypatch):
+    import scenarios.hole_raster
+    from scenarios.coverage import hole_polygons
+
+    traced = []
+    real = scenarios.hole_raster.hole_cells
+    monkeypatch.setattr(
+        scenarios.hole_raster, "hole_cells", lambda *a: traced.append(1) or real(*a)
+    )
+    write_dem(tmp_path / "dem.tif", ORIGIN, wall)
+    text = '[terrain]\nfile = "dem.tif"'
+    s = load_scenario(scenario_file(tmp_path, text, altitude=150, ref="agl", extra=STATION))
+    first = hole_polygons(s)
+    assert first.contains(shapely.Point(2200.0, -150.0))
+    # the route check's and the log's map layers': traced once
+    assert hole_polygons(dataclasses.replace(s)).equals(first) and len(traced) == 1
+    # a log carrying other ground under the same file's name: its own holes
+    data = s.to_dict()
+    level = parse_scenario(json.loads(json.dumps(data)))
+    assert level == s and level.terrain.grid is not s.terrain.grid
+    assert hole_polygons(level).equals(first) and len(traced) == 2
+    write_dem(tmp_path / "dem.tif", ORIGIN, lambda x, y: np.full_like(x, 100.0))
+    flat_ground = load_scenario(scenario_file(tmp_path, text, altitude=150, ref="agl",
+                                              extra=STATION))  # fmt: skip
+    assert flat_ground == s and hole_polygons(flat_ground).is_empty and len(traced) == 3
+
+
 def test_the_first_fresnel_zone_as_an_option(tmp_path):
     from scenarios.link import link_at
 
