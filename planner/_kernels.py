@@ -79,6 +79,10 @@ def _walk_axis(a: float, d: float) -> tuple[int, float, float]:
     return 0, math.inf, math.inf
 
 
+# No bound by place: the bounded walks with this and a budget of 0 measure the stretch itself.
+_NO_BOUND = np.full((1, 1), np.inf, np.float32)
+
+
 @njit(cache=True)
 def hole_run(
     hole: np.ndarray, ax: float, ay: float, bx: float, by: float, run0: float
@@ -87,42 +91,9 @@ def hole_run(
 
     ``run0``: length of the contiguous hole stretch that ends at a (grid units). A stretch
     grows by the length of the segment inside hole cells and resets to 0 in a covered cell.
-    Cell walk after Amanatides & Woo, "A fast voxel traversal algorithm" (Eurographics 1987).
+    (:func:`hole_run_bounded` against a bound of 0 everywhere: its excess is the stretch.)
     """
-    ny, nx = hole.shape
-    dx = bx - ax
-    dy = by - ay
-    length = math.hypot(dx, dy)
-    run = run0
-    best = run0
-    if length == 0.0:
-        return best, run
-    ix = math.floor(ax)
-    iy = math.floor(ay)
-    step_x, t_max_x, t_dx = _walk_axis(ax, dx)
-    step_y, t_max_y, t_dy = _walk_axis(ay, dy)
-    t = 0.0
-    while True:
-        t_next = min(t_max_x, t_max_y, 1.0)
-        piece = (t_next - t) * length
-        if piece > 1e-12:  # a zero-length piece (a start on a cell edge) decides nothing
-            in_hole = True  # outside the raster there is no receiver either
-            if 0 <= ix < nx and 0 <= iy < ny:
-                in_hole = hole[iy, ix] != 0
-            if in_hole:
-                run += piece
-                best = max(best, run)
-            else:
-                run = 0.0
-        if t_next >= 1.0:
-            break
-        if t_max_x < t_max_y:
-            ix += step_x
-            t_max_x += t_dx
-        else:
-            iy += step_y
-            t_max_y += t_dy
-        t = t_next
+    best, run, _ = hole_run_bounded(hole, _NO_BOUND, 0.0, ax, ay, bx, by, run0, 0.0)
     return best, run
 
 
@@ -267,36 +238,7 @@ def hole_run_fast(
     ``uniform`` is :func:`uniform_radius` of ``hole``: from a point in a cell with value u,
     the segment's next r = u - 1 cells (max-norm) are all hole or all covered.
     """
-    dx = bx - ax
-    dy = by - ay
-    m = max(abs(dx), abs(dy))
-    if m < 8.0:
-        return hole_run(hole, ax, ay, bx, by, run0)
-    ny, nx = hole.shape
-    length = math.hypot(dx, dy)
-    run = run0
-    best = run0
-    t = 0.0
-    while t < 1.0:
-        x = ax + t * dx
-        y = ay + t * dy
-        i = math.floor(x)
-        j = math.floor(y)
-        r = 0
-        if 0 <= i < nx and 0 <= j < ny:
-            r = int(uniform[j, i]) - 1
-        if r >= 2:
-            t_next = min(1.0, t + (r - 0.01) / m)
-            if hole[j, i] != 0:
-                run += (t_next - t) * length
-                best = max(best, run)
-            else:
-                run = 0.0
-        else:
-            t_next = min(1.0, t + 2.0 / m)
-            b, run = hole_run(hole, x, y, ax + t_next * dx, ay + t_next * dy, run)
-            best = max(best, b)
-        t = t_next
+    best, run, _ = hole_run_bounded_fast(hole, uniform, _NO_BOUND, 0.0, ax, ay, bx, by, run0, 0.0)
     return best, run
 
 
@@ -357,3 +299,154 @@ def segment_usable(passable, passable_clear, far, far_clear, edges, clearance, a
         if segment_distance(ax, ay, bx, by, ex0, ey0, ex1, ey1) <= limit:
             return False
     return True
+
+
+@njit(cache=True)
+def turn_cos_at(turn_deg: np.ndarray, x: float, y: float, max_turn: float, cos_max: float) -> float:
+    """The cosine of the turn limit at the vertex (x, y): the route's (``max_turn`` rad,
+    ``cos_max`` its cosine, returned unchanged) or the smaller local one of its cell
+    (``turn_deg``, degrees; :attr:`planner.world.RasterWorld.turn_limit_deg`)."""
+    ny, nx = turn_deg.shape
+    i = math.floor(x)
+    j = math.floor(y)
+    if 0 <= i < nx and 0 <= j < ny:
+        lim = math.radians(turn_deg[j, i])
+        if lim < max_turn:
+            return math.cos(lim)
+    return cos_max
+
+
+@njit(cache=True)
+def turn_limit_at(turn_deg: np.ndarray, x: float, y: float, max_turn: float) -> float:
+    """The turn limit (rad) at the vertex (x, y): the route's ``max_turn`` or the smaller
+    local one of its cell."""
+    ny, nx = turn_deg.shape
+    i = math.floor(x)
+    j = math.floor(y)
+    if 0 <= i < nx and 0 <= j < ny:
+        return min(max_turn, math.radians(turn_deg[j, i]))
+    return max_turn
+
+
+@njit(cache=True)
+def _hole_bound(bound: np.ndarray, ix: int, iy: int, budget: float) -> float:
+    """The hole-run bound (grid units) in cell (ix, iy): ``budget`` or the cell's smaller one."""
+    ny, nx = bound.shape
+    if 0 <= ix < nx and 0 <= iy < ny:
+        return min(budget, bound[iy, ix])
+    return budget
+
+
+@njit(cache=True)
+def hole_run_bounded(
+    hole: np.ndarray,
+    bound: np.ndarray,
+    budget: float,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    run0: float,
+    least0: float,
+) -> tuple[float, float, float]:
+    """:func:`hole_run` against bounds that vary by place: (excess, end_run, end_least).
+
+    A contiguous hole stretch is held to the least bound of the hole cells it crosses
+    (``bound[iy, ix]``, grid units, and ``budget`` everywhere): ``least0`` is that least
+    bound of the stretch ending at a so far (inf: none), ``excess`` the most any stretch on
+    a-b exceeds its least bound (<= 0: kept; -inf: no hole crossed), ``end_least`` the
+    least bound of the stretch at b (inf when b is covered). Cell walk after Amanatides &
+    Woo, "A fast voxel traversal algorithm" (Eurographics 1987).
+    """
+    ny, nx = hole.shape
+    dx = bx - ax
+    dy = by - ay
+    length = math.hypot(dx, dy)
+    run = run0
+    least = least0
+    excess = run0 - least0 if least0 < math.inf else -math.inf
+    if length == 0.0:
+        return excess, run, least
+    ix = math.floor(ax)
+    iy = math.floor(ay)
+    step_x, t_max_x, t_dx = _walk_axis(ax, dx)
+    step_y, t_max_y, t_dy = _walk_axis(ay, dy)
+    t = 0.0
+    while True:
+        t_next = min(t_max_x, t_max_y, 1.0)
+        piece = (t_next - t) * length
+        if piece > 1e-12:
+            in_hole = True
+            if 0 <= ix < nx and 0 <= iy < ny:
+                in_hole = hole[iy, ix] != 0
+            if in_hole:
+                run += piece
+                least = min(least, _hole_bound(bound, ix, iy, budget))
+                excess = max(excess, run - least)
+            else:
+                run = 0.0
+                least = math.inf
+        if t_next >= 1.0:
+            break
+        if t_max_x < t_max_y:
+            ix += step_x
+            t_max_x += t_dx
+        else:
+            iy += step_y
+            t_max_y += t_dy
+        t = t_next
+    return excess, run, least
+
+
+@njit(cache=True)
+def hole_run_bounded_fast(
+    hole: np.ndarray,
+    uniform: np.ndarray,
+    bound: np.ndarray,
+    budget: float,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    run0: float,
+    least0: float,
+) -> tuple[float, float, float]:
+    """:func:`hole_run_bounded`, skipping as :func:`hole_run_fast` does; ``uniform`` is
+    :func:`uniform_radius` of the hole mask and the bound together (a block skipped is all
+    covered, or all hole of one bound)."""
+    dx = bx - ax
+    dy = by - ay
+    m = max(abs(dx), abs(dy))
+    if m < 8.0:
+        return hole_run_bounded(hole, bound, budget, ax, ay, bx, by, run0, least0)
+    ny, nx = hole.shape
+    length = math.hypot(dx, dy)
+    run = run0
+    least = least0
+    excess = run0 - least0 if least0 < math.inf else -math.inf
+    t = 0.0
+    while t < 1.0:
+        x = ax + t * dx
+        y = ay + t * dy
+        i = math.floor(x)
+        j = math.floor(y)
+        r = 0
+        if 0 <= i < nx and 0 <= j < ny:
+            r = int(uniform[j, i]) - 1
+        if r >= 2:
+            t_next = min(1.0, t + (r - 0.01) / m)
+            if hole[j, i] != 0:
+                run += (t_next - t) * length
+                least = min(least, _hole_bound(bound, i, j, budget))
+                excess = max(excess, run - least)
+            else:
+                run = 0.0
+                least = math.inf
+        else:
+            t_next = min(1.0, t + 2.0 / m)
+            e, run, least = hole_run_bounded(
+                hole, bound, budget, x, y, ax + t_next * dx, ay + t_next * dy, run, least
+            )
+            excess = max(excess, e)
+        t = t_next
+    return excess, run, least

@@ -63,18 +63,32 @@ def _cells_along(world: RasterWorld, a_m: XY, b_m: XY, n: int) -> list[tuple[int
 def first_failure(
     world: RasterWorld, pts: NDArray[np.float64], constraints: Constraints
 ) -> tuple[Failure, int, list[tuple[int, int]]] | None:
-    """(constraint, waypoint index, cells to block) of the first failure by priority, or None."""
-    max_turn = math.radians(constraints.max_turn_deg) + 1e-9
+    """(constraint, waypoint index, cells to block) of the first failure by priority, or None.
+
+    The turn at a waypoint is held to the limit of its cell and a hole stretch to the least
+    bound of the hole cells it crosses (the world's limits by place,
+    :class:`planner.world.RasterWorld`)."""
     # storage first: the leg whose hole stretch passes the bound
     run = 0.0
+    least = math.inf
     for i in range(len(pts) - 1):
-        worst, end = world.hole_run_m(tuple(pts[i]), tuple(pts[i + 1]), run)
-        if worst > constraints.max_hole_run_m:
+        if world.local_holes:
+            excess, end, least = world.hole_excess_m(
+                tuple(pts[i]), tuple(pts[i + 1]), constraints.max_hole_run_m, run, least
+            )
+            worst, _ = world.hole_run_m(tuple(pts[i]), tuple(pts[i + 1]), run)
+            failed = excess > 0
+            bound_m = worst - max(excess, 0.0)  # where the excess peaks, roughly
+        else:
+            worst, end = world.hole_run_m(tuple(pts[i]), tuple(pts[i + 1]), run)
+            failed = worst > constraints.max_hole_run_m
+            bound_m = constraints.max_hole_run_m
+        if failed:
             a = np.asarray(pts[i])
             b = np.asarray(pts[i + 1])
             length = float(np.hypot(*(b - a)))
             # where along the leg the stretch reaches the bound
-            frac = max(0.0, min(1.0, (constraints.max_hole_run_m - run) / max(length, 1e-9)))
+            frac = max(0.0, min(1.0, (bound_m - run) / max(length, 1e-9)))
             frac = max(0.0, frac - 1e-6)
             cut = tuple(a + frac * (b - a))
             n = max(2, int(length / world.cell_m * 2) + 2)
@@ -86,7 +100,8 @@ def first_failure(
             return Failure.STORAGE, i + 1, cells
         run = end
     for i in range(1, len(pts) - 1):
-        if _turn_at(pts, i) > max_turn:
+        limit_deg = world.turn_limit_at_deg(*pts[i], constraints.max_turn_deg)
+        if _turn_at(pts, i) > math.radians(limit_deg) + 1e-9:
             return Failure.TURN, i, [world.cell_of(*pts[i])]
     for i in range(1, len(pts) - 1):
         leg = float(np.hypot(*(pts[i] - pts[i - 1])))
@@ -107,7 +122,6 @@ def _local_repair(
         return None
     t1, t2, t3 = pts[i - 1], pts[i], pts[i + 1]
     leg = float(np.hypot(*(t2 - t1)))
-    max_turn = math.radians(constraints.max_turn_deg)
     before = pts[i - 2] if i >= 2 else None
     k = 1
     while k * world.cell_m < leg:
@@ -115,6 +129,7 @@ def _local_repair(
         k += 1
         if float(np.hypot(*(b - t1))) < constraints.min_leg_m and before is not None:
             break  # t1 turns, so the leg t1-b must keep min_leg
+        max_turn = math.radians(world.turn_limit_at_deg(*b, constraints.max_turn_deg))
         if turn_rad(t1[0], t1[1], b[0], b[1], t3[0], t3[1]) > max_turn + 1e-9:
             continue
         if not world.segment_clear(tuple(b), tuple(t3)):

@@ -26,26 +26,34 @@ budget; and the goal when near enough. Each edge is at least the min leg, so the
 at any inner vertex is long enough to turn: the leg so far never binds and is not a label
 field (two labels of one key have equally long last legs as far as any constraint can tell).
 
-Pruning. A new label is dropped only when a label of the same key has cost <= its cost and
-hole stretch <= its stretch (dominance); an open label the new one dominates is dropped.
+Limits by place (:mod:`planner.local`, the world's ``turn_limit_deg`` / ``hole_bound_m``).
+The turn at a vertex is held to the limit of the vertex's cell (the aircraft turns round the
+vertex), where it is below ``max_turn``. A hole stretch is held to the least bound of the
+hole cells it crosses, so a label also carries that least bound so far (``LEAST``).
+
+Pruning. A new label is dropped only when a label of the same key has cost <= its cost,
+hole stretch <= its stretch and room (least bound less stretch) >= its room (dominance;
+without bounds by place every room is infinite and the stretch alone decides); an open label
+the new one dominates is dropped.
 Labels whose cell has no obstacle-free path to the goal at all (``_distance_field``) are not
 made. Open labels leave in order of f = g + h, ties to the larger g, where h is the
 16-connected path length to the goal round the obstacles (``_distance_field.distance_to``,
 never below the straight line).
 
 What is proved. Future feasibility and cost of a label depend only on its key's vertex and
-heading and on its hole stretch, monotonically (a smaller stretch allows every continuation a
-larger one allows). So a dominated label's every completion is matched by the dominating
-label's, and dropping it loses no lattice route; no label is dropped for any other reason,
-and the search is finite (per key, the Pareto set of (g, stretch) is finite: cycles only
-raise g). Hence: if a lattice route exists, one is found (within the plan's move budget,
-``_search_common.move_budget``; a search that spends it gives up and says so).
-Not proved: optimality. h over-estimates the obstacle-free any-angle distance by at most
-~2.7 % in open space (the 16-neighbour grid's worst direction), so the route is expected
-within about that of the lattice's shortest, not guaranteed (bench/planner.py
-measures it against an exhaustive A*); and nothing about routes off the lattice (vertices
-off cell centres, legs longer than ``r_hi`` that are not chains of annulus edges): the
-benchmark's reference, with a wider annulus, measures that gap.
+heading and on its hole stretch and room, monotonically (a smaller stretch with at least as
+much room allows every continuation the other allows: a continuation adds f to the stretch,
+meets cells of least bound B, and needs stretch + f <= min(least, B)). So a dominated
+label's every completion is matched by the dominating label's, and dropping it loses no
+lattice route; no label is dropped for any other reason, and the search is finite (per key,
+the Pareto set of (g, stretch, room) is finite: cycles only raise g). Hence: if a lattice
+route exists, one is found (within the plan's move budget, ``_search_common.move_budget``; a
+search that spends it gives up and says so). Not proved: optimality. h over-estimates the
+obstacle-free any-angle distance by at most ~2.7 % in open space (the 16-neighbour grid's
+worst direction), so the route is expected within about that of the lattice's shortest, not
+guaranteed (bench/planner.py measures it against an exhaustive A*); and nothing about routes
+off the lattice (vertices off cell centres, legs longer than ``r_hi`` that are not chains of
+annulus edges): the benchmark's reference, with a wider annulus, measures that gap.
 
 Off the lattice. When the lattice search closes without a route, nothing is proved about
 routes whose waypoints lie between cell centres (on cluttered maps with a tight turn limit
@@ -68,6 +76,7 @@ is gone with them.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 
@@ -77,7 +86,7 @@ from numba import njit
 from . import _search_common as sc
 from . import offlattice
 from ._distance_field import distance_to, geometry
-from ._kernels import hole_run_fast, segment_usable
+from ._kernels import hole_run_bounded_fast, hole_run_fast, segment_usable, turn_cos_at
 from ._stoppable import run_stoppable
 from .enclosure import start_enclosed
 from .world import XY, Constraints, RasterWorld, SearchOutcome, grid_endpoints
@@ -119,22 +128,32 @@ def annulus_offsets(r_lo: float, r_hi: float) -> tuple[np.ndarray, np.ndarray]:
 
 # The label store (a _Label record a row): int fields, float fields, state.
 CELL, PARENT, NEXT = 0, 1, 2  # lab_i columns; NEXT: the next label of the same key
-G, RUN, HX, HY = 0, 1, 2, 3  # lab_f columns; (HX, HY): incoming heading, parent to vertex
+# lab_f columns; (HX, HY): incoming heading, parent to vertex; LEAST: the least bound of the
+# hole cells the stretch RUN crossed (inf: none; only with bounds by place)
+G, RUN, HX, HY, LEAST = 0, 1, 2, 3, 4
 OPEN, CLOSED, DOMINATED = 0, 1, 2  # lab_state
 
 
 @njit(cache=True, nogil=True)
-def _edge(geo, hole, uniform, ax, ay, bx, by, run0, budget):
-    """(refusal, stretch at b): refusal -1 when the segment a-b is usable and keeps the hole
-    stretch (``run0`` at a) within ``budget``, else the REJ_ counter that refused it."""
+def _edge(geo, hole, uniform, hole_bound, local_holes, ax, ay, bx, by, run0, least0, budget):
+    """(refusal, stretch at b, its least bound): refusal -1 when the segment a-b is usable and
+    keeps the hole stretch (``run0`` at a) within ``budget`` (and, ``local_holes``, within
+    the least bound of the hole cells it crosses, ``hole_bound``, ``least0`` so far), else
+    the REJ_ counter that refused it. ``uniform``: the world's ``hole_bound_uniform``."""
     _, passable, passable_clear, far, far_clear, edges, clearance = geo
     if not segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
                           ax, ay, bx, by):  # fmt: skip
-        return sc.REJ_BLOCKED, 0.0
+        return sc.REJ_BLOCKED, 0.0, math.inf
+    if local_holes:
+        excess, run, least = hole_run_bounded_fast(hole, uniform, hole_bound, budget,
+                                                   ax, ay, bx, by, run0, least0)  # fmt: skip
+        if excess > 0.0:
+            return sc.REJ_STORAGE, 0.0, math.inf
+        return -1, run, least
     worst, run = hole_run_fast(hole, uniform, ax, ay, bx, by, run0)
     if worst > budget:
-        return sc.REJ_STORAGE, 0.0
-    return -1, run
+        return sc.REJ_STORAGE, 0.0, math.inf
+    return -1, run, math.inf
 
 
 @njit(cache=True, nogil=True)
@@ -146,23 +165,34 @@ def _first(head, key):
 
 
 @njit(cache=True, nogil=True)
-def _dominated(head, key, lab_i, lab_f, lab_state, g, run):
-    """Does a label of ``key`` have cost <= g and stretch <= run?"""
+def _dominated(head, key, lab_i, lab_f, lab_state, g, run, least):
+    """Does a label of ``key`` have cost <= g, stretch <= run and room left in its stretch
+    (its least bound less its stretch) >= least - run? (Without bounds by place every least
+    is inf: the stretch alone decides.)"""
     m = _first(head, key)
     while m >= 0:
-        if lab_state[m] != DOMINATED and lab_f[m, G] <= g + 1e-9 and lab_f[m, RUN] <= run + 1e-9:
+        if (lab_state[m] != DOMINATED and lab_f[m, G] <= g + 1e-9 and lab_f[m, RUN] <= run + 1e-9
+                and _room(lab_f[m, LEAST], lab_f[m, RUN]) >= _room(least, run) - 1e-9):  # fmt: skip
             return True
         m = lab_i[m, NEXT]
     return False
 
 
 @njit(cache=True, nogil=True)
-def _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, cell, parent, g, run, hx, hy, h):
+def _room(least, run):
+    """What a stretch may still grow by under its least bound (inf: no bound by place)."""
+    return math.inf if least == math.inf else least - run
+
+
+@njit(cache=True, nogil=True)
+def _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, cell, parent, g, run, least, hx, hy,
+          h):  # fmt: skip
     """Store a label (open labels of ``key`` it dominates are dropped; key -1: the goal, no
     key) and queue it at f = g + h, ties to the larger g. Returns the store's new size."""
     m = _first(head, key) if key >= 0 else np.int64(-1)
     while m >= 0:
-        if lab_state[m] == OPEN and g <= lab_f[m, G] and run <= lab_f[m, RUN]:
+        if (lab_state[m] == OPEN and g <= lab_f[m, G] and run <= lab_f[m, RUN]
+                and _room(least, run) >= _room(lab_f[m, LEAST], lab_f[m, RUN])):  # fmt: skip
             lab_state[m] = DOMINATED
         m = lab_i[m, NEXT]
     new = np.int64(n_lab)
@@ -174,6 +204,7 @@ def _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, cell, parent, g, run,
         head[key] = new
     lab_f[new, G] = g
     lab_f[new, RUN] = run
+    lab_f[new, LEAST] = least
     lab_f[new, HX] = hx
     lab_f[new, HY] = hy
     lab_state[new] = OPEN
@@ -203,9 +234,13 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
     s_cell,
     g_cell,
     max_turn,
+    turn_deg,
+    local_turns,
     r_lo,
     r_hi,
     budget,
+    hole_bound,
+    local_holes,
     offsets,
     dir_id,
     store_size,
@@ -215,7 +250,10 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
     stop,
 ):
     """(end, path length, expansions, dead ends, labels stored, closest). Out: ``path`` the
-    route's cells, start first; ``rej`` refused edges by constraint. Only scalars come back
+    route's cells, start first; ``rej`` refused edges by constraint. ``local_turns``: the
+    turn at a vertex is bounded by its cell's ``turn_deg`` too; ``local_holes``: a hole
+    stretch by the least ``hole_bound`` of the hole cells it crosses too
+    (:class:`planner.world.RasterWorld`). Only scalars come back
     (see _search_common). Grid units throughout. The label store starts at ``store_size``
     labels and doubles when full. The search gives up (END_CAPPED) after ``max_expansions``
     and stops (END_STOPPED) once ``stop[0]`` is set (see _stoppable); ``closest``: the least
@@ -228,14 +266,15 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
         n_dir = max(n_dir, dir_id[k] + 1)
     keys_per_cell = n_dir + 2 * n_off  # lattice directions, then edges from/to an exact point
     lab_i = np.empty((store_size, 3), np.int64)
-    lab_f = np.empty((store_size, 4))
+    lab_f = np.empty((store_size, 5))
     lab_state = np.empty(store_size, np.uint8)
     rej[:] = 0
     head = {np.int64(-1): np.int64(-1)}  # key -> the newest label of that key
     heap = [(0.0, 0.0, np.int64(0))]
     heap.pop()
     cos_max = math.cos(max_turn)
-    n_lab = _push(heap, head, -1, lab_i, lab_f, lab_state, 0, s_cell, -1, 0.0, 0.0, 0.0, 0.0,
+    n_lab = _push(heap, head, -1, lab_i, lab_f, lab_state, 0, s_cell, -1, 0.0, 0.0, math.inf,
+                  0.0, 0.0,
                   math.hypot(gx - sx, gy - sy))  # fmt: skip
     expansions = 0
     dead_ends = 0
@@ -265,6 +304,9 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
         hy = lab_f[lab, HY]
         g = lab_f[lab, G]
         run0 = lab_f[lab, RUN]
+        least0 = lab_f[lab, LEAST]
+        # the limit of the place: the turn at this vertex (the aircraft turns round it)
+        cos_here = turn_cos_at(turn_deg, cx, cy, max_turn, cos_max) if local_turns else cos_max
         usable = 0
         # the goal from any vertex near enough (the last leg is exempt from the min leg);
         # the annulus candidates after it, the goal's cell among them skipped
@@ -289,21 +331,23 @@ def _search(  # one compiled unit: numba compiles the loop and its helpers toget
             d = math.hypot(vx, vy)
             if d > r_hi or (k >= 0 and d < r_lo) or d == 0.0:
                 continue
-            if not _within_turn(hx, hy, vx, vy, cos_max):
+            if not _within_turn(hx, hy, vx, vy, cos_here):
                 rej[sc.REJ_TURN] += 1
                 continue
-            if key >= 0 and _dominated(head, key, lab_i, lab_f, lab_state, g + d, 0.0):
+            if key >= 0 and _dominated(head, key, lab_i, lab_f, lab_state, g + d, 0.0,
+                                       math.inf):  # fmt: skip
                 continue  # dominated even with no stretch at all: the edge cannot help
-            why, run = _edge(geo, hole, uniform, cx, cy, qx, qy, run0, budget)
+            why, run, least = _edge(geo, hole, uniform, hole_bound, local_holes, cx, cy, qx, qy,
+                                    run0, least0, budget)  # fmt: skip
             if why >= 0:
                 rej[why] += 1
                 continue
             usable += 1
-            if key >= 0 and _dominated(head, key, lab_i, lab_f, lab_state, g + d, run):
+            if key >= 0 and _dominated(head, key, lab_i, lab_f, lab_state, g + d, run, least):
                 continue
             h = 0.0 if k < 0 else max(math.hypot(gx - qx, gy - qy), to_goal[n // nx, n % nx])
             n_lab = _push(heap, head, key, lab_i, lab_f, lab_state, n_lab, n, lab, g + d, run,
-                          vx, vy, h)  # fmt: skip
+                          least, vx, vy, h)  # fmt: skip
         if usable == 0:
             dead_ends += 1
 
@@ -358,7 +402,7 @@ def search(
         _search,
         geometry(world),
         world.hole_u8,
-        world.hole_uniform,
+        world.hole_bound_uniform,
         to_goal,
         sx,
         sy,
@@ -367,9 +411,13 @@ def search(
         s_cell,
         g_cell,
         math.radians(constraints.max_turn_deg) + 1e-12,
+        world.turn_limit_grid,
+        world.local_turns,
         r_lo - 1e-9,
         r_hi,
         sc.budget_grid(world, constraints.max_hole_run_m),
+        world.hole_bound_cells,
+        world.local_holes,
         offsets,
         dir_id,
         max(4096, 2 * n_free),
@@ -471,11 +519,11 @@ def _binding_constraint(
     bound lifted at a time, within ``max_moves`` in all."""
     spent = 0
 
-    def solvable(c: Constraints) -> bool | None:
+    def solvable(c: Constraints, w: RasterWorld = world) -> bool | None:
         """Does a route exist without the lifted bound? None: the budget ran out first."""
         nonlocal spent
         out = search(
-            world,
+            w,
             start_m,
             goal_m,
             c,
@@ -487,15 +535,19 @@ def _binding_constraint(
         return None if out.gave_up else out.found
 
     turn, leg, budget = constraints.max_turn_deg, constraints.min_leg_m, constraints.max_hole_run_m
-    if not math.isinf(budget):
-        without_storage = solvable(Constraints(turn, leg, math.inf))
+    here = " (less where a local limit holds)"
+    if not math.isinf(budget) or world.local_holes:
+        # the storage bound lifted everywhere: the route's and the local ones alike
+        without_storage = solvable(
+            Constraints(turn, leg, math.inf), dataclasses.replace(world, hole_bound_m=None)
+        )
         if without_storage is None:
             return _undiagnosed("storage"), spent
         if without_storage:
             return (
                 f"the storage constraint binds: no route found keeps every coverage-hole "
-                f"stretch <= {budget:.0f} m (d_zero less a raster margin); one was found "
-                "without it"
+                f"stretch <= {budget:.0f} m (d_zero less a raster margin)"
+                f"{here if world.local_holes else ''}; one was found without it"
             ), spent
     if leg > 0:
         without_leg = solvable(Constraints(turn, 0.0, budget))
@@ -507,8 +559,8 @@ def _binding_constraint(
                 f"in a turn >= {leg:g} m (one was found without that bound)"
             ), spent
     return (
-        f"the turn constraint binds: no route found keeps every turn <= {turn:g} deg "
-        f"with legs >= {leg:g} m inside the free cells"
+        f"the turn constraint binds: no route found keeps every turn <= {turn:g} deg"
+        f"{here if world.local_turns else ''} with legs >= {leg:g} m inside the free cells"
     ), spent
 
 

@@ -5,18 +5,25 @@ what is learnt from it (:func:`fitl.repair`) is kept to a chainage range (metres
 infrastructure line from its first vertex, :mod:`logs.chainage`): a cell, a route vertex or a
 no-fly zone is "in" a range when its nearest point on the line is. They are applied where the
 search's world is built (:func:`planner.scenario_world.scenario_world`), so the searches see
-them only as the free and hole cells of their raster:
+them only through their raster world (:class:`planner.world.RasterWorld`):
 
-- :class:`EdgeMargin`: keep this much further inside the ROW (near) and the DOF (far) edge;
+- :class:`EdgeMargin`: keep this much further inside the ROW (near) and the DOF (far) edge
+  (fewer free cells there);
 - :class:`ZoneClearance`: keep this far from one no-fly zone (a buffered copy blocks cells);
-- :class:`HoleStretch`: fly at most this far in a coverage hole without a break there;
-- :class:`TurnLimit`: turn at most this much there.
+- :class:`HoleStretch`: a contiguous stretch in the coverage holes that passes through the
+  range (some point of it is in the range) is at most this long, all of it: the buffer it
+  fills overflows at the stretch's end, wherever that is. The world holds the bound in every
+  cell some point of which may be in the range (``hole_bound_m``; less the raster margin the
+  scenario's d_zero gets, ``scenario_world.HOLE_MARGIN_CELLS``), and a search holds each
+  stretch to the least bound of the hole cells it crosses;
+- :class:`TurnLimit`: the turn at a route vertex in the range is at most this much. The
+  world holds it in every cell some point of which may be in the range (``turn_limit_deg``),
+  and a search bounds the turn at a vertex by its cell's limit: the vertex's own place, not
+  its legs' (the aircraft turns round the vertex; a limit over the legs would let one bend's
+  limit reach along a kilometre-long leg).
 
-The searches take one turn limit and one hole-stretch bound for the whole route, so until
-they take them per place, the route's own are the least of these
-(:meth:`LocalConstraints.max_turn_deg`, :meth:`LocalConstraints.max_hole_run_m`): sound,
-not local. (Growing the hole cells of the range instead also closes the covered lanes beside
-a hole, the only way past it.)
+Elsewhere the route's own limit holds. :func:`planner.verify.verify_local` checks a route
+against these bounds on exact geometry, independently of the searches.
 """
 
 from __future__ import annotations
@@ -137,12 +144,9 @@ class LocalConstraints:
             turn_limits=tuple(sorted({*self.turn_limits, *other.turn_limits})),
         )
 
-    def max_turn_deg(self, route_max_turn_deg: float) -> float:
-        """The turn limit the search takes: the route's, or the least local one."""
-        return min([route_max_turn_deg, *(t.max_turn_deg for t in self.turn_limits)])
-
     def max_hole_run_m(self, route_max_hole_run_m: float) -> float:
-        """The hole-stretch bound the search takes: the route's, or the least local one."""
+        """The least hole-stretch bound anywhere: the route's, or the least local one (a floor
+        for a new bound; the searches take each where it holds)."""
         return min([route_max_hole_run_m, *(h.max_run_m for h in self.hole_stretches)])
 
     def clearance_m(self, zone: str) -> float:

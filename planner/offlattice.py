@@ -21,12 +21,19 @@ last leg is exempt from the min leg). Every inner vertex thus turns by at most
 ``k_max * step`` and ends a leg of at least the min leg: a route from this search keeps
 every rule by construction (and ``planner.verify`` checks it independently).
 
+Limits by place (:mod:`planner.local`, the world's ``turn_limit_deg`` / ``hole_bound_m``).
+At a vertex whose cell has a smaller turn limit, turns take at most as many heading steps as
+fit in it (and the goal's exact heading is held to it); a hole stretch is held to the least
+bound of the hole cells it crosses (a state carries that least bound so far). The shortcuts
+keep both.
+
 Duplicates. Two states are one when their positions fall in one POSITION_BIN_CELLS square
-and their headings are equal: the first with a lower (g, stretch) is kept, a later one
-that it dominates is dropped. Open states leave in order of f = g + w h, ties to the larger
-g, h the obstacle-aware 16-connected distance to the goal (``_distance_field``) and w =
-HEURISTIC_WEIGHT a little above 1 (weighted A*, Pohl 1970: the route is found in a fraction
-of the expansions, at a cost of a few per cent of length; bench/planner.py measures it).
+and their headings are equal: the first with a lower (g, stretch) and at least as much room
+under its least hole bound is kept, a later one that it dominates is dropped. Open states
+leave in order of f = g + w h, ties to the larger g, h the obstacle-aware 16-connected
+distance to the goal (``_distance_field``) and w = HEURISTIC_WEIGHT a little above 1
+(weighted A*, Pohl 1970: the route is found in a fraction of the expansions, at a cost of a
+few per cent of length; bench/planner.py measures it).
 
 Shortcuts (:func:`shortcut`). A fine-heading chain zig-zags round its heading grid; the route
 is then shortened as Theta* would, by replacing a run of waypoints with one straight leg,
@@ -56,7 +63,15 @@ from numpy.typing import NDArray
 
 from . import _search_common as sc
 from ._distance_field import geometry
-from ._kernels import STRAIGHT_RAD, hole_run_fast, segment_usable, turn_rad
+from ._kernels import (
+    STRAIGHT_RAD,
+    hole_run_bounded_fast,
+    hole_run_fast,
+    segment_usable,
+    turn_cos_at,
+    turn_limit_at,
+    turn_rad,
+)
 from ._stoppable import run_stoppable
 from .world import XY, Constraints, RasterWorld, SearchOutcome, simplify_collinear
 
@@ -100,7 +115,42 @@ def shortest_leg_cells(constraints: Constraints, world: RasterWorld) -> float:
     return max(MIN_LEG_CELLS, constraints.min_leg_m / world.cell_m + 1e-9)
 
 
-X, Y, G, RUN = 0, 1, 2, 3  # lab_f columns
+@njit(cache=True, nogil=True)
+def _hole_kept(hole, uniform, local, budget, ax, ay, bx, by, run0, least0):
+    """(kept, stretch at b, its least bound): does the segment a-b keep the hole stretch
+    (``run0`` at a) within ``budget``, and (``local``'s flag) within the least bound of the
+    hole cells it crosses (``least0`` so far)? ``uniform``: the world's
+    ``hole_bound_uniform``."""
+    _, _, hole_bound, local_holes = local
+    if local_holes:
+        excess, run, least = hole_run_bounded_fast(hole, uniform, hole_bound, budget,
+                                                   ax, ay, bx, by, run0, least0)  # fmt: skip
+        return excess <= 0.0, run, least
+    worst, run = hole_run_fast(hole, uniform, ax, ay, bx, by, run0)
+    return worst <= budget, run, math.inf
+
+
+@njit(cache=True, nogil=True)
+def _room(least, run):
+    """What a stretch may still grow by under its least bound (inf: no bound by place)."""
+    return math.inf if least == math.inf else least - run
+
+
+@njit(cache=True, nogil=True)
+def _k_at(local, x, y, max_turn, k_max, step_deg):
+    """The most heading steps a turn at (x, y) may take: ``k_max``, or fewer where a
+    smaller local limit holds (``local``: the world's per-cell limits and their flags)."""
+    turn_deg, local_turns, _, _ = local
+    if not local_turns:
+        return k_max
+    lim = turn_limit_at(turn_deg, x, y, max_turn)
+    if lim >= max_turn:
+        return k_max
+    return min(k_max, max(0, math.floor((math.degrees(lim) - TURN_MARGIN_DEG) / step_deg)))
+
+
+# lab_f columns; LEAST: the least bound of the hole cells the stretch RUN crossed (inf: none)
+X, Y, G, RUN, LEAST = 0, 1, 2, 3, 4
 HEAD, PARENT = 0, 1  # lab_i columns; HEAD -1: the start (no heading), -2: the goal
 OPEN, CLOSED, DOMINATED = 0, 1, 2
 
@@ -131,7 +181,9 @@ def _search(
     gy,
     n_head,
     k_max,
+    max_turn,
     cos_max,
+    local,
     leg_lo,
     step_len,
     bin_cells,
@@ -142,9 +194,11 @@ def _search(
     stop,
 ):
     """(end, path length, expansions, moves, closest). Out: ``path`` (n x 2) the route's
-    vertices, start first. Grid units. Ends END_CAPPED once ``max_moves`` successors were
-    examined, END_STOPPED once ``stop[0]`` is set; ``closest``: the least distance to the goal
-    of an expanded state's cell (16-connected)."""
+    vertices, start first. Grid units. ``local``: (turn_deg, local_turns, hole_bound,
+    local_holes), the world's limits by place (:class:`planner.world.RasterWorld`). Ends
+    END_CAPPED once ``max_moves`` successors were examined, END_STOPPED once ``stop[0]`` is
+    set; ``closest``: the least distance to the goal of an expanded state's cell
+    (16-connected)."""
     vertex, passable, passable_clear, far, far_clear, edges, clearance = geo
     ny, nx = vertex.shape
     nbx = int(nx / bin_cells) + 2
@@ -154,9 +208,11 @@ def _search(
         a = 2.0 * math.pi * h / n_head
         cos_t[h] = math.cos(a)
         sin_t[h] = math.sin(a)
-    has_holes = budget < np.inf
+    has_holes = budget < np.inf or local[3]
+    step_deg = 360.0 / n_head
+    turn_deg, local_turns, _, _ = local
     lab_i = np.empty((STORE_SIZE, 2), np.int64)
-    lab_f = np.empty((STORE_SIZE, 4))
+    lab_f = np.empty((STORE_SIZE, 5))
     lab_state = np.empty(STORE_SIZE, np.uint8)
     best = {np.int64(-1): np.int64(-1)}  # key -> the label kept for it
     heap = [(0.0, 0.0, np.int64(0))]
@@ -167,6 +223,7 @@ def _search(
     lab_f[0, Y] = sy
     lab_f[0, G] = 0.0
     lab_f[0, RUN] = 0.0
+    lab_f[0, LEAST] = math.inf
     lab_state[0] = OPEN
     n_lab = 1
     heapq.heappush(heap, (math.hypot(gx - sx, gy - sy), 0.0, np.int64(0)))
@@ -195,30 +252,39 @@ def _search(
         y = lab_f[lab, Y]
         g = lab_f[lab, G]
         run0 = lab_f[lab, RUN]
+        least0 = lab_f[lab, LEAST]
         h0 = lab_i[lab, HEAD]
         closest = min(closest, max(0.0, _h(to_goal, vertex, x, y, gx, gy)))
+        # the limit of the place: the turn at this vertex (the aircraft turns round it)
+        cos_here = cos_max
+        k_here = k_max
+        if local_turns and h0 >= 0:
+            cos_here = turn_cos_at(turn_deg, x, y, max_turn, cos_max)
+            k_here = _k_at(local, x, y, max_turn, k_max, step_deg)
         # the goal, when its exact heading is within the limit
         vx = gx - x
         vy = gy - y
         d = math.hypot(vx, vy)
         moves += 1
         if d > 0.0:
-            ok = h0 < 0 or vx * cos_t[h0] + vy * sin_t[h0] >= (cos_max - 1e-12) * d
+            ok = h0 < 0 or vx * cos_t[h0] + vy * sin_t[h0] >= (cos_here - 1e-12) * d
             if ok and segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
                                      x, y, gx, gy):  # fmt: skip
-                worst, run = hole_run_fast(hole, uniform, x, y, gx, gy, run0)
-                if worst <= budget:
+                kept, run, least = _hole_kept(hole, uniform, local, budget, x, y, gx, gy, run0,
+                                              least0)  # fmt: skip
+                if kept:
                     lab_i[n_lab, HEAD] = -2
                     lab_i[n_lab, PARENT] = lab
                     lab_f[n_lab, X] = gx
                     lab_f[n_lab, Y] = gy
                     lab_f[n_lab, G] = g + d
                     lab_f[n_lab, RUN] = run
+                    lab_f[n_lab, LEAST] = least
                     lab_state[n_lab] = OPEN
                     heapq.heappush(heap, (g + d, -(g + d), np.int64(n_lab)))
                     n_lab += 1
-        lo = -k_max
-        hi = k_max
+        lo = -k_here
+        hi = k_here
         if h0 < 0:
             lo = 0
             hi = n_head - 1
@@ -236,9 +302,11 @@ def _search(
             ):
                 continue
             run = 0.0
+            least = math.inf
             if has_holes:
-                worst, run = hole_run_fast(hole, uniform, x, y, qx, qy, run0)
-                if worst > budget:
+                kept, run, least = _hole_kept(hole, uniform, local, budget, x, y, qx, qy, run0,
+                                              least0)  # fmt: skip
+                if not kept:
                     continue
             hq = _h(to_goal, vertex, qx, qy, gx, gy)
             if hq < 0.0:
@@ -249,9 +317,13 @@ def _search(
             ) * n_head + hn
             if key in best:
                 o = best[key]
-                if lab_f[o, G] <= gq + 1e-9 and lab_f[o, RUN] <= run + 1e-9:
+                room_o = _room(lab_f[o, LEAST], lab_f[o, RUN])
+                room = _room(least, run)
+                if (lab_f[o, G] <= gq + 1e-9 and lab_f[o, RUN] <= run + 1e-9
+                        and room_o >= room - 1e-9):  # fmt: skip
                     continue
-                if lab_state[o] == OPEN and gq <= lab_f[o, G] and run <= lab_f[o, RUN]:
+                if (lab_state[o] == OPEN and gq <= lab_f[o, G] and run <= lab_f[o, RUN]
+                        and room >= room_o):  # fmt: skip
                     lab_state[o] = DOMINATED
             lab_i[n_lab, HEAD] = hn
             lab_i[n_lab, PARENT] = lab
@@ -259,6 +331,7 @@ def _search(
             lab_f[n_lab, Y] = qy
             lab_f[n_lab, G] = gq
             lab_f[n_lab, RUN] = run
+            lab_f[n_lab, LEAST] = least
             lab_state[n_lab] = OPEN
             best[key] = np.int64(n_lab)
             heapq.heappush(heap, (gq + weight * hq, -gq, np.int64(n_lab)))
@@ -307,7 +380,7 @@ def search(
         _search,
         geometry(world),
         world.hole_u8,
-        world.hole_uniform,
+        world.hole_bound_uniform,
         to_goal,
         sx,
         sy,
@@ -315,7 +388,9 @@ def search(
         gy,
         round(360.0 / step),
         k_max,
+        math.radians(constraints.max_turn_deg),
         math.cos(math.radians(constraints.max_turn_deg)),
+        _local(world),
         shortest_leg_cells(constraints, world),
         leg_step_cells,
         bin_cells,
@@ -368,11 +443,13 @@ def searched(
 
 
 @njit(cache=True)
-def _rules_hold(geo, hole, uniform, pts, lo, hi, max_turn, min_leg, budget):
+def _rules_hold(geo, hole, uniform, local, pts, lo, hi, max_turn, min_leg, budget):
     """Do waypoints lo..hi-1 of ``pts`` (grid units) keep every rule the search keeps:
-    usable segments, turns within ``max_turn`` (rad), legs that end in a turn at least
-    ``min_leg``, and (``budget`` finite) the hole stretch over the whole route within it?"""
+    usable segments, turns within ``max_turn`` (rad; less at a vertex where a smaller local
+    limit holds, ``local``), legs that end in a turn at least ``min_leg``, and (``budget``
+    finite, or local hole bounds) the hole stretch over the whole route within its bound?"""
     _, passable, passable_clear, far, far_clear, edges, clearance = geo
+    turn_deg, local_turns, _, local_holes = local
     for i in range(lo, hi - 1):
         ax, ay, bx, by = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
         if not segment_usable(passable, passable_clear, far, far_clear, edges, clearance,
@@ -380,23 +457,24 @@ def _rules_hold(geo, hole, uniform, pts, lo, hi, max_turn, min_leg, budget):
             return False
         if i + 2 < hi:
             turn = turn_rad(ax, ay, bx, by, pts[i + 2, 0], pts[i + 2, 1])
-            if turn > max_turn:
+            limit = turn_limit_at(turn_deg, bx, by, max_turn) if local_turns else max_turn
+            if turn > limit:
                 return False
             if turn > STRAIGHT_RAD and math.hypot(bx - ax, by - ay) < min_leg - 1e-9:
                 return False
-    if budget < np.inf:
+    if budget < np.inf or local_holes:
         run = 0.0
+        least = math.inf
         for i in range(pts.shape[0] - 1):
-            worst, run = hole_run_fast(
-                hole, uniform, pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1], run
-            )
-            if worst > budget:
+            kept, run, least = _hole_kept(hole, uniform, local, budget, pts[i, 0], pts[i, 1],
+                                          pts[i + 1, 0], pts[i + 1, 1], run, least)  # fmt: skip
+            if not kept:
                 return False
     return True
 
 
 @njit(cache=True)
-def _skipped(geo, hole, uniform, pts, max_turn, min_leg, budget):
+def _skipped(geo, hole, uniform, local, pts, max_turn, min_leg, budget):
     """Runs of waypoints replaced by one straight leg where every rule still holds: from
     each waypoint the farthest such leg (as Theta* takes one)."""
     i = 0
@@ -405,7 +483,7 @@ def _skipped(geo, hole, uniform, pts, max_turn, min_leg, budget):
             trial = np.concatenate((pts[: i + 1], pts[j:]))
             lo = max(0, i - 1)
             hi = min(trial.shape[0], i + 3)
-            if _rules_hold(geo, hole, uniform, trial, lo, hi, max_turn, min_leg, budget):
+            if _rules_hold(geo, hole, uniform, local, trial, lo, hi, max_turn, min_leg, budget):
                 pts = trial
                 break
         i += 1
@@ -413,7 +491,7 @@ def _skipped(geo, hole, uniform, pts, max_turn, min_leg, budget):
 
 
 @njit(cache=True)
-def _pulled(geo, hole, uniform, pts, max_turn, min_leg, budget, fractions):
+def _pulled(geo, hole, uniform, local, pts, max_turn, min_leg, budget, fractions):
     """Each inner waypoint moved toward the middle of its neighbours where every rule still
     holds (the sum of its two legs is convex in its position, least at the middle)."""
     trial = pts.copy()
@@ -425,7 +503,7 @@ def _pulled(geo, hole, uniform, pts, max_turn, min_leg, budget, fractions):
             trial[i, 1] = pts[i, 1] + frac * (my - pts[i, 1])
             lo = max(0, i - 2)
             hi = min(pts.shape[0], i + 3)
-            if _rules_hold(geo, hole, uniform, trial, lo, hi, max_turn, min_leg, budget):
+            if _rules_hold(geo, hole, uniform, local, trial, lo, hi, max_turn, min_leg, budget):
                 pts[i, 0] = trial[i, 0]
                 pts[i, 1] = trial[i, 1]
                 break
@@ -434,11 +512,17 @@ def _pulled(geo, hole, uniform, pts, max_turn, min_leg, budget, fractions):
     return pts
 
 
+def _local(world: RasterWorld) -> tuple:
+    """The world's limits by place, as the kernels take them."""
+    return (world.turn_limit_grid, world.local_turns, world.hole_bound_cells, world.local_holes)
+
+
 def _rule_args(world: RasterWorld, constraints: Constraints) -> tuple:
     return (
         geometry(world),
         world.hole_u8,
-        world.hole_uniform,
+        world.hole_bound_uniform,
+        _local(world),
     ), (
         math.radians(constraints.max_turn_deg) + 1e-12,
         constraints.min_leg_m / world.cell_m,

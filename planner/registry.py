@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from enum import Enum
@@ -113,13 +112,7 @@ def plan(
     t0 = time.perf_counter()
     search = ALGORITHMS[algo]
     local = local or LocalConstraints()
-    constraints = scenario_constraints(scenario)
-    if local.turn_limits or local.hole_stretches:
-        constraints = dataclasses.replace(
-            constraints,
-            max_turn_deg=local.max_turn_deg(constraints.max_turn_deg),
-            max_hole_run_m=local.max_hole_run_m(constraints.max_hole_run_m),
-        )
+    constraints = scenario_constraints(scenario)  # the local limits are the worlds'
     args = (scenario.mission.start, scenario.mission.goal, constraints)
     world = scenario_world(scenario, flight_margin_m(scenario), scenario.planner.clearance_m, local)
     budget = move_budget(world)

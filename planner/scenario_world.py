@@ -45,6 +45,16 @@ def flight_margin_m(scenario: Scenario) -> float:
 
 
 @njit(cache=True)
+def _window(ax, ay, bx, by, reach, x0, y0, cell, nx, ny):
+    """(i0, i1, j0, j1): the cells within ``reach`` of the segment a-b's bounding box."""
+    i0 = max(0, int((min(ax, bx) - reach - x0) / cell))
+    i1 = min(nx - 1, int((max(ax, bx) + reach - x0) / cell) + 1)
+    j0 = max(0, int((min(ay, by) - reach - y0) / cell))
+    j1 = min(ny - 1, int((max(ay, by) + reach - y0) / cell) + 1)
+    return i0, i1, j0, j1
+
+
+@njit(cache=True)
 def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
     """Distance from every cell centre to the polyline (xs, ys); inf beyond ``reach``."""
     d = np.full((ny, nx), np.inf, dtype=np.float32)  # 4 bytes a cell of the bounding box
@@ -53,10 +63,7 @@ def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
         ux = bx - ax
         uy = by - ay
         uu = ux * ux + uy * uy
-        i0 = max(0, int((min(ax, bx) - reach - x0) / cell))
-        i1 = min(nx - 1, int((max(ax, bx) + reach - x0) / cell) + 1)
-        j0 = max(0, int((min(ay, by) - reach - y0) / cell))
-        j1 = min(ny - 1, int((max(ay, by) + reach - y0) / cell) + 1)
+        i0, i1, j0, j1 = _window(ax, ay, bx, by, reach, x0, y0, cell, nx, ny)
         for j in range(j0, j1 + 1):
             py = y0 + (j + 0.5) * cell
             for i in range(i0, i1 + 1):
@@ -67,6 +74,87 @@ def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
                 if dist < d[j, i]:
                     d[j, i] = dist
     return d
+
+
+@njit(cache=True)
+def _chainage_spans(xs, ys, x0, y0, cell, dist, mask, reach):
+    """(lo, hi): bounds on the chainage (m along the polyline (xs, ys), as
+    ``shapely.line_locate_point`` gives it) of every point of each ``mask`` cell's closed
+    square (``dist``: :func:`_polyline_distance`, ``reach`` its reach); nan elsewhere.
+
+    A point p of the square (centre c, half diagonal r) has its chainage on its nearest
+    segment k, and d_k(c) <= d_k(p) + r <= d(p) + r <= d(c) + 2r: only segments within 2r of
+    the centre's nearest distance can be p's, and p's projection on k lies within r of c's
+    (projection is 1-Lipschitz). So the span holds every point's chainage, at a bend on both
+    of its segments, and at most ~2r more."""
+    ny, nx = mask.shape
+    lo = np.full((ny, nx), np.inf)
+    hi = np.full((ny, nx), -np.inf)
+    r = cell * math.sqrt(0.5)
+    start = 0.0
+    for k in range(xs.size - 1):
+        ax, ay, bx, by = xs[k], ys[k], xs[k + 1], ys[k + 1]
+        ux = bx - ax
+        uy = by - ay
+        seg = math.hypot(ux, uy)
+        if seg == 0.0:
+            continue
+        i0, i1, j0, j1 = _window(ax, ay, bx, by, reach, x0, y0, cell, nx, ny)
+        for j in range(j0, j1 + 1):
+            py = y0 + (j + 0.5) * cell
+            for i in range(i0, i1 + 1):
+                if mask[j, i] == 0:
+                    continue
+                px = x0 + (i + 0.5) * cell
+                along = min(seg, max(0.0, ((px - ax) * ux + (py - ay) * uy) / seg))
+                d = math.hypot(px - ax - along * ux / seg, py - ay - along * uy / seg)
+                if d > dist[j, i] + 2.0 * r + 1e-3:  # 1 mm: dist is float32
+                    continue
+                lo[j, i] = min(lo[j, i], start + max(0.0, along - r))
+                hi[j, i] = max(hi[j, i], start + min(seg, along + r))
+        start += seg
+    for j in range(ny):
+        for i in range(nx):
+            if lo[j, i] == np.inf:
+                lo[j, i] = np.nan
+                hi[j, i] = np.nan
+    return lo, hi
+
+
+def _in_ranges(lo: np.ndarray, hi: np.ndarray, ranges) -> list[np.ndarray]:
+    """Per range (from_m, to_m): the cells some point of which may lie in it (their chainage
+    span meets it; a cell without a span, off the band, in none)."""
+    with np.errstate(invalid="ignore"):
+        return [(lo <= to_m) & (hi >= from_m) for from_m, to_m in ranges]
+
+
+def _local_limits(
+    local: LocalConstraints, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(turn limit deg, hole-run bound m) a cell: the least local one whose range may hold a
+    point of the cell (180 / inf where none; None when ``local`` has none of the kind),
+    float32 rounded down (never above what was asked)."""
+
+    def least(values, ranges, none: float) -> np.ndarray | None:
+        if not values:
+            return None
+        out = np.full(lo.shape, none)
+        for value, inside in zip(values, _in_ranges(lo, hi, ranges), strict=True):
+            out[inside] = np.minimum(out[inside], value)
+        f32 = out.astype(np.float32)
+        return np.where(f32 > out, np.nextafter(f32, np.float32(0.0)), f32).astype(np.float32)
+
+    turns = least(
+        [t.max_turn_deg for t in local.turn_limits],
+        [(t.from_m, t.to_m) for t in local.turn_limits],
+        180.0,
+    )
+    holes = least(
+        [h.max_run_m for h in local.hole_stretches],
+        [(h.from_m, h.to_m) for h in local.hole_stretches],
+        math.inf,
+    )
+    return turns, holes
 
 
 def _zone_edges(polygon: shapely.Polygon) -> np.ndarray:
@@ -112,7 +200,11 @@ def scenario_world(
     ``margin_m``: keep cells this much further inside both corridor edges. ``clearance_m``:
     keep route vertices and segments more than this from every no-fly zone (exact searches).
     ``local``: bounds along stretches of the line (:mod:`planner.local`): an edge margin
-    there is the larger of it and ``margin_m``; a zone's clearance is a buffer round it.
+    there is the larger of it and ``margin_m``; a zone's clearance is a buffer round it; a
+    turn limit or a hole-stretch bound is the world's ``turn_limit_deg`` / ``hole_bound_m``
+    in every cell some point of which may lie in its range (:func:`_chainage_spans`: a
+    route vertex may be anywhere in its cell), the hole bound less the raster's
+    ``HOLE_MARGIN_CELLS`` as the scenario's own d_zero is.
     """
     problem = planning_problem(scenario)  # before a grid too large for memory is allocated
     if problem is not None:
@@ -195,7 +287,31 @@ def scenario_world(
         for ox, oy in ((0.0, 0.0), (-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)):
             h |= np.asarray(hole_mask(scenario, cx + ox * cell, cy + oy * cell), dtype=bool)
         hole[jj, ii] = h
-    return RasterWorld(free=free, hole=hole, cell_m=cell, origin_m=(x0, y0), exact=exact)
+    turn_limit_deg = hole_bound_m = None
+    if local.turn_limits or local.hole_stretches:
+        lo, hi = _chainage_spans(
+            np.ascontiguousarray(line[:, 0]),
+            np.ascontiguousarray(line[:, 1]),
+            x0,
+            y0,
+            cell,
+            dist,
+            band.view(np.uint8),
+            infra.dof_m + 2 * cell,
+        )
+        turn_limit_deg, hole_bound_m = _local_limits(local, lo, hi)
+        if hole_bound_m is not None:  # a bound on the true stretch, as d_zero is
+            margin = np.float32(HOLE_MARGIN_CELLS * cell)
+            hole_bound_m = np.maximum(hole_bound_m - margin, np.float32(0.0))
+    return RasterWorld(
+        free=free,
+        hole=hole,
+        cell_m=cell,
+        origin_m=(x0, y0),
+        exact=exact,
+        turn_limit_deg=turn_limit_deg,
+        hole_bound_m=hole_bound_m,
+    )
 
 
 def scenario_constraints(scenario: Scenario) -> Constraints:

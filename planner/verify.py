@@ -1,6 +1,9 @@
-"""A route on a grid map (MovingAI benchmarks) checked as :func:`routes.verify_route` checks one
-in a scenario: turn, leg, and no blocked cell touched, on exact geometry (shapely), sharing
-no code with the searches. SPEC.md's rules for a scenario's route are :mod:`routes.rules`."""
+"""Independent checks of a planned route, on exact geometry (shapely), sharing no code with
+the searches: :func:`verify_grid_route` checks a route on a grid map (MovingAI benchmarks) as
+:func:`routes.verify_route` checks one in a scenario (turn, leg, no blocked cell touched);
+:func:`verify_local` checks the turn limits and hole-stretch bounds of
+:mod:`planner.local` at the places they hold. SPEC.md's rules for a scenario's route are
+:mod:`routes.rules`."""
 
 from __future__ import annotations
 
@@ -16,11 +19,82 @@ from routes.rules import (
     Constraint,
     RouteViolation,
     headings_deg,
+    hole_stretches_m,
     turn_deg,
     verify_route,
 )
+from scenarios.model import Scenario
 
-__all__ = ["Constraint", "RouteViolation", "verify_grid_route", "verify_route"]
+from .local import LocalConstraints
+
+__all__ = ["Constraint", "RouteViolation", "verify_grid_route", "verify_local", "verify_route"]
+
+# A hole stretch's chainage is sampled this often along the route (m) to find the ranges it
+# passes through.
+STRETCH_SAMPLE_M = 0.5
+
+
+def verify_local(
+    scenario: Scenario, waypoints_m: ArrayLike, local: LocalConstraints
+) -> list[RouteViolation]:
+    """Every breach of ``local``'s turn limits and hole-stretch bounds (empty: kept).
+
+    A turn at an inner waypoint is held to every :class:`~planner.local.TurnLimit` whose
+    chainage range holds the waypoint's chainage (its nearest point on the line,
+    :mod:`logs.chainage`); a contiguous stretch inside the coverage holes (exact lengths, as
+    :func:`routes.verify_route` measures them) to every :class:`~planner.local.HoleStretch`
+    whose range holds the chainage of some point of the stretch (sampled every
+    ``STRETCH_SAMPLE_M``). The scenario's own rules are :func:`routes.verify_route`'s.
+    """
+    pts = np.asarray(waypoints_m, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return []
+    line = scenario.infrastructure.line
+    seg_len = np.hypot(*np.diff(pts, axis=0).T)
+    along = np.concatenate([[0.0], np.cumsum(seg_len)])
+    out: list[RouteViolation] = []
+    if local.turn_limits and len(pts) > 2:
+        heads = headings_deg(pts)
+        at = shapely.line_locate_point(line, shapely.points(pts[1:-1]))
+        for i, chainage in enumerate(np.atleast_1d(at), start=1):
+            if seg_len[i - 1] <= TOL_M or seg_len[i] <= TOL_M:
+                continue
+            limits = [t for t in local.turn_limits if t.from_m <= chainage <= t.to_m]
+            if not limits:
+                continue
+            limit = min(limits, key=lambda t: t.max_turn_deg)
+            turn = turn_deg(heads[i - 1], heads[i])
+            if turn > limit.max_turn_deg + TOL_DEG:
+                out.append(
+                    RouteViolation(
+                        Constraint.TURN,
+                        i,
+                        f"turn of {turn:.2f} deg at waypoint {i} (chainage {chainage:.0f} m)"
+                        f" exceeds the local limit {limit.max_turn_deg:g} deg of"
+                        f" {limit.from_m:g}-{limit.to_m:g} m",
+                    )
+                )
+    if local.hole_stretches:
+        for a, b in hole_stretches_m(scenario, pts, along):
+            d = np.append(np.arange(a, b, STRETCH_SAMPLE_M), b)
+            xy = np.column_stack([np.interp(d, along, pts[:, 0]), np.interp(d, along, pts[:, 1])])
+            at = shapely.line_locate_point(line, shapely.points(xy))
+            bounds = [h for h in local.hole_stretches if np.any((at >= h.from_m) & (at <= h.to_m))]
+            if not bounds:
+                continue
+            bound = min(bounds, key=lambda h: h.max_run_m)
+            if b - a > bound.max_run_m + TOL_M:
+                leg = int(np.clip(np.searchsorted(along, a, side="right") - 1, 0, len(pts) - 2))
+                out.append(
+                    RouteViolation(
+                        Constraint.STORAGE,
+                        leg,
+                        f"coverage-hole stretch of {b - a:.1f} m ({a:.0f}-{b:.0f} m along the"
+                        f" route, chainage {at.min():.0f}-{at.max():.0f} m) exceeds the local"
+                        f" bound {bound.max_run_m:g} m of {bound.from_m:g}-{bound.to_m:g} m",
+                    )
+                )
+    return out
 
 
 def verify_grid_route(

@@ -78,13 +78,24 @@ class ExactZones:
 class RasterWorld:
     """``free[iy, ix]``: navigable (the whole closed square clear of everything: a segment
     touching only free cells is valid); ``hole[iy, ix]``: coverage hole (both bool, same
-    shape); ``exact``: the no-fly zones kept as polygons (None: ``free`` says it all)."""
+    shape); ``exact``: the no-fly zones kept as polygons (None: ``free`` says it all).
+
+    Limits that hold in some places only (:mod:`planner.local`), float32 a cell, None where
+    none is given (the searches then run exactly as without them): ``turn_limit_deg[iy, ix]``
+    bounds the turn at a route vertex inside the cell (180: no bound beyond the route's);
+    ``hole_bound_m[iy, ix]`` bounds every contiguous hole stretch that crosses the cell (inf:
+    none; a stretch is held to the least bound of the hole cells it crosses: the buffer it
+    fills overflows at its end, wherever that is). A search takes the lesser of these and its
+    :class:`Constraints`.
+    """
 
     free: NDArray[np.bool_]
     hole: NDArray[np.bool_]
     cell_m: float
     origin_m: XY = (0.0, 0.0)
     exact: ExactZones | None = None
+    turn_limit_deg: NDArray[np.float32] | None = None
+    hole_bound_m: NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
         if self.free.ndim != 2 or self.free.shape != self.hole.shape:
@@ -93,6 +104,50 @@ class RasterWorld:
             raise PlannerError(f"cell_m must be > 0, got {self.cell_m}")
         if self.exact is not None and self.exact.vertex.shape != self.free.shape:
             raise PlannerError("exact zones must have the world's shape")
+        for name in ("turn_limit_deg", "hole_bound_m"):
+            v = getattr(self, name)
+            if v is not None and (v.shape != self.free.shape or v.dtype != np.float32):
+                raise PlannerError(f"{name} must be a float32 array of the world's shape")
+        if self.turn_limit_deg is not None and not np.all(self.turn_limit_deg > 0):
+            raise PlannerError("turn_limit_deg must be > 0 everywhere")
+        if self.hole_bound_m is not None and not np.all(self.hole_bound_m >= 0):
+            raise PlannerError("hole_bound_m must be >= 0 everywhere")
+
+    @property
+    def local_turns(self) -> bool:
+        """Does the turn limit vary by place (``turn_limit_deg``)?"""
+        return self.turn_limit_deg is not None
+
+    @property
+    def local_holes(self) -> bool:
+        """Does the hole-run bound vary by place (``hole_bound_m``)?"""
+        return self.hole_bound_m is not None
+
+    @cached_property
+    def turn_limit_grid(self) -> NDArray[np.float32]:
+        """``turn_limit_deg`` as the kernels take it (a 1 x 1 array of 180 when None)."""
+        if self.turn_limit_deg is None:
+            return np.full((1, 1), 180.0, np.float32)
+        return np.ascontiguousarray(self.turn_limit_deg)
+
+    @cached_property
+    def hole_bound_cells(self) -> NDArray[np.float32]:
+        """``hole_bound_m`` in grid units, as the kernels take it (a 1 x 1 array of inf when
+        None)."""
+        if self.hole_bound_m is None:
+            return np.full((1, 1), np.inf, np.float32)
+        # rounded down, never up: a bound in float32 must not allow more than it says
+        cells = (self.hole_bound_m / np.float32(self.cell_m)).astype(np.float32)
+        return np.ascontiguousarray(np.nextafter(cells, np.float32(0.0)))
+
+    @cached_property
+    def hole_bound_uniform(self) -> NDArray[np.uint8]:
+        """:attr:`hole_uniform` of the hole mask and the bound together (for skipping the
+        bounded hole-run work; :attr:`hole_uniform` when there is no local bound)."""
+        if self.hole_bound_m is None:
+            return self.hole_uniform
+        key = np.where(self.hole, self.hole_bound_cells, np.float32(-1.0))
+        return _kernels.uniform_radius(np.ascontiguousarray(key, dtype=np.float32))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -185,10 +240,44 @@ class RasterWorld:
         best, end = _kernels.hole_run(self.hole_u8, ax, ay, bx, by, run0_m / self.cell_m)
         return best * self.cell_m, end * self.cell_m
 
+    def turn_limit_at_deg(self, x_m: float, y_m: float, route_deg: float) -> float:
+        """The turn limit (deg) at a route vertex at (x_m, y_m): ``route_deg`` or the smaller
+        local one of its cell."""
+        if self.turn_limit_deg is None:
+            return route_deg
+        ix, iy = self.cell_of(x_m, y_m)
+        ny, nx = self.shape
+        if 0 <= ix < nx and 0 <= iy < ny:
+            return min(route_deg, float(self.turn_limit_deg[iy, ix]))
+        return route_deg
+
+    def hole_excess_m(
+        self, a_m: XY, b_m: XY, budget_m: float, run0_m: float = 0.0, least0_m: float = math.inf
+    ) -> tuple[float, float, float]:
+        """(excess, final, least) along a-b, metres, given the stretch ``run0_m`` at a and the
+        least bound ``least0_m`` of the cells it crossed: excess the most a contiguous hole
+        stretch exceeds the least bound (``budget_m`` or a smaller ``hole_bound_m``) of the
+        hole cells it crossed (<= 0: kept; -inf: no hole crossed); final and least: the
+        stretch at b and its least bound so far."""
+        ax, ay = self.to_grid(*a_m)
+        bx, by = self.to_grid(*b_m)
+        c = self.cell_m
+        budget = math.inf if math.isinf(budget_m) else budget_m / c
+        excess, end, least = _kernels.hole_run_bounded(
+            self.hole_u8, self.hole_bound_cells, budget, ax, ay, bx, by, run0_m / c, least0_m / c
+        )
+        return excess * c, end * c, least * c
+
     def with_free(self, free: NDArray[np.bool_]) -> RasterWorld:
         """The same world with another free mask (the brute-force baseline blocks cells)."""
         return RasterWorld(
-            free=free, hole=self.hole, cell_m=self.cell_m, origin_m=self.origin_m, exact=None
+            free=free,
+            hole=self.hole,
+            cell_m=self.cell_m,
+            origin_m=self.origin_m,
+            exact=None,
+            turn_limit_deg=self.turn_limit_deg,
+            hole_bound_m=self.hole_bound_m,
         )
 
 
