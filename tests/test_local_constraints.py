@@ -224,7 +224,9 @@ def test_a_cells_chainage_span_holds_every_point_of_it(x: float, y: float, angle
     px, py = np.meshgrid(x0 + (ix + u) * cell, y0 + (iy + u) * cell)
     at = shapely.line_locate_point(shapely.LineString(line), shapely.points(px.ravel(), py.ravel()))
     assert lo[iy, ix] - 1e-6 <= at.min() and at.max() <= hi[iy, ix] + 1e-6
-    assert hi[iy, ix] - lo[iy, ix] <= 4 * cell  # conservative, not vacuous
+    # conservative, not vacuous (at the inner side of the bend the chainage jumps: the span
+    # is then as wide as the jump)
+    assert hi[iy, ix] - lo[iy, ix] <= at.max() - at.min() + 4 * cell
 
 
 def test_constraints_merge_in_one_order() -> None:
