@@ -9,12 +9,16 @@ planned once over flat ground and flown both ways. Each flight is ``fitl fly`` a
 it, a whole process (the scenario's load with the DEM, the flight, its log writer); the two
 alternate, the fastest of ``--rounds`` of each kept (the machine is shared), with the CPU time
 of the process and its children (which a busy machine inflates least). The reference for the load is
-reading the whole tile's band with rasterio, which a window read must beat.
+reading the whole tile's band with rasterio, which a window read must beat. Last, where the
+terrain flight's extra CPU time goes: each stage it adds, timed alone in this process (CPU
+time, fastest of ``--rounds``), rasterio's import in a fresh interpreter.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import os
 import platform
 import resource
@@ -22,12 +26,15 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from bench._common import emit
-from scenarios import bundled_scenarios, load_scenario
+from scenarios import Scenario, bundled_scenarios, load_scenario
 
 TILE_POSTS = 3601
 LOAD_TARGET_S = 1.0
@@ -121,6 +128,7 @@ def run(rounds: int) -> list[str]:
         ground = over.terrain.height_m(log.state.x_m.to_numpy(), log.state.y_m.to_numpy())
         agl = log.state.alt_m.to_numpy() - ground
         km = float(checked.metrics["distance_m"] or 0.0) / 1000.0
+        stages = stage_costs(terrain_path, route, rounds, log.state)
     best_load, best_flat, best_hilly = (
         min(load_s),
         min(f[0] for f in flat),
@@ -161,7 +169,75 @@ def run(rounds: int) -> list[str]:
         f"the terrain flight: {agl.min():.0f}-{agl.max():.0f} m above the ground (asked 150 m),"
         f" ground {np.nanmin(ground):.0f}-{np.nanmax(ground):.0f} m MSL; its check:"
         f" {'clean' if checked.ok else sorted({v.kind.value for v in checked.violations})}",
+        "",
+        "## where the terrain flight's extra CPU time goes (each stage alone, CPU s)",
+        *(f"{name}: {cpu_s:.3f}" for name, cpu_s in stages),
+        f"sum: {sum(c for _, c in stages):.3f}  (the whole processes' difference above:"
+        f" {cpu_hilly - cpu_flat:.3f})",
     ]
+
+
+def stage_costs(
+    terrain_path: Path, route_path: Path, rounds: int, state: pd.DataFrame
+) -> list[tuple[str, float]]:
+    """(stage, fastest CPU s of ``rounds``) of what flying over the DEM adds to ``fitl fly``,
+    each timed alone here with the caches it fills cleared; ``state``: the flight's /state."""
+    from routes import load_route, verify_route
+    from scenarios import parse_scenario
+    from scenarios.coverage import _terrain_hole_cells
+    from scenarios.line_of_sight import station_horizon
+    from scenarios.link import link_at
+    from scenarios.terrain import _sha256_cached, file_sha256
+
+    def best(fn: Callable[[], object], *caches: Any) -> float:
+        times = []
+        for _ in range(rounds):
+            for cache in caches:
+                cache.cache_clear()
+            t0 = time.process_time()
+            fn()
+            times.append(time.process_time() - t0)
+        return min(times)
+
+    imports = (
+        "import time, numpy, shapely, pyproj; t = time.process_time();"
+        " import rasterio, rasterio.warp, rasterio.features; print(time.process_time() - t)"
+    )
+    import_s = min(
+        float(subprocess.run([sys.executable, "-c", imports], capture_output=True, text=True,
+                             check=True).stdout)
+        for _ in range(rounds)
+    )  # fmt: skip
+    over = load_scenario(terrain_path)
+    dem = Path(over.terrain.file)
+    route = load_route(route_path, over).waypoints_m[:, :2]
+    x, y, alt = (state[c].to_numpy() for c in ("x_m", "y_m", "alt_m"))
+    data = over.to_dict()
+    mb = len(json.dumps(data)) / 1e6
+
+    flat = flat_like(over)
+
+    def holes() -> None:
+        verify_route(over, route)
+
+    return [
+        ("rasterio's import (GDAL's libraries; a fresh interpreter)", import_s),
+        ("the DEM's window read and reprojection (with its checks)",
+         best(lambda: load_cold(terrain_path)) - best(lambda: file_sha256(dem))),
+        ("the DEM file's sha256", best(lambda: file_sha256(dem), _sha256_cached)),
+        ("the route check's coverage holes over terrain (the stations' horizons in them)",
+         best(holes, _terrain_hole_cells, station_horizon) - best(holes)),
+        ("the log's lines of sight, every sample to each station (the horizons sampled)",
+         best(lambda: link_at(over, x, y, alt)) - best(lambda: link_at(flat, x, y, alt))),
+        (f"the log's /scenario with the grid ({mb:.1f} MB of JSON): to_dict and JSON",
+         best(lambda: json.dumps(over.to_dict()))),
+        ("the writer's parse-back check of that /scenario", best(lambda: parse_scenario(data))),
+    ]  # fmt: skip
+
+
+def flat_like(scenario: Scenario) -> Scenario:
+    """``scenario`` over flat ground (its link budget without lines of sight)."""
+    return dataclasses.replace(scenario, terrain=None)
 
 
 def fitl(*args: str) -> tuple[float, float]:

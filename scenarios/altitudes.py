@@ -30,4 +30,5 @@ def antenna_altitude_m(scenario: Scenario, station: BaseStation) -> float:
     sea level without ``[terrain]``)."""
     if scenario.terrain is None:
         return station.height_m
-    return float(ground_m(scenario.terrain, *station.position)) + station.height_m
+    # (the scalar lookup: the link budget asks once per station and batch of samples)
+    return scenario.terrain.height_at_m(*station.position) + station.height_m

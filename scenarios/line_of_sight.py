@@ -137,8 +137,10 @@ class Horizon:
         fa = (np.arctan2(dx, dy) % (2.0 * math.pi)) * (n_az / (2.0 * math.pi))
         k = np.minimum(fa.astype(np.intp), n_az - 1)
         w = fa - k
-        # the sectors of rays k and k + 1 (ray n_az is ray 0)
-        self._sample(np.unique(np.concatenate([k, (k + 1) % n_az]) // SECTOR_RAYS))
+        # the sectors of rays k and k + 1 (ray n_az is ray 0), sampled where not yet
+        sectors = np.concatenate([k, (k + 1) % n_az]) // SECTOR_RAYS
+        if not self._ready[sectors].all():
+            self._sample(np.unique(sectors))
         tan_max = self._tan_max
         with np.errstate(invalid="ignore", divide="ignore"):
             i = np.clip(np.floor(d / self.step_m), 0, n_d).astype(np.intp)
