@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from bench._common import emit
+from flightsim.loop import LOG_BATCH
 from scenarios import Scenario, bundled_scenarios, load_scenario
 
 TILE_POSTS = 3601
@@ -160,6 +161,9 @@ def run(rounds: int) -> list[str]:
         f"CPU time, flat / terrain: {cpu_flat:.2f} / {cpu_hilly:.2f} s, ratio {cpu_ratio:.3f}"
         f" ({'PASS' if cpu_ratio <= FLIGHT_TARGET_RATIO else 'FAIL'}; the process and its log"
         " writer: what a busy machine inflates least)",
+        f"the rounds' own ratios, median: wall {paired(flat, hilly, 0):.3f}, CPU"
+        f" {paired(flat, hilly, 1):.3f} (each round's flights back to back: what the fastest"
+        " of each may pair from different moments of a busy machine)",
         "every round, wall (CPU) s, flat / terrain: "
         + ", ".join(
             f"{f[0]:.2f} ({f[1]:.2f}) / {h[0]:.2f} ({h[1]:.2f})"
@@ -186,7 +190,6 @@ def stage_costs(
     from scenarios import parse_scenario
     from scenarios.coverage import _terrain_hole_cells
     from scenarios.line_of_sight import station_horizon
-    from scenarios.link import link_at
     from scenarios.terrain import _sha256_cached, file_sha256
 
     def best(fn: Callable[[], object], *caches: Any) -> float:
@@ -216,28 +219,75 @@ def stage_costs(
     mb = len(json.dumps(data)) / 1e6
 
     flat = flat_like(over)
+    folder = terrain_path.parent
+    updates = len(state)  # (the log's 10 Hz: the guidance rate is about the same)
 
     def holes() -> None:
         verify_route(over, route)
 
+    def links(scenario: Scenario) -> float:
+        return best(lambda: batched_links(scenario, x, y, alt))
+
     return [
         ("rasterio's import (GDAL's libraries; a fresh interpreter)", import_s),
-        ("the DEM's window read and reprojection (with its checks)",
-         best(lambda: load_cold(terrain_path)) - best(lambda: file_sha256(dem))),
+        ("the DEM's window read and reprojection, its gaps checked (the digest cached)",
+         best(lambda: load_cold(terrain_path))),
         ("the DEM file's sha256", best(lambda: file_sha256(dem), _sha256_cached)),
         ("the route check's coverage holes over terrain (the stations' horizons in them)",
          best(holes, _terrain_hole_cells, station_horizon) - best(holes)),
-        ("the log's lines of sight, every sample to each station (the horizons sampled)",
-         best(lambda: link_at(over, x, y, alt)) - best(lambda: link_at(flat, x, y, alt))),
-        (f"the log's /scenario with the grid ({mb:.1f} MB of JSON): to_dict and JSON",
-         best(lambda: json.dumps(over.to_dict()))),
-        ("the writer's parse-back check of that /scenario", best(lambda: parse_scenario(data))),
+        (f"the log's lines of sight, every sample to each station, in batches of {LOG_BATCH}",
+         links(over) - links(flat)),
+        (f"the log's /scenario with the grid ({mb:.1f} MB of JSON): Scenario.to_dict",
+         best(over.to_dict) - best(flat.to_dict)),
+        (f"  the writer's parse-back check of it ({best(lambda: parse_scenario(data)):.3f} s),"
+         " its JSON and its zstd chunk (a log of it alone)",
+         best(lambda: scenario_log(over, folder)) - best(lambda: scenario_log(flat, folder))),
+        (f"the terrain-following demand: its profile, and {updates} lookups (one a guidance"
+         " update)", best(lambda: follow_updates(over, route, updates))),
     ]  # fmt: skip
+
+
+def follow_updates(scenario: Scenario, route: np.ndarray, updates: int) -> None:
+    """The terrain-following demand of ``route`` (at the mission's height above the ground),
+    looked up ``updates`` times evenly along it, as the autopilot does."""
+    from flightsim.terrain_following import terrain_profile
+
+    wp = np.column_stack([route, np.full(len(route), scenario.mission.altitude_m)])
+    profile = terrain_profile(scenario.terrain, wp, 0.06, 0.04)  # (c172x-like gradients)
+    leg_m = np.hypot(*np.diff(route, axis=0).T)
+    starts = np.concatenate([[0.0], np.cumsum(leg_m)])
+    s = np.linspace(0.0, starts[-1], updates)
+    legs = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(leg_m) - 1)
+    at = profile.at
+    for leg, along, length in zip(legs.tolist(), (s - starts[legs]).tolist(),
+                                  leg_m[legs].tolist(), strict=True):  # fmt: skip
+        at(leg, along, length)
+
+
+def batched_links(scenario: Scenario, x: np.ndarray, y: np.ndarray, alt: np.ndarray) -> None:
+    """The link budget of a flight's samples, batch by batch as the log writer takes them."""
+    from scenarios.link import link_at
+
+    for lo in range(0, x.size, LOG_BATCH):
+        link_at(scenario, x[lo : lo + LOG_BATCH], y[lo : lo + LOG_BATCH], alt[lo : lo + LOG_BATCH])
+
+
+def scenario_log(scenario: Scenario, folder: Path) -> None:
+    """A log holding only ``scenario``'s /scenario, closed: what the writer does with it."""
+    from logs import FlightLogWriter
+
+    with FlightLogWriter(folder / "scenario-only.mcap") as log:
+        log.write_scenario(scenario.to_dict())
 
 
 def flat_like(scenario: Scenario) -> Scenario:
     """``scenario`` over flat ground (its link budget without lines of sight)."""
     return dataclasses.replace(scenario, terrain=None)
+
+
+def paired(flat: list[tuple[float, float]], hilly: list[tuple[float, float]], k: int) -> float:
+    """The median over rounds of terrain / flat, of wall (``k`` 0) or CPU (1) time."""
+    return float(np.median([h[k] / f[k] for f, h in zip(flat, hilly, strict=True)]))
 
 
 def fitl(*args: str) -> tuple[float, float]:

@@ -85,16 +85,18 @@ def _finite_or_none(value: Any) -> Any:
 
 def _encode(message: dict[str, Any]) -> bytes:
     # JSON has no NaN/Infinity; Python would write them anyway and Foxglove would then reject
-    # the message, so non-finite numbers become null. The scan of the text is cheaper than
-    # testing every float of every message.
-    text = _ENCODER.encode(message)
-    if "NaN" in text or "Infinity" in text:
+    # the message, so non-finite numbers become null. The encoder refusing them is cheaper
+    # than testing every float of every message (and, unlike a scan of the text, is not set
+    # off by a string holding "NaN": a base64 grid of heights has dozens).
+    try:
+        text = _ENCODER.encode(message)
+    except ValueError:  # a float out of range: the one reason allow_nan=False raises
         text = _ENCODER.encode(_finite_or_none(message))
     return text.encode()
 
 
 # one encoder for every message: json.dumps with options builds a new one per call
-_ENCODER = json.JSONEncoder(separators=(",", ":"), check_circular=False)
+_ENCODER = json.JSONEncoder(separators=(",", ":"), check_circular=False, allow_nan=False)
 
 
 def _fix_message(sec: Any, nsec: Any, lat_deg: Any, lon_deg: Any, alt_m: Any) -> dict[str, Any]:

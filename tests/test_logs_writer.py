@@ -248,3 +248,18 @@ def test_a_finished_log_leaves_nothing_in_the_sdks_registry(tmp_path) -> None:
         with FlightLogWriter(tmp_path / f"{k}.mcap") as log:
             log.write_event(0.0, EventLevel.INFO, "start")
     assert len(foxglove.channel._channels_by_id) == before
+
+
+def test_only_a_non_finite_number_makes_a_message_be_encoded_again(monkeypatch):
+    from logs import writer
+
+    again = []
+    real = writer._finite_or_none
+    monkeypatch.setattr(writer, "_finite_or_none", lambda v: again.append(1) or real(v))
+    # a string holding "NaN" (a base64 grid of heights has dozens) is text, encoded once
+    text = {"grid": "xNaNyInfinity", "x": 1.5}
+    assert writer._encode(text) == b'{"grid":"xNaNyInfinity","x":1.5}' and again == []
+    assert writer._encode({"a": [1.0, math.nan], "b": {"c": -math.inf}, "s": "NaN"}) == (
+        b'{"a":[1.0,null],"b":{"c":null},"s":"NaN"}'
+    )
+    assert again  # (the sanitizer walked it)
