@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +23,9 @@ from logs.violations import METRIC_KEYS, CheckReport, ViolationKind
 from scenarios.model import Scenario
 
 from .conditions import Condition, case_ids, conditions
+
+if TYPE_CHECKING:
+    from flightsim.live_hub import HubLink
 
 CASES_DIR = "cases"  # the folder of the files kept for each case, DIR/cases/ID/
 
@@ -92,12 +95,24 @@ class Case:
 @dataclass(frozen=True)
 class CaseJob:
     """What every case shares: the scenario (before a case's conditions are applied), the
-    route in local metres, where the scenario's own aircraft are, whether to keep every case."""
+    route in local metres, where the scenario's own aircraft are, whether to keep every case;
+    ``live``: the sweep's live view each flight feeds (:mod:`flightsim.live_hub`);
+    ``realtime_factor``: the flights' pace (None: 1 with ``live``, as fast as they fly
+    without, as ``fitl fly``)."""
 
     scenario: Scenario
     waypoints_m: NDArray[np.float64]
     aircraft_dir: Path | None = None
     keep_all: bool = False
+    live: HubLink | None = None
+    realtime_factor: float | None = None
+
+    @property
+    def pace(self) -> float:
+        """Simulated seconds per wall second the cases fly at (``math.inf``: unpaced)."""
+        if self.realtime_factor is not None:
+            return self.realtime_factor
+        return 1.0 if self.live is not None else math.inf
 
 
 @dataclass(frozen=True)
@@ -151,7 +166,8 @@ def case_timeout_s(job: CaseJob, case: Case) -> float:
         c.wind_mps,
         c.wind_from_deg,
     )
-    return max(MIN_CASE_TIMEOUT_S, limit_s / MIN_REALTIME_FACTOR)
+    # a paced flight takes its simulated time over the pace in wall time
+    return max(MIN_CASE_TIMEOUT_S, limit_s / min(MIN_REALTIME_FACTOR, job.pace))
 
 
 def _base_row(case: Case, verdict: Verdict, reason: str) -> Row:
@@ -230,9 +246,11 @@ def fly_case(job: CaseJob, case: Case) -> CaseOutcome:
         folder = Path(tmp)
         mcap = folder / "flight.mcap"
         try:
+            live = None if job.live is None else job.live.for_case(case.id)
             outcome = fly(
-                flown, job.waypoints_m, mcap, aircraft_dir=job.aircraft_dir, log_in_child=False
-            )
+                flown, job.waypoints_m, mcap, aircraft_dir=job.aircraft_dir,
+                log_in_child=False, live=live, realtime_factor=job.pace,
+            )  # fmt: skip
         except EnvelopeError as e:  # refused for this case's own conditions: its fuel in its wind
             return unflown_outcome(case, Verdict.NOT_FLYABLE, str(e))
         log = read_log(mcap)

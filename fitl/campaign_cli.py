@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,12 +17,15 @@ from .campaign import CampaignProgress, SweepResult, run_campaign
 from .campaign_cases import CASES_DIR, CaseJob
 from .campaign_engines import Engine, ray_available
 from .campaign_results import refuse_other_campaign
-from .commands import _aircraft_dir, _load, plan_verified, write_route
+from .commands import _aircraft_dir, _announce_live, _load, plan_verified, write_route
 from .condition_flags import override_validation
 from .errors import UsageError
 from .exits import EXIT_FINDING, EXIT_OK
 from .outputs import run_dir
 from .terminal import Progress, say
+
+if TYPE_CHECKING:
+    from flightsim.live_hub import HubLink
 
 
 def _eta(seconds: float | None) -> str:
@@ -75,8 +81,24 @@ def engine_of(args: argparse.Namespace) -> Engine:
     return engine
 
 
+@contextlib.contextmanager
+def live_view(args: argparse.Namespace, title: str) -> Iterator[HubLink | None]:
+    """The sweep's live view while the ``with`` body runs (``--live``; docs/live.md), said on
+    stderr; None without ``--live``."""
+    if args.live is None:
+        yield None
+        return
+    from flightsim.live_hub import LiveHub
+
+    with LiveHub(args.live, title) as hub:
+        _announce_live(hub.url)
+        yield hub.link
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     engine = engine_of(args)
+    if args.live is not None and engine is Engine.RAY:
+        raise UsageError("--live: only with --engine local (the cases' own processes feed it)")
     scenario, path = _load(args.scenario, args, plans=args.route is None)
     scenario = override_validation(
         scenario,
@@ -115,21 +137,31 @@ def _sweep_into(
             return EXIT_FINDING
         waypoints = planned.waypoints_m
     refuse_other_campaign(out_dir, scenario, waypoints)  # before anything is written there
-    if planned is not None:
-        write_route(scenario, planned, out_dir / "route.geojson")
-    bar = _Bar()
-    try:
-        job = CaseJob(scenario, np.asarray(waypoints, dtype=float), aircraft_dir, args.keep_all)
-        result = run_campaign(
-            job, out_dir, engine=engine, workers=args.workers, address=args.address, progress=bar
+    # the live view first: an address it cannot serve at is refused with nothing written
+    with live_view(args, scenario.name) as live:
+        if planned is not None:
+            write_route(scenario, planned, out_dir / "route.geojson")
+        job = CaseJob(
+            scenario,
+            np.asarray(waypoints, dtype=float),
+            aircraft_dir,
+            args.keep_all,
+            live=live,
+            realtime_factor=args.realtime,
         )
-    except KeyboardInterrupt:
+        bar = _Bar()
+        try:
+            result = run_campaign(
+                job, out_dir, engine=engine, workers=args.workers, address=args.address,
+                progress=bar,
+            )  # fmt: skip
+        except KeyboardInterrupt:
+            bar.close()
+            # fitl.cli says it, once, after what stopped the sweep (Ctrl-C, SIGTERM...)
+            raise KeyboardInterrupt(
+                f"the finished cases are in {out_dir}/ (rerun the same command to fly the rest)"
+            ) from None
         bar.close()
-        # fitl.cli says it, once, after what stopped the sweep (Ctrl-C, SIGTERM...)
-        raise KeyboardInterrupt(
-            f"the finished cases are in {out_dir}/ (rerun the same command to fly the rest)"
-        ) from None
-    bar.close()
     for line in summary_lines(result):
         say(line)
     return EXIT_OK if result.ok else EXIT_FINDING

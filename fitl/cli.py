@@ -202,6 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="keep every case's log and report (default: the failing cases')",
     )
+    add_live_flags(p)
     _allow_outside_argument(p)
     p.set_defaults(handler="fitl.campaign_cli:cmd_sweep")
 

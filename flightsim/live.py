@@ -23,7 +23,7 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import foxglove
 import numpy as np
@@ -67,6 +67,11 @@ class LiveAddress:
 
     host: str = DEFAULT_HOST
     port: int = DEFAULT_PORT
+    starts_server: ClassVar[bool] = True  # the flight serves it (flightsim.live_hub's do not)
+
+    def serve(self, scenario: Scenario, waypoints_m: NDArray[np.float64]) -> LiveServer:
+        """The live view of a flight of ``scenario`` along ``waypoints_m``, served here."""
+        return LiveServer(self, scenario, waypoints_m)
 
     def __post_init__(self) -> None:
         if not self.host or any(c.isspace() for c in self.host):
@@ -97,11 +102,55 @@ class LiveAddress:
         return f"ws://{host}:{self.port if port is None else port}"
 
 
-class _Latch:
-    """The server's listener: a subscription to a latched topic gets its last message again.
-    Called on the server's threads; it must not hold a lock while it logs (see LiveServer)."""
+class Server:
+    """A foxglove-sdk WebSocket server on a loopback port, behind the relay that serves the
+    user's ``address`` under both of the protocol's subprotocol names (flightsim.live_relay
+    says why), named ``name`` to clients; :attr:`url` is where a client connects.
+    :class:`LiveError` if it cannot serve there."""
 
-    def __init__(self, server: LiveServer) -> None:
+    def __init__(self, address: LiveAddress, name: str, context: Context, listener: Any):
+        self._sdk = foxglove.start_server(
+            name=name,
+            host=LOOPBACK,
+            port=0,
+            context=context,
+            server_listener=listener,
+            message_backlog_size=BACKLOG_MESSAGES,
+        )
+        try:
+            self._relay = SubprotocolRelay(address.host, address.port, self._sdk.port)
+        except OSError as e:  # a taken port, an address not of this machine, a bad name
+            self._sdk.stop()
+            where = f"{address.host}:{address.port}"
+            raise LiveError(f"--live {where}: cannot serve there: {e.strerror or e}") from None
+        self.url = address.url(self._relay.port)
+
+    def stop(self) -> None:
+        self._relay.stop()
+        self._sdk.stop()
+
+
+def violation_messages(started: Sequence[StartedViolation]) -> list[tuple[Topic, bytes, int]]:
+    """What the live view publishes of violations as they start: each on ``/violations`` and
+    as a ``foxglove.Log`` on ``/events`` ("DOF exceeded at km 3.9: ..."), at its start time."""
+    out = []
+    for s in started:
+        v = s.violation
+        t_ns = round(v.t_start_s * 1e9)
+        told = encode_message(
+            {**v.to_dict(), "chainage_m": s.chainage_m, "detail": v.detail, "message": s.message}
+        )
+        out.append((VIOLATIONS, told, t_ns))
+        out.append((EVENTS, encode_message(event_message(t_ns, EventLevel.ERROR, s.message)), t_ns))
+    return out
+
+
+class Latch:
+    """The server's listener: a subscription to a latched topic gets its last message again
+    (``resend(topic)`` of a :class:`LiveServer`, or of a sweep's hub). Called on the server's
+    threads; ``resend`` must not hold a lock while it logs (see LiveServer)."""
+
+    def __init__(self, server: Any) -> None:
         self._server = server
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
@@ -125,23 +174,8 @@ class LiveServer:
         self._violations = channel_log(VIOLATIONS, self._context)
         self._events: _Log | None = None
         self._check = RunningCheck(scenario, waypoints_m)
-        # the SDK serves on a loopback port of its own; the relay serves the user's address
-        # under both of the protocol's subprotocol names (flightsim.live_relay says why)
-        self._server = foxglove.start_server(
-            name=f"fitl: {scenario.name}",
-            host=LOOPBACK,
-            port=0,
-            context=self._context,
-            server_listener=_Latch(self),
-            message_backlog_size=BACKLOG_MESSAGES,
-        )
-        try:
-            self._relay = SubprotocolRelay(address.host, address.port, self._server.port)
-        except OSError as e:  # a taken port, an address not of this machine, a bad name
-            self._server.stop()
-            where = f"{address.host}:{address.port}"
-            raise LiveError(f"--live {where}: cannot serve there: {e.strerror or e}") from None
-        self.url = address.url(self._relay.port)
+        self._server = Server(address, f"fitl: {scenario.name}", self._context, Latch(self))
+        self.url = self._server.url
         self._stopped = False
 
     def mirror(self, topic: Topic) -> _Log:
@@ -173,23 +207,17 @@ class LiveServer:
         """Run the check over the next batch of the log (``events``: the flight's during it)
         and publish the violations that start in it; they are returned."""
         started = self._check.update(samples, events)
-        for s in started:
-            v = s.violation
-            t_ns = round(v.t_start_s * 1e9)
-            told = encode_message(
-                {**v.to_dict(), "chainage_m": s.chainage_m, "detail": v.detail,
-                 "message": s.message}
-            )  # fmt: skip
-            with self._lock:
-                self._told.append((told, t_ns))
-            self._violations(told, t_ns)
-            if self._events is not None:
-                self._events(encode_message(event_message(t_ns, EventLevel.ERROR, s.message)), t_ns)
+        for topic, data, t_ns in violation_messages(started):
+            if topic is VIOLATIONS:
+                with self._lock:
+                    self._told.append((data, t_ns))
+                self._violations(data, t_ns)
+            elif self._events is not None:
+                self._events(data, t_ns)
         return started
 
     def stop(self) -> None:
         """Close every connection and stop serving (again: nothing)."""
         if not self._stopped:
             self._stopped = True
-            self._relay.stop()
             self._server.stop()

@@ -45,6 +45,7 @@ from .sim import AircraftState
 
 if TYPE_CHECKING:
     from .live import LiveAddress, LiveServer
+    from .live_hub import HubFeed, HubLink
 
 
 def sample_row(t_s: float, s: AircraftState, throttle: float, leg: int) -> tuple[float, ...]:
@@ -218,21 +219,19 @@ class LogSession:
         out_path: str | Path,
         scenario: Scenario,
         wp: NDArray[np.float64],
-        live: LiveAddress | None = None,
+        live: LiveAddress | HubLink | None = None,
     ):
         self._writer = FlightLogWriter(out_path)
         self._scenario = scenario
         self._wp = wp
         self._rec: _Recorder | None = None
         self._live_address = live
-        self._live: LiveServer | None = None
+        self._live: LiveServer | HubFeed | None = None
         self.live_url: str | None = None  # once open, where the live view is served
 
     def open(self) -> None:
         if self._live_address is not None:  # before the log: a taken address writes nothing
-            from .live import LiveServer
-
-            self._live = LiveServer(self._live_address, self._scenario, self._wp)
+            self._live = self._live_address.serve(self._scenario, self._wp)
             self.live_url = self._live.url
         live = self._live
         try:
@@ -463,7 +462,7 @@ def open_log(
     wp: NDArray[np.float64],
     *,
     in_child: bool,
-    live: LiveAddress | None = None,
+    live: LiveAddress | HubLink | None = None,
 ) -> LogSession | ChildLog:
     """An open log of ``scenario`` flown along ``wp``, written here or in a forked child (and
     served live at ``live``, by the process that writes it)."""

@@ -44,6 +44,7 @@ from .terrain_following import TerrainProfile, follow_terrain, waypoints_msl
 
 if TYPE_CHECKING:
     from .live import LiveAddress
+    from .live_hub import HubLink
 
 TIME_LIMIT_FACTOR = 2.0  # the flight is cut at this many times its expected duration
 MIN_PROGRESS_FRACTION = 0.1  # a leg into a wind at or above airspeed is still given an end
@@ -434,7 +435,7 @@ def fly(
     progress: Callable[[float], Any] | None = None,
     aircraft_dir: Path | None = None,
     log_in_child: bool = LOG_IN_CHILD,
-    live: LiveAddress | None = None,
+    live: LiveAddress | HubLink | None = None,
     on_live: Callable[[str], Any] | None = None,
     realtime_factor: float | None = None,
 ) -> FlightOutcome:
@@ -453,8 +454,9 @@ def fly(
     ``log_in_child``: write the log in a forked process beside the flight (the default where
     that gives a second core); a campaign running one flight per core passes False.
 
-    ``live``: serve the flight there as it is flown (:mod:`flightsim.live`); ``on_live(url)``
-    is called once it is served. ``realtime_factor``: simulated seconds per wall second
+    ``live``: serve the flight there as it is flown (:mod:`flightsim.live`), or feed it to a
+    sweep's live view (:class:`flightsim.live_hub.HubLink`); ``on_live(url)`` is called once
+    it is served. ``realtime_factor``: simulated seconds per wall second
     (:mod:`flightsim.pacing`; ``math.inf``: as fast as it flies); by default 1 with ``live``,
     unpaced without. The log is the same at any pace, live or not.
     """
@@ -512,7 +514,7 @@ def fly(
         if not checked.flyable:
             raise EnvelopeError(f"aircraft {flown.aircraft.model!r}: {checked.reason}")
         in_child = log_in_child
-        if live is not None:
+        if live is not None and live.starts_server:
             from .live import runtime_here
 
             # the server (and the SDK's threads, which outlive it) in a child that ends with
