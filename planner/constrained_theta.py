@@ -451,8 +451,8 @@ def search(
     if start_enclosed(world, start_m, goal_m, constraints.min_leg_m):
         why = (
             f"the start is enclosed: every straight leg of {constraints.min_leg_m:g} m (the min"
-            " leg) from it touches a blocked cell, whatever its heading, and so does the leg"
-            " straight to the goal"
+            " leg) from it touches a blocked cell (the corridor's edge) or a no-fly zone,"
+            " whatever its heading, and so does the leg straight to the goal"
         )
         return SearchOutcome(
             False, np.empty((0, 2)), expansions, reason=why, proved=True, moves=moves

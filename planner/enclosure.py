@@ -4,14 +4,18 @@ A route's first piece runs straight from the start to its first turn, and a leg 
 a turn is at least the min leg (SPEC.md), so unless the route is the one leg straight to the
 goal, its first min leg is a segment from the start in some heading. Such a segment is
 unusable when it touches a cell an exact search may not cross (``RasterWorld.passable``,
-closed squares, the raster's outside included). For each such cell near the start, the
-headings whose min-leg segment touches it form one closed interval: the directions from the
-start to the convex set (square ∩ disc of the min leg), whose extreme directions are the
-square's corners inside the disc and the points where its edges cross the circle. When the
-intervals cover every heading and the segment straight to the goal is unusable too, no
-route exists: a proof, as exact as the world's segment test (which counts a segment passing
-within ``_kernels.TOUCH_EPS`` of a blocked cell as touching it, so two intervals closer than
-that, such as two squares that share a corner on one ray, are one).
+closed squares, the raster's outside included) or a no-fly zone (the world's exact zone
+edges, ``RasterWorld.zone_edges``: a segment that touches one touches the zone). For each
+such cell or zone edge near the start, the headings whose min-leg segment touches it form
+one closed interval: the directions from the start to the convex set (square or edge ∩ disc
+of the min leg), whose extreme directions are the square's corners or the edge's ends inside
+the disc and the points where its sides cross the circle. When the intervals cover every
+heading and the segment straight to the goal is unusable too, no route exists: a proof, as
+exact as the world's segment test (which counts a segment passing within
+``_kernels.TOUCH_EPS`` of a blocked cell or a zone as touching it, so two intervals closer
+than that, such as two squares that share a corner on one ray, are one). A zone's clearance
+(a search keeps that far from it too) is not counted: it would only block more headings, so
+the proof holds without it, and claims less.
 """
 
 from __future__ import annotations
@@ -47,6 +51,14 @@ def start_enclosed(world: RasterWorld, start_m: XY, goal_m: XY, min_leg_m: float
             if span == "all":
                 return False  # the start on a blocked square's edge: claim nothing
             intervals.append(span)
+    for ex0, ey0, ex1, ey1 in world.zone_edges:
+        points = [(x, y) for x, y in ((ex0, ey0), (ex1, ey1)) if math.hypot(x - sx, y - sy) <= r]
+        points.extend(_edge_circle(sx, sy, r, ex0, ey0, ex1, ey1))
+        if not points:
+            continue
+        if _on_segment(sx, sy, ex0, ey0, ex1, ey1):
+            return False  # the start on a zone's edge: claim nothing
+        intervals.append(_directions(sx, sy, points))
     # a heading this close to an interval's end passes within TOUCH_EPS of its square
     return _covers_circle(intervals, 0.5 * _kernels.TOUCH_EPS / r)
 
@@ -70,13 +82,22 @@ def _blocked_headings(sx, sy, r, i, j):
         pts.extend(_edge_circle(sx, sy, r, ax, ay, bx, by))
     if not pts:
         return None
-    # the square lies outside the start, so its directions span less than pi: measure them
-    # from the first one
+    return _directions(sx, sy, pts)
+
+
+def _directions(sx, sy, pts):
+    """(lo, hi) rad: the directions from (sx, sy) to the points ``pts`` of a convex set that
+    does not hold it (so they span less than pi: measured from the first one)."""
     ref = math.atan2(pts[0][1] - sy, pts[0][0] - sx)
     rel = [
         (math.atan2(py - sy, px - sx) - ref + math.pi) % (2 * math.pi) - math.pi for px, py in pts
     ]
     return ref + min(rel), ref + max(rel)
+
+
+def _on_segment(px, py, ax, ay, bx, by) -> bool:
+    """Does (px, py) lie on the segment a-b (within TOUCH_EPS)?"""
+    return _kernels.segment_distance(px, py, px, py, ax, ay, bx, by) <= _kernels.TOUCH_EPS
 
 
 def _edge_circle(sx, sy, r, ax, ay, bx, by):

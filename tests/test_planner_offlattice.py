@@ -202,6 +202,71 @@ def test_a_start_no_min_leg_leaves_is_proved_infeasible() -> None:
     assert not start_enclosed(world, start, goal, 6.0)
 
 
+# A start in the pocket of a no-fly ring (the ring's inner square 40 m, the start at its
+# centre) whose one mouth, east, faces a wall 20 m beyond it: connected to the goal round the
+# wall, but no straight 80 m leg leaves the start in any heading.
+POCKET_RING = """
+[[no_fly]]
+name = "ring"
+polygon = [[1460, 160], [1540, 160], [1540, 190], [1520, 190], [1520, 180], [1480, 180],
+           [1480, 220], [1520, 220], [1520, 210], [1540, 210], [1540, 240], [1460, 240]]
+"""
+POCKET_WALL = """
+[[no_fly]]
+name = "wall"
+polygon = [[1560, 170], [1570, 170], [1570, 230], [1560, 230]]
+"""
+POCKET_COVER = """
+[[base_station]]
+name = "all"
+position = [1500, 0]
+max_range_m = 5000
+"""
+
+
+def _pocket(*zones: str):
+    from scenarios.model import Algorithm
+
+    from .planner_cases import HEAD
+    from .test_planner import scenario
+
+    head = HEAD.format(name="pocket", sx=1500, sy=200, gx=2900, gy=175)
+    head = head.replace("cell_m = 10", "cell_m = 5").replace("min_leg_m = 50", "min_leg_m = 80")
+    from planner import plan
+
+    return plan(scenario(head + "".join(zones) + POCKET_COVER), Algorithm.CONSTRAINED_THETA)
+
+
+def test_a_start_in_a_no_fly_pocket_is_proved_enclosed() -> None:
+    r = _pocket(POCKET_RING, POCKET_WALL)
+    assert r.status is PlanStatus.INFEASIBLE and "start is enclosed" in r.reason
+    assert "no-fly zone" in r.reason and r.headline.startswith("no feasible route")
+    # without the wall an 80 m leg leaves through the mouth: a route, nothing claimed
+    assert _pocket(POCKET_RING).found
+
+
+def test_a_zone_edge_blocks_the_headings_that_reach_it() -> None:
+    # a zone's edges 5 cells round the start block the headings whose legs reach them, no
+    # more: a box of edges encloses the start, the box with one side open does not
+    from planner.enclosure import start_enclosed
+    from planner.world import ExactZones
+
+    free = np.ones((30, 30), bool)
+    start, goal = (15 * CELL_M, 15 * CELL_M), (28 * CELL_M, 15 * CELL_M)
+
+    def world_with(edges: list[tuple[float, float, float, float]]) -> RasterWorld:
+        exact = ExactZones(
+            vertex=free, passable=free, edges=np.array(edges, float), near=np.ones_like(free)
+        )
+        return RasterWorld(free=free, hole=np.zeros_like(free), cell_m=CELL_M, exact=exact)
+
+    box = [(10, 10, 20, 10), (20, 10, 20, 20), (20, 20, 10, 20), (10, 20, 10, 10)]
+    assert start_enclosed(world_with(box), start, goal, 8 * CELL_M)
+    assert not start_enclosed(world_with(box[:3]), start, goal, 8 * CELL_M)  # west open
+    # 6 cells: the legs toward the corners (7.1 cells away) end short of them
+    assert not start_enclosed(world_with(box), start, goal, 6 * CELL_M)
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 10_000), st.floats(0.2, 0.8), st.floats(3.0, 20.0))
 def test_an_enclosed_start_has_no_usable_leg_in_any_heading(seed, clutter, leg_m) -> None:
