@@ -338,22 +338,62 @@ def fly(
     return FlightResult(outcome, check(out))
 
 
-def check(log: PathLike) -> CheckResult:
-    """Check a flight log (SPEC.md "Check report"): what ``fitl check`` does. Raises
-    :class:`fitl.LogError` if it is not a readable fitl log."""
-    from logs import check_log, read_log
+def _flight_log(
+    path: Path, scenario: Scenario | PathLike | None, fix_topic: str | None, display: bool
+) -> Any:
+    """The :class:`logs.FlightLog` that ``fitl check``/``report`` of ``path`` checks, with
+    ``--scenario`` and ``--fix-topic`` as given (a real flight's log needs the scenario)."""
+    from logs import load_flight, read_log
+    from logs.logformat import LogFormat, sniff_format
+    from logs.realflight import load_real_flight
+
+    sc = None if scenario is None else as_scenario(scenario)
+    found = sniff_format(path)
+    if found not in (None, LogFormat.MCAP):  # a ULog, tlog or DataFlash log
+        if fix_topic is not None:
+            raise UsageError(f"{path}: fix_topic is for MCAP logs; this is {found.value}")
+        if sc is None:
+            raise UsageError(
+                f"{path}: a {found.value} file has no scenario: give the one to check it"
+                " against (scenario=)"
+            )
+        return load_real_flight(path, sc, display=display).log
+    if sc is None and fix_topic is None:
+        return read_log(path)
+    return load_flight(path, sc, fix_topic=fix_topic, display=display).log
+
+
+def check(
+    log: PathLike, scenario: Scenario | PathLike | None = None, *, fix_topic: str | None = None
+) -> CheckResult:
+    """Check a flight log (SPEC.md "Check report"): what ``fitl check`` does. ``scenario``
+    (a :class:`Scenario`, a scenario file or a bundled name), as ``--scenario``: the one to
+    check a log of another tool against (an MCAP of positions, a ULog, tlog or DataFlash log,
+    which carry none), or to check a fitl log against instead of its own; ``fix_topic``, as
+    ``--fix-topic``: the MCAP topic of the positions. Raises :class:`fitl.LogError` if the
+    log cannot be read or checked, :class:`fitl.UsageError` for a real flight's log without
+    ``scenario``."""
+    from logs import check_log
 
     path = as_path(log, "log")
-    return CheckResult(path, check_log(read_log(path)))
+    return CheckResult(path, check_log(_flight_log(path, scenario, fix_topic, display=False)))
 
 
-def report(log: PathLike, out: PathLike | None = None) -> Path:
+def report(
+    log: PathLike,
+    out: PathLike | None = None,
+    scenario: Scenario | PathLike | None = None,
+    *,
+    fix_topic: str | None = None,
+) -> Path:
     """Write the self-contained HTML report of a flight log (default: beside it, ``.html``);
-    returns its path. Raises :class:`fitl.LogError` if the log is not readable."""
-    from logs import check_log, read_log, write_report_html
+    returns its path. ``scenario`` and ``fix_topic`` as :func:`check`'s. Raises
+    :class:`fitl.LogError` if the log is not readable."""
+    from logs import check_log, write_report_html
+    from logs.realflight import with_display_values
 
     path = as_path(log, "log")
     html = as_output_file(out, "out") if out is not None else path.with_suffix(".html")
-    flight_log = read_log(path)
-    write_report_html(flight_log, check_log(flight_log), html)
+    flight_log = _flight_log(path, scenario, fix_topic, display=True)
+    write_report_html(with_display_values(flight_log), check_log(flight_log), html)
     return html

@@ -670,6 +670,24 @@ def test_a_log_cut_before_its_first_position_says_it_is_truncated(
     assert not out.exists()
 
 
+def test_the_api_checks_a_real_flight_against_a_scenario_as_the_cli_does(tmp_path, scenario):
+    import fitl
+
+    s, scenario_path = scenario
+    path = write_ulog(tmp_path / "f.ulg", make_flight(scenario))
+    cli = check_log(load_real_flight(path, s).log)
+    for against in (s, scenario_path):
+        result = fitl.check(path, against)
+        assert not result.ok and _verdict(result.report) == _verdict(cli)
+    with pytest.raises(fitl.UsageError, match="has no scenario"):
+        fitl.check(path)
+    out = tmp_path / "f.mcap"
+    assert main(["convert", str(path), "-o", str(out)]) == 0
+    assert _verdict(fitl.check(out, s, fix_topic="/aircraft/fix").report) == _verdict(cli)
+    page = fitl.report(out, tmp_path / "r.html", s)
+    assert "no_fly" in page.read_text(encoding="utf-8")
+
+
 def test_what_fitl_check_took_is_a_note_not_an_error(tmp_path, scenario, capsys):
     _, scenario_path = scenario
     path = write_ulog(tmp_path / "f.ulg", make_flight(scenario))
