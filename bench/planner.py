@@ -619,6 +619,60 @@ def scenario_rows() -> list[str]:
     return [*lines, ""]
 
 
+# The limits table's rows: (max turn deg, min leg m).
+LIMITS = ((20.0, 0.0), (30.0, 15.0), (30.0, 0.0), (45.0, 15.0))
+
+
+def _limits_key(turn: float, leg: float) -> str:
+    return f"{turn:g} deg / {leg:g} m"
+
+
+def limits_row(rcases: list[Case], turn: float, leg: float) -> tuple[str, list[dict]]:
+    """One row of the limits table (markdown) and its records: the reference and
+    constrained-theta on every window under ``turn`` deg and ``leg`` m."""
+    cons = Constraints(max_turn_deg=turn, min_leg_m=leg)
+    refs = [reference(c, cons) for c in rcases]
+    got = [run("constrained-theta", c, cons) for c in rcases]
+    for r, rf in zip(got, refs, strict=True):
+        r.update(reference_m=rf.length_m, reference_by=rf.by)
+    n_ref = sum(r.found for r in refs)
+    by_off = sum(r.by == "off-lattice" for r in refs)
+    both = sum(r["valid"] and rf.found for r, rf in zip(got, refs, strict=True))
+    share = f" ({100 * both / n_ref:.0f}%)" if n_ref else ""
+    print(f"limits {turn:g}/{leg:g}: reference {n_ref}, ours {both}", file=sys.stderr)
+    line = (
+        f"| {turn:g} | {leg:g} | {n_ref}/{len(rcases)} ({by_off} off the lattice) | "
+        f"{both}/{n_ref}{share} | {sum(r['valid'] for r in got)}/{len(got)} | "
+        f"{sum(r['infeasible'] for r in got)} | "
+        f"{statistics.median(r['time_s'] for r in got):.3f} | "
+        f"{max(r['time_s'] for r in got):.2f} |"
+    )
+    return line, got
+
+
+def rerun_limits_row(out: Path, rcases: list[Case], turn: float, leg: float) -> int:
+    """Rerun one row of the limits table and put it in place in ``out`` (and its .json)."""
+    key = _limits_key(turn, leg)
+    lead = f"| {turn:g} | {leg:g} | "
+    text = out.read_text(encoding="utf-8").split("\n")
+    at = [i for i, t in enumerate(text) if t.startswith(lead)]
+    if len(at) != 1:
+        print(f"{out}: no single limits row for {turn:g} deg / {leg:g} m", file=sys.stderr)
+        return 2
+    line, got = limits_row(rcases, turn, leg)
+    text[at[0]] = line
+    raw_path = out.with_suffix(".json")
+    raw = json.loads(raw_path.read_text(encoding="utf-8"))
+    rows = [r for r in raw.get("random512-20-0 limits", []) if r.get("limits") != key]
+    for r in got:
+        r.pop("waypoints", None)
+    raw["random512-20-0 limits"] = rows + [dict(r, limits=key) for r in got]
+    out.write_text("\n".join(text), encoding="utf-8")
+    raw_path.write_text(json.dumps(raw, indent=1), encoding="utf-8")
+    print(line)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--maps", help="folder of MovingAI .map files")
@@ -630,6 +684,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="print the bundled scenarios' table alone (run it under PYTHONPATH=an older "
         "checkout to compare that planner with this one)",
+    )
+    ap.add_argument(
+        "--limits-row",
+        metavar="TURN/LEG",
+        help="rerun one row of the limits table (e.g. 30/0: 30 deg, 0 m) and update it in "
+        "--out (and its .json) in place",
     )
     args = ap.parse_args(argv)
     if args.scenarios_only:
@@ -657,6 +717,15 @@ def main(argv: list[str] | None = None) -> int:
         warm.world, warm.start, warm.goal, CONSTRAINTS, distance_to(warm.world, warm.goal), 1000
     )
     any_angle_optimum_m(warm)
+    if args.limits_row:
+        try:
+            turn, leg = (float(v) for v in args.limits_row.split("/"))
+        except ValueError:
+            print(f"--limits-row {args.limits_row!r}: expected TURN/LEG", file=sys.stderr)
+            return 2
+        rnd = read_map(mdir / "random512-20-0.map")
+        rcases = cut_cases(rnd, "random512-20-0", args.strips, 500, 105, 400.0, args.seed)
+        return rerun_limits_row(Path(args.out), rcases, turn, leg)
 
     report = [
         "# Planner benchmark (bench/planner.py)",
@@ -731,25 +800,9 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---|---|---|---|---|---|",
     ]
     limits: dict[str, list[dict]] = {}
-    for turn, leg in ((20.0, 0.0), (30.0, 15.0), (30.0, 0.0), (45.0, 15.0)):
-        cons = Constraints(max_turn_deg=turn, min_leg_m=leg)
-        refs = [reference(c, cons) for c in rcases]
-        got = [run("constrained-theta", c, cons) for c in rcases]
-        for r, rf in zip(got, refs, strict=True):
-            r.update(reference_m=rf.length_m, reference_by=rf.by)
-        limits[f"{turn:g} deg / {leg:g} m"] = got
-        n_ref = sum(r.found for r in refs)
-        by_off = sum(r.by == "off-lattice" for r in refs)
-        both = sum(r["valid"] and rf.found for r, rf in zip(got, refs, strict=True))
-        share = f" ({100 * both / n_ref:.0f}%)" if n_ref else ""
-        report.append(
-            f"| {turn:g} | {leg:g} | {n_ref}/{len(rcases)} ({by_off} off the lattice) | "
-            f"{both}/{n_ref}{share} | {sum(r['valid'] for r in got)}/{len(got)} | "
-            f"{sum(r['infeasible'] for r in got)} | "
-            f"{statistics.median(r['time_s'] for r in got):.3f} | "
-            f"{max(r['time_s'] for r in got):.2f} |"
-        )
-        print(f"limits {turn:g}/{leg:g}: reference {n_ref}, ours {both}", file=sys.stderr)
+    for turn, leg in LIMITS:
+        line, limits[_limits_key(turn, leg)] = limits_row(rcases, turn, leg)
+        report.append(line)
     raw["random512-20-0 limits"] = [dict(r, limits=k) for k, v in limits.items() for r in v]
     report.append("")
 

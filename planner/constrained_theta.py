@@ -58,7 +58,8 @@ annulus edges): the benchmark's reference, with a wider annulus, measures that g
 Off the lattice. When the lattice search closes without a route, nothing is proved about
 routes whose waypoints lie between cell centres (on cluttered maps with a tight turn limit
 most routes do), so the search runs :mod:`planner.offlattice` (continuous positions, headings
-in fine steps) within its share of the budget (``_search_common.off_lattice_budget``); only
+in fine steps) within its share of the budget (``_search_common.off_lattice_budget``, kept
+back from the lattice's, which gives up, not the plan, when it has spent the rest); only
 when both end without a route does it re-plan on the lattice with one bound lifted at a time
 to name the binding constraint. Such an outcome is "no route found", never a proof; the
 proofs are the ones before any search: the start's or the goal's cell blocked, no
@@ -398,6 +399,9 @@ def search(
     n_free = int(np.count_nonzero(world.vertex_u8))
     rej = np.zeros(sc.N_REJ, np.int64)
     path = np.empty(n_free + 2, np.int64)
+    # the off-lattice search's share is kept back: a lattice that would spend the whole
+    # budget (a tight turn limit on a cluttered map) must not leave it nothing
+    reserve = min(sc.off_lattice_budget(world), max_moves // 2) if off_lattice else 0
     end, n_path, expansions, dead_ends, _, closest = run_stoppable(
         _search,
         geometry(world),
@@ -421,7 +425,7 @@ def search(
         offsets,
         dir_id,
         max(4096, 2 * n_free),
-        max_moves // per,
+        (max_moves - reserve) // per,
         path,
         rej,
     )
@@ -437,18 +441,11 @@ def search(
         f"the cell-centre lattice (legs {r_lo * world.cell_m:.1f}-{r_hi * world.cell_m:.1f} m"
         f" between cell centres)"
     )
-    if end == sc.END_CAPPED:
-        return SearchOutcome(
-            False,
-            np.empty((0, 2)),
-            expansions,
-            backtracks=dead_ends,
-            reason=f"on {lattice}, "
-            + sc.gave_up_reason(max_moves, expansions, closest * world.cell_m),
-            gave_up=True,
-            moves=moves,
-        )
-    if start_enclosed(world, start_m, goal_m, constraints.min_leg_m):
+    capped = end == sc.END_CAPPED
+    spent = f"on {lattice}, " + sc.gave_up_reason(max_moves, expansions, closest * world.cell_m)
+    if capped and not off_lattice:
+        return _no_route(expansions, dead_ends, spent, moves, gave_up=True)
+    if not capped and start_enclosed(world, start_m, goal_m, constraints.min_leg_m):
         why = (
             f"the start is enclosed: every straight leg of {constraints.min_leg_m:g} m (the min"
             " leg) from it touches a blocked cell (the corridor's edge) or a no-fly zone,"
@@ -458,16 +455,10 @@ def search(
             False, np.empty((0, 2)), expansions, reason=why, proved=True, moves=moves
         )
     if not off_lattice:
-        return SearchOutcome(
-            False,
-            np.empty((0, 2)),
-            expansions,
-            backtracks=dead_ends,
-            reason=f"{sc.closed_by(rej)}; searched {lattice}",
-            moves=moves,
-        )
-    # the lattice closed: routes between its vertices are not ruled out, so search off it,
-    # within its own share of the budget (the rest is the diagnosis's and the next world's)
+        return _no_route(expansions, dead_ends, f"{sc.closed_by(rej)}; searched {lattice}", moves)
+    # the lattice closed (or spent all but the reserve): routes between its vertices are not
+    # ruled out, so search off it, within its own share of the budget (the rest is the
+    # diagnosis's and the next world's)
     share = min(max_moves - moves, sc.off_lattice_budget(world))
     off = offlattice.search(world, start_m, goal_m, constraints, to_goal, share)
     moves += off.moves
@@ -476,6 +467,9 @@ def search(
         return SearchOutcome(
             True, off.waypoints_m, expansions, backtracks=dead_ends, moves=moves, off_lattice=True
         )
+    if capped:  # nothing is left to name the binding constraint with
+        why = f"{spent}; {off.reason}"
+        return _no_route(expansions, dead_ends, why, moves, gave_up=True, off_lattice=True)
     # the budget ran out only if the search itself spent it (the diagnosis's share aside)
     gave_up = off.gave_up and moves >= max_moves
     if relax:
@@ -483,15 +477,22 @@ def search(
         moves += diagnosis
     else:
         why = sc.closed_by(rej)
+    why = f"{why}; searched {lattice} and {off.reason}; routes off these are not ruled out"
+    return _no_route(expansions, dead_ends, why, moves, gave_up=gave_up, off_lattice=True)
+
+
+def _no_route(
+    expansions: int, dead_ends: int, reason: str, moves: int, **flags: bool
+) -> SearchOutcome:
+    """A search outcome without a route (``flags``: gave_up, off_lattice)."""
     return SearchOutcome(
         False,
         np.empty((0, 2)),
         expansions,
         backtracks=dead_ends,
-        reason=f"{why}; searched {lattice} and {off.reason}; routes off these are not ruled out",
-        gave_up=gave_up,
+        reason=reason,
         moves=moves,
-        off_lattice=True,
+        **flags,
     )
 
 

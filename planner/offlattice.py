@@ -396,7 +396,9 @@ def search(
         bin_cells,
         weight,
         sc.budget_grid(world, constraints.max_hole_run_m),
-        max(0, max_moves),
+        # an expansion examines at most n_head + 1 successors past the check: never more
+        # than the share
+        max(0, max_moves - round(360.0 / step) - 1),
         path,
     )
     what = searched(world, constraints, bin_cells, leg_step_cells)

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from planner import PlanStatus, _search_common, bruteforce, constrained_theta, plan, theta
 from planner.constrained_theta import annulus_offsets, annulus_radii
 from planner.scenario_world import flight_margin_m, scenario_constraints, scenario_world
+from planner.verify import verify_grid_route
 from planner.world import Constraints, RasterWorld
 from scenarios.loader import parse_scenario
 from scenarios.model import Algorithm, Scenario
@@ -82,12 +83,16 @@ def test_a_search_that_spends_its_budget_gives_up_and_says_so() -> None:
     world = scenario_world(s)
     per = moves_per_expansion(s, world)
     args = (world, s.mission.start, s.mission.goal, scenario_constraints(s))
-    out = constrained_theta.search(*args, max_moves=1000 * per)
-    assert not out.found and out.gave_up
-    assert out.expansions == 1000  # the cap fired exactly at the budget
-    assert out.moves == 1000 * per
+    budget = 1000 * per
+    out = constrained_theta.search(*args, max_moves=budget)
+    assert not out.found and out.gave_up and out.off_lattice
+    # the lattice spent all but the off-lattice search's share, kept back for it (half the
+    # budget at most); that search spent its share: all of the budget, and never more
+    reserve = min(_search_common.off_lattice_budget(world), budget // 2)
+    assert f"{(budget - reserve) // per} expansions" in out.reason
+    assert budget - 2 * per < out.moves <= budget
     assert "the search gave up" in out.reason and "none is ruled out" in out.reason
-    assert "1000 expansions" in out.reason
+    assert "off-lattice search" in out.reason and "gave up after its share" in out.reason
 
 
 @pytest.mark.slow
@@ -143,8 +148,8 @@ def test_a_plan_that_spends_its_budget_is_gave_up_and_skips_the_fallback(monkeyp
     assert r.status is PlanStatus.GAVE_UP and not r.found
     assert "the search gave up" in r.reason
     assert r.budget_moves == 2 * int(np.count_nonzero(first_world.free))
-    # one search's worth: no fallback after giving up
-    assert r.moves == r.expansions * per <= r.budget_moves < r.moves + per
+    # one search's worth (the lattice's and the share off it): no fallback after giving up
+    assert r.off_lattice and r.budget_moves - 2 * per < r.moves <= r.budget_moves
 
 
 def test_the_budget_scales_with_the_world() -> None:
@@ -177,11 +182,20 @@ def test_a_budget_either_changes_nothing_or_gives_up_within_it(budget: int) -> N
         free = search(world, OPEN_START_M, OPEN_GOAL_M, OPEN_CONSTRAINTS)
         assert free.found
         out = search(world, OPEN_START_M, OPEN_GOAL_M, OPEN_CONSTRAINTS, max_moves=budget)
-        if out.found:  # the budget sufficed: the very same search
+        if out.found and not (out.off_lattice and not free.off_lattice):
+            # the budget sufficed: the very same search
             np.testing.assert_array_equal(out.waypoints_m, free.waypoints_m)
             assert out.expansions == free.expansions and out.moves == free.moves
-        else:
-            assert out.gave_up and out.moves <= budget < free.moves
+        elif out.found:  # the lattice spent all but the share kept back off it: found there
+            assert out.moves <= budget < free.moves + _search_common.off_lattice_budget(world)
+            assert not verify_grid_route(world.free, world.cell_m, world.origin_m,
+                                         out.waypoints_m, OPEN_CONSTRAINTS.max_turn_deg,
+                                         OPEN_CONSTRAINTS.min_leg_m)  # fmt: skip
+        else:  # constrained-theta's lattice had all but the share kept back off it
+            kept = 0
+            if search is constrained_theta.search:
+                kept = min(_search_common.off_lattice_budget(world), budget // 2)
+            assert out.gave_up and out.moves <= budget < free.moves + kept
             assert math.isfinite(out.length_m)
 
 
@@ -192,4 +206,4 @@ def test_the_reviewers_corridor_gives_up_instead_of_hanging() -> None:
     assert r.status is PlanStatus.GAVE_UP
     assert "the search gave up" in r.reason
     world = scenario_world(s, flight_margin_m(s), s.planner.clearance_m)  # plan's first world
-    assert 0 < r.expansions * moves_per_expansion(s, world) <= _search_common.move_budget(world)
+    assert 0 < r.moves <= _search_common.move_budget(world) == r.budget_moves

@@ -156,6 +156,21 @@ def test_a_route_the_rules_forbid_here_is_not_found_not_infeasible() -> None:
     assert "not ruled out" in out.reason and "off-lattice" in out.reason
 
 
+def test_the_off_lattice_share_is_kept_back_from_a_lattice_that_would_spend_it_all() -> None:
+    # this lattice closes only after ~33,000 moves, the off-lattice search finds a route in
+    # ~2,000: with 30,000 the lattice alone gives up, and the route comes from the share kept
+    # back for the search off it
+    world, start, goal, _ = planted(5, 0.3, ny=60, nx=200)
+    budget = 30_000
+    lattice = constrained_theta.search(
+        world, start, goal, CONS, relax=False, off_lattice=False, max_moves=budget
+    )
+    assert not lattice.found and lattice.gave_up  # the lattice would spend it all
+    out = constrained_theta.search(world, start, goal, CONS, relax=False, max_moves=budget)
+    assert out.found and out.off_lattice and out.moves <= budget
+    assert valid(world, out.waypoints_m)
+
+
 def test_a_search_out_of_budget_gave_up_and_proves_nothing() -> None:
     world, start, goal, _ = planted(3, 0.6)
     from planner._distance_field import distance_to
