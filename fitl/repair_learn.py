@@ -2,15 +2,16 @@
 
 Each violation of a failed case is read back from the case's own files (``check.json``: kind,
 chainage span, worst against the limit; ``flight.mcap``: the flown track) and turned into one
-bound on the stretch of line where it happened, padded by :func:`pad_m` on each side so the
-route has room to change shape before it:
+bound on the stretch of line where it happened, padded by :func:`pad_m` on each side (the
+route has room to change shape before it, and a turn whose track flew there is in it):
 
 - ROW/DOF excursion: an :class:`~planner.local.EdgeMargin` from that edge, as large as the
   flown track's largest deviation from the planned route toward that edge in the violation's
   span (the cross-track error the route has to leave room for) and at least the planned
   route's own margin there plus the excursion, plus :data:`MARGIN_SAFETY_M`. Where that
-  margin and the other edge's there add up to more than :meth:`Learner.room_m`, the errors
-  themselves must shrink: a :class:`~planner.local.TurnLimit` there, the sharpest planned
+  margin and the other edge's there (taken to be at least as large: the envelope's other
+  winds push the route the other way) add up to more than :meth:`Learner.room_m`, the
+  errors themselves must shrink: a :class:`~planner.local.TurnLimit` there, the sharpest planned
   turn there times the square root of the share of the errors that fits (a fly-by turn cuts
   its corner, and overshoots after it, by about ``R * theta**2 / 8``: the error grows with
   the square of the turn), at most :data:`TURN_FACTOR` times it; and both margins scaled to
@@ -74,10 +75,20 @@ class Finding:
         return f"{self.case}: {self.kind} at {self.where} in {self.wind} ({self.what}){tail}"
 
 
-def pad_m(scenario: Scenario) -> float:
+def pad_m(scenario: Scenario, wind_mps: float = 0.0) -> float:
     """How far (m) a bound reaches beyond the chainage span of what it was learnt from: the
-    route's shortest leg, and at least ten cells."""
-    return max(scenario.aircraft.min_leg_m, 10.0 * scenario.planner.cell_m)
+    route's shortest leg, at least ten cells, and at least how far before its waypoint the
+    sharpest turn the route may have starts at the fastest ground speed in that wind
+    (:func:`flightsim.guidance.fly_by_distance_m`: the track there is that turn's)."""
+    from flightsim.guidance import fly_by_distance_m
+
+    a = scenario.aircraft
+    fly_by_m = fly_by_distance_m(
+        math.radians(a.max_turn_deg),
+        scenario.mission.airspeed_mps + wind_mps,
+        math.radians(a.max_bank_deg),
+    )
+    return max(a.min_leg_m, 10.0 * scenario.planner.cell_m, fly_by_m)
 
 
 def wind_text(row: dict[str, Any]) -> str:
@@ -137,7 +148,6 @@ class Learner:
         self.scenario = scenario
         self.waypoints_m = np.asarray(waypoints_m, dtype=float)
         self.current = current
-        self.pad_m = pad_m(scenario)
         self.step_m = 0.5 * scenario.planner.cell_m
         self.xy_m, self.chainage_m, self.separation_m = _planned_points(
             scenario, self.waypoints_m, self.step_m
@@ -190,26 +200,29 @@ class Learner:
     def _one(self, row: dict[str, Any], case_dir: Path, v: dict[str, Any]) -> Finding:
         kind = v["kind"]
         c0, c1, where = self._span(v)
+        lo, hi = self._range(c0, c1, float(row["wind_mps"]))
         base = {"case": row["case"], "kind": kind, "where": where, "wind": wind_text(row)}
         worst, limit = v.get("worst"), v.get("limit")
         if kind in ("row", "dof"):
-            return self._edge(base, kind, c0, c1, float(worst), float(limit), case_dir, v)
+            return self._edge(base, kind, lo, hi, float(worst), float(limit), case_dir, v)
         if kind == "no_fly":
             return self._zone(base, v.get("detail", ""), float(worst or 0.0))
         if kind == "storage_overflow":
-            return self._storage(base, c0, c1, v)
+            return self._storage(base, lo, hi, v)
         if kind == "loss_of_control":
-            return self._turn(base, c0, c1, v.get("detail", ""))
+            return self._turn(base, lo, hi, v.get("detail", ""))
         return Finding(
             **base,
             what=v.get("detail", "") or kind,
             unmet=f"the repair learns nothing from a '{kind}' violation",
         )
 
-    def _range(self, c0: float, c1: float) -> tuple[float, float]:
+    def _range(self, c0: float, c1: float, wind_mps: float) -> tuple[float, float]:
+        """The chainages a bound learnt from a violation between c0 and c1 holds between."""
         if not (math.isfinite(c0) and math.isfinite(c1)):
             return 0.0, float(self.scenario.infrastructure.line.length)
-        return max(0.0, c0 - self.pad_m), c1 + self.pad_m
+        pad = pad_m(self.scenario, wind_mps)
+        return max(0.0, c0 - pad), c1 + pad
 
     def _margin_at(self, which: str, lo: float, hi: float) -> float:
         """The largest margin from edge ``which`` already asked between chainages lo and hi."""
@@ -224,8 +237,8 @@ class Learner:
         self,
         base: dict[str, str],
         kind: str,
-        c0: float,
-        c1: float,
+        lo: float,
+        hi: float,
         worst_m: float,
         limit_m: float,
         case_dir: Path,
@@ -235,7 +248,6 @@ class Learner:
         excursion_m = abs(worst_m - limit_m)
         edge = "ROW" if kind == "row" else "DOF"
         what = f"separation {worst_m:.1f} m against {kind}_m {limit_m:g}"
-        lo, hi = self._range(c0, c1)
         near = (self.chainage_m >= lo) & (self.chainage_m <= hi)
         sep = self.separation_m[near]
         if kind == "row":
@@ -265,8 +277,11 @@ class Learner:
                 f" ({flown_m:.1f} m) {at}"
             )
             return Finding(**base, what=what, unmet=unmet)
-        if margin_m + other_m > room_m:  # no margin fits beside the other: smaller turns there
-            other_need_m = max(0.0, other_m - MARGIN_SAFETY_M)
+        # the envelope's other winds push the other way: the other edge is taken to need as
+        # much as this one where it has not asked more yet
+        if margin_m + max(other_m, margin_m) > room_m:  # no room for both: smaller turns there
+            lo, hi = self._both_edges_range(other, lo, hi)
+            other_need_m = max(other_m - MARGIN_SAFETY_M, need_m)
             scale = (room_m - 2.0 * MARGIN_SAFETY_M) / (need_m + other_need_m)
             turn = self._turn_limit(lo, hi, math.sqrt(min(scale, TURN_FACTOR**2)))
             if turn is None or scale <= 0:
@@ -324,10 +339,20 @@ class Learner:
         learnt = (b for b in self.added if isinstance(b, EdgeMargin))
         return [self.replaced.get(m, m) for m in (*self.current.margins, *learnt)]
 
+    def _both_edges_range(self, which: str, lo: float, hi: float) -> tuple[float, float]:
+        """The chainages lo..hi widened to every margin from edge ``which`` that reaches
+        between them: the stretch where the route is squeezed from both edges."""
+        spans = [
+            (m.from_m, m.to_m)
+            for m in self._margins()
+            if getattr(m, f"{which}_margin_m") > 0 and m.from_m <= hi and m.to_m >= lo
+        ]
+        return min([lo, *(a for a, _ in spans)]), max([hi, *(b for _, b in spans)])
+
     def _scale_margins(self, which: str, lo: float, hi: float, scale: float) -> list[str]:
         """Scale what the margins from edge ``which`` between chainages lo and hi ask beyond
-        :data:`MARGIN_SAFETY_M` by ``scale`` (they were sized at a sharper turn there); one
-        line for each margin lowered."""
+        :data:`MARGIN_SAFETY_M` by ``scale`` (they were sized at a sharper turn there), and
+        widen them to lo..hi (:meth:`_both_edges_range`); one line for each margin lowered."""
         learnt = (b for b in self.added if isinstance(b, EdgeMargin))
         edge = which.upper()
         said = []
@@ -336,9 +361,14 @@ class Learner:
             value = getattr(now, f"{which}_margin_m")
             if now.from_m <= hi and now.to_m >= lo and value > 0:
                 less = round(max(0.0, value - MARGIN_SAFETY_M) * scale + MARGIN_SAFETY_M, 1)
-                self.replaced[m] = dataclasses.replace(now, **{f"{which}_margin_m": less})
-                span = km_span_text(now.from_m, now.to_m)
-                said.append(f"{value:.1f} m from the {edge} at {span} lowered to {less:.1f} m")
+                wider = {
+                    "from_m": min(now.from_m, round(lo, 1)),
+                    "to_m": max(now.to_m, round(hi, 1)),
+                }
+                self.replaced[m] = dataclasses.replace(now, **wider, **{f"{which}_margin_m": less})
+                was = km_span_text(now.from_m, now.to_m)
+                span = km_span_text(wider["from_m"], wider["to_m"])
+                said.append(f"{value:.1f} m from the {edge} at {was} now {less:.1f} m at {span}")
         return said
 
     def _learnt(self, bound: Any, instead: Any = None, lesser: Any = None) -> None:
@@ -378,7 +408,7 @@ class Learner:
         self._learnt(ZoneClearance(zone, clearance_m))
         return Finding(**base, what=what, constraint=f"{clearance_m:.1f} m from {zone}")
 
-    def _storage(self, base: dict[str, str], c0: float, c1: float, v: dict[str, Any]) -> Finding:
+    def _storage(self, base: dict[str, str], lo: float, hi: float, v: dict[str, Any]) -> Finding:
         from planner.scenario_world import scenario_constraints
 
         scenario = self.scenario
@@ -386,7 +416,6 @@ class Learner:
         span_s = max(0.0, float(v["t_end_s"]) - float(v["t_start_s"]))
         short_m = span_s * scenario.mission.airspeed_mps + scenario.planner.cell_m
         what = f"buffer full for {span_s:.1f} s"
-        lo, hi = self._range(c0, c1)
         planned_m, run_from_m, run_to_m = self._hole_stretch_m(lo, hi)
         lo, hi = min(lo, run_from_m), max(hi, run_to_m)  # the whole hole it flew
         what += f", {planned_m:.0f} m planned in the hole"
@@ -416,8 +445,7 @@ class Learner:
                 best = ((b - a) * self.step_m, float(at.min()), float(at.max()))
         return best
 
-    def _turn(self, base: dict[str, str], c0: float, c1: float, detail: str) -> Finding:
-        lo, hi = self._range(c0, c1)
+    def _turn(self, base: dict[str, str], lo: float, hi: float, detail: str) -> Finding:
         what = detail or "loss of control"
         turn = self._turn_limit(lo, hi)
         if turn is None:

@@ -14,7 +14,9 @@ before any flight, not at a place.
 It stops early, with a reason per remaining failure, when a learnt bound cannot be met (the
 corridor narrower than the flown cross-track error, say), when the planner finds no route
 under the bounds, when a failure teaches nothing (a case that is not flyable for its wind or
-fuel, an error), and when a round adds no bound it did not already have (no progress).
+fuel, an error), when a round adds no bound it did not already have, and when
+:data:`PATIENCE_ROUNDS` rounds in a row are no better than the best before them and fail
+only where bounds were learnt before (no progress).
 
 The output folder: ``route.geojson`` (the best round's route, fewest failed cases first,
 then the largest worst margin; verified under the scenario's own rules), ``rounds.csv``,
@@ -300,6 +302,18 @@ def _learn(
     return learner.tries(), turn_deg, findings, added
 
 
+def _new_place(before: LocalConstraints, after: LocalConstraints) -> bool:
+    """Whether ``after`` bounds a stretch of line (or a zone) that no bound of ``before``
+    reaches."""
+    spans = [(b.from_m, b.to_m) for b in (*before.margins, *before.hole_stretches,
+                                          *before.turn_limits)]  # fmt: skip
+    zones = {c.zone for c in before.clearances}
+    return any(c.zone not in zones for c in after.clearances) or any(
+        not any(b.from_m <= hi and b.to_m >= lo for lo, hi in spans)
+        for b in (*after.margins, *after.hole_stretches, *after.turn_limits)
+    )
+
+
 def _plan(scenario: Scenario, local: LocalConstraints) -> tuple[NDArray[np.float64] | None, str]:
     from planner import PlanStatus, plan, verify_route
 
@@ -376,7 +390,8 @@ def run_repair(
             r = dataclasses.replace(r, findings=tuple(findings), added=tuple(added),
                                     learn_s=time.perf_counter() - t2_s)  # fmt: skip
             better = not done or r.rank() < min(d.rank() for d in done)
-            stalled = 0 if better else stalled + 1
+            # a round that failed where nothing was learnt before found more to repair
+            stalled = 0 if better or _new_place(local, tries[0]) else stalled + 1
             done.append(r)
             kinds = ", ".join(f"{k} {n}" for k, n in r.failed_by_kind().items() if n)
             tell(f"round {index}: {r.failed} of {len(r.rows)} cases failed ({kinds})")

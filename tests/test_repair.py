@@ -29,7 +29,10 @@ def test_the_70_m_corridor_is_repaired_in_two_rounds_the_same_every_time(
                      "-o", str(out), "--workers", "2"]) == 0  # fmt: skip
         outs.append(out)
     said = capsys.readouterr().out
-    assert "+ 27.0 m from the ROW at km 1.8-2.2" in said and "OK: every case clean" in said
+    # a 16 m margin from the ROW at the bend, and a smaller turn there: the envelope's other
+    # winds push the route the other way, so this margin may take only half the room
+    assert "+ turns <= 20.8 deg at km 1.6-2.4, 16.0 m from the ROW there" in said
+    assert "OK: every case clean" in said
     rounds = _rounds(outs[0])
     assert len(rounds) == 2
     # round 1 fails in one case, at the ROW, and the bound it adds is what fixes it
@@ -58,19 +61,15 @@ def test_eight_wind_directions_are_repaired_by_a_smaller_turn_at_the_one_bend(
     assert result.ok, result
     rounds = _rounds(tmp_path)
     assert len(rounds) <= 4 and rounds[-1]["failed"] == "0"
-    # a margin from one edge, then the other's at the same bend: no room for both, so a
-    # smaller turn there, and the first margin lowered to it
-    learnt = " ".join(r["constraints"] for r in rounds)
-    assert "from the ROW" in learnt and "from the DOF" in learnt and "turns <=" in learnt
-    assert "lowered to" in learnt
+    assert int(rounds[0]["failed_row"]) >= 1 and "turns <=" in rounds[0]["constraints"]
     limits = result.best.constraints.turn_limits
     assert limits, result.best.constraints
     for limit in limits:  # at the first bend (km 2.0), not the second (km 3.9)
         assert limit.from_m < 2000.0 < limit.to_m < 3000.0
         assert limit.max_turn_deg < 35.0
-    for margin in result.best.constraints.margins:
-        assert margin.from_m > 1500.0 and margin.to_m < 3000.0
-        assert margin.row_margin_m + margin.dof_margin_m < 70.0
+    margins = result.best.constraints.margins
+    assert margins and all(m.from_m > 1500.0 and m.to_m < 3000.0 for m in margins)
+    assert all(m.row_margin_m + m.dof_margin_m < 70.0 for m in margins)
 
 
 @pytest.mark.slow  # one round of 12 flights

@@ -43,13 +43,13 @@ def bend70():
 
 def test_a_dof_excursion_asks_the_flown_cross_track_error_as_margin(tmp_path, bend70) -> None:
     case = _case(tmp_path, bend70, 290.0)  # 5 m beyond dof_m 285 all the way
-    learner = Learner(bend70, _route(bend70, 255.0), LocalConstraints())
+    learner = Learner(bend70, _route(bend70, 272.0), LocalConstraints())
     findings = learner.learn(ROW, case)
     assert findings and {f.kind for f in findings} == {"dof"}
     assert not any(f.unmet for f in findings)
     (margin,) = set(learner.constraints().margins)
-    # 35 m flown off a route that kept 30 m from the DOF: 35 m from it, and the safety
-    assert margin.dof_margin_m == pytest.approx(35.0 + MARGIN_SAFETY_M, abs=0.6)
+    # 18 m flown off a route that kept 13 m from the DOF: 18 m from it, and the safety
+    assert margin.dof_margin_m == pytest.approx(18.0 + MARGIN_SAFETY_M, abs=0.6)
     assert margin.row_margin_m == 0.0
     assert (
         "from the DOF" in findings[0].constraint and "in 20 m/s from 270 deg" in findings[0].line()
