@@ -348,7 +348,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.scenario is not None:
         from scenarios import resolve_scenario
 
-        inputs["scenario file"] = resolve_scenario(args.scenario)
+        inputs = {**inputs, **_inputs(resolve_scenario(args.scenario))}
     refuse_inputs([out], inputs)
     log = load_flight_arg(args)  # a file that is no log is refused before the report loads
     from logs import check_log, write_report_html

@@ -87,13 +87,18 @@ def _check_parents(path: Path, flag: str) -> None:
 
 
 def refuse_inputs(outputs: list[Path], inputs: dict[str, Path], flag: str = "-o") -> None:
-    """Refuse, before any work, an output that is one of the inputs (``{what: path}``): a
-    command must never write over what it reads. Paths are compared resolved (symlinks, ``..``)
-    and, for existing files, by identity (hard links)."""
+    """Refuse, before any work, an output that is one of the inputs (``{what: path}``), or a
+    folder the command writes in that holds one: a command must never write over what it
+    reads. Paths are compared resolved (symlinks, ``..``) and, for existing files, by identity
+    (hard links)."""
     for out in outputs:
         for what, path in inputs.items():
             if _same_file(out, path):
                 raise UsageError(f"{flag}: {out} is the {what}; writing there would overwrite it")
+            if out.resolve() in path.resolve().parents:
+                raise UsageError(
+                    f"{flag}: {out}/ holds the {what} ({path}); writing there could overwrite it"
+                )
 
 
 def _same_file(a: Path, b: Path) -> bool:

@@ -137,6 +137,50 @@ def test_a_route_for_another_scenario_is_refused(tmp_path: Path, capsys) -> None
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["plan", "s.toml", "-o", "route.geojson"],
+        ["fly", "s.toml", "--route", "r.geojson", "-o", "route.geojson"],
+        ["report", "f.mcap", "--scenario", "s.toml", "-o", "route.geojson"],
+        [
+            "export",
+            "r.geojson",
+            "--scenario",
+            "s.toml",
+            "--format",
+            "geojson",
+            "-o",
+            "route.geojson",
+        ],
+        ["run", "s.toml", "-o", "."],
+        ["run", "s.toml", "--repair", "-o", "."],
+        ["sweep", "s.toml", "-o", "."],
+    ],
+    ids=["plan", "fly", "report", "export", "run", "repair", "sweep"],
+)
+def test_no_command_writes_over_a_file_its_scenario_names(
+    tmp_path: Path, capsys, monkeypatch, command: list[str]
+) -> None:
+    """The scenario's line is in route.geojson: the name plan, run and sweep write."""
+    monkeypatch.chdir(tmp_path)
+    line = {"type": "LineString", "coordinates": [[10.0, 50.0], [10.05, 50.0]]}
+    (tmp_path / "route.geojson").write_text(json.dumps(line), encoding="utf-8")
+    (tmp_path / "r.geojson").write_text(json.dumps(line), encoding="utf-8")
+    (tmp_path / "s.toml").write_text(
+        FLYABLE_TOML.replace("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "route.geojson"'),
+        encoding="utf-8",
+    )
+    before = {f.name: f.read_bytes() for f in tmp_path.iterdir()}
+    assert main(command) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"fitl {command[0]}: -o: route.geojson is the"
+        " infrastructure file; writing there would overwrite it\n"
+    )
+    assert {f.name: f.read_bytes() for f in tmp_path.iterdir()} == before
+
+
 def test_version(capsys) -> None:
     with pytest.raises(SystemExit) as info:
         main(["--version"])

@@ -64,6 +64,48 @@ def test_bad_sweep_input_is_one_line_and_exit_2(
     assert not out.exists()
 
 
+LINE_GEOJSON = json.dumps({"type": "LineString", "coordinates": [[10.0, 50.0], [10.05, 50.0]]})
+LINE_TOML = SWEEP_TOML.replace("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "%s"')
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(f.relative_to(folder)): f.read_bytes() for f in folder.rglob("*") if f.is_file()}
+
+
+@pytest.mark.parametrize(
+    ("line_file", "what"),
+    [
+        ("summary.json", "is the infrastructure file"),
+        ("cases/line.geojson", "holds the infrastructure file"),  # where cases are kept
+    ],
+)
+def test_a_sweep_never_writes_over_a_file_its_scenario_names(
+    tmp_path: Path, capsys, line_file: str, what: str
+) -> None:
+    (tmp_path / line_file).parent.mkdir(exist_ok=True)
+    (tmp_path / line_file).write_text(LINE_GEOJSON, encoding="utf-8")
+    path = tmp_path / "s.toml"
+    path.write_text(LINE_TOML % line_file, encoding="utf-8")
+    before = _snapshot(tmp_path)
+    assert run_main(["sweep", str(path), "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"fitl sweep: -o: {tmp_path / line_file.split('/')[0]}"), err
+    assert what in err and len(err.strip().splitlines()) == 1, err
+    assert _snapshot(tmp_path) == before
+
+
+def test_a_sweep_never_writes_over_the_route_it_flies(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP_TOML, encoding="utf-8")
+    route = tmp_path / "results.csv"  # any name: a route is told by its content
+    route.write_text(LINE_GEOJSON, encoding="utf-8")
+    before = _snapshot(tmp_path)
+    assert run_main(["sweep", str(path), "--route", str(route), "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"fitl sweep: -o: {route} is the route; writing there would overwrite it\n"
+    assert _snapshot(tmp_path) == before
+
+
 def test_engine_ray_without_ray_is_one_line_and_exit_2(
     write_scenario, tmp_path: Path, capsys, monkeypatch
 ) -> None:
