@@ -45,7 +45,7 @@ def route_for_flight(
         mission = dataclasses.replace(scenario.mission, airspeed_mps=loaded.airspeed_mps)
         flown = dataclasses.replace(scenario, mission=mission)
     check_route_endpoints(flown, loaded.waypoints_m, route_arg)
-    findings = verify_route(flown, loaded.waypoints_m[:, :2])
+    findings = verify_route(flown, loaded.waypoints_m[:, :2], loaded.rounding_m)
     for finding in findings[:MAX_FINDINGS_SHOWN]:
         warn(f"{route_arg}: route check: {finding.message}")
     if len(findings) > MAX_FINDINGS_SHOWN:

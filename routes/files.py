@@ -18,7 +18,8 @@ from .errors import RouteError
 from .exchange.mission_route import mission_route
 from .exchange.qgc_plan import is_plan_document, read_plan
 from .exchange.wpl import is_wpl_text, read_wpl
-from .geojson import geojson_waypoints
+from .geojson import geojson_coordinates, geojson_waypoints
+from .precision import waypoint_rounding_m
 from .route import LoadedRoute, RouteFormat, check_waypoint_count
 
 
@@ -54,12 +55,17 @@ def load_route(
         if not is_plan_document(doc):
             waypoints = geojson_waypoints(doc, path, scenario)
             _check_radio_heights(waypoints, scenario, path)
-            return LoadedRoute(waypoints, RouteFormat.GEOJSON)
+            degrees = (v for c in geojson_coordinates(doc) for v in c[:2])
+            return LoadedRoute(
+                waypoints, RouteFormat.GEOJSON, rounding_m=waypoint_rounding_m(degrees)
+            )
         mission, kind = read_plan(doc, str(path)), RouteFormat.QGC_PLAN
     flown = mission_route(mission, scenario, skip_unsupported=skip_unsupported)
     check_waypoint_count(len(flown.waypoints_m), path)
     _check_radio_heights(flown.waypoints_m, scenario, path)
-    return LoadedRoute(flown.waypoints_m, kind, flown.notes, flown.airspeed_mps)
+    degrees = (v for item in mission.items for v in (item.lat_deg, item.lon_deg) if v is not None)
+    rounding_m = waypoint_rounding_m(degrees)
+    return LoadedRoute(flown.waypoints_m, kind, flown.notes, flown.airspeed_mps, rounding_m)
 
 
 def _check_radio_heights(waypoints_m: NDArray[np.float64], scenario: Scenario, path: Path) -> None:

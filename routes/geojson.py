@@ -43,6 +43,11 @@ def waypoints_to_geojson(
     return {"type": "FeatureCollection", "features": [feature]}
 
 
+def geojson_coordinates(doc: Any) -> list[list[float]]:
+    """The positions of a route document :func:`geojson_waypoints` has read (so valid)."""
+    return _line_coords(doc)  # type: ignore[no-any-return]
+
+
 def _line_coords(doc: Any) -> Any:
     if not isinstance(doc, dict):
         raise ValueError("not a GeoJSON object")

@@ -28,12 +28,15 @@ class LoadedRoute:
     ground-station mission, one line per item that is not a plain waypoint, saying what was
     done with it (for the user's terminal, as warnings). ``airspeed_mps``: an airspeed the
     mission sets for the whole route (fly it at that), or None (the scenario's).
+    ``rounding_m``: how far a waypoint may lie from the one meant, by the file's rounding of
+    its coordinates (:mod:`routes.precision`; the route rules allow it).
     """
 
     waypoints_m: NDArray[np.float64]
     format: RouteFormat
     notes: tuple[str, ...] = ()
     airspeed_mps: float | None = None
+    rounding_m: float = 0.0
 
 
 def with_altitudes(waypoints: ArrayLike, altitude_m: float) -> NDArray[np.float64]:

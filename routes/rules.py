@@ -61,8 +61,17 @@ def turn_deg(h_in: float, h_out: float) -> float:
     return abs((h_out - h_in + 180.0) % 360.0 - 180.0)
 
 
-def verify_route(scenario: Scenario, waypoints_m: ArrayLike) -> list[RouteViolation]:
-    """Every violation of the route constraints (empty = valid), in route order per kind."""
+def verify_route(
+    scenario: Scenario, waypoints_m: ArrayLike, rounding_m: float = 0.0
+) -> list[RouteViolation]:
+    """Every violation of the route constraints (empty = valid), in route order per kind.
+
+    ``rounding_m``: how far each waypoint may lie from the one meant (a route read from a file
+    that rounds its coordinates: :mod:`routes.precision`); a limit is broken only if it is
+    broken wherever in that reach the waypoints were meant: a leg's length by 2 of it, the
+    line's distance by 1, a turn by the headings' change when both ends of a leg move by it.
+    Lengths and angles are said rounded the way the limit is broken (a leg a hair short of
+    200 m is "199.9 m", never "200.0 m ... min_leg_m is 200")."""
     pts = np.asarray(waypoints_m, dtype=float).reshape(-1, 2)
     out: list[RouteViolation] = []
     if len(pts) < 2 or not np.all(np.isfinite(pts)):
@@ -84,45 +93,50 @@ def verify_route(scenario: Scenario, waypoints_m: ArrayLike) -> list[RouteViolat
                     f"({want[0]:.1f}, {want[1]:.1f})",
                 )
             )
+    leg_tol_m = TOL_M + 2 * rounding_m
+    # a leg's heading turns by at most asin(2 r / length) when its ends move by r
+    heading_tol_deg = np.degrees(
+        np.arcsin(np.minimum(1.0, 2 * rounding_m / np.maximum(seg_len, TOL_M)))
+    )
     for i in np.nonzero(seg_len <= TOL_M)[0]:
         out.append(RouteViolation(Constraint.LEG, int(i), f"leg {i} has zero length"))
     for i in range(1, len(pts) - 1):
         if seg_len[i - 1] <= TOL_M or seg_len[i] <= TOL_M:
             continue
         turn = turn_deg(heads[i - 1], heads[i])
-        if turn > ac.max_turn_deg + TOL_DEG:
+        if turn > ac.max_turn_deg + TOL_DEG + heading_tol_deg[i - 1] + heading_tol_deg[i]:
             out.append(
                 RouteViolation(
                     Constraint.TURN,
                     i,
-                    f"turn of {turn:.1f} deg at waypoint {i} ({along[i]:.0f} m along the route)"
+                    f"turn of {_up(turn)} deg at waypoint {i} ({along[i]:.0f} m along the route)"
                     f" exceeds max_turn_deg {ac.max_turn_deg:g}",
                 )
             )
-        if turn > STRAIGHT_DEG and seg_len[i - 1] < ac.min_leg_m - TOL_M:
+        if turn > STRAIGHT_DEG and seg_len[i - 1] < ac.min_leg_m - leg_tol_m:
             out.append(
                 RouteViolation(
                     Constraint.LEG,
                     i - 1,
                     f"leg {i - 1} ({along[i - 1]:.0f}-{along[i]:.0f} m along the route) is "
-                    f"{seg_len[i - 1]:.1f} m long and ends in a turn; min_leg_m is "
+                    f"{_down(seg_len[i - 1])} m long and ends in a turn; min_leg_m is "
                     f"{ac.min_leg_m:g}",
                 )
             )
 
     infra = scenario.infrastructure
     legs = [LineString(pts[i : i + 2]) for i in range(len(pts) - 1)]
-    outer = infra.line.buffer(infra.dof_m, quad_segs=_QUAD_SEGS)
+    outer = infra.line.buffer(infra.dof_m + rounding_m, quad_segs=_QUAD_SEGS)
     shapely.prepare(outer)
     for i, leg in enumerate(legs):
         span = f"leg {i} ({along[i]:.0f}-{along[i + 1]:.0f} m along the route)"
         near = float(leg.distance(infra.line))
-        if near < infra.row_m - TOL_M:
+        if near < infra.row_m - TOL_M - rounding_m:
             out.append(
                 RouteViolation(
                     Constraint.CORRIDOR,
                     i,
-                    f"{span} comes {near:.1f} m from the line; row_m is {infra.row_m:g}",
+                    f"{span} comes {_down(near)} m from the line; row_m is {infra.row_m:g}",
                 )
             )
         if not outer.covers(leg):
@@ -133,7 +147,7 @@ def verify_route(scenario: Scenario, waypoints_m: ArrayLike) -> list[RouteViolat
                 RouteViolation(
                     Constraint.CORRIDOR,
                     i,
-                    f"{span} goes {far:.1f} m from the line; dof_m is {infra.dof_m:g}",
+                    f"{span} goes {_up(far)} m from the line; dof_m is {infra.dof_m:g}",
                 )
             )
         for zone in scenario.no_fly:
@@ -146,6 +160,17 @@ def verify_route(scenario: Scenario, waypoints_m: ArrayLike) -> list[RouteViolat
 
     out.extend(_storage_violations(scenario, pts, along))
     return out
+
+
+def _down(value: float) -> str:
+    """``value`` to 0.1, rounded down: what falls short of a limit never reads as the limit
+    (the float noise of ``value * 10`` is dropped first, far below the rules' 1e-6 m slack)."""
+    return f"{math.floor(round(value * 10, 6)) / 10:.1f}"
+
+
+def _up(value: float) -> str:
+    """``value`` to 0.1, rounded up: what exceeds a limit never reads as the limit."""
+    return f"{math.ceil(round(value * 10, 6)) / 10:.1f}"
 
 
 def hole_stretches_m(
@@ -195,7 +220,7 @@ def _storage_violations(
                 RouteViolation(
                     Constraint.STORAGE,
                     leg,
-                    f"coverage-hole stretch of {b - a:.1f} m ({a:.0f}-{b:.0f} m along the "
+                    f"coverage-hole stretch of {_up(b - a)} m ({a:.0f}-{b:.0f} m along the "
                     f"route, from leg {leg}) exceeds d_zero_m {d_zero:.0f}",
                 )
             )

@@ -159,6 +159,69 @@ def test_cli_round_trip_geojson_plan_wpl_geojson(tmp_path: Path, capsys) -> None
     assert "warning" not in capsys.readouterr().err
 
 
+def _route_with_a_leg_at_min_leg(scenario, leg_m: float, heading_deg: float = 0.0) -> np.ndarray:
+    """start, leg_m at heading_deg (from east), 300 m at 15 deg to the left, east, 300 m back to
+    the right, goal: the first leg ends in a turn and is ``leg_m`` long."""
+    start, goal = np.asarray(scenario.mission.start), np.asarray(scenario.mission.goal)
+    slant = 300.0 * np.array([math.cos(math.radians(15)), math.sin(math.radians(15))])
+    a = start + leg_m * np.array(
+        [math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))]
+    )
+    b = a + slant
+    d = np.array([goal[0] - 400.0, start[1]])
+    c = d - slant * [1, -1]
+    return np.array([start, a, b, c, d, goal])
+
+
+@pytest.mark.parametrize("fmt", ["wpl", "plan", "geojson"])
+def test_a_leg_exactly_at_min_leg_stays_valid_through_a_ground_station_file(
+    unit, tmp_path: Path, capsys, fmt: str
+) -> None:
+    from fitl.route_input import route_for_flight
+    from routes import verify_route, waypoints_to_geojson
+
+    scenario = _write(tmp_path / "s.toml", BASE_TOML)
+    short = 0
+    for heading_deg in range(-10, 11, 2):  # the first leg's way: the rounding differs
+        exact = _route_with_a_leg_at_min_leg(unit, unit.aircraft.min_leg_m, heading_deg)
+        assert verify_route(unit, exact) == []
+        route = tmp_path / "route.geojson"
+        route.write_text(json.dumps(waypoints_to_geojson(unit, exact, {})), encoding="utf-8")
+        out = tmp_path / f"r.{fmt}"
+        args = ["export", str(route), "--scenario", str(scenario), "--format", fmt, "-o", str(out)]
+        assert main(args) == 0, capsys.readouterr().err
+        capsys.readouterr()
+        loaded = load_route(out, unit)
+        assert loaded.rounding_m < 1e-4
+        first_leg_m = math.dist(*loaded.waypoints_m[:2, :2])
+        if first_leg_m < unit.aircraft.min_leg_m - 1e-6:  # short by the file's rounding alone
+            assert verify_route(unit, loaded.waypoints_m[:, :2]) != []
+            short += 1
+        route_for_flight(unit, str(out))  # what fly and sweep read it with
+        assert "route check" not in capsys.readouterr().err, heading_deg
+    if fmt == "wpl":  # 1e-10 deg: some come back a hair short (GeoJSON and .plan: exact)
+        assert short > 0
+
+
+def test_a_leg_short_of_min_leg_is_said_short_at_the_printed_precision(unit) -> None:
+    from routes import verify_route
+
+    [finding] = verify_route(unit, _route_with_a_leg_at_min_leg(unit, 199.99))
+    assert verify_route(unit, _route_with_a_leg_at_min_leg(unit, 199.99), rounding_m=0.01) == []
+    assert "is 199.9 m long and ends in a turn; min_leg_m is 200" in finding.message
+
+
+def test_a_file_with_fewer_digits_rounds_its_waypoints_farther() -> None:
+    from routes.precision import decimal_digits, waypoint_rounding_m
+
+    assert [decimal_digits(v) for v in (12.800559, 10.0, 1e-05, 77.4547434724)] == [6, 1, 5, 10]
+    # RFC 7946's 6 digits: a waypoint within sqrt(2) x 0.5e-6 deg, 8 cm
+    assert 0.07 < waypoint_rounding_m([10.0, 12.800559]) < 0.08
+    assert waypoint_rounding_m([10.0, 12.8005591234]) == pytest.approx(
+        waypoint_rounding_m([12.800559]) * 1e-4
+    )
+
+
 # -- what we write, read by others -------------------------------------------------------------
 
 
