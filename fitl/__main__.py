@@ -4,4 +4,5 @@ import sys
 
 from fitl.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # not when a spawned child imports it as its __mp_main__
+    sys.exit(main())

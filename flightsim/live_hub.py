@@ -234,7 +234,8 @@ def _hub_main(
     parent_end.close()  # the sweep's end: its EOF here is the sweep gone
     detach_stdio()  # a caller reading the sweep's output is not kept waiting by the hub
     try:
-        listener = Listener(link.address, family="AF_UNIX", authkey=link.authkey)
+        # a backlog for every worker's case starting at once
+        listener = Listener(link.address, family="AF_UNIX", backlog=64, authkey=link.authkey)
         hub = _Hub(address, title)
     except (LiveError, OSError) as e:
         control.send(("error", str(e)))
