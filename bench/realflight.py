@@ -149,7 +149,8 @@ def main() -> None:
         f"  `fitl convert hour.ulg -o hour.mcap` (positions, attitude, airspeed), best of 1:"
         f" {convert_s:.2f} s wall ({convert_cpu_s:.2f} s CPU)",
         f"  `fitl check hour.mcap --scenario powerline`, best of {REPEATS}: {converted_s:.2f} s"
-        f" wall ({converted_cpu_s:.2f} s CPU), {converted_s / wall_s:.2f}x the check of the ULog",
+        f" wall ({converted_cpu_s:.2f} s CPU): {converted_s / wall_s:.2f}x the check of the ULog's"
+        f" wall time, {converted_cpu_s / cpu_s:.2f}x its CPU time",
     ]
     emit(lines, args.output)
 
