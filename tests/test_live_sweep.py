@@ -95,6 +95,7 @@ def test_a_feed_without_its_hub_flies_on_and_sends_nothing(tmp_path):
     feed.stop()
 
 
+@pytest.mark.slow
 def test_a_taken_address_refuses_the_sweep_with_nothing_written(write_scenario, tmp_path, capsys):
     scenario = write_scenario(FLYABLE_TOML)
     route = tmp_path / "r.geojson"

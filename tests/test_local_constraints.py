@@ -126,6 +126,7 @@ def test_a_turn_limit_holds_in_its_range_and_nowhere_else() -> None:
     assert (turns[~inside] > limit.max_turn_deg + 1.0).any()
 
 
+@pytest.mark.slow
 def test_a_tight_turn_limit_off_the_lattice() -> None:
     # a 3 deg limit over the second detour: no such route joins cell centres there, the
     # off-lattice search finds one, and it keeps the limit there only
@@ -159,7 +160,10 @@ def _stretches(s, pts: np.ndarray) -> list[tuple[float, float, float]]:
     return out
 
 
-@pytest.mark.parametrize("algorithm", [Algorithm.CONSTRAINED_THETA, Algorithm.BRUTEFORCE])
+@pytest.mark.parametrize(
+    "algorithm",
+    [Algorithm.CONSTRAINED_THETA, pytest.param(Algorithm.BRUTEFORCE, marks=pytest.mark.slow)],
+)
 def test_a_hole_stretch_bound_holds_in_its_range_and_nowhere_else(algorithm) -> None:
     s = scenario(_two_gaps())
     bound = HoleStretch(1700.0, 2600.0, max_run_m=60.0)
