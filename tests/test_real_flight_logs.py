@@ -480,7 +480,9 @@ def _verdict(report) -> list[tuple]:
 
 
 @pytest.mark.parametrize("fmt", list(WRITERS))
-@pytest.mark.parametrize("case", ["planted", "gaps", "cut"])
+@pytest.mark.parametrize(  # the quick subset converts a log with gaps below, too
+    "case", ["planted", *(pytest.param(c, marks=pytest.mark.slow) for c in ("gaps", "cut"))]
+)
 def test_a_converted_log_checks_as_the_original(tmp_path, scenario, fmt, case):
     s, _ = scenario
     f = make_flight(scenario, planted=case == "planted")
