@@ -316,7 +316,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     with _Stops() as stops:
         try:
             parser = build_parser()
-            args = parser.parse_args(argv)
+            args, extra = parser.parse_known_args(argv)
+            if extra:  # said by the command that does not take them: `fitl check: ...`
+                _command_parser(parser, args.command).error(
+                    f"unrecognized arguments: {' '.join(extra)}"
+                )
             command = f"fitl {args.command}"
             try:
                 return _handler(args.handler)(args)
@@ -334,6 +338,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exit_for_signal(stops.signum)
         except BrokenPipeError:  # `fitl check x.mcap | head`
             return EXIT_OK
+
+
+def _command_parser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """The parser of ``fitl COMMAND``."""
+    for action in parser._actions:  # argparse keeps its subparsers only there
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices[command]  # type: ignore[no-any-return]
+    return parser
 
 
 def _os_error_line(e: OSError) -> str:

@@ -349,7 +349,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         from scenarios import resolve_scenario
 
         inputs = {**inputs, **_inputs(resolve_scenario(args.scenario))}
-    refuse_inputs([out], inputs)
+    refuse_inputs([out], inputs, given=args.output is not None)
     log = load_flight_arg(args)  # a file that is no log is refused before the report loads
     from logs import check_log, write_report_html
     from logs.realflight import with_display_values

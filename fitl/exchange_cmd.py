@@ -50,7 +50,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     from scenarios.loader import scenario_inputs
 
     scenario_path = resolve_scenario(args.scenario)
-    refuse_inputs([out], {"route being exported": route, **scenario_inputs(scenario_path)})
+    inputs = {"route being exported": route, **scenario_inputs(scenario_path)}
+    refuse_inputs([out], inputs, given=args.output is not None)
     allow = args.allow_outside_paths
     scenario = load_scenario(scenario_path, allow_outside_paths=allow)  # before the routes load
     # the routes only now: a bad flag or scenario is refused without loading numpy's geometry

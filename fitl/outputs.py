@@ -86,18 +86,22 @@ def _check_parents(path: Path, flag: str) -> None:
             break
 
 
-def refuse_inputs(outputs: list[Path], inputs: dict[str, Path], flag: str = "-o") -> None:
+def refuse_inputs(
+    outputs: list[Path], inputs: dict[str, Path], flag: str = "-o", *, given: bool = True
+) -> None:
     """Refuse, before any work, an output that is one of the inputs (``{what: path}``), or a
     folder the command writes in that holds one: a command must never write over what it
     reads. Paths are compared resolved (symlinks, ``..``) and, for existing files, by identity
-    (hard links)."""
+    (hard links). ``given``: the outputs are ``flag``'s (else its default, which the message
+    says, and that the flag is then needed)."""
+    where = f"{flag}: " if given else f"{flag} is needed here: the default output "
     for out in outputs:
         for what, path in inputs.items():
             if _same_file(out, path):
-                raise UsageError(f"{flag}: {out} is the {what}; writing there would overwrite it")
+                raise UsageError(f"{where}{out} is the {what}; writing there would overwrite it")
             if out.resolve() in path.resolve().parents:
                 raise UsageError(
-                    f"{flag}: {out}/ holds the {what} ({path}); writing there could overwrite it"
+                    f"{where}{out}/ holds the {what} ({path}); writing there could overwrite it"
                 )
 
 

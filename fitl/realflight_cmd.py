@@ -20,12 +20,12 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
     flight = Path(args.flight)
     if not flight.is_file():
-        raise UsageError(f"{flight}: not found")
+        raise UsageError(f"{flight}: file not found")
     found = sniff_format(flight)
     if found is LogFormat.MCAP:
         raise UsageError(f"{flight}: already an MCAP log: nothing to convert")
     out = output_file(args.output, flight.with_suffix(".mcap"))
-    refuse_inputs([out], {"flight log": flight})
+    refuse_inputs([out], {"flight log": flight}, given=args.output is not None)
     log = read_autopilot_log(flight)  # LogError: not a log fitl reads (exit 2)
     counts = write_converted(log, out)
     what = ", ".join(f"{n} {topic}" for topic, n in counts.items())

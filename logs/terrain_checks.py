@@ -41,6 +41,18 @@ def route_altitude_msl_m(route: PlannedRoute | None, track: Track, scenario: Sce
     return wanted
 
 
+def _height_text(agl_m: float | None) -> str:
+    """A height above the ground as the check says it: to the metre where that reads true, to
+    a decimetre and "below" under it (never "-0 m above")."""
+    if agl_m is None:
+        return "at an unknown height above the ground"
+    if agl_m >= 1.0:
+        return f"{agl_m:.0f} m above the ground"
+    if agl_m >= 0.0:
+        return f"{agl_m:.1f} m above the ground"
+    return f"{-agl_m:.1f} m below the ground"
+
+
 def check_terrain(track: Track, scenario: Scenario) -> list[Violation]:
     """Flown height above the terrain below ``aircraft.min_agl_m``; worst = the least AGL, m.
 
@@ -58,7 +70,7 @@ def check_terrain(track: Track, scenario: Scenario) -> list[Violation]:
     out = []
     for v, (a, b) in zip(found, runs(low), strict=True):
         i = a + int(np.nanargmin(agl[a : b + 1]))
-        why = f"{v.worst:.0f} m above the ground ({ground[i]:.0f} m MSL), at least {limit:g} m"
+        why = f"{_height_text(v.worst)} ({ground[i]:.0f} m MSL), at least {limit:g} m above it"
         out.append(replace(v, detail=why))
     unknown = track.known_xyz & np.isnan(ground)
     for a, b in runs(unknown):

@@ -181,6 +181,36 @@ def test_no_command_writes_over_a_file_its_scenario_names(
     assert {f.name: f.read_bytes() for f in tmp_path.iterdir()} == before
 
 
+def test_an_argument_a_command_does_not_take_is_said_by_that_command(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["check", "f.mcap", "-o", "x"])
+    assert info.value.code == 2
+    assert capsys.readouterr().err == (
+        "fitl check: unrecognized arguments: -o x (see fitl check --help)\n"
+    )
+
+
+def test_a_default_output_that_is_an_input_asks_for_o(tmp_path: Path, capsys) -> None:
+    route = tmp_path / "r.geojson"
+    route.write_text("{}", encoding="utf-8")
+    args = ["export", str(route), "--scenario", "powerline", "--format", "geojson"]
+    assert main(args) == 2
+    assert capsys.readouterr().err == (
+        f"fitl export: -o is needed here: the default output {route} is the route being"
+        " exported; writing there would overwrite it\n"
+    )
+    assert route.read_text(encoding="utf-8") == "{}"
+
+
+def test_convert_says_file_not_found_as_every_command_does(tmp_path: Path, capsys) -> None:
+    missing = tmp_path / "missing.ulg"
+    assert main(["convert", str(missing)]) == 2
+    assert main(["check", str(missing)]) == 2
+    convert, check = capsys.readouterr().err.splitlines()
+    assert convert == f"fitl convert: {missing}: file not found"
+    assert check.startswith(f"fitl check: {missing}: file not found")
+
+
 def test_version(capsys) -> None:
     with pytest.raises(SystemExit) as info:
         main(["--version"])

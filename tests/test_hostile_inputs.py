@@ -657,7 +657,8 @@ OUTPUT_CASES = [
     case(
         "report-default-over-log",
         2,
-        OVERWRITE % "flight log",
+        r"-o is needed here: the default output .*f\.html is the flight log; writing there would"
+        r" overwrite it",
         _with(lambda w: (w / "flight.mcap").rename(w / "f.html"), "report", "f.html"),
     ),
     case(

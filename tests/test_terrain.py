@@ -192,6 +192,17 @@ def test_flying_low_over_a_hill_is_a_terrain_violation_where_it_is(tmp_path, crs
     assert report.to_dict()["violations"][0]["kind"] in {"terrain", "incomplete"}
 
 
+def test_flying_into_the_hill_is_said_below_the_ground_never_minus_zero_above(tmp_path):
+    write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
+    # 347.5 m MSL into the hill: a few decimetres under it where the track crosses its top
+    s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=347.5))
+    write_flight(tmp_path / "f.mcap", s, synthetic_flight(s, rate_hz=2.0))
+    [v], report = _terrain_violations(tmp_path / "f.mcap")
+    assert -0.5 < v.worst < 0
+    assert v.detail.startswith(f"{-v.worst:.1f} m below the ground (348 m MSL), at least 50 m")
+    assert "-0 m" not in "\n".join(report.summary_lines())
+
+
 def test_high_enough_over_the_hill_is_clean_and_flat_ground_has_no_terrain_check(tmp_path):
     write_dem(tmp_path / "dem.tif", ORIGIN, HILL)
     s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=420))
