@@ -176,6 +176,26 @@ def as_scenario(scenario: Scenario | PathLike) -> Scenario:
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 
+def refuse_input_outputs(
+    outputs: list[Path], name: str, scenario: object = None, **files: object
+) -> None:
+    """As the commands refuse it (:func:`fitl.outputs.refuse_inputs`): an output (argument
+    ``name``) that is a file the call reads: ``scenario``'s, if given as a file or a bundled
+    name (its TOML and the files it names), and each of ``files`` given as a path."""
+    from scenarios import resolve_scenario
+    from scenarios.loader import scenario_inputs
+
+    from .outputs import refuse_inputs
+
+    inputs: dict[str, Path] = {}
+    if isinstance(scenario, str | os.PathLike):
+        inputs.update(scenario_inputs(resolve_scenario(scenario)))
+    for what, value in files.items():
+        if isinstance(value, str | os.PathLike):
+            inputs[what.replace("_", " ")] = Path(value)
+    refuse_inputs(outputs, inputs, name)
+
+
 def plan(
     scenario: Scenario | PathLike,
     algorithm: Algorithm | str | None = None,
@@ -201,6 +221,7 @@ def plan(
         algorithm = as_enum(algorithm, Algorithm, "algorithm")
     if out is not None:
         out = as_output_file(out, "out")
+        refuse_input_outputs([out], "out", scenario)
     result = plan_route(sc, algorithm)
     if result.found:
         problems = verify_route(sc, result.waypoints_m)
@@ -321,6 +342,7 @@ def fly(
         progress = as_callable(progress, "progress")
     out = as_output_file(out, "out")
     sc = _turbulence(as_scenario(scenario), turbulence)
+    refuse_input_outputs([out], "out", scenario, route=route)
     if aircraft is not None:
         check_aircraft(as_str(aircraft, "aircraft"), sc.aircraft.aircraft_dir)
     waypoints = route_waypoints(sc, route)
@@ -394,6 +416,7 @@ def report(
 
     path = as_path(log, "log")
     html = as_output_file(out, "out") if out is not None else path.with_suffix(".html")
+    refuse_input_outputs([html], "out", scenario, flight_log=path)
     flight_log = _flight_log(path, scenario, fix_topic, display=True)
     write_report_html(with_display_values(flight_log), check_log(flight_log), html)
     return html

@@ -40,6 +40,7 @@ from scenarios.model import Scenario
 
 from .arguments import as_bool, as_callable, as_enum, as_int, as_path, as_str
 from .campaign_cases import (
+    CASES_DIR,
     Case,
     CaseJob,
     CaseOutcome,
@@ -216,6 +217,13 @@ def plan_route(scenario: Scenario) -> tuple[NDArray[np.float64] | None, str, dic
     return result.waypoints_m, "", route_to_geojson(scenario, result)
 
 
+def sweep_outputs(out_dir: Path, *, plans: bool) -> list[Path]:
+    """What a sweep writes in ``out_dir`` (the route only when it plans one; ``cases/ID/`` only
+    for the cases kept): none of it may be one of the sweep's inputs."""
+    names = ["results.csv", "results.parquet", "summary.json", "report.html", JOURNAL, CASES_DIR]
+    return [out_dir / n for n in (["route.geojson"] if plans else []) + names]
+
+
 def sweep(
     scenario: Scenario | str | os.PathLike[str],
     waypoints_m: ArrayLike | str | os.PathLike[str] | None = None,
@@ -240,7 +248,7 @@ def sweep(
     KeyboardInterrupt. ``out_dir`` is locked while the sweep runs: a second sweep into it
     (which would interleave two journals) raises :class:`UsageError` at once.
     """
-    from .api import as_scenario, route_waypoints
+    from .api import as_scenario, refuse_input_outputs, route_waypoints
 
     sc = as_scenario(scenario)
     out = as_path(out_dir, "out_dir")
@@ -256,6 +264,8 @@ def sweep(
         aircraft_dir = sc.aircraft.aircraft_dir
     folder = None if aircraft_dir is None else as_path(aircraft_dir, "aircraft_dir")
     given = None if waypoints_m is None else route_waypoints(sc, waypoints_m, "waypoints_m")
+    outputs = sweep_outputs(out, plans=given is None)
+    refuse_input_outputs(outputs, "out_dir", scenario, route=waypoints_m)
     if chosen is Engine.RAY and not ray_available():
         raise UsageError("--engine ray: Ray is not installed; pip install 'fitl[ray]'")
     out.mkdir(parents=True, exist_ok=True)

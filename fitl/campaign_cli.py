@@ -13,10 +13,10 @@ import numpy as np
 from scenarios.model import Scenario
 
 from .api import check_aircraft
-from .campaign import CampaignProgress, SweepResult, run_campaign
+from .campaign import CampaignProgress, SweepResult, run_campaign, sweep_outputs
 from .campaign_cases import CASES_DIR, CaseJob
 from .campaign_engines import Engine, ray_available
-from .campaign_results import JOURNAL, refuse_other_campaign
+from .campaign_results import refuse_other_campaign
 from .commands import _aircraft_dir, _announce_live, _inputs, _load, plan_verified, write_route
 from .condition_flags import override_validation
 from .errors import UsageError
@@ -26,18 +26,6 @@ from .terminal import Progress, say
 
 if TYPE_CHECKING:
     from flightsim.live_hub import HubLink
-
-# what a sweep writes in its folder (the planned route only when it plans one; cases/ID/ only
-# for the cases kept): none of it may be one of the sweep's inputs
-OUTPUTS = (
-    "route.geojson",
-    "results.csv",
-    "results.parquet",
-    "summary.json",
-    "report.html",
-    JOURNAL,
-    CASES_DIR,
-)
 
 
 def _eta(seconds: float | None) -> str:
@@ -123,12 +111,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     aircraft_dir = _aircraft_dir(scenario, path)
     for model in args.aircraft or ():  # the scenario's own models are checked by the loader
         check_aircraft(model, aircraft_dir, "--aircraft")
-    if args.output is not None:
-        if args.route is None:
-            refuse_inputs([args.output / name for name in OUTPUTS], _inputs(path))
-        else:  # a given route is flown, not written: -o may be the folder it lies in
-            names = [n for n in OUTPUTS if n != "route.geojson"]
-            refuse_inputs([args.output / n for n in names], _inputs(path, route=Path(args.route)))
+    if args.output is not None:  # a given route is flown, not written: -o may hold it
+        route = {} if args.route is None else {"route": Path(args.route)}
+        outputs = sweep_outputs(args.output, plans=args.route is None)
+        refuse_inputs(outputs, _inputs(path, **route))
     # -o is locked while the sweep writes there (two sweeps would interleave one journal);
     # without it the sweep has a new folder of its own
     with run_dir(args.output, f"{scenario.name}-sweep") as out_dir:

@@ -320,3 +320,30 @@ def test_the_documented_example_runs(tmp_path: Path, doc: str, heading: str) -> 
     assert done.stdout.splitlines()[0].startswith("True goal_reached ")
     for name in ("route.geojson", "flight.mcap", "report.html"):
         assert (tmp_path / name).is_file(), name
+
+
+@pytest.mark.parametrize("call", ["plan", "fly", "report", "sweep"])
+def test_no_call_writes_over_a_file_its_scenario_names(tmp_path: Path, call: str) -> None:
+    """As the commands: the scenario's line is in route.geojson, the name each call is given."""
+    from .conftest import FLYABLE_TOML
+
+    line = {"type": "LineString", "coordinates": [[10.0, 50.0], [10.05, 50.0]]}
+    line_file = tmp_path / "route.geojson"
+    line_file.write_text(json.dumps(line), encoding="utf-8")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(
+        FLYABLE_TOML.replace("line = [[10.0, 50.0], [10.05, 50.0]]", 'file = "route.geojson"'),
+        encoding="utf-8",
+    )
+    route = [[0.0, 0.0], [1.0, 1.0]]
+    calls = {
+        "plan": lambda: fitl.plan(scenario, out=line_file),
+        "fly": lambda: fitl.fly(scenario, route, line_file),
+        "report": lambda: fitl.report(tmp_path / "f.mcap", line_file, scenario),
+        "sweep": lambda: fitl.sweep(scenario, out_dir=tmp_path),
+    }
+    before = sorted(tmp_path.iterdir())
+    with pytest.raises(fitl.FitlError, match="is the infrastructure file; writing there would"):
+        calls[call]()
+    assert sorted(tmp_path.iterdir()) == before
+    assert json.loads(line_file.read_text(encoding="utf-8")) == line
