@@ -181,6 +181,29 @@ def test_no_command_writes_over_a_file_its_scenario_names(
     assert {f.name: f.read_bytes() for f in tmp_path.iterdir()} == before
 
 
+@pytest.mark.parametrize("folder", ["sweep", "rounds"])
+def test_a_repair_never_writes_in_a_folder_that_holds_an_input(
+    tmp_path: Path, capsys, monkeypatch, folder: str
+) -> None:
+    """A repair writes sweep/ and rounds/ whole: a file the scenario names there is refused."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / folder).mkdir()
+    line = {"type": "LineString", "coordinates": [[10.0, 50.0], [10.05, 50.0]]}
+    (tmp_path / folder / "line.geojson").write_text(json.dumps(line), encoding="utf-8")
+    (tmp_path / "s.toml").write_text(
+        FLYABLE_TOML.replace(
+            "line = [[10.0, 50.0], [10.05, 50.0]]", f'file = "{folder}/line.geojson"'
+        ),
+        encoding="utf-8",
+    )
+    assert main(["run", "s.toml", "--repair", "-o", "."]) == 2
+    assert capsys.readouterr().err == (
+        f"fitl run: -o: {folder}/ holds the infrastructure file ({folder}/line.geojson); writing"
+        " there could overwrite it\n"
+    )
+    assert sorted(p.name for p in tmp_path.rglob("*")) == sorted(["line.geojson", "s.toml", folder])
+
+
 def test_an_argument_a_command_does_not_take_is_said_by_that_command(capsys) -> None:
     with pytest.raises(SystemExit) as info:
         main(["check", "f.mcap", "-o", "x"])
