@@ -79,6 +79,16 @@ def violation_samples(v: Violation, track: Track) -> np.ndarray:
     return np.flatnonzero(inside & track.known_xy)
 
 
+def _beyond(value: float, limit: float, *, below: bool) -> str:
+    """``value`` (under ``limit`` if ``below``, else over it) to the metre, or to a decimetre
+    rounded away from the limit where the metre would read as the limit ("ROW 50 m < 50 m")."""
+    whole = round(value)
+    if (whole < limit if below else whole > limit) and f"{value:.0f}" != "-0":
+        return f"{value:.0f}"
+    tenths = round(value * 10, 6)  # float noise dropped before rounding
+    return f"{(math.floor(tenths) if below else math.ceil(tenths)) / 10:.1f}"
+
+
 def violation_line(v: Violation) -> str:
     """Where and what, as an inspector reads it: "km 12.4-12.9: ROW 52 m < 60 m"."""
     where = km_span_text(v.chainage_from_m, v.chainage_to_m)
@@ -87,9 +97,9 @@ def violation_line(v: Violation) -> str:
     detail = f" ({v.detail})" if v.detail else ""
     kind = v.kind.value
     if kind == "row" and known:
-        what = f"ROW {w:.0f} m < {lim:g} m"
+        what = f"ROW {_beyond(w, lim, below=True)} m < {lim:g} m"
     elif kind == "dof" and known:
-        what = f"DOF {w:.0f} m > {lim:g} m"
+        what = f"DOF {_beyond(w, lim, below=False)} m > {lim:g} m"
     elif kind == "no_fly" and known:
         what = f"no-fly zone {v.detail}: {w:.0f} m inside"
         detail = ""
@@ -98,8 +108,8 @@ def violation_line(v: Violation) -> str:
     elif kind == "altitude" and known:
         what = f"altitude {v.detail or f'{w:+.0f} m off the route'} (limit ±{lim:g} m)"
         detail = ""
-    elif kind == "terrain" and known:
-        what = f"terrain: {w:.0f} m above the ground < {lim:g} m"
+    elif kind == "terrain" and known and not v.detail:  # the check's detail says it best
+        what = f"terrain: {_beyond(w, lim, below=True)} m above the ground < {lim:g} m"
     elif v.detail:  # loss of control, incomplete, evidence: the cause says it best
         what, detail = f"{kind.replace('_', ' ')}: {v.detail}", ""
     else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import json
 import re
@@ -221,6 +222,12 @@ def test_violation_lines_say_where_and_what():
     assert violation_line(row) == "km 12.4-12.9: ROW 52 m < 60 m"
     dof = Violation(ViolationKind.DOF, 1.0, 2.0, 340.0, 300.0, 0.0, 0.0, "", 500.0, 500.0, 520.0)
     assert violation_line(dof) == "km 0.5: DOF 340 m > 300 m"
+    # a metre that would read as the limit: a decimetre, rounded away from it
+    near = dataclasses.replace(row, worst=59.7)
+    assert violation_line(near) == "km 12.4-12.9: ROW 59.7 m < 60 m"
+    assert violation_line(dataclasses.replace(dof, worst=300.02)) == "km 0.5: DOF 300.1 m > 300 m"
+    low = Violation(ViolationKind.TERRAIN, 1.0, 2.0, -0.3, 50.0, 0.0, 0.0, "", 500.0, 500.0, 520.0)
+    assert violation_line(low) == "km 0.5: terrain: -0.3 m above the ground < 50 m"
     zone = Violation(ViolationKind.NO_FLY, 1.0, 2.0, 12.0, 0.0, 0.0, 0.0, "substation", 1.0, 1.0,
                      1.0)  # fmt: skip
     assert violation_line(zone) == "km 0.0: no-fly zone substation: 12 m inside"
