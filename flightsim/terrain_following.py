@@ -47,27 +47,34 @@ CONSTANT_GROUND_STEP_M = 30.0
 @dataclass(frozen=True)
 class SteepStretch:
     """A stretch of the route where the demand stays above the route's height by more than the
-    tolerance: from ``from_m`` to ``to_m`` along the route, worst ``excess_m`` at ``at_m``,
-    (x_m, y_m) there, the ground's steepest climb ``slope`` (rise over run) just ahead of it."""
+    tolerance: from ``from_m`` to ``to_m`` along the route, worst ``excess_m``; and the slope
+    that makes it: the ground's steepest climb (or fall) ``slope`` (rise over run, < 0 a fall)
+    at ``at_m`` along the route, (x_m, y_m) there, steeper than the aircraft climbs (or sinks)
+    from ``steep_from_m`` to ``steep_to_m``. The ground is the one the demand follows (the
+    highest of the route and :data:`BAND_M` either side), its slope between neighbouring
+    samples a post before and after."""
 
     from_m: float
     to_m: float
+    excess_m: float
     at_m: float
     x_m: float
     y_m: float
-    excess_m: float
     slope: float
+    steep_from_m: float
+    steep_to_m: float
 
 
 @dataclass(frozen=True)
 class TerrainProfile:
     """The demand along a route: samples ``step_m`` apart from its start (``s_m``), the
     ground under it (``ground_m``), the route's own altitude above MSL (``asked_m``) and the
-    demand (``demand_m``), for the climb ``gradient``. ``leg_start_m``: where each leg begins
-    (and, last, where the route ends)."""
+    demand (``demand_m``), for the climb ``gradient`` and the ``sink_gradient``.
+    ``leg_start_m``: where each leg begins (and, last, where the route ends)."""
 
     step_m: float
     gradient: float
+    sink_gradient: float
     s_m: FloatArray
     x_m: FloatArray
     y_m: FloatArray
@@ -100,28 +107,55 @@ class TerrainProfile:
 
     def too_steep(self, tolerance_m: float) -> list[SteepStretch]:
         """The stretches where the demand exceeds the route's height by more than
-        ``tolerance_m``: the ground climbs there faster than the aircraft can."""
+        ``tolerance_m``: the ground climbs there faster than the aircraft can (or, after a
+        top, falls faster than it sinks); each with the place where it is steepest."""
         excess = self.demand_m - self.asked_m
         over = excess > tolerance_m
-        out = []
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(np.int8), [0]])))
-        slope = np.gradient(self.ground_m, self.step_m) if len(self.s_m) > 1 else excess * 0
-        reach = math.ceil(200.0 / self.step_m)  # where the slope that made it is looked for
+        slope = _slope(self.ground_m, self.step_m)
+        # the demand lifted off the route's height at all: the steep slope is inside that
+        lifted = excess > 1e-6
         last = len(self.s_m) - 1
-        for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
+        out = []
+        for a, b in _runs(over):
             k = a + int(np.argmax(excess[a : b + 1]))
             # still climbing to a top ahead, or sinking from one behind
-            climbing = self.demand_m[min(k + 1, last)] > self.demand_m[k]
-            if climbing:
-                steepest = float(np.max(slope[k : min(last, b + reach) + 1]))
-            else:
-                steepest = float(np.min(slope[max(0, a - reach) : k + 1]))
-            s_m, x_m, y_m = (float(v[k]) for v in (self.s_m, self.x_m, self.y_m))
+            climbs = bool(self.demand_m[min(k + 1, last)] > self.demand_m[k])
+            c, d = _run_around(lifted, a, b)
+            lo, hi = (c, min(d + 1, last)) if climbs else (max(c - 1, 0), d)
+            sign = 1.0 if climbs else -1.0
+            j = lo + int(np.argmax(sign * slope[lo : hi + 1]))
+            limit = self.gradient if climbs else self.sink_gradient
+            e, f = _run_around(sign * slope > limit, j, j)
+            s = self.s_m
+            at = (float(v[j]) for v in (s, self.x_m, self.y_m))
             found = SteepStretch(
-                float(self.s_m[a]), float(self.s_m[b]), s_m, x_m, y_m, float(excess[k]), steepest
-            )
+                float(s[a]), float(s[b]), float(excess[k]), *at, float(slope[j]),
+                float(s[e]), float(s[f]),
+            )  # fmt: skip
             out.append(found)
         return out
+
+
+def _slope(ground_m: FloatArray, step_m: float) -> FloatArray:
+    """The ground's slope (rise over run) at each sample: central differences, one-sided at
+    the ends (0 for a single sample)."""
+    return np.gradient(ground_m, step_m) if len(ground_m) > 1 else np.zeros_like(ground_m)
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """The (first, last) index of each run of True in ``mask``."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2] - 1, strict=True)]
+
+
+def _run_around(mask: NDArray[np.bool_], a: int, b: int) -> tuple[int, int]:
+    """(first, last) index of the run of True in ``mask`` holding ``a..b`` (``a, b`` where it
+    is False there)."""
+    before = np.flatnonzero(~mask[:a])
+    after = np.flatnonzero(~mask[b + 1 :])
+    return (int(before[-1]) + 1 if len(before) else 0), (
+        b + int(after[0]) if len(after) else len(mask) - 1
+    )
 
 
 def terrain_profile(
@@ -139,7 +173,7 @@ def terrain_profile(
     # and no steeper descent than it can sink at, after a top: max over s' <= s
     demand = np.maximum.accumulate(ahead + sink_gradient * s) - sink_gradient * s
     return TerrainProfile(
-        samples.step_m, gradient, s, samples.x_m, samples.y_m, ground, asked, demand,
+        samples.step_m, gradient, sink_gradient, s, samples.x_m, samples.y_m, ground, asked, demand,
         samples.leg_start_m,
     )  # fmt: skip
 
@@ -186,22 +220,23 @@ def terrain_in_the_way(scenario: Scenario, waypoints_msl_m: NDArray[np.float64])
     """A route flown above MSL (n x 3, altitudes above MSL) over ``scenario``'s terrain: one
     message per stretch where it passes closer than ``aircraft.min_agl_m`` above the ground
     (the highest within :data:`BAND_M` of it), naming the place (km along the route, lon/lat)
-    where the ground is highest above the route, how high, and the ground's steepest rise (rise
-    over run) within 200 m before it."""
+    where the ground is highest above the route, how high, and the steepest climb (rise over
+    run; the ground's slope along the route) of the rise up to it, and where."""
     terrain = scenario.terrain
     if terrain is None:
         return []
     r = _along_route(terrain, waypoints_msl_m)
     min_agl_m = scenario.aircraft.min_agl_m
     short = min_agl_m - (r.z_m - r.ground_m)  # > 0: closer to the ground than min_agl_m
-    over = short > 0.0
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(np.int8), [0]])))
-    slope = np.gradient(r.ground_m, r.step_m) if len(r.s_m) > 1 else np.zeros_like(r.s_m)
-    reach = math.ceil(200.0 / r.step_m)
+    slope = _slope(r.ground_m, r.step_m)
     out = []
-    for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
+    for a, b in _runs(short > 0.0):
         k = a + int(np.argmax(short[a : b + 1]))
-        rise = float(np.max(slope[max(0, k - reach) : k + 1]))
+        # the climb up to it: the last run of samples up to it where the ground rises
+        rising = np.flatnonzero(slope[: k + 1] > 0.0)
+        m = int(rising[-1]) if len(rising) else k
+        c, _ = _run_around(slope > 0.0, m, m) if len(rising) else (k, k)
+        j = c + int(np.argmax(slope[c : m + 1]))
         hits = r.ground_m[k] >= r.z_m[k]
         where = (
             "above the route's"
@@ -209,9 +244,10 @@ def terrain_in_the_way(scenario: Scenario, waypoints_msl_m: NDArray[np.float64])
             else f"less than aircraft.min_agl_m {min_agl_m:g} m below the route's"
         )
         out.append(
-            f"terrain in the way: the ground rises {max(rise, 0.0):.0%} to {r.ground_m[k]:.0f} m"
-            f" MSL near {_place(scenario, r.s_m[k], r.x_m[k], r.y_m[k])}, {where}"
-            f" {r.z_m[k]:.0f} m MSL from km {r.s_m[a] / 1000:.2f} to {r.s_m[b] / 1000:.2f}:"
+            f"terrain in the way: the ground rises to {r.ground_m[k]:.0f} m MSL near"
+            f" {_place(scenario, r.s_m[k], r.x_m[k], r.y_m[k])}, {where} {r.z_m[k]:.0f} m MSL"
+            f" from km {r.s_m[a] / 1000:.2f} to {r.s_m[b] / 1000:.2f}, climbing"
+            f" {max(float(slope[j]), 0.0):.0%} at its steepest, near km {r.s_m[j] / 1000:.2f}:"
             f" {'the flight would hit it' if hits else 'it would fly too low over it'} (fly"
             f' higher, or above the ground: mission.altitude_ref = "agl")'
         )
@@ -271,11 +307,12 @@ def follow_terrain(
         place = _place(scenario, stretch.at_m, stretch.x_m, stretch.y_m)
         warnings.append(
             f"terrain too steep: the ground {'climbs' if climbs else 'falls'}"
-            f" {abs(stretch.slope):.0%} near {place}, faster than the"
-            f" {gradient if climbs else sink:.0%}"
-            f" the aircraft {'climbs' if climbs else 'descends'} over the ground: it flies up to"
-            f" {stretch.excess_m:.0f} m above the route's {mission.altitude_m:g} m above the"
-            f" ground from km {stretch.from_m / 1000:.2f} to {stretch.to_m / 1000:.2f}"
+            f" {abs(stretch.slope):.0%} at its steepest, near {place}: steeper than the"
+            f" {gradient if climbs else sink:.0%} the aircraft"
+            f" {'climbs' if climbs else 'descends'} over the ground from km"
+            f" {stretch.steep_from_m / 1000:.2f} to {stretch.steep_to_m / 1000:.2f}; it flies"
+            f" up to {stretch.excess_m:.0f} m above the route's {mission.altitude_m:g} m above"
+            f" the ground from km {stretch.from_m / 1000:.2f} to {stretch.to_m / 1000:.2f}"
             f" (the altitude band is +-{mission.altitude_tol_m:g} m)"
         )
     return flown, profile, warnings

@@ -50,7 +50,10 @@ def test_before_a_wall_the_demand_climbs_early_at_the_gradient_and_says_where():
     assert p.demand_m[0] == pytest.approx(top - 0.05 * 1550.0, abs=2.0)
     assert np.all(np.diff(p.demand_m[: i_wall + 1]) > 0)  # climbing all the way to it
     (stretch,) = p.too_steep(30.0)
-    assert stretch.from_m == 0.0 and stretch.at_m < 1500.0 <= stretch.to_m + 60.0
+    assert stretch.from_m == 0.0 and stretch.to_m + 60.0 >= 1500.0
+    # the steepest place is on the wall, where the warning names it
+    assert 1470.0 <= stretch.at_m <= 1590.0
+    assert stretch.steep_from_m <= stretch.at_m <= stretch.steep_to_m <= 1620.0
     # 200 m over 30 m, as steep as 30 m posts show it (two bilinear steps: over ~80 m)
     assert 200.0 / 90.0 < stretch.slope <= 200.0 / 30.0
 
@@ -148,13 +151,15 @@ def test_a_route_above_msl_into_a_ridge_is_named_before_flying(tmp_path, altitud
         assert found == []
         return
     (warning,) = found
-    assert warning.startswith("terrain in the way: the ground rises") and said in warning
+    assert warning.startswith("terrain in the way: the ground rises to") and said in warning
     assert "to 400 m MSL" in warning and "lon 10.02" in warning and "lat 49.99" in warning
     # the place: along the route (which starts at x 0), along the line (which starts at -500)
     near_km = float(warning.split("near km ")[1].split()[0])
     chainage_km = float(warning.split("chainage km ")[1].split()[0])
     assert 1.5 <= near_km <= 1.7 and chainage_km == pytest.approx(near_km + 0.5, abs=0.01)
-    slope = float(warning.split("rises ")[1].split("%")[0]) / 100.0
+    slope = float(warning.split("climbing ")[1].split("%")[0]) / 100.0
+    steepest_km = float(warning.split("at its steepest, near km ")[1].split(":")[0])
+    assert 1.47 <= steepest_km <= 1.59
     assert slope > 2.0  # 5:1, as steep as 30 m posts and two bilinear steps show it
     # and the stretch from the foot of the wall to the route's end
     assert "to 3.5" in warning.split("MSL from km ")[1]
@@ -168,7 +173,7 @@ def test_fitl_run_says_a_route_above_msl_meets_a_ridge_and_the_check_finds_it(tm
         [sys.executable, "-m", "fitl", "run", str(path), "-o", str(tmp_path / "run")],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
-    assert "warning: terrain in the way: the ground rises" in out.stderr
+    assert "warning: terrain in the way: the ground rises to" in out.stderr
     # and found by the check: too low over it (20 m above its top), not into it
     assert out.returncode == 1 and "\n  terrain " in out.stdout, out.stdout
 
@@ -200,3 +205,60 @@ def test_the_planner_sees_a_hole_a_ridge_makes(tmp_path):
     holes = corridor_coverage(hilly).holes
     assert [h.within_d_zero for h in holes] == [False] and holes[0].length_m > 1400.0
     assert corridor_coverage(flat).holes == ()
+
+
+# A Gaussian hill on the track (x 1700 m, y -150 m; 120 m high, sigma 300 m): along the route
+# (which starts at x 0, so km along it = x / 1000) its slope is steepest at x = 1700 -+ 300 m,
+# peak / sigma * exp(-1/2) = 24.3 % there.
+GAUSS_CX_M, GAUSS_PEAK_M, GAUSS_SIGMA_M = 1700.0, 120.0, 300.0
+GAUSS_STEEPEST = GAUSS_PEAK_M / GAUSS_SIGMA_M * np.exp(-0.5)
+
+
+def _gauss_scenario(tmp_path, crs, *, altitude, ref):
+    heights = hill(GAUSS_CX_M, -150.0, GAUSS_PEAK_M, GAUSS_SIGMA_M, base_m=100.0)
+    write_dem(tmp_path / "dem.tif", ORIGIN, heights, crs=crs)
+    path = scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=altitude, ref=ref)
+    return load_scenario(path)
+
+
+def _km_after(text, marker):
+    return float(text.split(marker)[1].split()[0].rstrip(":;,"))
+
+
+@pytest.mark.parametrize("crs", ["utm", "4326"])
+def test_too_steep_names_where_the_hill_is_steepest_climbing_and_falling(tmp_path, crs):
+    from flightsim.terrain_following import follow_terrain
+
+    s = _gauss_scenario(tmp_path, crs, altitude=120, ref="agl")
+    wp = np.column_stack([ROUTE, [120.0, 120.0]])
+    # 1 m/s: a gradient of a few per cent, far below the hill's 24 %
+    warnings = follow_terrain(s, wp, max_climb_mps=1.0, max_sink_mps=1.0)[2]
+    climb = [w for w in warnings if w.startswith("terrain too steep: the ground climbs")]
+    fall = [w for w in warnings if w.startswith("terrain too steep: the ground falls")]
+    assert len(climb) == 1 and len(fall) == 1, warnings
+    for (warning,), true_km in (
+        (climb, GAUSS_CX_M - GAUSS_SIGMA_M),
+        (fall, GAUSS_CX_M + GAUSS_SIGMA_M),
+    ):
+        said_km = _km_after(warning, "at its steepest, near km ")
+        assert said_km == pytest.approx(true_km / 1000.0, abs=0.061), warning  # two posts
+        slope = float(warning.split(" at its steepest")[0].split()[-1].rstrip("%")) / 100.0
+        assert slope == pytest.approx(GAUSS_STEEPEST, abs=0.02), warning
+        # the stretch steeper than the aircraft climbs holds the steepest place
+        steep_from_km = _km_after(warning, "over the ground from km ")
+        steep_to_km = float(warning.split("over the ground from km ")[1].split()[2].rstrip(";"))
+        assert steep_from_km < said_km < steep_to_km
+
+
+@pytest.mark.parametrize("crs", ["utm", "4326"])
+def test_terrain_in_the_way_names_the_top_and_the_steepest_climb_to_it(tmp_path, crs):
+    from flightsim.terrain_following import terrain_warnings
+
+    s = _gauss_scenario(tmp_path, crs, altitude=200, ref="msl")  # the top is 220 m MSL
+    (warning,) = terrain_warnings(s, ROUTE)
+    assert "to 220 m MSL" in warning and "the flight would hit it" in warning
+    assert _km_after(warning, "MSL near km ") == pytest.approx(GAUSS_CX_M / 1000.0, abs=0.061)
+    steepest_km = _km_after(warning, "at its steepest, near km ")
+    assert steepest_km == pytest.approx((GAUSS_CX_M - GAUSS_SIGMA_M) / 1000.0, abs=0.061)
+    slope = float(warning.split("climbing ")[1].split("%")[0]) / 100.0
+    assert slope == pytest.approx(GAUSS_STEEPEST, abs=0.02)
