@@ -51,6 +51,9 @@ Floats = NDArray[np.float64]
 FLUSH_EVERY_S = 5.0  # sim time between forced chunk ends: what a hard crash can lose at most
 CHUNK_SIZE_BYTES = 512 * 1024
 WRITER_NAME = "fitl"
+# zstd's fastest level: on a log's JSON (a DEM's base64 grid in /scenario, the 10 Hz samples)
+# several times faster than its default 3 at about the same size (bench/results/terrain.txt)
+ZSTD_LEVEL = 1
 
 
 class Compression(Enum):
@@ -360,6 +363,7 @@ class FlightLogWriter:
             calculate_data_section_crc=True,
             calculate_summary_section_crc=True,
             compression_threads=0,
+            compression_level=ZSTD_LEVEL if self._compression is Compression.ZSTD else 0,
         )
         context = self._context = Context()  # held: the channels close with it
         self._guard = _InterruptGuard()
