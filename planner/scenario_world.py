@@ -77,6 +77,26 @@ def _polyline_distance(xs, ys, x0, y0, cell, nx, ny, reach):
 
 
 @njit(cache=True)
+def _beyond(xs, ys, k, px, py, r):
+    """Where every point within r of (px, py) projects on segment k of the polyline: -1 all
+    on its start, +1 all on its end, 0 otherwise; 2 where k is no segment (beyond a first or
+    last vertex, or zero-length)."""
+    if k < 0 or k + 1 >= xs.size:
+        return 2
+    ux = xs[k + 1] - xs[k]
+    uy = ys[k + 1] - ys[k]
+    seg = math.hypot(ux, uy)
+    if seg == 0.0:
+        return 2
+    free = ((px - xs[k]) * ux + (py - ys[k]) * uy) / seg
+    if free + r < 0.0:
+        return -1
+    if free - r > seg:
+        return 1
+    return 0
+
+
+@njit(cache=True)
 def _chainage_spans(xs, ys, x0, y0, cell, dist, mask, reach):
     """(lo, hi): bounds on the chainage (m along the polyline (xs, ys), as
     ``shapely.line_locate_point`` gives it) of every point of each ``mask`` cell's closed
@@ -85,8 +105,9 @@ def _chainage_spans(xs, ys, x0, y0, cell, dist, mask, reach):
     A point p of the square (centre c, half diagonal r) has its chainage on its nearest
     segment k, and d_k(c) <= d_k(p) + r <= d(p) + r <= d(c) + 2r: only segments within 2r of
     the centre's nearest distance can be p's, and p's projection on k lies within r of c's
-    (projection is 1-Lipschitz). So the span holds every point's chainage, at a bend on both
-    of its segments, and at most ~2r more."""
+    (projection on the segment's line is 1-Lipschitz, the clamp to the segment monotone). So
+    the span holds every point's chainage, at a bend on both of its segments, and at most ~2r
+    more."""
     ny, nx = mask.shape
     lo = np.full((ny, nx), np.inf)
     hi = np.full((ny, nx), -np.inf)
@@ -106,12 +127,23 @@ def _chainage_spans(xs, ys, x0, y0, cell, dist, mask, reach):
                 if mask[j, i] == 0:
                     continue
                 px = x0 + (i + 0.5) * cell
-                along = min(seg, max(0.0, ((px - ax) * ux + (py - ay) * uy) / seg))
+                # p's projection on k is the clamp of its projection on k's line, which is
+                # within r of c's: clamp(c's - r) .. clamp(c's + r), tighter than clamping first
+                # where c projects beyond the segment's end
+                free = ((px - ax) * ux + (py - ay) * uy) / seg
+                if (free + r < 0.0 and _beyond(xs, ys, k - 1, px, py, r) in (-1, 0)) or (
+                    free - r > seg and _beyond(xs, ys, k + 1, px, py, r) in (0, 1)
+                ):
+                    # every point of the square projects on k's end, an inner vertex v, and
+                    # not every one on v on the segment beyond it: a point whose nearest is v
+                    # has that segment's nearest at v too, and the segment's span holds it
+                    continue
+                along = min(seg, max(0.0, free))
                 d = math.hypot(px - ax - along * ux / seg, py - ay - along * uy / seg)
                 if d > dist[j, i] + 2.0 * r + 1e-3:  # 1 mm: dist is float32
                     continue
-                lo[j, i] = min(lo[j, i], start + max(0.0, along - r))
-                hi[j, i] = max(hi[j, i], start + min(seg, along + r))
+                lo[j, i] = min(lo[j, i], start + min(seg, max(0.0, free - r)))
+                hi[j, i] = max(hi[j, i], start + max(0.0, min(seg, free + r)))
         start += seg
     for j in range(ny):
         for i in range(nx):
