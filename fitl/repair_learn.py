@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,6 +74,26 @@ class Finding:
         tail = f": {self.unmet}" if self.unmet else ""
         tail = tail or (f" -> {self.constraint}" if self.constraint else "")
         return f"{self.case}: {self.kind} at {self.where} in {self.wind} ({self.what}){tail}"
+
+
+GROUND_KINDS = ("altitude", "terrain")  # violations the ground's shape can cause
+
+
+def article(word: str) -> str:
+    """'an' before a vowel, else 'a' (the kinds are plain English words)."""
+    return "an" if word[:1].lower() in "aeiou" else "a"
+
+
+_CHAINAGE = re.compile(r"chainage km (-?[0-9.]+)")
+
+
+def _nearest(warnings: tuple[str, ...], c0_m: float, c1_m: float) -> str:
+    """The terrain warning whose place (its "chainage km X of the line") is nearest the
+    chainages c0..c1 (m); all of them where none says its place."""
+    placed = [(w, float(m.group(1)) * 1000) for w in warnings if (m := _CHAINAGE.search(w))]
+    if not placed or not (math.isfinite(c0_m) and math.isfinite(c1_m)):
+        return "; ".join(warnings)
+    return min(placed, key=lambda p: max(c0_m - p[1], p[1] - c1_m, 0.0))[0]
 
 
 def pad_m(scenario: Scenario, wind_mps: float = 0.0) -> float:
@@ -143,9 +164,14 @@ class Learner:
     """Turns one round's failures into the next round's bounds (module docstring)."""
 
     def __init__(
-        self, scenario: Scenario, waypoints_m: NDArray[np.float64], current: LocalConstraints
+        self,
+        scenario: Scenario,
+        waypoints_m: NDArray[np.float64],
+        current: LocalConstraints,
+        terrain_warnings: tuple[str, ...] = (),
     ) -> None:
         self.scenario = scenario
+        self.terrain_warnings = terrain_warnings  # the route's, before it was flown
         self.waypoints_m = np.asarray(waypoints_m, dtype=float)
         self.current = current
         self.step_m = 0.5 * scenario.planner.cell_m
@@ -211,11 +237,15 @@ class Learner:
             return self._storage(base, lo, hi, v)
         if kind == "loss_of_control":
             return self._turn(base, lo, hi, v.get("detail", ""))
-        return Finding(
-            **base,
-            what=v.get("detail", "") or kind,
-            unmet=f"the repair learns nothing from a '{kind}' violation",
-        )
+        if kind in GROUND_KINDS and self.terrain_warnings:
+            # the ground, not the route's place beside the line, made it: say what the
+            # plan's terrain check found there (the slope, where), which no bound changes
+            unmet = (
+                f"{_nearest(self.terrain_warnings, c0, c1)}: no planning bound changes the ground"
+            )
+        else:
+            unmet = f"the repair learns nothing from {article(kind)} '{kind}' violation"
+        return Finding(**base, what=v.get("detail", "") or kind, unmet=unmet)
 
     def _range(self, c0: float, c1: float, wind_mps: float) -> tuple[float, float]:
         """The chainages a bound learnt from a violation between c0 and c1 holds between."""

@@ -263,11 +263,11 @@ def _unlearnt(row: dict[str, Any]) -> Finding:
 
 
 def _learn(
-    scenario: Scenario, r: RepairRound, round_dir: Path
+    scenario: Scenario, r: RepairRound, round_dir: Path, terrain_warnings: tuple[str, ...] = ()
 ) -> tuple[list[LocalConstraints], float, list[Finding], list[str]]:
     """(the next round's bounds, then what to plan under if no route meets them; its turn
     limit; the findings; the bounds added as text)."""
-    learner = Learner(scenario, r.waypoints_m, r.constraints)
+    learner = Learner(scenario, r.waypoints_m, r.constraints, terrain_warnings)
     findings: list[Finding] = []
     turn_deg = r.max_turn_deg
     turn_lowered = False
@@ -326,6 +326,18 @@ def _plan(scenario: Scenario, local: LocalConstraints) -> tuple[NDArray[np.float
     return result.waypoints_m, ""
 
 
+def _terrain_warnings(
+    scenario: Scenario, waypoints: NDArray[np.float64], aircraft_dir: Path | None
+) -> tuple[str, ...]:
+    """What ``fitl plan`` warns of the route over the scenario's ground (nothing on flat
+    ground): a slope steeper than the aircraft climbs, a rise in the way."""
+    if scenario.terrain is None:
+        return ()
+    from flightsim.terrain_following import terrain_warnings
+
+    return tuple(terrain_warnings(scenario, waypoints, aircraft_dir))
+
+
 def run_repair(
     scenario: Scenario,
     out: Path,
@@ -374,6 +386,9 @@ def run_repair(
             round_dir.mkdir(parents=True, exist_ok=True)
             length_km = float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T))) / 1000
             tell(f"round {index}: route {length_km:.2f} km, {len(waypoints)} waypoints; sweeping")
+            ground = _terrain_warnings(planned_sc, waypoints, aircraft_dir)
+            for line in ground:
+                tell(f"round {index}: warning: {line}")
             write_json(round_dir / "route.geojson", _plain_geojson(planned_sc, waypoints, index))
             job = CaseJob(planned_sc, np.asarray(waypoints, dtype=float), aircraft_dir)
             swept = run_campaign(
@@ -386,7 +401,7 @@ def run_repair(
                 done.append(r)
                 tell(f"round {index}: every case clean ({len(r.rows)} cases)")
                 break
-            tries, next_turn, findings, added = _learn(scenario, r, round_dir)
+            tries, next_turn, findings, added = _learn(scenario, r, round_dir, ground)
             r = dataclasses.replace(r, findings=tuple(findings), added=tuple(added),
                                     learn_s=time.perf_counter() - t2_s)  # fmt: skip
             better = not done or r.rank() < min(d.rank() for d in done)

@@ -128,3 +128,31 @@ def test_a_loss_of_control_asks_a_smaller_turn_where_it_happened(tmp_path, bend7
     assert limit.from_m <= 2000.0 <= limit.to_m and limit.to_m - limit.from_m < 1000.0
     assert limit.max_turn_deg == pytest.approx(0.75 * 35.0, abs=0.2)
     assert "turns <= 26" in finding.constraint and "upset" in finding.line()
+
+
+def _ground_case(tmp_path: Path, chainage_m: tuple[float, float]) -> Path:
+    folder = tmp_path / "ground"
+    folder.mkdir()
+    v = {"kind": "altitude", "chainage_from_m": chainage_m[0], "chainage_to_m": chainage_m[1],
+         "detail": "59 m above the route's 258 m", "worst": 59.0, "limit": 30.0}  # fmt: skip
+    (folder / "check.json").write_text(json.dumps({"violations": [v]}))
+    return folder
+
+
+def test_an_altitude_violation_over_the_ground_says_the_warning_of_its_place(
+    tmp_path, bend70
+) -> None:
+    warnings = (
+        "terrain too steep: the ground climbs 18% at its steepest, near km 0.5 of the route"
+        " (chainage km 1.00 of the line; lon 0, lat 0)",
+        "terrain too steep: the ground falls 20% at its steepest, near km 2.5 of the route"
+        " (chainage km 3.00 of the line; lon 0, lat 0)",
+    )
+    case = _ground_case(tmp_path, (2800.0, 3400.0))
+    learner = Learner(bend70, _route(bend70, 250.0), LocalConstraints(), warnings)
+    (finding,) = learner.learn(ROW, case)
+    assert finding.unmet == f"{warnings[1]}: no planning bound changes the ground"
+    assert not learner.constraints().margins  # nothing learnt: the ground is not a bound
+    # without a warning (flat ground) nothing is claimed of the ground
+    (plain,) = Learner(bend70, _route(bend70, 250.0), LocalConstraints()).learn(ROW, case)
+    assert plain.unmet == "the repair learns nothing from an 'altitude' violation"
