@@ -126,8 +126,10 @@ class Server:
         self.url = address.url(self._relay.port)
 
     def stop(self) -> None:
-        self._relay.stop()
+        # the server first: its connections close after what it sent, and the relay then
+        # forwards those last bytes before it closes its side (the other order cut them)
         self._sdk.stop()
+        self._relay.stop()
 
 
 def violation_messages(started: Sequence[StartedViolation]) -> list[tuple[Topic, bytes, int]]:

@@ -19,12 +19,14 @@ from __future__ import annotations
 import contextlib
 import socket
 import threading
+import time
 
 SDK_SUBPROTOCOL = b"foxglove.sdk.v1"
 PUBLISHED_SUBPROTOCOL = b"foxglove.websocket.v1"
 _HEADER = b"sec-websocket-protocol:"
 _END_OF_HEAD = b"\r\n\r\n"
 MAX_HEAD_BYTES = 64 * 1024  # an upgrade request is a few hundred bytes; past this it is not one
+DRAIN_TIMEOUT_S = 1.0  # how long stop() lets open connections copy their last bytes
 HANDSHAKE_TIMEOUT_S = 10.0  # a connection that sends no whole request by then is dropped
 _CHUNK = 64 * 1024
 
@@ -178,8 +180,16 @@ class SubprotocolRelay:
         with contextlib.suppress(OSError):  # wakes the blocked accept (close alone may not)
             self._listener.shutdown(socket.SHUT_RDWR)
         self._listener.close()
-        self._drop(*socks)
         me = threading.current_thread()
+        # a connection whose server side has closed ends by itself once its last bytes are
+        # copied: wait a moment for that, then close what is left
+        deadline_s = time.monotonic() + DRAIN_TIMEOUT_S
+        for thread in threads:
+            if thread is not me:
+                thread.join(timeout=max(0.0, deadline_s - time.monotonic()))
+        with self._lock:
+            socks = list(self._sockets)
+        self._drop(*socks)
         for thread in threads:
             if thread is not me:
                 thread.join(timeout=5.0)

@@ -16,7 +16,9 @@ def test_a_ctrl_c_inside_the_held_step_comes_after_it() -> None:
     done = []
     with pytest.raises(KeyboardInterrupt):
         with held_signals():
-            os.kill(os.getpid(), signal.SIGINT)
+            # to the main thread itself: sent to the process, the OS may hand it to another
+            # thread of pytest's, and it then lands some time later, past this test
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
             done.append("the whole message")  # not cut: the signal waits
         done.append("after")  # the interrupt lands as the block ends
     assert done == ["the whole message"]
