@@ -133,8 +133,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if waypoints is not None and scenario.terrain is not None:  # before anyone flies it
         from flightsim.terrain_following import terrain_warnings
 
-        for line in terrain_warnings(scenario, waypoints, _aircraft_dir(scenario, path)):
-            warn(line)
+        for warning in terrain_warnings(scenario, waypoints, _aircraft_dir(scenario, path)):
+            warn(warning.text)
     return EXIT_OK if ok else EXIT_FINDING
 
 

@@ -37,10 +37,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -49,6 +48,9 @@ from numpy.typing import NDArray
 from logs.chainage import km_span_text
 from planner.local import EdgeMargin, HoleStretch, LocalConstraints, TurnLimit, ZoneClearance
 from scenarios.model import Scenario
+
+if TYPE_CHECKING:
+    from flightsim.terrain_following import TerrainWarning
 
 # beyond the measured need, a learnt margin or clearance keeps this much more (m)
 MARGIN_SAFETY_M = 2.0
@@ -84,16 +86,12 @@ def article(word: str) -> str:
     return "an" if word[:1].lower() in "aeiou" else "a"
 
 
-_CHAINAGE = re.compile(r"chainage km (-?[0-9.]+)")
-
-
-def _nearest(warnings: tuple[str, ...], c0_m: float, c1_m: float) -> str:
-    """The terrain warning whose place (its "chainage km X of the line") is nearest the
-    chainages c0..c1 (m); all of them where none says its place."""
-    placed = [(w, float(m.group(1)) * 1000) for w in warnings if (m := _CHAINAGE.search(w))]
-    if not placed or not (math.isfinite(c0_m) and math.isfinite(c1_m)):
-        return "; ".join(warnings)
-    return min(placed, key=lambda p: max(c0_m - p[1], p[1] - c1_m, 0.0))[0]
+def _nearest(warnings: tuple[TerrainWarning, ...], c0_m: float, c1_m: float) -> str:
+    """The text of the terrain warning whose place is nearest the chainages c0..c1 (m); of
+    all of them where the violation has no place."""
+    if not (math.isfinite(c0_m) and math.isfinite(c1_m)):
+        return "; ".join(w.text for w in warnings)
+    return min(warnings, key=lambda w: max(c0_m - w.chainage_m, w.chainage_m - c1_m, 0.0)).text
 
 
 def pad_m(scenario: Scenario, wind_mps: float = 0.0) -> float:
@@ -168,7 +166,7 @@ class Learner:
         scenario: Scenario,
         waypoints_m: NDArray[np.float64],
         current: LocalConstraints,
-        terrain_warnings: tuple[str, ...] = (),
+        terrain_warnings: tuple[TerrainWarning, ...] = (),
     ) -> None:
         self.scenario = scenario
         self.terrain_warnings = terrain_warnings  # the route's, before it was flown

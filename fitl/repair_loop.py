@@ -38,7 +38,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -46,6 +46,9 @@ from numpy.typing import NDArray
 
 from planner.local import LocalConstraints
 from scenarios.model import Scenario
+
+if TYPE_CHECKING:
+    from flightsim.terrain_following import TerrainWarning
 
 from .arguments import as_callable, as_enum, as_int, as_path, as_str
 from .campaign import CampaignProgress, CaseJob, Engine, Verdict, ray_available, run_campaign
@@ -263,7 +266,10 @@ def _unlearnt(row: dict[str, Any]) -> Finding:
 
 
 def _learn(
-    scenario: Scenario, r: RepairRound, round_dir: Path, terrain_warnings: tuple[str, ...] = ()
+    scenario: Scenario,
+    r: RepairRound,
+    round_dir: Path,
+    terrain_warnings: tuple[TerrainWarning, ...] = (),
 ) -> tuple[list[LocalConstraints], float, list[Finding], list[str]]:
     """(the next round's bounds, then what to plan under if no route meets them; its turn
     limit; the findings; the bounds added as text)."""
@@ -328,7 +334,7 @@ def _plan(scenario: Scenario, local: LocalConstraints) -> tuple[NDArray[np.float
 
 def _terrain_warnings(
     scenario: Scenario, waypoints: NDArray[np.float64], aircraft_dir: Path | None
-) -> tuple[str, ...]:
+) -> tuple[TerrainWarning, ...]:
     """What ``fitl plan`` warns of the route over the scenario's ground (nothing on flat
     ground): a slope steeper than the aircraft climbs, a rise in the way."""
     if scenario.terrain is None:
@@ -387,8 +393,8 @@ def run_repair(
             length_km = float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T))) / 1000
             tell(f"round {index}: route {length_km:.2f} km, {len(waypoints)} waypoints; sweeping")
             ground = _terrain_warnings(planned_sc, waypoints, aircraft_dir)
-            for line in ground:
-                tell(f"round {index}: warning: {line}")
+            for warning in ground:
+                tell(f"round {index}: warning: {warning.text}")
             write_json(round_dir / "route.geojson", _plain_geojson(planned_sc, waypoints, index))
             job = CaseJob(planned_sc, np.asarray(waypoints, dtype=float), aircraft_dir)
             swept = run_campaign(

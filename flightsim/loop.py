@@ -507,7 +507,7 @@ def fly(
     if not realtime_factor > 0.0:  # also NaN
         raise FlightError(f"realtime factor must be a number > 0, got {realtime_factor}")
     flight = _Flight(flown, wp_flown, sim, ap, limits, progress, wall0, realtime_factor)
-    flight.warnings.extend(steep)
+    flight.warnings.extend(w.text for w in steep)
 
     def open_checked() -> LogSession | ChildLog:
         checked = check.result()  # the turns' verdict (flown beside the flight's start)

@@ -45,6 +45,15 @@ CONSTANT_GROUND_STEP_M = 30.0
 
 
 @dataclass(frozen=True)
+class TerrainWarning:
+    """A warning of the ground before flying: its ``text`` and the line's chainage (m) of
+    the place it names (what a repair matches a violation's chainage against)."""
+
+    text: str
+    chainage_m: float
+
+
+@dataclass(frozen=True)
 class SteepStretch:
     """A stretch of the route where the demand stays above the route's height by more than the
     tolerance: from ``from_m`` to ``to_m`` along the route, worst ``excess_m``; and the slope
@@ -216,7 +225,9 @@ def _along_route(terrain: Terrain, waypoints_m: NDArray[np.float64]) -> _RouteSa
     return _RouteSamples(step, s, x, y, z, ground, tuple(starts.tolist()))
 
 
-def terrain_in_the_way(scenario: Scenario, waypoints_msl_m: NDArray[np.float64]) -> list[str]:
+def terrain_in_the_way(
+    scenario: Scenario, waypoints_msl_m: NDArray[np.float64]
+) -> list[TerrainWarning]:
     """A route flown above MSL (n x 3, altitudes above MSL) over ``scenario``'s terrain: one
     message per stretch where it passes closer than ``aircraft.min_agl_m`` above the ground
     (the highest within :data:`BAND_M` of it), naming the place (km along the route, lon/lat)
@@ -243,27 +254,30 @@ def terrain_in_the_way(scenario: Scenario, waypoints_msl_m: NDArray[np.float64])
             if hits
             else f"less than aircraft.min_agl_m {min_agl_m:g} m below the route's"
         )
-        out.append(
+        place, chainage = _place(scenario, r.s_m[k], r.x_m[k], r.y_m[k])
+        text = (
             f"terrain in the way: the ground rises to {r.ground_m[k]:.0f} m MSL near"
-            f" {_place(scenario, r.s_m[k], r.x_m[k], r.y_m[k])}, {where} {r.z_m[k]:.0f} m MSL"
+            f" {place}, {where} {r.z_m[k]:.0f} m MSL"
             f" from km {r.s_m[a] / 1000:.2f} to {r.s_m[b] / 1000:.2f}, climbing"
             f" {max(float(slope[j]), 0.0):.0%} at its steepest, near km {r.s_m[j] / 1000:.2f}:"
             f" {'the flight would hit it' if hits else 'it would fly too low over it'} (fly"
             f' higher, or above the ground: mission.altitude_ref = "agl")'
         )
+        out.append(TerrainWarning(text, chainage))
     return out
 
 
-def _place(scenario: Scenario, along_route_m: float, x_m: float, y_m: float) -> str:
-    """How a warning names a place: km along the route, the line's chainage there, lon/lat."""
+def _place(scenario: Scenario, along_route_m: float, x_m: float, y_m: float) -> tuple[str, float]:
+    """How a warning names a place (km along the route, the line's chainage there, lon/lat),
+    and that chainage (m)."""
     from logs.chainage import chainage_m  # (shapely's projection, as the checks' chainage)
 
-    chainage_km = float(chainage_m(scenario.infrastructure.line, x_m, y_m)) / 1000.0
+    at_m = float(chainage_m(scenario.infrastructure.line, x_m, y_m))
     lon, lat = (float(v) for v in local_to_lonlat(x_m, y_m, scenario.origin))
     return (
-        f"km {along_route_m / 1000:.2f} of the route (chainage km {chainage_km:.2f} of the line;"
+        f"km {along_route_m / 1000:.2f} of the route (chainage km {at_m / 1000:.2f} of the line;"
         f" lon {lon:.5f}, lat {lat:.5f})"
-    )
+    ), at_m
 
 
 def climb_gradient(max_climb_mps: float, airspeed_mps: float, wind_mps: float) -> float:
@@ -285,7 +299,7 @@ def follow_terrain(
     waypoints_m: NDArray[np.float64],
     max_climb_mps: float,
     max_sink_mps: float,
-) -> tuple[FloatArray, TerrainProfile | None, list[str]]:
+) -> tuple[FloatArray, TerrainProfile | None, list[TerrainWarning]]:
     """What the autopilot flies for ``waypoints_m`` (n x 3 in the scenario's altitude
     reference): (the waypoints above MSL at the demand, the profile to fly between them or
     None where the route is flown as it stands, the warnings of :meth:`TerrainProfile.
@@ -304,8 +318,8 @@ def follow_terrain(
     warnings = []
     for stretch in profile.too_steep(mission.altitude_tol_m):
         climbs = stretch.slope > 0
-        place = _place(scenario, stretch.at_m, stretch.x_m, stretch.y_m)
-        warnings.append(
+        place, chainage = _place(scenario, stretch.at_m, stretch.x_m, stretch.y_m)
+        text = (
             f"terrain too steep: the ground {'climbs' if climbs else 'falls'}"
             f" {abs(stretch.slope):.0%} at its steepest, near {place}: steeper than the"
             f" {gradient if climbs else sink:.0%} the aircraft"
@@ -315,12 +329,13 @@ def follow_terrain(
             f" the ground from km {stretch.from_m / 1000:.2f} to {stretch.to_m / 1000:.2f}"
             f" (the altitude band is +-{mission.altitude_tol_m:g} m)"
         )
+        warnings.append(TerrainWarning(text, chainage))
     return flown, profile, warnings
 
 
 def terrain_warnings(
     scenario: Scenario, waypoints_m: NDArray[np.float64], aircraft_dir: Path | None = None
-) -> list[str]:
+) -> list[TerrainWarning]:
     """:func:`follow_terrain`'s warnings for ``waypoints_m`` (n x 2 at the mission altitude,
     or n x 3) before any flight: above the ground, the aircraft's climb and sink from the
     envelope check (a few seconds of JSBSim); above MSL, :func:`terrain_in_the_way`. Nothing

@@ -11,6 +11,7 @@ import pytest
 import shapely
 
 from fitl.repair_learn import MARGIN_SAFETY_M, Learner
+from flightsim.terrain_following import TerrainWarning
 from logs import check_log, read_log
 from logs.synthetic import synthetic_flight, write_flight
 from planner import EdgeMargin, LocalConstraints, TurnLimit, ZoneClearance
@@ -143,15 +144,21 @@ def test_an_altitude_violation_over_the_ground_says_the_warning_of_its_place(
     tmp_path, bend70
 ) -> None:
     warnings = (
-        "terrain too steep: the ground climbs 18% at its steepest, near km 0.5 of the route"
-        " (chainage km 1.00 of the line; lon 0, lat 0)",
-        "terrain too steep: the ground falls 20% at its steepest, near km 2.5 of the route"
-        " (chainage km 3.00 of the line; lon 0, lat 0)",
+        TerrainWarning(
+            "terrain too steep: the ground climbs 18% at its steepest, near km 0.5 of the route"
+            " (chainage km 1.00 of the line; lon 0, lat 0)",
+            1000.0,
+        ),
+        TerrainWarning(
+            "terrain too steep: the ground falls 20% at its steepest, near km 2.5 of the route"
+            " (chainage km 3.00 of the line; lon 0, lat 0)",
+            3000.0,
+        ),
     )
     case = _ground_case(tmp_path, (2800.0, 3400.0))
     learner = Learner(bend70, _route(bend70, 250.0), LocalConstraints(), warnings)
     (finding,) = learner.learn(ROW, case)
-    assert finding.unmet == f"{warnings[1]}: no planning bound changes the ground"
+    assert finding.unmet == f"{warnings[1].text}: no planning bound changes the ground"
     assert not learner.constraints().margins  # nothing learnt: the ground is not a bound
     # without a warning (flat ground) nothing is claimed of the ground
     (plain,) = Learner(bend70, _route(bend70, 250.0), LocalConstraints()).learn(ROW, case)

@@ -146,7 +146,7 @@ def test_a_route_above_msl_into_a_ridge_is_named_before_flying(tmp_path, altitud
     # a wall 60 m deep from 100 to 400 m MSL at x 1500-1560 m (5:1), flown east at y -150 m
     write_dem(tmp_path / "dem.tif", ORIGIN, ramp(1500.0, 1560.0, 300.0, base_m=100.0))
     s = load_scenario(scenario_file(tmp_path, '[terrain]\nfile = "dem.tif"', altitude=altitude))
-    found = terrain_warnings(s, ROUTE)
+    found = [w.text for w in terrain_warnings(s, ROUTE)]
     if said is None:  # 100 m above the ridge's top: clear of min_agl_m 50 m
         assert found == []
         return
@@ -232,7 +232,7 @@ def test_too_steep_names_where_the_hill_is_steepest_climbing_and_falling(tmp_pat
     s = _gauss_scenario(tmp_path, crs, altitude=120, ref="agl")
     wp = np.column_stack([ROUTE, [120.0, 120.0]])
     # 1 m/s: a gradient of a few per cent, far below the hill's 24 %
-    warnings = follow_terrain(s, wp, max_climb_mps=1.0, max_sink_mps=1.0)[2]
+    warnings = [w.text for w in follow_terrain(s, wp, max_climb_mps=1.0, max_sink_mps=1.0)[2]]
     climb = [w for w in warnings if w.startswith("terrain too steep: the ground climbs")]
     fall = [w for w in warnings if w.startswith("terrain too steep: the ground falls")]
     assert len(climb) == 1 and len(fall) == 1, warnings
@@ -255,7 +255,7 @@ def test_terrain_in_the_way_names_the_top_and_the_steepest_climb_to_it(tmp_path,
     from flightsim.terrain_following import terrain_warnings
 
     s = _gauss_scenario(tmp_path, crs, altitude=200, ref="msl")  # the top is 220 m MSL
-    (warning,) = terrain_warnings(s, ROUTE)
+    (warning,) = [w.text for w in terrain_warnings(s, ROUTE)]
     assert "to 220 m MSL" in warning and "the flight would hit it" in warning
     assert _km_after(warning, "MSL near km ") == pytest.approx(GAUSS_CX_M / 1000.0, abs=0.061)
     steepest_km = _km_after(warning, "at its steepest, near km ")
