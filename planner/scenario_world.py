@@ -250,16 +250,8 @@ def scenario_world(
     y0 = float(line[:, 1].min() - pad)
     nx = math.ceil((line[:, 0].max() + pad - x0) / cell)
     ny = math.ceil((line[:, 1].max() + pad - y0) / cell)
-    dist = _polyline_distance(
-        np.ascontiguousarray(line[:, 0]),
-        np.ascontiguousarray(line[:, 1]),
-        x0,
-        y0,
-        cell,
-        nx,
-        ny,
-        infra.dof_m + 2 * cell,
-    )
+    xs, ys = np.ascontiguousarray(line[:, 0]), np.ascontiguousarray(line[:, 1])
+    dist = _polyline_distance(xs, ys, x0, y0, cell, nx, ny, pad)
     half_diag = cell * math.sqrt(0.5)
     chainage = np.full(dist.shape, np.nan)
     if local.margins:
@@ -321,16 +313,7 @@ def scenario_world(
         hole[jj, ii] = h
     turn_limit_deg = hole_bound_m = None
     if local.turn_limits or local.hole_stretches:
-        lo, hi = _chainage_spans(
-            np.ascontiguousarray(line[:, 0]),
-            np.ascontiguousarray(line[:, 1]),
-            x0,
-            y0,
-            cell,
-            dist,
-            band.view(np.uint8),
-            infra.dof_m + 2 * cell,
-        )
+        lo, hi = _chainage_spans(xs, ys, x0, y0, cell, dist, band.view(np.uint8), pad)
         turn_limit_deg, hole_bound_m = _local_limits(local, lo, hi)
         if hole_bound_m is not None:  # a bound on the true stretch, as d_zero is
             margin = np.float32(HOLE_MARGIN_CELLS * cell)
