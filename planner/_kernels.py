@@ -306,14 +306,8 @@ def turn_cos_at(turn_deg: np.ndarray, x: float, y: float, max_turn: float, cos_m
     """The cosine of the turn limit at the vertex (x, y): the route's (``max_turn`` rad,
     ``cos_max`` its cosine, returned unchanged) or the smaller local one of its cell
     (``turn_deg``, degrees; :attr:`planner.world.RasterWorld.turn_limit_deg`)."""
-    ny, nx = turn_deg.shape
-    i = math.floor(x)
-    j = math.floor(y)
-    if 0 <= i < nx and 0 <= j < ny:
-        lim = math.radians(turn_deg[j, i])
-        if lim < max_turn:
-            return math.cos(lim)
-    return cos_max
+    lim = turn_limit_at(turn_deg, x, y, max_turn)
+    return math.cos(lim) if lim < max_turn else cos_max
 
 
 @njit(cache=True)
